@@ -1,0 +1,101 @@
+# MoLA in C: float reference (ref/), integer port (fixed/), shared model
+# description (arch/), CLI (cli/), tests (tests/), golden vectors (vectors/).
+#
+#   make              build build/mola and the libraries (installs missing Debian packages)
+#   make test         build and run every test (cmocka units, vector checks, CLI battery)
+#   make test SANITIZE=1   the same with ASan + UBSan, in build-san/
+#   make demo         generate "a person walks forward then turns left" with the bundled model
+#
+# No -ffast-math anywhere: the tests compare against golden vectors.
+
+CC      ?= cc
+SANITIZE ?= 0
+ifeq ($(SANITIZE),1)
+BUILD   ?= build-san
+OPT     ?= -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined
+LDSAN   := -fsanitize=address,undefined
+else
+BUILD   ?= build
+OPT     ?= -O2 -g
+LDSAN   :=
+endif
+
+PKGS     := openblas cmocka
+PKG_CFLAGS = $(shell pkg-config --cflags openblas 2>/dev/null)
+PKG_LIBS   = $(shell pkg-config --libs openblas 2>/dev/null || echo -lopenblas)
+WARN     := -Wall -Wextra -Wno-unused-parameter -Wshadow -Wstrict-prototypes
+CFLAGS_REF   = -std=c11 $(OPT) $(WARN) $(PKG_CFLAGS) -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE
+# fixed/ and arch/: C99, no floating point (-mgeneral-regs-only rejects any at compile time on x86-64 and Arm)
+CFLAGS_FIXED = -std=c99 $(OPT) $(WARN) -pedantic
+FIXED_NOFP   := $(shell $(CC) -mgeneral-regs-only -x c -c /dev/null -o /dev/null 2>/dev/null && echo -mgeneral-regs-only)
+
+ARCH_SRC  := $(wildcard arch/*.c)
+REF_SRC   := $(wildcard ref/*.c)
+FIXED_SRC := $(wildcard fixed/*.c)
+CLI_SRC   := $(wildcard cli/*.c)
+TEST_SRC  := $(wildcard tests/test_*.c)
+
+ARCH_OBJ  := $(ARCH_SRC:%.c=$(BUILD)/%.o)
+REF_OBJ   := $(REF_SRC:%.c=$(BUILD)/%.o)
+FIXED_OBJ := $(FIXED_SRC:%.c=$(BUILD)/%.o)
+CLI_OBJ   := $(CLI_SRC:%.c=$(BUILD)/%.o)
+TEST_BIN  := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
+
+LIB_REF   := $(BUILD)/libmola_ref.a
+LIB_FIXED := $(BUILD)/libmola_fixed.a
+LIB_ARCH  := $(BUILD)/libmola_arch.a
+LIBS      := $(LIB_REF) $(LIB_FIXED) $(LIB_ARCH)
+LDLIBS    := $(PKG_LIBS) -lm -lpthread
+
+.PHONY: all deps test demo clean vectors
+.DEFAULT_GOAL := all
+
+all: deps $(BUILD)/mola
+
+# Install what is missing (Debian; root or sudo).  A stamp keeps it to one check per build dir.
+deps: $(BUILD)/.deps
+$(BUILD)/.deps:
+	@sh tools/deps.sh build
+	@mkdir -p $(BUILD) && touch $@
+
+$(BUILD)/arch/%.o: arch/%.c arch/*.h | $(BUILD)/.deps
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_FIXED) $(FIXED_NOFP) -c $< -o $@
+$(BUILD)/fixed/%.o: fixed/%.c fixed/*.h arch/*.h | $(BUILD)/.deps
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_FIXED) $(FIXED_NOFP) -Iarch -c $< -o $@
+$(BUILD)/ref/%.o: ref/%.c ref/*.h arch/*.h | $(BUILD)/.deps
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_REF) -Iarch -c $< -o $@
+$(BUILD)/cli/%.o: cli/%.c cli/*.h ref/*.h arch/*.h $(wildcard fixed/*.h) | $(BUILD)/.deps
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_REF) -Iarch -Iref -c $< -o $@
+
+$(LIB_REF): $(REF_OBJ)
+	@rm -f $@
+	ar rcs $@ $^
+$(LIB_FIXED): $(FIXED_OBJ)
+	@rm -f $@
+	ar rcs $@ $^
+$(LIB_ARCH): $(ARCH_OBJ)
+	@rm -f $@
+	ar rcs $@ $^
+
+$(BUILD)/mola: $(CLI_OBJ) $(LIBS)
+	$(CC) $(OPT) $(LDSAN) $(CLI_OBJ) $(LIBS) $(LDLIBS) -o $@
+
+$(BUILD)/tests/%: tests/%.c tests/*.h $(LIBS) | $(BUILD)/.deps
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_REF) -Iarch -Iref -Ifixed -Itests $< $(LIBS) $(LDSAN) $(LDLIBS) -lcmocka -o $@
+
+test: deps $(BUILD)/mola $(TEST_BIN)
+	@sh tests/run.sh $(BUILD)
+
+demo: all
+	@sh tools/demo.sh $(BUILD)
+
+vectors:
+	@sh tools/make_vectors.sh
+
+clean:
+	rm -rf build build-san

@@ -1,0 +1,71 @@
+/* cli.h — the `mola` command line: the command table and a small option parser.
+ *
+ * Each subcommand lives in its own file cli/cmd_<name>.c and exports
+ * `int cmd_<name>(int argc, char **argv)` (argv[0] is the subcommand's name).
+ * A command returns 0 on success, or 2 after recording a one-line error with
+ * mola_error() (ref/util.h); main() prints it as "mola <cmd>: <message>".
+ * Outputs are written atomically (ref/util.h), so an error leaves none.
+ */
+#ifndef MOLA_CLI_H
+#define MOLA_CLI_H
+
+#include <stddef.h>
+
+typedef enum {
+    OPT_STR,   /* const char *: the value */
+    OPT_INT,   /* long: an integer in [lo, hi] */
+    OPT_FLOAT, /* double: a finite number in [lo, hi] */
+    OPT_FLAG,  /* int: set to 1, takes no value */
+    OPT_POS    /* const char *: the next positional argument */
+} opt_kind;
+
+typedef struct {
+    const char *name; /* "--model" (or a label for OPT_POS) */
+    opt_kind kind;
+    void *dst;
+    double lo, hi;    /* OPT_INT / OPT_FLOAT range */
+    int required;
+} cli_opt;
+
+/* Parse argv[1..argc-1] against opts.  Unknown flags, missing values, values
+ * out of range, repeated flags, missing required options and extra
+ * positionals are errors (recorded with mola_error, return -1).
+ * `--quiet` is handled by main and never reaches a command. */
+int cli_parse(int argc, char **argv, const cli_opt *opts, int nopts);
+
+/* The bundled model's path: $MOLA_MODEL, else <dir of the executable>/../models/mola-small.safetensors. */
+const char *cli_default_model(void);
+
+typedef struct {
+    const char *name;
+    int (*run)(int argc, char **argv);
+    const char *summary;
+} cli_command;
+
+#define MOLA_COMMAND(fn) int fn(int argc, char **argv)
+/* issue 2: float reference */
+MOLA_COMMAND(cmd_info);
+MOLA_COMMAND(cmd_encode);
+MOLA_COMMAND(cmd_decode);
+MOLA_COMMAND(cmd_denoise);
+MOLA_COMMAND(cmd_joints);
+MOLA_COMMAND(cmd_generate);
+/* issue 3: data */
+MOLA_COMMAND(cmd_synth);
+MOLA_COMMAND(cmd_import);
+MOLA_COMMAND(cmd_render);
+/* issue 4: training */
+MOLA_COMMAND(cmd_train_vae);
+MOLA_COMMAND(cmd_train_diffusion);
+MOLA_COMMAND(cmd_train_text);
+/* issue 5: evaluation */
+MOLA_COMMAND(cmd_metrics);
+MOLA_COMMAND(cmd_train_evaluator);
+MOLA_COMMAND(cmd_eval);
+/* issue 6: editing */
+MOLA_COMMAND(cmd_edit);
+/* issue 7, 8: fixed point and conformance */
+MOLA_COMMAND(cmd_quantize);
+MOLA_COMMAND(cmd_conform);
+
+#endif

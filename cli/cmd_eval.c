@@ -1,0 +1,11 @@
+/* cmd_eval.c — `mola eval` (not implemented yet: issue 5). */
+#include "../ref/util.h"
+#include "cli.h"
+
+int cmd_eval(int argc, char **argv)
+{
+    (void)argc;
+    (void)argv;
+    mola_error("not implemented yet");
+    return 2;
+}

@@ -1,0 +1,11 @@
+/* cmd_train_diffusion.c — `mola train-diffusion` (not implemented yet: issue 4). */
+#include "../ref/util.h"
+#include "cli.h"
+
+int cmd_train_diffusion(int argc, char **argv)
+{
+    (void)argc;
+    (void)argv;
+    mola_error("not implemented yet");
+    return 2;
+}

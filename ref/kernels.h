@@ -1,0 +1,76 @@
+/* kernels.h — the float kernels of the reference engine, one plain function per op.
+ *
+ * Conventions (llm.c style): output pointer first, then inputs, then sizes.
+ * Layouts are C order and match PyTorch's:
+ *   conv activations  (C, T)   one sequence, channel-major (PyTorch (B, C, T) without B)
+ *   token activations (N, D)   one sequence of N tokens of width D
+ *   conv weights      (Cout, Cin, K); linear weights (Dout, Din) (PyTorch's)
+ * Every kernel has a naive loop version (suffix _naive) kept for teaching and
+ * as the oracle of the fast one; the fast ones use OpenBLAS cblas_sgemm.
+ * Kernels never allocate: the caller passes scratch memory sized by the
+ * matching *_buffer_size() function (in floats).  Kernels cannot fail: sizes
+ * are checked by the model code that calls them.
+ */
+#ifndef MOLA_KERNELS_H
+#define MOLA_KERNELS_H
+
+#include <stddef.h>
+
+/* ---- conv1d ------------------------------------------------------------ */
+/* Output length of a conv1d: (T + 2*pad - dilation*(K-1) - 1) / stride + 1. */
+int conv1d_out_len(int T, int K, int stride, int pad, int dilation);
+/* out (Cout, Tout) = conv1d(inp (Cin, T); weight (Cout, Cin, K), bias (Cout) or NULL),
+ * zero padding `pad` on both sides. */
+void conv1d_naive(float *out, const float *inp, const float *weight, const float *bias, int Cin, int T,
+                  int Cout, int K, int stride, int pad, int dilation);
+/* Same, as im2col + sgemm; scratch holds conv1d_buffer_size(...) floats. */
+size_t conv1d_buffer_size(int Cin, int T, int K, int stride, int pad, int dilation);
+void conv1d(float *out, const float *inp, const float *weight, const float *bias, int Cin, int T, int Cout,
+            int K, int stride, int pad, int dilation, float *scratch);
+
+/* out (C, 2T) = nearest-neighbour upsampling x2 of inp (C, T) along time. */
+void upsample2(float *out, const float *inp, int C, int T);
+
+/* ---- linear ------------------------------------------------------------ */
+/* out (N, Dout) = inp (N, Din) @ weight(Dout, Din)^T + bias (Dout) or NULL. */
+void linear_naive(float *out, const float *inp, const float *weight, const float *bias, int N, int Din,
+                  int Dout);
+void linear(float *out, const float *inp, const float *weight, const float *bias, int N, int Din, int Dout);
+
+/* ---- normalisation and activations ---------------------------------- */
+/* out (N, D) = (x - mean) / sqrt(var + eps) * gamma + beta over the last
+ * axis (biased variance, as torch.nn.functional.layer_norm); beta may be
+ * NULL (the official model's beta is a zero buffer). out may equal inp. */
+void layernorm(float *out, const float *inp, const float *gamma, const float *beta, int N, int D, float eps);
+/* Elementwise, n values, out may equal inp. */
+void relu(float *out, const float *inp, size_t n);
+void leaky_relu(float *out, const float *inp, size_t n, float slope);
+void silu(float *out, const float *inp, size_t n);       /* x * sigmoid(x) */
+void sigmoid(float *out, const float *inp, size_t n);
+/* out (N, H) = a * silu(g) where inp (N, 2H) holds a = inp[:, :H], g = inp[:, H:]. */
+void swiglu(float *out, const float *inp, int N, int H);
+
+/* ---- transformer pieces ------------------------------------------- */
+/* Fourier timestep features: out (2F) = [cos(2 pi t w_i), sin(2 pi t w_i)],
+ * weight (F) (the learned (F, 1) matrix), t the integer timestep as float. */
+void fourier_features(float *out, float t, const float *weight, int F);
+/* Rotary tables for positions 0..N-1: cos/sin (N, R/2) with angle
+ * pos * inv_freq[i], i < R/2 (inv_freq (R/2) from the model file). */
+void rotary_tables(float *cos_t, float *sin_t, const float *inv_freq, int N, int R);
+/* In place on x (N, heads, head_dim) viewed as rows of head_dim: the first R
+ * dims of each head become x*cos + rotate_half(x)*sin with the angle of
+ * dimension i being that of i mod R/2; the other head_dim - R pass. */
+void rotary_apply(float *x, const float *cos_t, const float *sin_t, int N, int heads, int head_dim, int R);
+/* Multi-head self-attention without mask:
+ * qkv (N, 3D) = [q | k | v], each (N, heads, head_dim);
+ * q, k get rotary (R dims per head, tables for positions 0..N-1);
+ * out (N, D) = concat_h softmax(q_h k_h^T / sqrt(head_dim)) v_h.
+ * qkv is modified (rotary applied in place).  scratch holds
+ * attention_buffer_size(N, D, heads) floats. */
+size_t attention_buffer_size(int N, int D, int heads);
+void attention_naive(float *out, float *qkv, const float *cos_t, const float *sin_t, int N, int D, int heads,
+                     int R, float *scratch);
+void attention(float *out, float *qkv, const float *cos_t, const float *sin_t, int N, int D, int heads, int R,
+               float *scratch);
+
+#endif

@@ -1,0 +1,30 @@
+#!/bin/sh
+# run.sh BUILD — run every test program and CLI script; print one summary line.
+# Each cmocka program prints its own report; scripts tests/cli_*.sh print
+# "ok NAME" / "FAIL NAME" lines.  The last line is "N passed, N failed".
+build=${1:-build}
+export MOLA="$build/mola"
+pass=0; fail=0; failed=""
+for t in "$build"/tests/test_*; do
+  [ -x "$t" ] || continue
+  out=$("$t" 2>&1); rc=$?
+  printf '%s\n' "$out"
+  p=$(printf '%s\n' "$out" | sed -n 's/^\[  PASSED  \] \([0-9]*\) test.*/\1/p' | awk '{s+=$1} END {print s+0}')
+  f=$(printf '%s\n' "$out" | sed -n 's/^\[  FAILED  \] \([0-9]*\) test.*/\1/p' | awk '{s+=$1} END {print s+0}')
+  if [ "$rc" -ne 0 ] && [ "$f" -eq 0 ]; then f=1; fi
+  pass=$((pass + p)); fail=$((fail + f))
+  [ "$f" -gt 0 ] && failed="$failed $(basename "$t")"
+done
+for s in tests/cli_*.sh; do
+  [ -f "$s" ] || continue
+  out=$(sh "$s" "$build" 2>&1); rc=$?
+  printf '%s\n' "$out"
+  p=$(printf '%s\n' "$out" | grep -c '^ok ')
+  f=$(printf '%s\n' "$out" | grep -c '^FAIL ')
+  if [ "$rc" -ne 0 ] && [ "$f" -eq 0 ]; then f=1; fi
+  pass=$((pass + p)); fail=$((fail + f))
+  [ "$f" -gt 0 ] && failed="$failed $(basename "$s")"
+done
+[ -n "$failed" ] && echo "failing:$failed"
+echo "$pass passed, $fail failed"
+[ "$fail" -eq 0 ]
