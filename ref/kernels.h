@@ -66,7 +66,9 @@ void rotary_apply(float *x, const float *cos_t, const float *sin_t, int N, int h
  * q, k get rotary (R dims per head, tables for positions 0..N-1);
  * out (N, D) = concat_h softmax(q_h k_h^T / sqrt(head_dim)) v_h.
  * qkv is modified (rotary applied in place).  scratch holds
- * attention_buffer_size(N, D, heads) floats. */
+ * attention_buffer_size(N, D, heads) floats; on return its first
+ * heads*N*N floats are the attention probabilities att (heads, N, N),
+ * which attention_backward (kernels_backward.h) takes with the rotated qkv. */
 size_t attention_buffer_size(int N, int D, int heads);
 void attention_naive(float *out, float *qkv, const float *cos_t, const float *sin_t, int N, int D, int heads,
                      int R, float *scratch);
