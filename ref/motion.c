@@ -152,7 +152,7 @@ void recover_from_ric(float *joints, const float *feats, int T, int J, int n_fea
 
 /* Backward of one frame.  Given the upstream gradient g (J, 3) of frame t,
  * writes d ric and d f_t[3] into drow (the first 4 + 3(J-1) entries; entries
- * 0..2 are left alone), adds d r_t.x/z into *grx/*grz and returns d a_t from
+ * 0..2 are left alone), adds d r_t.x, d r_t.z into grx, grz and returns d a_t from
  * the joints of this frame (the root-increment part is added by the caller). */
 static double ric_frame_backward(double *drow, double *grx, double *grz, const double *g,
                                  const double *feats_row, double a, int J)
@@ -284,4 +284,446 @@ void recover_from_ric_backward(float *dfeats, const float *djoints, const float 
     io.gf = djoints;
     io.df = dfeats;
     ric_backward(&io, T, J, n_feats);
+}
+
+/* ---- quaternions ----------------------------------------------------- */
+
+void quat_mul(double o[4], const double q[4], const double r[4])
+{
+    double w = q[0] * r[0] - q[1] * r[1] - q[2] * r[2] - q[3] * r[3];
+    double x = q[0] * r[1] + q[1] * r[0] + q[2] * r[3] - q[3] * r[2];
+    double y = q[0] * r[2] - q[1] * r[3] + q[2] * r[0] + q[3] * r[1];
+    double z = q[0] * r[3] + q[1] * r[2] - q[2] * r[1] + q[3] * r[0];
+    o[0] = w, o[1] = x, o[2] = y, o[3] = z;
+}
+
+void quat_inv(double o[4], const double q[4])
+{
+    o[0] = q[0], o[1] = -q[1], o[2] = -q[2], o[3] = -q[3];
+}
+
+static void cross3(double o[3], const double a[3], const double b[3])
+{
+    double x = a[1] * b[2] - a[2] * b[1];
+    double y = a[2] * b[0] - a[0] * b[2];
+    double z = a[0] * b[1] - a[1] * b[0];
+    o[0] = x, o[1] = y, o[2] = z;
+}
+
+void quat_rot(double o[3], const double q[4], const double v[3])
+{
+    double uv[3], uuv[3];
+    cross3(uv, q + 1, v);
+    cross3(uuv, q + 1, uv);
+    for (int i = 0; i < 3; i++) o[i] = v[i] + 2.0 * (q[0] * uv[i] + uuv[i]);
+}
+
+void quat_between(double o[4], const double v0[3], const double v1[3])
+{
+    double c[3];
+    cross3(c, v0, v1);
+    double n0 = v0[0] * v0[0] + v0[1] * v0[1] + v0[2] * v0[2];
+    double n1 = v1[0] * v1[0] + v1[1] * v1[1] + v1[2] * v1[2];
+    double w = sqrt(n0 * n1) + v0[0] * v1[0] + v0[1] * v1[1] + v0[2] * v1[2];
+    double n = sqrt(w * w + c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
+    if (!(n > 1e-12 * (n0 * n1 > 0 ? sqrt(n0 * n1) : 1.0))) {
+        /* opposite (or zero) vectors: HumanML3D's qbetween gives 0/0 here;
+         * take the half turn about an axis perpendicular to v0 instead
+         * (about y when v0 is horizontal, the case of the facing direction). */
+        double ax[3] = {0, 1, 0};
+        if (fabs(v0[1]) > 0.9 * sqrt(n0)) ax[0] = 1, ax[1] = 0;
+        double p[3];
+        cross3(p, v0, ax);
+        double np = sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
+        if (np == 0) { o[0] = 1, o[1] = o[2] = o[3] = 0; return; }
+        double a2[3];
+        cross3(a2, p, v0); /* perpendicular to v0, in the plane of v0 and ax */
+        double na = sqrt(a2[0] * a2[0] + a2[1] * a2[1] + a2[2] * a2[2]);
+        o[0] = 0, o[1] = a2[0] / na, o[2] = a2[1] / na, o[3] = a2[2] / na;
+        return;
+    }
+    o[0] = w / n, o[1] = c[0] / n, o[2] = c[1] / n, o[3] = c[2] / n;
+}
+
+void quat_to_matrix(double m[9], const double q[4])
+{
+    double r = q[0], i = q[1], j = q[2], k = q[3];
+    double two_s = 2.0 / (r * r + i * i + j * j + k * k);
+    m[0] = 1 - two_s * (j * j + k * k);
+    m[1] = two_s * (i * j - k * r);
+    m[2] = two_s * (i * k + j * r);
+    m[3] = two_s * (i * j + k * r);
+    m[4] = 1 - two_s * (i * i + k * k);
+    m[5] = two_s * (j * k - i * r);
+    m[6] = two_s * (i * k - j * r);
+    m[7] = two_s * (j * k + i * r);
+    m[8] = 1 - two_s * (i * i + j * j);
+}
+
+void quat_to_cont6d(double o[6], const double q[4])
+{
+    double m[9];
+    quat_to_matrix(m, q);
+    o[0] = m[0], o[1] = m[3], o[2] = m[6]; /* column 0 */
+    o[3] = m[1], o[4] = m[4], o[5] = m[7]; /* column 1 */
+}
+
+/* ---- skeletons ------------------------------------------------------- */
+
+static motion_skeleton skel_t2m, skel_kit;
+static int skel_ready = 0;
+
+static void skel_fill(motion_skeleton *s, int J, int nc, const int *lens, const int chains[][7],
+                      const int raw[][3], const int face[4], const int fl[2], const int fr[2],
+                      const int leg[2], double thre)
+{
+    memset(s, 0, sizeof *s);
+    s->n_joints = J;
+    s->n_chains = nc;
+    for (int c = 0; c < nc; c++) {
+        s->chain_len[c] = lens[c];
+        for (int i = 0; i < lens[c]; i++) s->chain[c][i] = chains[c][i];
+    }
+    for (int j = 0; j < J; j++) {
+        for (int k = 0; k < 3; k++) s->raw_offset[j][k] = raw[j][k];
+        s->parent[j] = -1;
+    }
+    for (int c = 0; c < nc; c++)
+        for (int i = 1; i < lens[c]; i++) s->parent[s->chain[c][i]] = s->chain[c][i - 1];
+    memcpy(s->face, face, sizeof s->face);
+    memcpy(s->foot_l, fl, sizeof s->foot_l);
+    memcpy(s->foot_r, fr, sizeof s->foot_r);
+    memcpy(s->leg, leg, sizeof s->leg);
+    s->feet_thre = thre;
+}
+
+static void skel_init(void)
+{
+    if (skel_ready) return;
+    /* spec humanml3d.md "Skeleton (22 joints, SMPL order)" */
+    static const int t2m_lens[5] = {5, 5, 6, 5, 5};
+    static const int t2m_chains[5][7] = {
+        {0, 2, 5, 8, 11}, {0, 1, 4, 7, 10}, {0, 3, 6, 9, 12, 15}, {9, 14, 17, 19, 21}, {9, 13, 16, 18, 20}};
+    static const int t2m_raw[22][3] = {
+        {0, 0, 0}, {1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, -1, 0}, {0, 1, 0}, {0, -1, 0},
+        {0, -1, 0}, {0, 1, 0}, {0, 0, 1}, {0, 0, 1}, {0, 1, 0}, {1, 0, 0}, {-1, 0, 0}, {0, 0, 1},
+        {0, -1, 0}, {0, -1, 0}, {0, -1, 0}, {0, -1, 0}, {0, -1, 0}, {0, -1, 0}};
+    static const int t2m_face[4] = {2, 1, 17, 16}, t2m_fl[2] = {7, 10}, t2m_fr[2] = {8, 11};
+    static const int t2m_leg[2] = {5, 8};
+    skel_fill(&skel_t2m, 22, 5, t2m_lens, t2m_chains, t2m_raw, t2m_face, t2m_fl, t2m_fr, t2m_leg,
+              0.002);
+    /* spec humanml3d.md "KIT-ML" (raw offsets: the text-to-motion paramUtil) */
+    static const int kit_lens[5] = {6, 6, 5, 4, 4};
+    static const int kit_chains[5][7] = {
+        {0, 11, 12, 13, 14, 15}, {0, 16, 17, 18, 19, 20}, {0, 1, 2, 3, 4}, {3, 5, 6, 7}, {3, 8, 9, 10}};
+    static const int kit_raw[21][3] = {
+        {0, 0, 0}, {0, 1, 0}, {0, 1, 0}, {0, 1, 0}, {0, 1, 0}, {1, 0, 0}, {0, -1, 0},
+        {0, -1, 0}, {-1, 0, 0}, {0, -1, 0}, {0, -1, 0}, {1, 0, 0}, {0, -1, 0}, {0, -1, 0},
+        {0, 0, 1}, {0, 0, 1}, {-1, 0, 0}, {0, -1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, 1}};
+    static const int kit_face[4] = {11, 16, 5, 8}, kit_fl[2] = {19, 20}, kit_fr[2] = {14, 15};
+    static const int kit_leg[2] = {17, 18};
+    skel_fill(&skel_kit, 21, 5, kit_lens, kit_chains, kit_raw, kit_face, kit_fl, kit_fr, kit_leg,
+              0.05);
+    skel_ready = 1;
+}
+
+const motion_skeleton *motion_skeleton_for(int n_joints)
+{
+    skel_init();
+    if (n_joints == 22) return &skel_t2m;
+    if (n_joints == 21) return &skel_kit;
+    return NULL;
+}
+
+void motion_skeleton_offsets(float *offsets, const float *pose, int n_joints)
+{
+    // offsets (J, 3), pose (J, 3)
+    const motion_skeleton *sk = motion_skeleton_for(n_joints);
+    for (int k = 0; k < 3; k++) offsets[k] = 0.0f;
+    for (int j = 1; j < n_joints; j++) {
+        int p = sk->parent[j];
+        double d = 0;
+        for (int k = 0; k < 3; k++) {
+            double e = (double)pose[3 * j + k] - pose[3 * p + k];
+            d += e * e;
+        }
+        d = sqrt(d);
+        for (int k = 0; k < 3; k++) offsets[3 * j + k] = (float)(sk->raw_offset[j][k] * d);
+    }
+}
+
+/* ---- inverse kinematics (HumanML3D Skeleton.inverse_kinematics_np) ---- */
+
+static void normalize3(double v[3])
+{
+    double n = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    v[0] /= n, v[1] /= n, v[2] /= n;
+}
+
+/* The facing direction of one pose P (J, 3), before normalisation:
+ * cross(y, across / |across|).  Note the order: HumanML3D's IK unpacks the
+ * face joints [r_hip, l_hip, r_sdr, l_sdr] as (l_hip, r_hip, sdr_r, sdr_l),
+ * so it forms across = (P[face1] - P[face0]) + (P[face2] - P[face3]), while
+ * process_file's initial facing uses (P[face0] - P[face1]) + (P[face2] -
+ * P[face3]).  Both are reproduced as published (ik_order selects). */
+static void facing_dir(double fwd[3], const double *P, const int face[4], int ik_order)
+{
+    double across[3];
+    for (int k = 0; k < 3; k++) {
+        double hips = ik_order ? P[3 * face[1] + k] - P[3 * face[0] + k]
+                               : P[3 * face[0] + k] - P[3 * face[1] + k];
+        across[k] = hips + P[3 * face[2] + k] - P[3 * face[3] + k];
+    }
+    normalize3(across);
+    static const double up[3] = {0, 1, 0};
+    cross3(fwd, up, across);
+}
+
+/* scipy.ndimage.gaussian_filter1d(x, sigma, axis=0, mode='nearest') of a
+ * (T, 3) array, truncate 4: radius int(4 sigma + 0.5). */
+static void gaussian_smooth3(double *out, const double *x, int T, double sigma)
+{
+    int radius = (int)(4.0 * sigma + 0.5);
+    double w[2 * 128 + 1], sum = 0;
+    if (radius > 128) radius = 128;
+    for (int i = -radius; i <= radius; i++) sum += w[i + radius] = exp(-0.5 * i * i / (sigma * sigma));
+    for (int i = 0; i <= 2 * radius; i++) w[i] /= sum;
+    for (int t = 0; t < T; t++)
+        for (int k = 0; k < 3; k++) {
+            double acc = 0;
+            for (int i = -radius; i <= radius; i++) {
+                int s = t + i;
+                s = s < 0 ? 0 : s >= T ? T - 1 : s;
+                acc += w[i + radius] * x[3 * s + k];
+            }
+            out[3 * t + k] = acc;
+        }
+}
+
+/* quat (T, J, 4) local rotations of P (T, J, 3); root_quat (T, 4) rotates the
+ * (optionally smoothed) facing direction onto +z.  Each chain restarts from
+ * the root rotation, as in HumanML3D.  Returns -1 on out of memory. */
+static int inverse_kinematics(double *quat, const double *P, int T, const motion_skeleton *sk,
+                              int smooth_forward)
+{
+    int J = sk->n_joints;
+    double *fwd = malloc(sizeof(double) * 3 * (size_t)T * 2);
+    if (!fwd) {
+        mola_error("inverse kinematics: out of memory");
+        return -1;
+    }
+    double *sm = fwd + 3 * (size_t)T;
+    for (int t = 0; t < T; t++) facing_dir(fwd + 3 * t, P + (size_t)t * J * 3, sk->face, 1);
+    if (smooth_forward) {
+        gaussian_smooth3(sm, fwd, T, 20.0);
+        memcpy(fwd, sm, sizeof(double) * 3 * T);
+    }
+    static const double zplus[3] = {0, 0, 1};
+    for (int t = 0; t < T; t++) {
+        double *q = quat + (size_t)t * J * 4;
+        const double *p = P + (size_t)t * J * 3;
+        double f[3] = {fwd[3 * t], fwd[3 * t + 1], fwd[3 * t + 2]};
+        normalize3(f);
+        double root[4];
+        quat_between(root, f, zplus);
+        memcpy(q, root, sizeof root);
+        for (int c = 0; c < sk->n_chains; c++) {
+            double R[4];
+            memcpy(R, root, sizeof R);
+            for (int i = 0; i + 1 < sk->chain_len[c]; i++) {
+                int a = sk->chain[c][i], b = sk->chain[c][i + 1];
+                double v[3] = {p[3 * b] - p[3 * a], p[3 * b + 1] - p[3 * a + 1], p[3 * b + 2] - p[3 * a + 2]};
+                normalize3(v);
+                double ruv[4], Ri[4], loc[4];
+                quat_between(ruv, sk->raw_offset[b], v);
+                quat_inv(Ri, R);
+                quat_mul(loc, Ri, ruv);
+                memcpy(q + 4 * b, loc, sizeof loc);
+                quat_mul(R, R, loc);
+            }
+        }
+    }
+    free(fwd);
+    return 0;
+}
+
+/* ---- joints -> features ---------------------------------------------- */
+
+int features_from_joints(float *feats, float *processed, const float *joints, int T, int J)
+{
+    // feats (T-1, n_feats), processed (T, J, 3) or NULL, joints (T, J, 3)
+    const motion_skeleton *sk = motion_skeleton_for(J);
+    motion_layout L;
+    if (!sk) {
+        mola_error("features_from_joints: %d joints (need 22 for T2M or 21 for KIT)", J);
+        return -1;
+    }
+    motion_layout_of(&L, J);
+    if (T < 2) {
+        mola_error("features_from_joints: %d frames (need at least 2)", T);
+        return -1;
+    }
+    size_t n = (size_t)T * J;
+    for (size_t i = 0; i < n * 3; i++)
+        if (!isfinite(joints[i])) {
+            mola_error("features_from_joints: NaN or Inf in the joints (frame %zu)", i / (3 * J));
+            return -1;
+        }
+    double *P = calloc(n * 3, sizeof(double));     /* (T, J, 3) global positions */
+    double *quat = malloc(sizeof(double) * n * 4); /* (T, J, 4) */
+    if (!P || !quat) {
+        free(P), free(quat);
+        mola_error("features_from_joints: out of memory (%d frames)", T);
+        return -1;
+    }
+    for (size_t i = 0; i < n * 3; i++) P[i] = joints[i];
+
+    /* floor: the lowest y over the clip goes to 0 */
+    double floor_y = P[1];
+    for (size_t i = 0; i < n; i++) floor_y = P[3 * i + 1] < floor_y ? P[3 * i + 1] : floor_y;
+    /* origin: the first root x, z */
+    double ox = P[0], oz = P[2];
+    for (size_t i = 0; i < n; i++) P[3 * i] -= ox, P[3 * i + 1] -= floor_y, P[3 * i + 2] -= oz;
+    /* face +z: rotate the whole clip by the rotation taking frame 0's facing onto +z */
+    double f0[3], q0[4];
+    static const double zplus[3] = {0, 0, 1};
+    facing_dir(f0, P, sk->face, 0);
+    normalize3(f0);
+    quat_between(q0, f0, zplus);
+    for (size_t i = 0; i < n; i++) quat_rot(P + 3 * i, q0, P + 3 * i);
+    if (processed)
+        for (size_t i = 0; i < n * 3; i++) processed[i] = (float)P[i];
+
+    if (inverse_kinematics(quat, P, T, sk, 1)) {
+        free(P), free(quat);
+        return -1;
+    }
+    int bad = -1;
+    for (int t = 0; t + 1 < T; t++) {
+        float *f = feats + (size_t)t * L.n_feats;
+        const double *p = P + (size_t)t * J * 3, *pn = p + J * 3;
+        const double *r = quat + (size_t)t * J * 4, *rn = r + J * 4; /* root rotations r_t, r_{t+1} */
+        /* root yaw velocity: arcsin of the y part of r_{t+1} r_t^-1 */
+        double ri[4], rv[4];
+        quat_inv(ri, r);
+        quat_mul(rv, rn, ri);
+        double sy = rv[2] > 1 ? 1 : rv[2] < -1 ? -1 : rv[2];
+        f[0] = (float)asin(sy);
+        /* root velocity in the facing frame of t+1 */
+        double d[3] = {pn[0] - p[0], pn[1] - p[1], pn[2] - p[2]}, v[3];
+        quat_rot(v, rn, d);
+        f[1] = (float)v[0];
+        f[2] = (float)v[2];
+        f[3] = (float)p[1];
+        /* ric: joints relative to the root's x, z, rotated by r_t */
+        for (int j = 1; j < J; j++) {
+            double rel[3] = {p[3 * j] - p[0], p[3 * j + 1], p[3 * j + 2] - p[2]}, o[3];
+            quat_rot(o, r, rel);
+            for (int k = 0; k < 3; k++) f[L.ric + 3 * (j - 1) + k] = (float)o[k];
+        }
+        /* rot6d of the local rotations */
+        for (int j = 1; j < J; j++) {
+            double c6[6];
+            quat_to_cont6d(c6, quat + ((size_t)t * J + j) * 4);
+            for (int k = 0; k < 6; k++) f[L.rot + 6 * (j - 1) + k] = (float)c6[k];
+        }
+        /* local velocities: rotated by r_t */
+        for (int j = 0; j < J; j++) {
+            double dj[3] = {pn[3 * j] - p[3 * j], pn[3 * j + 1] - p[3 * j + 1], pn[3 * j + 2] - p[3 * j + 2]}, o[3];
+            quat_rot(o, r, dj);
+            for (int k = 0; k < 3; k++) f[L.vel + 3 * j + k] = (float)o[k];
+        }
+        /* foot contacts: squared displacement below the threshold */
+        const int *feet[2] = {sk->foot_l, sk->foot_r};
+        for (int s = 0; s < 2; s++)
+            for (int i = 0; i < 2; i++) {
+                int j = feet[s][i];
+                double d2 = 0;
+                for (int k = 0; k < 3; k++) {
+                    double e = pn[3 * j + k] - p[3 * j + k];
+                    d2 += e * e;
+                }
+                f[L.feet + 2 * s + i] = d2 < sk->feet_thre ? 1.0f : 0.0f;
+            }
+        for (int i = 0; i < L.n_feats && bad < 0; i++)
+            if (!isfinite(f[i])) bad = t;
+    }
+    free(P), free(quat);
+    if (bad >= 0) {
+        mola_error("features_from_joints: degenerate pose at frame %d (a zero-length bone or "
+                   "an undefined facing direction)", bad);
+        return -1;
+    }
+    return 0;
+}
+
+/* ---- retarget (HumanML3D uniform_skeleton) ---------------------------- */
+
+int motion_retarget(float *joints, const float *tgt_offsets, int T, int J)
+{
+    // joints (T, J, 3) in place, tgt_offsets (J, 3)
+    const motion_skeleton *sk = motion_skeleton_for(J);
+    if (!sk) {
+        mola_error("motion_retarget: %d joints (need 22 or 21)", J);
+        return -1;
+    }
+    if (T < 1) {
+        mola_error("motion_retarget: no frames");
+        return -1;
+    }
+    float src[3 * MOTION_MAX_JOINTS];
+    motion_skeleton_offsets(src, joints, J);
+    /* scale: ratio of the two shin lengths (max |component| of axis-aligned offsets) */
+    double sl = 0, tl = 0;
+    for (int i = 0; i < 2; i++) {
+        double ms = 0, mt = 0;
+        for (int k = 0; k < 3; k++) {
+            ms = fmax(ms, fabs(src[3 * sk->leg[i] + k]));
+            mt = fmax(mt, fabs(tgt_offsets[3 * sk->leg[i] + k]));
+        }
+        sl += ms, tl += mt;
+    }
+    if (!(sl > 0) || !(tl > 0)) {
+        mola_error("motion_retarget: zero leg length");
+        return -1;
+    }
+    double scale = tl / sl;
+    size_t n = (size_t)T * J;
+    double *P = malloc(sizeof(double) * n * 3), *quat = malloc(sizeof(double) * n * 4);
+    if (!P || !quat) {
+        free(P), free(quat);
+        mola_error("motion_retarget: out of memory");
+        return -1;
+    }
+    for (size_t i = 0; i < n * 3; i++) P[i] = joints[i];
+    if (inverse_kinematics(quat, P, T, sk, 0)) {
+        free(P), free(quat);
+        return -1;
+    }
+    /* forward kinematics with the target bones; each chain starts from the root rotation */
+    for (int t = 0; t < T; t++) {
+        double *p = P + (size_t)t * J * 3;
+        const double *q = quat + (size_t)t * J * 4;
+        double out[3 * MOTION_MAX_JOINTS];
+        for (int k = 0; k < 3; k++) out[k] = p[k] * scale;
+        for (int c = 0; c < sk->n_chains; c++) {
+            double R[4];
+            memcpy(R, q, sizeof R);
+            for (int i = 1; i < sk->chain_len[c]; i++) {
+                int b = sk->chain[c][i], a = sk->chain[c][i - 1];
+                quat_mul(R, R, q + 4 * b);
+                double off[3] = {tgt_offsets[3 * b], tgt_offsets[3 * b + 1], tgt_offsets[3 * b + 2]}, o[3];
+                quat_rot(o, R, off);
+                for (int k = 0; k < 3; k++) out[3 * b + k] = o[k] + out[3 * a + k];
+            }
+        }
+        for (int i = 0; i < 3 * J; i++) joints[(size_t)t * J * 3 + i] = (float)out[i];
+    }
+    free(P), free(quat);
+    for (size_t i = 0; i < n * 3; i++)
+        if (!isfinite(joints[i])) {
+            mola_error("motion_retarget: degenerate pose (zero-length bone) in the source");
+            return -1;
+        }
+    return 0;
 }

@@ -125,6 +125,207 @@ static void denormalize_takes_first_columns(void **state)
     assert_int_equal(motion_layout_of(&l, 99), -1);
 }
 
+
+/* max |a - b| over n values */
+static double max_abs_diff(const float *a, const float *b, size_t n)
+{
+    double m = 0;
+    for (size_t i = 0; i < n; i++) {
+        double d = fabs((double)a[i] - b[i]);
+        if (!(d <= m)) m = d;
+    }
+    return m;
+}
+
+/* recover_from_ric and its VJP against PyTorch autograd (tools/make_motion_vectors.py). */
+static void ric_matches_torch(const char *tag, int J)
+{
+    char p[256];
+    tensor tf, tj, tg, tgf;
+    snprintf(p, sizeof p, "ref/motion/%s_ric_feats.npy", tag);
+    float *f = tu_load(p, &tf);
+    snprintf(p, sizeof p, "ref/motion/%s_ric_joints.npy", tag);
+    float *jref = tu_load(p, &tj);
+    snprintf(p, sizeof p, "ref/motion/%s_ric_gjoints.npy", tag);
+    float *g = tu_load(p, &tg);
+    snprintf(p, sizeof p, "ref/motion/%s_ric_gfeats.npy", tag);
+    float *gfref = tu_load(p, &tgf);
+    int T = (int)tf.shape[0], nf = (int)tf.shape[1];
+    assert_int_equal(nf, motion_n_feats(J));
+    assert_int_equal(tj.shape[1], J);
+    float *jo = malloc(sizeof(float) * T * J * 3), *gf = malloc(sizeof(float) * T * nf);
+    recover_from_ric(jo, f, T, J, nf);
+    double e1 = tu_rel_err(jo, jref, (size_t)T * J * 3);
+    recover_from_ric_backward(gf, g, f, T, J, nf);
+    double e2 = tu_rel_err(gf, gfref, (size_t)T * nf);
+    printf("%s recover_from_ric rel err %.2e, backward rel err %.2e\n", tag, e1, e2);
+    assert_true(e1 <= 1e-5);
+    assert_true(e2 <= 1e-4);
+    free(jo), free(gf);
+    tensor_free(&tf), tensor_free(&tj), tensor_free(&tg), tensor_free(&tgf);
+}
+static void ric_torch_t2m(void **state) { ric_matches_torch("t2m", 22); }
+static void ric_torch_kit(void **state) { ric_matches_torch("kit", 21); }
+
+/* joints -> features against the numpy implementation of process_file, and
+ * features -> joints against its recover_from_ric. */
+static void features_match_oracle(const char *tag, int J)
+{
+    char p[256];
+    tensor tj, tf, tp, tr;
+    snprintf(p, sizeof p, "ref/motion/%s_joints.npy", tag);
+    float *joints = tu_load(p, &tj);
+    snprintf(p, sizeof p, "ref/motion/%s_feats.npy", tag);
+    float *fref = tu_load(p, &tf);
+    snprintf(p, sizeof p, "ref/motion/%s_processed.npy", tag);
+    float *pref = tu_load(p, &tp);
+    snprintf(p, sizeof p, "ref/motion/%s_recovered.npy", tag);
+    float *rref = tu_load(p, &tr);
+    int T = (int)tj.shape[0], nf = motion_n_feats(J);
+    assert_int_equal(tf.shape[1], nf);
+    float *f = malloc(sizeof(float) * T * nf), *pr = malloc(sizeof(float) * T * J * 3);
+    float *rec = malloc(sizeof(float) * T * J * 3);
+    assert_int_equal(features_from_joints(f, pr, joints, T, J), 0);
+    motion_layout L;
+    motion_layout_of(&L, J);
+    double e_all = max_abs_diff(f, fref, (size_t)(T - 1) * nf), e_rot = 0, e_feet = 0;
+    for (int t = 0; t < T - 1; t++) {
+        double e = max_abs_diff(f + t * nf + L.rot, fref + t * nf + L.rot, 6 * (J - 1));
+        if (e > e_rot) e_rot = e;
+        e = max_abs_diff(f + t * nf + L.feet, fref + t * nf + L.feet, 4);
+        if (e > e_feet) e_feet = e;
+    }
+    double e_proc = max_abs_diff(pr, pref, (size_t)T * J * 3);
+    recover_from_ric(rec, fref, T - 1, J, nf);
+    double e_rec = max_abs_diff(rec, rref, (size_t)(T - 1) * J * 3);
+    printf("%s features max abs err %.2e (rot6d %.2e, contacts %.0f), processed %.2e m, "
+           "recovered %.2e m\n", tag, e_all, e_rot, e_feet, e_proc, e_rec);
+    assert_true(e_all <= 2e-5);
+    assert_true(e_feet == 0);
+    assert_true(e_proc <= 1e-5);
+    assert_true(e_rec <= 1e-5);
+    free(f), free(pr), free(rec);
+    tensor_free(&tj), tensor_free(&tf), tensor_free(&tp), tensor_free(&tr);
+}
+static void features_oracle_t2m(void **state) { features_match_oracle("t2m", 22); }
+static void features_oracle_kit(void **state) { features_match_oracle("kit", 21); }
+
+/* Largest distance between b and a turned by one yaw about the y axis through
+ * the origin, the yaw fitted (least squares over all x, z) — recover_from_ric
+ * starts at yaw 0 where the IK's smoothed root rotation of frame 0 need not
+ * be the identity, so the recovered clip is the processed one turned rigidly. */
+static double err_up_to_yaw(const float *a, const float *b, int n_points, double *yaw)
+{
+    double sc = 0, ss = 0;
+    for (int i = 0; i < n_points; i++) {
+        double ax = a[3 * i], az = a[3 * i + 2], bx = b[3 * i], bz = b[3 * i + 2];
+        sc += ax * bx + az * bz;
+        ss += az * bx - ax * bz;
+    }
+    double th = atan2(ss, sc), c = cos(th), s = sin(th), m = 0;
+    for (int i = 0; i < n_points; i++) {
+        double x = c * a[3 * i] + s * a[3 * i + 2], z = -s * a[3 * i] + c * a[3 * i + 2];
+        double d = fmax(fabs(x - b[3 * i]), fmax(fabs(a[3 * i + 1] - b[3 * i + 1]), fabs(z - b[3 * i + 2])));
+        if (!(d <= m)) m = d;
+    }
+    *yaw = th;
+    return m;
+}
+
+/* Round trips: joints -> features -> joints gives the processed positions
+ * (up to the frame-0 yaw), and features -> joints -> features -> joints
+ * reproduces the joints (up to a yaw) to 1e-4 m. */
+static void round_trip(const char *tag, int J)
+{
+    char p[256];
+    tensor tj;
+    snprintf(p, sizeof p, "ref/motion/%s_joints.npy", tag);
+    float *joints = tu_load(p, &tj);
+    int T = (int)tj.shape[0], nf = motion_n_feats(J);
+    float *f = malloc(sizeof(float) * T * nf), *pr = malloc(sizeof(float) * T * J * 3);
+    float *j1 = malloc(sizeof(float) * T * J * 3), *f2 = malloc(sizeof(float) * T * nf);
+    float *j2 = malloc(sizeof(float) * T * J * 3);
+    assert_int_equal(features_from_joints(f, pr, joints, T, J), 0);
+    recover_from_ric(j1, f, T - 1, J, nf);
+    double yaw1, yaw2;
+    double e1 = err_up_to_yaw(pr, j1, (T - 1) * J, &yaw1);
+    assert_int_equal(features_from_joints(f2, NULL, j1, T - 1, J), 0);
+    recover_from_ric(j2, f2, T - 2, J, nf);
+    double e2 = err_up_to_yaw(j1, j2, (T - 2) * J, &yaw2);
+    printf("%s round trip joints->feats->joints %.2e m (frame-0 yaw %.2f deg), "
+           "feats->joints->feats->joints %.2e m\n", tag, e1, yaw1 * 180 / M_PI, e2);
+    assert_true(e1 <= 1e-4);
+    assert_true(e2 <= 1e-4);
+    /* the yaw is a real rotation, not a failure of the fit */
+    assert_true(fabs(yaw1) > 0.01);
+    free(f), free(pr), free(j1), free(f2), free(j2);
+    tensor_free(&tj);
+}
+static void round_trip_t2m(void **state) { round_trip("t2m", 22); }
+static void round_trip_kit(void **state) { round_trip("kit", 21); }
+
+static void retarget_matches_oracle(void **state)
+{
+    tensor ti, to, tt;
+    float *in = tu_load("ref/motion/t2m_retarget_in.npy", &ti);
+    float *off = tu_load("ref/motion/t2m_retarget_offsets.npy", &to);
+    float *ref = tu_load("ref/motion/t2m_retarget_out.npy", &tt);
+    int T = (int)ti.shape[0];
+    assert_int_equal(motion_retarget(in, off, T, 22), 0);
+    double e = max_abs_diff(in, ref, (size_t)T * 66);
+    printf("retarget max abs err %.2e m\n", e);
+    assert_true(e <= 1e-5);
+    /* bone lengths are now the target's */
+    for (int t = 0; t < T; t++) {
+        float o[66];
+        motion_skeleton_offsets(o, in + t * 66, 22);
+        assert_close(o, off, 66, 1e-5);
+    }
+    tensor_free(&ti), tensor_free(&to), tensor_free(&tt);
+}
+
+/* Bad input gives -1 and a message, never a crash or NaN output. */
+static void features_bad_input(void **state)
+{
+    int T = 4, J = 22;
+    float joints[4 * 66], f[3 * 263];
+    for (int i = 0; i < T * 66; i++) joints[i] = 0.0f; /* every joint at one point */
+    assert_int_equal(features_from_joints(f, NULL, joints, T, J), -1);
+    assert_non_null(strstr(mola_last_error(), "degenerate"));
+    assert_int_equal(features_from_joints(f, NULL, joints, 1, J), -1);
+    assert_int_equal(features_from_joints(f, NULL, joints, T, 23), -1);
+    tensor tj;
+    float *good = tu_load("ref/motion/t2m_joints.npy", &tj);
+    memcpy(joints, good, sizeof joints);
+    assert_int_equal(features_from_joints(f, NULL, joints, T, J), 0);
+    joints[70] = NAN;
+    assert_int_equal(features_from_joints(f, NULL, joints, T, J), -1);
+    assert_non_null(strstr(mola_last_error(), "NaN"));
+    tensor_free(&tj);
+}
+
+static void quaternion_helpers(void **state)
+{
+    double a[3] = {0.3, -0.2, 0.9}, b[3] = {-0.5, 0.1, 0.2}, q[4], r[3];
+    quat_between(q, a, b);
+    quat_rot(r, q, a);
+    double na = sqrt(0.09 + 0.04 + 0.81), nb = sqrt(0.25 + 0.01 + 0.04);
+    for (int k = 0; k < 3; k++) assert_float_equal(r[k] / na, b[k] / nb, 1e-12);
+    /* opposite vectors: a half turn, still a rotation taking a to b */
+    double c[3] = {0, 0, 1}, d[3] = {0, 0, -1};
+    quat_between(q, c, d);
+    quat_rot(r, q, c);
+    for (int k = 0; k < 3; k++) assert_float_equal(r[k], d[k], 1e-12);
+    /* matrix of q agrees with quat_rot */
+    double q2[4] = {0.8, 0.1, -0.5, 0.3}, m[9], n = 0;
+    for (int k = 0; k < 4; k++) n += q2[k] * q2[k];
+    for (int k = 0; k < 4; k++) q2[k] /= sqrt(n);
+    quat_to_matrix(m, q2);
+    quat_rot(r, q2, a);
+    for (int i = 0; i < 3; i++)
+        assert_float_equal(m[3 * i] * a[0] + m[3 * i + 1] * a[1] + m[3 * i + 2] * a[2], r[i], 1e-12);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -132,6 +333,15 @@ int main(void)
         cmocka_unit_test(ric_backward_fd_kit),
         cmocka_unit_test(ric_invariants),
         cmocka_unit_test(denormalize_takes_first_columns),
+        cmocka_unit_test(ric_torch_t2m),
+        cmocka_unit_test(ric_torch_kit),
+        cmocka_unit_test(features_oracle_t2m),
+        cmocka_unit_test(features_oracle_kit),
+        cmocka_unit_test(round_trip_t2m),
+        cmocka_unit_test(round_trip_kit),
+        cmocka_unit_test(retarget_matches_oracle),
+        cmocka_unit_test(features_bad_input),
+        cmocka_unit_test(quaternion_helpers),
     };
     return cmocka_run_group_tests_name("motion", tests, NULL, NULL);
 }
