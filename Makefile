@@ -97,5 +97,11 @@ demo: all
 vectors:
 	@sh tools/make_vectors.sh
 
+# libFuzzer targets tests/fuzz/fuzz_*.c (clang), each for FUZZ_SECONDS (tools/fuzz.sh).
+FUZZ_SECONDS ?= 60
+.PHONY: fuzz
+fuzz:
+	@sh tools/fuzz.sh $(FUZZ_SECONDS)
+
 clean:
 	rm -rf build build-san
