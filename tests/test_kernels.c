@@ -411,6 +411,67 @@ static void test_attention_stable(void **state)
     }
 }
 
+/* ---- official sizes (no oracle: the sgemm kernels against the naive loops) ---- */
+
+static uint64_t rng = 0x2545F4914F6CDD1Dull;
+static void fill_uniform(float *x, size_t n, float scale)
+{
+    for (size_t i = 0; i < n; i++) {
+        rng ^= rng >> 12, rng ^= rng << 25, rng ^= rng >> 27;
+        x[i] = scale * ((float)((rng * 0x2545F4914F6CDD1Dull) >> 40) / 16777216.0f * 2.0f - 1.0f);
+    }
+}
+
+static void test_official_sizes(void **state)
+{
+    (void)state;
+    /* conv1d 512 -> 512 at the VAE's shapes: k3 p1, k3 dilation 9, k4 stride 2 */
+    const int convs[][5] = {{3, 1, 1, 1, 64}, {3, 1, 9, 9, 64}, {4, 2, 1, 1, 64}};
+    enum { C = 512 };
+    for (int k = 0; k < 3; k++) {
+        int K = convs[k][0], s = convs[k][1], p = convs[k][2], d = convs[k][3], T = convs[k][4];
+        int Tout = conv1d_out_len(T, K, s, p, d);
+        float *x = fmalloc((size_t)C * T), *w = fmalloc((size_t)C * C * K), *b = fmalloc(C);
+        float *a = fsentinel((size_t)C * Tout), *f = fsentinel((size_t)C * Tout);
+        float *scratch = fsentinel(conv1d_buffer_size(C, T, K, s, p, d));
+        fill_uniform(x, (size_t)C * T, 1.0f), fill_uniform(w, (size_t)C * C * K, 0.05f), fill_uniform(b, C, 0.1f);
+        conv1d_naive(a, x, w, b, C, T, C, K, s, p, d);
+        conv1d(f, x, w, b, C, T, C, K, s, p, d, scratch);
+        check("conv1d 512", "fast vs naive", f, a, (size_t)C * Tout, TOL);
+        free(x), free(w), free(b), free(a), free(f), free(scratch);
+    }
+    /* the denoiser's to_qkv (512 -> 1536) and FF output (2048 -> 512) on 51 tokens */
+    const int lins[][2] = {{512, 1536}, {2048, 512}};
+    for (int k = 0; k < 2; k++) {
+        int N = 51, Din = lins[k][0], Dout = lins[k][1];
+        float *x = fmalloc((size_t)N * Din), *w = fmalloc((size_t)Dout * Din), *b = fmalloc(Dout);
+        float *a = fsentinel((size_t)N * Dout), *f = fsentinel((size_t)N * Dout);
+        fill_uniform(x, (size_t)N * Din, 1.0f), fill_uniform(w, (size_t)Dout * Din, 0.05f), fill_uniform(b, Dout, 0.1f);
+        linear_naive(a, x, w, b, N, Din, Dout);
+        linear(f, x, w, b, N, Din, Dout);
+        check("linear official", "fast vs naive", f, a, (size_t)N * Dout, TOL);
+        free(x), free(w), free(b), free(a), free(f);
+    }
+    /* attention: 51 tokens, width 512, 4 heads of 128, 64 rotary dims */
+    {
+        int N = 51, D = 512, heads = 4, R = 64;
+        size_t nq = (size_t)N * 3 * D;
+        float inv[32], *ct = fmalloc((size_t)N * 32), *st = fmalloc((size_t)N * 32);
+        for (int i = 0; i < 32; i++) inv[i] = (float)pow(10000.0, -2.0 * i / 64);
+        rotary_tables(ct, st, inv, N, R);
+        float *q1 = fmalloc(nq), *q2 = fmalloc(nq), *a = fsentinel((size_t)N * D), *f = fsentinel((size_t)N * D);
+        float *s1 = fsentinel(attention_buffer_size(N, D, heads)), *s2 = fsentinel(attention_buffer_size(N, D, heads));
+        fill_uniform(q1, nq, 0.5f);
+        memcpy(q2, q1, nq * sizeof(float));
+        attention_naive(a, q1, ct, st, N, D, heads, R, s1);
+        attention(f, q2, ct, st, N, D, heads, R, s2);
+        check("attention official", "fast vs naive", f, a, (size_t)N * D, TOL);
+        check("attention official", "att fast vs naive", s2, s1, (size_t)heads * N * N, TOL);
+        free(ct), free(st), free(q1), free(q2), free(a), free(f), free(s1), free(s2);
+    }
+    report("official sizes");
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -420,7 +481,7 @@ int main(void)
         cmocka_unit_test(test_layernorm_moments), cmocka_unit_test(test_activations),
         cmocka_unit_test(test_swiglu),         cmocka_unit_test(test_fourier),
         cmocka_unit_test(test_rotary),         cmocka_unit_test(test_attention),
-        cmocka_unit_test(test_attention_stable),
+        cmocka_unit_test(test_attention_stable), cmocka_unit_test(test_official_sizes),
     };
     return cmocka_run_group_tests_name("kernels", tests, NULL, NULL);
 }

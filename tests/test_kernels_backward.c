@@ -704,6 +704,67 @@ static void test_fd_attention(void **state)
     report("fd attention + rotary");
 }
 
+/* ===================== (c) larger sizes: sgemm against naive ===================== */
+
+static void test_backward_large(void **state)
+{
+    (void)state;
+    /* conv1d 128 -> 128 at the VAE's kernel shapes, 64 frames */
+    const int convs[][4] = {{3, 1, 1, 1}, {3, 1, 9, 9}, {4, 2, 1, 1}, {1, 1, 0, 1}};
+    enum { C = 128, T = 64 };
+    for (int k = 0; k < 4; k++) {
+        int K = convs[k][0], s = convs[k][1], p = convs[k][2], d = convs[k][3];
+        int Tout = conv1d_out_len(T, K, s, p, d);
+        size_t ni = (size_t)C * T, nw = (size_t)C * C * K, no = (size_t)C * Tout;
+        float *x = fzeros(ni), *w = fzeros(nw), *g = fzeros(no);
+        double *tmp = calloc(ni + nw + no, sizeof(double));
+        fill(x, tmp, ni, 1), fill(w, tmp, nw, 0.1), fill(g, tmp, no, 1);
+        float *dx1 = fzeros(ni), *dw1 = fzeros(nw), *db1 = fzeros(C), *dx2 = fzeros(ni), *dw2 = fzeros(nw),
+              *db2 = fzeros(C), *scratch = fzeros(conv1d_backward_buffer_size(C, T, K, s, p, d));
+        conv1d_backward_naive(dx1, dw1, db1, g, x, w, C, T, C, K, s, p, d);
+        conv1d_backward(dx2, dw2, db2, g, x, w, C, T, C, K, s, p, d, scratch);
+        check("conv1d 128", "dinp fast vs naive", dx2, dx1, ni, 1e-5);
+        check("conv1d 128", "dweight fast vs naive", dw2, dw1, nw, 1e-5);
+        check("conv1d 128", "dbias fast vs naive", db2, db1, C, 1e-5);
+        free(x), free(w), free(g), free(tmp), free(dx1), free(dw1), free(db1), free(dx2), free(dw2), free(db2),
+            free(scratch);
+    }
+    /* linear 512 -> 1536 on 51 tokens */
+    {
+        int N = 51, Din = 512, Dout = 1536;
+        size_t ni = (size_t)N * Din, nw = (size_t)Dout * Din, no = (size_t)N * Dout;
+        float *x = fzeros(ni), *w = fzeros(nw), *g = fzeros(no);
+        double *tmp = calloc(nw, sizeof(double));
+        fill(x, tmp, ni, 1), fill(w, tmp, nw, 0.05), fill(g, tmp, no, 1);
+        float *dx1 = fzeros(ni), *dw1 = fzeros(nw), *db1 = fzeros(Dout), *dx2 = fzeros(ni), *dw2 = fzeros(nw),
+              *db2 = fzeros(Dout);
+        linear_backward_naive(dx1, dw1, db1, g, x, w, N, Din, Dout);
+        linear_backward(dx2, dw2, db2, g, x, w, N, Din, Dout);
+        check("linear 512x1536", "dinp fast vs naive", dx2, dx1, ni, 1e-5);
+        check("linear 512x1536", "dweight fast vs naive", dw2, dw1, nw, 1e-5);
+        check("linear 512x1536", "dbias fast vs naive", db2, db1, Dout, 1e-5);
+        free(x), free(w), free(g), free(tmp), free(dx1), free(dw1), free(db1), free(dx2), free(dw2), free(db2);
+    }
+    /* attention at the official head shape: 51 tokens, width 512, 4 heads, 64 rotary dims */
+    {
+        int N = 51, D = 512, heads = 4, R = 64;
+        size_t nq = (size_t)N * 3 * D, no = (size_t)N * D;
+        float inv[32], *ct = fzeros((size_t)N * 32), *st = fzeros((size_t)N * 32);
+        for (int i = 0; i < 32; i++) inv[i] = (float)pow(10000.0, -2.0 * i / 64);
+        rotary_tables(ct, st, inv, N, R);
+        float *qkv = fzeros(nq), *g = fzeros(no), *out = fzeros(no), *att = fzeros(attention_buffer_size(N, D, heads));
+        double *tmp = calloc(nq, sizeof(double));
+        fill(qkv, tmp, nq, 0.5), fill(g, tmp, no, 1);
+        attention(out, qkv, ct, st, N, D, heads, R, att);
+        float *d1 = fzeros(nq), *d2 = fzeros(nq), *scratch = fzeros(attention_backward_buffer_size(N, D, heads));
+        attention_backward_naive(d1, g, qkv, att, ct, st, N, D, heads, R, scratch);
+        attention_backward(d2, g, qkv, att, ct, st, N, D, heads, R, scratch);
+        check("attention official", "dqkv fast vs naive", d2, d1, nq, 1e-5);
+        free(ct), free(st), free(qkv), free(g), free(out), free(att), free(tmp), free(d1), free(d2), free(scratch);
+    }
+    report("large: fast vs naive");
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -715,6 +776,7 @@ int main(void)
         cmocka_unit_test(test_fd_upsample2),       cmocka_unit_test(test_fd_linear),
         cmocka_unit_test(test_fd_layernorm),       cmocka_unit_test(test_fd_activations),
         cmocka_unit_test(test_fd_fourier),         cmocka_unit_test(test_fd_attention),
+        cmocka_unit_test(test_backward_large),
     };
     return cmocka_run_group_tests_name("kernels_backward", tests, NULL, NULL);
 }
