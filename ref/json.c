@@ -2,7 +2,7 @@
  * configs, plus the small string builder the writers use.
  *
  * Limits (hostile-input rules, issue 10): nesting depth 64, strings 16 MiB,
- * duplicate object keys rejected (checked by sorting, so a header with a
+ * at most 2^21 values, duplicate object keys rejected (checked by sorting, so a header with a
  * million keys costs n log n, not n^2), "\u0000" rejected because strings
  * are handed out NUL-terminated.  Every error names the input and the byte
  * offset. */
@@ -17,12 +17,16 @@
 
 #define JSON_MAX_DEPTH 64
 #define JSON_MAX_STRING ((size_t)16 << 20)
+/* Values per document: bounds memory (~80 bytes a value) for a hostile
+ * 100 MB safetensors header; real headers hold a few thousand. */
+#define JSON_MAX_VALUES (1L << 21)
 
 typedef struct {
     const char *text;
     size_t n, pos;
     const char *name;
     int failed;
+    long values;
 } jparser;
 
 static int jfail(jparser *p, const char *what)
@@ -313,6 +317,7 @@ static int parse_value(jparser *p, json *out, int depth)
 {
     memset(out, 0, sizeof *out);
     if (depth > JSON_MAX_DEPTH) return jfail(p, "nesting deeper than 64");
+    if (++p->values > JSON_MAX_VALUES) return jfail(p, "more than 2097152 values");
     jws(p);
     if (p->pos >= p->n) return jfail(p, "unexpected end of input");
     char c = p->text[p->pos];
@@ -334,7 +339,7 @@ static int parse_value(jparser *p, json *out, int depth)
 
 int json_parse(const char *text, size_t n, const char *name, json *out)
 {
-    jparser p = {text, n, 0, name, 0};
+    jparser p = {text, n, 0, name, 0, 0};
     memset(out, 0, sizeof *out);
     if (parse_value(&p, out, 1) == 0) {
         jws(&p);
@@ -364,7 +369,9 @@ int json_get_int(const json *obj, const char *key, const char *name, long lo, lo
         mola_error("%s: \"%s\" must be an integer", name, key);
         return -1;
     }
-    if (!(v->number >= (double)lo && v->number <= (double)hi)) {
+    /* compare as doubles only inside (-2^63, 2^63), where the cast to long is defined */
+    if (!(v->number > -9223372036854775808.0 && v->number < 9223372036854775808.0) ||
+        (long)v->number < lo || (long)v->number > hi) {
         mola_error("%s: \"%s\" = %.17g out of range [%ld, %ld]", name, key, v->number, lo, hi);
         return -1;
     }

@@ -86,7 +86,7 @@ int tensor_alloc(tensor *t, npy_dtype dtype, int ndim, const int64_t *shape)
         mola_error("tensor_alloc: unknown dtype %d", (int)dtype);
         return -1;
     }
-    if (shape_bytes(dtype, ndim, shape, &count, &bytes)) {
+    if ((ndim > 0 && !shape) || shape_bytes(dtype, ndim, shape, &count, &bytes)) {
         mola_error("tensor_alloc: invalid shape (rank %d, negative or overflowing)", ndim);
         return -1;
     }

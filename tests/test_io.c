@@ -550,6 +550,19 @@ static void json_hostile(void **state)
     assert_fails(json_parse(sb.buf, sb.len, "t.json", &j), "t.json", "duplicate key \"k7\"");
     assert_true(mola_now() - t0 < 10.0);
     sb_free(&sb);
+    /* value count bomb: 3 million tiny values in 6 MB */
+    size_t vn = 6000001;
+    char *many = malloc(vn);
+    many[0] = '[';
+    for (size_t i = 1; i + 1 < vn; i += 2) memcpy(many + i, "0,", 2);
+    many[vn - 2] = '0';
+    many[vn - 1] = ']';
+    assert_fails(json_parse(many, vn, "t.json", &j), "t.json", "more than 2097152 values");
+    many[1999998] = ']';
+    assert_int_equal(json_parse(many, 1999999, "t.json", &j), 0);
+    assert_int_equal(j.n, 999999);
+    json_free(&j);
+    free(many);
 }
 
 /* Every prefix of a valid document fails, with the name and an offset. */
