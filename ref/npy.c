@@ -15,6 +15,11 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+#error "npy.c copies little-endian file data as is: port the byte swapping first"
+#endif
 
 /* Largest .npy file we agree to read (the bundled model and vectors are far smaller). */
 #define NPY_MAX_FILE ((size_t)1 << 36)
@@ -348,11 +353,24 @@ syntax:
     return -1;
 }
 
+/* A FIFO would block in fopen and /dev/zero would never end: read regular
+ * files only (directories get util's "is a directory" message). */
+static int check_regular(const char *path)
+{
+    struct stat st;
+    if (stat(path, &st) == 0 && !S_ISDIR(st.st_mode) && !S_ISREG(st.st_mode)) {
+        mola_error("%s: not a regular file", path);
+        return -1;
+    }
+    return 0;
+}
+
 int npy_read(const char *path, tensor *out)
 {
     uint8_t *buf;
     size_t n;
     memset(out, 0, sizeof *out);
+    if (check_regular(path)) return -1;
     if (mola_read_file(path, NPY_MAX_FILE, &buf, &n)) return -1;
     int rc = npy_parse(buf, n, path, out);
     free(buf);

@@ -17,6 +17,11 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+#error "safetensors.c hands out little-endian file data as is: port the byte swapping first"
+#endif
 
 #define ST_MAX_HEADER ((uint64_t)100 << 20) /* the reference library's limit: 100 MB */
 #define ST_MAX_FILE ((size_t)1 << 36)
@@ -281,11 +286,23 @@ fail:
     return -1;
 }
 
+/* Regular files only: a FIFO would block in fopen, /dev/zero never ends. */
+static int check_regular(const char *path)
+{
+    struct stat sb;
+    if (stat(path, &sb) == 0 && !S_ISDIR(sb.st_mode) && !S_ISREG(sb.st_mode)) {
+        mola_error("%s: not a regular file", path);
+        return -1;
+    }
+    return 0;
+}
+
 int st_open(safetensors *st, const char *path)
 {
     uint8_t *buf;
     size_t n;
     memset(st, 0, sizeof *st);
+    if (check_regular(path)) return -1;
     if (mola_read_file(path, ST_MAX_FILE, &buf, &n)) return -1;
     if (st_parse(st, buf, n, path)) {
         free(buf);

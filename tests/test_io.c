@@ -247,6 +247,16 @@ static void npy_golden_rejections(void **state)
     tmp_path(empty, sizeof empty, "empty.npy");
     assert_int_equal(mola_write_file(empty, "", 0), 0);
     assert_fails(npy_read(empty, &t), "empty.npy", "empty file");
+    /* devices and FIFOs would never end or would block: refused up front */
+    assert_fails(npy_read("/dev/zero", &t), "/dev/zero", "not a regular file");
+    char fifo[512];
+    tmp_path(fifo, sizeof fifo, "fifo.npy");
+    assert_int_equal(mkfifo(fifo, 0600), 0);
+    assert_fails(npy_read(fifo, &t), "fifo.npy", "not a regular file");
+    safetensors st;
+    assert_fails(st_open(&st, fifo), "fifo.npy", "not a regular file");
+    assert_fails(st_open(&st, "/dev/zero"), "/dev/zero", "not a regular file");
+    remove(fifo);
 }
 
 /* Build a .npy image: magic, version, header (padded to 64 like numpy), data. */
