@@ -1,11 +1,56 @@
-/* cmd_joints.c — `mola joints` (not implemented yet: issue 2). */
+/* cmd_joints.c — `mola joints --model M --features X.npy --out J.npy`
+ * (issue 2, item 4): normalised features (T, n_feats) or (T, n_feats + 1)
+ * (the flag is ignored), optionally batched -> joints (T, J, 3) in metres,
+ * de-normalised with the model's mean/std, then recover_from_ric
+ * (spec humanml3d.md). */
+#include <stdlib.h>
+
+#include "../ref/io.h"
+#include "../ref/model.h"
+#include "../ref/motion.h"
 #include "../ref/util.h"
 #include "cli.h"
 
 int cmd_joints(int argc, char **argv)
 {
-    (void)argc;
-    (void)argv;
-    mola_error("not implemented yet");
-    return 2;
+    const char *model = NULL, *in = NULL, *out = NULL;
+    cli_opt opts[] = {
+        { "--model", OPT_STR, &model, 0, 0, 0 },
+        { "--features", OPT_STR, &in, 0, 0, 1 },
+        { "--out", OPT_STR, &out, 0, 0, 1 },
+    };
+    if (cli_parse(argc, argv, opts, 3)) return 2;
+    if (!model) model = cli_default_model();
+    mola_model m;
+    if (mola_model_load(&m, model, 0)) return 2;
+    int rc = 2, B = 0;
+    tensor x = { 0 };
+    float *feats = NULL, *joints = NULL;
+    const mola_config *c = &m.cfg;
+    int64_t inner[2] = { -1, c->n_feats }, alt[2] = { 0, c->n_feats + 1 }, found[2];
+    char what[64];
+    snprintf(what, sizeof what, "(T, %d) or (T, %d)", c->n_feats, c->n_feats + 1);
+    if (mola_read_batched(in, &x, 2, inner, alt, what, &B, found)) goto done;
+    int T = (int)found[0], Cin = (int)found[1], nb = B ? B : 1, J = c->n_joints;
+    if (T > MOLA_MAX_MOTION_FRAMES) {
+        mola_error("%s: %d frames, expected 1..%d", in, T, MOLA_MAX_MOTION_FRAMES);
+        goto done;
+    }
+    feats = mola_calloc((size_t)T * c->n_feats, sizeof(float));
+    joints = mola_calloc((size_t)nb * T * J * 3, sizeof(float));
+    if (!feats || !joints) goto done;
+    for (int b = 0; b < nb; b++) {
+        /* f = f_norm * std + mean, then features -> joints */
+        motion_denormalize(feats, (const float *)x.data + (size_t)b * T * Cin, m.mean, m.std, T, Cin, c->n_feats);
+        recover_from_ric(joints + (size_t)b * T * J * 3, feats, T, J, c->n_feats);
+    }
+    int64_t shape[4] = { nb, T, J, 3 };
+    if (npy_write_f32(out, joints, B ? 4 : 3, B ? shape : shape + 1)) goto done;
+    rc = 0;
+done:
+    free(feats);
+    free(joints);
+    tensor_free(&x);
+    mola_model_free(&m);
+    return rc;
 }
