@@ -205,7 +205,9 @@ int st_parse(safetensors *st, const uint8_t *buf, size_t n, const char *name)
         return -1;
     }
     json h;
-    if (json_parse((const char *)buf + 8, (size_t)hlen, name, &h)) return -1;
+    char hname[1200]; /* JSON offsets count from the header's first byte, file offset 8 */
+    snprintf(hname, sizeof hname, "%s (JSON header at file offset 8)", name);
+    if (json_parse((const char *)buf + 8, (size_t)hlen, hname, &h)) return -1;
     if (h.type != JSON_OBJECT) {
         mola_error("%s: safetensors header is not a JSON object", name);
         json_free(&h);
