@@ -705,6 +705,13 @@ static void st_writer_roundtrip(void **state)
     assert_int_equal(st_writer_save(wr, out), 0);
     tmp_path(out, sizeof out, "no_dir/rt.safetensors");
     assert_fails(st_writer_save(wr, out), "no_dir/rt.safetensors", "cannot write");
+    assert_fails(st_writer_save(wr, tmpdir), tmpdir, "is a directory");
+    const int64_t huge[2] = {INT64_MAX, 4}, neg[1] = {-1};
+    assert_fails(st_writer_add(wr, "h", NPY_F32, 2, huge, w), "tensor h", "invalid shape");
+    assert_fails(st_writer_add(wr, "n", NPY_F32, 1, neg, w), "tensor n", "invalid shape");
+    assert_fails(st_writer_add(wr, "r", NPY_F32, 9, huge, w), "tensor r", "rank 9");
+    assert_fails(st_writer_add(wr, "d", (npy_dtype)99, 1, sq, w), "tensor d", "unknown dtype");
+    assert_fails(st_writer_add(wr, "z", NPY_F32, 1, sq, NULL), "tensor z", "no data");
     st_writer_free(wr);
     tmp_path(out, sizeof out, "rt.safetensors");
     size_t gn, n;
