@@ -560,6 +560,29 @@ def feats_to_joints(feats_norm, mean, std, n_joints):
     return recover_from_ric(f, n_joints)
 
 
+# ---- the shared integer noise generator (arch/mola_arch.c) ------------------------------
+
+_M64 = (1 << 64) - 1
+
+
+def mola_randn(seed, n):
+    """n draws of mola_randn_q16(rng) / 65536 from SplitMix64 seeded with `seed`
+    (arch/mola_arch.h), as float32: the C engine's Gaussian numbers, in order."""
+    s = seed & _M64
+    out = np.empty(n, np.float32)
+    for i in range(n):
+        acc = 0
+        for _ in range(3):
+            s = (s + 0x9E3779B97F4A7C15) & _M64
+            z = s
+            z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _M64
+            z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _M64
+            z ^= z >> 31
+            acc += (z & 0xFFFF) + ((z >> 16) & 0xFFFF) + ((z >> 32) & 0xFFFF) + (z >> 48)
+        out[i] = np.float32(acc - 393210) / np.float32(65536.0)
+    return out
+
+
 # ---- whole pipeline ---------------------------------------------------------------------
 
 @torch.no_grad()
