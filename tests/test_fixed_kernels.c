@@ -1,0 +1,373 @@
+/* test_fixed_kernels.c — the integer kernels of fixed/ against the independent oracle.
+ *
+ * vectors/fixed/kernels/ (tools/make_fixed_vectors.py, computed by
+ * tools/fixed_oracle.py) holds one set of .npy files per vector; every
+ * vector is run with the fast and the reference implementation of its kernel
+ * through fixed/fx_vectors.c (the same code cortexm/ runs on the
+ * microcontrollers) and must match integer for integer.  Then properties
+ * that hold whatever the oracle says: softmax rows sum to one, isqrt is exact
+ * on squares, sin^2 + cos^2 = 1, fast kernels equal their references on
+ * random shapes, and a corrupted vector is caught and named.
+ *
+ * Report lines: "ok fixed/ID" or "FAIL fixed/ID (variant): ..." per vector
+ * and variant, then "fixed kernels: N passed, N failed".
+ */
+#include "testutil.h"
+
+#include "fixed_kernels.h"
+#include "fx_vectors.h"
+
+#define VEC_DIR "vectors/fixed/kernels"
+#define WORK_BYTES (1u << 20)
+
+/* ---- a minimal .npy reader for the integer dtypes (1-D, little-endian) ---- */
+typedef struct {
+    fx_array a;
+    void *buf;
+} loaded;
+
+static int load_npy(const char *path, loaded *out)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) return -1;
+    unsigned char head[10];
+    if (fread(head, 1, 10, f) != 10 || memcmp(head, "\x93NUMPY", 6) != 0 || head[6] != 1) {
+        fclose(f);
+        return -1;
+    }
+    const size_t hlen = head[8] | ((size_t)head[9] << 8);
+    char hdr[1024];
+    if (hlen >= sizeof hdr || fread(hdr, 1, hlen, f) != hlen) {
+        fclose(f);
+        return -1;
+    }
+    hdr[hlen] = 0;
+    int dtype = -1, size = 0;
+    if (strstr(hdr, "'<i1'") || strstr(hdr, "'|i1'")) dtype = FX_I8, size = 1;
+    if (strstr(hdr, "'<i2'")) dtype = FX_I16, size = 2;
+    if (strstr(hdr, "'<i4'")) dtype = FX_I32, size = 4;
+    if (strstr(hdr, "'<i8'")) dtype = FX_I64, size = 8;
+    const char *sh = strstr(hdr, "'shape': (");
+    if (dtype < 0 || !sh || strstr(hdr, "'fortran_order': True")) {
+        fclose(f);
+        return -1;
+    }
+    long n = strtol(sh + 10, NULL, 10);
+    if (n < 0 || n > (1L << 24)) {
+        fclose(f);
+        return -1;
+    }
+    void *buf = malloc((size_t)(n ? n : 1) * size);
+    if (!buf || fread(buf, (size_t)size, (size_t)n, f) != (size_t)n || fgetc(f) != EOF) {
+        free(buf);
+        fclose(f);
+        return -1;
+    }
+    fclose(f);
+    out->buf = buf;
+    out->a.dtype = dtype;
+    out->a.n = (int32_t)n;
+    out->a.data = buf;
+    return 0;
+}
+
+typedef struct {
+    fx_case c;
+    char id[96], kernel[48];
+    loaded files[FX_MAX_INPUTS + 2];
+    int nfiles;
+} vec;
+
+static void vec_free(vec *v)
+{
+    for (int i = 0; i < v->nfiles; i++) free(v->files[i].buf);
+    v->nfiles = 0;
+}
+
+static int vec_load(vec *v, const char *id, const char *kernel, int n_in)
+{
+    char path[512];
+    memset(v, 0, sizeof *v);
+    snprintf(v->id, sizeof v->id, "%s", id);
+    snprintf(v->kernel, sizeof v->kernel, "%s", kernel);
+    if (n_in < 0 || n_in > FX_MAX_INPUTS) return -1;
+    for (int i = -1; i <= n_in; i++) {
+        char role[16];
+        if (i < 0) snprintf(role, sizeof role, "params");
+        else if (i == n_in) snprintf(role, sizeof role, "out");
+        else snprintf(role, sizeof role, "in%d", i);
+        snprintf(path, sizeof path, VEC_DIR "/%s.%s.npy", id, role);
+        if (load_npy(path, &v->files[v->nfiles]) != 0) {
+            print_message("cannot read %s\n", path);
+            vec_free(v);
+            return -1;
+        }
+        v->nfiles++;
+    }
+    v->c.id = v->id;
+    v->c.kernel = v->kernel;
+    v->c.params = v->files[0].a;
+    v->c.n_in = n_in;
+    for (int i = 0; i < n_in; i++) v->c.in[i] = v->files[1 + i].a;
+    v->c.out = v->files[1 + n_in].a;
+    return 0;
+}
+
+/* Iterate over the manifest: calls fn for every vector line. */
+typedef void (*vec_fn)(vec *v, void *ctx);
+static int for_each_vector(vec_fn fn, void *ctx)
+{
+    FILE *f = fopen(VEC_DIR "/MANIFEST.tsv", "r");
+    if (!f) fail_msg("cannot open " VEC_DIR "/MANIFEST.tsv");
+    char line[4096];
+    int count = 0;
+    while (fgets(line, sizeof line, f)) {
+        if (line[0] == '#' || line[0] == '\n') continue;
+        char id[96], kernel[48], rounding[64];
+        int n_in, version;
+        if (sscanf(line, "%95s %47s %d %63s %d", id, kernel, &n_in, rounding, &version) != 5) {
+            fclose(f);
+            fail_msg("bad manifest line: %s", line);
+        }
+        assert_string_equal(rounding, MOLA_FIXED_ROUNDING);
+        assert_int_equal(version, MOLA_FIXED_VECTOR_VERSION);
+        vec v;
+        if (vec_load(&v, id, kernel, n_in) != 0) {
+            fclose(f);
+            fail_msg("vector %s: missing or unreadable files", id);
+        }
+        fn(&v, ctx);
+        vec_free(&v);
+        count++;
+    }
+    fclose(f);
+    return count;
+}
+
+typedef struct {
+    void *work;
+    int pass, fail;
+} run_ctx;
+
+static void run_one(vec *v, void *vctx)
+{
+    run_ctx *ctx = vctx;
+    for (int variant = 0; variant < 2; variant++) {
+        fx_result r;
+        const int st = fx_vector_run(&v->c, variant, ctx->work, WORK_BYTES, &r);
+        const char *vn = variant ? "ref" : "fast";
+        if (st == FX_OK) {
+            ctx->pass++;
+            if (variant == 0) printf("ok fixed/%s (%d integers)\n", v->id, (int)r.n_out);
+        } else if (st == FX_DIFFER) {
+            ctx->fail++;
+            printf("FAIL fixed/%s (%s): element %d is %lld, want %lld\n", v->id, vn, (int)r.index, (long long)r.got,
+                   (long long)r.want);
+        } else {
+            ctx->fail++;
+            printf("FAIL fixed/%s (%s): %s\n", v->id, vn, r.why);
+        }
+    }
+}
+
+static void oracle_vectors_bit_exact(void **state)
+{
+    run_ctx ctx = {malloc(WORK_BYTES), 0, 0};
+    assert_non_null(ctx.work);
+    const int n = for_each_vector(run_one, &ctx);
+    free(ctx.work);
+    printf("fixed kernels: %d passed, %d failed (%d vectors x fast/ref)\n", ctx.pass, ctx.fail, n);
+    assert_true(n >= 80); /* the suite did not silently shrink */
+    assert_int_equal(ctx.fail, 0);
+}
+
+/* Every kernel named by the dispatcher has at least one vector. */
+typedef struct {
+    char seen[64][48];
+    int n;
+} kernel_set;
+static void note_kernel(vec *v, void *vctx)
+{
+    kernel_set *s = vctx;
+    for (int i = 0; i < s->n; i++)
+        if (!strcmp(s->seen[i], v->kernel)) return;
+    if (s->n < 64) snprintf(s->seen[s->n++], 48, "%s", v->kernel);
+}
+static void every_kernel_has_vectors(void **state)
+{
+    static const char *kernels[] = {"conv1d_s8", "linear_s8", "linear_s16", "relu_s8", "leaky_relu_s8",
+                                    "upsample2_s8", "lut_s8", "swiglu_s8", "add_s8", "add_s16", "requantize_s8",
+                                    "requantize_s16", "layernorm_s16_s8", "layernorm_s16", "softmax_q15",
+                                    "rotary_s8", "attention_s8", "fourier_q15", "rotary_tables_q15", "sincos_q15",
+                                    "isqrt32", "isqrt64", "inv_sqrt_q31", "exp2_neg_q30", "table_exp2",
+                                    "table_sin", "srdhm", "rdbpot", "mbqm", "mbqm64", "cfg_q16", "axpby_q30",
+                                    "ddim_step_q16"};
+    kernel_set s;
+    memset(&s, 0, sizeof s);
+    for_each_vector(note_kernel, &s);
+    for (size_t k = 0; k < sizeof kernels / sizeof *kernels; k++) {
+        int found = 0;
+        for (int i = 0; i < s.n; i++) found |= !strcmp(s.seen[i], kernels[k]);
+        if (!found) fail_msg("no vector for kernel %s", kernels[k]);
+    }
+}
+
+/* A corrupted vector fails and is named: one changed output value, a wrong
+ * rounding id, an input of the wrong size. */
+static void corrupted_vectors_are_caught(void **state)
+{
+    vec v;
+    assert_int_equal(vec_load(&v, "conv1d_s8_k3", "conv1d_s8", 5), 0);
+    void *work = malloc(WORK_BYTES);
+    fx_result r;
+    assert_int_equal(fx_vector_run(&v.c, 0, work, WORK_BYTES, &r), FX_OK);
+    int8_t *out = (int8_t *)v.files[6].buf;
+    out[7] ^= 1;
+    assert_int_equal(fx_vector_run(&v.c, 0, work, WORK_BYTES, &r), FX_DIFFER);
+    assert_int_equal(r.index, 7);
+    out[7] ^= 1;
+    int8_t *x = (int8_t *)v.files[1].buf; /* an input value changes some output */
+    x[3] = (int8_t)(x[3] ^ 0x40);
+    assert_int_equal(fx_vector_run(&v.c, 1, work, WORK_BYTES, &r), FX_DIFFER);
+    x[3] = (int8_t)(x[3] ^ 0x40);
+    int32_t *p = (int32_t *)v.files[0].buf;
+    p[1] = 2; /* another rounding mode */
+    assert_int_equal(fx_vector_run(&v.c, 0, work, WORK_BYTES, &r), FX_BAD);
+    p[1] = MOLA_FIXED_ROUNDING_ID;
+    p[2 + 1] += 1; /* T no longer matches the input size */
+    assert_int_equal(fx_vector_run(&v.c, 0, work, WORK_BYTES, &r), FX_BAD);
+    p[2 + 1] -= 1;
+    assert_int_equal(fx_vector_run(&v.c, 0, work, 16, &r), FX_NOWORK);
+    v.c.kernel = "no_such_kernel";
+    assert_int_equal(fx_vector_run(&v.c, 0, work, WORK_BYTES, &r), FX_UNKNOWN);
+    free(work);
+    vec_free(&v);
+}
+
+/* ---- properties ------------------------------------------------------------- */
+static uint32_t lcg(uint32_t *s)
+{
+    *s = *s * 1664525u + 1013904223u;
+    return *s;
+}
+
+static void softmax_rows_sum_to_one(void **state)
+{
+    uint32_t s = 1;
+    int32_t x[200];
+    int16_t p[200];
+    for (int trial = 0; trial < 300; trial++) {
+        const int n = 1 + (int)(lcg(&s) % 200);
+        const int32_t range = 1 + (int32_t)(lcg(&s) % 100000);
+        for (int j = 0; j < n; j++) x[j] = (int32_t)(lcg(&s) % (uint32_t)range) - range / 2;
+        int32_t m;
+        int e = 0;
+        m = (int32_t)(1u << 30) + (int32_t)(lcg(&s) % (1u << 30)); /* a Q31 mantissa */
+        e = -(int)(lcg(&s) % 12);
+        softmax_q15(p, x, 1, n, m, e);
+        int32_t sum = 0, mx = 0;
+        for (int j = 0; j < n; j++) {
+            assert_true(p[j] >= 0);
+            sum += p[j];
+            if (p[j] > mx) mx = p[j];
+        }
+        if (sum < 32768 - n - 1 || sum > 32768 + n) fail_msg("row of %d sums to %d", n, (int)sum);
+        /* the largest logit gets the largest probability */
+        int jmax = 0;
+        for (int j = 1; j < n; j++)
+            if (x[j] > x[jmax]) jmax = j;
+        assert_int_equal(p[jmax], mx);
+    }
+}
+
+static void isqrt_exact_on_squares(void **state)
+{
+    for (uint32_t i = 0; i < 65536; i += 7) {
+        assert_int_equal(fx_isqrt32(i * i), i);
+        if (i) assert_int_equal(fx_isqrt32(i * i - 1), i - 1);
+    }
+    assert_int_equal(fx_isqrt32(UINT32_MAX), 65535);
+    uint32_t s = 7;
+    for (int k = 0; k < 20000; k++) {
+        const uint64_t r = lcg(&s); /* < 2^32: r^2 fits */
+        const uint64_t r2 = r * r;
+        if (fx_isqrt64(r2) != r || (r && fx_isqrt64(r2 - 1) != r - 1)) fail_msg("isqrt64 wrong at %llu", (unsigned long long)r);
+    }
+    assert_int_equal(fx_isqrt64(UINT64_MAX), UINT32_MAX);
+}
+
+static void sin_cos_unit_circle(void **state)
+{
+    int16_t prev = -1;
+    for (uint32_t ph = 0; ph < (1u << 30); ph += 1u << 14) {
+        const int32_t sn = fx_sin_q15(ph), cs = fx_cos_q15(ph);
+        const int64_t r2 = (int64_t)sn * sn + (int64_t)cs * cs;
+        if (r2 < (int64_t)32760 * 32760 || r2 > (int64_t)32772 * 32772) fail_msg("|(sin, cos)| off at phase %u", ph);
+        assert_true(sn >= prev); /* non-decreasing on the first quadrant */
+        prev = (int16_t)sn;
+        assert_int_equal(fx_sin_q15(ph + (1u << 31)), -sn); /* odd symmetry */
+    }
+    assert_int_equal(fx_sin_q15(0), 0);
+    assert_int_equal(fx_sin_q15(1u << 30), 32767);
+    assert_int_equal(fx_cos_q15(1u << 31), -32767);
+}
+
+static void fast_kernels_equal_reference(void **state)
+{
+    uint32_t s = 99;
+    static int8_t x[4096], w[8192], o1[4096], o2[4096];
+    static int32_t bias[64], mult[64], shift[64];
+    static int32_t scratch[4096];
+    for (int trial = 0; trial < 200; trial++) {
+        const int Cin = 1 + (int)(lcg(&s) % 8), T = 1 + (int)(lcg(&s) % 40), Cout = 1 + (int)(lcg(&s) % 8);
+        const int K = 1 + (int)(lcg(&s) % 5), st = 1 + (int)(lcg(&s) % 3), pad = (int)(lcg(&s) % 5),
+                  dil = 1 + (int)(lcg(&s) % 4);
+        const int32_t in_zp = (int32_t)(lcg(&s) % 256) - 128, out_zp = (int32_t)(lcg(&s) % 256) - 128;
+        for (int i = 0; i < Cin * T; i++) x[i] = (int8_t)lcg(&s);
+        for (int i = 0; i < Cout * Cin * K; i++) w[i] = (int8_t)((int32_t)(lcg(&s) % 255) - 127);
+        for (int o = 0; o < Cout; o++) {
+            bias[o] = (int32_t)(lcg(&s) % 100001) - 50000;
+            mult[o] = (int32_t)(1u << 30) + (int32_t)(lcg(&s) % (1u << 30));
+            shift[o] = -(int32_t)(lcg(&s) % 14) + 1;
+        }
+        if (fx_conv1d_out_len(T, K, st, pad, dil) < 1) continue;
+        const int Tout = fx_conv1d_out_len(T, K, st, pad, dil);
+        conv1d_s8(o1, x, w, trial % 3 ? bias : NULL, mult, shift, Cin, T, Cout, K, st, pad, dil, in_zp, out_zp, -128,
+                  127, scratch);
+        conv1d_s8_ref(o2, x, w, trial % 3 ? bias : NULL, mult, shift, Cin, T, Cout, K, st, pad, dil, in_zp, out_zp,
+                      -128, 127);
+        assert_memory_equal(o1, o2, (size_t)Cout * Tout);
+        const int N = 1 + (int)(lcg(&s) % 6), Din = 1 + (int)(lcg(&s) % 200), Dout = Cout;
+        for (int i = 0; i < N * Din; i++) x[i] = (int8_t)lcg(&s);
+        for (int i = 0; i < Dout * Din; i++) w[i] = (int8_t)((int32_t)(lcg(&s) % 255) - 127);
+        linear_s8(o1, x, w, bias, mult, shift, N, Din, Dout, in_zp, out_zp, -128, 127, scratch);
+        linear_s8_ref(o2, x, w, bias, mult, shift, N, Din, Dout, in_zp, out_zp, -128, 127);
+        assert_memory_equal(o1, o2, (size_t)N * Dout);
+    }
+}
+
+/* mbqm is a multiply by m * 2^(e-31), rounded: within one unit of the exact value. */
+static void mbqm_close_to_exact(void **state)
+{
+    uint32_t s = 3;
+    for (int k = 0; k < 100000; k++) {
+        const int32_t x = (int32_t)lcg(&s) >> (lcg(&s) % 24);
+        const int32_t m = (int32_t)(1u << 30) + (int32_t)(lcg(&s) % (1u << 30));
+        const int e = -(int)(lcg(&s) % 32);
+        /* exact value x*m / 2^(31-e) as long double is fine here: a test, not fixed/ */
+        const long double exact = (long double)x * m / ldexpl(1.0L, 31 - e);
+        const int32_t got = mbqm(x, m, e);
+        if (fabsl((long double)got - exact) > 1.0L) fail_msg("mbqm(%d, %d, %d) = %d, exact %Lf", x, m, e, got, exact);
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(oracle_vectors_bit_exact),  cmocka_unit_test(every_kernel_has_vectors),
+        cmocka_unit_test(corrupted_vectors_are_caught), cmocka_unit_test(softmax_rows_sum_to_one),
+        cmocka_unit_test(isqrt_exact_on_squares),    cmocka_unit_test(sin_cos_unit_circle),
+        cmocka_unit_test(fast_kernels_equal_reference), cmocka_unit_test(mbqm_close_to_exact),
+    };
+    return cmocka_run_group_tests_name("fixed_kernels", tests, NULL, NULL);
+}

@@ -1,0 +1,398 @@
+#!/usr/bin/python3
+"""fixed_oracle.py -- the independent oracle of the integer kernels of fixed/.
+
+Every kernel of fixed/fixed_kernels.h is restated here from its written
+definition (the header comments and doc/fixed-point.md), with Python's
+unbounded integers and numpy int64 arrays: no float ever touches a kernel
+value.  The only floating point is in the *tables* (2^(-j/64), sin(j pi/512)),
+which are computed with 60-digit Decimal arithmetic, and in the vector
+generator's choice of scales (tools/make_fixed_vectors.py), which only picks
+integer parameters.
+
+Written from the definitions, not from the C: e.g. the convolution pads the
+input with its zero point and slices it, sums use numpy int64 matmuls, square
+roots use math.isqrt, divisions are Python floor divisions.
+
+    /usr/bin/python3 tools/fixed_oracle.py --emit-c-tables fixed/   # writes fixed/tables_*.inc
+    /usr/bin/python3 tools/fixed_oracle.py --selftest
+"""
+import math
+import sys
+from decimal import Decimal, getcontext
+
+import numpy as np
+
+ROUNDING = "double-rounding-v1"
+ROUNDING_ID = 1
+VECTOR_VERSION = 1
+
+I32_MIN, I32_MAX = -(1 << 31), (1 << 31) - 1
+I64_MIN, I64_MAX = -(1 << 63), (1 << 63) - 1
+
+
+# ---- integer primitives (spec embedded.md "Integer arithmetic") -----------
+
+def clamp(v, lo, hi):
+    return lo if v < lo else hi if v > hi else v
+
+
+def sat(v, bits):
+    return clamp(v, -(1 << (bits - 1)), (1 << (bits - 1)) - 1)
+
+
+def div_toward_zero(a, b):
+    q = abs(a) // abs(b)
+    return q if (a >= 0) == (b >= 0) else -q
+
+
+def srdhm(a, b, bits=32):
+    """SaturatingRoundingDoublingHighMul on an a of `bits` bits, b int32."""
+    if bits == 32 and a == I32_MIN and b == I32_MIN:
+        return I32_MAX
+    ab = a * b
+    nudge = (1 << 30) if ab >= 0 else 1 - (1 << 30)
+    return sat(div_toward_zero(ab + nudge, 1 << 31), bits)
+
+
+def rdbpot(x, e):
+    """x / 2^e to nearest, ties away from zero (gemmlowp's RoundingDivideByPOT)."""
+    if e == 0:
+        return x
+    mask = (1 << e) - 1
+    rem = x & mask                      # Python: the non-negative remainder
+    threshold = (mask >> 1) + (1 if x < 0 else 0)
+    return (x >> e) + (1 if rem > threshold else 0)   # >> is floor division
+
+
+def mbqm(x, q, shift, bits=32):
+    """Double rounding: RDBPOT(SRDHM(sat(x * 2^max(shift,0)), q), max(-shift,0))."""
+    left, right = max(shift, 0), max(-shift, 0)
+    return sat(rdbpot(srdhm(sat(x << left, bits), q, bits), right), 32)
+
+
+def quantize_multiplier(m):
+    """A real multiplier -> (Q31 mantissa, shift): frexp, round half away from zero.
+    (Vector generation only: it picks the integers the kernels receive.)"""
+    if m == 0:
+        return 0, 0
+    mant, e = math.frexp(m)
+    q = int(Decimal(mant * (1 << 31)).to_integral_value(rounding="ROUND_HALF_UP"))
+    if q == 1 << 31:
+        q //= 2
+        e += 1
+    if e < -31:
+        return 0, 0
+    return q, e
+
+
+# ---- tables (Decimal, 60 digits) --------------------------------------------
+
+getcontext().prec = 60
+PI = Decimal("3.14159265358979323846264338327950288419716939937510582097494459")
+
+
+def _round_half_away(d):
+    return int(d.to_integral_value(rounding="ROUND_HALF_UP")) if d >= 0 else -int((-d).to_integral_value(rounding="ROUND_HALF_UP"))
+
+
+def _dsin(x):
+    # Taylor series, |x| <= pi/2
+    term, s, k = x, Decimal(0), 1
+    while abs(term) > Decimal(10) ** -55:
+        s += term
+        term = -term * x * x / ((2 * k) * (2 * k + 1))
+        k += 1
+    return s
+
+
+def exp2_table():
+    return [_round_half_away((Decimal(2) ** (Decimal(-j) / 64)) * (1 << 30)) for j in range(65)]
+
+
+def sin_table():
+    return [min(_round_half_away(_dsin(PI * j / 512) * 32768), 32767) for j in range(257)]
+
+
+EXP2 = exp2_table()
+SIN = sin_table()
+
+
+def exp2_neg_q30(f):
+    j, r = f >> 10, f & 1023
+    a, b = EXP2[j], EXP2[j + 1]
+    return a - rdbpot((a - b) * r, 10)
+
+
+def _sin_quarter(w):
+    j = w >> 22
+    if j >= 256:
+        return SIN[256]
+    frac = (w >> 6) & 0xFFFF
+    return SIN[j] + rdbpot((SIN[j + 1] - SIN[j]) * frac, 16)
+
+
+def sin_q15(phase):
+    phase %= 1 << 32
+    quad, w = phase >> 30, phase & ((1 << 30) - 1)
+    v = _sin_quarter(w if quad in (0, 2) else (1 << 30) - w)
+    return v if quad < 2 else -v
+
+
+def cos_q15(phase):
+    return sin_q15(phase + (1 << 30))
+
+
+def inv_sqrt_q31(v):
+    """1/sqrt(v) = m * 2^-k; returns (m, k)."""
+    v = max(v, 1)
+    e = 0
+    if v >= 1 << 62:
+        v >>= 2
+        e = -2
+    while v < 1 << 60:
+        v <<= 2
+        e += 2
+    sq = math.isqrt(v)
+    m = min((2 ** 61 + sq // 2) // sq, I32_MAX)
+    return m, 61 - e // 2
+
+
+# ---- kernels ------------------------------------------------------------
+
+def conv_out_len(T, K, stride, pad, dil):
+    span = T + 2 * pad - dil * (K - 1) - 1
+    return 0 if span < 0 else span // stride + 1
+
+
+def _epilogue_s8(acc, bias, mult, shift, out_zp, lo, hi):
+    """acc (Cout, ...) int: per-channel bias, requantise, zero point, clamp."""
+    out = np.empty(acc.shape, dtype=np.int8)
+    for o in range(acc.shape[0]):
+        for idx in np.ndindex(acc.shape[1:]):
+            a = int(acc[(o,) + idx])
+            if bias is not None:
+                a = sat(a + int(bias[o]), 32)
+            out[(o,) + idx] = clamp(sat(mbqm(a, int(mult[o]), int(shift[o])) + out_zp, 32), lo, hi)
+    return out
+
+
+def conv1d_s8(x, w, bias, mult, shift, stride, pad, dil, in_zp, out_zp, lo, hi):
+    """x (Cin, T) int8, w (Cout, Cin, K) -> (Cout, Tout) int8."""
+    Cin, T = x.shape
+    Cout, _, K = w.shape
+    Tout = conv_out_len(T, K, stride, pad, dil)
+    xp = np.full((Cin, T + 2 * pad), in_zp, dtype=np.int64)  # padding = the zero point
+    xp[:, pad:pad + T] = x
+    xp -= in_zp
+    acc = np.zeros((Cout, Tout), dtype=np.int64)
+    for k in range(K):
+        cols = xp[:, k * dil: k * dil + stride * (Tout - 1) + 1: stride]  # (Cin, Tout)
+        acc += w[:, :, k].astype(np.int64) @ cols
+    return _epilogue_s8(acc, bias, mult, shift, out_zp, lo, hi)
+
+
+def linear_s8(x, w, bias, mult, shift, in_zp, out_zp, lo, hi):
+    """x (N, Din) int8, w (Dout, Din) -> (N, Dout)."""
+    acc = w.astype(np.int64) @ (x.astype(np.int64) - in_zp).T  # (Dout, N)
+    return _epilogue_s8(acc, bias, mult, shift, out_zp, lo, hi).T.copy()
+
+
+def linear_s16(x, w, bias, mult, shift, lo, hi):
+    acc = x.astype(np.int64) @ w.astype(np.int64).T  # (N, Dout), exact here
+    N, Dout = acc.shape
+    out = np.empty((N, Dout), dtype=np.int16)
+    for n in range(N):
+        for o in range(Dout):
+            a = int(acc[n, o])
+            if bias is not None:
+                a = sat(a + int(bias[o]), 64)
+            out[n, o] = clamp(mbqm(a, int(mult[o]), int(shift[o]), bits=64), lo, hi)
+    return out
+
+
+def relu_s8(x, zp):
+    return np.maximum(x, np.int8(zp)).astype(np.int8)
+
+
+def leaky_relu_s8(x, in_zp, out_zp, mp, ep, mn, en):
+    def f(v):
+        v = int(v) - in_zp
+        r = mbqm(v, mp, ep) if v >= 0 else mbqm(v, mn, en)
+        return sat(r + out_zp, 8)
+    return np.array([f(v) for v in x], dtype=np.int8)
+
+
+def upsample2_s8(x):
+    return np.repeat(x, 2, axis=1)
+
+
+def lut_s8(x, table):
+    return table[x.astype(np.int64) + 128]
+
+
+def swiglu_s8(x, table, in_zp, silu_zp, mult, shift, out_zp):
+    H = x.shape[1] // 2
+    a = x[:, :H].astype(np.int64) - in_zp
+    g = table[x[:, H:].astype(np.int64) + 128].astype(np.int64) - silu_zp
+    prod = a * g
+    return np.vectorize(lambda p: sat(mbqm(int(p), mult, shift) + out_zp, 8), otypes=[np.int8])(prod)
+
+
+def add(a, b, a_zp, a_m, a_e, b_zp, b_m, b_e, ls, out_zp, out_m, out_e, lo, hi, dtype):
+    out = []
+    for u, v in zip(a.tolist(), b.tolist()):
+        su = mbqm(sat((u - a_zp) << ls, 32), a_m, a_e)
+        sv = mbqm(sat((v - b_zp) << ls, 32), b_m, b_e)
+        out.append(clamp(sat(mbqm(sat(su + sv, 32), out_m, out_e) + out_zp, 32), lo, hi))
+    return np.array(out, dtype=dtype)
+
+
+def requantize(x, mult, shift, zp, lo, hi, dtype):
+    return np.array([clamp(sat(mbqm(int(v), mult, shift) + zp, 32), lo, hi) for v in x], dtype=dtype)
+
+
+def layernorm_s16(x, gamma, beta, eps_q, mult, shift, out_zp, out_bits):
+    """x (N, D) int16 -> (N, D) int8 (with out_zp) or int16."""
+    N, D = x.shape
+    out = np.empty((N, D), dtype=np.int8 if out_bits == 8 else np.int16)
+    for n in range(N):
+        row = [int(v) for v in x[n]]
+        s1 = sum(row)
+        V = D * sum(v * v for v in row) - s1 * s1 + D * D * eps_q
+        if V > 0:
+            m, k = inv_sqrt_q31(V)
+            e = 43 - k
+        for i, v in enumerate(row):
+            z = mbqm(D * v - s1, m, e) if V > 0 else 0
+            y = z * int(gamma[i])
+            if beta is not None:
+                y = sat(y + int(beta[i]), 64)
+            r = mbqm(y, mult, shift, bits=64)
+            out[n, i] = sat(r + out_zp, 8) if out_bits == 8 else sat(r, 16)
+    return out
+
+
+def softmax_q15(x, mult, shift):
+    """x (rows, n) int32 -> (rows, n) int16 Q15."""
+    rows, n = x.shape
+    out = np.empty((rows, n), dtype=np.int16)
+    for r in range(rows):
+        row = [int(v) for v in x[r]]
+        mx = max(row)
+        es = []
+        for v in row:
+            t = max(mbqm(sat(mx - v, 32), mult, shift), 0)
+            es.append(0 if t >= 31 << 16 else rdbpot(exp2_neg_q30(t & 0xFFFF), t >> 16))
+        s = sum(es)
+        recip = (1 << 62) // s
+        for j, e in enumerate(es):
+            out[r, j] = min((e * recip + (1 << 46)) >> 47, 32767)
+    return out
+
+
+def rotary_s8(x, cos_t, sin_t, R):
+    """x (N, heads, head_dim) int8; tables (N, R/2)."""
+    h = R // 2
+    y = x.astype(np.int64).copy()
+    a, b = y[:, :, :h].copy(), y[:, :, h:R].copy()
+    c = cos_t.astype(np.int64)[:, None, :]
+    s = sin_t.astype(np.int64)[:, None, :]
+    rnd = np.vectorize(lambda v: sat(rdbpot(int(v), 15), 8))
+    y[:, :, :h] = rnd(a * c - b * s)
+    y[:, :, h:R] = rnd(b * c + a * s)
+    return y.astype(np.int8)
+
+
+def attention_s8(qkv, cos_t, sin_t, heads, R, sm_m, sm_e, out_m, out_e, out_zp):
+    N, D3 = qkv.shape
+    D = D3 // 3
+    hd = D // heads
+    q = qkv[:, :D].reshape(N, heads, hd)
+    k = qkv[:, D:2 * D].reshape(N, heads, hd)
+    v = qkv[:, 2 * D:].reshape(N, heads, hd).astype(np.int64)
+    if R > 0:
+        q, k = rotary_s8(q, cos_t, sin_t, R), rotary_s8(k, cos_t, sin_t, R)
+    out = np.empty((N, heads, hd), dtype=np.int8)
+    for h in range(heads):
+        scores = q[:, h, :].astype(np.int64) @ k[:, h, :].astype(np.int64).T  # (N, N)
+        P = softmax_q15(scores, sm_m, sm_e).astype(np.int64)
+        acc = P @ v[:, h, :]  # (N, hd)
+        for i in range(N):
+            for d in range(hd):
+                out[i, h, d] = sat(mbqm(int(acc[i, d]), out_m, out_e) + out_zp, 8)
+    return out.reshape(N, D)
+
+
+def fourier_q15(t, w_q26):
+    F = len(w_q26)
+    out = np.empty(2 * F, dtype=np.int16)
+    for i, w in enumerate(w_q26):
+        phase = (t * int(w) * 64) % (1 << 32)  # t * w turns in Q32
+        out[i] = cos_q15(phase)
+        out[F + i] = sin_q15(phase)
+    return out
+
+
+def rotary_tables_q15(inc, N):
+    h = len(inc)
+    c = np.empty((N, h), dtype=np.int16)
+    s = np.empty((N, h), dtype=np.int16)
+    for p in range(N):
+        for i, u in enumerate(inc):
+            ph = (p * (int(u) % (1 << 32))) % (1 << 32)
+            c[p, i], s[p, i] = cos_q15(ph), sin_q15(ph)
+    return c, s
+
+
+def cfg_q16(c, u, scale):
+    return np.array([sat(uu + rdbpot((cc - uu) * scale, 16), 32) for cc, uu in zip(c.tolist(), u.tolist())],
+                    dtype=np.int32)
+
+
+def axpby_q30(a, x, b, y):
+    return np.array([sat(rdbpot(sat(a * xx + b * yy, 64), 30), 32) for xx, yy in zip(x.tolist(), y.tolist())],
+                    dtype=np.int32)
+
+
+def ddim_step_q16(z_t, eps, c_eps, c_inv, a_prev, b_prev):
+    z0, zp = [], []
+    for z, e in zip(z_t.tolist(), eps.tolist()):
+        x0 = sat(rdbpot(sat(z - sat(rdbpot(c_eps * e, 30), 32), 32) * c_inv, 26), 32)
+        z0.append(x0)
+        zp.append(sat(rdbpot(sat(a_prev * x0 + b_prev * e, 64), 30), 32))
+    return np.array(z0, dtype=np.int32), np.array(zp, dtype=np.int32)
+
+
+# ---- command line -----------------------------------------------------------
+
+def emit_c_tables(d):
+    with open(f"{d}/tables_exp2.inc", "w") as f:
+        f.write("/* 2^(-j/64) in Q30, j = 0..64: written by tools/fixed_oracle.py --emit-c-tables */\n")
+        for i in range(0, 65, 6):
+            f.write("    " + " ".join(f"{v}," for v in EXP2[i:i + 6]) + "\n")
+    with open(f"{d}/tables_sin.inc", "w") as f:
+        f.write("/* sin(j pi / 512) in Q15, j = 0..256: written by tools/fixed_oracle.py --emit-c-tables */\n")
+        for i in range(0, 257, 12):
+            f.write("    " + " ".join(f"{v}," for v in SIN[i:i + 12]) + "\n")
+
+
+def selftest():
+    # a few facts of the definitions
+    assert srdhm(I32_MIN, I32_MIN) == I32_MAX
+    assert srdhm(1 << 30, 1 << 30) == 1 << 29
+    assert rdbpot(5, 1) == 3 and rdbpot(-5, 1) == -3 and rdbpot(-4, 1) == -2
+    assert EXP2[0] == 1 << 30 and EXP2[64] == 1 << 29
+    assert SIN[0] == 0 and SIN[256] == 32767 and SIN[128] == 23170
+    for v in (1, 2, 3, 10 ** 6, 2 ** 54 + 12345):
+        m, k = inv_sqrt_q31(v)
+        assert abs(m / 2 ** k * math.sqrt(v) - 1) < 1e-8, v
+    print("fixed_oracle selftest ok")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) == 3 and sys.argv[1] == "--emit-c-tables":
+        emit_c_tables(sys.argv[2])
+    elif len(sys.argv) == 2 and sys.argv[1] == "--selftest":
+        selftest()
+    else:
+        sys.exit(__doc__)
