@@ -97,11 +97,24 @@ demo: all
 vectors:
 	@sh tools/make_vectors.sh
 
+# Speed benchmark of issue 2: C reference vs the PyTorch mirror -> doc/performance.md (bench/run.sh).
+.PHONY: bench
+bench: all $(BUILD)/bench_c
+	@sh bench/run.sh $(BUILD)
+$(BUILD)/bench_c: bench/bench_c.c $(LIBS)
+	$(CC) $(CFLAGS_REF) -Iarch -Iref bench/bench_c.c $(LIBS) $(LDLIBS) -o $@
+
 # libFuzzer targets tests/fuzz/fuzz_*.c (clang), each for FUZZ_SECONDS (tools/fuzz.sh).
 FUZZ_SECONDS ?= 60
 .PHONY: fuzz
 fuzz:
 	@sh tools/fuzz.sh $(FUZZ_SECONDS)
+
+# fixed/ on Cortex-M0+/M4F/M7 under qemu: build, no-float check, kernel vectors (cortexm/run.sh).
+.PHONY: cortexm
+cortexm:
+	@sh tools/deps.sh cortexm
+	@sh cortexm/run.sh build-cortexm
 
 clean:
 	rm -rf build build-san

@@ -92,6 +92,7 @@ int fx_vector_run(const fx_case *c, int variant, void *work, size_t work_bytes, 
     r->n_out = 0;
     r->index = -1;
     r->got = r->want = 0;
+    r->hash = 0;
     r->why = "";
     if (c->params.dtype != FX_I32 || c->params.n < 2) BAD("params: not an int32 array of at least 2");
     const int32_t *p = (const int32_t *)c->params.data;
@@ -390,6 +391,12 @@ int fx_vector_run(const fx_case *c, int variant, void *work, size_t work_bytes, 
     const fx_array got = {c->out.dtype, c->out.n, out};
     (void)out_bytes;
     r->n_out = c->out.n;
+    uint32_t h = 2166136261u;
+    for (int32_t i = 0; i < c->out.n; i++) {
+        const uint64_t u = (uint64_t)get(&got, i);
+        for (int b = 0; b < 64; b += 8) h = (h ^ (uint32_t)((u >> b) & 0xffu)) * 16777619u;
+    }
+    r->hash = h;
     for (int32_t i = 0; i < c->out.n; i++) {
         const int64_t g = get(&got, i), w = get(&c->out, i);
         if (g != w) {

@@ -39,6 +39,7 @@ typedef struct {
     int32_t n_out;   /* elements compared */
     int32_t index;   /* first differing element, -1 if none */
     int64_t got, want;
+    uint32_t hash;   /* FNV-1a of the computed output values (as int64, byte order independent) */
     const char *why; /* static message for a status < 0 */
 } fx_result;
 

@@ -147,6 +147,7 @@ static int for_each_vector(vec_fn fn, void *ctx)
 typedef struct {
     void *work;
     int pass, fail;
+    uint32_t checksum; /* FNV-1a over the per-vector output hashes, in manifest order */
 } run_ctx;
 
 static void run_one(vec *v, void *vctx)
@@ -156,6 +157,8 @@ static void run_one(vec *v, void *vctx)
         fx_result r;
         const int st = fx_vector_run(&v->c, variant, ctx->work, WORK_BYTES, &r);
         const char *vn = variant ? "ref" : "fast";
+        if (variant == 0)
+            for (int b = 0; b < 32; b += 8) ctx->checksum = (ctx->checksum ^ ((r.hash >> b) & 0xffu)) * 16777619u;
         if (st == FX_OK) {
             ctx->pass++;
             if (variant == 0) printf("ok fixed/%s (%d integers)\n", v->id, (int)r.n_out);
@@ -172,11 +175,12 @@ static void run_one(vec *v, void *vctx)
 
 static void oracle_vectors_bit_exact(void **state)
 {
-    run_ctx ctx = {malloc(WORK_BYTES), 0, 0};
+    run_ctx ctx = {malloc(WORK_BYTES), 0, 0, 2166136261u};
     assert_non_null(ctx.work);
     const int n = for_each_vector(run_one, &ctx);
     free(ctx.work);
-    printf("fixed kernels: %d passed, %d failed (%d vectors x fast/ref)\n", ctx.pass, ctx.fail, n);
+    printf("fixed kernels: %d passed, %d failed (%d vectors x fast/ref), checksum %08x\n", ctx.pass, ctx.fail, n,
+           (unsigned)ctx.checksum);
     assert_true(n >= 80); /* the suite did not silently shrink */
     assert_int_equal(ctx.fail, 0);
 }

@@ -1,0 +1,61 @@
+# cortexm/Makefile — fixed/ (+ arch/) and the kernel-vector test program for three Cortex-M cores.
+# Called by `make cortexm` (cortexm/run.sh builds, checks for float helpers, runs qemu).
+#   make -f cortexm/Makefile CORE=m0plus|m4f|m7 [BUILD=build-cortexm]
+# Targets per core: $(OUT)/libmola_fixed.a, $(OUT)/libmola_arch.a, $(OUT)/test.elf.
+# fixed/ and arch/ are compiled with -mgeneral-regs-only (no float at compile time)
+# on every core; the M0+ build is also soft-float so `nm -u` shows any helper.
+CROSS   ?= arm-none-eabi-
+CC      := $(CROSS)gcc
+AR      := $(CROSS)ar
+BUILD   ?= build-cortexm
+CORE    ?= m0plus
+OUT     := $(BUILD)/$(CORE)
+PYTHON  ?= /usr/bin/python3
+
+CPU_m0plus := -mcpu=cortex-m0plus -mthumb -mfloat-abi=soft
+CPU_m4f    := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16
+CPU_m7     := -mcpu=cortex-m7 -mthumb -mfloat-abi=hard -mfpu=fpv5-d16
+CPU        := $(CPU_$(CORE))
+OPT        ?= -O2
+CFLAGS_LIB := -std=c99 $(OPT) -Wall -Wextra -Wno-unused-parameter -Wshadow -pedantic -ffunction-sections \
+              -fdata-sections -mgeneral-regs-only $(CPU)
+CFLAGS_APP := -std=c99 $(OPT) -Wall -Wextra -ffunction-sections -fdata-sections $(CPU)
+LDFLAGS    := $(CPU) -T cortexm/link.ld --specs=nano.specs --specs=rdimon.specs \
+              -Wl,--gc-sections -Wl,-Map=$(OUT)/test.map
+# rdimon.specs links rdimon-crt0 (_start); link.ld puts our vector table first.
+
+FIXED_OBJ := $(patsubst fixed/%.c,$(OUT)/fixed/%.o,$(wildcard fixed/*.c))
+ARCH_OBJ  := $(patsubst arch/%.c,$(OUT)/arch/%.o,$(wildcard arch/*.c))
+
+.PHONY: all
+all: $(OUT)/test.elf
+
+$(OUT)/fixed/%.o: fixed/%.c fixed/*.h fixed/*.inc arch/*.h
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_LIB) -Iarch -c $< -o $@
+$(OUT)/arch/%.o: arch/%.c arch/*.h
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_LIB) -c $< -o $@
+$(OUT)/libmola_fixed.a: $(FIXED_OBJ)
+	@rm -f $@
+	$(AR) rcs $@ $^
+$(OUT)/libmola_arch.a: $(ARCH_OBJ)
+	@rm -f $@
+	$(AR) rcs $@ $^
+
+# The vectors as const C arrays (checked against the manifest's SHA-256).
+$(BUILD)/fx_vectors_data.c: vectors/fixed/kernels/MANIFEST.tsv tools/fixed_vectors_to_c.py
+	@mkdir -p $(BUILD)
+	$(PYTHON) tools/fixed_vectors_to_c.py vectors/fixed/kernels $@
+
+$(OUT)/app/%.o: cortexm/%.c fixed/*.h
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) -Ifixed -Iarch -c $< -o $@
+$(OUT)/app/fx_vectors_data.o: $(BUILD)/fx_vectors_data.c fixed/fx_vectors.h
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) -Ifixed -c $< -o $@
+
+$(OUT)/test.elf: $(OUT)/app/startup.o $(OUT)/app/test_main.o $(OUT)/app/fx_vectors_data.o $(OUT)/libmola_fixed.a \
+                 $(OUT)/libmola_arch.a cortexm/link.ld
+	$(CC) $(LDFLAGS) $(OUT)/app/startup.o $(OUT)/app/test_main.o $(OUT)/app/fx_vectors_data.o \
+	      $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a -o $@
