@@ -374,7 +374,9 @@ static int gru_acts_init(evaluator_gru_acts *g, int B, int S, int H)
     g->hg = mola_malloc((size_t)S * B * 3 * H * sizeof(float));
     g->gates = mola_malloc((size_t)S * B * 3 * H * sizeof(float));
     g->h = mola_malloc((size_t)(S + 1) * B * H * sizeof(float));
-    return g->xg && g->hg && g->gates && g->h ? 0 : -1;
+    g->hbuf = mola_malloc((size_t)B * H * sizeof(float));
+    g->gbuf = mola_malloc((size_t)B * 3 * H * sizeof(float));
+    return g->xg && g->hg && g->gates && g->h && g->hbuf && g->gbuf ? 0 : -1;
 }
 
 static void gru_acts_free(evaluator_gru_acts *g)
@@ -383,6 +385,8 @@ static void gru_acts_free(evaluator_gru_acts *g)
     free(g->hg);
     free(g->gates);
     free(g->h);
+    free(g->hbuf);
+    free(g->gbuf);
 }
 
 static int head_acts_init(evaluator_head_acts *h, int B, int H)
@@ -510,7 +514,20 @@ static void bigru_forward(evaluator_gru_acts g[2], float *cat, const evaluator_g
             float *hn = a->h + (size_t)(s + 1) * B * H;  // (B, H)
             float *hg = a->hg + (size_t)s * B * H3;      // (B, 3H)
             float *gt = a->gates + (size_t)s * B * H3;   // (B, 3H)
-            linear(hg, hs, w[d].w_hh, w[d].b_hh, B, H, 3 * H);
+            /* hg (B, 3H) = W_hh h + b_hh, computed only for the rows still
+             * running (gathered, multiplied, scattered back) once some have
+             * ended: lengths vary, and this product is most of the cost */
+            int nb = 0;
+            for (int b = 0; b < B; b++) nb += s < steps[b];
+            if (nb == B) {
+                linear(hg, hs, w[d].w_hh, w[d].b_hh, B, H, 3 * H);
+            } else {
+                for (int b = 0, k = 0; b < B; b++)
+                    if (s < steps[b]) memcpy(a->hbuf + (size_t)k++ * H, hs + (size_t)b * H, (size_t)H * sizeof(float));
+                linear(a->gbuf, a->hbuf, w[d].w_hh, w[d].b_hh, nb, H, 3 * H);
+                for (int b = 0, k = 0; b < B; b++)
+                    if (s < steps[b]) memcpy(hg + (size_t)b * H3, a->gbuf + (size_t)k++ * H3, H3 * sizeof(float));
+            }
             for (int b = 0; b < B; b++) {
                 const float *hp = hs + (size_t)b * H;
                 float *hb = hn + (size_t)b * H;
@@ -518,6 +535,7 @@ static void bigru_forward(evaluator_gru_acts g[2], float *cat, const evaluator_g
                 if (s >= steps[b]) { /* finished: carry the state */
                     memcpy(hb, hp, (size_t)H * sizeof(float));
                     memset(gb, 0, H3 * sizeof(float));
+                    memset(hg + (size_t)b * H3, 0, H3 * sizeof(float));
                     continue;
                 }
                 int pos = d == 0 ? s : steps[b] - 1 - s;

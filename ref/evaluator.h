@@ -151,6 +151,8 @@ typedef struct {
     float *hg;    /* (S, B, 3H) W_hh h + b_hh at every step */
     float *gates; /* (S, B, 3H) r, z, n after their nonlinearities */
     float *h;     /* (S + 1, B, H) state before step s (h[0] = h0); a row is frozen after its last step */
+    float *hbuf;  /* (B, H) scratch: the states of the rows still running */
+    float *gbuf;  /* (B, 3H) scratch: their W_hh h + b_hh */
 } evaluator_gru_acts;
 
 typedef struct {

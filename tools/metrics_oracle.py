@@ -4,6 +4,10 @@
     /usr/bin/python3 tools/metrics_oracle.py [OUT_DIR]      (default vectors/ref/metrics)
     /usr/bin/python3 tools/metrics_oracle.py --json R.npy G.npy T.npy [M.npy] SEED
         (print the metrics of given files as `mola metrics` would, for checking by hand)
+    /usr/bin/python3 tools/metrics_oracle.py --check-cli build/mola [N D]
+        (official-size check: N x D random features (default 4384 x 512, the HumanML3D
+        test split), MModality 100 x 30; runs `mola metrics` and prints the relative
+        error of every figure against this oracle)
 
 Writes small random feature matrices and what the released evaluation code
 (EricGuo5513/text-to-motion utils/metrics.py, MoLA utils/eval_mola.py)
@@ -269,7 +273,43 @@ def main(root):
     np.save(os.path.join(root, "rng.npy"), np.array(outs, dtype=np.uint64).view(np.int64))
 
 
+def check_cli(mola, n=4384, d=512):
+    import json
+    import subprocess
+    import tempfile
+    rs = np.random.RandomState(1)
+    t = rs.standard_normal((n, d)).astype(np.float32) * 2
+    g = (t + 12 * rs.standard_normal(t.shape) + 0.1).astype(np.float32)
+    r = (t + 8 * rs.standard_normal(t.shape)).astype(np.float32)
+    mm = (g[:100, None] + rs.standard_normal((100, 30, d))).astype(np.float32)
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = [os.path.join(tmp, f + ".npy") for f in ("r", "g", "t", "m")]
+        for p, a in zip(paths, (r, g, t, mm)):
+            np.save(p, a)
+        out = os.path.join(tmp, "m.json")
+        subprocess.run([mola, "metrics", "--real", paths[0], "--gen", paths[1], "--text", paths[2],
+                        "--mm", paths[3], "--seed", "42", "--out", out], check=True)
+        with open(out) as f:
+            c = json.load(f)
+    m = all_metrics(r, g, t, mm, 42)
+    pairs_ = [("fid", c["fid"], m["fid"][0]), ("fid (eigh oracle)", c["fid"], m["fid"][1]),
+              ("mm_dist", c["mm_dist"], m["rp_gen"][3]), ("diversity", c["diversity"], m["div_gen"][0]),
+              ("mmodality", c["mmodality"], m["mmod"][0]), ("real.mm_dist", c["real"]["mm_dist"], m["rp_real"][3]),
+              ("real.diversity", c["real"]["diversity"], m["div_real"][0])]
+    pairs_ += [("r_precision top%d" % (k + 1), c["r_precision"][k], m["rp_gen"][k]) for k in range(3)]
+    pairs_ += [("real.r_precision top%d" % (k + 1), c["real"]["r_precision"][k], m["rp_real"][k]) for k in range(3)]
+    worst = 0
+    for name, a, b in pairs_:
+        e = abs(a - b) / max(abs(b), 1e-300)
+        worst = max(worst, e)
+        print("%-24s C %-22.17g oracle %-22.17g rel %.2g" % (name, a, b, e))
+    print("N %d D %d: max relative error %.2g" % (n, d, worst))
+    return 0 if worst < 1e-5 else 1
+
+
 if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] == "--check-cli":
+        sys.exit(check_cli(sys.argv[2], *(int(x) for x in sys.argv[3:5])))
     if len(sys.argv) > 1 and sys.argv[1] == "--json":
         a = sys.argv[2:]
         mm = np.load(a[3]) if len(a) == 5 else None
