@@ -1,0 +1,118 @@
+#!/usr/bin/python3
+"""bench_torch.py — the PyTorch half of the speed benchmark (issue 2, "Speed").
+
+  bench/bench_torch.py [--threads 1,2] [--repeats 3] [--dataset t2m]
+
+Times the mirror modules (tools/mola_torch.py: the official MoLA v2
+structure) at the official mola-v2 size with random weights, on CPU, in
+float32, under torch.no_grad():
+  denoise_guided   one guided denoiser call on a (16, 50) latent (200 frames):
+                   the conditional and unconditional passes batched as the
+                   official code does (batch 2, 51 tokens);
+  generate_50      a 50-step guided DDIM generation of 200 frames (latent
+                   (16, 50), cfg 11) + decoding + the flag cut + joints;
+  decode_200       decoding a (16, 50) latent to 200 frames.
+For each torch.set_num_threads value tried, denoise and decode run once as
+warm-up and then `repeats` times, generate (already warm) max(1, repeats - 2)
+times; the minimum wall time is kept.  The fastest thread
+setting per case is reported under "best".  Prints one JSON object on stdout.
+"""
+import argparse
+import json
+import os
+import platform
+import resource
+import sys
+import time
+
+import torch
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, "tools"))
+import mola_torch as M  # noqa: E402
+
+
+def timeit(fn, repeats, warm=True):
+    if warm:
+        fn()
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--threads", default="1,2", help="comma-separated torch.set_num_threads values")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--dataset", default="t2m", choices=["t2m", "kit"])
+    a = ap.parse_args()
+    load_start = os.getloadavg()[0]
+    torch.manual_seed(0)
+    cfg = M.official_config(a.dataset)
+    s1, s2 = M.build(cfg)
+    vae, dit = s1.vae.eval(), s2.denoiser.eval()
+    # non-zero weights in the zero-initialised layers too (timing does not depend on values,
+    # but zeros could hit special cases)
+    with torch.no_grad():
+        for p in dit.parameters():
+            if not p.abs().sum():
+                p.normal_(0, 0.02)
+    mean, std = torch.zeros(cfg["n_feats"]), torch.ones(cfg["n_feats"])
+    L = cfg["max_frames"] // cfg["latent_factor"]
+    z = torch.randn(1, cfg["latent_dim"], L)
+    text = 0.5 * torch.randn(1, cfg["dit_dim"])
+    s = cfg["guidance"]
+
+    @torch.no_grad()
+    def denoise():
+        dit(z, torch.tensor([999]), text, cfg_scale=s)
+
+    @torch.no_grad()
+    def generate():
+        M.generate(vae, dit, text, z, mean, std, cfg, steps=50, cfg_scale=s)
+
+    @torch.no_grad()
+    def decode():
+        vae.decode(z)
+
+    # generate_50 runs after denoise_guided at the same thread count (already warm): no warm-up
+    cases = {"denoise_guided": (denoise, a.repeats, True), "generate_50": (generate, max(1, a.repeats - 2), False),
+             "decode_200": (decode, a.repeats, True)}
+    per_threads = {}
+    for nt in [int(x) for x in a.threads.split(",") if x.strip()]:
+        torch.set_num_threads(nt)
+        per_threads[str(nt)] = {name: timeit(fn, r, w) for name, (fn, r, w) in cases.items()}
+    best = {}
+    for name in cases:
+        nt = min(per_threads, key=lambda k: per_threads[k][name])
+        best[name] = {"seconds": per_threads[nt][name], "threads": int(nt)}
+    n_params = {"vae": sum(p.numel() for p in vae.parameters()),
+                "denoiser": sum(v.numel() for v in dit.state_dict().values())}
+    out = {
+        "engine": "pytorch-mirror",
+        "torch": torch.__version__,
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "dataset": a.dataset,
+        "config": cfg,
+        "params": n_params,
+        "latent": [cfg["latent_dim"], L],
+        "frames": cfg["max_frames"],
+        "cfg_scale": s,
+        "repeats": a.repeats,
+        "timing": "min wall seconds (see the docstring)",
+        "load_average_1min": [load_start, os.getloadavg()[0]],  # start, end: other work skews the times
+        "per_threads": per_threads,
+        "best": best,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+    }
+    print(json.dumps(out, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
