@@ -39,11 +39,11 @@ def small_config(dataset):
     if dataset == "t2m":
         # head_dim 64 -> rotary 32 of 64 dims (partial rotary, as the official 128 -> 64)
         return dict(dataset="t2m", n_joints=22, n_feats=263, encoder_input="root_pos_rot", latent_dim=16,
-                    width=32, down_t=2, depth=3, dilation_growth=3, vae_act="leakyrelu", dit_dim=128,
-                    dit_depth=2, dit_heads=2, ff_hidden=128, n_fourier=16, max_frames=200, min_frames=10,
+                    width=24, down_t=2, depth=3, dilation_growth=3, vae_act="leakyrelu", dit_dim=128,
+                    dit_depth=2, dit_heads=2, ff_hidden=64, n_fourier=16, max_frames=200, min_frames=10,
                     guidance=11.0, latent_factor=4)
     # KIT: ReLU VAE, "all" encoder input, growth 2 (dilations 4, 2, 1), head_dim 32 (full rotary)
-    return dict(dataset="kit", n_joints=21, n_feats=251, encoder_input="all", latent_dim=8, width=24,
+    return dict(dataset="kit", n_joints=21, n_feats=251, encoder_input="all", latent_dim=8, width=16,
                 down_t=2, depth=3, dilation_growth=2, vae_act="relu", dit_dim=64, dit_depth=2, dit_heads=2,
                 ff_hidden=96, n_fourier=8, max_frames=200, min_frames=10, guidance=7.0, latent_factor=4)
 
@@ -271,10 +271,10 @@ def flag_cases(w, g):
     thr = math.log(0.999 / 0.001)
     cases = []
     # (a) active until frame 57
-    a = torch.randn(100, 264, generator=g)
-    a[:, -1] = thr + 2.0 + torch.rand(100, generator=g)
-    a[57:, -1] = -3.0 - torch.rand(43, generator=g)
-    a[80, -1] = thr + 3.0  # a later re-activation is ignored
+    a = torch.randn(72, 264, generator=g)
+    a[:, -1] = thr + 2.0 + torch.rand(72, generator=g)
+    a[57:, -1] = -3.0 - torch.rand(15, generator=g)
+    a[66, -1] = thr + 3.0  # a later re-activation is ignored
     cases.append(a)
     # (b) first below at frame 3 -> clamped to 10
     b = torch.randn(30, 264, generator=g)
