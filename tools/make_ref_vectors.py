@@ -378,6 +378,11 @@ def write_readme(w, out):
              "the LayerNorm beta buffers (applied as F.layer_norm does) and the rotary inv_freq",
              "buffer (perturbed by up to +-5%: use the stored buffer, do not recompute it).",
              "Timesteps enter the denoiser as integers; the Fourier phase is fl(fl(2pi_f32 * t) * w).",
+             "Shaping of the random weights: the denoiser's project_out is pinv(project_in) + noise (eps",
+             "correlates with z_t, so the guided DDIM run stays bounded), and the flag row of the",
+             "decoder's last conv is fitted so the 10-step run's flag ends the motion at frame 90.",
+             "Generation: ddim_latents[-1] = generate's latent.npy; features = decode(latent)[:length,",
+             ":n_feats] with the flag rule; --length N: latent (N + 4) // 4 frames, output cut to N.",
              "Suggested tolerance: max|c - ref| <= 1e-5 * max|ref| per kernel, 1e-4 end to end.",
              "", "file  dtype  shape  meaning"]
     for name, dt, shape, meaning in w.entries:
