@@ -329,7 +329,7 @@ int text_tokenize(text_token *out, int max_tokens, const char *caption)
             prev_mask = m ? m : L_NOUN;
         count++;
     }
-    return count;
+    return count < max_tokens ? count : max_tokens;
 }
 
 int text_parse_tokens(text_token *out, int max_tokens, const char *field, const char *name)
@@ -364,7 +364,7 @@ int text_parse_tokens(text_token *out, int max_tokens, const char *field, const 
         }
         count++;
     }
-    return count;
+    return count < max_tokens ? count : max_tokens;
 }
 
 size_t text_format_tokens(char *out, size_t n, const text_token *tok, int n_tok)

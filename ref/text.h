@@ -56,13 +56,14 @@ void text_lemma(char *out, const char *word);
  * lexicon (a word that can be a noun or a verb is a NOUN after a
  * determiner, adjective, number or possessive, else a VERB; unknown words:
  * ADV when ending in -ly, else NOUN) and lemmatise nouns and verbs.  Writes
- * at most max_tokens tokens and returns the number of words found (which may
- * exceed max_tokens).  Words longer than TEXT_MAX_WORD-1 are truncated. */
+ * at most max_tokens tokens (later words are dropped) and returns the number
+ * written, so the result can be passed on as an array length.  Words longer
+ * than TEXT_MAX_WORD-1 are truncated. */
 int text_tokenize(text_token *out, int max_tokens, const char *caption);
 
 /* Parse the token field of a caption line, "word/TAG word/TAG ...", into
- * out (at most max_tokens; returns the count found, which may exceed
- * max_tokens).  A token without '/' or with an empty word or tag, or a word
+ * out (at most max_tokens; later tokens are checked but dropped; returns
+ * the number written).  A token without '/' or with an empty word or tag, or a word
  * or tag too long, is an error: -1 with mola_error("%s: ...", name).  The word
  * is lower-cased; an empty field gives 0 tokens. */
 int text_parse_tokens(text_token *out, int max_tokens, const char *field, const char *name);

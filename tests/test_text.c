@@ -30,9 +30,9 @@ static void tokenizer_tags_like_humanml3d(void **state)
                   "person/NOUN take/VERB a/DET step/NOUN back/ADV and/CCONJ sit/VERB down/ADV "
                   "slowly/ADV");
     expect_tokens("  12 3 ... ", "");
-    /* more words than room: the count is still the total */
+    /* more words than room: the rest are dropped, the count is what was written */
     text_token t[2];
-    assert_int_equal(text_tokenize(t, 2, "a man runs fast"), 4);
+    assert_int_equal(text_tokenize(t, 2, "a man runs fast"), 2);
     assert_string_equal(t[1].word, "man");
 }
 
@@ -83,7 +83,8 @@ static void parse_word_tag_field(void **state)
     assert_int_equal(t[2].pos, POS_ACT_VIP);
     assert_int_equal(t[3].pos, POS_PRON);
     assert_int_equal(text_parse_tokens(t, 8, "", "x.txt"), 0);
-    assert_int_equal(text_parse_tokens(t, 2, "a/DET b/NOUN c/NOUN", "x.txt"), 3);
+    assert_int_equal(text_parse_tokens(t, 2, "a/DET b/NOUN c/NOUN", "x.txt"), 2);
+    assert_int_equal(text_parse_tokens(t, 2, "a/DET b/NOUN c", "x.txt"), -1); /* checked though dropped */
     /* malformed tokens are errors naming the file */
     assert_int_equal(text_parse_tokens(t, 8, "a/DET man", "x.txt"), -1);
     assert_non_null(strstr(mola_last_error(), "x.txt"));
