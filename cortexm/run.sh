@@ -41,11 +41,12 @@ for core in m0plus m4f m7; do
   eval board=\$board_$core
   elf="$build/$core/test.elf"
   [ -f "$elf" ] || { bad "cortexm-run-$core (no $elf)"; continue; }
-  out=$(timeout 120 qemu-system-arm $board -nographic -monitor none -serial none \
+  out=$(timeout 120 qemu-system-arm $board -icount shift=0 -nographic -monitor none -serial none \
         -semihosting-config enable=on,target=native -kernel "$elf" </dev/null 2>/dev/null); rc=$?
   printf '%s\n' "$out" > "$build/$core/report.txt"
   summary=$(printf '%s\n' "$out" | grep '^fixed kernels:')
   printf '%s\n' "$out" | grep '^FAIL'
+  printf '%s\n' "$out" | grep '^bench' | sed "s/^/  $core /"
   if [ "$rc" -eq 0 ] && [ -n "$summary" ]; then
     ok "cortexm-run-$core: $summary"
   else

@@ -7,6 +7,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 
+#include "fixed_kernels.h"
 #include "fx_vectors.h"
 
 extern const fx_case fx_cases[];
@@ -16,6 +17,92 @@ extern const int fx_n_cases;
 #define WORK_BYTES 24576
 #endif
 static uint64_t work[WORK_BYTES / 8];
+
+/* ---- cost: instructions per multiply-accumulate --------------------------
+ * Under qemu -icount shift=0 every guest instruction advances virtual time by
+ * 1 ns, and SysTick (processor clock) follows virtual time; the tick length in
+ * instructions is calibrated on a loop of known length (2 instructions per
+ * iteration).  A deterministic count, not a cycle count of real silicon. */
+#define SYST_CSR (*(volatile uint32_t *)0xE000E010u)
+#define SYST_RVR (*(volatile uint32_t *)0xE000E014u)
+#define SYST_CVR (*(volatile uint32_t *)0xE000E018u)
+
+static uint32_t ticks_since(uint32_t start) { return (start - SYST_CVR) & 0xFFFFFFu; }
+
+static void spin(uint32_t n)
+{
+#if defined(__ARM_ARCH_6M__)
+    __asm__ volatile("1: sub %0, #1\n bne 1b\n" : "+l"(n) : : "cc"); /* divided syntax: 16-bit SUBS */
+#else
+    __asm__ volatile("1: subs %0, %0, #1\n bne 1b\n" : "+l"(n) : : "cc");
+#endif
+}
+
+static uint32_t lcg_state = 12345u;
+static int8_t rnd8(void)
+{
+    lcg_state = lcg_state * 1664525u + 1013904223u;
+    return (int8_t)(lcg_state >> 24);
+}
+
+static void report(const char *name, uint32_t ticks, uint32_t inst_per_tick_x1000, uint32_t macs)
+{
+    /* instructions per MAC, times 100, in integers */
+    const uint64_t inst_x1000 = (uint64_t)ticks * inst_per_tick_x1000;
+    const uint32_t per_mac_x100 = (uint32_t)((inst_x1000 / 10u + macs / 2u) / macs);
+    printf("bench %s: %lu MACs, %lu.%02lu instructions/MAC\n", name, (unsigned long)macs,
+           (unsigned long)(per_mac_x100 / 100u), (unsigned long)(per_mac_x100 % 100u));
+}
+
+static void bench(void)
+{
+    SYST_RVR = 0xFFFFFFu;
+    SYST_CVR = 0;
+    SYST_CSR = 5u; /* enable, processor clock, no interrupt */
+    uint32_t t0 = SYST_CVR;
+    spin(2000000u);
+    const uint32_t cal = ticks_since(t0);
+    if (cal == 0) {
+        printf("bench: SysTick does not count here (run qemu with -icount shift=0)\n");
+        return;
+    }
+    const uint32_t ipt_x1000 = (uint32_t)((4000000ull * 1000u + cal / 2u) / cal); /* instructions per tick x1000 */
+    int8_t *base = (int8_t *)work;
+    /* conv1d_s8 (Cin 64, T 32, K 3, Cout 64, pad 1): the VAE's k3 conv at a small width */
+    {
+        const int Cin = 64, T = 32, K = 3, Cout = 64;
+        int8_t *x = base, *w = x + Cin * T, *o = w + Cout * Cin * K;
+        int32_t *m = (int32_t *)(void *)(o + Cout * T), *e = m + Cout, *b = e + Cout;
+        void *scr = b + Cout;
+        for (int i = 0; i < Cin * T; i++) x[i] = rnd8();
+        for (int i = 0; i < Cout * Cin * K; i++) w[i] = rnd8();
+        for (int i = 0; i < Cout; i++) m[i] = 1518500250, e[i] = -10, b[i] = 100;
+        const uint32_t macs = (uint32_t)(Cin * K * T * Cout);
+        t0 = SYST_CVR;
+        conv1d_s8(o, x, w, b, m, e, Cin, T, Cout, K, 1, 1, 1, -3, 2, -128, 127, scr);
+        report("conv1d_s8 64x32 k3 -> 64", ticks_since(t0), ipt_x1000, macs);
+        t0 = SYST_CVR;
+        conv1d_s8_ref(o, x, w, b, m, e, Cin, T, Cout, K, 1, 1, 1, -3, 2, -128, 127);
+        report("conv1d_s8_ref 64x32 k3 -> 64", ticks_since(t0), ipt_x1000, macs);
+    }
+    /* linear_s8 (N 16, Din 256, Dout 64): a DiT projection at a small width */
+    {
+        const int N = 16, Din = 256, Dout = 64;
+        int8_t *x = base, *w = x + N * Din, *o = w + Dout * Din;
+        int32_t *m = (int32_t *)(void *)(o + N * Dout), *e = m + Dout, *b = e + Dout;
+        void *scr = b + Dout;
+        for (int i = 0; i < N * Din; i++) x[i] = rnd8();
+        for (int i = 0; i < Dout * Din; i++) w[i] = rnd8();
+        for (int i = 0; i < Dout; i++) m[i] = 1518500250, e[i] = -10, b[i] = 100;
+        const uint32_t macs = (uint32_t)(N * Din * Dout);
+        t0 = SYST_CVR;
+        linear_s8(o, x, w, b, m, e, N, Din, Dout, -3, 2, -128, 127, scr);
+        report("linear_s8 16x256 -> 64", ticks_since(t0), ipt_x1000, macs);
+        t0 = SYST_CVR;
+        linear_s8_ref(o, x, w, b, m, e, N, Din, Dout, -3, 2, -128, 127);
+        report("linear_s8_ref 16x256 -> 64", ticks_since(t0), ipt_x1000, macs);
+    }
+}
 
 int main(void)
 {
@@ -43,5 +130,6 @@ int main(void)
     }
     printf("fixed kernels: %d passed, %d failed (%d vectors x fast/ref), checksum %08x\n", pass, fail, fx_n_cases,
            (unsigned)checksum);
+    bench();
     return fail ? 1 : 0;
 }

@@ -69,6 +69,17 @@ void linear_s8_ref(int8_t *out, const int8_t *inp, const int8_t *weight, const i
                    const int32_t *mult, const int32_t *shift, int N, int Din, int Dout, int32_t in_zp,
                    int32_t out_zp, int32_t act_min, int32_t act_max);
 
+/* The same with an s16 output (zp 0): the DiT's projections into its int16
+ * residual stream (project_in, to_out, the FF output layer):
+ * out = clamp(mbqm(acc + bias[o], mult[o], shift[o]), act_min, act_max), act range in int16.
+ * Fast and reference as linear_s8 (same scratch). */
+void linear_s8_s16(int16_t *out, const int8_t *inp, const int8_t *weight, const int32_t *bias,
+                   const int32_t *mult, const int32_t *shift, int N, int Din, int Dout, int32_t in_zp,
+                   int32_t act_min, int32_t act_max, void *scratch);
+void linear_s8_s16_ref(int16_t *out, const int8_t *inp, const int8_t *weight, const int32_t *bias,
+                       const int32_t *mult, const int32_t *shift, int N, int Din, int Dout, int32_t in_zp,
+                       int32_t act_min, int32_t act_max);
+
 /* In place allowed.  ReLU on s8 keeps the quantisation: out = max(inp, zp). */
 void relu_s8(int8_t *out, const int8_t *inp, size_t n, int32_t zp);
 /* LeakyReLU (TFLM form): v = inp - in_zp; out = sat8(out_zp + mbqm(v, m_pos, e_pos)) for v >= 0,

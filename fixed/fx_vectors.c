@@ -150,6 +150,27 @@ int fx_vector_run(const fx_case *c, int variant, void *work, size_t work_bytes, 
             linear_s8(out, IN(0, int8_t), IN(1, int8_t), OPT(2, int32_t), IN(3, int32_t), IN(4, int32_t), N, Din, Dout,
                       q[3], q[4], q[5], q[6], scr);
         }
+    } else if (!strcmp(k, "linear_s8_s16")) {
+        NEED(np == 6, "linear_s8_s16: 6 parameters");
+        const int N = q[0], Din = q[1], Dout = q[2];
+        NEED(N >= 1 && Din >= 1 && Din <= 32768 && Dout >= 1 && (int64_t)N * Din <= (1 << 24), "linear_s8_s16: sizes");
+        NEED(s8(q[3]) && s16(q[4]) && s16(q[5]) && q[4] <= q[5], "linear_s8_s16: zero point / clamp");
+        INPUT(0, FX_I8, (int64_t)N * Din);
+        INPUT(1, FX_I8, (int64_t)Dout * Din);
+        OPTIONAL(2, FX_I32, Dout);
+        INPUT(3, FX_I32, Dout);
+        INPUT(4, FX_I32, Dout);
+        NEED(mults_ok(IN(3, int32_t), Dout) && shifts_ok(IN(4, int32_t), Dout), "linear_s8_s16: multipliers");
+        OUTPUT(int16_t, (int64_t)N * Dout);
+        if (variant == 1) {
+            linear_s8_s16_ref(out, IN(0, int8_t), IN(1, int8_t), OPT(2, int32_t), IN(3, int32_t), IN(4, int32_t), N,
+                              Din, Dout, q[3], q[4], q[5]);
+        } else {
+            void *scr;
+            SCRATCH(scr, linear_s8_buffer_size(Dout));
+            linear_s8_s16(out, IN(0, int8_t), IN(1, int8_t), OPT(2, int32_t), IN(3, int32_t), IN(4, int32_t), N, Din,
+                          Dout, q[3], q[4], q[5], scr);
+        }
     } else if (!strcmp(k, "linear_s16")) {
         NEED(np == 5, "linear_s16: 5 parameters");
         const int N = q[0], Din = q[1], Dout = q[2];

@@ -108,6 +108,51 @@ void linear_s8(int8_t *out, const int8_t *inp, const int8_t *weight, const int32
     }
 }
 
+static inline int16_t requant_out_s16(int32_t acc, const int32_t *bias, int o, int32_t mult, int32_t shift,
+                                      int32_t act_min, int32_t act_max)
+{
+    if (bias) acc = sat_add_s32(acc, bias[o]);
+    return (int16_t)clamp_s32(mbqm(acc, mult, (int)shift), act_min, act_max);
+}
+
+void linear_s8_s16_ref(int16_t *out, const int8_t *inp, const int8_t *weight, const int32_t *bias,
+                       const int32_t *mult, const int32_t *shift, int N, int Din, int Dout, int32_t in_zp,
+                       int32_t act_min, int32_t act_max)
+{
+    for (int n = 0; n < N; n++) {
+        const int8_t *x = inp + (size_t)n * Din; // (Din)
+        for (int o = 0; o < Dout; o++) {
+            const int8_t *w = weight + (size_t)o * Din;
+            int32_t acc = 0;
+            for (int i = 0; i < Din; i++) acc += ((int32_t)x[i] - in_zp) * w[i];
+            out[(size_t)n * Dout + o] = requant_out_s16(acc, bias, o, mult[o], shift[o], act_min, act_max);
+        }
+    }
+}
+
+void linear_s8_s16(int16_t *out, const int8_t *inp, const int8_t *weight, const int32_t *bias,
+                   const int32_t *mult, const int32_t *shift, int N, int Din, int Dout, int32_t in_zp,
+                   int32_t act_min, int32_t act_max, void *scratch)
+{
+    int32_t *wsum = (int32_t *)scratch; // (Dout)
+    for (int o = 0; o < Dout; o++) {
+        const int8_t *w = weight + (size_t)o * Din;
+        int32_t s = 0;
+        for (int i = 0; i < Din; i++) s += w[i];
+        wsum[o] = s;
+    }
+    for (int n = 0; n < N; n++) {
+        const int8_t *x = inp + (size_t)n * Din;
+        for (int o = 0; o < Dout; o++) {
+            const int8_t *w = weight + (size_t)o * Din;
+            int32_t acc = 0;
+            for (int i = 0; i < Din; i++) acc += (int32_t)x[i] * w[i];
+            acc -= in_zp * wsum[o];
+            out[(size_t)n * Dout + o] = requant_out_s16(acc, bias, o, mult[o], shift[o], act_min, act_max);
+        }
+    }
+}
+
 void relu_s8(int8_t *out, const int8_t *inp, size_t n, int32_t zp)
 {
     for (size_t i = 0; i < n; i++) out[i] = (int8_t)(inp[i] < zp ? zp : inp[i]);

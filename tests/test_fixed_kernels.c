@@ -181,7 +181,7 @@ static void oracle_vectors_bit_exact(void **state)
     free(ctx.work);
     printf("fixed kernels: %d passed, %d failed (%d vectors x fast/ref), checksum %08x\n", ctx.pass, ctx.fail, n,
            (unsigned)ctx.checksum);
-    assert_true(n >= 80); /* the suite did not silently shrink */
+    assert_true(n >= 83); /* the suite did not silently shrink */
     assert_int_equal(ctx.fail, 0);
 }
 
@@ -199,7 +199,7 @@ static void note_kernel(vec *v, void *vctx)
 }
 static void every_kernel_has_vectors(void **state)
 {
-    static const char *kernels[] = {"conv1d_s8", "linear_s8", "linear_s16", "relu_s8", "leaky_relu_s8",
+    static const char *kernels[] = {"conv1d_s8", "linear_s8", "linear_s8_s16", "linear_s16", "relu_s8", "leaky_relu_s8",
                                     "upsample2_s8", "lut_s8", "swiglu_s8", "add_s8", "add_s16", "requantize_s8",
                                     "requantize_s16", "layernorm_s16_s8", "layernorm_s16", "softmax_q15",
                                     "rotary_s8", "attention_s8", "fourier_q15", "rotary_tables_q15", "sincos_q15",

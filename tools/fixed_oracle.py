@@ -15,6 +15,7 @@ roots use math.isqrt, divisions are Python floor divisions.
 
     /usr/bin/python3 tools/fixed_oracle.py --emit-c-tables fixed/   # writes fixed/tables_*.inc
     /usr/bin/python3 tools/fixed_oracle.py --selftest
+    /usr/bin/python3 tools/fixed_oracle.py --accuracy   # the accuracy table of doc/fixed-point.md
 """
 import math
 import sys
@@ -197,6 +198,18 @@ def linear_s8(x, w, bias, mult, shift, in_zp, out_zp, lo, hi):
     return _epilogue_s8(acc, bias, mult, shift, out_zp, lo, hi).T.copy()
 
 
+def linear_s8_s16(x, w, bias, mult, shift, in_zp, lo, hi):
+    """x (N, Din) int8 -> (N, Dout) int16 (zp 0)."""
+    acc = (x.astype(np.int64) - in_zp) @ w.astype(np.int64).T  # (N, Dout)
+    out = np.empty(acc.shape, dtype=np.int16)
+    for (n, o), a in np.ndenumerate(acc):
+        a = int(a)
+        if bias is not None:
+            a = sat(a + int(bias[o]), 32)
+        out[n, o] = clamp(mbqm(a, int(mult[o]), int(shift[o])), lo, hi)
+    return out
+
+
 def linear_s16(x, w, bias, mult, shift, lo, hi):
     acc = x.astype(np.int64) @ w.astype(np.int64).T  # (N, Dout), exact here
     N, Dout = acc.shape
@@ -363,6 +376,100 @@ def ddim_step_q16(z_t, eps, c_eps, c_inv, a_prev, b_prev):
     return np.array(z0, dtype=np.int32), np.array(zp, dtype=np.int32)
 
 
+def accuracy():
+    """Accuracy of the integer kernels against float64 math (printed as a markdown table).
+    The oracle is bit-exact with fixed/ (tests/test_fixed_kernels.c), so these are the C figures."""
+    rng = np.random.default_rng(7)
+    rows = []
+    # sin / cos
+    ph = list(range(0, 1 << 32, 4099 * 1021)) + [0, 1 << 30, 1 << 31, 3 << 30]
+    e = max(max(abs(sin_q15(p) - 32768 * math.sin(2 * math.pi * p / 2 ** 32)),
+                abs(cos_q15(p) - 32768 * math.cos(2 * math.pi * p / 2 ** 32))) for p in ph)
+    rows.append(("sin/cos Q15 (quarter table 257 + interpolation)", f"max |err| {e:.2f} LSB of 2^-15 ({len(ph)} phases)"))
+    # exp2
+    e = max(abs(exp2_neg_q30(f) / 2 ** 30 / 2 ** (-f / 65536) - 1) for f in range(0, 65536, 7))
+    rows.append(("2^-f Q30 (65-entry table + interpolation)", f"max relative err {e:.2e}"))
+    # inverse square root
+    vs = [int(v) for v in rng.integers(1, 1 << 62, 2000, dtype=np.int64)] + list(range(1, 200))
+    e = max(abs(m / 2 ** k * math.sqrt(v) - 1) for v in vs for m, k in [inv_sqrt_q31(v)])
+    rows.append(("1/sqrt(v) Q31 mantissa (isqrt of v normalised to [2^60, 2^62))", f"max relative err {e:.2e}"))
+    # softmax
+    worst, worst_sum = 0.0, 0
+    for _ in range(200):
+        n = int(rng.integers(1, 52))
+        s_in = 10 ** rng.uniform(-3, -1)
+        x = rng.integers(-int(8 / s_in), int(8 / s_in), size=(1, n)).astype(np.int64)
+        m, sh = quantize_multiplier(s_in * math.log2(math.e) * 65536)
+        p = softmax_q15(x, m, sh)[0].astype(np.int64)
+        ref = np.exp((x[0] - x[0].max()) * s_in)
+        ref = ref / ref.sum()
+        worst = max(worst, float(np.abs(p / 32768 - ref).max()))
+        worst_sum = max(worst_sum, abs(int(p.sum()) - 32768))
+    rows.append(("softmax Q15 (logits spanning 16 nats, n <= 51)",
+                 f"max |p - p_float| {worst:.2e} ({worst * 32768:.2f} LSB); row sums 32768 +- {worst_sum}"))
+    # layernorm's normalised value z (Q12) = layernorm with gamma 1
+    worst = 0.0
+    for _ in range(100):
+        D = int(rng.choice([16, 64, 128, 512]))
+        x = rng.integers(-20000, 20000, size=(1, D)).astype(np.int16)
+        if rng.random() < 0.3:
+            x = (x // 200).astype(np.int16)
+        s_x = 1e-3
+        eps_q = max(0, round(1e-5 / s_x ** 2))
+        g = np.full(D, 4096, np.int16)  # gamma = 1 with S_g = 1/4096
+        m, sh = quantize_multiplier((1 / 4096) / (4096 * (1 / 4096)))  # out = z in Q12 (int16 saturates at |z| 8)
+        y = layernorm_s16(x, g, None, eps_q, m, sh, 0, 16)[0].astype(np.int64)
+        xf = x[0].astype(np.float64) * s_x
+        zf = (xf - xf.mean()) / np.sqrt(xf.var() + 1e-5)
+        mask = np.abs(zf) < 7.9
+        worst = max(worst, float(np.abs(y[mask] / 4096 - zf[mask]).max()))
+    rows.append(("layernorm z = (x-mean)/sqrt(var+eps), Q12 out (D 16..512)",
+                 f"max |err| {worst:.2e} ({worst * 4096:.2f} LSB of 2^-12)"))
+    # Fourier features with w in Q26
+    worst = 0.0
+    w = rng.standard_normal(128)
+    wq = [int(round(v * 2 ** 26)) for v in w]
+    for t in (0, 1, 19, 500, 999):
+        f = fourier_q15(t, wq).astype(np.int64) / 32768
+        ref = np.concatenate([np.cos(2 * np.pi * t * w), np.sin(2 * np.pi * t * w)])
+        worst = max(worst, float(np.abs(f - ref).max()))
+    rows.append(("Fourier features [cos, sin](2 pi t w), w ~ N(0,1) in Q26, t <= 999",
+                 f"max |err| {worst:.2e} (w quantisation: 999 * 2^-27 turns)"))
+    # DDIM step in Q16
+    betas = [(math.sqrt(0.00085) + i / 999 * (math.sqrt(0.012) - math.sqrt(0.00085))) ** 2 for i in range(1000)]
+    ab, p_ = [], 1.0
+    for b in betas:
+        p_ *= 1 - b
+        ab.append(p_)
+    worst0, worstp = 0.0, 0.0
+    z = rng.standard_normal(2000)
+    eps = rng.standard_normal(2000)
+    zq = np.round(z * 65536).astype(np.int64)
+    eq = np.round(eps * 65536).astype(np.int64)
+    for t in range(999, 0, -20):
+        tp = t - 20 if t >= 20 else 0
+        c_eps, c_inv = round(math.sqrt(1 - ab[t]) * 2 ** 30), round(2 ** 26 / math.sqrt(ab[t]))
+        a_p, b_p = round(math.sqrt(ab[tp]) * 2 ** 30), round(math.sqrt(1 - ab[tp]) * 2 ** 30)
+        z0, zp = ddim_step_q16(zq, eq, c_eps, c_inv, a_p, b_p)
+        zf, ef = zq / 65536, eq / 65536
+        z0f = (zf - math.sqrt(1 - ab[t]) * ef) / math.sqrt(ab[t])
+        zpf = math.sqrt(ab[tp]) * z0f + math.sqrt(1 - ab[tp]) * ef
+        worst0 = max(worst0, float(np.abs(z0 / 65536 - z0f).max()))
+        worstp = max(worstp, float(np.abs(zp / 65536 - zpf).max()))
+    rows.append(("DDIM step in Q16 (all 50 steps, |z|, |eps| ~ N(0,1))",
+                 f"max |err| z0 {worst0:.2e}, z_prev {worstp:.2e} (2^-16 = 1.5e-5)"))
+    # SiLU table
+    s_in, zp_in, s_o, zp_o = 8 / 127, 0, 8 / 127, 0
+    silu = lambda v: v / (1 + math.exp(-v))  # noqa: E731
+    tab = [sat(int(round(silu((q - zp_in) * s_in) / s_o)) + zp_o, 8) for q in range(-128, 128)]
+    e = max(abs((tab[q + 128] - zp_o) * s_o - silu((q - zp_in) * s_in)) for q in range(-128, 128))
+    rows.append(("SiLU 256-entry s8 table, input and output range +-8", f"max |err| {e:.3f} = {e / s_o:.2f} LSB (pure rounding)"))
+    print("| kernel | accuracy against float64 |")
+    print("|---|---|")
+    for k, v in rows:
+        print(f"| {k} | {v} |")
+
+
 # ---- command line -----------------------------------------------------------
 
 def emit_c_tables(d):
@@ -394,5 +501,7 @@ if __name__ == "__main__":
         emit_c_tables(sys.argv[2])
     elif len(sys.argv) == 2 and sys.argv[1] == "--selftest":
         selftest()
+    elif len(sys.argv) == 2 and sys.argv[1] == "--accuracy":
+        accuracy()
     else:
         sys.exit(__doc__)

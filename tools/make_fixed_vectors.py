@@ -138,6 +138,21 @@ lin_case("linear_s8_saturate", 2, 64, 4, 127, 0, scale=(0.2, 2.0), x=np.full((2,
 lin_case("linear_s8_fused_relu", 5, 24, 6, 2, -17, lo=-17)
 
 
+def lin816_case(cid, N, Din, Dout, in_zp, lo=-32768, hi=32767, bias=True, scale=(0.05, 2.0), x=None):
+    x = i8((N, Din)) if x is None else x
+    w = i8((Dout, Din), -127, 127)
+    bb = i32(Dout, -30000, 30000) if bias else None
+    m, sh = per_channel(Dout, *scale)
+    out = fo.linear_s8_s16(x, w, bb, m, sh, in_zp, lo, hi)
+    case(cid, "linear_s8_s16", [N, Din, Dout, in_zp, lo, hi],
+         [x.ravel(), w.ravel(), bb if bias else empty(np.int32), m, sh], out.ravel())
+
+
+lin816_case("linear_s8_s16_basic", 3, 40, 6, -9)
+lin816_case("linear_s8_s16_saturate", 2, 64, 3, -128, scale=(4.0, 30.0), x=np.full((2, 64), 127, np.int8))
+lin816_case("linear_s8_s16_len1_nobias", 1, 1, 2, 5, bias=False)
+
+
 def lin16_case(cid, N, Din, Dout, lo=-32768, hi=32767, bias=True, scale=(1e-4, 5e-3), x=None):
     x = i16((N, Din)) if x is None else x
     w = i8((Dout, Din), -127, 127)
