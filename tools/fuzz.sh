@@ -5,7 +5,8 @@
 # lists the C files it links (so a target does not depend on the rest of the
 # tree building).  Each runs for SECONDS (default 60) with ASan + UBSan,
 # one after the other (one core), starting from the committed seeds in
-# tests/fuzz/corpus/<name>/ plus the regression inputs tests/fuzz/regress/<name>-*;
+# tests/fuzz/corpus/<name>/ plus the regression inputs tests/fuzz/regress/<name>-*,
+# with the dictionary tests/fuzz/<name>.dict when there is one;
 # the growing corpus and any crash artifacts stay in $FUZZ_BUILD (build-fuzz/).
 # Prints one "fuzz <name>: N executions in S s, corpus C, OK|FAILED" line per
 # target; exits 1 if any target found a crash, leak, timeout or UB.
@@ -34,7 +35,8 @@ for t in $targets; do
   [ -d "tests/fuzz/corpus/$t" ] && cp -n tests/fuzz/corpus/$t/* "$corpus"/ 2>/dev/null
   for r in tests/fuzz/regress/$t-*; do [ -f "$r" ] && cp -n "$r" "$corpus"/; done
   log=$out/fuzz_$t.log
-  "$bin" "$corpus" -max_total_time="$secs" -max_len=4096 -timeout=10 -rss_limit_mb=2048 \
+  dict=""; [ -f "tests/fuzz/$t.dict" ] && dict="-dict=tests/fuzz/$t.dict"
+  "$bin" "$corpus" $dict -max_total_time="$secs" -max_len=4096 -timeout=10 -rss_limit_mb=2048 \
     -artifact_prefix="$out/artifacts/$t-" -print_final_stats=1 >"$log" 2>&1
   rc=$?
   runs=$(sed -n 's/^stat::number_of_executed_units: *\([0-9]*\).*/\1/p' "$log" | tail -1)
