@@ -1,0 +1,281 @@
+/* bench_c.c — the C half of the speed benchmark (issue 2, "Speed").
+ *
+ *   bench_c --make-model PATH [--dataset t2m|kit]
+ *       write an official-size (mola-v2) model file with random weights
+ *       (PyTorch-like uniform(-1/sqrt(fan_in), 1/sqrt(fan_in)) weights,
+ *       LayerNorm gamma 1 / beta 0, the official rotary inv_freq, N(0, 1)
+ *       Fourier frequencies, non-zero 1x1 convs and output layers).
+ *   bench_c --model PATH [--repeats 3]
+ *       time, with the float reference at the model's size:
+ *         denoise_guided  one guided denoiser call on a (16, 50) latent
+ *                         (the CFG pair as one batch of 2, 51 tokens each)
+ *         generate_50     a 50-step guided DDIM generation of 200 frames
+ *                         + decoding + the flag cut + joints
+ *         decode_200      decoding a (16, 50) latent to 200 frames
+ *       each once as warm-up, then the minimum wall time of `repeats` runs
+ *       (bench/bench_torch.py measures the PyTorch mirror the same way);
+ *       the denoiser's GFLOP/s (counted analytically: every GEMM and the
+ *       attention products) against OpenBLAS's own 512x512x512 sgemm rate;
+ *       the peak RSS against weights + activations (mola_model_*_bytes).
+ *       Prints one JSON object on stdout.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/resource.h>
+
+#include <cblas.h>
+
+#include "io.h"
+#include "kernels.h"
+#include "model.h"
+#include "motion.h"
+#include "util.h"
+
+static double uniform(mola_rng *r) { return (double)(mola_rng_next(r) >> 11) / 9007199254740992.0 * 2 - 1; }
+
+static int make_model(const char *path, int dataset)
+{
+    mola_config c;
+    mola_config_official(&c, dataset);
+    int parts = MOLA_PART_VAE | MOLA_PART_DISC | MOLA_PART_DENOISER;
+    int n = mola_arch_tensors(&c, parts, NULL, 0);
+    mola_tensor_desc *d = calloc((size_t)n, sizeof *d);
+    mola_arch_tensors(&c, parts, d, n);
+    st_writer *w = st_writer_new();
+    mola_rng rng;
+    mola_rng_seed(&rng, 1234);
+    for (int i = 0; i < n; i++) {
+        int64_t sh[3] = { d[i].shape[0], d[i].shape[1], d[i].shape[2] };
+        int64_t size = sh[0] * (d[i].ndim > 1 ? sh[1] : 1) * (d[i].ndim > 2 ? sh[2] : 1);
+        float *v = malloc(sizeof(float) * (size_t)size);
+        const char *name = d[i].name;
+        double fan = d[i].ndim > 1 ? (double)sh[1] * (d[i].ndim > 2 ? sh[2] : 1) : 0;
+        if (strstr(name, "inv_freq")) {
+            int R = mola_rotary_dim(&c);
+            for (int k = 0; k < size; k++) v[k] = (float)pow(10000.0, -2.0 * k / R);
+        } else if (strstr(name, "gamma")) {
+            for (int k = 0; k < size; k++) v[k] = 1.0f;
+        } else if (strstr(name, "beta")) {
+            for (int k = 0; k < size; k++) v[k] = 0.0f;
+        } else if (strstr(name, "timestep_features")) {
+            for (int k = 0; k < size; k++) v[k] = (float)mola_randn_q16(&rng) / 65536.0f;
+        } else if (strstr(name, ".scale")) {
+            for (int k = 0; k < size; k++) v[k] = 1.0f + 0.1f * (float)uniform(&rng);
+        } else {
+            double bound = fan > 0 ? 1.0 / sqrt(fan) : 0.02;
+            for (int k = 0; k < size; k++) v[k] = (float)(bound * uniform(&rng));
+        }
+        if (st_writer_add(w, name, NPY_F32, d[i].ndim, sh, v)) {
+            fprintf(stderr, "bench_c: %s\n", mola_last_error());
+            return 1;
+        }
+        free(v);
+    }
+    char *cfg = mola_config_json(&c);
+    strbuf mean = { 0 }, std = { 0 };
+    sb_printf(&mean, "[");
+    sb_printf(&std, "[");
+    for (int i = 0; i < c.n_feats; i++) {
+        sb_printf(&mean, "%s0.0", i ? ", " : "");
+        sb_printf(&std, "%s1.0", i ? ", " : "");
+    }
+    sb_printf(&mean, "]");
+    sb_printf(&std, "]");
+    st_writer_meta(w, "format", "mola-v2");
+    st_writer_meta(w, "config", cfg);
+    st_writer_meta(w, "mean", mean.buf);
+    st_writer_meta(w, "std", std.buf);
+    int rc = st_writer_save(w, path);
+    if (rc) fprintf(stderr, "bench_c: %s\n", mola_last_error());
+    st_writer_free(w);
+    free(cfg);
+    sb_free(&mean);
+    sb_free(&std);
+    free(d);
+    return rc ? 1 : 0;
+}
+
+/* FLOPs of one denoiser forward on B sequences of L latent frames: every
+ * GEMM (2 m n k) and the two attention products per head (2 N^2 hd each). */
+static double dit_flops(const mola_config *c, int B, int L)
+{
+    double D = c->dit_dim, H = c->ff_hidden, Z = c->latent_dim, F = c->n_fourier, N1 = L + 1, N = B * N1;
+    double block = 2 * N * (D * 3 * D + D * D + D * 2 * H + H * D) + B * 4 * N1 * N1 * D;
+    double embed = 2 * B * (2 * F * D + D * D + 2 * D * D);
+    double io = 2 * B * L * (Z * Z + Z * D) + 2 * N * D * Z + 2 * B * L * Z * Z;
+    return c->dit_depth * block + embed + io;
+}
+
+/* OpenBLAS's own rate on n x n x n products (out = a b^T, the layout of
+ * linear()): the minimum time of `timings` runs of `k` back-to-back
+ * products, k chosen by the caller so one run does about the work of one
+ * denoiser call (so both are measured over the same duration). */
+static double sgemm_rate(int n, int k, int timings)
+{
+    float *a = malloc(sizeof(float) * n * n), *b = malloc(sizeof(float) * n * n), *o = malloc(sizeof(float) * n * n);
+    mola_rng r;
+    mola_rng_seed(&r, 1);
+    for (int i = 0; i < n * n; i++) {
+        a[i] = (float)uniform(&r);
+        b[i] = (float)uniform(&r);
+    }
+    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, n, n, n, 1.0f, a, n, b, n, 0.0f, o, n); /* warm-up */
+    double best = 1e30;
+    for (int t = 0; t < timings; t++) {
+        double t0 = mola_now();
+        for (int j = 0; j < k; j++)
+            cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, n, n, n, 1.0f, a, n, b, n, 0.0f, o, n);
+        double dt = mola_now() - t0;
+        if (dt < best) best = dt;
+    }
+    free(a);
+    free(b);
+    free(o);
+    return 2.0 * n * n * n * k / best / 1e9;
+}
+
+typedef struct {
+    const mola_model *m;
+    float *z, *eps, *text, *lat, *motion, *feats, *joints;
+    int L;
+} ctx;
+
+static int run_denoise(ctx *c, mola_dit_ws *ws)
+{
+    int t = 999;
+    return mola_dit_guided(c->m, c->eps, c->z, &t, c->text, c->m->cfg.guidance_x10 / 10.0f, 1, c->L, ws);
+}
+
+static int run_generate(ctx *c)
+{
+    const mola_config *cf = &c->m->cfg;
+    int len;
+    if (mola_generate(c->m, c->lat, c->motion, &len, c->text, 1, 0, 50, cf->guidance_x10 / 10.0f, c->z, 0))
+        return -1;
+    int C = mola_motion_channels(cf);
+    for (int t = 0; t < len; t++) memcpy(c->feats + (size_t)t * cf->n_feats, c->motion + (size_t)t * C, sizeof(float) * cf->n_feats);
+    motion_denormalize(c->feats, c->feats, c->m->mean, c->m->std, len, cf->n_feats, cf->n_feats);
+    recover_from_ric(c->joints, c->feats, len, cf->n_joints, cf->n_feats);
+    return 0;
+}
+
+static int run_decode(ctx *c) { return mola_vae_decode(c->m, c->motion, c->z, c->L, 1); }
+
+int main(int argc, char **argv)
+{
+    const char *make = NULL, *model = NULL;
+    int dataset = MOLA_DATASET_T2M, repeats = 3;
+    for (int i = 1; i < argc; i++) {
+        if (!strcmp(argv[i], "--make-model") && i + 1 < argc) make = argv[++i];
+        else if (!strcmp(argv[i], "--model") && i + 1 < argc) model = argv[++i];
+        else if (!strcmp(argv[i], "--dataset") && i + 1 < argc) dataset = !strcmp(argv[++i], "kit");
+        else if (!strcmp(argv[i], "--repeats") && i + 1 < argc) repeats = atoi(argv[++i]);
+        else {
+            fprintf(stderr, "usage: bench_c --make-model PATH [--dataset t2m|kit] | --model PATH [--repeats N]\n");
+            return 2;
+        }
+    }
+    if (make) return make_model(make, dataset);
+    if (!model || repeats < 1) {
+        fprintf(stderr, "bench_c: give --make-model PATH or --model PATH\n");
+        return 2;
+    }
+    mola_quiet = 1;
+    mola_model m;
+    if (mola_model_load(&m, model, 0)) {
+        fprintf(stderr, "bench_c: %s\n", mola_last_error());
+        return 2;
+    }
+    const mola_config *cf = &m.cfg;
+    ctx c = { &m, 0, 0, 0, 0, 0, 0, 0, mola_latent_frames(cf, 0) };
+    size_t n = (size_t)cf->latent_dim * c.L, T = (size_t)c.L * mola_latent_factor(cf);
+    c.z = malloc(sizeof(float) * n);
+    c.eps = malloc(sizeof(float) * n);
+    c.lat = malloc(sizeof(float) * n);
+    c.text = malloc(sizeof(float) * cf->dit_dim);
+    c.motion = malloc(sizeof(float) * T * mola_motion_channels(cf));
+    c.feats = malloc(sizeof(float) * T * cf->n_feats);
+    c.joints = malloc(sizeof(float) * T * cf->n_joints * 3);
+    mola_rng r;
+    mola_rng_seed(&r, 7);
+    mola_randn_fill(c.z, n, &r);
+    for (int i = 0; i < cf->dit_dim; i++) c.text[i] = 0.5f * (float)mola_randn_q16(&r) / 65536.0f;
+
+    /* every case at each OpenBLAS thread count 1 .. nproc; the fastest is
+     * reported under "best" (as bench_torch.py does for torch threads) */
+    int max_threads = openblas_get_num_threads();
+    if (max_threads < 1) max_threads = 1;
+    if (max_threads > 8) max_threads = 8;
+    double per[8][3], t0;
+    mola_dit_ws ws;
+    if (mola_dit_ws_alloc(&ws, cf, 2, c.L)) return 2;
+    for (int nt = 1; nt <= max_threads; nt++) {
+        openblas_set_num_threads(nt);
+        double t_den = 1e30, t_gen = 1e30, t_dec = 1e30;
+        /* the denoiser with a workspace made once (as the sampler does) */
+        run_denoise(&c, &ws);
+        for (int i = 0; i < repeats; i++) {
+            t0 = mola_now();
+            if (run_denoise(&c, &ws)) return 2;
+            double dt = mola_now() - t0;
+            if (dt < t_den) t_den = dt;
+        }
+        run_decode(&c);
+        for (int i = 0; i < repeats; i++) {
+            t0 = mola_now();
+            if (run_decode(&c)) return 2;
+            double dt = mola_now() - t0;
+            if (dt < t_dec) t_dec = dt;
+        }
+        int grep = repeats > 1 ? repeats - 1 : 1;
+        run_generate(&c);
+        for (int i = 0; i < grep; i++) {
+            t0 = mola_now();
+            if (run_generate(&c)) return 2;
+            double dt = mola_now() - t0;
+            if (dt < t_gen) t_gen = dt;
+        }
+        per[nt - 1][0] = t_den;
+        per[nt - 1][1] = t_gen;
+        per[nt - 1][2] = t_dec;
+    }
+    mola_dit_ws_free(&ws);
+    int best[3];
+    for (int k = 0; k < 3; k++) {
+        best[k] = 0;
+        for (int nt = 1; nt < max_threads; nt++)
+            if (per[nt][k] < per[best[k]][k]) best[k] = nt;
+    }
+    double flops = dit_flops(cf, 2, c.L);
+    int nbatch = (int)ceil(flops / (2.0 * 512 * 512 * 512));
+    /* the sgemm rate at the thread count of the fastest denoiser run */
+    openblas_set_num_threads(best[0] + 1);
+    double gemm = sgemm_rate(512, nbatch, repeats + 2);
+    struct rusage ru;
+    getrusage(RUSAGE_SELF, &ru);
+    double rss = ru.ru_maxrss / 1024.0;
+    double wmb = mola_model_weight_bytes(&m) / 1048576.0, amb = mola_model_activation_bytes(&m) / 1048576.0;
+    static const char *names[3] = { "denoise_guided", "generate_50", "decode_200" };
+    printf("{\n \"engine\": \"c-ref\",\n \"dataset\": \"%s\",\n", mola_dataset_name(cf->dataset));
+    printf(" \"latent\": [%d, %d],\n \"frames\": %zu,\n \"cfg_scale\": %.1f,\n \"repeats\": %d,\n", cf->latent_dim, c.L, T,
+           cf->guidance_x10 / 10.0, repeats);
+    printf(" \"timing\": \"min wall seconds after one warm-up run\",\n \"per_threads\": {");
+    for (int nt = 1; nt <= max_threads; nt++) {
+        printf("%s\"%d\": {", nt > 1 ? ", " : "", nt);
+        for (int k = 0; k < 3; k++) printf("%s\"%s\": %.6f", k ? ", " : "", names[k], per[nt - 1][k]);
+        printf("}");
+    }
+    printf("},\n \"best\": {");
+    for (int k = 0; k < 3; k++)
+        printf("%s\"%s\": {\"seconds\": %.6f, \"threads\": %d}", k ? ", " : "", names[k], per[best[k]][k], best[k] + 1);
+    printf("},\n");
+    double t_den = per[best[0]][0];
+    printf(" \"sgemm512_batch\": %d,\n \"denoise_threads\": %d,\n", nbatch, best[0] + 1);
+    printf(" \"denoise_gflop\": %.4f,\n \"denoise_gflops\": %.2f,\n \"sgemm512_gflops\": %.2f,\n", flops / 1e9,
+           flops / t_den / 1e9, gemm);
+    printf(" \"peak_rss_mb\": %.1f,\n \"weights_mb\": %.1f,\n \"activations_mb\": %.1f\n}\n", rss, wmb, amb);
+    mola_model_free(&m);
+    return 0;
+}
