@@ -118,12 +118,12 @@ static mola_op resblock(const char *name, int ch, int dil, int a)
 
 /* Resnet1D(width, depth, growth, reverse): dilations growth^(depth-1) .. 1
  * (spec: "Resnet1D ... dilations 9, 3, 1 in that order"). */
-static int resnet(mola_op *ops, int n, const char *prefix, const mola_config *c, int a, int growth)
+static int resnet(mola_op *ops, int n, const char *prefix, const mola_config *c, int depth, int a, int growth)
 {
     char name[MOLA_NAME_MAX];
-    for (int i = 0; i < c->depth; i++) {
+    for (int i = 0; i < depth; i++) {
         int dil = 1;
-        for (int k = 0; k < c->depth - 1 - i; k++) dil *= growth;
+        for (int k = 0; k < depth - 1 - i; k++) dil *= growth;
         snprintf(name, sizeof name, "%s.model.%d", prefix, i);
         ops[n++] = resblock(name, c->width, dil, a);
     }
@@ -140,7 +140,7 @@ int mola_arch_vae_encoder(const mola_config *c, mola_op *ops)
         snprintf(name, sizeof name, "vae.encoder.model.%d.0", 2 + i);
         ops[n++] = conv(name, w, w, 4, 2, 1, 1);
         snprintf(name, sizeof name, "vae.encoder.model.%d.1", 2 + i);
-        n = resnet(ops, n, name, c, c->vae_act, c->dilation_growth);
+        n = resnet(ops, n, name, c, c->depth, c->vae_act, c->dilation_growth);
     }
     snprintf(name, sizeof name, "vae.encoder.model.%d", 2 + c->down_t);
     ops[n++] = conv(name, w, w, 3, 1, 1, 1);
@@ -161,7 +161,7 @@ int mola_arch_vae_decoder(const mola_config *c, mola_op *ops)
     ops[n++] = act(MOLA_ACT_RELU, w); /* always ReLU (spec) */
     for (int i = 0; i < c->down_t; i++) {
         snprintf(name, sizeof name, "vae.decoder.model.%d.0", 2 + i);
-        n = resnet(ops, n, name, c, c->vae_act, c->dilation_growth);
+        n = resnet(ops, n, name, c, c->depth, c->vae_act, c->dilation_growth);
         ops[n] = act(0, w);
         ops[n].kind = MOLA_OP_UPSAMPLE;
         n++;
@@ -186,7 +186,8 @@ int mola_arch_discriminator(const mola_config *c, mola_op *ops)
         snprintf(name, sizeof name, "discriminator.model.%d.0", 2 + i);
         ops[n++] = conv(name, w, w, 4, 2, 1, 1);
         snprintf(name, sizeof name, "discriminator.model.%d.1", 2 + i);
-        n = resnet(ops, n, name, c, MOLA_ACT_LEAKY, 1); /* all dilation 1 */
+        /* three blocks whatever the VAE's depth, all dilation 1 (models/vaesan.py) */
+        n = resnet(ops, n, name, c, MOLA_DISC_DEPTH, MOLA_ACT_LEAKY, 1);
     }
     ops[n] = conv("discriminator.last_layer", w, w, 3, 1, 1, 1);
     ops[n].kind = MOLA_OP_SANCONV;

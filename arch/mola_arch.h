@@ -20,6 +20,7 @@
 #define MOLA_NAME_MAX 96   /* longest tensor name, with its prefix */
 #define MOLA_MAX_OPS 64    /* longest layer list of one VAE part */
 #define MOLA_T_TRAIN 1000  /* diffusion training steps (spec: noise schedule) */
+#define MOLA_DISC_DEPTH 3  /* ResConv1DBlocks per discriminator stage, fixed in the official code */
 
 enum { MOLA_DATASET_T2M = 0, MOLA_DATASET_KIT = 1 };
 enum { MOLA_ACT_RELU = 0, MOLA_ACT_LEAKY = 1 }; /* LeakyReLU slope 0.01 */
