@@ -7,7 +7,7 @@
 
 #define DIR "vectors/ref/metrics/"
 
-static const char *cases[] = { "small", "partial", "large", "illcond", "collinear", "rankdef", "same" };
+static const char *cases[] = { "small", "partial", "large", "illcond", "extreme", "collinear", "rankdef", "same" };
 #define NCASES (int)(sizeof cases / sizeof cases[0])
 
 /* Load vectors/ref/metrics/<c>/<f> with the given dtype, or fail. */

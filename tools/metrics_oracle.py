@@ -238,6 +238,15 @@ def main(root):
     g = (rs.standard_normal((200, d)) * np.sqrt(spec[::-1] * 0.5)) @ q.T + 0.1
     t = r + 0.2 * rs.standard_normal(r.shape)
     write_case(root, "illcond", r, g, t, None, 7)
+    # 4b. extreme: 12 decades (eigenvalues 1e-10 .. 1e2), N 128, D 32
+    rx = np.random.RandomState(4242)  # its own stream: the other cases stay as they were
+    d = 32
+    q, _ = np.linalg.qr(rx.standard_normal((d, d)))
+    spec = np.logspace(-10, 2, d)
+    r = (rx.standard_normal((128, d)) * np.sqrt(spec)) @ q.T
+    g = (rx.standard_normal((128, d)) * np.sqrt(spec[::-1])) @ q.T
+    t = r + 0.3 * rx.standard_normal(r.shape)
+    write_case(root, "extreme", r, g, t, None, 2026)
     # 5. nearly collinear columns: column j+1 = column j + 1e-3 noise
     base = rs.standard_normal((96, 10))
     r = np.repeat(base, 2, axis=1) + 1e-3 * rs.standard_normal((96, 20))
