@@ -1,11 +1,57 @@
-/* cmd_import.c — `mola import` (not implemented yet: issue 3). */
+/* cmd_import.c — `mola import (--asf S.asf --amc M.amc [--fps 120] | --bvh F.bvh
+ * [--scale S]) --out X.npy [--joints J.npy]`: real motion capture -> the 22
+ * joints (ref/mocap.h) -> 20 frames/s -> HumanML3D raw features (T-1, 263)
+ * like new_joint_vecs (ref/motion.h features_from_joints).  --joints also
+ * writes the (T, 22, 3) positions after HumanML3D's floor / origin / +z
+ * facing step, the frame the features describe. */
+#include <stdio.h>
+#include <stdlib.h>
+
+#include "../ref/io.h"
+#include "../ref/mocap.h"
+#include "../ref/motion.h"
 #include "../ref/util.h"
 #include "cli.h"
 
 int cmd_import(int argc, char **argv)
 {
-    (void)argc;
-    (void)argv;
-    mola_error("not implemented yet");
-    return 2;
+    const char *asf = NULL, *amc = NULL, *bvh = NULL, *out = NULL, *jout = NULL;
+    double fps_amc = 120, scale = 0;
+    cli_opt opts[] = {
+        { "--asf", OPT_STR, &asf, 0, 0, 0 },      { "--amc", OPT_STR, &amc, 0, 0, 0 },
+        { "--bvh", OPT_STR, &bvh, 0, 0, 0 },      { "--out", OPT_STR, &out, 0, 0, 1 },
+        { "--joints", OPT_STR, &jout, 0, 0, 0 },  { "--fps", OPT_FLOAT, &fps_amc, 1, 10000, 0 },
+        { "--scale", OPT_FLOAT, &scale, 1e-6, 1e6, 0 },
+    };
+    if (cli_parse(argc, argv, opts, 7)) return 2;
+    if (bvh ? (asf || amc) : !(asf && amc)) {
+        mola_error("give either --asf and --amc, or --bvh");
+        return 2;
+    }
+    float *raw = NULL, *j20 = NULL, *feats = NULL, *proc = NULL;
+    int T = 0, T20 = 0, rc = 2;
+    double fps = fps_amc;
+    if (bvh ? mocap_read_bvh(bvh, &raw, &T, &fps, scale) : mocap_read_asf_amc(asf, amc, &raw, NULL, &T, NULL)) goto done;
+    if (mocap_resample(&j20, &T20, raw, T, MOCAP_J, fps, 20)) goto done;
+    if (T20 < 2) {
+        mola_error("%s: %d frames at 20 frames/s, need at least 2", bvh ? bvh : amc, T20);
+        goto done;
+    }
+    feats = malloc(sizeof(float) * (size_t)(T20 - 1) * MOTION_T2M_FEATS);
+    proc = malloc(sizeof(float) * (size_t)T20 * MOCAP_J * 3);
+    if (!feats || !proc) {
+        mola_error("out of memory");
+        goto done;
+    }
+    if (features_from_joints(feats, proc, j20, T20, MOCAP_J)) goto done;
+    int64_t fs[2] = { T20 - 1, MOTION_T2M_FEATS }, js[3] = { T20, MOCAP_J, 3 };
+    if (jout && npy_write_f32(jout, proc, 3, js)) goto done;
+    if (npy_write_f32(out, feats, 2, fs)) goto done;
+    if (!mola_quiet)
+        fprintf(stderr, "import: %d frames at %g frames/s -> %d frames at 20 frames/s -> %s (%d, 263)\n", T, fps, T20, out,
+                T20 - 1);
+    rc = 0;
+done:
+    free(raw), free(j20), free(feats), free(proc);
+    return rc;
 }
