@@ -598,6 +598,20 @@ int features_from_joints(float *feats, float *processed, const float *joints, in
         free(P), free(quat);
         return -1;
     }
+    /* Sign continuity of the root rotations (a qfix on joint 0).  qbetween
+     * always returns w >= 0, so when the facing passes through -z (a turn of
+     * more than 180 degrees from the first frame) r_t jumps to -r_t, the
+     * product r_{t+1} r_t^-1 gets w < 0 and arcsin of its y reads the yaw
+     * increment with the wrong sign: HumanML3D's process_file has that
+     * glitch and its clips then do not round-trip through recover_from_ric.
+     * Flipping the sign changes no other feature (rotations, ric and
+     * velocities are even in q) and nothing at all for clips that never
+     * turn that far. */
+    for (int t = 1; t < T; t++) {
+        double *q = quat + (size_t)t * J * 4, *qp = q - (size_t)J * 4;
+        if (q[0] * qp[0] + q[1] * qp[1] + q[2] * qp[2] + q[3] * qp[3] < 0)
+            for (int k = 0; k < 4; k++) q[k] = -q[k];
+    }
     int bad = -1;
     for (int t = 0; t + 1 < T; t++) {
         float *f = feats + (size_t)t * L.n_feats;

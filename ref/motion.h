@@ -112,7 +112,10 @@ const motion_skeleton *motion_skeleton_for(int n_joints);
  * kinematics on the chain with the facing direction smoothed by a Gaussian
  * of sigma 20 frames, root yaw velocity arcsin(y of q_{t+1} q_t^-1),
  * facing-frame root velocity, ric positions, rot6d, local velocities, foot
- * contacts.  If processed is not NULL it receives the (T, J, 3) positions
+ * contacts.  One deliberate difference: the root rotations are made
+ * sign-continuous before the yaw velocity is taken, which fixes
+ * HumanML3D's wrong-signed yaw step when a clip turns past 180 degrees (and
+ * changes nothing for clips that do not).  If processed is not NULL it receives the (T, J, 3) positions
  * after floor/origin/facing (what recover_from_ric reproduces for frames
  * 0..T-2).  Returns 0, or -1 with mola_error for T < 2, an unsupported J,
  * non-finite input or out of memory. */

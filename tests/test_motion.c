@@ -326,6 +326,34 @@ static void quaternion_helpers(void **state)
         assert_float_equal(m[3 * i] * a[0] + m[3 * i + 1] * a[1] + m[3 * i + 2] * a[2], r[i], 1e-12);
 }
 
+/* A clip spinning 1.2 times on the spot (its smoothed facing turns ~200
+ * degrees, sigma 20 frames averaging the fast spin): the facing passes through -z, where
+ * HumanML3D's published yaw step has the wrong sign; with the root sign fix
+ * the features match the oracle (which applies the same fix) and the joints
+ * round-trip. */
+static void turning_clip(void **state)
+{
+    tensor tj, tf;
+    float *joints = tu_load("ref/motion/t2m_turn_joints.npy", &tj);
+    float *fref = tu_load("ref/motion/t2m_turn_feats.npy", &tf);
+    int T = (int)tj.shape[0], J = 22, nf = 263;
+    float *f = malloc(sizeof(float) * T * nf), *pr = malloc(sizeof(float) * T * J * 3);
+    float *j1 = malloc(sizeof(float) * T * J * 3);
+    assert_int_equal(features_from_joints(f, pr, joints, T, J), 0);
+    double e_f = max_abs_diff(f, fref, (size_t)(T - 1) * nf);
+    recover_from_ric(j1, f, T - 1, J, nf);
+    double yaw, e_rt = err_up_to_yaw(pr, j1, (T - 1) * J, &yaw);
+    double turned = 0;
+    for (int t = 0; t < T - 1; t++) turned += 2 * f[t * nf];
+    printf("turning clip (%.0f deg): features max abs err %.2e, round trip %.2e m\n",
+           turned * 180 / M_PI, e_f, e_rt);
+    assert_true(fabs(turned) > M_PI); /* the smoothed facing turned past -z */
+    assert_true(e_f <= 2e-5);
+    assert_true(e_rt <= 1e-4);
+    free(f), free(pr), free(j1);
+    tensor_free(&tj), tensor_free(&tf);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -339,6 +367,7 @@ int main(void)
         cmocka_unit_test(features_oracle_kit),
         cmocka_unit_test(round_trip_t2m),
         cmocka_unit_test(round_trip_kit),
+        cmocka_unit_test(turning_clip),
         cmocka_unit_test(retarget_matches_oracle),
         cmocka_unit_test(features_bad_input),
         cmocka_unit_test(quaternion_helpers),

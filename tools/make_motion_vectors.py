@@ -124,7 +124,11 @@ def inverse_kinematics(P, sk, smooth):
     return quat
 
 
-def process_file(joints, sk):
+def process_file(joints, sk, fix_root_sign=True):
+    """fix_root_sign: make the root quaternions sign-continuous (qfix on joint
+    0) before the yaw velocity, as ref/motion.c does; False is HumanML3D as
+    published, whose yaw step has the wrong sign where the facing passes
+    through -z."""
     P = joints.astype(np.float64).copy()
     P[..., 1] -= P[..., 1].min()
     P -= P[0, 0] * np.array([1, 0, 1.0])
@@ -140,6 +144,10 @@ def process_file(joints, sk):
     quat = inverse_kinematics(P, sk, smooth=True)
     m = quat_to_matrix(quat)
     cont6d = np.concatenate([m[..., 0], m[..., 1]], -1)
+    if fix_root_sign:
+        for t in range(1, len(quat)):
+            if np.dot(quat[t, 0], quat[t - 1, 0]) < 0:
+                quat[t, 0] = -quat[t, 0]
     r_rot = quat[:, 0]
     velocity = qrot(r_rot[1:], P[1:, 0] - P[:-1, 0])
     r_velocity = qmul(r_rot[1:], qinv(r_rot[:-1]))
@@ -304,6 +312,28 @@ def main():
         save(f"{tag}_ric_joints.npy", jr.detach().numpy())
         save(f"{tag}_ric_gjoints.npy", gj.numpy())
         save(f"{tag}_ric_gfeats.npy", f.grad.numpy())
+
+    # a clip turning 1.2 times on the spot (7 degrees a frame): its facing
+    # passes through -z, where HumanML3D's published yaw step flips sign
+    T = 60
+    P = synth_motion(T2M, T, 0.0, seed=4)
+    for t in range(T):
+        q = axis_angle_quat([0, 1, 0], np.array(2 * np.pi * 1.2 * t / T))
+        P[t] = qrot(q[None], P[t] - P[t, :1]) + P[t, :1]
+    P = P.astype(np.float32).astype(np.float64)
+    feats, glob = process_file(P, T2M)
+    rec = recover_from_ric_torch(torch.from_numpy(feats), 22).numpy()
+    r0 = inverse_kinematics(glob, T2M, smooth=True)[0, 0]
+    err = np.abs(rec - qrot(r0[None, None], glob[:-1])).max()
+    assert err < 1e-9, f"turn: oracle round trip {err}"
+    f_pub, _ = process_file(P, T2M, fix_root_sign=False)
+    rec_pub = recover_from_ric_torch(torch.from_numpy(f_pub), 22).numpy()
+    err_pub = np.abs(rec_pub - qrot(r0[None, None], glob[:-1])).max()
+    assert err_pub > 1e-2, "the published sign glitch should show on this clip"
+    save("t2m_turn_joints.npy", P)
+    save("t2m_turn_feats.npy", feats)
+    print(f"turn: round trip {err:.2e} m with the sign fix, {err_pub:.3f} m as published "
+          f"({int((np.abs(feats[:, 0] - f_pub[:, 0]) > 1e-9).sum())} yaw steps differ)")
 
     # uniform_skeleton onto a slightly different body (T2M)
     joints = synth_motion(T2M, 20, yaw0=0.3, seed=3).astype(np.float32).astype(np.float64)
