@@ -385,7 +385,7 @@ def accuracy():
     ph = list(range(0, 1 << 32, 4099 * 1021)) + [0, 1 << 30, 1 << 31, 3 << 30]
     e = max(max(abs(sin_q15(p) - 32768 * math.sin(2 * math.pi * p / 2 ** 32)),
                 abs(cos_q15(p) - 32768 * math.cos(2 * math.pi * p / 2 ** 32))) for p in ph)
-    rows.append(("sin/cos Q15 (quarter table 257 + interpolation)", f"max |err| {e:.2f} LSB of 2^-15 ({len(ph)} phases)"))
+    rows.append(("sin/cos Q15 (quarter table 257 + interpolation)", f"max abs err {e:.2f} LSB of 2^-15 ({len(ph)} phases)"))
     # exp2
     e = max(abs(exp2_neg_q30(f) / 2 ** 30 / 2 ** (-f / 65536) - 1) for f in range(0, 65536, 7))
     rows.append(("2^-f Q30 (65-entry table + interpolation)", f"max relative err {e:.2e}"))
@@ -406,7 +406,7 @@ def accuracy():
         worst = max(worst, float(np.abs(p / 32768 - ref).max()))
         worst_sum = max(worst_sum, abs(int(p.sum()) - 32768))
     rows.append(("softmax Q15 (logits spanning 16 nats, n <= 51)",
-                 f"max |p - p_float| {worst:.2e} ({worst * 32768:.2f} LSB); row sums 32768 +- {worst_sum}"))
+                 f"max abs(p - p_float) {worst:.2e} ({worst * 32768:.2f} LSB); row sums 32768 +- {worst_sum}"))
     # layernorm's normalised value z (Q12) = layernorm with gamma 1
     worst = 0.0
     for _ in range(100):
@@ -424,7 +424,7 @@ def accuracy():
         mask = np.abs(zf) < 7.9
         worst = max(worst, float(np.abs(y[mask] / 4096 - zf[mask]).max()))
     rows.append(("layernorm z = (x-mean)/sqrt(var+eps), Q12 out (D 16..512)",
-                 f"max |err| {worst:.2e} ({worst * 4096:.2f} LSB of 2^-12)"))
+                 f"max abs err {worst:.2e} ({worst * 4096:.2f} LSB of 2^-12)"))
     # Fourier features with w in Q26
     worst = 0.0
     w = rng.standard_normal(128)
@@ -433,8 +433,8 @@ def accuracy():
         f = fourier_q15(t, wq).astype(np.int64) / 32768
         ref = np.concatenate([np.cos(2 * np.pi * t * w), np.sin(2 * np.pi * t * w)])
         worst = max(worst, float(np.abs(f - ref).max()))
-    rows.append(("Fourier features [cos, sin](2 pi t w), w ~ N(0,1) in Q26, t <= 999",
-                 f"max |err| {worst:.2e} (w quantisation: 999 * 2^-27 turns)"))
+    rows.append(("Fourier features [cos, sin] of 2 pi t w, w ~ N(0,1) in Q26, t <= 999",
+                 f"max abs err {worst:.2e} (w quantisation: 999 * 2^-27 turns)"))
     # DDIM step in Q16
     betas = [(math.sqrt(0.00085) + i / 999 * (math.sqrt(0.012) - math.sqrt(0.00085))) ** 2 for i in range(1000)]
     ab, p_ = [], 1.0
@@ -456,14 +456,14 @@ def accuracy():
         zpf = math.sqrt(ab[tp]) * z0f + math.sqrt(1 - ab[tp]) * ef
         worst0 = max(worst0, float(np.abs(z0 / 65536 - z0f).max()))
         worstp = max(worstp, float(np.abs(zp / 65536 - zpf).max()))
-    rows.append(("DDIM step in Q16 (all 50 steps, |z|, |eps| ~ N(0,1))",
-                 f"max |err| z0 {worst0:.2e}, z_prev {worstp:.2e} (2^-16 = 1.5e-5)"))
+    rows.append(("DDIM step in Q16 (all 50 steps, z and eps ~ N(0,1))",
+                 f"max abs err z0 {worst0:.2e}, z_prev {worstp:.2e} (2^-16 = 1.5e-5)"))
     # SiLU table
     s_in, zp_in, s_o, zp_o = 8 / 127, 0, 8 / 127, 0
     silu = lambda v: v / (1 + math.exp(-v))  # noqa: E731
     tab = [sat(int(round(silu((q - zp_in) * s_in) / s_o)) + zp_o, 8) for q in range(-128, 128)]
     e = max(abs((tab[q + 128] - zp_o) * s_o - silu((q - zp_in) * s_in)) for q in range(-128, 128))
-    rows.append(("SiLU 256-entry s8 table, input and output range +-8", f"max |err| {e:.3f} = {e / s_o:.2f} LSB (pure rounding)"))
+    rows.append(("SiLU 256-entry s8 table, input and output range +-8", f"max abs err {e:.3f} = {e / s_o:.2f} LSB (pure rounding)"))
     print("| kernel | accuracy against float64 |")
     print("|---|---|")
     for k, v in rows:

@@ -12,6 +12,7 @@ version, "exact" (the comparison rule: every integer equal) and the SHA-256
 of each file.  Deterministic: the same numpy gives byte-identical files.
 """
 import hashlib
+import zlib
 import math
 import os
 import sys
@@ -22,8 +23,15 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import fixed_oracle as fo  # noqa: E402
 
 OUT = sys.argv[1] if len(sys.argv) > 1 else "vectors/fixed/kernels"
-rng = np.random.default_rng(20261212)
 cases = []
+rng = None
+
+
+def reseed(name):
+    """Each vector draws from its own stream (seeded by its name), so adding a
+    vector never changes the others' bytes."""
+    global rng
+    rng = np.random.default_rng(zlib.crc32(name.encode()) + 20261212)
 
 
 def case(cid, kernel, params, inputs, out):
@@ -61,6 +69,7 @@ def empty(dtype):
 
 
 # ---- requantisation primitives -------------------------------------------
+reseed("primitives")
 edge32 = [0, 1, -1, 2, -2, 3, -3, fo.I32_MAX, fo.I32_MIN, fo.I32_MIN + 1, 1 << 30, -(1 << 30), (1 << 30) + 1,
           -(1 << 30) - 1, 12345, -12345]
 a = np.array(edge32 * len(edge32), dtype=np.int32)
@@ -93,6 +102,7 @@ case("mbqm64_wide", "mbqm64", [len(x64)], [x64, q, s],
 
 def conv_case(cid, Cin, T, Cout, K, stride, pad, dil, in_zp, out_zp, lo=-128, hi=127, bias=True, scale=(1e-3, 3e-2),
               x=None, w=None, mult=None):
+    reseed(cid)
     x = i8((Cin, T)) if x is None else x
     w = i8((Cout, Cin, K), -127, 127) if w is None else w
     bb = i32(Cout, -20000, 20000) if bias else None
@@ -121,6 +131,7 @@ conv_case("conv1d_s8_wide_pad", 2, 3, 2, 4, 2, 3, 1, 5, 1)
 
 
 def lin_case(cid, N, Din, Dout, in_zp, out_zp, lo=-128, hi=127, bias=True, scale=(1e-3, 2e-2), x=None, w=None):
+    reseed(cid)
     x = i8((N, Din)) if x is None else x
     w = i8((Dout, Din), -127, 127) if w is None else w
     bb = i32(Dout, -30000, 30000) if bias else None
@@ -139,6 +150,7 @@ lin_case("linear_s8_fused_relu", 5, 24, 6, 2, -17, lo=-17)
 
 
 def lin816_case(cid, N, Din, Dout, in_zp, lo=-32768, hi=32767, bias=True, scale=(0.05, 2.0), x=None):
+    reseed(cid)
     x = i8((N, Din)) if x is None else x
     w = i8((Dout, Din), -127, 127)
     bb = i32(Dout, -30000, 30000) if bias else None
@@ -154,6 +166,7 @@ lin816_case("linear_s8_s16_len1_nobias", 1, 1, 2, 5, bias=False)
 
 
 def lin16_case(cid, N, Din, Dout, lo=-32768, hi=32767, bias=True, scale=(1e-4, 5e-3), x=None):
+    reseed(cid)
     x = i16((N, Din)) if x is None else x
     w = i8((Dout, Din), -127, 127)
     bb = rng.integers(-(1 << 36), 1 << 36, Dout, dtype=np.int64) if bias else None
@@ -169,9 +182,11 @@ lin16_case("linear_s16_saturate", 2, 48, 4, scale=(0.05, 1.0), x=np.full((2, 48)
 lin16_case("linear_s16_clamp", 3, 20, 5, lo=-1000, hi=1000, scale=(1e-3, 1e-2))
 
 # ---- elementwise ------------------------------------------------------------------
+reseed("elementwise")
 x = np.arange(-128, 128, dtype=np.int64).astype(np.int8)
 case("relu_s8_zp-5", "relu_s8", [256, -5], [x], fo.relu_s8(x, -5))
 for cid, in_zp, out_zp, s_in, s_out in [("leaky_relu_s8_basic", -3, 4, 0.05, 0.04), ("leaky_relu_s8_zp-128", -128, -128, 0.02, 0.03)]:
+    reseed(cid)
     mp, ep = qm(s_in / s_out)
     mn, en = qm(0.01 * s_in / s_out)
     case(cid, "leaky_relu_s8", [256, in_zp, out_zp, mp, ep, mn, en], [x], fo.leaky_relu_s8(x, in_zp, out_zp, mp, ep, mn, en))
@@ -195,6 +210,7 @@ s_in, zp_in = 0.05, 3
 s_silu, zp_silu = 0.03, -100
 stab = table(silu, s_in, zp_in, s_silu, zp_silu)
 for cid, N, H, s_out, zp_out in [("swiglu_s8_basic", 3, 10, 0.02, 5), ("swiglu_s8_saturate", 2, 8, 0.002, -1)]:
+    reseed(cid)
     inp = i8((N, 2 * H))
     m, sh = qm(s_in * s_silu / s_out)
     case(cid, "swiglu_s8", [N, H, zp_in, zp_silu, m, sh, zp_out], [inp.ravel(), stab],
@@ -202,6 +218,7 @@ for cid, N, H, s_out, zp_out in [("swiglu_s8_basic", 3, 10, 0.02, 5), ("swiglu_s
 
 
 def add_case(cid, kernel, n, sa, sb, so, za, zb, zo, ls, lo, hi, dtype):
+    reseed(cid)
     # TFLM's scales: twice the larger input scale is the common scale
     twice = 2 * max(sa, sb)
     am, ae = qm(sa / twice)
@@ -221,6 +238,7 @@ add_case("add_s8_saturate", "add_s8", 100, 0.5, 0.5, 0.1, 127, -128, 0, 20, -128
 add_case("add_s16_basic", "add_s16", 200, 1e-3, 3e-4, 1.2e-3, 0, 0, 0, 15, -32768, 32767, np.int16)
 add_case("add_s16_saturate", "add_s16", 100, 1e-3, 1e-3, 2e-4, 0, 0, 0, 15, -32768, 32767, np.int16)
 
+reseed("requantize")
 x = np.concatenate([np.array(edge32, np.int32), i32(184, -(1 << 20), 1 << 20)])
 for cid, kernel, ms, zp, lo, hi, dt in [("requantize_s8_basic", "requantize_s8", 1e-4, -7, -128, 127, np.int8),
                                         ("requantize_s8_posshift", "requantize_s8", 3.0, 0, -100, 100, np.int8),
@@ -233,6 +251,7 @@ for cid, kernel, ms, zp, lo, hi, dt in [("requantize_s8_basic", "requantize_s8",
 
 
 def ln_case(cid, N, D, eps_q, s_g, s_out, out_zp, out_bits, beta=False, x=None):
+    reseed(cid)
     x = i16((N, D), -20000, 20000) if x is None else x
     gamma = i16(D, 1000, 30000)
     bt = rng.integers(-(1 << 24), 1 << 24, D, dtype=np.int64) if beta else None
@@ -265,6 +284,7 @@ for cid, rows, n, s_in, x in [("softmax_q15_basic", 4, 9, 0.01, None), ("softmax
                                np.array([[fo.I32_MIN, fo.I32_MAX, 0, -5, fo.I32_MAX, fo.I32_MIN + 1]], np.int32)),
                               ("softmax_q15_equal", 1, 51, 0.05, np.full((1, 51), 77, np.int32)),
                               ("softmax_q15_attention_like", 3, 51, 0.002, None)]:
+    reseed(cid)
     x = i32((rows, n), -3000, 3000) if x is None else x
     m, sh = sm_params(s_in)
     case(cid, "softmax_q15", [rows, n, m, sh], [x.ravel()], fo.softmax_q15(x, m, sh).ravel())
@@ -286,11 +306,13 @@ for cid, N, H, hd, R, x in [("rotary_s8_basic", 5, 2, 8, 4, None), ("rotary_s8_f
     if cid == "rotary_s8_saturate":  # 45 degrees: |a c - b s| = sqrt(2) * 128
         c = np.full((N, R // 2), 23170, np.int16)
         s = np.full((N, R // 2), -23170, np.int16)
+    reseed(cid)
     x = i8((N, H, hd)) if x is None else x
     case(cid, "rotary_s8", [N, H, hd, R], [x.ravel(), c.ravel(), s.ravel()], fo.rotary_s8(x, c, s, R).ravel())
 
 for cid, N, D, H, R in [("attention_s8_basic", 5, 16, 2, 8), ("attention_s8_len1", 1, 8, 1, 8),
                         ("attention_s8_norotary", 4, 12, 3, 0), ("attention_s8_N11", 11, 32, 2, 8)]:
+    reseed(cid)
     qkv = i8((N, 3 * D), -60, 60)
     if R:
         c, s = fo.rotary_tables_q15(inc_table(R), N)
@@ -303,6 +325,7 @@ for cid, N, D, H, R in [("attention_s8_basic", 5, 16, 2, 8), ("attention_s8_len1
     case(cid, "attention_s8", [N, D, H, R, smm, sms, om, oe, -3], [qkv.ravel(), c.ravel(), s.ravel()], out.ravel())
 
 # ---- math -------------------------------------------------------------------------
+reseed("sincos")
 ph = np.concatenate([np.array([0, 1, 1 << 30, 1 << 31, 3 << 30, (1 << 32) - 1, (1 << 30) - 1, (1 << 30) + 1,
                                1 << 22, (1 << 22) - 1, 0x12345678], np.int64), rng.integers(0, 1 << 32, 189, dtype=np.int64)])
 case("sincos_q15", "sincos_q15", [len(ph)], [ph.astype(np.uint32).view(np.int32)],
@@ -310,9 +333,11 @@ case("sincos_q15", "sincos_q15", [len(ph)], [ph.astype(np.uint32).view(np.int32)
 
 for cid, t, w in [("fourier_q15_t999", 999, None), ("fourier_q15_t0", 0, None), ("fourier_q15_t500", 500, None),
                   ("fourier_q15_extreme_w", 999, np.array([fo.I32_MAX, fo.I32_MIN, 1, -1, 0, 1 << 26, -(1 << 26), 3 << 25], np.int32))]:
+    reseed(cid)
     w = np.round(rng.standard_normal(16) * (1 << 26)).astype(np.int32) if w is None else w
     case(cid, "fourier_q15", [len(w), t], [w], fo.fourier_q15(t, w))
 
+reseed("isqrt")
 sq = [0, 1, 2, 3, 4, 15, 16, 17, 65535 ** 2, 65535 ** 2 - 1, 65535 ** 2 + 1, (1 << 32) - 1, 1 << 31, (1 << 31) - 1]
 sq += [v * v for v in rng.integers(0, 65536, 40).tolist()] + [v * v - 1 for v in rng.integers(1, 65536, 40).tolist()]
 sq += rng.integers(0, 1 << 32, 100).tolist()
@@ -350,6 +375,7 @@ def q26(v):
     return int(round(v * (1 << 26)))
 
 
+reseed("sampler")
 z16 = np.concatenate([np.array([fo.I32_MAX, fo.I32_MIN, 0, 1, -1], np.int32), i32(95, -(6 << 16), 6 << 16)])
 e16 = np.concatenate([np.array([fo.I32_MIN, fo.I32_MAX, 0, -1, 1], np.int32), i32(95, -(6 << 16), 6 << 16)])
 for cid, scale in [("cfg_q16_s11", 11 << 16), ("cfg_q16_s7", 7 << 16), ("cfg_q16_s1", 1 << 16)]:
