@@ -24,6 +24,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/resource.h>
+#include <time.h>
 
 #include <cblas.h>
 
@@ -112,7 +113,16 @@ static double dit_flops(const mola_config *c, int B, int L)
  * linear()): the minimum time of `timings` runs of `k` back-to-back
  * products, k chosen by the caller so one run does about the work of one
  * denoiser call (so both are measured over the same duration). */
-static double sgemm_rate(int n, int k, int timings)
+/* CPU seconds of this process: with one thread, the work done, whatever
+ * else the machine is running. */
+static double cpu_now(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+    return t.tv_sec + t.tv_nsec * 1e-9;
+}
+
+static double sgemm_rate(int n, int k, int timings, double (*clock)(void))
 {
     float *a = malloc(sizeof(float) * n * n), *b = malloc(sizeof(float) * n * n), *o = malloc(sizeof(float) * n * n);
     mola_rng r;
@@ -124,10 +134,10 @@ static double sgemm_rate(int n, int k, int timings)
     cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, n, n, n, 1.0f, a, n, b, n, 0.0f, o, n); /* warm-up */
     double best = 1e30;
     for (int t = 0; t < timings; t++) {
-        double t0 = mola_now();
+        double t0 = clock();
         for (int j = 0; j < k; j++)
             cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, n, n, n, 1.0f, a, n, b, n, 0.0f, o, n);
-        double dt = mola_now() - t0;
+        double dt = clock() - t0;
         if (dt < best) best = dt;
     }
     free(a);
@@ -252,7 +262,18 @@ int main(int argc, char **argv)
     int nbatch = (int)ceil(flops / (2.0 * 512 * 512 * 512));
     /* the sgemm rate at the thread count of the fastest denoiser run */
     openblas_set_num_threads(best[0] + 1);
-    double gemm = sgemm_rate(512, nbatch, repeats + 2);
+    double gemm = sgemm_rate(512, nbatch, repeats + 2, mola_now);
+    /* the same ratio in CPU time on one thread: robust to a busy machine */
+    openblas_set_num_threads(1);
+    double gemm_cpu = sgemm_rate(512, nbatch, repeats + 2, cpu_now), den_cpu = 1e30;
+    if (mola_dit_ws_alloc(&ws, cf, 2, c.L)) return 2;
+    for (int i = 0; i < repeats + 2; i++) {
+        t0 = cpu_now();
+        if (run_denoise(&c, &ws)) return 2;
+        double dt = cpu_now() - t0;
+        if (dt < den_cpu) den_cpu = dt;
+    }
+    mola_dit_ws_free(&ws);
     struct rusage ru;
     getrusage(RUSAGE_SELF, &ru);
     double rss = ru.ru_maxrss / 1024.0;
@@ -275,6 +296,9 @@ int main(int argc, char **argv)
     printf(" \"sgemm512_batch\": %d,\n \"denoise_threads\": %d,\n", nbatch, best[0] + 1);
     printf(" \"denoise_gflop\": %.4f,\n \"denoise_gflops\": %.2f,\n \"sgemm512_gflops\": %.2f,\n", flops / 1e9,
            flops / t_den / 1e9, gemm);
+    printf(" \"denoise_cpu_seconds_1thread\": %.6f,\n \"denoise_gflops_cpu_1thread\": %.2f,\n"
+           " \"sgemm512_gflops_cpu_1thread\": %.2f,\n",
+           den_cpu, flops / den_cpu / 1e9, gemm_cpu);
     printf(" \"peak_rss_mb\": %.1f,\n \"weights_mb\": %.1f,\n \"activations_mb\": %.1f\n}\n", rss, wmb, amb);
     mola_model_free(&m);
     return 0;

@@ -52,6 +52,9 @@ out.append(f"| C denoiser rate ({c['denoise_threads']} threads) | {c['denoise_gf
 out.append(f"| OpenBLAS sgemm 512x512x512 on this machine ({c['sgemm512_batch']} back-to-back, "
            f"the work of one denoiser call) | {c['sgemm512_gflops']:.1f} GFLOP/s |")
 out.append(f"| C denoiser / sgemm rate | {100 * eff:.0f} % (target > 70 %) |")
+e1 = c["denoise_gflops_cpu_1thread"] / c["sgemm512_gflops_cpu_1thread"]
+out.append(f"| the same in CPU time on 1 thread (robust to other load): denoiser {c['denoise_gflops_cpu_1thread']:.1f} "
+           f"/ sgemm {c['sgemm512_gflops_cpu_1thread']:.1f} GFLOP/s | {100 * e1:.0f} % |")
 w, a = c["weights_mb"], c["activations_mb"]
 out.append(f"| C peak RSS (whole run) | {c['peak_rss_mb']:.0f} MB |")
 out.append(f"| weights + activations (mola info) | {w:.0f} + {a:.0f} = {w + a:.0f} MB |")
