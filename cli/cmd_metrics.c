@@ -104,32 +104,26 @@ int cmd_metrics(int argc, char **argv)
     }
 
     int n = (int)N, d = (int)D, used;
-    double top[3], mm_dist, rtop[3], rmm_dist, fid, div_gen, div_real, mmod = 0;
-    if (metrics_r_precision(top, &mm_dist, &used, text.data, gen.data, n, d, METRICS_BATCH) ||
-        metrics_r_precision(rtop, &rmm_dist, NULL, text.data, real.data, n, d, METRICS_BATCH) ||
-        metrics_fid(&fid, real.data, n, gen.data, n, d))
-        goto done;
+    metrics_set g, r;
     mola_rng rng;
     mola_rng_seed(&rng, (uint64_t)seed);
+    if (metrics_compute(&g, &r, &used, real.data, gen.data, text.data, n, d, mm_path ? mm.data : NULL,
+                        mm_path ? (int)mm.shape[0] : 0, mm_path ? (int)mm.shape[1] : 0, &rng))
+        goto done;
     int S = metrics_diversity_pairs(n);
-    if (metrics_diversity(&div_gen, gen.data, n, d, S, &rng, NULL, NULL) ||
-        metrics_diversity(&div_real, real.data, n, d, S, &rng, NULL, NULL))
-        goto done;
-    if (mm_path && metrics_mmodality(&mmod, mm.data, (int)mm.shape[0], (int)mm.shape[1], d, METRICS_MM_PAIRS,
-                                     &rng, NULL, NULL))
-        goto done;
 
     sb_printf(&b, "{\n  \"n\": %d,\n  \"n_used\": %d,\n  \"dim\": %d,\n  \"seed\": %ld,\n", n, used, d, seed);
-    sb_printf(&b, "  \"fid\": %.17g,\n", fid);
-    put_rp(&b, "  ", top, mm_dist);
-    sb_printf(&b, "  \"diversity\": %.17g,\n  \"diversity_pairs\": %d,\n", div_gen, S);
+    sb_printf(&b, "  \"fid\": %.17g,\n", g.fid);
+    put_rp(&b, "  ", g.r_precision, g.mm_dist);
+    sb_printf(&b, "  \"diversity\": %.17g,\n  \"diversity_pairs\": %d,\n", g.diversity, S);
     if (mm_path)
-        sb_printf(&b, "  \"mmodality\": %.17g,\n  \"mmodality_texts\": %lld,\n", mmod, (long long)mm.shape[0]);
+        sb_printf(&b, "  \"mmodality\": %.17g,\n  \"mmodality_texts\": %lld,\n", g.mmodality,
+                  (long long)mm.shape[0]);
     else
         sb_printf(&b, "  \"mmodality\": null,\n  \"mmodality_texts\": 0,\n");
     sb_printf(&b, "  \"real\": {\n");
-    put_rp(&b, "    ", rtop, rmm_dist);
-    sb_printf(&b, "    \"diversity\": %.17g\n  }\n}\n", div_real);
+    put_rp(&b, "    ", r.r_precision, r.mm_dist);
+    sb_printf(&b, "    \"diversity\": %.17g\n  }\n}\n", r.diversity);
     if (b.failed) {
         mola_error("out of memory");
         goto done;

@@ -351,3 +351,23 @@ void metrics_summarize(metrics_set *mean, metrics_set *conf, const metrics_set *
 #undef SUMMARIZE
     free(vals);
 }
+
+int metrics_compute(metrics_set *gen_out, metrics_set *real_out, int *n_used, const float *real, const float *gen,
+                    const float *text, int N, int D, const float *mm, int K, int R, mola_rng *r)
+{
+    metrics_set g = { 0 }, rr = { 0 };
+    if (metrics_r_precision(g.r_precision, &g.mm_dist, n_used, text, gen, N, D, METRICS_BATCH) ||
+        metrics_r_precision(rr.r_precision, &rr.mm_dist, NULL, text, real, N, D, METRICS_BATCH) ||
+        metrics_fid(&g.fid, real, N, gen, N, D))
+        return -1;
+    int S = metrics_diversity_pairs(N);
+    if (metrics_diversity(&g.diversity, gen, N, D, S, r, NULL, NULL) ||
+        metrics_diversity(&rr.diversity, real, N, D, S, r, NULL, NULL))
+        return -1;
+    g.mmodality = NAN;
+    if (mm && metrics_mmodality(&g.mmodality, mm, K, R, D, METRICS_MM_PAIRS, r, NULL, NULL)) return -1;
+    rr.fid = rr.mmodality = NAN;
+    *gen_out = g;
+    if (real_out) *real_out = rr;
+    return 0;
+}

@@ -141,4 +141,17 @@ typedef struct {
 /* Field-wise metrics_interval over reps (n): mean (*mean) and half-width (*conf). */
 void metrics_summarize(metrics_set *mean, metrics_set *conf, const metrics_set *reps, int n);
 
+/* Every figure of one repetition, as `mola metrics` reports them.
+ *   real, gen, text (N, D): matched rows; mm (K, R, D) or NULL (then K, R unused).
+ *   gen_out:  fid (real vs gen), r_precision / mm_dist (text vs gen, batches of
+ *             METRICS_BATCH), diversity (S_d = metrics_diversity_pairs(N)),
+ *             mmodality (S_l = METRICS_MM_PAIRS; NAN without mm).
+ *   real_out: r_precision / mm_dist (text vs real), diversity; fid and
+ *             mmodality are NAN (not defined for the real rows).  May be NULL.
+ * Draw order from r: Diversity pairs of gen, of real, then MModality pairs
+ * (what tools/metrics_oracle.py replays).  *n_used (may be NULL) = rows in
+ * complete batches.  Errors: N < METRICS_BATCH, R <= METRICS_MM_PAIRS, ... */
+int metrics_compute(metrics_set *gen_out, metrics_set *real_out, int *n_used, const float *real, const float *gen,
+                    const float *text, int N, int D, const float *mm, int K, int R, mola_rng *r);
+
 #endif

@@ -231,6 +231,51 @@ static void test_diversity_mmodality(void **state)
     assert_true(worst < 1e-5);
 }
 
+/* The one-repetition helper (what `mola metrics` runs) against every oracle figure. */
+static void test_compute(void **state)
+{
+    (void)state;
+    for (int c = 0; c < NCASES; c++) {
+        tensor tp, tr, tg, tt, tm = { 0 }, w[6];
+        const int64_t *params = load(cases[c], "params.npy", NPY_I64, &tp);
+        const float *real = load(cases[c], "real.npy", NPY_F32, &tr);
+        const float *gen = load(cases[c], "gen.npy", NPY_F32, &tg);
+        const float *text = load(cases[c], "text.npy", NPY_F32, &tt);
+        int has_mm = exists(cases[c], "mm.npy");
+        const float *mm = has_mm ? load(cases[c], "mm.npy", NPY_F32, &tm) : NULL;
+        const double *rg = load(cases[c], "rp_gen.npy", NPY_F64, &w[0]);
+        const double *rr = load(cases[c], "rp_real.npy", NPY_F64, &w[1]);
+        const double *fid = load(cases[c], "fid.npy", NPY_F64, &w[2]);
+        const double *dg = load(cases[c], "div_gen.npy", NPY_F64, &w[3]);
+        const double *dr = load(cases[c], "div_real.npy", NPY_F64, &w[4]);
+        const double *mo = has_mm ? load(cases[c], "mmod.npy", NPY_F64, &w[5]) : NULL;
+        metrics_set g, r;
+        int used;
+        mola_rng rng;
+        mola_rng_seed(&rng, (uint64_t)params[0]);
+        int N = (int)tr.shape[0], D = (int)tr.shape[1];
+        assert_int_equal(metrics_compute(&g, &r, &used, real, gen, text, N, D, mm, has_mm ? (int)tm.shape[0] : 0,
+                                         has_mm ? (int)tm.shape[1] : 0, &rng),
+                         0);
+        assert_int_equal(used, (int)rg[4]);
+        for (int k = 0; k < 3; k++) assert_true(g.r_precision[k] == rg[k] && r.r_precision[k] == rr[k]);
+        assert_true(rel(g.mm_dist, rg[3]) < 1e-5 && rel(r.mm_dist, rr[3]) < 1e-5);
+        if (strcmp(cases[c], "same") != 0) assert_true(rel(g.fid, fid[0]) < 1e-4);
+        assert_true(rel(g.diversity, dg[0]) < 1e-5 && rel(r.diversity, dr[0]) < 1e-5);
+        if (has_mm)
+            assert_true(rel(g.mmodality, mo[0]) < 1e-5);
+        else
+            assert_true(isnan(g.mmodality));
+        assert_true(isnan(r.fid) && isnan(r.mmodality));
+        for (int i = 0; i < 5 + has_mm; i++) tensor_free(&w[i]);
+        tensor_free(&tp);
+        tensor_free(&tr);
+        tensor_free(&tg);
+        tensor_free(&tt);
+        tensor_free(&tm);
+    }
+}
+
 static void test_choice(void **state)
 {
     (void)state;
@@ -335,6 +380,7 @@ int main(void)
         cmocka_unit_test(test_fid_identities), cmocka_unit_test(test_diversity_mmodality),
         cmocka_unit_test(test_choice),         cmocka_unit_test(test_r_precision_invariants),
         cmocka_unit_test(test_errors),         cmocka_unit_test(test_interval),
+        cmocka_unit_test(test_compute),
     };
     return cmocka_run_group_tests_name("metrics", tests, NULL, NULL);
 }
