@@ -159,6 +159,11 @@ int fx_inv_sqrt_q31(uint64_t v, int32_t *m);
  * (fx_exp2_table) with linear interpolation on the low 10 bits, RDBPOT. */
 extern const int32_t fx_exp2_table[65];
 int32_t fx_exp2_neg_q30(int32_t f);
+/* 2^(t / 2^16) in Q16 for any int32 t (Q16 exponent): 2^floor * 2^frac with
+ * 2^frac = 2 * fx_exp2_neg_q30(2^16 - frac) (Q30, exactly 2^30 for frac 0), then
+ * shifted by floor - 14 (RDBPOT right, saturating left): INT32_MAX from t >= 15 * 2^16,
+ * 0 far below -16 * 2^16. */
+int32_t fx_exp2_q16(int32_t t);
 /* sin of a phase (uint32, Q32 turns) in Q15 [-32767, 32767]: a quarter-wave table of
  * sin(j pi / 512), j = 0..256, Q15 (fx_sin_table, the last clamped to 32767),
  * linear interpolation on 16 bits of the remaining 22 (RDBPOT).  cos(p) = sin(p + 2^30). */
@@ -233,5 +238,12 @@ void axpby_q30(int32_t *out, int32_t a, const int32_t *x, int32_t b, const int32
  * z0, z_prev, z_t, eps (n) Q16; z0 or z_prev may be NULL; outputs may alias z_t. */
 void ddim_step_q16(int32_t *z0, int32_t *z_prev, const int32_t *z_t, const int32_t *eps, size_t n, int32_t c_eps,
                    int32_t c_inv, int32_t a_prev, int32_t b_prev);
+
+/* The VAE's sampled latent (spec Stage 1 "Sampling"): z = mu + exp(logvar / 2) * n,
+ * mu, logvar, noise and z (n) in Q16; exp(logvar/2) = fx_exp2_q16(RDBPOT(logvar * L, 30)) with
+ * L = log2(e)/2 in Q30 = 774541002; z = sat32(mu + RDBPOT(sigma * noise, 16)).
+ * The noise comes from the shared generator (mola_randn_q16). */
+#define FX_LOG2E_HALF_Q30 774541002
+void vae_sample_q16(int32_t *z, const int32_t *mu, const int32_t *logvar, const int32_t *noise, size_t n);
 
 #endif

@@ -354,6 +354,18 @@ int fx_vector_run(const fx_case *c, int variant, void *work, size_t work_bytes, 
             NEED(f >= 0 && f < 65536, "exp2_neg_q30: input out of range");
             ((int32_t *)out)[i] = fx_exp2_neg_q30(f);
         }
+    } else if (!strcmp(k, "exp2_q16")) {
+        NEED(np == 1 && q[0] >= 1, "exp2_q16: parameters");
+        INPUT(0, FX_I32, q[0]);
+        OUTPUT(int32_t, q[0]);
+        for (int32_t i = 0; i < q[0]; i++) ((int32_t *)out)[i] = fx_exp2_q16(IN(0, int32_t)[i]);
+    } else if (!strcmp(k, "vae_sample_q16")) {
+        NEED(np == 1 && q[0] >= 1, "vae_sample_q16: parameters");
+        INPUT(0, FX_I32, q[0]);
+        INPUT(1, FX_I32, q[0]);
+        INPUT(2, FX_I32, q[0]);
+        OUTPUT(int32_t, q[0]);
+        vae_sample_q16(out, IN(0, int32_t), IN(1, int32_t), IN(2, int32_t), (size_t)q[0]);
     } else if (!strcmp(k, "table_exp2")) {
         NEED(np == 0, "table_exp2: no parameters");
         OUTPUT(int32_t, 65);

@@ -72,6 +72,16 @@ int32_t fx_exp2_neg_q30(int32_t f)
     return a - (int32_t)rdbpot64((int64_t)(a - b) * r, 10); // a >= b: decreasing table
 }
 
+int32_t fx_exp2_q16(int32_t t)
+{
+    const int32_t n = floor_shr_s32(t, 16), f = t & 0xffff;
+    const int64_t v = f == 0 ? ((int64_t)1 << 30) : 2 * (int64_t)fx_exp2_neg_q30(65536 - f); // Q30, [2^30, 2^31)
+    if (n >= 15) return INT32_MAX;             // >= 2^15 does not fit Q16 int32
+    if (n >= 14) return sat_s32(v << (n - 14)); // n = 14: v itself
+    if (14 - n > 62) return 0;
+    return (int32_t)rdbpot64(v, 14 - n);
+}
+
 /* sin on the first quadrant, w in [0, 2^30] (2^30 = a quarter turn). */
 static int32_t sin_quarter(uint32_t w)
 {

@@ -32,3 +32,12 @@ void ddim_step_q16(int32_t *z0, int32_t *z_prev, const int32_t *z_t, const int32
         if (z_prev) z_prev[i] = zp;
     }
 }
+
+void vae_sample_q16(int32_t *z, const int32_t *mu, const int32_t *logvar, const int32_t *noise, size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        const int32_t t = sat_s32(rdbpot64((int64_t)logvar[i] * FX_LOG2E_HALF_Q30, 30)); // logvar/2 in base 2, Q16
+        const int32_t sigma = fx_exp2_q16(t);                                          // Q16
+        z[i] = sat_s32((int64_t)mu[i] + rdbpot64((int64_t)sigma * noise[i], 16));
+    }
+}

@@ -181,7 +181,7 @@ static void oracle_vectors_bit_exact(void **state)
     free(ctx.work);
     printf("fixed kernels: %d passed, %d failed (%d vectors x fast/ref), checksum %08x\n", ctx.pass, ctx.fail, n,
            (unsigned)ctx.checksum);
-    assert_true(n >= 83); /* the suite did not silently shrink */
+    assert_true(n >= 85); /* the suite did not silently shrink */
     assert_int_equal(ctx.fail, 0);
 }
 
@@ -205,7 +205,7 @@ static void every_kernel_has_vectors(void **state)
                                     "rotary_s8", "attention_s8", "fourier_q15", "rotary_tables_q15", "sincos_q15",
                                     "isqrt32", "isqrt64", "inv_sqrt_q31", "exp2_neg_q30", "table_exp2",
                                     "table_sin", "srdhm", "rdbpot", "mbqm", "mbqm64", "cfg_q16", "axpby_q30",
-                                    "ddim_step_q16"};
+                                    "ddim_step_q16", "exp2_q16", "vae_sample_q16"};
     kernel_set s;
     memset(&s, 0, sizeof s);
     for_each_vector(note_kernel, &s);

@@ -116,12 +116,30 @@ def sin_table():
 
 EXP2 = exp2_table()
 SIN = sin_table()
+LOG2E_HALF_Q30 = _round_half_away(1 / Decimal(2).ln() / 2 * (1 << 30))  # log2(e)/2 in Q30
 
 
 def exp2_neg_q30(f):
     j, r = f >> 10, f & 1023
     a, b = EXP2[j], EXP2[j + 1]
     return a - rdbpot((a - b) * r, 10)
+
+
+def exp2_q16(t):
+    """2^(t/65536) in Q16."""
+    n, f = t >> 16, t & 0xFFFF
+    v = (1 << 30) if f == 0 else 2 * exp2_neg_q30(65536 - f)
+    if n >= 14:
+        return sat(v << (n - 14), 32)
+    return rdbpot(v, 14 - n) if 14 - n <= 62 else 0
+
+
+def vae_sample_q16(mu, logvar, noise):
+    out = []
+    for m, lv, nz in zip(mu.tolist(), logvar.tolist(), noise.tolist()):
+        t = sat(rdbpot(lv * LOG2E_HALF_Q30, 30), 32)
+        out.append(sat(m + rdbpot(exp2_q16(t) * nz, 16), 32))
+    return np.array(out, dtype=np.int32)
 
 
 def _sin_quarter(w):
@@ -458,6 +476,13 @@ def accuracy():
         worstp = max(worstp, float(np.abs(zp / 65536 - zpf).max()))
     rows.append(("DDIM step in Q16 (all 50 steps, z and eps ~ N(0,1))",
                  f"max abs err z0 {worst0:.2e}, z_prev {worstp:.2e} (2^-16 = 1.5e-5)"))
+    # exp2_q16 and the VAE sampling sigma = exp(logvar/2)
+    worst = 0.0
+    for lv in np.linspace(-12, 6, 4001):
+        lq = int(round(lv * 65536))
+        t = sat(rdbpot(lq * LOG2E_HALF_Q30, 30), 32)
+        worst = max(worst, abs(exp2_q16(t) / 65536 / math.exp(lq / 65536 / 2) - 1) if lv > -6 else 0)
+    rows.append(("exp(logvar/2) in Q16 (VAE sampling), logvar in [-6, 6]", f"max relative err {worst:.2e}"))
     # SiLU table
     s_in, zp_in, s_o, zp_o = 8 / 127, 0, 8 / 127, 0
     silu = lambda v: v / (1 + math.exp(-v))  # noqa: E731
@@ -493,6 +518,8 @@ def selftest():
     for v in (1, 2, 3, 10 ** 6, 2 ** 54 + 12345):
         m, k = inv_sqrt_q31(v)
         assert abs(m / 2 ** k * math.sqrt(v) - 1) < 1e-8, v
+    assert LOG2E_HALF_Q30 == 774541002  # FX_LOG2E_HALF_Q30 of fixed/fixed_kernels.h
+    assert exp2_q16(0) == 65536 and exp2_q16(65536) == 131072 and exp2_q16(-65536) == 32768
     print("fixed_oracle selftest ok")
 
 

@@ -356,6 +356,16 @@ case("inv_sqrt_q31", "inv_sqrt_q31", [len(iv)], [np.array(iv, np.int64)],
      np.array([m for m, _ in mk] + [k for _, k in mk], np.int32))
 f = np.concatenate([np.array([0, 1, 1023, 1024, 1025, 65535, 32768], np.int32), rng.integers(0, 65536, 293).astype(np.int32)])
 case("exp2_neg_q30", "exp2_neg_q30", [len(f)], [f], np.array([fo.exp2_neg_q30(int(u)) for u in f], np.int32))
+reseed("exp2_q16")
+t = np.concatenate([np.array([0, 1, -1, 65535, 65536, -65536, 14 << 16, (15 << 16) - 1, 15 << 16, -(16 << 16),
+                              -(17 << 16), -(48 << 16) - 1, fo.I32_MAX, fo.I32_MIN], np.int32),
+                    i32(286, -(20 << 16), 16 << 16)])
+case("exp2_q16", "exp2_q16", [len(t)], [t], np.array([fo.exp2_q16(int(u)) for u in t], np.int32))
+reseed("vae_sample_q16")
+mu = np.concatenate([np.array([fo.I32_MAX, fo.I32_MIN, 0, 0, 0], np.int32), i32(195, -(4 << 16), 4 << 16)])
+lv = np.concatenate([np.array([fo.I32_MAX, fo.I32_MAX, 0, fo.I32_MIN, 20 << 16], np.int32), i32(195, -(10 << 16), 4 << 16)])
+nz = np.concatenate([np.array([fo.I32_MAX, fo.I32_MIN, 1 << 16, 6 << 16, -(6 << 16)], np.int32), i32(195, -(6 << 16), 6 << 16)])
+case("vae_sample_q16", "vae_sample_q16", [len(mu)], [mu, lv, nz], fo.vae_sample_q16(mu, lv, nz))
 case("table_exp2", "table_exp2", [], [], np.array(fo.EXP2, np.int32))
 case("table_sin", "table_sin", [], [], np.array(fo.SIN, np.int16))
 
