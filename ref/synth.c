@@ -1122,7 +1122,9 @@ static int corpus_clip(corpus_job *J, long i, synth_clip *c, float *feats, float
     snprintf(name, sizeof name, "%06ld", i);
     synth_make_clip(c, J->seed, i);
     int T = c->T;
-    if (features_from_joints(feats, proc, &c->joints[0][0][0], T, SYNTH_J)) return -1;
+    if (features_from_joints(feats, NULL, &c->joints[0][0][0], T, SYNTH_J)) return -1;
+    /* new_joints as HumanML3D makes them: recover_from_ric of the features */
+    recover_from_ric(proc, feats, T - 1, SYNTH_J, MOTION_T2M_FEATS);
     int64_t fs[2] = { T - 1, MOTION_T2M_FEATS }, js[3] = { T - 1, SYNTH_J, 3 };
     snprintf(path, sizeof path, "%s/new_joint_vecs/%s.npy", J->dir, name);
     if (write_npy_raw(path, feats, 2, fs)) return -1;

@@ -105,9 +105,10 @@ typedef struct {
 
 /* Write a HumanML3D-format corpus of `count` clips into out_dir (created;
  * must not exist or be empty): new_joint_vecs/NAME.npy (T-1, 263) raw
- * features, new_joints/NAME.npy (T-1, 22, 3) = the floored, origin-moved,
- * +z-facing joints features_from_joints reports (what recover_from_ric of
- * the features gives), texts/NAME.txt (3 captions "caption#w/POS ...#0.0#0.0"),
+ * features, new_joints/NAME.npy (T-1, 22, 3) = recover_from_ric of those
+ * features, as HumanML3D makes its new_joints (the synthesized joints after
+ * floor / origin / +z facing, up to HumanML3D's small global yaw from its
+ * smoothed facing; see tests/test_synth.c), texts/NAME.txt (3 captions "caption#w/POS ...#0.0#0.0"),
  * train/val/test/all.txt (80/5/15 after a seeded shuffle), Mean.npy and
  * Std.npy (263,) as HumanML3D's notebook computes them (mean per feature;
  * std averaged within the groups root yaw, root xz velocity, root y, ric,

@@ -228,11 +228,10 @@ static void align(float *out, const synth_clip *c)
  * (sigma 20 frames) facing, whose frame-0 value differs slightly from the
  * frame-0 facing used for the +z alignment, and recover_from_ric assumes
  * they agree, so the recovered motion is turned by that small angle as a
- * whole (HumanML3D's own new_joints carry the same turn).  And once the
- * facing has turned by 180 degrees from frame 0, HumanML3D's yaw velocity
- * arcsin(y of r_{t+1} r_t^-1) takes the wrong sign for one frame (qbetween's
- * quaternion changes sign there), so frames from that point on are not
- * compared: the test counts them. */
+ * whole (HumanML3D's own new_joints carry the same turn).  Clips turning
+ * past 180 degrees (circles, turning around) are compared in full: ref/motion.c
+ * makes the root rotations sign-continuous, where HumanML3D's yaw velocity
+ * would take the wrong sign for one frame. */
 static int in_place(int f)
 {
     return f == SYN_JUMP || f == SYN_SQUAT || f == SYN_WAVE || f == SYN_RAISE_ARMS || f == SYN_BOW;
@@ -245,22 +244,16 @@ static void test_features_recover_joints(void **state)
     float *feats = malloc(sizeof(float) * SYNTH_MAX_FRAMES * 263), *proc = malloc(sizeof(float) * SYNTH_MAX_FRAMES * 66);
     float *rec = malloc(sizeof(float) * SYNTH_MAX_FRAMES * 66), *al = malloc(sizeof(float) * SYNTH_MAX_FRAMES * 66);
     double worst_in = 0, worst_res = 0, worst_yaw = 0;
-    long skipped = 0, compared = 0;
+    long compared = 0;
     for (int f = 0; f < SYN_N_FAMILIES; f++)
         for (int s = 0; s < 3; s++) {
             synth_make_family(c, f, 4242 + s * 100 + f);
             assert_int_equal(features_from_joints(feats, proc, &c->joints[0][0][0], c->T, SYNTH_J), 0);
             recover_from_ric(rec, feats, c->T - 1, SYNTH_J, 263);
             align(al, c);
-            double w = 0, path = 0, h0 = heading(c, 0);
+            double w = 0, path = 0;
             int Tc = c->T - 1;
-            for (int t = 0; t < c->T - 1; t++) {
-                double d = heading(c, t) - h0;
-                while (d > M_PI) d -= 2 * M_PI;
-                while (d < -M_PI) d += 2 * M_PI;
-                if (fabs(d) > 170 * M_PI / 180) { Tc = t; break; }
-            }
-            skipped += c->T - 1 - Tc, compared += Tc;
+            compared += Tc;
             for (long i = 0; i < (long)Tc * 66; i++) w = fmax(w, fabs(rec[i] - al[i]));
             for (int t = 1; t < c->T - 1; t++) {
                 double dx = al[t * 66] - al[(t - 1) * 66], dz = al[t * 66 + 2] - al[(t - 1) * 66 + 2];
@@ -290,8 +283,8 @@ static void test_features_recover_joints(void **state)
             }
         }
     print_message("features -> recover_from_ric vs synthesized joints: in-place families max %.2g m; all families "
-                  "max %.2g m after one global yaw (largest yaw %.3g rad); %ld frames compared, %ld after a 180-degree turn not\n",
-                  worst_in, worst_res, worst_yaw, compared, skipped);
+                  "max %.2g m after one global yaw (largest yaw %.3g rad); %ld frames\n",
+                  worst_in, worst_res, worst_yaw, compared);
     free(c), free(feats), free(proc), free(rec), free(al);
 }
 
@@ -375,6 +368,11 @@ static void test_corpus_files(void **state)
     assert_int_equal(f.shape[1], 263);
     assert_int_equal(j.shape[0], f.shape[0]);
     assert_true(f.shape[0] >= 40 && f.shape[0] <= 196);
+    /* new_joints = recover_from_ric(new_joint_vecs), as HumanML3D's */
+    float *rj = malloc(sizeof(float) * (size_t)f.shape[0] * 66);
+    recover_from_ric(rj, f.data, (int)f.shape[0], 22, 263);
+    assert_close(rj, (float *)j.data, (size_t)f.shape[0] * 66, 1e-6);
+    free(rj);
     tensor_free(&f);
     tensor_free(&j);
     uint8_t *txt;
