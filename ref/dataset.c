@@ -148,6 +148,23 @@ int ds_read_motion(float **motion, int *T, const char *path, int C)
     return read_motion(motion, T, path, C) ? -1 : 0;
 }
 
+int ds_read_joints(float **joints, int *T, const char *path, int n_joints)
+{
+    tensor t = {0};
+    *joints = NULL;
+    *T = 0;
+    if (npy_read_f32(path, &t, 3, 3)) return -1;
+    if (t.shape[1] != n_joints || t.shape[2] != 3 || t.shape[0] < 1 || t.shape[0] > (1 << 24)) {
+        mola_error("%s: shape (%lld, %lld, %lld), expected (T, %d, 3)", path, (long long)t.shape[0],
+                   (long long)t.shape[1], (long long)t.shape[2], n_joints);
+        tensor_free(&t);
+        return -1;
+    }
+    *T = (int)t.shape[0];
+    *joints = t.data;
+    return 0;
+}
+
 /* ---- caption lines ----------------------------------------------------- */
 
 void ds_caption_free(ds_caption *cap)

@@ -111,6 +111,10 @@ int ds_read_stats(float *mean, float *std_out, float *raw_std, const char *root,
  * *motion is malloc'ed (T, C).  -1 with mola_error naming the file. */
 int ds_read_motion(float **motion, int *T, const char *path, int C);
 
+/* Read a joints file new_joints-style: float32 (T, J, 3), T >= 1.  *joints
+ * is malloc'ed (T, J, 3) metres.  -1 with mola_error naming the file. */
+int ds_read_joints(float **joints, int *T, const char *path, int n_joints);
+
 /* Parse one caption line (no trailing newline needed) into cap (owned
  * strings; free with ds_caption_free).  name is used in messages.  -1 with
  * mola_error for a line without 4 '#'-fields, unparsable start/end (NaN is

@@ -500,11 +500,10 @@ static void gaussian_smooth3(double *out, const double *x, int T, double sigma)
         }
 }
 
-/* quat (T, J, 4) local rotations of P (T, J, 3); root_quat (T, 4) rotates the
- * (optionally smoothed) facing direction onto +z.  Each chain restarts from
- * the root rotation, as in HumanML3D.  Returns -1 on out of memory. */
-static int inverse_kinematics(double *quat, const double *P, int T, const motion_skeleton *sk,
-                              int smooth_forward)
+/* root (T, 4): per frame the rotation taking the (optionally smoothed)
+ * facing direction of P (T, J, 3) onto +z.  Returns -1 on out of memory. */
+static int root_rotations(double *root, const double *P, int T, const motion_skeleton *sk,
+                          int smooth_forward)
 {
     int J = sk->n_joints;
     double *fwd = malloc(sizeof(double) * 3 * (size_t)T * 2);
@@ -520,31 +519,37 @@ static int inverse_kinematics(double *quat, const double *P, int T, const motion
     }
     static const double zplus[3] = {0, 0, 1};
     for (int t = 0; t < T; t++) {
-        double *q = quat + (size_t)t * J * 4;
-        const double *p = P + (size_t)t * J * 3;
         double f[3] = {fwd[3 * t], fwd[3 * t + 1], fwd[3 * t + 2]};
         normalize3(f);
-        double root[4];
-        quat_between(root, f, zplus);
-        memcpy(q, root, sizeof root);
-        for (int c = 0; c < sk->n_chains; c++) {
-            double R[4];
-            memcpy(R, root, sizeof R);
-            for (int i = 0; i + 1 < sk->chain_len[c]; i++) {
-                int a = sk->chain[c][i], b = sk->chain[c][i + 1];
-                double v[3] = {p[3 * b] - p[3 * a], p[3 * b + 1] - p[3 * a + 1], p[3 * b + 2] - p[3 * a + 2]};
-                normalize3(v);
-                double ruv[4], Ri[4], loc[4];
-                quat_between(ruv, sk->raw_offset[b], v);
-                quat_inv(Ri, R);
-                quat_mul(loc, Ri, ruv);
-                memcpy(q + 4 * b, loc, sizeof loc);
-                quat_mul(R, R, loc);
-            }
-        }
+        quat_between(root + 4 * t, f, zplus);
     }
     free(fwd);
     return 0;
+}
+
+/* q (J, 4): local rotations of one pose p (J, 3) given its root rotation;
+ * q[0] = root.  Each chain restarts from the root rotation (HumanML3D's
+ * inverse_kinematics_np), and the local rotation of joint b takes its raw
+ * offset direction onto the bone a -> b. */
+static void chain_rotations(double *q, const double *p, const double root[4],
+                            const motion_skeleton *sk)
+{
+    memcpy(q, root, sizeof(double) * 4);
+    for (int c = 0; c < sk->n_chains; c++) {
+        double R[4];
+        memcpy(R, root, sizeof R);
+        for (int i = 0; i + 1 < sk->chain_len[c]; i++) {
+            int a = sk->chain[c][i], b = sk->chain[c][i + 1];
+            double v[3] = {p[3 * b] - p[3 * a], p[3 * b + 1] - p[3 * a + 1], p[3 * b + 2] - p[3 * a + 2]};
+            normalize3(v);
+            double ruv[4], Ri[4], loc[4];
+            quat_between(ruv, sk->raw_offset[b], v);
+            quat_inv(Ri, R);
+            quat_mul(loc, Ri, ruv);
+            memcpy(q + 4 * b, loc, sizeof loc);
+            quat_mul(R, R, loc);
+        }
+    }
 }
 
 /* ---- joints -> features ---------------------------------------------- */
@@ -569,8 +574,8 @@ int features_from_joints(float *feats, float *processed, const float *joints, in
             mola_error("features_from_joints: NaN or Inf in the joints (frame %zu)", i / (3 * J));
             return -1;
         }
-    double *P = calloc(n * 3, sizeof(double));     /* (T, J, 3) global positions */
-    double *quat = malloc(sizeof(double) * n * 4); /* (T, J, 4) */
+    double *P = calloc(n * 3, sizeof(double));          /* (T, J, 3) global positions */
+    double *quat = malloc(sizeof(double) * (size_t)T * 4); /* (T, 4) root rotations */
     if (!P || !quat) {
         free(P), free(quat);
         mola_error("features_from_joints: out of memory (%d frames)", T);
@@ -594,7 +599,7 @@ int features_from_joints(float *feats, float *processed, const float *joints, in
     if (processed)
         for (size_t i = 0; i < n * 3; i++) processed[i] = (float)P[i];
 
-    if (inverse_kinematics(quat, P, T, sk, 1)) {
+    if (root_rotations(quat, P, T, sk, 1)) {
         free(P), free(quat);
         return -1;
     }
@@ -608,7 +613,7 @@ int features_from_joints(float *feats, float *processed, const float *joints, in
      * velocities are even in q) and nothing at all for clips that never
      * turn that far. */
     for (int t = 1; t < T; t++) {
-        double *q = quat + (size_t)t * J * 4, *qp = q - (size_t)J * 4;
+        double *q = quat + (size_t)t * 4, *qp = q - 4;
         if (q[0] * qp[0] + q[1] * qp[1] + q[2] * qp[2] + q[3] * qp[3] < 0)
             for (int k = 0; k < 4; k++) q[k] = -q[k];
     }
@@ -616,7 +621,7 @@ int features_from_joints(float *feats, float *processed, const float *joints, in
     for (int t = 0; t + 1 < T; t++) {
         float *f = feats + (size_t)t * L.n_feats;
         const double *p = P + (size_t)t * J * 3, *pn = p + J * 3;
-        const double *r = quat + (size_t)t * J * 4, *rn = r + J * 4; /* root rotations r_t, r_{t+1} */
+        const double *r = quat + (size_t)t * 4, *rn = r + 4; /* root rotations r_t, r_{t+1} */
         /* root yaw velocity: arcsin of the y part of r_{t+1} r_t^-1 */
         double ri[4], rv[4];
         quat_inv(ri, r);
@@ -635,10 +640,12 @@ int features_from_joints(float *feats, float *processed, const float *joints, in
             quat_rot(o, r, rel);
             for (int k = 0; k < 3; k++) f[L.ric + 3 * (j - 1) + k] = (float)o[k];
         }
-        /* rot6d of the local rotations */
+        /* rot6d of the local rotations (inverse kinematics of this frame) */
+        double loc[4 * MOTION_MAX_JOINTS];
+        chain_rotations(loc, p, r, sk);
         for (int j = 1; j < J; j++) {
             double c6[6];
-            quat_to_cont6d(c6, quat + ((size_t)t * J + j) * 4);
+            quat_to_cont6d(c6, loc + 4 * j);
             for (int k = 0; k < 6; k++) f[L.rot + 6 * (j - 1) + k] = (float)c6[k];
         }
         /* local velocities: rotated by r_t */
@@ -703,21 +710,22 @@ int motion_retarget(float *joints, const float *tgt_offsets, int T, int J)
     }
     double scale = tl / sl;
     size_t n = (size_t)T * J;
-    double *P = malloc(sizeof(double) * n * 3), *quat = malloc(sizeof(double) * n * 4);
+    double *P = malloc(sizeof(double) * n * 3), *quat = malloc(sizeof(double) * (size_t)T * 4);
     if (!P || !quat) {
         free(P), free(quat);
         mola_error("motion_retarget: out of memory");
         return -1;
     }
     for (size_t i = 0; i < n * 3; i++) P[i] = joints[i];
-    if (inverse_kinematics(quat, P, T, sk, 0)) {
+    if (root_rotations(quat, P, T, sk, 0)) {
         free(P), free(quat);
         return -1;
     }
     /* forward kinematics with the target bones; each chain starts from the root rotation */
     for (int t = 0; t < T; t++) {
         double *p = P + (size_t)t * J * 3;
-        const double *q = quat + (size_t)t * J * 4;
+        double q[4 * MOTION_MAX_JOINTS];
+        chain_rotations(q, p, quat + 4 * (size_t)t, sk);
         double out[3 * MOTION_MAX_JOINTS];
         for (int k = 0; k < 3; k++) out[k] = p[k] * scale;
         for (int c = 0; c < sk->n_chains; c++) {

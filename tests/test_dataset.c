@@ -335,6 +335,32 @@ static void mean_std_groups(void **state)
     free(a), free(b);
 }
 
+static void joints_files(void **state)
+{
+    char path[512];
+    snprintf(path, sizeof path, "%s/j.npy", root);
+    float j[2 * 22 * 3];
+    for (int i = 0; i < 2 * 66; i++) j[i] = (float)i;
+    int64_t shape[3] = {2, 22, 3};
+    assert_int_equal(npy_write_f32(path, j, 3, shape), 0);
+    float *out;
+    int T;
+    assert_int_equal(ds_read_joints(&out, &T, path, 22), 0);
+    assert_int_equal(T, 2);
+    assert_memory_equal(out, j, sizeof j);
+    free(out);
+    assert_int_equal(ds_read_joints(&out, &T, path, 21), -1);
+    assert_non_null(strstr(mola_last_error(), "expected (T, 21, 3)"));
+    int64_t flat[2] = {2, 66};
+    assert_int_equal(npy_write_f32(path, j, 2, flat), 0);
+    assert_int_equal(ds_read_joints(&out, &T, path, 22), -1);
+    assert_null(out);
+    /* motion file of the wrong width through the public reader */
+    assert_int_equal(ds_read_motion(&out, &T, path, 263), -1);
+    assert_non_null(strstr(mola_last_error(), "expected (T, 263)"));
+    remove(path);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -343,6 +369,7 @@ int main(void)
         cmocka_unit_test(caption_lines),
         cmocka_unit_test(random_windows),
         cmocka_unit_test(mean_std_groups),
+        cmocka_unit_test(joints_files),
     };
     return cmocka_run_group_tests_name("dataset", tests, setup, teardown);
 }
