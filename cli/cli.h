@@ -67,5 +67,7 @@ MOLA_COMMAND(cmd_edit);
 /* issue 7, 8: fixed point and conformance */
 MOLA_COMMAND(cmd_quantize);
 MOLA_COMMAND(cmd_conform);
+/* issue 9: documentation */
+MOLA_COMMAND(cmd_figures);
 
 #endif

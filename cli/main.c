@@ -24,6 +24,7 @@ static const cli_command commands[] = {
     { "eval", cmd_eval, "the paper's evaluation protocol on a dataset's test split" },
     { "quantize", cmd_quantize, "float model -> int8 .q8 model (and C arrays)" },
     { "conform", cmd_conform, "run the golden test-vector suite" },
+    { "figures", cmd_figures, "draw the documentation's pictures (schedule, step size, denoising)" },
 };
 
 static void usage(FILE *f)
