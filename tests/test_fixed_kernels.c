@@ -248,6 +248,44 @@ static void corrupted_vectors_are_caught(void **state)
     vec_free(&v);
 }
 
+/* Every parameter of every vector set to a neighbour or an extreme value: the
+ * dispatcher validates before running, so nothing reads or writes out of
+ * bounds (ASan/UBSan in `make test SANITIZE=1`) and every run ends with a status. */
+typedef struct {
+    void *work;
+    int runs, rejected;
+} mutate_ctx;
+static void mutate_params(vec *v, void *vctx)
+{
+    mutate_ctx *ctx = vctx;
+    int32_t *p = (int32_t *)v->files[0].buf;
+    for (int i = 2; i < v->c.params.n; i++) {
+        const int32_t keep = p[i];
+        const int32_t tries[] = {keep > INT32_MIN ? keep - 1 : keep, keep < INT32_MAX ? keep + 1 : keep, 0, -1, 1, 2,
+                                 31, -32, 65537, INT32_MAX, INT32_MIN};
+        for (size_t t = 0; t < sizeof tries / sizeof *tries; t++) {
+            p[i] = tries[t];
+            for (int variant = 0; variant < 2; variant++) {
+                fx_result r;
+                const int st = fx_vector_run(&v->c, variant, ctx->work, WORK_BYTES, &r);
+                assert_true(st == FX_OK || st == FX_DIFFER || st == FX_BAD || st == FX_NOWORK);
+                ctx->runs++;
+                ctx->rejected += st < 0;
+            }
+        }
+        p[i] = keep;
+    }
+}
+static void mutated_parameters_never_crash(void **state)
+{
+    mutate_ctx ctx = {malloc(WORK_BYTES), 0, 0};
+    assert_non_null(ctx.work);
+    for_each_vector(mutate_params, &ctx);
+    free(ctx.work);
+    printf("mutated parameters: %d runs, %d rejected by validation\n", ctx.runs, ctx.rejected);
+    assert_true(ctx.rejected > ctx.runs / 2);
+}
+
 /* ---- properties ------------------------------------------------------------- */
 static uint32_t lcg(uint32_t *s)
 {
@@ -369,7 +407,8 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(oracle_vectors_bit_exact),  cmocka_unit_test(every_kernel_has_vectors),
-        cmocka_unit_test(corrupted_vectors_are_caught), cmocka_unit_test(softmax_rows_sum_to_one),
+        cmocka_unit_test(corrupted_vectors_are_caught), cmocka_unit_test(mutated_parameters_never_crash),
+        cmocka_unit_test(softmax_rows_sum_to_one),
         cmocka_unit_test(isqrt_exact_on_squares),    cmocka_unit_test(sin_cos_unit_circle),
         cmocka_unit_test(fast_kernels_equal_reference), cmocka_unit_test(mbqm_close_to_exact),
     };
