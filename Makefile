@@ -61,7 +61,7 @@ $(BUILD)/.deps:
 $(BUILD)/arch/%.o: arch/%.c arch/*.h | $(BUILD)/.deps
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_FIXED) $(FIXED_NOFP) -c $< -o $@
-$(BUILD)/fixed/%.o: fixed/%.c fixed/*.h arch/*.h | $(BUILD)/.deps
+$(BUILD)/fixed/%.o: fixed/%.c fixed/*.h $(wildcard fixed/*.inc) arch/*.h | $(BUILD)/.deps
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_FIXED) $(FIXED_NOFP) -Iarch -c $< -o $@
 $(BUILD)/ref/%.o: ref/%.c ref/*.h arch/*.h | $(BUILD)/.deps
@@ -117,4 +117,10 @@ cortexm:
 	@sh cortexm/run.sh build-cortexm
 
 clean:
-	rm -rf build build-san
+	rm -rf build build-san build-cortexm
+
+# The golden suite's fixed vectors on Cortex-M0+/M4F/M7 under qemu, report of `mola conform` (cortexm/conform.sh).
+.PHONY: conform-cortexm
+conform-cortexm: all
+	@sh tools/deps.sh cortexm
+	@sh cortexm/conform.sh $(BUILD)/conform-cortexm $(BUILD)/mola
