@@ -108,9 +108,19 @@ static void ric_frame(double *joints_row, const double *feats_row, double a, dou
     }
 }
 
+/* 1 when J and n_feats describe a layout the stack buffers hold */
+static int ric_shape_ok(int J, int n_feats)
+{
+    return J >= 2 && J <= MOTION_MAX_JOINTS && n_feats >= 4 + 3 * (J - 1);
+}
+
 void recover_from_ric_f64(double *joints, const double *feats, int T, int J, int n_feats)
 {
     // joints (T, J, 3), feats (T, n_feats)
+    if (!ric_shape_ok(J, n_feats)) {
+        if (J > 0) memset(joints, 0, sizeof(double) * (size_t)(T > 0 ? T : 0) * J * 3);
+        return;
+    }
     double a = 0.0, rx = 0.0, rz = 0.0;
     for (int t = 0; t < T; t++) {
         const double *f = feats + (size_t)t * n_feats;
@@ -129,6 +139,10 @@ void recover_from_ric_f64(double *joints, const double *feats, int T, int J, int
 void recover_from_ric(float *joints, const float *feats, int T, int J, int n_feats)
 {
     // joints (T, J, 3), feats (T, n_feats); rows converted to double on the fly
+    if (!ric_shape_ok(J, n_feats)) {
+        if (J > 0) memset(joints, 0, sizeof(float) * (size_t)(T > 0 ? T : 0) * J * 3);
+        return;
+    }
     double row[4 + 3 * MOTION_MAX_JOINTS], prev[3] = {0, 0, 0}, out[3 * MOTION_MAX_JOINTS];
     double a = 0.0, rx = 0.0, rz = 0.0;
     int nr = 4 + 3 * (J - 1);
@@ -201,6 +215,12 @@ static void io_feats(const ric_io *io, double *row, int t, int n, int n_feats)
 
 static void ric_backward(const ric_io *io, int T, int J, int n_feats)
 {
+    if (!ric_shape_ok(J, n_feats) || T <= 0) {
+        size_t n = (size_t)(T > 0 ? T : 0) * (size_t)(n_feats > 0 ? n_feats : 0);
+        if (io->dd) memset(io->dd, 0, sizeof(double) * n);
+        else memset(io->df, 0, sizeof(float) * n);
+        return;
+    }
     int nr = 4 + 3 * (J - 1);
     double row[4 + 3 * MOTION_MAX_JOINTS], drow[4 + 3 * MOTION_MAX_JOINTS];
     double g[3 * MOTION_MAX_JOINTS];

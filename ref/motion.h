@@ -59,7 +59,9 @@ void motion_denormalize_backward(float *dnorm, const float *dfeats, const float 
 
 /* joints (T, J, 3) metres from de-normalised feats (T, n_feats).  Only columns
  * 0..3 and the ric group are read; the yaw angle and the root xz are
- * accumulated over time exactly as HumanML3D's recover_root_rot_pos. */
+ * accumulated over time exactly as HumanML3D's recover_root_rot_pos.
+ * Requires 2 <= J <= MOTION_MAX_JOINTS and n_feats >= 4 + 3 (J-1); other
+ * shapes zero the output. */
 void recover_from_ric(float *joints, const float *feats, int T, int n_joints, int n_feats);
 void recover_from_ric_f64(double *joints, const double *feats, int T, int n_joints, int n_feats);
 
@@ -109,15 +111,20 @@ const motion_skeleton *motion_skeleton_for(int n_joints);
  * threshold 0.002) or 21 (KIT, 0.05).  Follows process_file after the
  * skeleton retarget: floor (lowest y over the clip -> 0), origin at the first
  * root x/z, turn so the first frame faces +z (face joints), inverse
- * kinematics on the chain with the facing direction smoothed by a Gaussian
+ * kinematics on the chain (HumanML3D's order of the face joints, see
+ * motion.c) with the facing direction smoothed by a Gaussian
  * of sigma 20 frames, root yaw velocity arcsin(y of q_{t+1} q_t^-1),
  * facing-frame root velocity, ric positions, rot6d, local velocities, foot
  * contacts.  One deliberate difference: the root rotations are made
  * sign-continuous before the yaw velocity is taken, which fixes
  * HumanML3D's wrong-signed yaw step when a clip turns past 180 degrees (and
- * changes nothing for clips that do not).  If processed is not NULL it receives the (T, J, 3) positions
- * after floor/origin/facing (what recover_from_ric reproduces for frames
- * 0..T-2).  Returns 0, or -1 with mola_error for T < 2, an unsupported J,
+ * changes nothing for clips that do not).
+ * If processed is not NULL it receives the (T, J, 3) positions after
+ * floor/origin/facing.  recover_from_ric(feats) reproduces frames 0..T-2 of
+ * them turned rigidly about the vertical axis through the origin by the
+ * frame-0 root rotation (the smoothed facing of frame 0 is not exactly +z,
+ * and recover_from_ric starts at yaw 0); HumanML3D's new_joints are those
+ * recovered positions.  Returns 0, or -1 with mola_error for T < 2, an unsupported J,
  * non-finite input or out of memory. */
 int features_from_joints(float *feats, float *processed, const float *joints, int T, int n_joints);
 

@@ -123,6 +123,14 @@ static void denormalize_takes_first_columns(void **state)
     assert_int_equal(l.vel, 184);
     assert_int_equal(l.feet, 247);
     assert_int_equal(motion_layout_of(&l, 99), -1);
+    /* unsupported shapes zero the output instead of overrunning */
+    float f[4 * 263], j[4 * 40 * 3];
+    for (int i = 0; i < 4 * 263; i++) f[i] = 1.0f;
+    for (int i = 0; i < 4 * 40 * 3; i++) j[i] = 7.0f;
+    recover_from_ric(j, f, 4, 40, 263);
+    for (int i = 0; i < 4 * 40 * 3; i++) assert_true(j[i] == 0.0f);
+    recover_from_ric_backward(f, j, f, 4, 22, 10);
+    for (int i = 0; i < 4 * 10; i++) assert_true(f[i] == 0.0f);
 }
 
 
