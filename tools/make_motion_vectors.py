@@ -15,6 +15,9 @@ common/quaternion.py):
   vectors/ref/motion/{t2m,kit}_ric_joints.npy (T, J, 3)  recover_from_ric of them
   vectors/ref/motion/{t2m,kit}_ric_gjoints.npy (T, J, 3) an upstream gradient
   vectors/ref/motion/{t2m,kit}_ric_gfeats.npy (T, F)     its autograd VJP
+  vectors/ref/motion/t2m_turn_{joints,feats}.npy       a clip spinning past 180 degrees
+                                              (the root sign fix; see ref/motion.c)
+  vectors/ref/motion/t2m_retarget_in.npy      (T, J, 3)  joints to retarget
   vectors/ref/motion/t2m_retarget_offsets.npy (J, 3)    target bones
   vectors/ref/motion/t2m_retarget_out.npy     (T, J, 3)  uniform_skeleton(joints)
 
