@@ -7,6 +7,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "checkpoint.h"
 #include "convnet.h"
@@ -280,6 +281,13 @@ static void describe(char *buf, size_t n, const tvae_options *o)
              o->seed);
 }
 
+static double cpu_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 static void fmt_eta(char *buf, size_t n, double s)
 {
     if (!(s >= 0) || s > 1e7) s = 0;
@@ -316,6 +324,7 @@ int train_vae(const tvae_options *o, tvae_result *res)
     int nets = 0;
     float *buf = NULL;
     FILE *logf = NULL;
+    st_writer *dump = NULL; /* testing: the first iteration's dump */
     char ckpt_path[4200], desc[512], cfg_cmp[64];
     char *cfg_json = NULL;
     memset(&ct, 0, sizeof ct);
@@ -438,7 +447,7 @@ int train_vae(const tvae_options *o, tvae_result *res)
     ckpt_catch_signals();
     res->first_iter = it0;
 
-    double t_start = mola_now(), t_last = 0;
+    double t_start = mola_now(), t_last = 0, cpu_start = cpu_now();
     double sum_first = 0, sum_last[10] = { 0 };
     long n_first = 0;
     long it = it0;
@@ -459,6 +468,18 @@ int train_vae(const tvae_options *o, tvae_result *res)
                 for (int t = 0; t < W; t++) gt_cbt[((size_t)ch * B + b) * W + t] = gt[((size_t)b * W + t) * Cm + ch];
         for (int i = 0; i < Ce; i++) /* encoder input (spec "Encoder input") */
             memcpy(enc_in + (size_t)i * B * W, gt_cbt + (size_t)mola_enc_channel(c, i) * B * W, sizeof(float) * B * W);
+
+        if (o->dump_path && it == it0) {
+            dump = st_writer_new();
+            if (!dump) goto done;
+            for (int i = 0; i < pall.n; i++) {
+                char dn[160];
+                snprintf(dn, sizeof dn, "w.%s", pall.p[i].name);
+                if (st_writer_add(dump, dn, NPY_F32, pall.p[i].ndim, pall.p[i].shape, pall.p[i].value)) goto dump_fail;
+            }
+            int64_t sg[3] = { B, W, Cm };
+            if (st_writer_add(dump, "gt", NPY_F32, 3, sg, gt)) goto dump_fail;
+        }
 
         /* ---- generator forward */
         param_set_zero_grad(&pv);
@@ -515,20 +536,54 @@ int train_vae(const tvae_options *o, tvae_result *res)
         convnet_backward(&cmu, dh, dmu, NULL, 1);
         convnet_backward(&clv, dh, dlv, NULL, 1);
         convnet_backward(&ct, NULL, dh, NULL, 1);
+        if (dump) {
+            for (int i = 0; i < pv.n; i++) {
+                char dn[160];
+                snprintf(dn, sizeof dn, "g.%s", pv.p[i].name);
+                if (st_writer_add(dump, dn, NPY_F32, pv.p[i].ndim, pv.p[i].shape, pv.p[i].grad)) goto dump_fail;
+            }
+            float *nb = malloc(sizeof(float) * nz); /* noise as (B, Z, L) */
+            if (!nb) goto dump_fail;
+            for (int zc = 0; zc < Z; zc++)
+                for (int b = 0; b < B; b++)
+                    memcpy(nb + ((size_t)b * Z + zc) * L, noise + ((size_t)zc * B + b) * L, sizeof(float) * L);
+            int64_t sn[3] = { B, Z, L };
+            int bad_add = st_writer_add(dump, "noise", NPY_F32, 3, sn, nb);
+            free(nb);
+            if (bad_add) goto dump_fail;
+        }
         adamw_step(&ov, &pv);
 
-        /* ---- discriminator step: real windows, then the detached generated ones */
+        /* ---- discriminator step: the detached generated windows first, reusing the
+         * forward of the generator pass above (the discriminator has not changed
+         * since, and the backward leaves the saved activations intact), then the
+         * real windows */
         param_set_zero_grad(&pd);
+        memset(dfun, 0, sizeof(float) * nh);
+        memset(ddir, 0, sizeof(float) * nh);
+        ls.dfake = loss_san(dfun, ddir, y, y, nh, SAN_FAKE, (float)o->gan_w);
+        convnet_backward(&cs, NULL, dfun, ddir, 1);
         y = convnet_forward(&cs, gt_cbt, B, W);
         memset(dfun, 0, sizeof(float) * nh);
         memset(ddir, 0, sizeof(float) * nh);
         ls.dreal = loss_san(dfun, ddir, y, y, nh, SAN_REAL, (float)o->gan_w);
         convnet_backward(&cs, NULL, dfun, ddir, 1);
-        y = convnet_forward(&cs, fake, B, W);
-        memset(dfun, 0, sizeof(float) * nh);
-        memset(ddir, 0, sizeof(float) * nh);
-        ls.dfake = loss_san(dfun, ddir, y, y, nh, SAN_FAKE, (float)o->gan_w);
-        convnet_backward(&cs, NULL, dfun, ddir, 1);
+        if (dump) {
+            for (int i = 0; i < pd.n; i++) {
+                char dn[160];
+                snprintf(dn, sizeof dn, "g.%s", pd.p[i].name);
+                if (st_writer_add(dump, dn, NPY_F32, pd.p[i].ndim, pd.p[i].shape, pd.p[i].grad)) goto dump_fail;
+            }
+            float lv8[8] = { (float)ls.recon, (float)ls.feat, (float)ls.flag, (float)ls.vel,
+                             (float)ls.kl,    (float)ls.gen,  (float)ls.dreal, (float)ls.dfake };
+            int64_t s8 = 8;
+            if (st_writer_add(dump, "losses", NPY_F32, 1, &s8, lv8) || st_writer_meta(dump, "config", cfg_json) ||
+                st_writer_meta(dump, "train", desc) ||
+                st_writer_save(dump, o->dump_path))
+                goto dump_fail;
+            st_writer_free(dump);
+            dump = NULL;
+        }
         adamw_step(&od, &pd);
 
         if (!isfinite(ls.recon) || !isfinite(ls.gen) || !isfinite(ls.dreal) || !isfinite(ls.dfake)) {
@@ -576,6 +631,7 @@ int train_vae(const tvae_options *o, tvae_result *res)
     if (!mola_quiet && it > it0) fprintf(stderr, "\n");
     res->iters_done = it - it0;
     res->seconds = mola_now() - t_start;
+    res->cpu_seconds = cpu_now() - cpu_start;
     res->recon_first = n_first ? sum_first / n_first : 0;
     {
         long nl = res->iters_done < 10 ? res->iters_done : 10;
@@ -607,7 +663,11 @@ int train_vae(const tvae_options *o, tvae_result *res)
         if (mola_model_save(&m, o->out_path, MOLA_PART_VAE | MOLA_PART_DISC, extra, 1)) goto done;
     }
     rc = 0;
+    goto done;
+dump_fail:
+    mola_error("%s: cannot write the step dump", o->dump_path);
 done:
+    st_writer_free(dump);
     if (logf) fclose(logf);
     free(buf);
     free(cfg_json);

@@ -56,6 +56,10 @@ typedef struct {
     int threads;             /* OpenBLAS threads (0: 2) */
     long max_clips;          /* 0: all clips of the split */
     long stop_after;         /* testing: stop (as on Ctrl-C, with a checkpoint) after this iteration; 0 never */
+    const char *dump_path;   /* testing: write the first iteration's inputs, initial weights ("w.NAME"),
+                                gradients before the AdamW steps ("g.NAME"), the batch "gt" (B, W, C),
+                                the noise "noise" (B, Z, L) and "losses" (8: recon feat flag vel kl gen
+                                disc_real disc_fake) as safetensors (tools/make_train_vectors.py --step) */
 } tvae_options;
 
 /* Defaults of the released run (spec "Hyper-parameters of the released run");
@@ -66,7 +70,8 @@ void tvae_defaults(tvae_options *o);
 typedef struct {
     long first_iter, iters_done;
     double recon_first, recon_last; /* mean recon loss over the first / last 10 iterations of this call */
-    double seconds;                 /* training time of this call */
+    double seconds;                 /* training time of this call (wall clock) */
+    double cpu_seconds;             /* CPU time of the process during the training loop (all threads) */
     int clips;                      /* clips used */
     int interrupted;                /* stopped by Ctrl-C / stop_after (checkpoint written) */
 } tvae_result;

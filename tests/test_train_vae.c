@@ -295,15 +295,111 @@ static void test_bad_inputs(void **state)
     assert_int_equal(access(out, F_OK), -1);
 }
 
+/* The first-iteration dump of the step check (tools/make_train_vectors.py --step
+ * turns it into vectors/ref/train/step_ref.safetensors). */
+static void step_opts(tvae_options *o, const char *corpus, const char *out, const char *dump)
+{
+    tvae_defaults(o);
+    if (tvae_read_config(&o->cfg, "models/configs/small.json")) fail_msg("%s", mola_last_error());
+    o->data_dir = corpus;
+    o->out_path = out;
+    o->dump_path = dump;
+    o->batch = 3;
+    o->window = 32;
+    o->iters = 1;
+    o->seed = 17;
+    o->threads = 1;
+    o->kl_w = 0.05;  /* weights large enough that every term shows in the gradients */
+    o->gan_w = 0.3;
+    o->vel_w = 0.5;
+}
+
+static int dump_step(const char *dir)
+{
+    char corpus[1024], out[1024], dump[1024];
+    snprintf(corpus, sizeof corpus, "%s/corpus", dir);
+    snprintf(out, sizeof out, "%s/step.safetensors", dir);
+    snprintf(dump, sizeof dump, "%s/step_dump.safetensors", dir);
+    if (make_corpus(corpus, 24, 11)) return 2;
+    tvae_options o;
+    step_opts(&o, corpus, out, dump);
+    if (train_vae(&o, NULL)) {
+        fprintf(stderr, "%s\n", mola_last_error());
+        return 2;
+    }
+    return 0;
+}
+
+/* One full training step (both losses, every gradient) against torch autograd
+ * on the same initial weights, batch and noise. */
+static void test_step_vs_torch(void **state)
+{
+    (void)state;
+    char corpus[600], out[600], dump[600];
+    snprintf(corpus, sizeof corpus, "%s/corpus", tmpdir);
+    snprintf(out, sizeof out, "%s/step.safetensors", tmpdir);
+    snprintf(dump, sizeof dump, "%s/step_dump.safetensors", tmpdir);
+    tvae_options o;
+    step_opts(&o, corpus, out, dump);
+    if (train_vae(&o, NULL)) fail_msg("%s", mola_last_error());
+    safetensors c, t;
+    if (st_open(&c, dump)) fail_msg("%s", mola_last_error());
+    if (st_open(&t, "vectors/ref/train/step_ref.safetensors")) fail_msg("%s", mola_last_error());
+    /* the same inputs (guards against a change of the data pipeline or the init) */
+    const char *inputs[] = { "gt", "noise" };
+    for (int k = 0; k < 2; k++) {
+        const st_tensor *a = st_find(&c, inputs[k]), *b = st_find(&t, inputs[k]);
+        assert_non_null(a);
+        assert_non_null(b);
+        assert_int_equal(a->nbytes, b->nbytes);
+        assert_memory_equal(a->data, b->data, a->nbytes);
+    }
+    const st_tensor *lc = st_find(&c, "losses"), *lt = st_find(&t, "losses");
+    assert_non_null(lc);
+    assert_non_null(lt);
+    float fl[8], tl[8];
+    memcpy(fl, lc->data, sizeof fl);
+    memcpy(tl, lt->data, sizeof tl);
+    for (int k = 0; k < 8; k++) {
+        printf("# step loss %d: C %.7g torch %.7g\n", k, fl[k], tl[k]);
+        assert_true(fabs(fl[k] - tl[k]) <= 1e-5 * (1 + fabs(tl[k])));
+    }
+    double worst = 0;
+    int ng = 0;
+    for (int i = 0; i < c.n; i++) {
+        const char *nm = c.tensors[i].name;
+        if (strncmp(nm, "g.", 2) != 0) continue;
+        const st_tensor *b = st_find(&t, nm);
+        if (!b) fail_msg("step_ref has no %s", nm);
+        assert_int_equal(b->nbytes, c.tensors[i].nbytes);
+        size_t n = c.tensors[i].nbytes / 4;
+        float *x = malloc(n * 4), *y = malloc(n * 4);
+        memcpy(x, c.tensors[i].data, n * 4);
+        memcpy(y, b->data, n * 4);
+        double e = tu_rel_err(x, y, n);
+        if (e > worst) worst = e;
+        if (!(e <= 1e-4)) fail_msg("%s: relative error %.3g", nm, e);
+        free(x);
+        free(y);
+        ng++;
+    }
+    printf("# full training step: %d gradients, worst relative error %.3g\n", ng, worst);
+    assert_true(ng > 40);
+    st_close(&c);
+    st_close(&t);
+}
+
 int main(int argc, char **argv)
 {
     if (argc == 3 && !strcmp(argv[1], "--make-corpus")) return make_corpus(argv[2], 24, 11) ? 2 : 0;
+    if (argc == 3 && !strcmp(argv[1], "--dump-step")) return dump_step(argv[2]);
     mola_quiet = 1;
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_model_init_save),
         cmocka_unit_test(test_bundled_size),
         cmocka_unit_test(test_200_iterations_halve_recon),
         cmocka_unit_test(test_resume_identical),
+        cmocka_unit_test(test_step_vs_torch),
         cmocka_unit_test(test_bad_inputs),
     };
     return cmocka_run_group_tests(tests, setup, teardown);

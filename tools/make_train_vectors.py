@@ -10,6 +10,15 @@ bias and scale included), evaluated in float64.  Each net gets a random
 input and random upstream gradients R: loss = sum(out * R), so d loss / d out
 = R, and autograd gives the input and parameter gradients.
 
+With --step DUMP (a first-iteration dump of the C trainer, made by
+`build/tests/test_train_vae --dump-step DIR`): one full stage-1 training step
+on the dump's initial weights, batch and noise -- generator loss (recon +
+vel_w vel + kl_w KL + gan_w SAN generator loss on the output with its flag
+through the sigmoid) and discriminator loss (gan_w (SAN real + SAN generated,
+detached)) -- and every gradient, written to
+vectors/ref/train/step_ref.safetensors ("g.NAME", "losses", and the dump's
+"gt" and "noise" for the C test to check its inputs).
+
 Writes vectors/ref/train/:
   model.safetensors  the weights (vae.* + discriminator.*) as a model file
   grads.safetensors  inputs, upstream gradients and every gradient:
@@ -50,7 +59,75 @@ def san_split(layer, x):
     return fun, dir_
 
 
+def load_st(path):
+    import struct
+    with open(path, "rb") as fh:
+        data = fh.read()
+    (n,) = struct.unpack("<Q", data[:8])
+    header = json.loads(data[8:8 + n])
+    meta = header.pop("__metadata__", {})
+    out = {}
+    for k, v in header.items():
+        a, b = v["data_offsets"]
+        out[k] = np.frombuffer(data[8 + n + a:8 + n + b], dtype=np.float32).reshape(v["shape"]).copy()
+    return out, meta
+
+
+def step(dump_path):
+    t, meta = load_st(dump_path)
+    cfg = json.loads(meta["config"])
+    opts = meta["train"].split()
+    w = {opts[i]: opts[i + 1] for i in range(0, len(opts) - 1, 2)}
+    kl_w, vel_w, gan_w = float(w["kl"]), float(w["vel"]), float(w["gan"])
+    net = M.HumanVAESAN(cfg).double()
+    sd = {k[2:]: torch.from_numpy(v).double() for k, v in t.items() if k.startswith("w.")}
+    missing = set(net.state_dict()) - set(sd)
+    assert not missing, missing
+    net.load_state_dict(sd, strict=True)
+    gt = torch.from_numpy(t["gt"]).double()
+    noise = torch.from_numpy(t["noise"]).double()
+    J = cfg["n_joints"]
+    ce = M.enc_in_channels(cfg)  # VAE.preprocess without its .float()
+    mu, lv = net.vae.encoder(torch.cat((gt[:, :, :ce - 1], gt[:, :, -1:]), dim=2).permute(0, 2, 1))
+    z = mu + noise * lv.exp().pow(0.5)
+    pred = net.vae.decode_raw(z)
+    mask = gt[..., -1:]
+    feat = F.smooth_l1_loss(mask * pred[..., :-1], mask * gt[..., :-1])
+    flag = F.binary_cross_entropy_with_logits(pred[..., -1:], gt[..., -1:])
+    sl = slice(4, 4 + 3 * (J - 1))
+    vel = F.smooth_l1_loss(mask * pred[..., sl], mask * gt[..., sl])
+    kl = 0.5 * (mu ** 2 + lv.exp() - 1 - lv).mean()
+    disc = net.discriminator
+    fake = torch.cat((pred[..., :-1], torch.sigmoid(pred[..., -1:])), dim=2)
+    fun, dr = san_split(disc.last_layer, disc.model(fake.permute(0, 2, 1)))
+    gen = -fun.mean() - dr.mean()
+    total = feat + flag + vel_w * vel + kl_w * kl + gan_w * gen
+    vae_params = list(net.vae.named_parameters())
+    gv = torch.autograd.grad(total, [p for _, p in vae_params])
+    fr, drr = san_split(disc.last_layer, disc.model(gt.permute(0, 2, 1)))
+    ff, dff = san_split(disc.last_layer, disc.model(fake.detach().permute(0, 2, 1)))
+    real = -torch.clamp(fr - 1, max=0).mean() - drr.mean()
+    gen_l = -torch.clamp(-ff - 1, max=0).mean() + dff.mean()
+    disc_params = list(disc.named_parameters())
+    gd = torch.autograd.grad(gan_w * (real + gen_l), [p for _, p in disc_params])
+    out = [("gt", t["gt"]), ("noise", t["noise"])]
+    losses = [feat + flag, feat, flag, vel, kl, gen, real, gen_l]
+    out.append(("losses", np.array([float(x) for x in losses], np.float32)))
+    for (n, _), g in zip(vae_params, gv):
+        out.append(("g.vae." + n, g.to(torch.float32).contiguous().numpy()))
+    for (n, _), g in zip(disc_params, gd):
+        out.append(("g.discriminator." + n, g.to(torch.float32).contiguous().numpy()))
+    os.makedirs(OUT, exist_ok=True)
+    write_safetensors(os.path.join(OUT, "step_ref.safetensors"), out, {"format": "mola-train-step-ref",
+                                                                         "config": meta["config"], "train": meta["train"]})
+    print(f"make_train_vectors: wrote step_ref.safetensors: {len(out)} tensors; losses "
+          + " ".join(f"{float(x):.6g}" for x in losses), file=sys.stderr)
+
+
 def main():
+    if len(sys.argv) == 3 and sys.argv[1] == "--step":
+        step(sys.argv[2])
+        return
     torch.manual_seed(20261212)
     net = M.HumanVAESAN(CFG).double()
     with torch.no_grad():
@@ -105,7 +182,9 @@ def main():
     write_safetensors(os.path.join(OUT, "model.safetensors"), weights, meta)
     with open(os.path.join(OUT, "README.txt"), "w") as fh:
         fh.write("made by tools/make_train_vectors.py (torch autograd, float64, stored float32)\n"
-                 f"config: {json.dumps(CFG)}\nB={B} T={T}; loss = sum(out * r) per net\n")
+                 f"config: {json.dumps(CFG)}\nB={B} T={T}; loss = sum(out * r) per net\n"
+                 "step_ref.safetensors: one full training step (tools/make_train_vectors.py --step on the dump of "
+                 "build/tests/test_train_vae --dump-step DIR)\n")
     print(f"make_train_vectors: wrote {OUT}: {len(tensors)} tensors", file=sys.stderr)
 
 
