@@ -691,7 +691,9 @@ static void fam_circle(build *B)
     int ccw = rnd_u(B->r) < 0.5;
     double v = rnd_range(B->r, 0.9, 1.3), R = rnd_range(B->r, 0.9, 1.8);
     gait g = gait_walk(B->r, v);
-    seg s = { rnd_range(B->r, 6, 9.5), v, 0, (ccw ? 1 : -1) * v / R };
+    double dur = rnd_range(B->r, 6, 9.5);
+    R = fmin(R, 0.9 * v * (dur - 0.8) / (2 * PI)); /* at least one whole circle */
+    seg s = { dur, v, 0, (ccw ? 1 : -1) * v / R };
     B->T = frames_for(s.dur);
     locomotion(B->c, B->T, B->b, &g, &s, 1);
     const char *dir = ccw ? " counterclockwise" : " clockwise";

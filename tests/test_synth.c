@@ -159,7 +159,12 @@ static void test_captions_match_motion(void **state)
                 if (!(left ? a > 1.2 : a < -1.2)) fail_msg("%s '%s': turned %.2f rad", synth_family_name(f), c0, a);
             }
             if (f == SYN_WALK_TURN_BACK) assert_true(fabs(fabs(turned(c)) - M_PI) < 0.5);
-            if (f == SYN_CIRCLE) assert_true(fabs(turned(c)) > 3.0);
+            if (f == SYN_CIRCLE) { /* a whole circle, in the named sense */
+                double a = turned(c);
+                assert_true(fabs(a) > 2 * M_PI * 0.97);
+                if (has(c0, "counterclockwise") || has(c0, "left")) assert_true(a > 0);
+                else if (has(c0, "clockwise") || has(c0, "right")) assert_true(a < 0);
+            }
             if (f == SYN_WAVE || f == SYN_WALK_STOP_WAVE) { /* the raised wrist is the named hand */
                 double yl = 0, yr = 0;
                 for (int t = 0; t < c->T; t++) {
