@@ -1,0 +1,95 @@
+/* train_common.c — helpers shared by the trainers (see train_common.h). */
+#include "train_common.h"
+
+#include <cblas.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "io.h"
+#include "model.h"
+#include "util.h"
+
+int train_read_config(mola_config *c, const char *path)
+{
+    uint8_t *text = NULL;
+    size_t n = 0;
+    if (mola_read_file(path, 1 << 20, &text, &n)) return -1;
+    int rc = mola_config_parse(c, (const char *)text, path);
+    free(text);
+    return rc;
+}
+
+int train_log_truncate(const char *path, const char *header, long upto)
+{
+    uint8_t *text = NULL;
+    size_t n = 0;
+    size_t hl = strlen(header);
+    if (mola_read_file(path, (size_t)1 << 30, &text, &n)) {
+        mola_clear_error(); /* no log yet: start one */
+        return mola_write_file(path, header, hl);
+    }
+    strbuf b = { 0 };
+    sb_printf(&b, "%s", header);
+    size_t pos = 0;
+    while (pos < n) {
+        char *nl = memchr(text + pos, '\n', n - pos);
+        if (!nl) break; /* a half-written last line */
+        size_t len = (size_t)(nl - (char *)text) - pos;
+        char *line = (char *)text + pos;
+        char *end;
+        long it = strtol(line, &end, 10);
+        if (end != line && *end == '\t' && it < upto) sb_printf(&b, "%.*s\n", (int)len, line);
+        pos += len + 1;
+    }
+    free(text);
+    int rc = b.failed ? -1 : mola_write_file(path, b.buf, b.len);
+    sb_free(&b);
+    return rc;
+}
+
+double train_cpu_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+void train_fmt_eta(char *buf, size_t n, double s)
+{
+    if (!(s >= 0) || s > 1e7) s = 0;
+    long t = (long)(s + 0.5);
+    snprintf(buf, n, "%ld:%02ld:%02ld", t / 3600, t / 60 % 60, t % 60);
+}
+
+void train_prefer_avx512_blas(void)
+{
+#if defined(__x86_64__) && defined(__linux__) && defined(__GNUC__)
+    if (getenv("OPENBLAS_CORETYPE") || getenv("MOLA_KEEP_BLAS")) return;
+    const char *core = openblas_get_corename();
+    if (!core || (strcasecmp(core, "Haswell") != 0 && strcasecmp(core, "Zen") != 0)) return;
+    __builtin_cpu_init();
+    if (!(__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+          __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl")))
+        return;
+    FILE *f = fopen("/proc/self/cmdline", "rb");
+    if (!f) return;
+    static char buf[65536];
+    size_t n = fread(buf, 1, sizeof buf - 1, f);
+    fclose(f);
+    if (n == 0 || n >= sizeof buf - 1) return;
+    buf[n] = 0;
+    static char *args[1024];
+    int k = 0;
+    for (size_t i = 0; i < n && k < 1023; i += strlen(buf + i) + 1) args[k++] = buf + i;
+    args[k] = NULL;
+    if (setenv("OPENBLAS_CORETYPE", "SkylakeX", 1) != 0) return;
+    fflush(NULL);
+    execv("/proc/self/exe", args);
+    unsetenv("OPENBLAS_CORETYPE"); /* exec failed: carry on with the kernels we have */
+#endif
+}

@@ -1,0 +1,98 @@
+#!/bin/sh
+# cli_train_diffusion.sh BUILD — `mola train-diffusion` from the command line
+# (issue 4 items 4 and 6): flags and errors, the progress line, the output
+# loads in `mola info` and `mola generate`, Ctrl-C saves a checkpoint and
+# exits 0, and crash safety: a run killed with SIGKILL at several random
+# moments always leaves a complete, loadable checkpoint, and resuming from it
+# gives exactly the loss curve and model file of an uninterrupted run.
+build=${1:-build}
+MOLA=${MOLA:-$build/mola}
+T=$(mktemp -d /tmp/mola_cli_tdiff.XXXXXX)
+trap 'rm -rf "$T"' EXIT
+pass() { echo "ok $1"; }
+failt() { echo "FAIL $1${2:+: $2}"; }
+
+# corpus, text embeddings and a VAE model file of tests/test_train_diffusion.c
+if ! "$build/tests/test_train_diffusion" --make-corpus "$T" >/dev/null 2>&1; then
+  failt train_diffusion_corpus "cannot make the corpus"; exit 1
+fi
+COMMON="--data $T/corpus --vae $T/vae.safetensors --text-emb-dir $T/corpus/emb --batch 16 --lr 1e-3 --seed 5 --threads 2"
+ITERS=80
+
+# ---- errors: one line, status 2, no output
+"$MOLA" train-diffusion --data "$T/corpus" --out "$T/x.safetensors" >"$T/o" 2>"$T/e"
+rc=$?
+if [ $rc -eq 2 ] && [ "$(wc -l <"$T/e")" -eq 1 ] && grep -q -- "--vae" "$T/e" && [ ! -e "$T/x.safetensors" ]; then
+  pass train_diffusion_missing_vae; else failt train_diffusion_missing_vae "rc $rc: $(cat "$T/e")"; fi
+"$MOLA" train-diffusion --data "$T/corpus" --vae "$T/vae.safetensors" --out "$T/x.safetensors" >"$T/o" 2>"$T/e"
+rc=$?
+if [ $rc -eq 2 ] && [ "$(wc -l <"$T/e")" -eq 1 ] && grep -q -- "--text-emb-dir" "$T/e" && [ ! -e "$T/x.safetensors" ]; then
+  pass train_diffusion_no_text_encoder; else failt train_diffusion_no_text_encoder "rc $rc: $(cat "$T/e")"; fi
+"$MOLA" train-diffusion --data "$T/corpus" --vae "$T/nope.safetensors" --text-emb-dir "$T/corpus/emb" --out "$T/x.safetensors" >"$T/o" 2>"$T/e"
+rc=$?
+if [ $rc -eq 2 ] && grep -q "$T/nope.safetensors" "$T/e" && [ ! -e "$T/x.safetensors" ]; then
+  pass train_diffusion_missing_model; else failt train_diffusion_missing_model "rc $rc: $(cat "$T/e")"; fi
+"$MOLA" train-diffusion $COMMON --out "$T/x.safetensors" --resume >"$T/o" 2>"$T/e"
+rc=$?
+if [ $rc -eq 2 ] && grep -q "x.safetensors.ckpt" "$T/e"; then
+  pass train_diffusion_resume_without_checkpoint; else failt train_diffusion_resume_without_checkpoint "rc $rc: $(cat "$T/e")"; fi
+"$MOLA" train-diffusion $COMMON --out "$T/x.safetensors" --cond-drop 2 >"$T/o" 2>"$T/e"
+rc=$?
+if [ $rc -eq 2 ] && grep -q -- "--cond-drop" "$T/e"; then
+  pass train_diffusion_bad_flag; else failt train_diffusion_bad_flag "rc $rc: $(cat "$T/e")"; fi
+
+# ---- the uninterrupted reference run; its output generates
+if "$MOLA" --quiet train-diffusion $COMMON --iters $ITERS --checkpoint-every 3 --out "$T/ref.safetensors" --log "$T/ref.tsv" \
+   && "$MOLA" info "$T/ref.safetensors" >"$T/info" && grep -q "denoiser" "$T/info" \
+   && [ "$(wc -l <"$T/ref.tsv")" -eq $((ITERS + 1)) ]; then
+  pass train_diffusion_run; else failt train_diffusion_run "$(cat "$T/info" 2>/dev/null | head -3)"; fi
+if "$MOLA" --quiet generate --model "$T/ref.safetensors" --text-emb "$T/corpus/emb/c000.npy" --steps 5 --out "$T/gen" >/dev/null 2>"$T/e" \
+   && [ -n "$(ls "$T/gen" 2>/dev/null)" ]; then
+  pass train_diffusion_generate; else failt train_diffusion_generate "$(head -c 300 "$T/e")"; fi
+# the progress line on stderr
+"$MOLA" train-diffusion $COMMON --iters 3 --out "$T/p.safetensors" 2>"$T/e" >/dev/null
+if grep -q "it/s" "$T/e" && grep -q "ETA" "$T/e" && grep -q "loss" "$T/e" && grep -q "samples/s" "$T/e"; then
+  pass train_diffusion_progress; else failt train_diffusion_progress "$(head -c 300 "$T/e")"; fi
+
+# ---- kill -9 at random moments, check the checkpoint, resume
+out="$T/k.safetensors"
+rnd() { awk -v s="$1" 'BEGIN { srand(s); printf "%.2f", 0.3 + 1.2 * rand() }'; }
+kills=0; bad=""
+for round in 1 2 3 4; do
+  if [ -f "$out.ckpt" ]; then res="--resume"; else res=""; fi
+  "$MOLA" --quiet train-diffusion $COMMON --iters $ITERS --checkpoint-every 3 --out "$out" --log "$T/k.tsv" $res &
+  pid=$!
+  sleep "$(rnd $$$round)"
+  if kill -9 $pid 2>/dev/null; then kills=$((kills + 1)); fi
+  wait $pid 2>/dev/null
+  if [ -f "$out.ckpt" ]; then
+    # the checkpoint on disk must be complete and loadable: resume a copy for zero more iterations
+    cp "$out.ckpt" "$T/probe.safetensors.ckpt"
+    if ! "$MOLA" --quiet train-diffusion $COMMON --iters $ITERS --stop-after 1 --resume --out "$T/probe.safetensors" \
+         --checkpoint-every 3 2>"$T/e" >/dev/null; then
+      bad="$bad round $round: $(cat "$T/e")"
+    fi
+    rm -f "$T/probe.safetensors" "$T/probe.safetensors.ckpt"
+  fi
+done
+if [ -f "$out.ckpt" ]; then res="--resume"; else res=""; fi
+"$MOLA" --quiet train-diffusion $COMMON --iters $ITERS --checkpoint-every 3 --out "$out" --log "$T/k.tsv" $res
+if [ -z "$bad" ] && [ $kills -ge 2 ]; then pass "train_diffusion_kill_checkpoint_loadable ($kills kills)"; else failt train_diffusion_kill_checkpoint_loadable "$kills kills; $bad"; fi
+if cmp -s "$T/ref.tsv" "$T/k.tsv" && cmp -s "$T/ref.safetensors" "$out"; then
+  pass train_diffusion_kill_resume_identical; else failt train_diffusion_kill_resume_identical "($kills kills) $(diff "$T/ref.tsv" "$T/k.tsv" | head -3)"; fi
+
+# ---- Ctrl-C (SIGINT): checkpoint, exit 0, resume to the same numbers
+out="$T/c.safetensors"
+"$MOLA" --quiet train-diffusion $COMMON --iters $ITERS --checkpoint-every 3 --out "$out" --log "$T/c.tsv" &
+pid=$!
+sleep 0.8
+kill -INT $pid 2>/dev/null
+wait $pid
+rc=$?
+if [ $rc -eq 0 ] && [ -f "$out.ckpt" ]; then
+  "$MOLA" --quiet train-diffusion $COMMON --iters $ITERS --checkpoint-every 3 --out "$out" --log "$T/c.tsv" --resume
+  if cmp -s "$T/ref.tsv" "$T/c.tsv" && cmp -s "$T/ref.safetensors" "$out"; then
+    pass train_diffusion_sigint_resume; else failt train_diffusion_sigint_resume "logs differ: $(diff "$T/ref.tsv" "$T/c.tsv" | head -3)"; fi
+else
+  failt train_diffusion_sigint_resume "rc $rc, checkpoint $(ls "$out.ckpt" 2>&1)"
+fi
