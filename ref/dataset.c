@@ -582,15 +582,9 @@ void ds_print_summary(const dataset *ds, FILE *f, const char *split)
 
 /* ---- sampling ---------------------------------------------------------- */
 
-void ds_rng_seed(ds_rng *r, uint64_t seed) { r->s = seed; }
+void ds_rng_seed(ds_rng *r, uint64_t seed) { mola_rng_seed(r, seed); }
 
-uint64_t ds_rng_next(ds_rng *r)
-{
-    uint64_t z = (r->s += 0x9e3779b97f4a7c15ull);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
-}
+uint64_t ds_rng_next(ds_rng *r) { return mola_rng_next(r); }
 
 double ds_rng_uniform(ds_rng *r) { return (double)(ds_rng_next(r) >> 11) * (1.0 / 9007199254740992.0); }
 

@@ -25,6 +25,8 @@
 #define MOLA_DATASET_H
 
 #include <stdint.h>
+
+#include "mola_arch.h"
 #include <stdio.h>
 
 #include "text.h"
@@ -124,11 +126,11 @@ void ds_caption_free(ds_caption *cap);
 
 /* ---- sampling for trainers --------------------------------------------- */
 
-typedef struct {
-    uint64_t s;
-} ds_rng;
+/* The project's one generator (arch/mola_arch.h: SplitMix64), so a trainer's
+ * data order and its noise come from the same specified source. */
+typedef mola_rng ds_rng;
 void ds_rng_seed(ds_rng *r, uint64_t seed);
-uint64_t ds_rng_next(ds_rng *r);          /* splitmix64 */
+uint64_t ds_rng_next(ds_rng *r);          /* mola_rng_next */
 double ds_rng_uniform(ds_rng *r);         /* [0, 1) */
 int ds_rng_int(ds_rng *r, int n);         /* 0..n-1 */
 
