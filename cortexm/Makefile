@@ -59,3 +59,10 @@ $(OUT)/test.elf: $(OUT)/app/startup.o $(OUT)/app/test_main.o $(OUT)/app/fx_vecto
                  $(OUT)/libmola_arch.a cortexm/link.ld
 	$(CC) $(LDFLAGS) $(OUT)/app/startup.o $(OUT)/app/test_main.o $(OUT)/app/fx_vectors_data.o \
 	      $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a -o $@
+
+# `make conform-cortexm` (tests/cli_conform.sh, cortexm/conform.sh): the golden suite's fixed
+# vectors with the report format of `mola conform` (cortexm/conform_main.c).
+$(OUT)/conform.elf: $(OUT)/app/startup.o $(OUT)/app/conform_main.o $(OUT)/app/fx_vectors_data.o \
+                    $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a cortexm/link.ld
+	$(CC) $(LDFLAGS) $(OUT)/app/startup.o $(OUT)/app/conform_main.o $(OUT)/app/fx_vectors_data.o \
+	      $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a -o $@

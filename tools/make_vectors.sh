@@ -1,0 +1,23 @@
+#!/bin/sh
+# make_vectors.sh — `make vectors`: regenerate the whole golden suite (doc/vectors.md).
+# Runs every tools/make_*_vectors.py (PyTorch / numpy oracles, Debian's /usr/bin/python3
+# with python3-torch), then tools/make_manifest.py (vectors/MANIFEST.tsv with the SHA-256
+# of every file, and the <group>.format.txt files).  Every generator is deterministic, so
+# the result is byte-identical to the committed files: `git status --short vectors/`
+# after `make vectors` lists nothing (tests the reproducibility; prints the time taken).
+set -e
+cd "$(dirname "$0")/.."
+PY=/usr/bin/python3
+start=$(date +%s)
+for g in tools/make_*_vectors.py; do
+  t0=$(date +%s)
+  $PY "$g" >/dev/null
+  echo "$g: $(( $(date +%s) - t0 )) s"
+done
+$PY tools/make_manifest.py vectors
+echo "make vectors: $(( $(date +%s) - start )) s"
+if command -v git >/dev/null 2>&1 && git rev-parse --git-dir >/dev/null 2>&1; then
+  changed=$(git status --short vectors/ | wc -l)
+  if [ "$changed" -eq 0 ]; then echo "vectors/: byte-identical to the committed files"
+  else git status --short vectors/ | head -20; echo "vectors/: $changed files differ from the committed ones"; fi
+fi
