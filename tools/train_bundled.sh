@@ -1,0 +1,88 @@
+#!/bin/sh
+# train_bundled.sh [WORKDIR] — train the bundled default model from nothing.
+#
+#   sh tools/train_bundled.sh build/bundled      (then: make demo)
+#
+# Stages (each skipped when its output exists, each resumable after a kill:
+# re-running the script continues from the checkpoints):
+#   1. mola synth            the procedural corpus (5 000 clips, seed 1)
+#   2. mola train-vae        stage 1: VAE + SAN discriminator (models/configs/bundled.json)
+#   2b. mola train-vae --gan-weight 0   the ablation without the SAN term (doc/results.md)
+#   3. mola train-text       the built-in text encoder (contrastive, against a motion encoder)
+#   4. mola train-diffusion  stage 2: the latent diffusion transformer on the text embeddings
+#   5. mola train-evaluator  the T2M-style evaluator used by mola eval (trained separately,
+#                            so it never grades its own conditioning)
+#   6. copy to models/mola-small.safetensors and quantise to models/mola-small.q8
+# The loss curves land in WORKDIR/*.tsv; doc/training.md records a run.
+# Environment: BUILD (default build), ITERS1/ITERS2/ITERS_TEXT/ITERS_EVAL override
+# the iteration counts (the defaults are the committed model's), STAGES="1 2 ..."
+# runs a subset.
+set -e
+cd "$(dirname "$0")/.."
+W=${1:-build/bundled}
+B=${BUILD:-build}
+M=$B/mola
+ITERS1=${ITERS1:-3000}
+ITERS2=${ITERS2:-6000}
+ITERS_TEXT=${ITERS_TEXT:-2000}
+ITERS_EVAL=${ITERS_EVAL:-2000}
+STAGES=${STAGES:-"1 2 2b 3 4 5 6"}
+mkdir -p "$W"
+[ -x "$M" ] || make BUILD="$B"
+
+has() { case " $STAGES " in *" $1 "*) return 0 ;; esac; return 1; }
+resume_flag() { [ -f "$1.ckpt" ] && echo --resume || true; }
+stamp() { echo "[$(date -u +%H:%M:%S)] $*" >&2; }
+
+if has 1 && [ ! -f "$W/corpus/all.txt" ]; then
+  stamp "synth: 5000 clips"
+  rm -rf "$W/corpus"
+  "$M" synth --out "$W/corpus" --count 5000 --seed 1
+fi
+
+if has 2 && [ ! -f "$W/stage1.safetensors" ]; then
+  stamp "train-vae: $ITERS1 iterations"
+  "$M" train-vae --data "$W/corpus" --config models/configs/bundled.json --out "$W/stage1.safetensors" \
+    --iters "$ITERS1" --batch 32 --lr 2e-4 --warmup 10 --milestone $((ITERS1 * 4 / 5)) --seed 1 \
+    --checkpoint-every 200 --threads 1 --log "$W/stage1.tsv" --quiet $(resume_flag "$W/stage1.safetensors")
+fi
+
+if has 2b && [ ! -f "$W/stage1-nosan.safetensors" ]; then
+  stamp "train-vae --gan-weight 0 (ablation): $ITERS1 iterations"
+  "$M" train-vae --data "$W/corpus" --config models/configs/bundled.json --out "$W/stage1-nosan.safetensors" \
+    --iters "$ITERS1" --batch 32 --lr 2e-4 --warmup 10 --milestone $((ITERS1 * 4 / 5)) --seed 1 \
+    --gan-weight 0 --checkpoint-every 200 --threads 1 --log "$W/stage1-nosan.tsv" --quiet \
+    $(resume_flag "$W/stage1-nosan.safetensors")
+fi
+
+if has 3 && [ ! -f "$W/stage1-text.safetensors" ]; then
+  stamp "train-text: $ITERS_TEXT iterations"
+  "$M" train-text --data "$W/corpus" --model "$W/stage1.safetensors" --out "$W/stage1-text.safetensors" \
+    --iters "$ITERS_TEXT" --seed 2 --checkpoint-every 200 --threads 1 --log "$W/text.tsv" --quiet \
+    $(resume_flag "$W/stage1-text.safetensors")
+fi
+
+if has 4 && [ ! -f "$W/model.safetensors" ]; then
+  stamp "train-diffusion: $ITERS2 iterations"
+  "$M" train-diffusion --data "$W/corpus" --vae "$W/stage1-text.safetensors" --out "$W/model.safetensors" \
+    --config models/configs/bundled.json --iters "$ITERS2" --batch 64 --lr 2e-4 --seed 3 \
+    --checkpoint-every 200 --threads 1 --log "$W/stage2.tsv" --quiet $(resume_flag "$W/model.safetensors")
+fi
+
+if has 5 && [ ! -f "$W/evaluator.safetensors" ]; then
+  stamp "train-evaluator: $ITERS_EVAL iterations"
+  "$M" train-evaluator --data "$W/corpus" --out "$W/evaluator.safetensors" --small --iters "$ITERS_EVAL" \
+    --seed 4 --checkpoint-every 200 --log "$W/evaluator.tsv" --quiet $(resume_flag "$W/evaluator.safetensors")
+fi
+
+if has 6 && [ -f "$W/model.safetensors" ]; then
+  stamp "install into models/"
+  cp "$W/model.safetensors" models/mola-small.safetensors.tmp && mv models/mola-small.safetensors.tmp models/mola-small.safetensors
+  [ -f "$W/evaluator.safetensors" ] && cp "$W/evaluator.safetensors" models/evaluator-small.safetensors
+  if "$M" quantize --help >/dev/null 2>&1; then
+    "$M" quantize --model models/mola-small.safetensors --calib "$W/corpus" --out models/mola-small.q8 || \
+      echo "train_bundled: quantisation failed (the float model is installed)" >&2
+  fi
+  "$M" info models/mola-small.safetensors
+fi
+stamp "done"
