@@ -50,8 +50,8 @@ int cmd_generate(int argc, char **argv)
     char paths[4][4200];
     const mola_config *c = &m.cfg;
     if (text && !m.has_text_encoder) {
-        mola_error("--text: %s has no text encoder yet (a later issue); give --text-emb E.npy, a %d-float text "
-                   "embedding (CLIP ViT-B/32 encode_text for the official model)",
+        mola_error("--text: %s has no built-in text encoder (add one with mola train-text); give --text-emb E.npy, a "
+                   "%d-float text embedding (CLIP ViT-B/32 encode_text for the official model)",
                    model, c->dit_dim);
         goto done;
     }
@@ -69,7 +69,7 @@ int cmd_generate(int argc, char **argv)
     int Bt = 0, Bn = 0;
     char what[64];
     snprintf(what, sizeof what, "(%d)", c->dit_dim);
-    if (mola_read_batched(text_path, &e, 1, di, NULL, what, &Bt, df)) goto done;
+    if (text_path && mola_read_batched(text_path, &e, 1, di, NULL, what, &Bt, df)) goto done;
     if (init_path) {
         snprintf(what, sizeof what, "(%d, %d) for this --length", Z, L);
         if (mola_read_batched(init_path, &z0, 2, zi, NULL, what, &Bn, zf)) goto done;
@@ -79,7 +79,12 @@ int cmd_generate(int argc, char **argv)
         }
     }
     const int batched = Bt > 0 || Bn > 0, nb = Bt > Bn ? (Bt ? Bt : 1) : (Bn ? Bn : 1);
-    if (mola_read_text_emb(text_path, c, nb, &emb)) goto done;
+    if (text_path && mola_read_text_emb(text_path, c, nb, &emb)) goto done;
+    if (text) { /* the built-in text encoder (ref/textenc.h), one embedding for every row */
+        emb = mola_malloc((size_t)nb * c->dit_dim * sizeof(float));
+        if (!emb || mola_text_encode(&m, emb, text)) goto done;
+        for (int b = 1; b < nb; b++) memcpy(emb + (size_t)b * c->dit_dim, emb, sizeof(float) * c->dit_dim);
+    }
     latent = mola_calloc((size_t)nb * Z * L, sizeof(float));
     motion = mola_calloc((size_t)nb * T * C, sizeof(float));
     lengths = mola_calloc((size_t)nb, sizeof(int));

@@ -8,6 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "gru.h"
 #include "io.h"
 #include "kernels.h"
 #include "util.h"
@@ -487,76 +488,8 @@ int evaluator_text_acts_init(evaluator_text_acts *a, const evaluator_config *c, 
 
 /* ---- forward pieces ----------------------------------------------------- */
 
-static float sigmoidf(float x) { return 1.0f / (1.0f + expf(-x)); }
-
-/* Bidirectional GRU over B sequences of steps[b] <= S positions each.
- *   x (B, S, In): the input of row b at positions 0..steps[b]-1 (the rest unread)
- *   h0 (2, H): initial states of the two directions (the learned `hidden`)
- *   cat (B, 2H) = [h_fwd after steps[b] steps | h_bwd after steps[b] steps]
- * Direction 0 reads positions 0, 1, ..; direction 1 reads steps[b]-1, .., 0.
- * All rows advance together (one sgemm per step for W_hh h); a row whose
- * sequence has ended keeps its state (pack_padded_sequence's last state). */
-static void bigru_forward(evaluator_gru_acts g[2], float *cat, const evaluator_gru w[2], const float *h0,
-                          const float *x, const int *steps, int B, int S, int In, int H)
-{
-    int Smax = 0;
-    for (int b = 0; b < B; b++)
-        if (steps[b] > Smax) Smax = steps[b];
-    const size_t H3 = (size_t)3 * H;
-    for (int d = 0; d < 2; d++) {
-        evaluator_gru_acts *a = &g[d];
-        /* xg (B, S, 3H) = W_ih x + b_ih for the positions each row uses */
-        for (int b = 0; b < B; b++)
-            linear(a->xg + (size_t)b * S * H3, x + (size_t)b * S * In, w[d].w_ih, w[d].b_ih, steps[b], In, 3 * H);
-        for (int b = 0; b < B; b++) memcpy(a->h + (size_t)b * H, h0 + (size_t)d * H, (size_t)H * sizeof(float));
-        for (int s = 0; s < Smax; s++) {
-            const float *hs = a->h + (size_t)s * B * H;  // (B, H)
-            float *hn = a->h + (size_t)(s + 1) * B * H;  // (B, H)
-            float *hg = a->hg + (size_t)s * B * H3;      // (B, 3H)
-            float *gt = a->gates + (size_t)s * B * H3;   // (B, 3H)
-            /* hg (B, 3H) = W_hh h + b_hh, computed only for the rows still
-             * running (gathered, multiplied, scattered back) once some have
-             * ended: lengths vary, and this product is most of the cost */
-            int nb = 0;
-            for (int b = 0; b < B; b++) nb += s < steps[b];
-            if (nb == B) {
-                linear(hg, hs, w[d].w_hh, w[d].b_hh, B, H, 3 * H);
-            } else {
-                for (int b = 0, k = 0; b < B; b++)
-                    if (s < steps[b]) memcpy(a->hbuf + (size_t)k++ * H, hs + (size_t)b * H, (size_t)H * sizeof(float));
-                linear(a->gbuf, a->hbuf, w[d].w_hh, w[d].b_hh, nb, H, 3 * H);
-                for (int b = 0, k = 0; b < B; b++)
-                    if (s < steps[b]) memcpy(hg + (size_t)b * H3, a->gbuf + (size_t)k++ * H3, H3 * sizeof(float));
-            }
-            for (int b = 0; b < B; b++) {
-                const float *hp = hs + (size_t)b * H;
-                float *hb = hn + (size_t)b * H;
-                float *gb = gt + (size_t)b * H3;
-                if (s >= steps[b]) { /* finished: carry the state */
-                    memcpy(hb, hp, (size_t)H * sizeof(float));
-                    memset(gb, 0, H3 * sizeof(float));
-                    memset(hg + (size_t)b * H3, 0, H3 * sizeof(float));
-                    continue;
-                }
-                int pos = d == 0 ? s : steps[b] - 1 - s;
-                const float *xb = a->xg + ((size_t)b * S + pos) * H3; // (3H) r, z, n
-                const float *hgb = hg + (size_t)b * H3;
-                for (int i = 0; i < H; i++) {
-                    float r = sigmoidf(xb[i] + hgb[i]);
-                    float z = sigmoidf(xb[H + i] + hgb[H + i]);
-                    float n = tanhf(xb[2 * H + i] + r * hgb[2 * H + i]);
-                    gb[i] = r;
-                    gb[H + i] = z;
-                    gb[2 * H + i] = n;
-                    hb[i] = (1.0f - z) * n + z * hp[i];
-                }
-            }
-        }
-        for (int b = 0; b < B; b++)
-            memcpy(cat + (size_t)b * 2 * H + (size_t)d * H, a->h + ((size_t)Smax * B + b) * H,
-                   (size_t)H * sizeof(float));
-    }
-}
+/* The BiGRU (gru_bi_forward) lives in gru.c, shared with the text encoder and
+ * its backward pass. */
 
 /* out (B, C) = Linear(LeakyReLU(LayerNorm(Linear(cat (B, 2H))))). */
 static void head_forward(evaluator_head_acts *a, float *out, const evaluator_head *w, int B, int H, int C)
@@ -613,7 +546,7 @@ int evaluator_motion_forward(const evaluator *ev, evaluator_motion_acts *a, floa
     // movement (B*T4, L) = per-frame Linear; emb (B*T4, H) = input_emb
     linear(a->movement, a->act2, w->mov_w, w->mov_b, B * T4, L, L);
     linear(a->emb, a->movement, w->mot_in_w, w->mot_in_b, B * T4, L, H);
-    bigru_forward(a->gru, a->head.cat, w->mot_gru, w->mot_h0, a->emb, a->steps, B, T4, H, H);
+    gru_bi_forward(a->gru, a->head.cat, w->mot_gru, w->mot_h0, a->emb, a->steps, B, T4, H, H);
     head_forward(&a->head, out, &w->mot_head, B, H, c->coemb);
     return 0;
 }
@@ -644,7 +577,7 @@ int evaluator_text_forward(const evaluator *ev, evaluator_text_acts *a, float *o
         for (size_t i = 0; i < (size_t)n * W; i++) x[i] += we[i];
         linear(a->emb + (size_t)b * Lc * H, x, w->txt_in_w, w->txt_in_b, n, W, H);
     }
-    bigru_forward(a->gru, a->head.cat, w->txt_gru, w->txt_h0, a->emb, a->steps, B, Lc, H, H);
+    gru_bi_forward(a->gru, a->head.cat, w->txt_gru, w->txt_h0, a->emb, a->steps, B, Lc, H, H);
     head_forward(&a->head, out, &w->txt_head, B, H, c->coemb);
     return 0;
 }

@@ -23,6 +23,7 @@
 
 #include "io.h"
 #include "kernels.h"
+#include "textenc.h"
 #include "util.h"
 
 #define ALIGN_FLOATS 16 /* 64 bytes */
@@ -298,6 +299,10 @@ void mola_model_free(mola_model *m)
     free(m->mean);
     free(m->std);
     free(m->dit.blocks);
+    if (m->textenc) {
+        textenc_free(m->textenc);
+        free(m->textenc);
+    }
     memset(m, 0, sizeof *m);
 }
 
@@ -313,6 +318,7 @@ int mola_model_load(mola_model *m, const char *path, int flags)
     mola_tensor_desc *desc = NULL;
     size_t *off = NULL;
     struct stat sb;
+    int has_text = 0; /* text_encoder.* tensors present */
 
     fd = open(path, O_RDONLY);
     if (fd < 0 || fstat(fd, &sb) != 0) {
@@ -364,6 +370,10 @@ int mola_model_load(mola_model *m, const char *path, int flags)
     /* which parts does the file hold?  Every tensor must belong to one. */
     for (int i = 0; i < st.n; i++) {
         int p = part_of(st.tensors[i].name);
+        if (!strncmp(st.tensors[i].name, "text_encoder.", 13)) { /* the built-in text encoder: textenc.c */
+            has_text = 1;
+            continue;
+        }
         if (!p) {
             mola_error("%s: unexpected tensor %s", path, st.tensors[i].name);
             goto done;
@@ -384,7 +394,7 @@ int mola_model_load(mola_model *m, const char *path, int flags)
     mola_arch_tensors(c, m->parts, desc, all);
     /* unexpected tensors (a name of a present part that the table lacks) */
     for (int i = 0; i < st.n; i++) {
-        int found = 0;
+        int found = !strncmp(st.tensors[i].name, "text_encoder.", 13);
         for (int k = 0; k < all && !found; k++) found = !strcmp(desc[k].name, st.tensors[i].name);
         if (!found) {
             mola_error("%s: unexpected tensor %s", path, st.tensors[i].name);
@@ -462,6 +472,19 @@ int mola_model_load(mola_model *m, const char *path, int flags)
     }
     if ((m->parts & MOLA_PART_DENOISER) && resolve_dit(m, &tab)) goto done;
     m->has_text_encoder = 0;
+    if (has_text) {
+        m->textenc = calloc(1, sizeof *m->textenc);
+        if (!m->textenc) {
+            mola_error("%s: out of memory", path);
+            goto done;
+        }
+        if (textenc_load_st(m->textenc, &st, c->dit_dim)) {
+            free(m->textenc);
+            m->textenc = NULL;
+            goto done;
+        }
+        m->has_text_encoder = 1;
+    }
     rc = 0;
 done:
     free(desc);

@@ -73,7 +73,7 @@ typedef struct {
 typedef struct {
     mola_config cfg;
     int parts;               /* MOLA_PART_* present in the file (VAE always) */
-    int has_text_encoder;    /* 0: no built-in text encoder yet (a later issue) */
+    int has_text_encoder;    /* 1: the file holds the built-in text encoder (textenc.h) */
     char path[1024];         /* the file it came from, for messages */
     char format[64];         /* the metadata "format" string */
 
@@ -89,7 +89,14 @@ typedef struct {
     float *arena;            /* every kept weight, each tensor 64-byte aligned */
     size_t arena_floats;
     int64_t params_kept;     /* parameter count of the copied parts */
+    struct mola_textenc *textenc; /* the built-in text encoder (text_encoder.* tensors), or NULL */
 } mola_model;
+
+/* text_emb (dit_dim) of a caption through the model's built-in text encoder
+ * (textenc.h; `mola train-text` adds it).  Words the encoder's vocabulary
+ * lacks are read as unk, with one warning on stderr naming them (not an
+ * error).  Errors: the model has no text encoder. */
+int mola_text_encode(const mola_model *m, float *text_emb, const char *caption);
 
 /* Load flags. */
 enum { MOLA_LOAD_DISC = 1 /* also copy the discriminator (training) */ };

@@ -1,6 +1,7 @@
 /* model_init.c — a new model from a config (PyTorch default initialisation)
  * and the model-file writer (see model_init.h). */
 #include "model_init.h"
+#include "textenc.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -289,6 +290,8 @@ int mola_model_save(const mola_model *m, const char *path, int parts, const char
         goto done;
     for (int i = 0; i < n_extra; i++)
         if (st_writer_meta(w, extra[2 * i], extra[2 * i + 1])) goto done;
+    /* the built-in text encoder travels with the model (textenc.h) */
+    if (m->textenc && textenc_write(w, &m->textenc->ev)) goto done;
     rc = st_writer_save(w, path);
 done:
     st_writer_free(w);
