@@ -10,6 +10,7 @@
 #include <string.h>
 
 #include "checkpoint.h"
+#include "dataset.h"
 #include "dit_train.h"
 #include "io.h"
 #include "losses.h"
@@ -124,8 +125,63 @@ static int load_embeddings(corpus *d, const char *dir, const char *name, int D, 
     return 0;
 }
 
-/* Read the split, normalise, pad, encode every clip with the frozen VAE of m. */
-static int corpus_load(corpus *d, const tdiff_options *o, const mola_model *m)
+/* Text embeddings of one clip from its captions, DIR/texts/NAME.txt (one
+ * "caption#tokens#start#end" a line), through the built-in text encoder of te
+ * (mola_text_encode).  Unparsable lines are skipped; 1 = no caption (skip the
+ * clip), 0 = added, -1 = fatal. */
+static int embed_captions(corpus *d, const char *data_dir, const char *name, const mola_model *te, int D, int *n_rows)
+{
+    char path[4096], rel[320];
+    snprintf(rel, sizeof rel, "texts/%s.txt", name);
+    if (mola_path_join(path, sizeof path, data_dir, rel)) return -1;
+    uint8_t *text = NULL;
+    size_t n = 0;
+    if (mola_read_file(path, 16 << 20, &text, &n)) {
+        if (!mola_quiet) fprintf(stderr, "train-diffusion: %s (clip skipped)\n", mola_last_error());
+        mola_clear_error();
+        return 1;
+    }
+    float *row = malloc(sizeof(float) * D);
+    if (!row) {
+        free(text);
+        mola_error("out of memory");
+        return -1;
+    }
+    int rows = 0, rc = 0;
+    char *save = NULL;
+    for (char *line = strtok_r((char *)text, "\r\n", &save); line; line = strtok_r(NULL, "\r\n", &save)) {
+        ds_caption cap;
+        if (ds_parse_caption(&cap, line, path)) {
+            mola_clear_error();
+            continue;
+        }
+        /* the corpus' own words are the vocabulary: the per-caption unknown-word
+         * warnings of mola_text_encode would only repeat, so they are muted here */
+        int q = mola_quiet;
+        mola_quiet = 1;
+        int er = mola_text_encode(te, row, cap.text);
+        mola_quiet = q;
+        ds_caption_free(&cap);
+        if (er || add_rows(d, row, 1, D)) {
+            rc = -1;
+            break;
+        }
+        rows++;
+    }
+    free(row);
+    free(text);
+    if (rc) return -1;
+    if (!rows) {
+        if (!mola_quiet) fprintf(stderr, "train-diffusion: %s: no caption line (clip skipped)\n", path);
+        return 1;
+    }
+    *n_rows = rows;
+    return 0;
+}
+
+/* Read the split, normalise, pad, encode every clip with the frozen VAE of m;
+ * the text embeddings from o->text_emb_dir, else through te's text encoder. */
+static int corpus_load(corpus *d, const tdiff_options *o, const mola_model *m, const mola_model *te)
 {
     const mola_config *c = &m->cfg;
     const int F = c->n_feats, Cm = F + 1, P = c->max_frames, Z = c->latent_dim, D = c->dit_dim;
@@ -170,7 +226,8 @@ static int corpus_load(corpus *d, const tdiff_options *o, const mola_model *m)
             tensor_free(&t);
             goto fail;
         }
-        int rows = 0, er = load_embeddings(d, o->text_emb_dir, line, D, &rows);
+        int rows = 0, er = o->text_emb_dir ? load_embeddings(d, o->text_emb_dir, line, D, &rows)
+                                            : embed_captions(d, o->data_dir, line, te, D, &rows);
         if (er) {
             tensor_free(&t);
             if (er < 0) goto fail;
@@ -201,7 +258,7 @@ static int corpus_load(corpus *d, const tdiff_options *o, const mola_model *m)
     free(motion);
     free(list);
     if (d->n == 0) {
-        mola_error("%s: no usable clip (%ld skipped for a missing or malformed text embedding file)", path,
+        mola_error("%s: no usable clip (%ld skipped for a missing or malformed text embedding or caption file)", path,
                    d->skipped);
         corpus_free(d);
         return -1;
@@ -304,13 +361,6 @@ int train_diffusion(const tdiff_options *o, tdiff_result *res)
         mola_error("bad training options (batch %d in 1..4096, --iters >= 0, condition dropout in [0, 1])", o->batch);
         return -1;
     }
-    if (!o->text_emb_dir) {
-        /* the built-in text encoder (mola train-text) is not wired in yet */
-        mola_error("%s: no built-in text encoder to embed the captions with; give --text-emb-dir DIR "
-                   "(NAME.npy: one row of text-embedding values per caption line)",
-                   o->vae_path);
-        return -1;
-    }
     openblas_set_num_threads(o->threads > 0 ? o->threads : 2);
 
     int rc = -1, model_ok = 0, dt_ok = 0;
@@ -330,6 +380,13 @@ int train_diffusion(const tdiff_options *o, tdiff_result *res)
 
     /* the VAE of M, and a new model of the merged config holding a copy of it */
     if (mola_model_load(&vae, o->vae_path, 0)) return -1;
+    if (!o->text_emb_dir && !vae.textenc) {
+        mola_error("%s: no built-in text encoder to embed the captions with (add one with mola train-text), "
+                   "or give --text-emb-dir DIR (NAME.npy: one row of text-embedding values per caption line)",
+                   o->vae_path);
+        mola_model_free(&vae);
+        return -1;
+    }
     mola_config c;
     if (merge_config(&c, &vae.cfg, o->config_path) ||
         mola_model_init(&m, &c, MOLA_PART_VAE | MOLA_PART_DENOISER, o->seed)) {
@@ -357,12 +414,21 @@ int train_diffusion(const tdiff_options *o, tdiff_result *res)
         memcpy(m.mean, vae.mean, sizeof(float) * c.n_feats);
         memcpy(m.std, vae.std, sizeof(float) * c.n_feats);
     }
-    mola_model_free(&vae);
 
     const int B = o->batch, Z = c.latent_dim, D = c.dit_dim, L = c.max_frames / mola_latent_factor(&c);
     const size_t zl = (size_t)Z * L, nb = (size_t)B * zl;
     double t_prep = mola_now();
-    if (corpus_load(&data, o, &m)) goto done;
+    if (corpus_load(&data, o, &m, &vae)) goto done_vae;
+    /* M2 carries M's text encoder (written by mola_model_save) when the
+     * denoiser learnt its embeddings; embeddings from --text-emb-dir live in
+     * another space, so then M2 has none (generate takes --text-emb) */
+    if (!o->text_emb_dir) {
+        m.textenc = vae.textenc;
+        m.has_text_encoder = vae.has_text_encoder;
+        vae.textenc = NULL;
+        vae.has_text_encoder = 0;
+    }
+    mola_model_free(&vae);
     res->prep_seconds = mola_now() - t_prep;
     res->clips = data.n;
     res->skipped = data.skipped;

@@ -96,3 +96,25 @@ if [ $rc -eq 0 ] && [ -f "$out.ckpt" ]; then
 else
   failt train_diffusion_sigint_resume "rc $rc, checkpoint $(ls "$out.ckpt" 2>&1)"
 fi
+
+# ---- the built-in text encoder: mola synth -> train-vae (0 iterations: an
+# initialised VAE) -> train-text -> train-diffusion without --text-emb-dir;
+# M2 carries the text encoder and generates from a caption
+S="$T/synth"; mkdir -p "$S"
+if "$MOLA" --quiet synth --out "$S/corpus" --count 24 --seed 3 >/dev/null 2>&1 \
+   && "$MOLA" --quiet train-vae --data "$S/corpus" --config models/configs/small.json --out "$S/vae.safetensors" --iters 0 \
+   && "$MOLA" --quiet train-text --data "$S/corpus" --model "$S/vae.safetensors" --out "$S/vt.safetensors" --iters 3 >/dev/null 2>&1; then
+  if "$MOLA" --quiet train-diffusion --data "$S/corpus" --vae "$S/vt.safetensors" --out "$S/m2.safetensors" --iters 3 --batch 8 2>"$T/e" \
+     && "$MOLA" info "$S/m2.safetensors" | grep -q "text encoder: built in" \
+     && "$MOLA" --quiet generate --model "$S/m2.safetensors" --text "a person walks forward" --steps 3 --out "$S/gen" 2>"$T/e" \
+     && [ -n "$(ls "$S/gen" 2>/dev/null)" ]; then
+    pass train_diffusion_builtin_text_encoder; else failt train_diffusion_builtin_text_encoder "$(head -c 300 "$T/e")"; fi
+  # with --text-emb-dir the embeddings are of another space: M2 has no text encoder
+  mkdir -p "$S/emb"
+  for n in $(cat "$S/corpus/train.txt"); do cp "$T/corpus/emb/c000.npy" "$S/emb/$n.npy"; done
+  if "$MOLA" --quiet train-diffusion --data "$S/corpus" --vae "$S/vt.safetensors" --text-emb-dir "$S/emb" --out "$S/m3.safetensors" --iters 2 --batch 8 2>"$T/e" \
+     && "$MOLA" info "$S/m3.safetensors" | grep -q "text encoder: none"; then
+    pass train_diffusion_emb_dir_drops_text_encoder; else failt train_diffusion_emb_dir_drops_text_encoder "$(head -c 300 "$T/e")"; fi
+else
+  failt train_diffusion_builtin_text_encoder "synth / train-vae / train-text failed"
+fi
