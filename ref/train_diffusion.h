@@ -10,7 +10,9 @@
  * with), its first max_frames (200) frames with flag 1, zero-padded to 200
  * frames with flag 0, encoded by the frozen VAE to mu, logvar (Z, 50).  Each
  * clip's text embeddings: the rows of TEXTDIR/NAME.npy (n_captions, D),
- * one per caption line of texts/NAME.txt (D = dit_dim).
+ * one per caption line of texts/NAME.txt (D = dit_dim); without a TEXTDIR,
+ * each caption line of texts/NAME.txt through M's built-in text encoder
+ * (mola_text_encode), which M2 then carries.
  *
  * One iteration, B samples, every random number from the run's one mola_rng:
  *   a clip uniformly (with replacement), one of its caption rows uniformly;
