@@ -279,6 +279,7 @@ bad:
 #include "losses.h"
 #include "model.h"
 #include "motion.h"
+#include "optim.h"
 
 conform_float_kernels conform_kernels = {conv1d, linear, layernorm, sigmoid, silu, swiglu};
 void conform_kernels_reset(void)
@@ -339,7 +340,7 @@ static const float *opt_f(cctx *c, const char *role)
     return x && x->dtype == NPY_F32 ? x->data : NULL;
 }
 
-static double param(const cctx *c, const char *key, double dflt)
+static double stage_param(const cctx *c, const char *key, double dflt)
 {
     const char *p = c->v->params;
     const size_t kl = strlen(key);
@@ -587,7 +588,7 @@ static void st_elementwise(cctx *c)
     const size_t n = (size_t)ti->size;
     const char *s = c->v->stage;
     if (strcmp(s, "relu") == 0) relu(a, inp, n);
-    else if (strcmp(s, "leaky_relu") == 0) leaky_relu(a, inp, n, (float)param(c, "slope", 0.01));
+    else if (strcmp(s, "leaky_relu") == 0) leaky_relu(a, inp, n, (float)stage_param(c, "slope", 0.01));
     else if (strcmp(s, "silu") == 0) conform_kernels.silu(a, inp, n);
     else conform_kernels.sigmoid(a, inp, n);
     emit_f(c, "out", a, ti->size);
@@ -720,7 +721,7 @@ static void st_decode(cctx *c)
     const int L = DIM(tl, 1), T = L * mola_latent_factor(cf), C = mola_motion_channels(cf);
     x = fbuf(c, (size_t)T * C);
     if (c->fail) goto done;
-    if (mola_vae_decode(c->model, x, lat, L, param(c, "sigmoid", 1) != 0)) {
+    if (mola_vae_decode(c->model, x, lat, L, stage_param(c, "sigmoid", 1) != 0)) {
         ctx_fail(c, "decode: %s", mola_last_error());
         goto done;
     }
@@ -737,10 +738,10 @@ static void st_denoise(cctx *c)
     if (c->fail || !need_model(c)) return;
     const mola_config *cf = &c->model->cfg;
     REQUIRE(DIM(tz, 0) == cf->latent_dim, "latent channels");
-    const int L = DIM(tz, 1), t = (int)param(c, "t", -1);
+    const int L = DIM(tz, 1), t = (int)stage_param(c, "t", -1);
     eps = fbuf(c, (size_t)tz->size);
     if (c->fail) goto done;
-    const int rc = text ? mola_dit_guided(c->model, eps, z, &t, text, (float)param(c, "s", 1), 1, L, NULL)
+    const int rc = text ? mola_dit_guided(c->model, eps, z, &t, text, (float)stage_param(c, "s", 1), 1, L, NULL)
                         : mola_dit_forward(c->model, eps, z, &t, NULL, 1, L, NULL);
     if (rc) {
         ctx_fail(c, "denoise: %s", mola_last_error());
@@ -756,8 +757,8 @@ done:
  * from the previous computed one (the free-running 10-step run). */
 static void ddim_run(cctx *c, const float *start, const float *text, int Z, int L, int teacher, float *traj)
 {
-    const int steps = (int)param(c, "steps", 10);
-    const float s = (float)param(c, "s", 1);
+    const int steps = (int)stage_param(c, "steps", 10);
+    const float s = (float)stage_param(c, "s", 1);
     const size_t n = (size_t)Z * L;
     float ab[MOLA_T_TRAIN];
     int ts[1000];
@@ -791,7 +792,7 @@ static void st_ddim(cctx *c)
     const float *z = in_f(c, teacher ? "latents" : "init", teacher ? 3 : 2, &tz);
     const float *text = in_f(c, "text", 1, NULL);
     if (c->fail || !need_model(c)) return;
-    const int steps = (int)param(c, "steps", 10);
+    const int steps = (int)stage_param(c, "steps", 10);
     const int Z = DIM(tz, teacher), L = DIM(tz, teacher + 1);
     if (Z != c->model->cfg.latent_dim || (teacher && DIM(tz, 0) != steps + 1) || steps < 1 || steps > 1000) {
         ctx_fail(c, "%s", "inconsistent shapes: latents / steps");
@@ -811,7 +812,7 @@ static void st_generate(cctx *c)
     const float *init = in_f(c, "init", 2, &tz), *text = in_f(c, "text", 1, NULL);
     if (c->fail || !need_model(c)) return;
     const mola_config *cf = &c->model->cfg;
-    const int length = (int)param(c, "length", 0), steps = (int)param(c, "steps", 10);
+    const int length = (int)stage_param(c, "length", 0), steps = (int)stage_param(c, "steps", 10);
     const int Z = cf->latent_dim, L = mola_latent_frames(cf, length);
     REQUIRE(L >= 1 && DIM(tz, 0) == Z && DIM(tz, 1) == L, "init latent / length");
     const int T = L * mola_latent_factor(cf), C = mola_motion_channels(cf), J = cf->n_joints, F = cf->n_feats;
@@ -819,7 +820,7 @@ static void st_generate(cctx *c)
     joints = fbuf(c, (size_t)T * J * 3);
     if (c->fail) goto done;
     int len = 0;
-    if (mola_generate(c->model, lat, mot, &len, text, 1, length, steps, (float)param(c, "s", 1), init, 0)) {
+    if (mola_generate(c->model, lat, mot, &len, text, 1, length, steps, (float)stage_param(c, "s", 1), init, 0)) {
         ctx_fail(c, "generate: %s", mola_last_error());
         goto done;
     }
@@ -902,7 +903,7 @@ static void st_loss(cctx *c)
         if (c->fail) goto done;
         memset(g1, 0, n * sizeof *g1), memset(g2, 0, n * sizeof *g2);
         if (kl) loss_kl(g1, g2, a, b, n, 1.0f);
-        else loss_san(g1, g2, a, b, n, (int)param(c, "kind", 0), 1.0f);
+        else loss_san(g1, g2, a, b, n, (int)stage_param(c, "kind", 0), 1.0f);
         emit_f(c, kl ? "dmu" : "dfun", g1, (int64_t)n);
         emit_f(c, kl ? "dlogvar" : "ddir", g2, (int64_t)n);
         goto done;
@@ -927,6 +928,44 @@ static void st_loss(cctx *c)
     emit_f(c, "grad", g1, tp->size);
 done:
     free(g1), free(g2);
+}
+
+/* ---- the optimiser (vectors/ref/optim; tools/make_optim_vectors.py): S AdamW steps ---- */
+
+static void st_adamw(cctx *c)
+{
+    const tensor *tp, *tg;
+    float *w = NULL, *pw = NULL, *pm = NULL, *pv = NULL;
+    param_set set = {0};
+    const float *p0 = in_f(c, "p0", 0, &tp), *g = in_f(c, "grads", 0, &tg);
+    if (c->fail) return;
+    const size_t n = (size_t)tp->size;
+    REQUIRE(n >= 1 && tg->size % (int64_t)n == 0 && tg->size / (int64_t)n <= 10000, "grads (steps, p0 shape)");
+    const int steps = (int)(tg->size / (int64_t)n);
+    w = fbuf(c, n), pw = fbuf(c, n * steps), pm = fbuf(c, n * steps), pv = fbuf(c, n * steps);
+    if (c->fail) goto done;
+    memcpy(w, p0, n * sizeof *w);
+    const int64_t shape[1] = {(int64_t)n};
+    if (param_set_add(&set, "w", w, 1, shape)) {
+        ctx_fail(c, "%s", "out of memory");
+        goto done;
+    }
+    adamw o;
+    adamw_init(&o, stage_param(c, "lr", 1e-3), stage_param(c, "beta1", 0.9), stage_param(c, "beta2", 0.999), stage_param(c, "eps", 1e-8),
+               stage_param(c, "wd", 0));
+    for (int i = 0; i < steps; i++) {
+        memcpy(set.p[0].grad, g + (size_t)i * n, n * sizeof *g);
+        adamw_step(&o, &set);
+        memcpy(pw + (size_t)i * n, w, n * sizeof *w);
+        memcpy(pm + (size_t)i * n, set.p[0].m, n * sizeof *w);
+        memcpy(pv + (size_t)i * n, set.p[0].v, n * sizeof *w);
+    }
+    emit_f(c, "params", pw, (int64_t)n * steps);
+    emit_f(c, "m", pm, (int64_t)n * steps);
+    emit_f(c, "v", pv, (int64_t)n * steps);
+done:
+    param_set_free(&set);
+    free(w), free(pw), free(pm), free(pv);
 }
 
 /* ---- fixed-point kernels: fx_vector_run, fast and reference variants ---- */
@@ -1040,6 +1079,7 @@ static const stage_entry STAGES[] = {
     {"float", "loss_kl", st_loss},
     {"float", "loss_mse", st_loss},
     {"float", "loss_san", st_loss},
+    {"float", "adamw", st_adamw},
 };
 
 /* Read dir/rel whole; check its SHA-256.  0, or -1 with c->msg set. */

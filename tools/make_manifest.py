@@ -64,9 +64,11 @@ def allclose(scale_rel, outputs, rtol):
     return fmt(max(scale_rel * m, 1e-30)), fmt(rtol)
 
 
-def float_vec(vid, stage, model, inputs, outputs, level="kernel", params=None, rule="allclose"):
+def float_vec(vid, stage, model, inputs, outputs, level="kernel", params=None, rule="allclose", tol=None):
     inputs = [(r, p) for r, p in inputs if exists(p)]
-    if rule == "nmse":
+    if tol:
+        atol, rtol = tol
+    elif rule == "nmse":
         atol, rtol = "1e-07", "0"
     elif level == "kernel":
         atol, rtol = allclose(1e-5, outputs, 1e-5)
@@ -180,6 +182,14 @@ float_vec("float.loss.mse", "loss_mse", "-", [("pred", f"{L}mse_pred.npy"), ("ta
 for k, n in enumerate(["real", "fake", "gen"]):
     float_vec(f"float.loss.san_{n}", "loss_san", "-", [("fun", f"{L}san_fun.npy"), ("dir", f"{L}san_dir.npy")],
               [("dfun", f"{L}d_fun_san_{n}.npy"), ("ddir", f"{L}d_dir_san_{n}.npy")], params=f"kind={k}")
+
+O = "ref/optim/"
+# five AdamW steps of torch.optim.AdamW (lr 2e-4, betas 0.9 / 0.99, eps 1e-8, weight decay 0.01)
+float_vec("float.optim.adamw", "adamw", "-", [("p0", f"{O}adamw_p0.npy"), ("grads", f"{O}adamw_grads.npy")],
+          [("params", f"{O}adamw_params.npy"), ("m", f"{O}adamw_m.npy"), ("v", f"{O}adamw_v.npy")],
+          params="lr=2e-4,beta1=0.9,beta2=0.99,eps=1e-8,wd=0.01", tol=("1e-07", "2e-05"))
+# (explicit tolerance: one update moves a parameter by ~2e-4 of itself, so a scale-based
+#  atol would hide a wrong step; rtol 2e-5 does not, and float32 state keeps 1e-6)
 
 # ---- fixed-point kernels: vectors/fixed/kernels/MANIFEST.tsv ----------------
 FK = "fixed/kernels/"
