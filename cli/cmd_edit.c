@@ -111,15 +111,9 @@ int cmd_edit(int argc, char **argv)
     const mola_config *c = &m.cfg;
     double t0 = mola_now();
     if (text && !m.has_text_encoder) {
-        mola_error("--text: %s has no text encoder yet (a later issue); give --text-emb E.npy, a %d-float text "
-                   "embedding (CLIP ViT-B/32 encode_text for the official model)",
+        mola_error("--text: %s has no built-in text encoder (add one with mola train-text); give --text-emb E.npy, a "
+                   "%d-float text embedding (CLIP ViT-B/32 encode_text for the official model)",
                    model, c->dit_dim);
-        goto done;
-    }
-    if (text) {
-        /* the built-in encoder (mola_text_encode) is not wired into edit yet */
-        mola_error("--text: edit does not run the built-in text encoder yet; give --text-emb E.npy (%d floats)",
-                   c->dit_dim);
         goto done;
     }
     if (!(m.parts & MOLA_PART_DENOISER)) {
@@ -152,7 +146,12 @@ int cmd_edit(int argc, char **argv)
         control = ct.data;
     }
     const int L = mola_latent_frames(c, N), T = L * mola_latent_factor(c);
-    if (mola_read_text_emb(text_path, c, 1, &emb)) goto done;
+    if (text) { /* the built-in text encoder (ref/textenc.h), as generate */
+        emb = mola_calloc((size_t)c->dit_dim, sizeof(float));
+        if (!emb || mola_text_encode(&m, emb, text)) goto done;
+    } else if (mola_read_text_emb(text_path, c, 1, &emb)) {
+        goto done;
+    }
     latent = mola_calloc((size_t)Z * L, sizeof(float));
     motion = mola_calloc((size_t)T * C, sizeof(float));
     feats = mola_calloc((size_t)N * NF, sizeof(float));

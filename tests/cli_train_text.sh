@@ -38,6 +38,9 @@ if "$MOLA" train-text $COMMON --out "$T/m2.safetensors" >"$T/o" 2>"$T/e" && grep
 if "$MOLA" generate --model "$T/m2.safetensors" --text "a person walks forward then turns left" --steps 4 \
      --out "$T/gen" >"$T/o" 2>"$T/e" && [ -s "$T/gen/features.npy" ] && ! grep -q "warning" "$T/e"; then
   pass generate_text; else failt generate_text "$(cat "$T/e")"; fi
+if "$MOLA" --quiet edit --model "$T/m2.safetensors" --text "a person walks forward" --control path:zigzag --length 40 \
+     --steps 4 --out "$T/edit" >"$T/o" 2>"$T/e" && [ -s "$T/edit/control_error.json" ] && [ -s "$T/edit/joints.npy" ]; then
+  pass edit_text; else failt edit_text "$(cat "$T/e")"; fi
 if "$MOLA" generate --model "$T/m2.safetensors" --text "a person zorbles forward" --steps 4 \
      --out "$T/gen2" >"$T/o" 2>"$T/e" && [ -s "$T/gen2/features.npy" ] && grep -q "zorbles" "$T/e"; then
   pass generate_text_unknown_word; else failt generate_text_unknown_word "$(cat "$T/e")"; fi
