@@ -206,7 +206,7 @@ int ctrl_build(float **out, int *N, int J, const char *spec, double dist)
     }
     if (n == 0) n = 100;
     if (n < 8) {
-        mola_error("--control: %d frames, too short", n);
+        mola_error("--control %s: %d frames, too short (at least 8)", spec, n);
         goto done;
     }
     *out = mola_calloc((size_t)n * J * 3, sizeof(float));

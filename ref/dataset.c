@@ -188,7 +188,9 @@ static int parse_seconds(const char *s, size_t n, float *out)
     double v = strtod(buf, &end);
     if (*end || errno == ERANGE) return -1;
     if (isnan(v)) v = 0;
-    if (isinf(v) || v < 0) return -1;
+    /* beyond 1e6 s (no clip is that long) the float cast and the frame
+     * index start * fps would overflow: refuse the line */
+    if (isinf(v) || v < 0 || v > 1e6) return -1;
     *out = (float)v;
     return 0;
 }

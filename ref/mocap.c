@@ -310,7 +310,9 @@ int asf_parse(asf_skeleton *s, const char *text, size_t n, const char *name)
                     mola_error("%s: line %d: dof needs 1 to 3 of rx ry rz", name, r.line);
                     return -1;
                 }
+                /* dofs of earlier dof lines of this bone count too: ndof stays <= 3 */
                 int seen = 0;
+                for (int k = 0; k < b->ndof; k++) seen |= 1 << b->dof[k];
                 for (int k = 1; k < nt; k++) {
                     int a = !strcmp(tok[k], "rx") ? 0 : !strcmp(tok[k], "ry") ? 1 : !strcmp(tok[k], "rz") ? 2 : -1;
                     if (a < 0 || (seen >> a & 1)) {
@@ -714,7 +716,11 @@ static int bvh_block(bvh_reader *br, int parent, int depth, int end_site)
     br->nch += j->nch;
     int seen = 0;
     for (int k = 0; k < j->nch; k++) {
-        if (bvh_tok(br) <= 0) return -1;
+        int rc = bvh_tok(br);
+        if (rc <= 0) {
+            if (rc == 0) mola_error("%s: truncated CHANNELS list of joint '%s'", br->name, j->name);
+            return -1;
+        }
         const char *t = br->tok;
         int axis = (t[0] == 'X' || t[0] == 'x') ? 0 : (t[0] == 'Y' || t[0] == 'y') ? 1 : (t[0] == 'Z' || t[0] == 'z') ? 2 : -1;
         int kind = !strcasecmp(t + 1, "position") ? 0 : !strcasecmp(t + 1, "rotation") ? 3 : -1;

@@ -916,6 +916,10 @@ static void fuzz_regressions(void **state)
     int count = 0;
     while ((e = readdir(d))) {
         if (e->d_name[0] == '.') continue;
+        /* the text and control parsers' findings: tests/test_fuzz_regress.c */
+        if (!strncmp(e->d_name, "mocap-", 6) || !strncmp(e->d_name, "caption-", 8) ||
+            !strncmp(e->d_name, "control-", 8) || !strncmp(e->d_name, "vocab-", 6))
+            continue;
         char path[512];
         snprintf(path, sizeof path, "tests/fuzz/regress/%s", e->d_name);
         size_t n;
