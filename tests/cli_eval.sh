@@ -1,0 +1,66 @@
+#!/bin/sh
+# cli_eval.sh BUILD — `mola eval` end to end (issue 5 item 3): a 64-clip
+# procedural corpus, the small random model given a text encoder by a short
+# `mola train-text`, a tiny evaluator from a short `mola train-evaluator`;
+# the JSON has every key, the Markdown table both rows, the sweep SVG is
+# drawn; runs repeat bit for bit; bad inputs give one-line errors and no output file.
+build=${1:-build}
+MOLA=${MOLA:-$build/mola}
+T=$(mktemp -d /tmp/mola_cli_eval.XXXXXX)
+trap 'rm -rf "$T"' EXIT
+pass() { echo "ok $1"; }
+failt() { echo "FAIL $1${2:+: $2}"; }
+BASE=vectors/ref/small/model.safetensors
+
+if ! "$MOLA" --quiet synth --out "$T/c" --count 64 --seed 4 >/dev/null 2>&1 ||
+   ! "$MOLA" --quiet train-text --data "$T/c" --model $BASE --out "$T/m.safetensors" --iters 2 --batch 8 \
+       --threads 1 >/dev/null 2>&1 ||
+   ! "$MOLA" --quiet train-evaluator --data "$T/c" --out "$T/e.safetensors" --iters 2 --batch 8 --small \
+       --threads 1 --no-eval >/dev/null 2>&1; then
+  failt eval_setup "cannot make the corpus / model / evaluator"; exit 1
+fi
+A="--model $T/m.safetensors --evaluator $T/e.safetensors --data $T/c --split all --steps 2"
+EV="--evaluator $T/e.safetensors"; MD="--model $T/m.safetensors"; DA="--data $T/c --split all --steps 2"
+
+if "$MOLA" --quiet eval $A --reps 2 --mm-texts 2 --recon --sweep 1,5 --sweep-svg "$T/s.svg" \
+     --out-json "$T/r.json" --out-md "$T/r.md" >"$T/o" 2>"$T/e"; then
+  ok=1
+  for k in '"model"' '"engine": "float"' '"n_samples": 64' '"n_used": 64' '"reps": 2' '"seconds_per_sample"' \
+           '"real"' '"generated"' '"r_precision"' '"fid"' '"mm_dist"' '"diversity"' '"mmodality"' '"recon"' \
+           '"mpjpe_mm"' '"sweep"' '"guidance": 5'; do
+    grep -q "$k" "$T/r.json" || { ok=0; echo "# missing $k"; }
+  done
+  # the real row has no MModality, the generated row has one (2 texts x 30)
+  tr -d '\n ' <"$T/r.json" | grep -q '"mmodality":null},"generated"' || ok=0
+  tr -d '\n ' <"$T/r.json" | grep -q '"mmodality":{"mean"' || ok=0
+  [ $ok = 1 ] && pass eval_json_keys || failt eval_json_keys "$(cat "$T/r.json")"
+  if grep -q '^| Real data |' "$T/r.md" && grep -q '^| Model |' "$T/r.md" && grep -q 'MPJPE' "$T/r.md" &&
+     grep -q '^| 5 |' "$T/r.md"; then pass eval_markdown; else failt eval_markdown "$(cat "$T/r.md")"; fi
+  if grep -q '<svg' "$T/s.svg" && grep -q 'guidance' "$T/s.svg"; then pass eval_sweep_svg; else failt eval_sweep_svg; fi
+else
+  failt eval_run "$(cat "$T/e")"
+fi
+
+# the same seed gives the same figures
+if "$MOLA" --quiet eval $A --reps 1 --out-json "$T/a.json" >/dev/null 2>&1 &&
+   "$MOLA" --quiet eval $A --reps 1 --out-json "$T/b.json" >/dev/null 2>&1 &&
+   grep -v '"seconds' "$T/a.json" >"$T/a2" && grep -v '"seconds' "$T/b.json" >"$T/b2" && cmp -s "$T/a2" "$T/b2"; then
+  pass eval_deterministic; else failt eval_deterministic; fi
+
+# ---- errors: status 2, one line naming the problem, no output
+err() { # name, expected text, args...
+  name=$1; want=$2; shift 2
+  "$MOLA" eval "$@" --out-json "$T/x.json" >"$T/o" 2>"$T/e"
+  rc=$?
+  if [ $rc -eq 2 ] && [ "$(wc -l <"$T/e")" -eq 1 ] && grep -q -- "$want" "$T/e" && [ ! -e "$T/x.json" ]; then
+    pass "$name"; else failt "$name" "rc $rc: $(cat "$T/e")"; fi
+}
+err eval_missing_data "$T/nope" $MD $EV --data "$T/nope"
+err eval_few_samples "need at least 32" $A --max-samples 10
+err eval_bad_sweep "--sweep" $A --sweep 1,,3
+err eval_svg_without_sweep "--sweep-svg needs --sweep" $A --sweep-svg "$T/y.svg"
+err eval_bad_evaluator "$T/m.safetensors" $MD $DA --evaluator "$T/m.safetensors"
+err eval_mm_too_many "--mm-texts" $A --mm-texts 1000
+printf 'MOLAQ8\r\n' >"$T/f.q8"; head -c 200 /dev/zero >>"$T/f.q8"
+err eval_q8_pending "fixed-point" $EV $DA --model "$T/f.q8"
+err eval_no_text_encoder "no built-in text encoder" $EV $DA --model $BASE
