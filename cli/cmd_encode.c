@@ -5,20 +5,119 @@
  * a leading batch axis -> mu (Z, T/4), or with --sample z = mu + exp(logvar)^0.5 n
  * where n is drawn from the shared generator seeded with S (sequence b takes
  * the draws after those of b - 1) or read from --noise (same shape as mu). */
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "../fixed/fixed_kernels.h"
 #include "../ref/io.h"
 #include "../ref/model.h"
+#include "../ref/quantize.h"
 #include "../ref/util.h"
 #include "cli.h"
+
+/* A .q8 model (issue 7): the integer encoder.  The float motion is quantised
+ * to s16 at the model's input scale at the boundary; mu / z come out in Q16
+ * and are written as float (q / 65536); --raw-out writes the int32 Q16
+ * tensor.  --sample: z = mu + exp(logvar/2) n in Q16 (vae_sample_q16) with n
+ * from the shared generator (mola_randn_q16) or --noise rounded to Q16. */
+static int encode_q8(const char *model, const char *in, const char *out, const char *raw_out, int sample,
+                     uint64_t seed, const char *noise_path)
+{
+    fxq_model q;
+    uint8_t *qbuf = NULL;
+    if (mola_q8_load(model, &q, &qbuf)) return 2;
+    int rc = 2, B = 0;
+    tensor x = { 0 }, nz = { 0 };
+    int16_t *xq = NULL;
+    int32_t *mu = NULL, *lv = NULL, *noise = NULL;
+    float *muf = NULL;
+    void *arena = NULL;
+    const mola_config *c = &q.cfg;
+    const int Cm = mola_motion_channels(c);
+    int64_t inner[2] = { -1, Cm }, found[2];
+    char what[64];
+    snprintf(what, sizeof what, "(T, %d)", Cm);
+    if (mola_read_batched(in, &x, 2, inner, NULL, what, &B, found)) goto done;
+    int T = (int)found[0], nb = B ? B : 1, f = mola_latent_factor(c), Z = c->latent_dim;
+    if (T < f || T > MOLA_MAX_MOTION_FRAMES) {
+        mola_error("%s: %d frames, expected %d..%d", in, T, f, MOLA_MAX_MOTION_FRAMES);
+        goto done;
+    }
+    int L = mola_vae_latent_len(c, T);
+    size_t n = (size_t)Z * L, asz = fxq_encode_arena_size(&q, T);
+    if (noise_path) {
+        int64_t ni[2] = { Z, L }, nf[2];
+        int nB;
+        snprintf(what, sizeof what, "(%d, %d)", Z, L);
+        if (mola_read_batched(noise_path, &nz, 2, ni, NULL, what, &nB, nf)) goto done;
+        if ((nB ? nB : 1) != nb) {
+            mola_error("%s: batch %d does not match the motion's %d", noise_path, nB ? nB : 1, nb);
+            goto done;
+        }
+    }
+    xq = mola_calloc((size_t)T * Cm, sizeof(int16_t));
+    mu = mola_calloc((size_t)nb * n, sizeof(int32_t));
+    lv = mola_calloc(n, sizeof(int32_t));
+    noise = mola_calloc(n, sizeof(int32_t));
+    muf = mola_calloc((size_t)nb * n, sizeof(float));
+    arena = aligned_alloc(16, (asz + 15) / 16 * 16);
+    if (!xq || !mu || !lv || !noise || !muf || !arena) {
+        mola_error("out of memory");
+        goto done;
+    }
+    double S = mola_q8_scale(q.enc_in_scale.m, q.enc_in_scale.e);
+    mola_rng rng;
+    mola_rng_seed(&rng, seed);
+    for (int b = 0; b < nb; b++) {
+        const float *xb = (const float *)x.data + (size_t)b * T * Cm;
+        for (size_t i = 0; i < (size_t)T * Cm; i++) {
+            double v = floor(xb[i] / S + 0.5);
+            xq[i] = (int16_t)(v > 32767 ? 32767 : v < -32768 ? -32768 : v);
+        }
+        int32_t *mb = mu + b * n;
+        if (fxq_vae_encode(&q, mb, lv, xq, T, arena, asz)) {
+            mola_error("%s: integer encoder rejected the sizes", in);
+            goto done;
+        }
+        if (sample) {
+            for (size_t i = 0; i < n; i++) {
+                if (nz.data) {
+                    double v = floor((double)((const float *)nz.data)[b * n + i] * 65536.0 + 0.5);
+                    noise[i] = (int32_t)(v > 2147483647.0 ? 2147483647.0 : v < -2147483648.0 ? -2147483648.0 : v);
+                } else {
+                    noise[i] = mola_randn_q16(&rng);
+                }
+            }
+            vae_sample_q16(mb, mb, lv, noise, n);
+        }
+        for (size_t i = 0; i < n; i++) muf[b * n + i] = (float)(mb[i] / 65536.0);
+    }
+    int64_t shape[3] = { nb, Z, L };
+    if (raw_out && npy_write(raw_out, NPY_I32, mu, B ? 3 : 2, B ? shape : shape + 1)) goto done;
+    if (npy_write_f32(out, muf, B ? 3 : 2, B ? shape : shape + 1)) goto done;
+    rc = 0;
+done:
+    free(xq);
+    free(mu);
+    free(lv);
+    free(noise);
+    free(muf);
+    free(arena);
+    free(qbuf);
+    tensor_free(&x);
+    tensor_free(&nz);
+    return rc;
+}
 
 int cmd_encode(int argc, char **argv)
 {
     const char *model = NULL, *in = NULL, *out = NULL, *noise_path = NULL;
+    const char *raw_out = NULL;
     int sample = 0;
     long seed = 0;
     cli_opt opts[] = {
+        { "--raw-out", OPT_STR, &raw_out, 0, 0, 0 },
         { "--model", OPT_STR, &model, 0, 0, 0 },
         { "--motion", OPT_STR, &in, 0, 0, 1 },
         { "--out", OPT_STR, &out, 0, 0, 1 },
@@ -26,12 +125,17 @@ int cmd_encode(int argc, char **argv)
         { "--seed", OPT_INT, &seed, 0, 9007199254740991.0, 0 },
         { "--noise", OPT_STR, &noise_path, 0, 0, 0 },
     };
-    if (cli_parse(argc, argv, opts, 6)) return 2;
+    if (cli_parse(argc, argv, opts, 7)) return 2;
     if (noise_path && !sample) {
         mola_error("--noise needs --sample");
         return 2;
     }
     if (!model) model = cli_default_model();
+    if (mola_is_q8(model)) return encode_q8(model, in, out, raw_out, sample, (uint64_t)seed, noise_path);
+    if (raw_out) {
+        mola_error("--raw-out needs a .q8 model");
+        return 2;
+    }
     mola_model m;
     if (mola_model_load(&m, model, 0)) return 2;
     int rc = 2, B = 0;

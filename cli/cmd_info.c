@@ -1,10 +1,39 @@
 /* cmd_info.c — `mola info [MODEL]`: config, parameter counts, memory needed
  * (issue 2, item 4).  MODEL defaults to the bundled model (cli_default_model). */
 #include <stdio.h>
+#include <stdlib.h>
 
 #include "../ref/model.h"
+#include "../ref/quantize.h"
 #include "../ref/util.h"
 #include "cli.h"
+
+/* A .q8 model (issue 7): config, flash bytes and the arenas of fixed/ at
+ * max_frames (the *_arena_size functions). */
+static int info_q8(const char *path)
+{
+    fxq_model q;
+    uint8_t *buf;
+    if (mola_q8_load(path, &q, &buf)) return 2;
+    const mola_config *c = &q.cfg;
+    int L = mola_latent_frames(c, 0), T = L * mola_latent_factor(c);
+    size_t dec = fxq_decode_arena_size(&q, L), enc = fxq_encode_arena_size(&q, T);
+    size_t motion = (size_t)T * mola_motion_channels(c) * sizeof(int16_t), lat = (size_t)c->latent_dim * L * 4;
+    printf("model: %s (.q8 version %d, rounding %s)\n", path, MOLA_Q8_VERSION, "double-rounding-v1");
+    printf("dataset: %s, %d joints, %d features, encoder input %s, act %s\n", mola_dataset_name(c->dataset),
+           c->n_joints, c->n_feats, mola_enc_input_name(c->encoder_input), mola_act_name(c->vae_act));
+    printf("vae: latent %d, width %d, down_t %d, depth %d, growth %d\n", c->latent_dim, c->width, c->down_t,
+           c->depth, c->dilation_growth);
+    printf("parts: vae%s\n", (q.parts & MOLA_PART_DENOISER) ? " denoiser" : " (no integer denoiser in this file)");
+    printf("flash: %zu bytes (%.1f KiB) in the file\n", q.file_bytes, q.file_bytes / 1024.0);
+    printf("arena decode (L=%d): %zu bytes (%.1f KiB) + motion out %zu + latent %zu\n", L, dec, dec / 1024.0, motion,
+           lat);
+    printf("arena encode (T=%d): %zu bytes (%.1f KiB)\n", T, enc, enc / 1024.0);
+    printf("arena generation: n/a (no integer denoiser yet)\n");
+    printf("arena editing: n/a (no integer backward yet)\n");
+    free(buf);
+    return 0;
+}
 
 int cmd_info(int argc, char **argv)
 {
@@ -19,6 +48,7 @@ int cmd_info(int argc, char **argv)
         return 2;
     }
     if (!path) path = model ? model : cli_default_model();
+    if (mola_is_q8(path)) return info_q8(path);
     mola_model m;
     if (mola_model_load(&m, path, 0)) return 2;
     mola_model_info(stdout, &m);

@@ -1,11 +1,47 @@
-/* cmd_quantize.c — `mola quantize` (not implemented yet: issue 7). */
+/* cmd_quantize.c — `mola quantize --model M.safetensors --calib DIR --out M.q8
+ * [--emit-c DIR] [--max-clips N]` (issue 7, item 1): calibrate the float model on
+ * the motions of a HumanML3D-format folder and write the integer model
+ * (doc/fixed-point.md "The .q8 file"); --emit-c also writes DIR/mola_q8.{h,c},
+ * the same bytes as a const array for flash. */
+#include <stdlib.h>
+
+#include "../ref/model.h"
+#include "../ref/quantize.h"
 #include "../ref/util.h"
 #include "cli.h"
 
 int cmd_quantize(int argc, char **argv)
 {
-    (void)argc;
-    (void)argv;
-    mola_error("not implemented yet");
-    return 2;
+    const char *model = NULL, *calib = NULL, *out = NULL, *emit = NULL;
+    long max_clips = 200;
+    cli_opt opts[] = {
+        { "--model", OPT_STR, &model, 0, 0, 0 },
+        { "--calib", OPT_STR, &calib, 0, 0, 1 },
+        { "--out", OPT_STR, &out, 0, 0, 1 },
+        { "--emit-c", OPT_STR, &emit, 0, 0, 0 },
+        { "--max-clips", OPT_INT, &max_clips, 1, 100000, 0 },
+    };
+    if (cli_parse(argc, argv, opts, 5)) return 2;
+    if (!model) model = cli_default_model();
+    mola_model m;
+    if (mola_model_load(&m, model, 0)) return 2;
+    uint8_t *img = NULL;
+    size_t n = 0;
+    int rc = 2;
+    mola_quantize_opts qo = { calib, max_clips, 0 };
+    if (mola_quantize(&m, &qo, &img, &n)) goto done;
+    /* the image must parse before it is written */
+    fxq_model q;
+    const char *err = fxq_model_parse(&q, img, n);
+    if (err) {
+        mola_error("%s: internal error, the image does not parse: %s", out, err);
+        goto done;
+    }
+    if (mola_write_file(out, img, n)) goto done;
+    if (emit && mola_q8_emit_c(img, n, emit)) goto done;
+    rc = 0;
+done:
+    free(img);
+    mola_model_free(&m);
+    return rc;
 }

@@ -1,0 +1,233 @@
+/* model.c — parsing a .q8 model in place (doc/fixed-point.md "The .q8 file").
+ *
+ * The file is a 128-byte header and a sequence of records, each a 16-byte
+ * record header {tag, element bytes, count, sequence number} and its data
+ * padded to 16 bytes.  The parser walks the arch layer lists and takes the
+ * records in the order the quantiser (ref/quantize.c) wrote them, checking
+ * every tag, element size and count against the config: the file carries
+ * no names, the architecture is arch/mola_arch.h.  C99, no allocation.
+ */
+#include <string.h>
+
+#include "fixed_kernels.h"
+#include "model.h"
+#include "requant.h"
+
+typedef struct {
+    const uint8_t *buf;
+    size_t n, pos;
+    uint32_t seq;
+    const char *err;
+} reader;
+
+static uint32_t rd32(const uint8_t *p)
+{
+    return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
+}
+
+/* Take the next record: tag, element size, count must match; returns its data. */
+static const void *take(reader *r, uint32_t tag, uint32_t esize, uint32_t count)
+{
+    if (r->err) return NULL;
+    if (r->n - r->pos < 16) {
+        r->err = "truncated: a record is missing";
+        return NULL;
+    }
+    const uint8_t *h = r->buf + r->pos;
+    if (rd32(h) != tag) {
+        r->err = "record out of order (unexpected tag)";
+        return NULL;
+    }
+    if (rd32(h + 4) != esize || rd32(h + 8) != count) {
+        r->err = "record of the wrong size for the config";
+        return NULL;
+    }
+    if (rd32(h + 12) != r->seq) {
+        r->err = "record sequence number out of order";
+        return NULL;
+    }
+    uint64_t bytes = (uint64_t)esize * count, padded = (bytes + 15) / 16 * 16;
+    if ((uint64_t)(r->n - r->pos - 16) < padded) {
+        r->err = "truncated record data";
+        return NULL;
+    }
+    const void *d = h + 16;
+    r->pos += 16 + (size_t)padded;
+    r->seq++;
+    return d;
+}
+
+static int shift_ok(int32_t e) { return e >= -31 && e <= 30; }
+static int mult_ok(int32_t m) { return m >= 0; }
+
+/* lo..hi: the output range the conv may clamp to (int16, or int32 for a Q16 head) */
+static void check_conv(reader *r, const fxq_conv *c, int cout, int32_t lo, int32_t hi)
+{
+    if (r->err) return;
+    if (c->act_min < lo || c->act_max > hi || c->act_min > c->act_max) {
+        r->err = "conv clamp out of range";
+        return;
+    }
+    for (int o = 0; o < cout; o++)
+        if (!mult_ok(c->mult[o]) || !shift_ok(c->shift[o])) {
+            r->err = "conv multiplier or shift out of range";
+            return;
+        }
+}
+
+static void conv_scalars(fxq_conv *c, const int32_t *p)
+{
+    c->act_min = p[0];
+    c->act_max = p[1];
+}
+
+static void act_scalars(reader *r, fxq_act *a, const int32_t *p)
+{
+    a->leaky = p[0];
+    a->m_neg = p[1];
+    a->e_neg = p[2];
+    if (!r->err && ((a->leaky != 0 && a->leaky != 1) || !mult_ok(a->m_neg) || !shift_ok(a->e_neg)))
+        r->err = "activation parameters out of range";
+}
+
+/* The arrays of one conv: weight (Cout, Cin, K) i8, bias (Cout) i64, mult, shift (Cout) i32. */
+static void conv_arrays(reader *r, fxq_conv *c, int cin, int cout, int k)
+{
+    c->w = take(r, 'W', 1, (uint32_t)cout * (uint32_t)cin * (uint32_t)k);
+    c->bias = take(r, 'B', 8, (uint32_t)cout);
+    c->mult = take(r, 'M', 4, (uint32_t)cout);
+    c->shift = take(r, 'S', 4, (uint32_t)cout);
+}
+
+/* lo..hi: output range of a plain conv (int16 inside, int32 for the Q16 heads) */
+static void parse_layer(reader *r, fxq_layer *l, const mola_op *op, int32_t lo, int32_t hi)
+{
+    memset(l, 0, sizeof *l);
+    l->op = *op;
+    const int32_t *p = take(r, 'P', 4, MOLA_Q8_PARAMS);
+    if (!p) return;
+    if (p[0] != (int32_t)op->kind) {
+        r->err = "layer record of another op kind";
+        return;
+    }
+    switch (op->kind) {
+    case MOLA_OP_CONV1D:
+        conv_scalars(&l->conv, p + 1);
+        conv_arrays(r, &l->conv, op->in_ch, op->out_ch, op->kernel);
+        check_conv(r, &l->conv, op->out_ch, lo, hi);
+        break;
+    case MOLA_OP_ACT:
+        act_scalars(r, &l->act, p + 5);
+        break;
+    case MOLA_OP_RESBLOCK:
+        conv_scalars(&l->conv, p + 1);
+        act_scalars(r, &l->act, p + 5);
+        conv_scalars(&l->conv2, p + 11);
+        act_scalars(r, &l->act2, p + 15);
+        l->add.a_m = p[21];
+        l->add.a_e = p[22];
+        l->add.b_m = p[23];
+        l->add.b_e = p[24];
+        l->add.out_m = p[25];
+        l->add.out_e = p[26];
+        conv_arrays(r, &l->conv, op->in_ch, op->in_ch, 3);
+        conv_arrays(r, &l->conv2, op->in_ch, op->in_ch, 1);
+        check_conv(r, &l->conv, op->in_ch, -32768, 32767);
+        check_conv(r, &l->conv2, op->in_ch, -32768, 32767);
+        if (!r->err && (l->add.a_m < 0 || l->add.b_m < 0 || l->add.out_m < 0 || !shift_ok(l->add.a_e) ||
+                        !shift_ok(l->add.b_e) || !shift_ok(l->add.out_e)))
+            r->err = "residual add parameters out of range";
+        break;
+    case MOLA_OP_UPSAMPLE:
+        break;
+    case MOLA_OP_SANCONV:
+        r->err = "a SAN conv in an inference layer list";
+        break;
+    }
+}
+
+static void parse_head(reader *r, fxq_head *h, const mola_op *op, int32_t lo, int32_t hi)
+{
+    if (op->kind != MOLA_OP_CONV1D) {
+        if (!r->err) r->err = "a head that is not a conv";
+        return;
+    }
+    parse_layer(r, &h->l, op, lo, hi);
+    uint32_t n = (uint32_t)op->out_ch;
+    h->scale_m = take(r, 'H', 4, n);
+    h->scale_e = take(r, 'H', 4, n);
+    if (r->err) return;
+    for (uint32_t i = 0; i < n && !r->err; i++)
+        if (h->scale_m[i] < 0) r->err = "head scale out of range";
+}
+
+const char *fxq_model_parse(fxq_model *m, const uint8_t *buf, size_t n)
+{
+    memset(m, 0, sizeof *m);
+    if (!buf || ((uintptr_t)buf % MOLA_Q8_ALIGN) != 0) return "buffer not 16-byte aligned";
+    if (n < MOLA_Q8_HEADER_BYTES || memcmp(buf, MOLA_Q8_MAGIC, 8) != 0) return "not a .q8 model (bad magic)";
+    if (rd32(buf + 8) != MOLA_Q8_VERSION) return "unsupported .q8 version";
+    if (rd32(buf + 12) != MOLA_FIXED_ROUNDING_ID) return "made for another rounding mode";
+    if (rd32(buf + 16) != n) return "file size does not match the header (truncated or padded)";
+    m->parts = (int)rd32(buf + 20);
+    if (m->parts != MOLA_PART_VAE) return "unknown parts mask (version 1 holds the VAE only)";
+    int32_t cf[18];
+    for (int i = 0; i < 18; i++) cf[i] = (int32_t)rd32(buf + 32 + 4 * i);
+    mola_config *c = &m->cfg;
+    c->dataset = cf[0];
+    c->n_joints = cf[1];
+    c->n_feats = cf[2];
+    c->encoder_input = cf[3];
+    c->latent_dim = cf[4];
+    c->width = cf[5];
+    c->down_t = cf[6];
+    c->depth = cf[7];
+    c->dilation_growth = cf[8];
+    c->vae_act = cf[9];
+    c->dit_dim = cf[10];
+    c->dit_depth = cf[11];
+    c->dit_heads = cf[12];
+    c->ff_hidden = cf[13];
+    c->n_fourier = cf[14];
+    c->max_frames = cf[15];
+    c->min_frames = cf[16];
+    c->guidance_x10 = cf[17];
+    const char *bad = mola_config_check(c);
+    if (bad) return bad;
+
+    reader r = { buf, n, MOLA_Q8_HEADER_BYTES, 0, NULL };
+    m->mean_q16 = take(&r, 'N', 4, (uint32_t)c->n_feats);
+    m->std_q16 = take(&r, 'N', 4, (uint32_t)c->n_feats);
+
+    mola_op ops[MOLA_MAX_OPS], mu, lv;
+    const int32_t *p = take(&r, 'P', 4, MOLA_Q8_PARAMS);
+    if (p) {
+        m->enc_in_scale.m = p[0];
+        m->enc_in_scale.e = p[1];
+        if (p[0] < 0) r.err = "encoder input scale out of range";
+    }
+    m->n_enc = mola_arch_vae_encoder(c, ops);
+    for (int i = 0; i < m->n_enc; i++) parse_layer(&r, &m->enc[i], &ops[i], -32768, 32767);
+    mola_arch_vae_heads(c, &mu, &lv);
+    parse_head(&r, &m->enc_mu, &mu, INT32_MIN, INT32_MAX);
+    parse_head(&r, &m->enc_logvar, &lv, INT32_MIN, INT32_MAX);
+
+    p = take(&r, 'P', 4, MOLA_Q8_PARAMS);
+    if (p) {
+        m->dec_in_m = p[0];
+        m->dec_in_e = p[1];
+        m->flag_end_q = p[3];
+        if (p[0] < 0 || !shift_ok(p[1])) r.err = "decoder input parameters out of range";
+    }
+    int nd = mola_arch_vae_decoder(c, ops);
+    if (nd < 1 || ops[nd - 1].kind != MOLA_OP_CONV1D) return "the decoder list does not end with a conv";
+    m->n_dec = nd - 1;
+    for (int i = 0; i < m->n_dec; i++) parse_layer(&r, &m->dec[i], &ops[i], -32768, 32767);
+    parse_head(&r, &m->dec_out, &ops[nd - 1], -32768, 32767);
+    if (r.err) return r.err;
+    if (r.pos != n) return "trailing bytes after the last record";
+    if (rd32(buf + 24) != r.seq) return "record count does not match the header";
+    m->file_bytes = n;
+    m->weight_bytes = n - MOLA_Q8_HEADER_BYTES;
+    return NULL;
+}

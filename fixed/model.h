@@ -1,0 +1,132 @@
+/* model.h — the integer MoLA model: the .q8 container (parsed in place from a
+ * byte buffer, no malloc) and the integer VAE (fixed/vae.c).
+ *
+ * C99, no floating point.  The layer lists are the ones of arch/mola_arch.h
+ * (mola_arch_vae_encoder / _heads / _decoder): the parser walks them and takes
+ * the records of the file in that order, so ref/vae.c and fixed/vae.c read
+ * side by side.  Format: doc/fixed-point.md "The .q8 file".
+ *
+ * Number formats (doc/fixed-point.md "Number formats"):
+ *   activations inside the VAE  s16 (channels, time), symmetric, one scale per tensor
+ *   weights                     w8 per output channel, int64 bias (scale S_in*S_w[o])
+ *   latents                     int32 Q16 (the sampler's format)
+ *   motion out                  s16 per channel, symmetric; real value
+ *                               = q * scale[c] (dequantised by the caller)
+ */
+#ifndef MOLA_FIXED_MODEL_H
+#define MOLA_FIXED_MODEL_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "mola_arch.h"
+
+#define MOLA_Q8_MAGIC "MOLAQ8\r\n" /* 8 bytes at offset 0 */
+#define MOLA_Q8_VERSION 1
+#define MOLA_Q8_HEADER_BYTES 128
+#define MOLA_Q8_ALIGN 16           /* every record and the buffer itself */
+#define MOLA_Q8_PARAMS 32          /* int32 scalars of one layer record */
+
+/* A real positive scale as a Q31 mantissa and an exponent:
+ * S = m * 2^(e - 31), m in [2^30, 2^31) (or 0 for a zero scale).  Only the
+ * float boundary (cli/) turns it into a number. */
+typedef struct {
+    int32_t m, e;
+} fxq_scale;
+
+/* One quantised convolution on s16 activations (zp 0, padding = real 0):
+ * out = clamp(mbqm64(acc + bias[o], mult[o], shift[o]), act_min, act_max),
+ * acc = sum x * w in int64; weight (Cout, Cin, K) w8, bias (Cout) int64 of
+ * scale S_in * S_w[o]; the output is s16 (act range within int16) or, for
+ * the encoder heads, int32 Q16. */
+typedef struct {
+    const int8_t *w;
+    const int64_t *bias;
+    const int32_t *mult, *shift; /* (Cout) */
+    int32_t act_min, act_max;
+} fxq_conv;
+
+/* ACT on s16, same scale in and out: ReLU max(x, 0), or LeakyReLU
+ * x >= 0 ? x : mbqm(x, m_neg, e_neg) with (m_neg, e_neg) = 0.01. */
+typedef struct {
+    int32_t leaky, m_neg, e_neg;
+} fxq_act;
+
+/* Residual add on s16 (add_s16, TFLM form, left_shift 15). */
+typedef struct {
+    int32_t a_m, a_e, b_m, b_e, out_m, out_e;
+} fxq_add;
+
+/* One op of an arch layer list with its integer parameters. */
+typedef struct {
+    mola_op op;
+    fxq_conv conv;   /* CONV1D; RESBLOCK: conv1 (k3) */
+    fxq_conv conv2;  /* RESBLOCK: conv2 (k1) */
+    fxq_act act;     /* ACT; RESBLOCK: the act before conv1 */
+    fxq_act act2;    /* RESBLOCK: the act before conv2 */
+    fxq_add add;     /* RESBLOCK: x + conv2(...) */
+} fxq_layer;
+
+/* A head / output conv whose output scale is per channel (the per-channel
+ * multiplier of the conv gives it for free). */
+typedef struct {
+    fxq_layer l;              /* a CONV1D */
+    const int32_t *scale_m;   /* (Cout) real scale of the output: scale_m * 2^(scale_e - 31) */
+    const int32_t *scale_e;
+} fxq_head;
+
+typedef struct {
+    mola_config cfg;
+    int parts;                    /* MOLA_PART_VAE (| MOLA_PART_DENOISER later) */
+    int n_enc, n_dec;
+    fxq_scale enc_in_scale;       /* encoder input s16 (Cin, T): real = q * S (the float boundary quantises) */
+    fxq_layer enc[MOLA_MAX_OPS];  /* trunk (mola_arch_vae_encoder) */
+    fxq_head enc_mu, enc_logvar;  /* heads: output int32 Q16 directly */
+    int32_t dec_in_m, dec_in_e;   /* latent Q16 -> s16: mbqm(z, m, e) */
+    fxq_layer dec[MOLA_MAX_OPS];  /* all but the last op of mola_arch_vae_decoder */
+    fxq_head dec_out;             /* the decoder's last conv, s16 per-channel output scales */
+    int32_t flag_end_q;           /* flag rule: raw flag q <= flag_end_q  <=>  sigmoid(raw) <= 0.999 */
+    const int32_t *mean_q16, *std_q16; /* (n_feats) normalisation statistics, Q16 */
+    size_t weight_bytes;          /* bytes after the header: weights, biases, multipliers, tables */
+    size_t file_bytes;
+} fxq_model;
+
+/* Parse a .q8 image in place: buf (n bytes, MOLA_Q8_ALIGN-aligned, little-endian
+ * host) must outlive m.  Returns NULL, or a static message naming the first
+ * problem (bad magic, version, rounding id, config, truncated or misordered
+ * record, out-of-range zero point / shift / clamp).  No allocation. */
+const char *fxq_model_parse(fxq_model *m, const uint8_t *buf, size_t n);
+
+/* ---- the integer VAE (fixed/vae.c) -------------------------------------- */
+
+/* Bytes of arena the decoder needs for L latent frames / the encoder for T
+ * motion frames (three s16 activation buffers of the largest inner tensor;
+ * the decoder's output goes straight to the caller's motion buffer). */
+size_t fxq_decode_arena_size(const fxq_model *m, int L);
+size_t fxq_encode_arena_size(const fxq_model *m, int T);
+
+/* Decoder: latent (Z, L) Q16 -> motion (4L, C) s16, C = n_feats + 1, per-channel
+ * symmetric (real = q * dec_out scale[c]); the flag channel is the raw
+ * (pre-sigmoid) output.  arena: fxq_decode_arena_size(m, L) bytes, 16-aligned.
+ * Returns 0, -1 on bad sizes. */
+int fxq_vae_decode(const fxq_model *m, int16_t *motion, const int32_t *latent_q16, int L, void *arena,
+                   size_t arena_bytes);
+/* Encoder: motion (T, Cm) s16 quantised with enc_in_scale (q = round(x / S)), all motion
+ * channels (the encoder picks mola_enc_channel) -> mu, logvar (Z, T/4) Q16
+ * (logvar may be NULL).  arena: fxq_encode_arena_size(m, T). */
+int fxq_vae_encode(const fxq_model *m, int32_t *mu_q16, int32_t *logvar_q16, const int16_t *motion, int T,
+                   void *arena, size_t arena_bytes);
+/* The flag rule of forward_decoder_clip on a decoded s16 motion (4L = T frames):
+ * first frame whose raw flag q <= flag_end_q, else T - 1; at least min_frames, at most T. */
+int fxq_flag_length(const fxq_model *m, const int16_t *motion, int T);
+
+/* ---- motion (fixed/motion.c) --------------------------------------------- */
+
+/* joints (T, J, 3) Q16 metres from de-normalised feats (T, n_feats) Q16: the
+ * integer recover_from_ric (ref/motion.h), yaw through fx_sin_q15/fx_cos_q15.
+ * Other shapes zero the output (as the float one). */
+void fxq_recover_from_ric(int32_t *joints, const int32_t *feats, int T, int J, int n_feats);
+/* feats (T, n_feats) Q16 = norm (T, C_in) Q16 * std + mean (the model's Q16 statistics). */
+void fxq_denormalize(int32_t *feats, const int32_t *norm, const fxq_model *m, int T, int C_in);
+
+#endif

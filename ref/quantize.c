@@ -1,0 +1,614 @@
+/* quantize.c — float model + calibration motions -> .q8 (doc/fixed-point.md).
+ *
+ * Calibration: every clip of the folder (up to max_clips), cut to at most
+ * max_frames and to a multiple of the latent factor, normalised with the
+ * model's mean/std, flag 1, goes through the float encoder; its mu goes
+ * through the float decoder.  Each activation tensor's range is the plain
+ * min/max over all of them (no percentile: the VAE has no outliers that
+ * cost resolution in our measurements; see doc/fixed-point.md).  The float
+ * forward here walks the same arch lists as ref/vae.c with the same kernels
+ * and only adds the range bookkeeping.
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "../fixed/model.h"
+#include "dataset.h"
+#include "kernels.h"
+#include "quantize.h"
+#include "util.h"
+
+void mola_quantize_multiplier(double M, int32_t *q, int32_t *e)
+{
+    *q = 0;
+    *e = 0;
+    if (!(M > 0) || !isfinite(M)) return;
+    int ex;
+    double mant = frexp(M, &ex);
+    double r = floor(mant * 2147483648.0 + 0.5); /* mant > 0: half away from zero */
+    if (r >= 2147483648.0) {
+        r /= 2;
+        ex++;
+    }
+    if (ex < -31) return;
+    if (ex > 30) {
+        *q = INT32_MAX;
+        *e = 30;
+        return;
+    }
+    *q = (int32_t)r;
+    *e = ex;
+}
+
+double mola_q8_scale(int32_t q, int32_t e) { return ldexp((double)q, e - 31); }
+
+/* ---- range bookkeeping -------------------------------------------------- */
+
+typedef struct {
+    double lo, hi;
+} range;
+
+static void see(range *r, const float *x, size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        if (x[i] < r->lo) r->lo = x[i];
+        if (x[i] > r->hi) r->hi = x[i];
+    }
+}
+
+typedef struct {
+    range out, a1, c1, a2, c2; /* op output; RESBLOCK: act1, conv1, act2, conv2 */
+} layer_stats;
+
+/* per-channel |max| of a (C, T) tensor */
+static void see_ch(double *amax, const float *x, int C, int T)
+{
+    for (int c = 0; c < C; c++)
+        for (int t = 0; t < T; t++) {
+            double v = fabs(x[(size_t)c * T + t]);
+            if (v > amax[c]) amax[c] = v;
+        }
+}
+
+typedef struct {
+    float *cur, *t1, *t2, *scratch;
+} fbufs;
+
+static void swapf(float **a, float **b)
+{
+    float *t = *a;
+    *a = *b;
+    *b = t;
+}
+
+static void act_f(float *out, const float *in, size_t n, int act)
+{
+    if (act == MOLA_ACT_LEAKY)
+        leaky_relu(out, in, n, 0.01f);
+    else
+        relu(out, in, n);
+}
+
+/* ref/vae.c run_layers with a range per tensor. */
+static void run_f(const mola_layer *ls, int n, fbufs *b, int *C, int *T, layer_stats *st)
+{
+    for (int i = 0; i < n; i++) {
+        const mola_op *o = &ls[i].op;
+        const mola_layer *l = &ls[i];
+        size_t nel = (size_t)*C * *T;
+        switch (o->kind) {
+        case MOLA_OP_CONV1D: {
+            int To = conv1d_out_len(*T, o->kernel, o->stride, o->pad, o->dilation);
+            conv1d(b->t1, b->cur, l->w, l->b, o->in_ch, *T, o->out_ch, o->kernel, o->stride, o->pad, o->dilation,
+                   b->scratch);
+            swapf(&b->cur, &b->t1);
+            *C = o->out_ch;
+            *T = To;
+            break;
+        }
+        case MOLA_OP_ACT:
+            act_f(b->cur, b->cur, nel, o->act);
+            break;
+        case MOLA_OP_RESBLOCK:
+            act_f(b->t1, b->cur, nel, o->act);
+            see(&st[i].a1, b->t1, nel);
+            conv1d(b->t2, b->t1, l->w, l->b, *C, *T, *C, 3, 1, o->pad, o->dilation, b->scratch);
+            see(&st[i].c1, b->t2, nel);
+            act_f(b->t2, b->t2, nel, o->act);
+            see(&st[i].a2, b->t2, nel);
+            conv1d(b->t1, b->t2, l->w2, l->b2, *C, *T, *C, 1, 1, 0, 1, b->scratch);
+            see(&st[i].c2, b->t1, nel);
+            for (size_t k = 0; k < nel; k++) b->cur[k] += b->t1[k];
+            break;
+        case MOLA_OP_UPSAMPLE:
+            upsample2(b->t1, b->cur, *C, *T);
+            swapf(&b->cur, &b->t1);
+            *T *= 2;
+            break;
+        case MOLA_OP_SANCONV:
+            break;
+        }
+        see(&st[i].out, b->cur, (size_t)*C * *T);
+    }
+}
+
+/* ---- quantisation of ranges and weights ------------------------------------ */
+
+typedef struct {
+    double S;
+} aq; /* one s16 activation tensor, symmetric: real = q S */
+
+/* Symmetric s16 for a range [lo, hi]: S = 2 max(|lo|, |hi|) / 32767 (x2 headroom for
+ * inputs beyond the calibration; s16 keeps ~84 dB).  A
+ * degenerate range (all zero) gets S = 1: every value is q = 0, exactly 0. */
+static aq aq_of(range r)
+{
+    double amax = fmax(fabs(r.lo), fabs(r.hi));
+    aq a;
+    a.S = amax > 1e-30 && isfinite(amax) ? 2 * amax / 32767.0 : 1.0; /* x2 headroom: inputs beyond the calibration */
+    return a;
+}
+
+typedef struct {
+    uint8_t *buf;
+    size_t n, cap;
+    uint32_t seq;
+    int oom;
+} writer;
+
+static void put(writer *w, const void *p, size_t n)
+{
+    if (w->oom || n == 0) return;
+    if (w->n + n > w->cap) {
+        size_t cap = w->cap ? w->cap : 65536;
+        while (cap < w->n + n) cap *= 2;
+        uint8_t *nb = realloc(w->buf, cap);
+        if (!nb) {
+            w->oom = 1;
+            return;
+        }
+        w->buf = nb;
+        w->cap = cap;
+    }
+    memcpy(w->buf + w->n, p, n);
+    w->n += n;
+}
+
+static void put32(writer *w, uint32_t v)
+{
+    uint8_t b[4] = { (uint8_t)v, (uint8_t)(v >> 8), (uint8_t)(v >> 16), (uint8_t)(v >> 24) };
+    put(w, b, 4);
+}
+
+/* One record: header {tag, element bytes, count, sequence number}, the
+ * little-endian payload (int8 bytes, int32 or int64 words), zero padding to 16. */
+static void record(writer *w, uint32_t tag, uint32_t esize, uint32_t count, const void *data)
+{
+    put32(w, tag);
+    put32(w, esize);
+    put32(w, count);
+    put32(w, w->seq++);
+    if (esize == 1)
+        put(w, data, count);
+    else if (esize == 4)
+        for (uint32_t i = 0; i < count; i++) put32(w, (uint32_t)((const int32_t *)data)[i]);
+    else
+        for (uint32_t i = 0; i < count; i++) {
+            uint64_t v = (uint64_t)((const int64_t *)data)[i];
+            put32(w, (uint32_t)v);
+            put32(w, (uint32_t)(v >> 32));
+        }
+    static const uint8_t zero[16] = { 0 };
+    size_t bytes = (size_t)esize * count;
+    put(w, zero, (16 - bytes % 16) % 16);
+}
+
+static int32_t sat32d(double v)
+{
+    v = floor(v + 0.5);
+    return (int32_t)(v < -2147483648.0 ? -2147483648.0 : v > 2147483647.0 ? 2147483647.0 : v);
+}
+
+static int32_t round_away(double v) { return v >= 0 ? sat32d(v) : -sat32d(-v); }
+static int64_t round_away64(double v)
+{
+    double a = floor(fabs(v) + 0.5);
+    if (!(a < 9.0e18)) a = 9.0e18;
+    return v >= 0 ? (int64_t)a : -(int64_t)a;
+}
+
+/* One conv's arrays and its scalars p[0..1] = act_min, act_max.
+ * out_S (Cout): the output scale per channel (all equal for a tensor). */
+static void conv_record(writer *w, int32_t *p, const float *W, const float *bias, int cin, int cout, int k, aq in,
+                        const double *out_S, int32_t act_min, int32_t act_max)
+{
+    size_t per = (size_t)cin * k;
+    int8_t *q = malloc((size_t)cout * per + 1);
+    int64_t *b = malloc(sizeof(int64_t) * cout + 8);
+    int32_t *ms = malloc(sizeof(int32_t) * 2 * cout + 8);
+    if (!q || !b || !ms) {
+        w->oom = 1;
+        free(q);
+        free(b);
+        free(ms);
+        return;
+    }
+    int32_t *mult = ms, *shift = ms + cout;
+    for (int o = 0; o < cout; o++) {
+        double amax = 0;
+        for (size_t i = 0; i < per; i++) amax = fmax(amax, fabs(W[o * per + i]));
+        double Sw = amax > 0 ? amax / 127.0 : 1.0; /* an all-zero channel: q = 0, any scale */
+        for (size_t i = 0; i < per; i++) {
+            int32_t v = round_away(W[o * per + i] / Sw);
+            q[o * per + i] = (int8_t)(v < -127 ? -127 : v > 127 ? 127 : v);
+        }
+        b[o] = bias ? round_away64(bias[o] / (in.S * Sw)) : 0;
+        mola_quantize_multiplier(in.S * Sw / out_S[o], &mult[o], &shift[o]);
+    }
+    p[0] = act_min;
+    p[1] = act_max;
+    record(w, 'W', 1, (uint32_t)(cout * per), q);
+    record(w, 'B', 8, (uint32_t)cout, b);
+    record(w, 'M', 4, (uint32_t)cout, mult);
+    record(w, 'S', 4, (uint32_t)cout, shift);
+    free(q);
+    free(b);
+    free(ms);
+}
+
+/* Activation scalars p[0..2] = leaky, (m_neg, e_neg) = 0.01; same scale in and out. */
+static void act_params(int32_t *p, int act)
+{
+    p[0] = act == MOLA_ACT_LEAKY;
+    if (p[0]) mola_quantize_multiplier(0.01, &p[1], &p[2]);
+}
+
+static void fill(double *S, int n, double v)
+{
+    for (int k = 0; k < n; k++) S[k] = v;
+}
+
+/* The records of layer list ls with its stats; cur: the input quantisation;
+ * returns the output quantisation.  The P record precedes the arrays, so the
+ * arrays are staged in a second writer. */
+static aq layers_record(writer *w, const mola_layer *ls, int n, const layer_stats *st, aq cur)
+{
+    for (int i = 0; i < n; i++) {
+        const mola_op *o = &ls[i].op;
+        const mola_layer *l = &ls[i];
+        int32_t p[MOLA_Q8_PARAMS] = { 0 };
+        p[0] = (int32_t)o->kind;
+        writer arr = { 0 };
+        arr.seq = w->seq + 1;
+        int C = o->out_ch > o->in_ch ? o->out_ch : o->in_ch;
+        double *S = malloc(sizeof(double) * (C > 0 ? C : 1));
+        if (!S) {
+            w->oom = 1;
+            return cur;
+        }
+        switch (o->kind) {
+        case MOLA_OP_CONV1D: {
+            aq out = aq_of(st[i].out);
+            fill(S, o->out_ch, out.S);
+            conv_record(&arr, p + 1, l->w, l->b, o->in_ch, o->out_ch, o->kernel, cur, S, -32768, 32767);
+            cur = out;
+            break;
+        }
+        case MOLA_OP_ACT:
+            act_params(p + 5, o->act);
+            break;
+        case MOLA_OP_RESBLOCK: {
+            aq x = cur;
+            act_params(p + 5, o->act);
+            aq c1 = aq_of(st[i].c1);
+            fill(S, o->in_ch, c1.S);
+            conv_record(&arr, p + 1, l->w, l->b, o->in_ch, o->in_ch, 3, x, S, -32768, 32767);
+            act_params(p + 15, o->act);
+            aq c2 = aq_of(st[i].c2);
+            fill(S, o->in_ch, c2.S);
+            conv_record(&arr, p + 11, l->w2, l->b2, o->in_ch, o->in_ch, 1, c1, S, -32768, 32767);
+            aq y = aq_of(st[i].out);
+            /* TFLM add: S2 = 2 max(Sa, Sb); a/S2, b/S2, S2/(2^15 S_y) */
+            double S2 = 2 * fmax(x.S, c2.S);
+            mola_quantize_multiplier(x.S / S2, &p[21], &p[22]);
+            mola_quantize_multiplier(c2.S / S2, &p[23], &p[24]);
+            mola_quantize_multiplier(S2 / (32768.0 * y.S), &p[25], &p[26]);
+            cur = y;
+            break;
+        }
+        case MOLA_OP_UPSAMPLE:
+        case MOLA_OP_SANCONV:
+            break;
+        }
+        free(S);
+        record(w, 'P', 4, MOLA_Q8_PARAMS, p);
+        put(w, arr.buf, arr.n);
+        if (arr.n) w->seq = arr.seq;
+        if (arr.oom) w->oom = 1;
+        free(arr.buf);
+    }
+    return cur;
+}
+
+/* A head conv with per-channel output scales S[o] (real = q S[o]), clamp lo..hi. */
+static void head_record(writer *w, const mola_layer *l, aq in, const double *S, int32_t lo, int32_t hi)
+{
+    const mola_op *o = &l->op;
+    int C = o->out_ch;
+    int32_t p[MOLA_Q8_PARAMS] = { 0 };
+    p[0] = (int32_t)o->kind;
+    int32_t *h = malloc(sizeof(int32_t) * 2 * C);
+    if (!h) {
+        w->oom = 1;
+        return;
+    }
+    writer arr = { 0 };
+    arr.seq = w->seq + 1;
+    conv_record(&arr, p + 1, l->w, l->b, o->in_ch, C, o->kernel, in, S, lo, hi);
+    for (int k = 0; k < C; k++) mola_quantize_multiplier(S[k], &h[k], &h[C + k]);
+    record(w, 'P', 4, MOLA_Q8_PARAMS, p);
+    put(w, arr.buf, arr.n);
+    w->seq = arr.seq;
+    if (arr.oom) w->oom = 1;
+    free(arr.buf);
+    record(w, 'H', 4, (uint32_t)C, h);
+    record(w, 'H', 4, (uint32_t)C, h + C);
+    free(h);
+}
+
+/* ---- the calibration run and the image --------------------------------------- */
+
+int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **img, size_t *nimg)
+{
+    const mola_config *c = &m->cfg;
+    dataset ds;
+    ds_options dopt = { 0 };
+    dopt.root = opt->calib_dir;
+    dopt.split = "all";
+    dopt.normalize = 0;
+    dopt.max_clips = opt->max_clips > 0 ? opt->max_clips : 200;
+    dopt.quiet = 1;
+    dopt.kind = c->dataset == MOLA_DATASET_KIT ? DS_KIT : DS_T2M;
+    if (ds_load(&ds, &dopt)) return -1;
+    if (ds.n_clips < 1 || ds.C != c->n_feats) {
+        mola_error("%s: no usable clip of %d features for calibration", opt->calib_dir, c->n_feats);
+        ds_free(&ds);
+        return -1;
+    }
+    const int f = mola_latent_factor(c), Cm = mola_motion_channels(c), Z = c->latent_dim;
+    const int Tmax = c->max_frames / f * f;
+    int rc = -1;
+    size_t ws = mola_vae_ws_floats(c, Tmax, 0), wd = mola_vae_ws_floats(c, Tmax, 1);
+    size_t wsz = ws + wd + 128; /* >= 3 max(act) + max(scratch) of the two */
+    float *mem = mola_calloc(wsz, sizeof(float));
+    float *motion = mola_calloc((size_t)Tmax * Cm, sizeof(float));
+    float *mu = mola_calloc((size_t)Z * Tmax, sizeof(float));
+    layer_stats *st_enc = mola_calloc(MOLA_MAX_OPS, sizeof(layer_stats));
+    layer_stats *st_dec = mola_calloc(MOLA_MAX_OPS, sizeof(layer_stats));
+    double *amax_mu = mola_calloc((size_t)Z * 3 + Cm, sizeof(double));
+    writer w = { 0 };
+    if (!mem || !motion || !mu || !st_enc || !st_dec || !amax_mu) goto done;
+    double *amax_lv = amax_mu + Z, *amax_out = amax_mu + 2 * Z;
+    range r_in = { 0, 0 }, r_lat = { 0, 0 };
+    for (int i = 0; i < MOLA_MAX_OPS; i++) st_enc[i] = st_dec[i] = (layer_stats){ { 0, 0 }, { 0, 0 }, { 0, 0 }, { 0, 0 }, { 0, 0 } };
+    /* the buffers of the float walker: three activations + scratch (ref/vae.c layout) */
+    size_t a = (wsz - 64) / 3; /* generous: ws = 3 act + scratch */
+    (void)a;
+    for (int k = 0; k < ds.n_clips; k++) {
+        const ds_clip *cl = &ds.clips[k];
+        int T = cl->T < Tmax ? cl->T : Tmax;
+        T = T / f * f;
+        if (T < f) continue;
+        for (int t = 0; t < T; t++) {
+            for (int ch = 0; ch < c->n_feats; ch++)
+                motion[(size_t)t * Cm + ch] =
+                    (cl->motion[(size_t)t * c->n_feats + ch] - m->mean[ch]) / m->std[ch];
+            motion[(size_t)t * Cm + Cm - 1] = 1.0f;
+        }
+        /* encoder (float, with ranges) */
+        size_t actn = mola_vae_ws_floats(c, T, 0);
+        fbufs b;
+        size_t per = (actn) / 4 + 16; /* upper bound per buffer; scratch gets the rest */
+        (void)per;
+        /* lay out: three act buffers of the largest activation, then scratch */
+        size_t A = 0;
+        {
+            int C = mola_enc_in_channels(c), Tc = T;
+            mola_op ops[MOLA_MAX_OPS];
+            int n = mola_arch_vae_encoder(c, ops);
+            A = (size_t)C * Tc;
+            for (int i = 0; i < n; i++) {
+                if (ops[i].kind == MOLA_OP_CONV1D) {
+                    Tc = conv1d_out_len(Tc, ops[i].kernel, ops[i].stride, ops[i].pad, ops[i].dilation);
+                    C = ops[i].out_ch;
+                }
+                if ((size_t)C * Tc > A) A = (size_t)C * Tc;
+            }
+            int L = T / f;
+            n = mola_arch_vae_decoder(c, ops);
+            C = Z;
+            Tc = L;
+            for (int i = 0; i < n; i++) {
+                if (ops[i].kind == MOLA_OP_CONV1D) C = ops[i].out_ch;
+                if (ops[i].kind == MOLA_OP_UPSAMPLE) Tc *= 2;
+                if ((size_t)C * Tc > A) A = (size_t)C * Tc;
+            }
+        }
+        A = (A + 15) / 16 * 16;
+        if (3 * A >= wsz) {
+            mola_error("quantize: workspace too small");
+            goto done;
+        }
+        b.cur = mem;
+        b.t1 = mem + A;
+        b.t2 = mem + 2 * A;
+        b.scratch = mem + 3 * A;
+        int Cin = mola_enc_in_channels(c);
+        for (int i = 0; i < Cin; i++) {
+            int ch = mola_enc_channel(c, i);
+            for (int t = 0; t < T; t++) b.cur[(size_t)i * T + t] = motion[(size_t)t * Cm + ch];
+        }
+        see(&r_in, b.cur, (size_t)Cin * T);
+        int C = Cin, Tc = T;
+        run_f(m->enc, m->n_enc, &b, &C, &Tc, st_enc);
+        const mola_op *o = &m->enc_mu.op;
+        conv1d(mu, b.cur, m->enc_mu.w, m->enc_mu.b, C, Tc, o->out_ch, o->kernel, o->stride, o->pad, o->dilation,
+               b.scratch);
+        see_ch(amax_mu, mu, Z, Tc);
+        conv1d(b.t2, b.cur, m->enc_logvar.w, m->enc_logvar.b, C, Tc, Z, o->kernel, o->stride, o->pad, o->dilation,
+               b.scratch);
+        see_ch(amax_lv, b.t2, Z, Tc);
+        /* decoder on mu, and on a prior draw N(0, I) of the same size (the
+         * latents of generation: the diffusion model samples the prior) */
+        int L = Tc;
+        mola_rng rng;
+        mola_rng_seed(&rng, 0x51A7u + (uint64_t)k);
+        for (int pass = 0; pass < 2; pass++) {
+            if (pass == 0)
+                memcpy(b.cur, mu, sizeof(float) * Z * L);
+            else
+                mola_randn_fill(b.cur, (size_t)Z * L, &rng);
+            see(&r_lat, b.cur, (size_t)Z * L);
+            C = Z;
+            Tc = L;
+            run_f(m->dec, m->n_dec - 1, &b, &C, &Tc, st_dec);
+            const mola_layer *last = &m->dec[m->n_dec - 1];
+            o = &last->op;
+            conv1d(b.t1, b.cur, last->w, last->b, C, Tc, o->out_ch, o->kernel, o->stride, o->pad, o->dilation,
+                   b.scratch);
+            see_ch(amax_out, b.t1, o->out_ch, Tc);
+        }
+    }
+    /* latents seen by the decoder in generation are N(0,1)-like at the start
+     * and up to the prior's range: widen to at least +-4 */
+    if (r_lat.lo > -4) r_lat.lo = -4;
+    if (r_lat.hi < 4) r_lat.hi = 4;
+
+    /* header */
+    uint8_t hdr[MOLA_Q8_HEADER_BYTES] = { 0 };
+    put(&w, hdr, sizeof hdr);
+    /* stats */
+    int32_t *tmp = mola_calloc((size_t)c->n_feats, sizeof(int32_t));
+    if (!tmp) goto done;
+    for (int i = 0; i < c->n_feats; i++) tmp[i] = sat32d(m->mean[i] * 65536.0);
+    record(&w, 'N', 4, (uint32_t)c->n_feats, tmp);
+    for (int i = 0; i < c->n_feats; i++) tmp[i] = sat32d(m->std[i] * 65536.0);
+    record(&w, 'N', 4, (uint32_t)c->n_feats, tmp);
+    free(tmp);
+    /* encoder: input s16 at S_in (the float boundary quantises) */
+    aq in = aq_of(r_in);
+    int32_t p[MOLA_Q8_PARAMS] = { 0 };
+    mola_quantize_multiplier(in.S, &p[0], &p[1]);
+    record(&w, 'P', 4, MOLA_Q8_PARAMS, p);
+    aq trunk = layers_record(&w, m->enc, m->n_enc, st_enc, in);
+    double q16[MOLA_Q8_PARAMS * 4];
+    double *Sh = mola_calloc((size_t)Cm + Z + 1, sizeof(double));
+    if (!Sh) goto done;
+    (void)q16;
+    fill(Sh, Z, 1.0 / 65536); /* heads write Q16 */
+    head_record(&w, &m->enc_mu, trunk, Sh, INT32_MIN, INT32_MAX);
+    head_record(&w, &m->enc_logvar, trunk, Sh, INT32_MIN, INT32_MAX);
+    /* decoder: latent Q16 -> s16 at S_lat */
+    aq lat = aq_of(r_lat);
+    const mola_layer *last = &m->dec[m->n_dec - 1];
+    for (int k = 0; k < Cm; k++) Sh[k] = amax_out[k] > 0 ? 2 * amax_out[k] / 32767.0 : 1.0 / 65536;
+    double thr = floor(log(0.999 / 0.001) / Sh[Cm - 1]); /* sigmoid(x) <= 0.999 <=> x <= logit(0.999) */
+    memset(p, 0, sizeof p);
+    mola_quantize_multiplier(1.0 / (lat.S * 65536.0), &p[0], &p[1]);
+    p[3] = (int32_t)(thr > 32767 ? 32767 : thr < -32769 ? -32769 : thr);
+    record(&w, 'P', 4, MOLA_Q8_PARAMS, p);
+    aq dcur = layers_record(&w, m->dec, m->n_dec - 1, st_dec, lat);
+    head_record(&w, last, dcur, Sh, -32768, 32767);
+    free(Sh);
+    if (w.oom) {
+        mola_error("out of memory while writing the .q8 image");
+        goto done;
+    }
+    /* fill the header */
+    memcpy(w.buf, MOLA_Q8_MAGIC, 8);
+    uint32_t hv[5] = { MOLA_Q8_VERSION, 1 /* MOLA_FIXED_ROUNDING_ID */, (uint32_t)w.n, MOLA_PART_VAE, w.seq };
+    for (int i = 0; i < 5; i++)
+        for (int j = 0; j < 4; j++) w.buf[8 + 4 * i + j] = (uint8_t)(hv[i] >> (8 * j));
+    const int32_t cf[18] = { c->dataset,    c->n_joints,  c->n_feats,   c->encoder_input, c->latent_dim,
+                             c->width,      c->down_t,    c->depth,     c->dilation_growth, c->vae_act,
+                             c->dit_dim,    c->dit_depth, c->dit_heads, c->ff_hidden,     c->n_fourier,
+                             c->max_frames, c->min_frames, c->guidance_x10 };
+    for (int i = 0; i < 18; i++)
+        for (int j = 0; j < 4; j++) w.buf[32 + 4 * i + j] = (uint8_t)((uint32_t)cf[i] >> (8 * j));
+    /* a 16-byte aligned copy for the caller */
+    *img = aligned_alloc(16, (w.n + 15) / 16 * 16);
+    if (!*img) {
+        mola_error("out of memory");
+        goto done;
+    }
+    memcpy(*img, w.buf, w.n);
+    *nimg = w.n;
+    rc = 0;
+done:
+    free(w.buf);
+    free(mem);
+    free(motion);
+    free(mu);
+    free(st_enc);
+    free(st_dec);
+    free(amax_mu);
+    ds_free(&ds);
+    return rc;
+}
+
+int mola_q8_emit_c(const uint8_t *img, size_t n, const char *dir)
+{
+    char path[4200];
+    if (mola_mkdir_p(dir)) return -1;
+    if (mola_path_join(path, sizeof path, dir, "mola_q8.h")) return -1;
+    mola_out o;
+    if (mola_out_open(&o, path)) return -1;
+    fprintf(o.fp,
+            "/* mola_q8.h — a .q8 model as const arrays for flash (mola quantize --emit-c). */\n"
+            "#ifndef MOLA_Q8_DATA_H\n#define MOLA_Q8_DATA_H\n#include <stddef.h>\n#include <stdint.h>\n"
+            "extern const uint8_t mola_q8_model[];\nextern const size_t mola_q8_model_size;\n#endif\n");
+    if (mola_out_commit(&o)) return -1;
+    if (mola_path_join(path, sizeof path, dir, "mola_q8.c")) return -1;
+    if (mola_out_open(&o, path)) return -1;
+    fprintf(o.fp, "/* mola_q8.c — generated by mola quantize --emit-c; %zu bytes. */\n#include \"mola_q8.h\"\n", n);
+    fprintf(o.fp, "const size_t mola_q8_model_size = %zu;\n", n);
+    fprintf(o.fp, "__attribute__((aligned(16))) const uint8_t mola_q8_model[%zu] = {\n", n);
+    for (size_t i = 0; i < n; i++) fprintf(o.fp, "%u,%s", img[i], i % 24 == 23 ? "\n" : "");
+    fprintf(o.fp, "\n};\n");
+    return mola_out_commit(&o);
+}
+
+int mola_is_q8(const char *path)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) return 0;
+    char b[8];
+    int ok = fread(b, 1, 8, f) == 8 && memcmp(b, MOLA_Q8_MAGIC, 8) == 0;
+    fclose(f);
+    return ok;
+}
+
+int mola_q8_load(const char *path, fxq_model *q, uint8_t **buf)
+{
+    uint8_t *raw;
+    size_t n;
+    *buf = NULL;
+    if (mola_read_file(path, (size_t)1 << 30, &raw, &n)) return -1;
+    uint8_t *al = aligned_alloc(16, (n + 16) / 16 * 16);
+    if (!al) {
+        free(raw);
+        mola_error("%s: out of memory", path);
+        return -1;
+    }
+    memcpy(al, raw, n);
+    free(raw);
+    const char *err = fxq_model_parse(q, al, n);
+    if (err) {
+        free(al);
+        mola_error("%s: %s", path, err);
+        return -1;
+    }
+    *buf = al;
+    return 0;
+}

@@ -1,0 +1,48 @@
+/* quantize.h — the quantiser: a float model + calibration data -> a .q8 image
+ * (doc/fixed-point.md "The .q8 file", "Calibration").
+ *
+ * Float code (it lives in ref/): it runs the float VAE of ref/ on real
+ * motions from a HumanML3D-format folder, records the range of every
+ * activation tensor, and writes int8 per-output-channel weights, int32
+ * biases, the double-rounding multipliers (round half away from zero,
+ * tools/fixed_oracle.py:quantize_multiplier) and the zero points in the
+ * order fixed/model.c parses them.
+ */
+#ifndef MOLA_QUANTIZE_H
+#define MOLA_QUANTIZE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "../fixed/model.h"
+#include "model.h"
+
+/* A real multiplier M >= 0 -> (q, e) with M = q * 2^(e - 31), q in [2^30, 2^31):
+ * frexp, q = round(mantissa * 2^31) halves away from zero, q = 2^31 -> 2^30 and e + 1;
+ * below e = -31 (or M = 0, NaN) -> (0, 0); above e = 30 saturates to (2^31 - 1, 30). */
+void mola_quantize_multiplier(double M, int32_t *q, int32_t *e);
+/* The real value of a (q, e) pair: q * 2^(e - 31). */
+double mola_q8_scale(int32_t q, int32_t e);
+
+typedef struct {
+    const char *calib_dir; /* HumanML3D-format folder (mola synth makes one) */
+    long max_clips;        /* clips used for calibration (0 -> 200) */
+    int verbose;
+} mola_quantize_opts;
+
+/* Calibrate m on the folder and serialise the .q8 image into *img (*n bytes,
+ * malloc'd, 16-byte aligned).  -1 after mola_error (no clip, bad folder). */
+int mola_quantize(const mola_model *m, const mola_quantize_opts *o, uint8_t **img, size_t *n);
+
+/* Write DIR/mola_q8.h and DIR/mola_q8.c: the image as one
+ * `const uint8_t mola_q8_model[]` 16-byte aligned array (flash) and its size. */
+int mola_q8_emit_c(const uint8_t *img, size_t n, const char *dir);
+
+/* Is this file a .q8 (by magic, not by name)?  1 yes, 0 no (or unreadable). */
+int mola_is_q8(const char *path);
+
+/* Read a .q8 file into a new 16-byte aligned buffer *buf (free()) and parse it
+ * into q.  -1 after mola_error("PATH: <parser message>"). */
+int mola_q8_load(const char *path, fxq_model *q, uint8_t **buf);
+
+#endif

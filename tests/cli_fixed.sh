@@ -1,0 +1,78 @@
+#!/bin/sh
+# cli_fixed.sh BUILD — the .q8 side of the CLI (issue 7): mola quantize on a
+# synthetic corpus, --emit-c, and the integer engine behind encode / decode /
+# info when --model is a .q8 (detected by magic, not by name); --raw-out;
+# bad inputs (truncated / corrupted .q8, missing calibration folder, --raw-out
+# with a float model) -> exit 2, one error line, no output file.
+# Prints "ok NAME" / "FAIL NAME".
+build=${1:-build}
+MOLA=${MOLA:-$build/mola}
+PY=/usr/bin/python3
+V=vectors/ref/small
+M=$V/model.safetensors
+T=$(mktemp -d /tmp/mola_cli_fixed.XXXXXX)
+trap 'rm -rf "$T"' EXIT INT TERM
+export LC_ALL=C
+
+ok() { echo "ok $1"; }
+bad() { echo "FAIL $1${2:+: $2}"; }
+
+expect_fail() {
+  name=$1 needle=$2 out=$3
+  shift 4
+  rm -rf "$out"
+  "$@" >"$T/stdout" 2>"$T/stderr"
+  rc=$?
+  lines=$(wc -l <"$T/stderr")
+  if [ "$rc" -ne 2 ]; then bad "$name" "exit $rc"; return; fi
+  if [ "$lines" -ne 1 ]; then bad "$name" "$lines stderr lines: $(head -c 300 "$T/stderr")"; return; fi
+  if ! grep -qF -- "$needle" "$T/stderr"; then bad "$name" "message lacks '$needle': $(cat "$T/stderr")"; return; fi
+  if [ -e "$out" ]; then bad "$name" "output $out exists"; return; fi
+  ok "$name"
+}
+
+"$MOLA" --quiet synth --out "$T/calib" --count 24 >/dev/null 2>&1 || bad synth
+if "$MOLA" --quiet quantize --model $M --calib "$T/calib" --out "$T/m.q8" --emit-c "$T/emit" 2>"$T/err"; then
+  ok quantize
+else
+  bad quantize "$(cat "$T/err")"
+fi
+# the emitted C array holds exactly the .q8 bytes
+n=$(wc -c <"$T/m.q8")
+if grep -q "mola_q8_model_size = $n;" "$T/emit/mola_q8.c" && [ -s "$T/emit/mola_q8.h" ]; then ok emit_c; else bad emit_c; fi
+# a .q8 under a .safetensors name is still a .q8 (magic, not name)
+cp "$T/m.q8" "$T/disguised.safetensors"
+"$MOLA" info "$T/disguised.safetensors" >"$T/info" 2>&1 && grep -q "arena decode" "$T/info" && ok info_q8_by_magic || bad info_q8_by_magic
+"$MOLA" --quiet decode --model "$T/m.q8" --latent $V/dec_latent.npy --out "$T/d.npy" --raw --raw-out "$T/d_raw.npy" 2>"$T/err" || bad decode_q8 "$(cat "$T/err")"
+"$MOLA" --quiet encode --model "$T/m.q8" --motion $V/enc_motion.npy --out "$T/e.npy" --raw-out "$T/e_raw.npy" 2>"$T/err" || bad encode_q8 "$(cat "$T/err")"
+"$MOLA" --quiet encode --model "$T/m.q8" --motion $V/enc_motion.npy --out "$T/s.npy" --sample --seed 3 2>"$T/err" || bad encode_q8_sample "$(cat "$T/err")"
+"$MOLA" --quiet joints --model "$T/m.q8" --features $V/joints_features.npy --out "$T/j.npy" --raw-out "$T/j_raw.npy" 2>"$T/err" || bad joints_q8 "$(cat "$T/err")"
+"$PY" - "$T" $V <<'PYEOF'
+import sys, numpy as np
+t, v = sys.argv[1], sys.argv[2]
+def sqnr(a, b): return 10 * np.log10((a.astype(float) ** 2).sum() / ((a.astype(float) - b) ** 2).sum())
+d, r, raw = np.load(f"{t}/d.npy"), np.load(f"{v}/dec_raw.npy"), np.load(f"{t}/d_raw.npy")
+print("ok decode_q8_vs_torch" if d.shape == r.shape and sqnr(r, d) >= 30 else f"FAIL decode_q8_vs_torch {sqnr(r, d):.1f} dB")
+print("ok decode_raw_out_int16" if raw.dtype == np.int16 and raw.shape == d.shape else "FAIL decode_raw_out_int16")
+e, mu, eraw = np.load(f"{t}/e.npy"), np.load(f"{v}/enc_mu.npy"), np.load(f"{t}/e_raw.npy")
+print("ok encode_q8_vs_torch" if sqnr(mu, e) >= 30 else f"FAIL encode_q8_vs_torch {sqnr(mu, e):.1f} dB")
+print("ok encode_raw_out_q16" if eraw.dtype == np.int32 and np.array_equal(eraw / 65536.0, e.astype(float)) else "FAIL encode_raw_out_q16")
+s = np.load(f"{t}/s.npy")
+print("ok encode_q8_sample" if s.shape == e.shape and np.isfinite(s).all() and not np.array_equal(s, e) else "FAIL encode_q8_sample")
+j, jr, jraw = np.load(f"{t}/j.npy"), np.load(f"{v}/joints_out.npy"), np.load(f"{t}/j_raw.npy")
+print("ok joints_q8_vs_torch" if j.shape == jr.shape and np.abs(j - jr).max() < 1e-3 else "FAIL joints_q8_vs_torch")
+print("ok joints_raw_out_q16" if jraw.dtype == np.int32 and np.array_equal(jraw / 65536.0, j.astype(float)) else "FAIL joints_raw_out_q16")
+PYEOF
+# bad inputs
+head -c 1000 "$T/m.q8" >"$T/trunc.q8"
+expect_fail q8_truncated trunc.q8 "$T/o.npy" -- "$MOLA" decode --model "$T/trunc.q8" --latent $V/dec_latent.npy --out "$T/o.npy"
+cp "$T/m.q8" "$T/ver.q8"
+printf '\007' | dd of="$T/ver.q8" bs=1 seek=8 conv=notrunc 2>/dev/null
+expect_fail q8_bad_version ver.q8 "$T/o.npy" -- "$MOLA" decode --model "$T/ver.q8" --latent $V/dec_latent.npy --out "$T/o.npy"
+cp "$T/m.q8" "$T/rnd.q8"
+printf '\002' | dd of="$T/rnd.q8" bs=1 seek=12 conv=notrunc 2>/dev/null
+expect_fail q8_other_rounding rnd.q8 "$T/o.npy" -- "$MOLA" encode --model "$T/rnd.q8" --motion $V/enc_motion.npy --out "$T/o.npy"
+expect_fail quantize_no_calib nonexistent "$T/o.q8" -- "$MOLA" quantize --model $M --calib "$T/nonexistent" --out "$T/o.q8"
+expect_fail raw_out_float_model raw-out "$T/o.npy" -- "$MOLA" decode --model $M --latent $V/dec_latent.npy --out "$T/o.npy" --raw-out "$T/r.npy"
+expect_fail q8_latent_wrong_shape enc_motion "$T/o.npy" -- "$MOLA" decode --model "$T/m.q8" --latent $V/enc_motion.npy --out "$T/o.npy"
+exit 0
