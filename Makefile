@@ -88,7 +88,12 @@ $(BUILD)/tests/%: tests/%.c tests/*.h $(LIBS) | $(BUILD)/.deps
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_REF) -Iarch -Iref -Ifixed -Itests $< $(LIBS) $(LDSAN) $(LDLIBS) -lcmocka -o $@
 
-test: deps $(BUILD)/mola $(TEST_BIN)
+# make test also installs the Cortex-M toolchain and qemu (when it can), so the
+# golden suite runs on M0+/M4F/M7 too (tests/cli_conform.sh skips it, saying so, without them).
+$(BUILD)/.deps-test: | $(BUILD)/.deps
+	@sh tools/deps.sh cortexm || echo "make test: no arm toolchain / qemu: conform-cortexm will be skipped"
+	@touch $@
+test: deps $(BUILD)/.deps-test $(BUILD)/mola $(TEST_BIN)
 	@sh tests/run.sh $(BUILD)
 
 demo: all
