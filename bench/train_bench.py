@@ -17,13 +17,10 @@ Writes the "Training" section of doc/performance.md (between the markers
 below, leaving the rest of the file alone) and prints the table.
 """
 import argparse
-import json
 import os
-import re
 import subprocess
 import sys
 import tempfile
-import time
 
 import torch
 import torch.nn.functional as F
@@ -31,14 +28,11 @@ import torch.nn.functional as F
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 import mola_torch as M  # noqa: E402
+sys.path.insert(0, os.path.join(ROOT, "bench"))
+from benchlib import CORETYPES, best_c, best_torch, core_label, load_cfg, machine_line, write_section  # noqa: E402
 
 BEGIN = "<!-- train-bench:begin (bench/train_bench.py) -->"
 END = "<!-- train-bench:end -->"
-
-
-def load_cfg(name):
-    with open(os.path.join(ROOT, "models", "configs", name + ".json")) as fh:
-        return json.load(fh)
 
 
 def san_split(layer, x):
@@ -87,39 +81,15 @@ def torch_step_fn(cfg, B, W):
 
 def bench_torch(cfg, B, W, iters, threads):
     """Best (samples/s wall, samples per CPU second, threads) over the thread counts."""
-    best = None
-    for th in threads:
-        torch.set_num_threads(th)
-        torch.manual_seed(0)
-        step = torch_step_fn(cfg, B, W)
-        step()  # warm-up
-        t, c = time.perf_counter(), time.process_time()
-        for _ in range(iters):
-            step()
-        sps, spc = B * iters / (time.perf_counter() - t), B * iters / (time.process_time() - c)
-        if best is None or sps > best[0]:
-            best = (sps, spc, th)
-    return best
+    return best_torch(lambda: torch_step_fn(cfg, B, W), B, iters, threads)
 
 
 def bench_c(build, corpus, cfgname, B, W, iters, work, threads, coretype=None):
-    env = dict(os.environ)
-    if coretype:
-        env["OPENBLAS_CORETYPE"] = coretype
-    best = None
-    for th in threads:
-        cmd = [os.path.join(build, "mola"), "train-vae", "--data", corpus, "--config",
-               os.path.join(ROOT, "models", "configs", cfgname + ".json"), "--out",
-               os.path.join(work, cfgname + ".safetensors"), "--iters", str(iters), "--batch", str(B), "--window",
-               str(W), "--threads", str(th)]
-        p = subprocess.run(cmd, capture_output=True, text=True, env=env)
-        if p.returncode != 0:
-            raise SystemExit(f"train_bench: {' '.join(cmd)} failed: {p.stderr.strip()[-300:]}")
-        m = re.search(r"\(([0-9.]+) samples/s; ([0-9.]+) samples per CPU second\)", p.stderr)
-        sps, spc = float(m.group(1)), float(m.group(2))
-        if best is None or sps > best[0]:
-            best = (sps, spc, th)
-    return best
+    return best_c("train_bench", lambda th: [
+        os.path.join(build, "mola"), "train-vae", "--data", corpus, "--config",
+        os.path.join(ROOT, "models", "configs", cfgname + ".json"), "--out",
+        os.path.join(work, cfgname + ".safetensors"), "--iters", str(iters), "--batch", str(B), "--window",
+        str(W), "--threads", str(th)], threads, coretype)
 
 
 def main():
@@ -140,21 +110,21 @@ def main():
         cfg = load_cfg(name)
         t, tc, th = bench_torch(cfg, B, W, ti, (1, 2))
         params = sum(p.numel() for p in M.HumanVAESAN(cfg).parameters())
-        for core in (None, "SkylakeX"):
+        for core in CORETYPES:
             c, cc, cth = bench_c(a.build, corpus, name, B, W, ci, work, (2, 1), core)
-            label = f"C, OpenBLAS {core}" if core else f"C, OpenBLAS {os.environ.get('OPENBLAS_CORETYPE', 'default')}"
+            label = core_label(core)
             rows.append((name, label, cfg["width"], params, B, W, c, cc, cth, t, tc, th))
             print(f"train_bench: {name} ({label}): C {c:.1f} samples/s ({cth} threads), PyTorch {t:.1f} samples/s "
                   f"({th} threads)", file=sys.stderr)
     load1 = os.getloadavg()
-    lines = [BEGIN, "## Training", "",
+    lines = ["## Training", "",
              "Written by `bench/train_bench.py` (stage-1 training throughput); do not edit by hand.", "",
-             f"- Machine: {os.cpu_count()} cores; load average (1, 5, 15 min) "
-             f"{load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} at the start, {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f} at the end",
+             machine_line(load0, load1),
              f"- C: `{a.build}/mola train-vae` (ref/train_vae.c, batched conv1d as one sgemm per layer), best of "
              "--threads 2 and 1; once with OpenBLAS's kernels as this environment selects them "
              f"(OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', 'unset')}) and once with its AVX-512 "
-             "kernels (OPENBLAS_CORETYPE=SkylakeX; see doc/training.md)",
+             "kernels (OPENBLAS_CORETYPE=SkylakeX, as a user may set it on a CPU where it is known to be correct; "
+             "the command never switches kernels itself; see doc/training.md)",
              f"- PyTorch {torch.__version__}: tools/mola_torch.py modules, autograd, torch.optim.AdamW; "
              "best of torch.set_num_threads 1 and 2",
              "- One sample = one 64-frame window through VAE forward + backward, the discriminator on the generated "
@@ -168,19 +138,7 @@ def main():
     for name, label, w, params, B, W, c, cc, cth, t, tc, th in rows:
         lines.append(f"| {name} | {label} | {w} | {params / 1e6:.2f} M | {B} | {c:.1f} ({cth}) | {t:.1f} ({th}) "
                      f"| {c / t:.2f}x | {cc:.1f} | {tc:.1f} | {cc / tc:.2f}x |")
-    lines.append(END)
-    section = "\n".join(lines) + "\n"
-    print(section)
-    path = os.path.join(ROOT, "doc", "performance.md")
-    text = open(path).read() if os.path.exists(path) else ""
-    if BEGIN in text and END in text:
-        text = text[:text.index(BEGIN)] + section + text[text.index(END) + len(END) + 1:]
-    else:
-        text = text.rstrip("\n") + ("\n\n" if text else "") + section
-    tmp = path + ".tmp"
-    with open(tmp, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    write_section(lines, BEGIN, END)
     subprocess.run(["rm", "-rf", work])
 
 

@@ -23,7 +23,6 @@
 
 int cmd_train_diffusion(int argc, char **argv)
 {
-    train_prefer_avx512_blas();
     tdiff_options o;
     tdiff_defaults(&o);
     const char *data = NULL, *vae = NULL, *out = NULL, *logp = NULL, *split = NULL, *emb = NULL, *config = NULL;

@@ -12,57 +12,17 @@
  * end and on Ctrl-C (then exits 0); --resume continues from the checkpoint
  * to the same numbers as an uninterrupted run.
  */
-#include <cblas.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <strings.h>
-#include <unistd.h>
 
+#include "../ref/train_common.h"
 #include "../ref/train_vae.h"
 #include "../ref/util.h"
 #include "cli.h"
 
-/* OpenBLAS picks its kernels once, when the library loads, and this Debian
- * build files AMD Zen 4 (AVX-512) under its AVX2 "Haswell" kernels.  Its
- * AVX-512 "SkylakeX" sgemm is about twice as fast here (bench/train_bench.py,
- * doc/training.md), and the choice can only be made through the
- * environment before the library loads: so on an AVX-512 machine where
- * OpenBLAS chose Haswell/Zen, set OPENBLAS_CORETYPE=SkylakeX and re-run the
- * same command line once.  OPENBLAS_CORETYPE set by the user (or
- * MOLA_KEEP_BLAS=1) keeps whatever it says.  Results stay deterministic for
- * a given kernel set. */
-static void prefer_avx512_blas(void)
-{
-#if defined(__x86_64__) && defined(__linux__) && defined(__GNUC__)
-    if (getenv("OPENBLAS_CORETYPE") || getenv("MOLA_KEEP_BLAS")) return;
-    const char *core = openblas_get_corename();
-    if (!core || (strcasecmp(core, "Haswell") != 0 && strcasecmp(core, "Zen") != 0)) return;
-    __builtin_cpu_init();
-    if (!(__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
-          __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl")))
-        return;
-    FILE *f = fopen("/proc/self/cmdline", "rb");
-    if (!f) return;
-    static char buf[65536];
-    size_t n = fread(buf, 1, sizeof buf - 1, f);
-    fclose(f);
-    if (n == 0 || n >= sizeof buf - 1) return;
-    buf[n] = 0;
-    static char *args[1024];
-    int k = 0;
-    for (size_t i = 0; i < n && k < 1023; i += strlen(buf + i) + 1) args[k++] = buf + i;
-    args[k] = NULL;
-    if (setenv("OPENBLAS_CORETYPE", "SkylakeX", 1) != 0) return;
-    fflush(NULL);
-    execv("/proc/self/exe", args);
-    unsetenv("OPENBLAS_CORETYPE"); /* exec failed: carry on with the kernels we have */
-#endif
-}
-
 int cmd_train_vae(int argc, char **argv)
 {
-    prefer_avx512_blas();
     tvae_options o;
     tvae_defaults(&o);
     const char *data = NULL, *config = NULL, *out = NULL, *logp = NULL, *split = NULL;
@@ -93,7 +53,7 @@ int cmd_train_vae(int argc, char **argv)
         { "--stop-after", OPT_INT, &stop_after, 0, 1e9, 0 }, /* testing: stop as on Ctrl-C after iteration N */
     };
     if (cli_parse(argc, argv, opts, (int)(sizeof opts / sizeof opts[0]))) return 2;
-    if (tvae_read_config(&o.cfg, config)) return 2;
+    if (train_read_config(&o.cfg, config)) return 2;
     o.data_dir = data;
     o.out_path = out;
     o.log_path = logp;

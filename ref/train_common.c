@@ -1,14 +1,11 @@
 /* train_common.c — helpers shared by the trainers (see train_common.h). */
 #include "train_common.h"
 
-#include <cblas.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <strings.h>
 #include <time.h>
-#include <unistd.h>
 
 #include "io.h"
 #include "model.h"
@@ -64,32 +61,4 @@ void train_fmt_eta(char *buf, size_t n, double s)
     if (!(s >= 0) || s > 1e7) s = 0;
     long t = (long)(s + 0.5);
     snprintf(buf, n, "%ld:%02ld:%02ld", t / 3600, t / 60 % 60, t % 60);
-}
-
-void train_prefer_avx512_blas(void)
-{
-#if defined(__x86_64__) && defined(__linux__) && defined(__GNUC__)
-    if (getenv("OPENBLAS_CORETYPE") || getenv("MOLA_KEEP_BLAS")) return;
-    const char *core = openblas_get_corename();
-    if (!core || (strcasecmp(core, "Haswell") != 0 && strcasecmp(core, "Zen") != 0)) return;
-    __builtin_cpu_init();
-    if (!(__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
-          __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl")))
-        return;
-    FILE *f = fopen("/proc/self/cmdline", "rb");
-    if (!f) return;
-    static char buf[65536];
-    size_t n = fread(buf, 1, sizeof buf - 1, f);
-    fclose(f);
-    if (n == 0 || n >= sizeof buf - 1) return;
-    buf[n] = 0;
-    static char *args[1024];
-    int k = 0;
-    for (size_t i = 0; i < n && k < 1023; i += strlen(buf + i) + 1) args[k++] = buf + i;
-    args[k] = NULL;
-    if (setenv("OPENBLAS_CORETYPE", "SkylakeX", 1) != 0) return;
-    fflush(NULL);
-    execv("/proc/self/exe", args);
-    unsetenv("OPENBLAS_CORETYPE"); /* exec failed: carry on with the kernels we have */
-#endif
 }

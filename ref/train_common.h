@@ -1,7 +1,7 @@
 /* train_common.h — small helpers shared by the trainers (train_vae.c,
  * train_diffusion.c): the loss-log truncation of --resume, timing, the ETA
- * string, reading a config file, and the OpenBLAS kernel choice of the
- * training commands.
+ * string and reading a config file.  (No BLAS kernel choice: the user sets
+ * OPENBLAS_CORETYPE, see doc/training.md.)
  */
 #ifndef MOLA_TRAIN_COMMON_H
 #define MOLA_TRAIN_COMMON_H
@@ -25,14 +25,5 @@ double train_cpu_now(void);
 
 /* "H:MM:SS" of s seconds (0:00:00 for negative or absurd values). */
 void train_fmt_eta(char *buf, size_t n, double s);
-
-/* OpenBLAS picks its kernels once, when the library loads, and Debian's
- * build files AMD Zen 4 (AVX-512) under its AVX2 "Haswell" kernels; the
- * AVX-512 "SkylakeX" sgemm is about twice as fast there (doc/training.md).
- * On such a machine this sets OPENBLAS_CORETYPE=SkylakeX and re-executes the
- * same command line once (it returns only when nothing was done or the exec
- * failed).  OPENBLAS_CORETYPE set by the user, or MOLA_KEEP_BLAS=1, keeps
- * whatever it says.  For the training commands (cli/), called first thing. */
-void train_prefer_avx512_blas(void);
 
 #endif

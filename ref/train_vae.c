@@ -7,7 +7,6 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "checkpoint.h"
 #include "convnet.h"
@@ -17,6 +16,7 @@
 #include "model.h"
 #include "model_init.h"
 #include "optim.h"
+#include "train_common.h"
 #include "util.h"
 
 void tvae_defaults(tvae_options *o)
@@ -37,16 +37,6 @@ void tvae_defaults(tvae_options *o)
     o->gan_w = 1e-3;
     o->seed = 1;
     o->threads = 2;
-}
-
-int tvae_read_config(mola_config *c, const char *path)
-{
-    uint8_t *text = NULL;
-    size_t n = 0;
-    if (mola_read_file(path, 1 << 20, &text, &n)) return -1;
-    int rc = mola_config_parse(c, (const char *)text, path);
-    free(text);
-    return rc;
 }
 
 /* ---- data ----------------------------------------------------------------------- */
@@ -236,36 +226,6 @@ static int make_layers(cn_layer *out, const mola_layer *ml, int n, param_set *s)
 
 static const char LOG_HEADER[] = "iter\tlr\trecon\tfeat\tflag\tvel\tkl\tgen\tdisc_real\tdisc_fake\n";
 
-/* On resume: keep the header and the complete lines of iterations < upto
- * (a killed run may have logged past its last checkpoint, or half a line). */
-static int log_truncate(const char *path, long upto)
-{
-    uint8_t *text = NULL;
-    size_t n = 0;
-    if (mola_read_file(path, (size_t)1 << 30, &text, &n)) {
-        /* no log yet: start one */
-        mola_clear_error();
-        return mola_write_file(path, LOG_HEADER, sizeof LOG_HEADER - 1);
-    }
-    strbuf b = { 0 };
-    sb_printf(&b, "%s", LOG_HEADER);
-    size_t pos = 0;
-    while (pos < n) {
-        char *nl = memchr(text + pos, '\n', n - pos);
-        if (!nl) break; /* a half-written last line */
-        size_t len = (size_t)(nl - (char *)text) - pos;
-        char *line = (char *)text + pos;
-        char *end;
-        long it = strtol(line, &end, 10);
-        if (end != line && *end == '\t' && it < upto) sb_printf(&b, "%.*s\n", (int)len, line);
-        pos += len + 1;
-    }
-    free(text);
-    int rc = b.failed ? -1 : mola_write_file(path, b.buf, b.len);
-    sb_free(&b);
-    return rc;
-}
-
 /* ---- training ---------------------------------------------------------------------- */
 
 typedef struct {
@@ -279,20 +239,6 @@ static void describe(char *buf, size_t n, const tvae_options *o)
              "seed %" PRIu64,
              o->batch, o->window, o->pad_frames, o->lr, o->warmup, o->milestone, o->gamma, o->kl_w, o->vel_w, o->gan_w,
              o->seed);
-}
-
-static double cpu_now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
-static void fmt_eta(char *buf, size_t n, double s)
-{
-    if (!(s >= 0) || s > 1e7) s = 0;
-    long t = (long)(s + 0.5);
-    snprintf(buf, n, "%ld:%02ld:%02ld", t / 3600, t / 60 % 60, t % 60);
 }
 
 int train_vae(const tvae_options *o, tvae_result *res)
@@ -436,7 +382,7 @@ int train_vae(const tvae_options *o, tvae_result *res)
         }
     }
     if (o->log_path) {
-        if (o->resume ? log_truncate(o->log_path, it0) : mola_write_file(o->log_path, LOG_HEADER, sizeof LOG_HEADER - 1))
+        if (o->resume ? train_log_truncate(o->log_path, LOG_HEADER, it0) : mola_write_file(o->log_path, LOG_HEADER, sizeof LOG_HEADER - 1))
             goto done;
         logf = fopen(o->log_path, "a");
         if (!logf) {
@@ -447,7 +393,7 @@ int train_vae(const tvae_options *o, tvae_result *res)
     ckpt_catch_signals();
     res->first_iter = it0;
 
-    double t_start = mola_now(), t_last = 0, cpu_start = cpu_now();
+    double t_start = mola_now(), t_last = 0, cpu_start = train_cpu_now();
     double sum_first = 0, sum_last[10] = { 0 };
     long n_first = 0;
     long it = it0;
@@ -606,7 +552,7 @@ int train_vae(const tvae_options *o, tvae_result *res)
         if (!mola_quiet && (now - t_last >= 0.25 || it + 1 == o->iters)) {
             double ips = (k + 1) / (now > 1e-9 ? now : 1e-9);
             char eta[32];
-            fmt_eta(eta, sizeof eta, (o->iters - it - 1) / ips);
+            train_fmt_eta(eta, sizeof eta, (o->iters - it - 1) / ips);
             fprintf(stderr, "\rtrain-vae %ld/%ld  recon %.4f vel %.4f kl %.3f gen %.4f disc %.4f  lr %.2e  %.2f it/s  ETA %s ",
                     it + 1, o->iters, ls.recon, ls.vel, ls.kl, ls.gen, ls.dreal + ls.dfake, ov.lr, ips, eta);
             t_last = now;
@@ -631,7 +577,7 @@ int train_vae(const tvae_options *o, tvae_result *res)
     if (!mola_quiet && it > it0) fprintf(stderr, "\n");
     res->iters_done = it - it0;
     res->seconds = mola_now() - t_start;
-    res->cpu_seconds = cpu_now() - cpu_start;
+    res->cpu_seconds = train_cpu_now() - cpu_start;
     res->recon_first = n_first ? sum_first / n_first : 0;
     {
         long nl = res->iters_done < 10 ? res->iters_done : 10;

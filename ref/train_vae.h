@@ -80,8 +80,4 @@ typedef struct {
  * checkpoint), or -1 after mola_error. */
 int train_vae(const tvae_options *o, tvae_result *res);
 
-/* Read a config JSON file (the model-file "config" schema of ref/model.h,
- * mola_config_parse) into c. */
-int tvae_read_config(mola_config *c, const char *path);
-
 #endif

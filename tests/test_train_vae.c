@@ -19,6 +19,7 @@
 
 #include "model.h"
 #include "model_init.h"
+#include "train_common.h"
 #include "train_vae.h"
 
 #define NF 263
@@ -99,7 +100,7 @@ static void small_opts(tvae_options *o, const char *out, const char *log)
 {
     static char corpus[512];
     tvae_defaults(o);
-    if (tvae_read_config(&o->cfg, "models/configs/small.json")) fail_msg("%s", mola_last_error());
+    if (train_read_config(&o->cfg, "models/configs/small.json")) fail_msg("%s", mola_last_error());
     snprintf(corpus, sizeof corpus, "%s/corpus", tmpdir);
     o->data_dir = corpus;
     o->out_path = out;
@@ -117,7 +118,7 @@ static void test_model_init_save(void **state)
 {
     (void)state;
     mola_config c;
-    if (tvae_read_config(&c, "models/configs/small.json")) fail_msg("%s", mola_last_error());
+    if (train_read_config(&c, "models/configs/small.json")) fail_msg("%s", mola_last_error());
     mola_model m, m2, back;
     assert_int_equal(mola_model_init(&m, &c, MOLA_PART_VAE | MOLA_PART_DISC | MOLA_PART_DENOISER, 42), 0);
     assert_int_equal(mola_model_init(&m2, &c, MOLA_PART_VAE | MOLA_PART_DISC | MOLA_PART_DENOISER, 42), 0);
@@ -186,7 +187,7 @@ static void test_bundled_size(void **state)
 {
     (void)state;
     mola_config c;
-    if (tvae_read_config(&c, "models/configs/bundled.json")) fail_msg("%s", mola_last_error());
+    if (train_read_config(&c, "models/configs/bundled.json")) fail_msg("%s", mola_last_error());
     int64_t vae = mola_arch_param_count(&c, MOLA_PART_VAE), dit = mola_arch_param_count(&c, MOLA_PART_DENOISER);
     int64_t disc = mola_arch_param_count(&c, MOLA_PART_DISC);
     printf("# bundled: vae %lld, denoiser %lld (stage 1 + 2: %lld), discriminator %lld (training only)\n",
@@ -300,7 +301,7 @@ static void test_bad_inputs(void **state)
 static void step_opts(tvae_options *o, const char *corpus, const char *out, const char *dump)
 {
     tvae_defaults(o);
-    if (tvae_read_config(&o->cfg, "models/configs/small.json")) fail_msg("%s", mola_last_error());
+    if (train_read_config(&o->cfg, "models/configs/small.json")) fail_msg("%s", mola_last_error());
     o->data_dir = corpus;
     o->out_path = out;
     o->dump_path = dump;
