@@ -146,6 +146,40 @@ static double sgemm_rate(int n, int k, int timings, double (*clock)(void))
     return 2.0 * n * n * n * k / best / 1e9;
 }
 
+/* OpenBLAS's rate on the denoiser's own GEMMs: the four linear layers of
+ * each block (qkv, to_out, ff_in, ff_out) on N tokens, as linear() calls
+ * them (out = x w^T), depth times, the minimum of `timings` runs.  The
+ * denoiser's rate over this one says how much of the time goes outside
+ * the big products (attention, LayerNorm, SwiGLU, the embeddings). */
+static double sgemm_shapes_rate(const mola_config *c, int N, int timings, double (*clock)(void))
+{
+    int D = c->dit_dim, H = c->ff_hidden;
+    int shape[4][2] = { { D, 3 * D }, { D, D }, { D, 2 * H }, { H, D } }; /* (Din, Dout) */
+    size_t big = (size_t)(2 * H > 3 * D ? 2 * H : 3 * D) * (H > D ? H : D);
+    float *x = malloc(sizeof(float) * (size_t)N * (H > D ? H : D)), *w = malloc(sizeof(float) * big),
+          *o = malloc(sizeof(float) * (size_t)N * (2 * H > 3 * D ? 2 * H : 3 * D));
+    mola_rng r;
+    mola_rng_seed(&r, 2);
+    for (size_t i = 0; i < (size_t)N * (H > D ? H : D); i++) x[i] = (float)uniform(&r);
+    for (size_t i = 0; i < big; i++) w[i] = (float)uniform(&r) * 0.05f;
+    double flops = 0, best = 1e30;
+    for (int k = 0; k < 4; k++) flops += 2.0 * N * shape[k][0] * shape[k][1];
+    flops *= c->dit_depth;
+    for (int t = 0; t <= timings; t++) { /* run 0 is the warm-up */
+        double t0 = clock();
+        for (int b = 0; b < c->dit_depth; b++)
+            for (int k = 0; k < 4; k++)
+                cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, N, shape[k][1], shape[k][0], 1.0f, x,
+                            shape[k][0], w, shape[k][0], 0.0f, o, shape[k][1]);
+        double dt = clock() - t0;
+        if (t > 0 && dt < best) best = dt;
+    }
+    free(x);
+    free(w);
+    free(o);
+    return flops / best / 1e9;
+}
+
 typedef struct {
     const mola_model *m;
     float *z, *eps, *text, *lat, *motion, *feats, *joints;
@@ -266,6 +300,7 @@ int main(int argc, char **argv)
     /* the same ratio in CPU time on one thread: robust to a busy machine */
     openblas_set_num_threads(1);
     double gemm_cpu = sgemm_rate(512, nbatch, repeats + 2, cpu_now), den_cpu = 1e30;
+    double shapes_cpu = sgemm_shapes_rate(cf, 2 * (c.L + 1), repeats + 2, cpu_now);
     if (mola_dit_ws_alloc(&ws, cf, 2, c.L)) return 2;
     for (int i = 0; i < repeats + 2; i++) {
         t0 = cpu_now();
@@ -299,6 +334,10 @@ int main(int argc, char **argv)
     printf(" \"denoise_cpu_seconds_1thread\": %.6f,\n \"denoise_gflops_cpu_1thread\": %.2f,\n"
            " \"sgemm512_gflops_cpu_1thread\": %.2f,\n",
            den_cpu, flops / den_cpu / 1e9, gemm_cpu);
+    printf(" \"sgemm_shapes_gflops_cpu_1thread\": %.2f,\n", shapes_cpu);
+    printf(" \"openblas\": \"%s\",\n \"openblas_core\": \"%s\",\n \"openblas_coretype_env\": \"%s\",\n",
+           openblas_get_config(), openblas_get_corename(),
+           getenv("OPENBLAS_CORETYPE") ? getenv("OPENBLAS_CORETYPE") : "(not set)");
     printf(" \"peak_rss_mb\": %.1f,\n \"weights_mb\": %.1f,\n \"activations_mb\": %.1f\n}\n", rss, wmb, amb);
     mola_model_free(&m);
     return 0;

@@ -32,12 +32,14 @@ out.append("# Performance: C float reference vs the PyTorch mirror\n")
 out.append("Written by `bench/run.sh` (`make bench`); do not edit by hand.\n")
 out.append(f"- Machine: {cpu}, {cores} cores ({datetime.date.today().isoformat()}); "
            f"load average (1, 5, 15 min) {load0} at the start, {load1} at the end")
+out.append(f"- OpenBLAS: {c['openblas']}; kernels {c['openblas_core']} (OPENBLAS_CORETYPE={c['openblas_coretype_env']}, "
+           "set by this environment on purpose: other kernels of this OpenBLAS build misbehave on this CPU)")
 out.append(f"- Model: official `mola-v2` size ({t['dataset']}), random weights; cfg scale {c['cfg_scale']}")
 out.append(f"- C: `bench_c` (ref/, OpenBLAS sgemm, -O2, no -ffast-math), OpenBLAS threads tried "
            f"{', '.join(c['per_threads'])}, the fastest per row")
 out.append(f"- PyTorch: {t['torch']} (Debian python3-torch), `tools/mola_torch.py` modules, CPU float32, "
            f"torch.set_num_threads tried {', '.join(t['per_threads'])}, the fastest per row")
-out.append(f"- Timing: {c['timing']}; {c['repeats']} repeats (generation: {max(1, c['repeats'] - 1)})\n")
+out.append(f"- Timing: {c['timing']}; {c['repeats']} repeats (generation: C {max(1, c['repeats'] - 1)} after a warm-up, PyTorch {max(1, t['repeats'] - 2)} after its denoiser runs)\n")
 out.append("| case | C reference (s) | C threads | PyTorch (s) | PyTorch threads | speed-up |")
 out.append("|---|---:|---:|---:|---:|---:|")
 for k, what in rows:
@@ -55,6 +57,9 @@ out.append(f"| C denoiser / sgemm rate | {100 * eff:.0f} % (target > 70 %) |")
 e1 = c["denoise_gflops_cpu_1thread"] / c["sgemm512_gflops_cpu_1thread"]
 out.append(f"| the same in CPU time on 1 thread (robust to other load): denoiser {c['denoise_gflops_cpu_1thread']:.1f} "
            f"/ sgemm {c['sgemm512_gflops_cpu_1thread']:.1f} GFLOP/s | {100 * e1:.0f} % |")
+sh = c["sgemm_shapes_gflops_cpu_1thread"]
+out.append(f"| OpenBLAS sgemm on the denoiser's own GEMM shapes (the 4 linear layers x depth on 2 x 51 tokens), CPU time on 1 thread | {sh:.1f} GFLOP/s |")
+out.append(f"| C denoiser / that same-shape sgemm rate (CPU time, 1 thread) | {100 * c['denoise_gflops_cpu_1thread'] / sh:.0f} % |")
 w, a = c["weights_mb"], c["activations_mb"]
 out.append(f"| C peak RSS (whole run) | {c['peak_rss_mb']:.0f} MB |")
 out.append(f"| weights + activations (mola info) | {w:.0f} + {a:.0f} = {w + a:.0f} MB |")
@@ -69,8 +74,26 @@ out.append("|---|---|" + "---:|" * len(rows))
 for eng, d in (("C", c), ("PyTorch", t)):
     for nt, v in d["per_threads"].items():
         out.append(f"| {eng} | {nt} | " + " | ".join(f"{v[k]:.4f}" for k, _ in rows) + " |")
+out.append("")
+out.append("Notes (bench/run.sh):\n")
+out.append("- SiLU, sigmoid, SwiGLU and the attention softmax use `expf_fast` (ref/kernels.c): branch-free "
+           "float/int code that GCC vectorises at -O2 with SSE2, at most 1 ulp from glibc's expf measured "
+           "over every 13th float of its domain (tests/test_kernels_fast.c; stated bound 2 ulp). "
+           "It took these loops from about 23 M to 11 M instructions per guided call (callgrind); "
+           "the denoiser is otherwise the four linear layers' sgemm calls.")
+out.append("- OpenBLAS threads: each row is timed with 1 and with 2 threads (openblas_set_num_threads) and "
+           "the faster is reported; with other jobs on the cores the second thread mostly waits, so on a "
+           "busy machine 1 thread wins. The CPU-time rows are on 1 thread and do not depend on the load.")
 print("\n".join(out))
 PY
 mkdir -p doc
+# keep the training tables (bench/train_bench*.py write them between markers)
+if [ -f doc/performance.md ]; then
+    sed -n '/^<!-- train-bench/,/^<!-- train-bench[a-z-]*:end -->/p' doc/performance.md >"$work/train.md"
+    if [ -s "$work/train.md" ]; then
+        echo >>"$work/performance.md"
+        cat "$work/train.md" >>"$work/performance.md"
+    fi
+fi
 mv "$work/performance.md" doc/performance.md
 cat doc/performance.md

@@ -10,6 +10,7 @@
 
 #include <cblas.h>
 #include <math.h>
+#include <stdint.h>
 #include <string.h>
 
 /* ---- conv1d ------------------------------------------------------------ */
@@ -166,18 +167,95 @@ void leaky_relu(float *out, const float *inp, size_t n, float slope)
     for (size_t i = 0; i < n; i++) out[i] = inp[i] > 0.0f ? inp[i] : inp[i] * slope;
 }
 
-void silu(float *out, const float *inp, size_t n)
+/* ---- a branch-free, vectorisable expf ------------------------------
+ *
+ * libm's expf is a call per element with branches for the special ranges,
+ * so the loops around it (SiLU, sigmoid, SwiGLU, softmax) stay scalar; in
+ * the denoiser they were about a tenth of the time.  expf_fast is straight
+ * line float/int arithmetic that GCC vectorises at -O2 (SSE2 is enough):
+ *   x = k ln2 + r, k = round(x / ln2), |r| <= ln2 / 2 (Cody-Waite: ln2 split
+ *   into a high part with 8 trailing zero bits, so k * LN2_HI is exact);
+ *   exp(r) ~ 1 + r + r^2 P(r), P of degree 5 (Cephes expf coefficients);
+ *   2^k applied as two exact power-of-two factors 2^(k/2) 2^(k - k/2), so
+ *   results that overflow give +inf and results in the subnormal range are
+ *   rounded once more rather than flushed.
+ * Error against glibc's expf, every 16th float in [-103, 88.7] and every
+ * float in [-1, 1] (tests/test_kernels.c test_expf_fast): at most 2 ulp,
+ * inputs below -103.98 give 0, above 88.73 +inf, NaN gives NaN. */
+
+static inline float bits_to_float(uint32_t u)
+{
+    float f;
+    memcpy(&f, &u, sizeof f);
+    return f;
+}
+
+/* The bits of a float as a signed integer that orders like the float
+ * (negative floats mirrored), and back: clamping in this integer domain is
+ * branch-free code that GCC vectorises, which float comparisons are not
+ * under the default -ftrapping-math. */
+static inline int32_t float_order_key(float x)
+{
+    int32_t i;
+    memcpy(&i, &x, sizeof i);
+    return i ^ ((i >> 31) & 0x7fffffff); /* negative floats: magnitude bits flipped (GCC's >> is arithmetic) */
+}
+
+static inline float float_from_order_key(int32_t k)
+{
+    int32_t i = k ^ ((k >> 31) & 0x7fffffff);
+    float f;
+    memcpy(&f, &i, sizeof f);
+    return f;
+}
+
+static inline float expf_fast_inline(float x)
+{
+    const float log2e = 1.44269504f, ln2_hi = 0.693145751953125f, ln2_lo = 1.42860682e-6f;
+    const float round_magic = 12582912.0f; /* 1.5 * 2^23: adding it rounds to an integer (ties to even) */
+    const int32_t key_lo = ~0x42d00000, key_hi = 0x42b40000; /* key(-104.0), key(90.0): key(-x) = ~key(x) */
+    int32_t key = float_order_key(x);
+    int32_t nan_mask = -(int32_t)((key > 0x7f800000) | (key < ~0x7f800000)); /* all ones for NaN */
+    key = key < key_lo ? key_lo : key;
+    key = key > key_hi ? key_hi : key;
+    float xc = float_from_order_key(key);       /* x clamped to [-104, 90] */
+    float kf = (xc * log2e + round_magic) - round_magic;
+    int32_t k = (int32_t)kf;                    /* in [-150, 130] */
+    float r = (xc - kf * ln2_hi) - kf * ln2_lo; /* |r| <= 0.3466 */
+    float p = 1.9875691500e-4f;
+    p = p * r + 1.3981999507e-3f;
+    p = p * r + 8.3334519073e-3f;
+    p = p * r + 4.1665795894e-2f;
+    p = p * r + 1.6666665459e-1f;
+    p = p * r + 5.0000001201e-1f;
+    float e = (p * r) * r + r + 1.0f;
+    int32_t k1 = k / 2, k2 = k - k1; /* each in [-75, 65]: 2^k1 is normal, 2^k2 normal or +inf */
+    float s1 = bits_to_float((uint32_t)(k1 + 127) << 23);
+    float s2 = bits_to_float((uint32_t)(k2 + 127) << 23);
+    float y = e * s1 * s2;
+    int32_t yb, xb;
+    memcpy(&yb, &y, sizeof yb);
+    memcpy(&xb, &x, sizeof xb);
+    yb = (xb & nan_mask) | (yb & ~nan_mask); /* NaN in, the same NaN out (a mask: a select here stops the vectoriser) */
+    memcpy(&y, &yb, sizeof y);
+    return y;
+}
+
+float expf_fast(float x) { return expf_fast_inline(x); }
+
+/* The exact versions (libm expf): the readable definition of each kernel. */
+void silu_naive(float *out, const float *inp, size_t n)
 {
     /* torch: x / (1 + exp(-x)) */
     for (size_t i = 0; i < n; i++) out[i] = inp[i] / (1.0f + expf(-inp[i]));
 }
 
-void sigmoid(float *out, const float *inp, size_t n)
+void sigmoid_naive(float *out, const float *inp, size_t n)
 {
     for (size_t i = 0; i < n; i++) out[i] = 1.0f / (1.0f + expf(-inp[i]));
 }
 
-void swiglu(float *out, const float *inp, int N, int H)
+void swiglu_naive(float *out, const float *inp, int N, int H)
 {
     // out (N, H), inp (N, 2H): value a = inp[:, :H], gate g = inp[:, H:] (torch's chunk(2, dim=-1))
     for (int n = 0; n < N; n++) {
@@ -185,6 +263,53 @@ void swiglu(float *out, const float *inp, int N, int H)
         const float *g = a + H;
         float *y = out + (size_t)n * H;
         for (int i = 0; i < H; i++) y[i] = a[i] * (g[i] / (1.0f + expf(-g[i])));
+    }
+}
+
+/* The fast versions: the same formulas with expf_fast, in blocks of 8 so
+ * that GCC's -O2 ("very cheap") vectoriser, which only vectorises loops
+ * whose trip count is a multiple of the vector width, turns each block
+ * into SIMD code; the remainder runs the same expression one by one. */
+void silu(float *out, const float *inp, size_t n)
+{
+    size_t i = 0;
+    for (; i + 8 <= n; i += 8) {
+        float v[8]; /* a local block: out may alias inp */
+        memcpy(v, inp + i, sizeof v);
+        for (int j = 0; j < 8; j++) v[j] = v[j] / (1.0f + expf_fast_inline(-v[j]));
+        memcpy(out + i, v, sizeof v);
+    }
+    for (; i < n; i++) out[i] = inp[i] / (1.0f + expf_fast_inline(-inp[i]));
+}
+
+void sigmoid(float *out, const float *inp, size_t n)
+{
+    size_t i = 0;
+    for (; i + 8 <= n; i += 8) {
+        float v[8];
+        memcpy(v, inp + i, sizeof v);
+        for (int j = 0; j < 8; j++) v[j] = 1.0f / (1.0f + expf_fast_inline(-v[j]));
+        memcpy(out + i, v, sizeof v);
+    }
+    for (; i < n; i++) out[i] = 1.0f / (1.0f + expf_fast_inline(-inp[i]));
+}
+
+void swiglu(float *out, const float *inp, int N, int H)
+{
+    // out (N, H), inp (N, 2H): value a = inp[:, :H], gate g = inp[:, H:]
+    for (int n = 0; n < N; n++) {
+        const float *a = inp + (size_t)n * 2 * H;
+        const float *g = a + H;
+        float *y = out + (size_t)n * H;
+        int i = 0;
+        for (; i + 8 <= H; i += 8) {
+            float va[8], vg[8];
+            memcpy(va, a + i, sizeof va);
+            memcpy(vg, g + i, sizeof vg);
+            for (int j = 0; j < 8; j++) va[j] = va[j] * (vg[j] / (1.0f + expf_fast_inline(-vg[j])));
+            memcpy(y + i, va, sizeof va);
+        }
+        for (; i < H; i++) y[i] = a[i] * (g[i] / (1.0f + expf_fast_inline(-g[i])));
     }
 }
 
@@ -269,6 +394,27 @@ static void softmax_row(float *x, int n)
     for (int j = 0; j < n; j++) x[j] *= inv;
 }
 
+/* The same with expf_fast: the exponentials in blocks of 8 (vectorised),
+ * then the sum in the same left-to-right order as softmax_row. */
+static void softmax_row_fast(float *x, int n)
+{
+    float mx = x[0];
+    for (int j = 1; j < n; j++)
+        if (x[j] > mx) mx = x[j];
+    int j = 0;
+    for (; j + 8 <= n; j += 8) {
+        float v[8];
+        memcpy(v, x + j, sizeof v);
+        for (int i = 0; i < 8; i++) v[i] = expf_fast_inline(v[i] - mx);
+        memcpy(x + j, v, sizeof v);
+    }
+    for (; j < n; j++) x[j] = expf_fast_inline(x[j] - mx);
+    float sum = 0.0f;
+    for (j = 0; j < n; j++) sum += x[j];
+    float inv = 1.0f / sum;
+    for (j = 0; j < n; j++) x[j] *= inv;
+}
+
 void attention_naive(float *out, float *qkv, const float *cos_t, const float *sin_t, int N, int D, int heads,
                      int R, float *scratch)
 {
@@ -315,7 +461,7 @@ void attention(float *out, float *qkv, const float *cos_t, const float *sin_t, i
         const float *v = qkv + 2 * D + (size_t)h * hd;
         // att (N, N) = scale * q_h (N, hd) @ k_h^T (hd, N); rows of q_h, k_h are 3D apart
         cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, N, N, hd, scale, q, ld, k, ld, 0.0f, att, N);
-        for (int i = 0; i < N; i++) softmax_row(att + (size_t)i * N, N);
+        for (int i = 0; i < N; i++) softmax_row_fast(att + (size_t)i * N, N);
         // out[:, h*hd:(h+1)*hd] (N, hd) = att (N, N) @ v_h (N, hd)
         cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, N, hd, N, 1.0f, att, N, v, ld, 0.0f,
                     out + (size_t)h * hd, D);

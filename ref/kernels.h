@@ -49,6 +49,13 @@ void silu(float *out, const float *inp, size_t n);       /* x * sigmoid(x) */
 void sigmoid(float *out, const float *inp, size_t n);
 /* out (N, H) = a * silu(g) where inp (N, 2H) holds a = inp[:, :H], g = inp[:, H:]. */
 void swiglu(float *out, const float *inp, int N, int H);
+/* silu, sigmoid, swiglu (and attention's softmax) use expf_fast, a
+ * branch-free vectorisable exp within 2 ulp of libm's expf (0 below
+ * -103.97, +inf above 88.72, NaN for NaN); the _naive versions call libm. */
+float expf_fast(float x);
+void silu_naive(float *out, const float *inp, size_t n);
+void sigmoid_naive(float *out, const float *inp, size_t n);
+void swiglu_naive(float *out, const float *inp, int N, int H);
 
 /* ---- transformer pieces ------------------------------------------- */
 /* Fourier timestep features: out (2F) = [cos(2 pi t w_i), sin(2 pi t w_i)],
