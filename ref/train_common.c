@@ -62,3 +62,25 @@ void train_fmt_eta(char *buf, size_t n, double s)
     long t = (long)(s + 0.5);
     snprintf(buf, n, "%ld:%02ld:%02ld", t / 3600, t / 60 % 60, t % 60);
 }
+
+void train_track_add(train_loss_track *t, long k, double loss)
+{
+    if (k < 10) {
+        t->sum_first += loss;
+        t->n_first++;
+    }
+    t->last[k % 10] = loss;
+}
+
+double train_track_first(const train_loss_track *t)
+{
+    return t->n_first ? t->sum_first / t->n_first : 0;
+}
+
+double train_track_last(const train_loss_track *t, long n)
+{
+    long nl = n < 10 ? n : 10;
+    double s = 0;
+    for (long q = 0; q < nl; q++) s += t->last[q]; /* in ring order, as the trainers always summed */
+    return nl ? s / nl : 0;
+}

@@ -1,5 +1,5 @@
 /* train_common.h — small helpers shared by the trainers (train_vae.c,
- * train_diffusion.c): the loss-log truncation of --resume, timing, the ETA
+ * train_diffusion.c, train_match.c): the loss-log truncation of --resume, timing, the ETA
  * string and reading a config file.  (No BLAS kernel choice: the user sets
  * OPENBLAS_CORETYPE, see doc/training.md.)
  */
@@ -25,5 +25,20 @@ double train_cpu_now(void);
 
 /* "H:MM:SS" of s seconds (0:00:00 for negative or absurd values). */
 void train_fmt_eta(char *buf, size_t n, double s);
+
+/* The loss figures of a run's summary: the mean of its first 10 iterations
+ * and of its last 10 (a ring of the last 10 values).  Zero-initialise. */
+typedef struct {
+    double sum_first;
+    long n_first;
+    double last[10];
+} train_loss_track;
+
+/* Record the loss of the k-th iteration of this run (k = 0, 1, ...). */
+void train_track_add(train_loss_track *t, long k, double loss);
+/* Mean of the first min(10, n) losses (0 when none). */
+double train_track_first(const train_loss_track *t);
+/* Mean of the last min(10, n) losses after n iterations (0 when n = 0). */
+double train_track_last(const train_loss_track *t, long n);
 
 #endif

@@ -496,8 +496,8 @@ int train_diffusion(const tdiff_options *o, tdiff_result *res)
     res->first_iter = it0;
 
     double t_start = mola_now(), t_last = 0, cpu_start = train_cpu_now();
-    double sum_first = 0, last[10] = { 0 };
-    long n_first = 0, it = it0;
+    train_loss_track track = { 0 };
+    long it = it0;
     int stopped = 0;
     for (; it < o->iters; it++) {
         if (o->stop_after > 0 && it >= o->stop_after) { /* testing: a resume past the stop point only loads */
@@ -537,11 +537,7 @@ int train_diffusion(const tdiff_options *o, tdiff_result *res)
 
         /* ---- bookkeeping */
         long k = it - it0;
-        if (k < 10) {
-            sum_first += loss;
-            n_first++;
-        }
-        last[k % 10] = loss;
+        train_track_add(&track, k, loss);
         if (logf) {
             fprintf(logf, "%ld\t%.9g\t%.9g\n", it, opt.lr, loss);
             fflush(logf);
@@ -569,13 +565,8 @@ int train_diffusion(const tdiff_options *o, tdiff_result *res)
     res->iters_done = it - it0;
     res->seconds = mola_now() - t_start;
     res->cpu_seconds = train_cpu_now() - cpu_start;
-    res->loss_first = n_first ? sum_first / n_first : 0;
-    {
-        long nl = res->iters_done < 10 ? res->iters_done : 10;
-        double s = 0;
-        for (long q = 0; q < nl; q++) s += last[q];
-        res->loss_last = nl ? s / nl : 0;
-    }
+    res->loss_first = train_track_first(&track);
+    res->loss_last = train_track_last(&track, res->iters_done);
     if (stopped) {
         res->interrupted = 1;
         if (!mola_quiet)

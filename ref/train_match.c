@@ -18,6 +18,7 @@
 #include "metrics.h"
 #include "optim.h"
 #include "textenc.h"
+#include "train_common.h"
 #include "util.h"
 
 /* ---- loss ---------------------------------------------------------------- */
@@ -364,13 +365,6 @@ static void describe(char *buf, size_t n, const tm_options *o)
              o->seed, o->split, o->max_clips);
 }
 
-static void fmt_eta(char *buf, size_t n, double s)
-{
-    if (!(s >= 0) || s > 1e7) s = 0;
-    long t = (long)(s + 0.5);
-    snprintf(buf, n, "%ld:%02ld:%02ld", t / 3600, t / 60 % 60, t % 60);
-}
-
 static int load_split(dataset *ds, const char *dir, const char *split, long max_clips)
 {
     ds_options dopt;
@@ -383,25 +377,7 @@ static int load_split(dataset *ds, const char *dir, const char *split, long max_
     return ds_load(ds, &dopt);
 }
 
-/* Keep the header and the rows of iterations < upto of a TSV log (a run
- * killed after its last checkpoint logged iterations the resumed run redoes). */
-static int log_truncate(const char *path, long upto)
-{
-    FILE *f = fopen(path, "rb");
-    if (!f) return 0; /* no log yet: the resumed run starts one */
-    strbuf b = { 0 };
-    char line[256];
-    int first = 1;
-    while (fgets(line, sizeof line, f)) {
-        if (first || strtol(line, NULL, 10) < upto) sb_printf(&b, "%s", line);
-        first = 0;
-    }
-    fclose(f);
-    int rc = b.failed ? -1 : mola_write_file(path, b.buf ? b.buf : "", b.len);
-    if (b.failed) mola_error("%s: out of memory", path);
-    sb_free(&b);
-    return rc;
-}
+static const char LOG_HEADER[] = "iter\tlr\tloss\n";
 
 static int save_ckpt(const char *path, param_set *ps, adamw *opt, long it, const ds_rng *rng, const char *stage,
                      const char *desc)
@@ -510,7 +486,7 @@ int train_match(const tm_options *o, evaluator *ev, tm_result *res)
             goto done;
         }
     }
-    if (o->log_path && o->resume && log_truncate(o->log_path, it0)) {
+    if (o->log_path && o->resume && train_log_truncate(o->log_path, LOG_HEADER, it0)) {
         free(dword);
         goto done;
     }
@@ -521,12 +497,13 @@ int train_match(const tm_options *o, evaluator *ev, tm_result *res)
             free(dword);
             goto done;
         }
-        if (!o->resume) fprintf(logf, "iter\tlr\tloss\n");
+        if (!o->resume) fputs(LOG_HEADER, logf);
     }
     ckpt_catch_signals();
     res->first_iter = it0;
-    double t_start = mola_now(), t_last = -1, sum_first = 0, last[10] = { 0 };
-    long n_first = 0, it = it0;
+    double t_start = mola_now(), t_last = -1;
+    train_loss_track track = { 0 };
+    long it = it0;
     int stopped = 0;
     for (; it < o->iters; it++) {
         opt.lr = lr_multistep(it, o->lr, o->warmup, NULL, 0, 1.0);
@@ -567,11 +544,7 @@ int train_match(const tm_options *o, evaluator *ev, tm_result *res)
         adamw_step(&opt, &ps);
         /* ---- bookkeeping */
         long k = it - it0;
-        if (k < 10) {
-            sum_first += loss;
-            n_first++;
-        }
-        last[k % 10] = loss;
+        train_track_add(&track, k, loss);
         if (logf) {
             fprintf(logf, "%ld\t%.9g\t%.9g\n", it, opt.lr, loss);
             fflush(logf);
@@ -580,7 +553,7 @@ int train_match(const tm_options *o, evaluator *ev, tm_result *res)
         if (!mola_quiet && (now - t_last >= 0.25 || it + 1 == o->iters)) {
             double ips = (k + 1) / (now > 1e-9 ? now : 1e-9);
             char eta[32];
-            fmt_eta(eta, sizeof eta, (o->iters - it - 1) / ips);
+            train_fmt_eta(eta, sizeof eta, (o->iters - it - 1) / ips);
             fprintf(stderr, "\rtrain-%s %ld/%ld  loss %.4f (chance %.4f)  lr %.2e  %.2f it/s  ETA %s ", o->stage,
                     it + 1, o->iters, loss, log((double)B), opt.lr, ips, eta);
             t_last = now;
@@ -600,13 +573,8 @@ int train_match(const tm_options *o, evaluator *ev, tm_result *res)
     if (!mola_quiet && it > it0) fprintf(stderr, "\n");
     res->iters_done = it - it0;
     res->seconds = mola_now() - t_start;
-    res->loss_first = n_first ? sum_first / n_first : 0;
-    {
-        long nl = res->iters_done < 10 ? res->iters_done : 10;
-        double s = 0;
-        for (long q = 0; q < nl; q++) s += last[q];
-        res->loss_last = nl ? s / nl : 0;
-    }
+    res->loss_first = train_track_first(&track);
+    res->loss_last = train_track_last(&track, res->iters_done);
     res->interrupted = stopped;
     if (stopped && !mola_quiet)
         fprintf(stderr, "train-%s: stopped after iteration %ld; checkpoint %s (continue with --resume)\n", o->stage,

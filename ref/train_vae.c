@@ -394,8 +394,7 @@ int train_vae(const tvae_options *o, tvae_result *res)
     res->first_iter = it0;
 
     double t_start = mola_now(), t_last = 0, cpu_start = train_cpu_now();
-    double sum_first = 0, sum_last[10] = { 0 };
-    long n_first = 0;
+    train_loss_track track = { 0 };
     long it = it0;
     int stopped = 0;
     for (; it < o->iters; it++) {
@@ -538,11 +537,7 @@ int train_vae(const tvae_options *o, tvae_result *res)
         }
         /* ---- bookkeeping */
         long k = it - it0;
-        if (k < 10) {
-            sum_first += ls.recon;
-            n_first++;
-        }
-        sum_last[k % 10] = ls.recon;
+        train_track_add(&track, k, ls.recon);
         if (logf) {
             fprintf(logf, "%ld\t%.9g\t%.9g\t%.9g\t%.9g\t%.9g\t%.9g\t%.9g\t%.9g\t%.9g\n", it, ov.lr, ls.recon, ls.feat,
                     ls.flag, ls.vel, ls.kl, ls.gen, ls.dreal, ls.dfake);
@@ -578,13 +573,8 @@ int train_vae(const tvae_options *o, tvae_result *res)
     res->iters_done = it - it0;
     res->seconds = mola_now() - t_start;
     res->cpu_seconds = train_cpu_now() - cpu_start;
-    res->recon_first = n_first ? sum_first / n_first : 0;
-    {
-        long nl = res->iters_done < 10 ? res->iters_done : 10;
-        double s = 0;
-        for (long k = 0; k < nl; k++) s += sum_last[k];
-        res->recon_last = nl ? s / nl : 0;
-    }
+    res->recon_first = train_track_first(&track);
+    res->recon_last = train_track_last(&track, res->iters_done);
     if (stopped) {
         res->interrupted = 1;
         if (!mola_quiet)
