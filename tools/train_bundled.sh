@@ -23,9 +23,9 @@ W=${1:-build/bundled}
 B=${BUILD:-build}
 M=$B/mola
 ITERS1=${ITERS1:-3000}
-ITERS2=${ITERS2:-6000}
-ITERS_TEXT=${ITERS_TEXT:-2000}
-ITERS_EVAL=${ITERS_EVAL:-2000}
+ITERS2=${ITERS2:-1000}
+ITERS_TEXT=${ITERS_TEXT:-800}
+ITERS_EVAL=${ITERS_EVAL:-600}
 STAGES=${STAGES:-"1 2 2b 3 4 5 6"}
 mkdir -p "$W"
 [ -x "$M" ] || make BUILD="$B"
@@ -65,7 +65,7 @@ fi
 if has 4 && [ ! -f "$W/model.safetensors" ]; then
   stamp "train-diffusion: $ITERS2 iterations"
   "$M" train-diffusion --data "$W/corpus" --vae "$W/stage1-text.safetensors" --out "$W/model.safetensors" \
-    --config models/configs/bundled.json --iters "$ITERS2" --batch 64 --lr 2e-4 --seed 3 \
+    --config models/configs/bundled.json --iters "$ITERS2" --batch 64 --lr 4e-4 --seed 3 \
     --checkpoint-every 200 --threads 1 --log "$W/stage2.tsv" --quiet $(resume_flag "$W/model.safetensors")
 fi
 
