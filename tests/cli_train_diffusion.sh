@@ -56,14 +56,25 @@ if grep -q "it/s" "$T/e" && grep -q "ETA" "$T/e" && grep -q "loss" "$T/e" && gre
 
 # ---- kill -9 at random moments, check the checkpoint, resume
 out="$T/k.safetensors"
-rnd() { awk -v s="$1" 'BEGIN { srand(s); printf "%.2f", 0.3 + 1.2 * rand() }'; }
+# A random number of iterations (3..12) to let pass before the kill, and a
+# kill that waits for them in the loss log, so every round kills a run in
+# the middle however fast the machine is (a fixed sleep could miss the run).
+rnd() { awk -v s="$1" 'BEGIN { srand(s); printf "%d", 3 + int(10 * rand()) }'; }
+lines() { if [ -f "$1" ]; then wc -l < "$1"; else echo 0; fi; }
+kill_mid_run() { # PID LOG BASE MORE
+  i=0
+  while kill -0 "$1" 2>/dev/null && [ "$(lines "$2")" -lt $(($3 + $4)) ] && [ $i -lt 6000 ]; do
+    sleep 0.01; i=$((i + 1))
+  done
+  kill -9 "$1" 2>/dev/null
+}
 kills=0; bad=""
 for round in 1 2 3 4; do
   if [ -f "$out.ckpt" ]; then res="--resume"; else res=""; fi
+  base=$(lines "$T/k.tsv")
   "$MOLA" --quiet train-diffusion $COMMON --iters $ITERS --checkpoint-every 3 --out "$out" --log "$T/k.tsv" $res &
   pid=$!
-  sleep "$(rnd $$$round)"
-  if kill -9 $pid 2>/dev/null; then kills=$((kills + 1)); fi
+  if kill_mid_run $pid "$T/k.tsv" "$base" "$(rnd $$$round)"; then kills=$((kills + 1)); fi
   wait $pid 2>/dev/null
   if [ -f "$out.ckpt" ]; then
     # the checkpoint on disk must be complete and loadable: resume a copy for zero more iterations
