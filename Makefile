@@ -6,7 +6,7 @@
 #   make test SANITIZE=1   the same with ASan + UBSan, in build-san/
 #   make demo         generate "a person walks forward then turns left" with the bundled model
 #
-# No -ffast-math anywhere: the tests compare against golden vectors.
+# No fast-math flags anywhere: the tests compare against golden vectors.
 
 CC      ?= cc
 SANITIZE ?= 0
