@@ -129,4 +129,65 @@ void fxq_recover_from_ric(int32_t *joints, const int32_t *feats, int T, int J, i
 /* feats (T, n_feats) Q16 = norm (T, C_in) Q16 * std + mean (the model's Q16 statistics). */
 void fxq_denormalize(int32_t *feats, const int32_t *norm, const fxq_model *m, int T, int C_in);
 
+
+/* ---- the integer denoiser, CFG and DDIM (fixed/dit.c, fixed/sampler.c) -----
+ * Contract shared by the integer generation and editing paths (issue 7).
+ * The denoiser's records follow the VAE's in a .q8 of version 2 whose parts
+ * mask has MOLA_PART_DENOISER (the layout: doc/fixed-point.md "The .q8 file");
+ * its fields live in fxq_model (fxq_dit, filled by fxq_model_parse).
+ *   latent z, eps, noise      int32 Q16 (Z, L), as the kernels_sched.c kernels
+ *   text_emb                  int32 Q16 (dit_dim): the conditioning vector,
+ *                             quantised at the float boundary (NULL: the
+ *                             unconditional pass, exactly the float's zero text)
+ *   cfg scale s               Q16 (11 -> 720896); s == 1<<16 runs one pass
+ * Same seed, same initial noise as ref/sampler.c (mola_randn_q16 of arch/).
+ */
+
+/* Bytes of arena for one denoiser call / one guided call on L latent frames. */
+size_t fxq_dit_arena_size(const fxq_model *m, int L);
+/* eps (Z, L) Q16 = denoiser(z (Z, L) Q16, t in [0, 999], text_emb (D) Q16 or NULL).
+ * Returns 0, -1 on bad sizes / no denoiser in m / arena too small. */
+int fxq_dit_forward(const fxq_model *m, int32_t *eps_q16, const int32_t *z_q16, int t, const int32_t *text_q16,
+                    int L, void *arena, size_t arena_bytes);
+/* Classifier-free guidance (spec "Classifier-free guidance", Eq. 17):
+ * eps = eps_u + s (eps_c - eps_u) through cfg_q16; the two passes run one
+ * after the other in the same arena (RAM over speed). */
+int fxq_dit_guided(const fxq_model *m, int32_t *eps_q16, const int32_t *z_q16, int t, const int32_t *text_q16,
+                   int32_t cfg_q16, int L, void *arena, size_t arena_bytes);
+/* The noise schedule at timestep t in [0, 999] from the model's tables:
+ * sqrt(alpha_bar_t) Q30, sqrt(1 - alpha_bar_t) Q30, 1/sqrt(alpha_bar_t) Q26. */
+void fxq_schedule(const fxq_model *m, int t, int32_t *sqrt_ab_q30, int32_t *sqrt_1mab_q30, int32_t *inv_sqrt_ab_q26);
+/* Guided DDIM (trailing timesteps, eta 0, arch mola_ddim_timesteps):
+ * latent (Z, L) Q16 holds the initial noise on entry and z_0 on return. */
+size_t fxq_sample_arena_size(const fxq_model *m, int L);
+int fxq_sample(const fxq_model *m, int32_t *latent_q16, const int32_t *text_q16, int L, int steps, int32_t cfg_q16,
+               void *arena, size_t arena_bytes);
+/* Whole generation: noise from mola_rng seeded with seed (or init_q16 when not
+ * NULL), fxq_sample, fxq_vae_decode -> motion (4L, n_feats+1) s16 as
+ * fxq_vae_decode's; latent_q16 (Z, L) receives z_0.  The generation arena
+ * (issue 7: <= 256 KiB for the bundled model) is fxq_generate_arena_size. */
+size_t fxq_generate_arena_size(const fxq_model *m, int L);
+int fxq_generate(const fxq_model *m, int16_t *motion, int32_t *latent_q16, const int32_t *text_q16, int L, int steps,
+                 int32_t cfg_q16, uint64_t seed, const int32_t *init_q16, void *arena, size_t arena_bytes);
+
+
+/* ---- integer editing (fixed/edit.c): Algorithm 1 in integers ---------------
+ * The twin of ref/edit.h (same loss, same sampler, same r_t semantics, the
+ * time-travel noise from the same shared generator).
+ *   control (N, J, 3) int32 Q16 metres, 0 = free (the release's mask rule)
+ *   grad    (Z, L)    int32 Q16 of dL/dz0 (the format chosen and documented
+ *                     in doc/fixed-point.md "Editing in integers")
+ *   rho_t   the step size of mola_edit_step_size in Q16 (edit_scale_q16). */
+size_t fxq_edit_arena_size(const fxq_model *m, int L, int N);
+/* Control loss (*loss_q16: metres Q16, summed over constrained entries; may be
+ * NULL) and its gradient (grad_q16 may be NULL) at the clean latent z0 (Z, L). */
+int fxq_edit_loss_grad(const fxq_model *m, int32_t *grad_q16, int64_t *loss_q16, const int32_t *z0_q16,
+                       const int32_t *control_q16, int L, int N, void *arena, size_t arena_bytes);
+/* Guided sampling in place (latent: the initial noise in, z_0 out).
+ * repeats [steps] r_t >= 1 or NULL (all 1); step_mode MOLA_STEP_* of ref/edit.h
+ * (0 quadratic, 1 constant); rng supplies the time-travel noise. */
+int fxq_edit_sample(const fxq_model *m, int32_t *latent_q16, const int32_t *text_q16, int L,
+                    const int32_t *control_q16, int N, int steps, int32_t cfg_q16, int32_t edit_scale_q16,
+                    int step_mode, const int *repeats, mola_rng *rng, void *arena, size_t arena_bytes);
+
 #endif

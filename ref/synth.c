@@ -529,7 +529,7 @@ static void locomotion(ctl *cs, int T, const synth_body *b, const gait *g, const
 
 static const char *const subjects[] = { "a person", "someone", "a man", "a woman", "the person", "a human" };
 #define NSUBJ 6
-static const char *const counts[] = { "", "once", "twice", "three times", "four times" };
+static const char *const counts[] = { "", " once", " twice", " three times", " four times" };
 
 typedef struct {
     ctl c[SYNTH_MAX_FRAMES];
