@@ -54,6 +54,7 @@ MOLA_COMMAND(cmd_generate);
 MOLA_COMMAND(cmd_synth);
 MOLA_COMMAND(cmd_import);
 MOLA_COMMAND(cmd_render);
+MOLA_COMMAND(cmd_describe);
 /* issue 4: training */
 MOLA_COMMAND(cmd_train_vae);
 MOLA_COMMAND(cmd_train_diffusion);

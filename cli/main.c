@@ -16,6 +16,7 @@ static const cli_command commands[] = {
     { "synth", cmd_synth, "write a procedural HumanML3D-format corpus" },
     { "import", cmd_import, "CMU ASF/AMC or BVH mocap -> HumanML3D features" },
     { "render", cmd_render, "joints -> SVG filmstrip or animation" },
+    { "describe", cmd_describe, "joints -> what the motion does, in numbers (travel, turn, jump, hands)" },
     { "train-vae", cmd_train_vae, "stage 1: VAE with the SAN discriminator" },
     { "train-diffusion", cmd_train_diffusion, "stage 2: latent diffusion transformer" },
     { "train-text", cmd_train_text, "the built-in text encoder (contrastive)" },
