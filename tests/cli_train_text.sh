@@ -56,6 +56,14 @@ if "$MOLA" --quiet train-text $COMMON --out "$T/r.safetensors" --stop-after 5 --
    cmp -s "$T/r.safetensors" "$T/m2.safetensors" && [ "$(wc -l <"$T/r.tsv")" -eq 13 ]; then
   pass train_text_resume_equal; else failt train_text_resume_equal; fi
 
+# ---- kill -9 at random moments, then --resume: the same numbers as an uninterrupted run
+. tests/lib_kill.sh
+KT="--data $T/corpus --model $BASE --batch 8 --seed 3 --threads 1 --checkpoint-every 3 --quiet"
+mkdir -p "$T/kt"
+if "$MOLA" --quiet train-text $KT --iters 40 --out "$T/kt/ref.safetensors" --log "$T/kt/ref.tsv"; then
+  kill_resume_test train_text "$T/kt" "$T/kt/ref.safetensors" "$T/kt/ref.tsv" "$MOLA" --quiet train-text $KT --iters 40
+else failt train_text_kill_reference_run; fi
+
 # ---- train-evaluator --small: a file ranked on the test split
 if "$MOLA" train-evaluator --data "$T/corpus" --out "$T/eval.safetensors" --small --iters 6 --batch 8 --threads 1 \
      --eval-split train >"$T/o" 2>"$T/e" && grep -q '"r_precision"' "$T/o" && [ -s "$T/eval.safetensors" ]; then
@@ -64,3 +72,10 @@ if "$MOLA" train-evaluator --data "$T/corpus" --out "$T/eval.safetensors" --smal
 rc=$?
 if [ $rc -eq 2 ] && [ ! -e "$T/eval2.safetensors" ]; then
   pass train_evaluator_bad_batch; else failt train_evaluator_bad_batch "rc $rc"; fi
+
+# ---- train-evaluator: kill -9 at random moments, then --resume
+KE="--data $T/corpus --small --batch 8 --seed 3 --threads 1 --checkpoint-every 3 --no-eval"
+mkdir -p "$T/ke"
+if "$MOLA" --quiet train-evaluator $KE --iters 40 --out "$T/ke/ref.safetensors" --log "$T/ke/ref.tsv" >/dev/null; then
+  kill_resume_test train_evaluator "$T/ke" "$T/ke/ref.safetensors" "$T/ke/ref.tsv" "$MOLA" --quiet train-evaluator $KE --iters 40
+else failt train_evaluator_kill_reference_run; fi
