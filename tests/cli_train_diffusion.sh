@@ -54,43 +54,11 @@ if "$MOLA" --quiet generate --model "$T/ref.safetensors" --text-emb "$T/corpus/e
 if grep -q "it/s" "$T/e" && grep -q "ETA" "$T/e" && grep -q "loss" "$T/e" && grep -q "samples/s" "$T/e"; then
   pass train_diffusion_progress; else failt train_diffusion_progress "$(head -c 300 "$T/e")"; fi
 
-# ---- kill -9 at random moments, check the checkpoint, resume
-out="$T/k.safetensors"
-# A random number of iterations (3..12) to let pass before the kill, and a
-# kill that waits for them in the loss log, so every round kills a run in
-# the middle however fast the machine is (a fixed sleep could miss the run).
-rnd() { awk -v s="$1" 'BEGIN { srand(s); printf "%d", 3 + int(10 * rand()) }'; }
-lines() { if [ -f "$1" ]; then wc -l < "$1"; else echo 0; fi; }
-kill_mid_run() { # PID LOG BASE MORE
-  i=0
-  while kill -0 "$1" 2>/dev/null && [ "$(lines "$2")" -lt $(($3 + $4)) ] && [ $i -lt 6000 ]; do
-    sleep 0.01; i=$((i + 1))
-  done
-  kill -9 "$1" 2>/dev/null
-}
-kills=0; bad=""
-for round in 1 2 3 4; do
-  if [ -f "$out.ckpt" ]; then res="--resume"; else res=""; fi
-  base=$(lines "$T/k.tsv")
-  "$MOLA" --quiet train-diffusion $COMMON --iters $ITERS --checkpoint-every 3 --out "$out" --log "$T/k.tsv" $res &
-  pid=$!
-  if kill_mid_run $pid "$T/k.tsv" "$base" "$(rnd $$$round)"; then kills=$((kills + 1)); fi
-  wait $pid 2>/dev/null
-  if [ -f "$out.ckpt" ]; then
-    # the checkpoint on disk must be complete and loadable: resume a copy for zero more iterations
-    cp "$out.ckpt" "$T/probe.safetensors.ckpt"
-    if ! "$MOLA" --quiet train-diffusion $COMMON --iters $ITERS --stop-after 1 --resume --out "$T/probe.safetensors" \
-         --checkpoint-every 3 2>"$T/e" >/dev/null; then
-      bad="$bad round $round: $(cat "$T/e")"
-    fi
-    rm -f "$T/probe.safetensors" "$T/probe.safetensors.ckpt"
-  fi
-done
-if [ -f "$out.ckpt" ]; then res="--resume"; else res=""; fi
-"$MOLA" --quiet train-diffusion $COMMON --iters $ITERS --checkpoint-every 3 --out "$out" --log "$T/k.tsv" $res
-if [ -z "$bad" ] && [ $kills -ge 2 ]; then pass "train_diffusion_kill_checkpoint_loadable ($kills kills)"; else failt train_diffusion_kill_checkpoint_loadable "$kills kills; $bad"; fi
-if cmp -s "$T/ref.tsv" "$T/k.tsv" && cmp -s "$T/ref.safetensors" "$out"; then
-  pass train_diffusion_kill_resume_identical; else failt train_diffusion_kill_resume_identical "($kills kills) $(diff "$T/ref.tsv" "$T/k.tsv" | head -3)"; fi
+# ---- kill -9 at random moments, check the checkpoint, resume (tests/lib_kill.sh)
+. tests/lib_kill.sh
+mkdir -p "$T/kill"
+kill_resume_test train_diffusion "$T/kill" "$T/ref.safetensors" "$T/ref.tsv" \
+  "$MOLA" --quiet train-diffusion $COMMON --checkpoint-every 3 --iters $ITERS
 
 # ---- Ctrl-C (SIGINT): checkpoint, exit 0, resume to the same numbers
 out="$T/c.safetensors"

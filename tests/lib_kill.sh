@@ -16,18 +16,16 @@ kill_mid_run() { # PID LOG BASE MORE
   kill -9 "$1" 2>/dev/null
 }
 
-# kill_resume_test NAME DIR REF_OUT REF_LOG CMD... --iters N: CMD (a `mola
-# train-*` command without --out/--log/--resume, with a small
-# --checkpoint-every, ending with `--iters N`) is started 4 times in DIR and
-# killed mid-run; after each kill the checkpoint on disk is probed (a copy
-# resumed with `--iters 0` in place of `--iters N` must give a model file);
-# then the run is finished with --resume, and its loss log and model must
-# equal REF_LOG and REF_OUT (an uninterrupted run) byte for byte.
+# kill_resume_test NAME DIR REF_OUT REF_LOG CMD...: CMD (a `mola train-*`
+# command without --out/--log/--resume, with a small --checkpoint-every) is
+# started 4 times in DIR and killed mid-run; after each kill the checkpoint on
+# disk is probed (a copy resumed with --stop-after 1 must load and save again:
+# exit 0 and a new checkpoint); then the run is finished with --resume, and its
+# loss log and model must equal REF_LOG and REF_OUT (an uninterrupted run)
+# byte for byte.
 kill_resume_test() {
   _name=$1; _d=$2; _ref=$3; _reflog=$4; shift 4
   _out=$_d/k.safetensors; _log=$_d/k.tsv
-  _n=$#; _cmd=""; _k=0
-  for _a in "$@"; do _k=$((_k + 1)); [ $_k -le $((_n - 2)) ] && _cmd="$_cmd $_a"; done
   _kills=0; _bad=""
   for _round in 1 2 3 4; do
     if [ -f "$_out.ckpt" ]; then _res="--resume"; else _res=""; fi
@@ -38,12 +36,11 @@ kill_resume_test() {
     wait $_pid 2>/dev/null
     if [ -f "$_out.ckpt" ]; then
       cp "$_out.ckpt" "$_d/probe.safetensors.ckpt"
-      cp "$_log" "$_d/probe.tsv" 2>/dev/null
-      if ! $_cmd --iters 0 --resume --out "$_d/probe.safetensors" --log "$_d/probe.tsv" 2>"$_d/e" >/dev/null \
-         || [ ! -s "$_d/probe.safetensors" ]; then
+      if ! "$@" --stop-after 1 --resume --out "$_d/probe.safetensors" 2>"$_d/e" >/dev/null \
+         || [ ! -s "$_d/probe.safetensors.ckpt" ]; then
         _bad="$_bad round $_round: $(head -c 200 "$_d/e")"
       fi
-      rm -f "$_d/probe.safetensors" "$_d/probe.safetensors.ckpt" "$_d/probe.tsv"
+      rm -f "$_d/probe.safetensors" "$_d/probe.safetensors.ckpt"
     fi
   done
   if [ -f "$_out.ckpt" ]; then _res="--resume"; else _res=""; fi
