@@ -200,6 +200,9 @@ typedef struct {
     float *conv_scratch; /* conv1d_buffer_size(Z, L, 1, 1, 0, 1) */
 } mola_dit_ws;
 
+/* The workspace for B sequences of L latent frames: its size in floats, one
+ * allocation (64-byte aligned; -1 after mola_error when out of memory), free.
+ * A workspace made for (B, L) serves every call with B' <= B, L' <= L. */
 size_t mola_dit_ws_floats(const mola_config *c, int B, int L);
 int mola_dit_ws_alloc(mola_dit_ws *ws, const mola_config *c, int B, int L);
 void mola_dit_ws_free(mola_dit_ws *ws);
