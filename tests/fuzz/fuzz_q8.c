@@ -1,0 +1,129 @@
+/* fuzz_q8.c — libFuzzer target for the .q8 model parser (fixed/model.c,
+ * fxq_model_parse) and, on every image it accepts, the integer VAE
+ * (fixed/vae.c) on a tiny latent and a tiny motion.
+ *
+ * The input is the whole file.  It is copied into a 16-byte aligned buffer
+ * (the parser's contract: a .q8 image is parsed in place from aligned memory,
+ * as a flash array is) of exactly its size, so ASan sees any read past the
+ * end.  Whatever version the file claims, the parser decides: the target has
+ * no knowledge of the format beyond the public contract of fixed/model.h.
+ *
+ * Properties checked beyond "no crash, no leak, no UB" (ASan/UBSan):
+ *  - a rejection returns a non-empty, one-line message;
+ *  - an accepted image passes mola_config_check, records its own size
+ *    (file_bytes), has layer counts within MOLA_MAX_OPS, and parses again to
+ *    the same struct (no hidden state);
+ *  - the decoder (L = 1 and 2 latent frames) and the encoder (T = one and
+ *    two latent factors of frames) accept an arena of exactly the size the
+ *    model asks for (fxq_*_arena_size), refuse one 16 bytes smaller, and
+ *    give the same output twice; the flag length is within [1, T].
+ * Output values are not checked (a fuzzed weight gives any s16): the
+ * integer kernels saturate by design, what matters is no overflow UB.
+ *
+ * Also compiled into tests/test_fuzz_q8.c (FUZZ_Q8_NO_ENTRY), which replays
+ * the seeds and tests/fuzz/regress/q8-* through q8_check.
+ * fuzz-max-len: 262144
+ */
+// fuzz-sources: arch/mola_arch.c fixed/*.c
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "../../fixed/model.h"
+
+/* Arenas above this are skipped (a valid image of a huge config would have to
+ * hold its weights, so the input size bounds the config; this only keeps one
+ * fuzz run fast). */
+#define Q8_FUZZ_MAX_ARENA ((size_t)64 << 20)
+
+static void *q8_alloc16(size_t n) { return aligned_alloc(16, (n + 16) / 16 * 16); }
+
+/* Decode L latent frames: exact arena accepted, a smaller one refused, deterministic. */
+static void q8_decode_check(const fxq_model *m, int L)
+{
+    const mola_config *c = &m->cfg;
+    size_t need = fxq_decode_arena_size(m, L);
+    if (need > Q8_FUZZ_MAX_ARENA) return;
+    const int Z = c->latent_dim, T = L * mola_latent_factor(c), Cm = mola_motion_channels(c);
+    int32_t *latent = q8_alloc16(sizeof(int32_t) * (size_t)Z * L); // latent (Z, L) Q16
+    int16_t *motion = q8_alloc16(sizeof(int16_t) * (size_t)T * Cm);  // motion (T, Cm) s16
+    int16_t *again = q8_alloc16(sizeof(int16_t) * (size_t)T * Cm);
+    void *arena = q8_alloc16(need);
+    if (!latent || !motion || !again || !arena) abort();
+    /* a latent across the prior's range, both signs, +-3 in Q16 */
+    for (int i = 0; i < Z * L; i++) latent[i] = (int32_t)((i * 7919 % 393217) - 196608);
+    if (need >= 16 && fxq_vae_decode(m, motion, latent, L, arena, need - 16) != -1) abort();
+    if (fxq_vae_decode(m, motion, latent, L, arena, need) != 0) abort();
+    memset(arena, 0xA5, need); /* a stale arena must not change the result */
+    if (fxq_vae_decode(m, again, latent, L, arena, need) != 0) abort();
+    if (memcmp(motion, again, sizeof(int16_t) * (size_t)T * Cm)) abort();
+    int len = fxq_flag_length(m, motion, T);
+    if (len < 1 || len > T) abort();
+    free(latent);
+    free(motion);
+    free(again);
+    free(arena);
+}
+
+/* Encode T frames (a multiple of the latent factor). */
+static void q8_encode_check(const fxq_model *m, int T)
+{
+    const mola_config *c = &m->cfg;
+    size_t need = fxq_encode_arena_size(m, T);
+    if (need > Q8_FUZZ_MAX_ARENA) return;
+    const int Z = c->latent_dim, Lz = T / mola_latent_factor(c), Cm = mola_motion_channels(c);
+    int16_t *motion = q8_alloc16(sizeof(int16_t) * (size_t)T * Cm); // motion (T, Cm) s16
+    int32_t *mu = q8_alloc16(sizeof(int32_t) * (size_t)Z * Lz);      // mu (Z, Lz) Q16
+    int32_t *logvar = q8_alloc16(sizeof(int32_t) * (size_t)Z * Lz);
+    int32_t *mu2 = q8_alloc16(sizeof(int32_t) * (size_t)Z * Lz);
+    void *arena = q8_alloc16(need);
+    if (!motion || !mu || !logvar || !mu2 || !arena) abort();
+    /* full-scale s16 of both signs, the extremes included */
+    for (int i = 0; i < T * Cm; i++) motion[i] = (int16_t)(i % 3 == 0 ? 32767 : i % 3 == 1 ? -32768 : i * 31);
+    if (need >= 16 && fxq_vae_encode(m, mu, logvar, motion, T, arena, need - 16) != -1) abort();
+    if (fxq_vae_encode(m, mu, logvar, motion, T, arena, need) != 0) abort();
+    memset(arena, 0x5A, need);
+    if (fxq_vae_encode(m, mu2, NULL, motion, T, arena, need) != 0) abort();
+    if (memcmp(mu, mu2, sizeof(int32_t) * (size_t)Z * Lz)) abort();
+    free(motion);
+    free(mu);
+    free(logvar);
+    free(mu2);
+    free(arena);
+}
+
+/* 1: accepted and the VAE ran; 0: rejected with a message.  Aborts on a
+ * broken property. */
+static int q8_check(const uint8_t *data, size_t size)
+{
+    uint8_t *buf = q8_alloc16(size);
+    if (!buf) abort();
+    if (size) memcpy(buf, data, size);
+    fxq_model m, m2;
+    const char *err = fxq_model_parse(&m, buf, size);
+    if (err) {
+        if (!err[0] || strchr(err, '\n')) abort();
+        free(buf);
+        return 0;
+    }
+    if (mola_config_check(&m.cfg)) abort();
+    if (m.file_bytes != size || m.weight_bytes > size) abort();
+    if (m.n_enc < 1 || m.n_enc > MOLA_MAX_OPS || m.n_dec < 0 || m.n_dec > MOLA_MAX_OPS) abort();
+    if (fxq_model_parse(&m2, buf, size) || memcmp(&m, &m2, sizeof m)) abort();
+    const int f = mola_latent_factor(&m.cfg);
+    q8_decode_check(&m, 1);
+    q8_decode_check(&m, 2);
+    q8_encode_check(&m, f);
+    q8_encode_check(&m, 2 * f);
+    free(buf);
+    return 1;
+}
+
+#ifndef FUZZ_Q8_NO_ENTRY
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    q8_check(data, size);
+    return 0;
+}
+#endif
