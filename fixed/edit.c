@@ -1,0 +1,708 @@
+/* edit.c — the control loss of editing and its gradient in integers (the
+ * twin of ref/edit.c:mola_edit_loss_grad; spec mola-v2.md "Editing",
+ * appendix B, Algorithm 1; doc/fixed-point.md "Editing in integers").
+ *
+ * Forward (bit-exact with fxq_vae_decode + fxq_denormalize +
+ * fxq_recover_from_ric on the frames and channels it computes):
+ *   x0  = mbqm(z0_q16, dec_in)                       s16 (Z, L)
+ *   the decoder's ops on s16, keeping one bit per activation input
+ *   (x > 0): the only non-linearity of the decoder, so the only thing
+ *   the backward needs besides the weights
+ *   motion = last conv, only its first NR = 4 + 3 (J - 1) channels (the
+ *   root and ric positions: the only features recover_from_ric reads) and
+ *   the first N frames                               s16 (N, NR)
+ *   feats  = motion * S_out[c] * std + mean          Q16 (per frame, on the fly)
+ *   joints = recover_from_ric(feats)                 Q16 metres (per frame)
+ *   loss   = sum_{n,j} || (J - y) (.) m ||_2         Q16 metres, int64
+ * Backward:
+ *   dL/dJ = r / ||r||      a unit vector, Q30 (0 where r = 0, as torch.norm)
+ *   recover_from_ric backward: the reverse sweep of ref/motion.c (running
+ *   sums of the root and the yaw), int64 Q30 gradients, the yaw's sin/cos
+ *   from the forward's Q15 tables
+ *   dL/dnorm = dL/dfeat * std                         int64 Q30
+ *   the decoder backward in block floating point: every gradient tensor is
+ *   int32 mantissas g (|g| < 2^28) and one exponent e (real = g 2^e), in
+ *   the units of the quantised activation (dL/dx_q, x = x_q S_x), so a conv
+ *   y_q = M[o] (sum w_q x_q + b) has dL/dx_q = sum_o M[o] w_q dL/dy_q:
+ *   the forward's int8 weights and multipliers, nothing else.  Exponents
+ *   come from the integer data alone (deterministic, bit-exact): before a
+ *   per-channel scaling the mantissas are renormalised to [2^27, 2^28);
+ *   after a transposed conv the int64 sums are shifted by the a-priori
+ *   bound max_i sum_{o,k} |w[o,i,k]| * max|u| (one pass, no overflow).
+ *   dL/dz0 = dL/dx0_q * M_in, written as Q16 of dL/dz0 (saturating).
+ * No allocation, no floating point, C99. */
+#include <string.h>
+
+#include "edit.h"
+#include "fixed_kernels.h"
+#include "model.h"
+#include "requant.h"
+
+#define EDIT_MAX_J 32                    /* joints a control may have (T2M 22, KIT 21) */
+#define EDIT_MAX_NR (4 + 3 * (EDIT_MAX_J - 1))
+#define BF_BITS 28                       /* mantissa bound of the block-floating gradients */
+
+/* ---- small integer helpers ------------------------------------------------ */
+
+static size_t up16(size_t n) { return (n + 15) / 16 * 16; }
+
+/* round(x * a / 2^sh), ties toward +inf, 1 <= sh <= 32, saturated to int64;
+ * x any int64 (split in 32-bit halves: no 128-bit type needed). */
+static int64_t mul_shr(int64_t x, int32_t a, int sh)
+{
+    const int64_t xh = floor_shr_s64(x, 32);
+    const int64_t xl = (int64_t)((uint64_t)x & 0xffffffffu); /* x = xh 2^32 + xl */
+    const int64_t hi = sat_shl_s64(xh * a, 32 - sh);         /* |xh a| < 2^62 */
+    const int64_t lo = floor_shr_s64(xl * a + ((int64_t)1 << (sh - 1)), sh); /* |xl a| < 2^63 - 2^32 */
+    return sat_add_s64(hi, lo);
+}
+
+/* x * 2^sh for any sh (RDBPOT right, saturating left), to int64. */
+static int64_t shift64(int64_t x, int sh)
+{
+    if (sh >= 0) return sat_shl_s64(x, sh > 63 ? 63 : sh);
+    if (sh <= -63) return 0;
+    return rdbpot64(x, -sh);
+}
+
+static int bitlen64(uint64_t x)
+{
+    int n = 0;
+    while (x) {
+        x >>= 1;
+        n++;
+    }
+    return n;
+}
+
+static uint64_t abs64(int64_t x) { return x < 0 ? (uint64_t)0 - (uint64_t)x : (uint64_t)x; }
+
+/* The s16 decoder output of channel c as Q16 of the normalised real value:
+ * round(q * scale_m * 2^(scale_e - 31 + 16)). */
+static int32_t out_q16(int16_t q, int32_t sm, int32_t se) { return sat_s32(shift64((int64_t)q * sm, (int)se - 15)); }
+
+/* ---- the s16 decoder kernels (the forms of fixed/vae.c, bit for bit) -------- */
+
+/* out (Cout, Tout) s16 = clamp(mbqm64(bias + sum w x)), inp (Cin, T) s16, taps
+ * outside [0, T) are 0; only output channels [0, Cout) are computed. */
+static void conv1d_s16(int16_t *out, const int16_t *inp, const fxq_conv *c, int Cin, int T, int Cout, int K,
+                       int stride, int pad, int dil)
+{
+    const int Tout = fx_conv1d_out_len(T, K, stride, pad, dil);
+    for (int o = 0; o < Cout; o++) {
+        const int8_t *wo = c->w + (size_t)o * Cin * K; // (Cin, K)
+        for (int t = 0; t < Tout; t++) {
+            int64_t acc = c->bias[o];
+            const int t0 = t * stride - pad;
+            for (int i = 0; i < Cin; i++) {
+                const int16_t *x = inp + (size_t)i * T;
+                const int8_t *w = wo + (size_t)i * K;
+                int32_t part = 0;
+                for (int k = 0; k < K; k++) {
+                    const int ti = t0 + k * dil;
+                    if (ti >= 0 && ti < T) part += (int32_t)x[ti] * (int32_t)w[k];
+                }
+                acc += part;
+            }
+            out[(size_t)o * Tout + t] =
+                (int16_t)clamp_s32(mbqm64(acc, c->mult[o], (int)c->shift[o]), c->act_min, c->act_max);
+        }
+    }
+}
+
+/* Record the mask bit (x > 0) of every input at bit offset `at`, then apply
+ * the activation in place (fixed/vae.c act_s16). */
+static void act_s16_mask(int16_t *x, size_t n, const fxq_act *a, uint8_t *mask, size_t at)
+{
+    for (size_t i = 0; i < n; i++) {
+        const int32_t v = x[i];
+        const size_t b = at + i;
+        if (v > 0)
+            mask[b >> 3] = (uint8_t)(mask[b >> 3] | (1u << (b & 7)));
+        else
+            mask[b >> 3] = (uint8_t)(mask[b >> 3] & ~(1u << (b & 7)));
+        x[i] = (int16_t)(v >= 0 ? v : a->leaky ? mbqm(v, a->m_neg, (int)a->e_neg) : 0);
+    }
+}
+
+static void upsample2_s16(int16_t *out, const int16_t *inp, int C, int T)
+{
+    for (int c = 0; c < C; c++)
+        for (int t = 0; t < T; t++)
+            out[(size_t)c * 2 * T + 2 * t] = out[(size_t)c * 2 * T + 2 * t + 1] = inp[(size_t)c * T + t];
+}
+
+/* ---- block-floating gradient kernels ---------------------------------------- */
+
+/* Shift the mantissas g (n) so that max |g| is in [2^(BF_BITS-1), 2^BF_BITS)
+ * (all zero: unchanged); *e follows. */
+static void bf_renorm(int32_t *g, size_t n, int *e)
+{
+    uint64_t mx = 0;
+    for (size_t i = 0; i < n; i++) {
+        const uint64_t a = abs64(g[i]);
+        if (a > mx) mx = a;
+    }
+    if (!mx) return;
+    const int sh = BF_BITS - bitlen64(mx); /* > 0: left */
+    if (sh == 0) return;
+    for (size_t i = 0; i < n; i++) g[i] = (int32_t)shift64(g[i], sh);
+    *e -= sh;
+}
+
+/* A per-channel real multiplier M = m * 2^(x - 31) as the product of up to
+ * two (mantissa, exponent) pairs: m1/x1 per channel (or scalar when
+ * per_ch1 is 0), optionally times a second pair m2/x2 (same rule), plus
+ * extra_e on the exponent. */
+typedef struct {
+    const int32_t *m1, *x1, *m2, *x2;
+    int per_ch1, per_ch2;
+    int extra_e;
+} chmul;
+
+static void chmul_get(const chmul *c, int o, int32_t *m, int *x)
+{
+    const int i1 = c->per_ch1 ? o : 0;
+    int32_t mm = c->m1[i1];
+    int xx = (int)c->x1[i1] + c->extra_e;
+    if (c->m2) {
+        const int i2 = c->per_ch2 ? o : 0;
+        /* (m1 2^(x1-31)) (m2 2^(x2-31)) = round(m1 m2 / 2^31) 2^(x1 + x2 - 31) */
+        mm = (int32_t)rdbpot64((int64_t)mm * c->m2[i2], 31);
+        xx += (int)c->x2[i2];
+    }
+    *m = mm;
+    *x = xx;
+}
+
+/* out (C, T) = g (C, T) * M[o] per channel: out[o,t] = round(g m[o] / 2^(31 + X - x[o]))
+ * with X = max_o x[o] over non-zero m[o]; e_out = e_in + X.  |g| < 2^BF_BITS
+ * (bf_renorm first); out may alias g. */
+static void bf_scale_rows(int32_t *out, const int32_t *g, int C, int T, const chmul *cm, int *e)
+{
+    int X = -100000;
+    for (int o = 0; o < C; o++) {
+        int32_t m;
+        int x;
+        chmul_get(cm, o, &m, &x);
+        if (m && x > X) X = x;
+    }
+    if (X == -100000) { /* all multipliers zero */
+        memset(out, 0, sizeof(int32_t) * (size_t)C * T);
+        return;
+    }
+    for (int o = 0; o < C; o++) {
+        int32_t m;
+        int x;
+        chmul_get(cm, o, &m, &x);
+        const int sh = 31 + X - x;
+        for (int t = 0; t < T; t++) {
+            const size_t i = (size_t)o * T + t;
+            out[i] = (int32_t)(sh >= 63 ? 0 : rdbpot64((int64_t)g[i] * m, sh));
+        }
+    }
+    *e += X;
+}
+
+/* Transposed conv (the input gradient of a stride-1 conv1d):
+ * dx (Cin, T) = sum_{o,k} w[o,i,k] u[o, t + pad - k dil], u (Cout, Tout) with
+ * Tout = T + 2 pad - dil (K - 1); int64 sums shifted right by
+ * s = max(0, bitlen(max_i sum_{o,k}|w[o,i,k]| * max|u|) - BF_BITS); e += s. */
+static void bf_conv1d_backward(int32_t *dx, const int32_t *u, const fxq_conv *c, int Cin, int T, int Cout, int K,
+                               int pad, int dil, int *e)
+{
+    const int Tout = fx_conv1d_out_len(T, K, 1, pad, dil);
+    uint64_t umax = 0, wmax = 0;
+    for (size_t i = 0; i < (size_t)Cout * Tout; i++) {
+        const uint64_t a = abs64(u[i]);
+        if (a > umax) umax = a;
+    }
+    for (int i = 0; i < Cin; i++) {
+        uint64_t s = 0;
+        for (int o = 0; o < Cout; o++)
+            for (int k = 0; k < K; k++) s += abs64(c->w[((size_t)o * Cin + i) * K + k]);
+        if (s > wmax) wmax = s;
+    }
+    int sh = bitlen64(umax * wmax) - BF_BITS; /* umax < 2^31, wmax < 2^31: no wrap */
+    if (sh < 0) sh = 0;
+    for (int i = 0; i < Cin; i++)
+        for (int ti = 0; ti < T; ti++) {
+            int64_t acc = 0;
+            for (int o = 0; o < Cout; o++) {
+                const int8_t *w = c->w + ((size_t)o * Cin + i) * K;
+                const int32_t *uo = u + (size_t)o * Tout;
+                for (int k = 0; k < K; k++) {
+                    const int t = ti + pad - k * dil; /* the output frame that read x[i, ti] at tap k */
+                    if (t >= 0 && t < Tout) acc += (int64_t)w[k] * uo[t];
+                }
+            }
+            dx[(size_t)i * T + ti] = (int32_t)rdbpot64(acc, sh);
+        }
+    *e += sh;
+}
+
+/* The activation backward on g (n) in place from the recorded bits:
+ * mask 1 -> g, mask 0 -> 0 (ReLU) or round(g * 0.01) with the forward's
+ * (m_neg, e_neg) (LeakyReLU). */
+static void bf_act_backward(int32_t *g, size_t n, const fxq_act *a, const uint8_t *mask, size_t at)
+{
+    for (size_t i = 0; i < n; i++) {
+        const size_t b = at + i;
+        if ((mask[b >> 3] >> (b & 7)) & 1u) continue;
+        g[i] = a->leaky ? (int32_t)shift64((int64_t)g[i] * a->m_neg, (int)a->e_neg - 31) : 0;
+    }
+}
+
+/* a (n), ea += b (n), eb: aligned to the larger exponent; renormalised. */
+static void bf_add(int32_t *a, int *ea, const int32_t *b, int eb, size_t n)
+{
+    const int E = *ea > eb ? *ea : eb;
+    for (size_t i = 0; i < n; i++) {
+        const int64_t v = shift64(a[i], *ea - E) + shift64(b[i], eb - E); /* each |.| < 2^31 */
+        a[i] = sat_s32(v);
+    }
+    *ea = E;
+    bf_renorm(a, n, ea);
+}
+
+/* ---- recover_from_ric, forward per frame and backward (fixed/motion.c's
+ * arithmetic for the forward, ref/motion.c's sweep for the backward) --------- */
+
+/* 2^32 / (2 pi) rounded (fixed/motion.c) */
+#define FX_TURNS_PER_RAD_Q16 683565276LL
+
+static uint32_t phase_of(int32_t a_q16)
+{
+    return (uint32_t)(uint64_t)rdbpot64((int64_t)a_q16 * FX_TURNS_PER_RAD_Q16, 16);
+}
+
+static void yaw_inv_rot_q16(int32_t *ox, int32_t *oz, int64_t cs2, int64_t ss2, int32_t vx, int32_t vz)
+{
+    *ox = sat_s32((int64_t)vx - rdbpot64(cs2 * vz + ss2 * vx, 30));
+    *oz = sat_s32((int64_t)vz + rdbpot64(cs2 * vx - ss2 * vz, 30));
+}
+
+typedef struct {
+    const fxq_model *m;
+    int L, N, T, NR, J, W; /* W: the largest channel count of a work buffer */
+    size_t work;           /* int32 elements of one work buffer */
+    uint8_t *mask;
+    int64_t *mot;          /* (N, NR): the s16 decoder output, then dL/dnorm Q30 */
+    int32_t *ang, *rx, *rz; /* (N) the yaw a_t and the root x, z of every frame, Q16 */
+    int32_t *w0, *w1, *w2; /* work buffers */
+    size_t mo[MOLA_MAX_OPS], mo2[MOLA_MAX_OPS];
+    int Ts[MOLA_MAX_OPS];  /* T at the input of dec op i */
+} edit_ws;
+
+static size_t mask_bits(const fxq_model *m, int L, size_t *work)
+{
+    const mola_config *c = &m->cfg;
+    size_t bits = 0, w = (size_t)c->latent_dim * L;
+    int C = c->latent_dim, T = L;
+    for (int i = 0; i < m->n_dec; i++) {
+        const mola_op *o = &m->dec[i].op;
+        if (o->kind == MOLA_OP_CONV1D) {
+            T = fx_conv1d_out_len(T, o->kernel, o->stride, o->pad, o->dilation);
+            C = o->out_ch;
+        } else if (o->kind == MOLA_OP_UPSAMPLE) {
+            T *= 2;
+        } else if (o->kind == MOLA_OP_ACT) {
+            bits += (size_t)C * T;
+        } else if (o->kind == MOLA_OP_RESBLOCK) {
+            bits += 2 * (size_t)C * T;
+        }
+        if ((size_t)C * T > w) w = (size_t)C * T;
+    }
+    const int NR = 4 + 3 * (c->n_joints - 1);
+    if ((size_t)NR * T > w) w = (size_t)NR * T;
+    *work = w;
+    return bits;
+}
+
+static int sizes_ok(const fxq_model *m, int L, int N)
+{
+    const mola_config *c = &m->cfg;
+    const int f = mola_latent_factor(c);
+    if (L < 1 || L > 4096 / f || N < 1 || N > L * f) return 0;
+    if (c->n_joints < 2 || c->n_joints > EDIT_MAX_J || c->n_feats < 4 + 3 * (c->n_joints - 1)) return 0;
+    if (m->n_dec < 1 || m->n_dec > MOLA_MAX_OPS) return 0;
+    for (int i = 0; i < m->n_dec; i++) {
+        const mola_op *o = &m->dec[i].op;
+        if (o->kind == MOLA_OP_CONV1D && o->stride != 1) return 0;
+    }
+    return m->dec_out.l.op.stride == 1;
+}
+
+size_t fxq_edit_grad_arena_size(const fxq_model *m, int L, int N)
+{
+    if (!sizes_ok(m, L, N)) return 0;
+    size_t work;
+    const size_t bits = mask_bits(m, L, &work);
+    const int NR = 4 + 3 * (m->cfg.n_joints - 1);
+    return up16((bits + 7) / 8) + up16(sizeof(int64_t) * (size_t)N * NR) + 3 * up16(sizeof(int32_t) * (size_t)N) +
+           3 * up16(sizeof(int32_t) * work);
+}
+
+static void carve(edit_ws *w, const fxq_model *m, int L, int N, void *arena)
+{
+    uint8_t *p = arena;
+    const size_t bits = mask_bits(m, L, &w->work);
+    w->m = m;
+    w->L = L;
+    w->N = N;
+    w->T = L * mola_latent_factor(&m->cfg);
+    w->J = m->cfg.n_joints;
+    w->NR = 4 + 3 * (w->J - 1);
+    w->mask = p;
+    p += up16((bits + 7) / 8);
+    w->mot = (int64_t *)(void *)p;
+    p += up16(sizeof(int64_t) * (size_t)N * w->NR);
+    w->ang = (int32_t *)(void *)p;
+    p += up16(sizeof(int32_t) * (size_t)N);
+    w->rx = (int32_t *)(void *)p;
+    p += up16(sizeof(int32_t) * (size_t)N);
+    w->rz = (int32_t *)(void *)p;
+    p += up16(sizeof(int32_t) * (size_t)N);
+    w->w0 = (int32_t *)(void *)p;
+    p += up16(sizeof(int32_t) * w->work);
+    w->w1 = (int32_t *)(void *)p;
+    p += up16(sizeof(int32_t) * w->work);
+    w->w2 = (int32_t *)(void *)p;
+}
+
+static void swap16(int16_t **a, int16_t **b)
+{
+    int16_t *t = *a;
+    *a = *b;
+    *b = t;
+}
+
+/* Decoder forward on s16 with masks; mot (N, NR) receives the first NR
+ * channels of the first N output frames (as int64 holding the s16 value). */
+static void decoder_forward(edit_ws *w, const int32_t *z0_q16)
+{
+    const fxq_model *m = w->m;
+    int16_t *cur = (int16_t *)(void *)w->w0, *t1 = (int16_t *)(void *)w->w1, *t2 = (int16_t *)(void *)w->w2;
+    int C = m->cfg.latent_dim, T = w->L;
+    size_t bit = 0;
+    for (size_t i = 0; i < (size_t)C * T; i++) cur[i] = sat_s16(mbqm(z0_q16[i], m->dec_in_m, m->dec_in_e));
+    for (int i = 0; i < m->n_dec; i++) {
+        const fxq_layer *l = &m->dec[i];
+        const mola_op *o = &l->op;
+        const size_t nel = (size_t)C * T;
+        w->Ts[i] = T;
+        switch (o->kind) {
+        case MOLA_OP_CONV1D: {
+            const int To = fx_conv1d_out_len(T, o->kernel, o->stride, o->pad, o->dilation);
+            conv1d_s16(t1, cur, &l->conv, o->in_ch, T, o->out_ch, o->kernel, o->stride, o->pad, o->dilation);
+            swap16(&cur, &t1);
+            C = o->out_ch;
+            T = To;
+            break;
+        }
+        case MOLA_OP_ACT:
+            w->mo[i] = bit;
+            act_s16_mask(cur, nel, &l->act, w->mask, bit);
+            bit += nel;
+            break;
+        case MOLA_OP_RESBLOCK:
+            /* y = x + conv2(act2(conv1(act(x)))) as fixed/vae.c */
+            memcpy(t1, cur, sizeof(int16_t) * nel);
+            w->mo[i] = bit;
+            act_s16_mask(t1, nel, &l->act, w->mask, bit); /* t1 (C, T) */
+            bit += nel;
+            conv1d_s16(t2, t1, &l->conv, C, T, C, 3, 1, o->pad, o->dilation); /* t2 (C, T) */
+            w->mo2[i] = bit;
+            act_s16_mask(t2, nel, &l->act2, w->mask, bit);
+            bit += nel;
+            conv1d_s16(t1, t2, &l->conv2, C, T, C, 1, 1, 0, 1); /* t1 (C, T) */
+            add_s16(cur, cur, t1, nel, l->add.a_m, l->add.a_e, l->add.b_m, l->add.b_e, 15, l->add.out_m,
+                    l->add.out_e, -32768, 32767);
+            break;
+        case MOLA_OP_UPSAMPLE:
+            upsample2_s16(t1, cur, C, T); /* t1 (C, 2T) */
+            swap16(&cur, &t1);
+            T *= 2;
+            break;
+        case MOLA_OP_SANCONV:
+            break;
+        }
+    }
+    /* the last conv, channels [0, NR): t1 (NR, T) */
+    const fxq_layer *l = &m->dec_out.l;
+    const mola_op *o = &l->op;
+    conv1d_s16(t1, cur, &l->conv, C, T, w->NR, o->kernel, 1, o->pad, o->dilation);
+    for (int t = 0; t < w->N; t++)
+        for (int ch = 0; ch < w->NR; ch++) w->mot[(size_t)t * w->NR + ch] = t1[(size_t)ch * T + t];
+}
+
+/* feats row f (NR) Q16 of frame t from the s16 decoder output in mot. */
+static void feats_row(int32_t *f, const edit_ws *w, int t)
+{
+    const fxq_model *m = w->m;
+    for (int i = 0; i < w->NR; i++) {
+        const int32_t nq = out_q16((int16_t)w->mot[(size_t)t * w->NR + i], m->dec_out.scale_m[i], m->dec_out.scale_e[i]);
+        f[i] = sat_s32(rdbpot64((int64_t)nq * m->std_q16[i], 16) + m->mean_q16[i]);
+    }
+}
+
+/* joints row (J, 3) Q16 of a frame from its feats, yaw and root (fixed/motion.c). */
+static void joints_row(int32_t *row, const int32_t *f, int32_t a, int32_t rx, int32_t rz, int J)
+{
+    const uint32_t ph = phase_of(a);
+    const int64_t c = fx_cos_q15(ph), s = fx_sin_q15(ph);
+    const int64_t cs2 = 2 * c * s, ss2 = 2 * s * s;
+    row[0] = rx;
+    row[1] = f[3];
+    row[2] = rz;
+    for (int j = 1; j < J; j++) {
+        const int32_t *p = f + 4 + 3 * (j - 1);
+        int32_t x, z;
+        yaw_inv_rot_q16(&x, &z, cs2, ss2, p[0], p[2]);
+        row[3 * j + 0] = sat_add_s32(x, rx);
+        row[3 * j + 1] = p[1];
+        row[3 * j + 2] = sat_add_s32(z, rz);
+    }
+}
+
+/* The masked residual of one (frame, joint) entry: its norm (Q16, rounded)
+ * and, when d is not NULL, the unit vector r / ||r|| in Q30 (0 at r = 0). */
+static int64_t entry_norm(int64_t *d, const int32_t *p, const int32_t *y)
+{
+    int64_t r[3];
+    uint64_t n2 = 0;
+    for (int k = 0; k < 3; k++) {
+        int64_t v = y[k] != 0 ? (int64_t)p[k] - y[k] : 0;
+        if (v > ((int64_t)1 << 30)) v = (int64_t)1 << 30; /* 16384 m: saturate, n2 < 2^62 */
+        if (v < -((int64_t)1 << 30)) v = -((int64_t)1 << 30);
+        r[k] = v;
+        n2 += (uint64_t)(v * v);
+    }
+    if (d) d[0] = d[1] = d[2] = 0;
+    if (!n2) return 0;
+    int k = 0; /* n2 4^k in [2^60, 2^62): s = sqrt(n2) 2^k in [2^30, 2^31) */
+    while (n2 < ((uint64_t)1 << 60)) {
+        n2 <<= 2;
+        k++;
+    }
+    const int64_t s = (int64_t)fx_isqrt64(n2);
+    if (d)
+        for (int i = 0; i < 3; i++) {
+            const int64_t num = (r[i] * ((int64_t)1 << k)) * ((int64_t)1 << 30); /* |r 2^k| <= s < 2^31 */
+            d[i] = (num >= 0 ? num + s / 2 : num - s / 2) / s;
+        }
+    return k ? rdbpot64(s, k) : s;
+}
+
+/* Forward sweep of recover_from_ric and the loss (Q16, int64). */
+static int64_t ric_loss(edit_ws *w, const int32_t *control)
+{
+    int32_t f[EDIT_MAX_NR], fp[EDIT_MAX_NR], row[3 * EDIT_MAX_J];
+    int32_t a = 0, rx = 0, rz = 0;
+    int64_t loss = 0;
+    const int J = w->J;
+    for (int t = 0; t < w->N; t++) {
+        feats_row(f, w, t);
+        if (t > 0) {
+            a = sat_add_s32(a, fp[0]);
+            const uint32_t ph = phase_of(a);
+            const int64_t c = fx_cos_q15(ph), s = fx_sin_q15(ph);
+            int32_t dx, dz;
+            yaw_inv_rot_q16(&dx, &dz, 2 * c * s, 2 * s * s, fp[1], fp[2]);
+            rx = sat_add_s32(rx, dx);
+            rz = sat_add_s32(rz, dz);
+        }
+        w->ang[t] = a;
+        w->rx[t] = rx;
+        w->rz[t] = rz;
+        joints_row(row, f, a, rx, rz, J);
+        for (int j = 0; j < J; j++)
+            loss = sat_add_s64(loss, entry_norm(NULL, row + 3 * j, control + ((size_t)t * J + j) * 3));
+        memcpy(fp, f, sizeof f);
+    }
+    return loss;
+}
+
+/* Reverse sweep (ref/motion.c ric_backward): mot (N, NR) <- dL/dnorm Q30. */
+static void ric_backward(edit_ws *w, const int32_t *control)
+{
+    const fxq_model *m = w->m;
+    const int J = w->J, NR = w->NR, N = w->N;
+    int32_t f[EDIT_MAX_NR], fp[EDIT_MAX_NR], row[3 * EDIT_MAX_J];
+    int64_t g[3 * EDIT_MAX_J], d[EDIT_MAX_NR];
+    int64_t grx = 0, grz = 0, gsum = 0, pend1 = 0, pend2 = 0; /* Q30 */
+    for (int t = N - 1; t >= 0; t--) {
+        feats_row(f, w, t);
+        const int32_t a = w->ang[t];
+        joints_row(row, f, a, w->rx[t], w->rz[t], J);
+        for (int j = 0; j < J; j++) entry_norm(g + 3 * j, row + 3 * j, control + ((size_t)t * J + j) * 3);
+        const uint32_t ph = phase_of(a);
+        const int64_t c = fx_cos_q15(ph), s = fx_sin_q15(ph);
+        const int32_t cs2 = (int32_t)(2 * c * s), ss2 = (int32_t)(2 * s * s); /* Q30, |.| <= 2^31 - 2^17 */
+        const int32_t one_m = (int32_t)(((int64_t)1 << 30) - ss2);        /* 1 - 2s^2 = cos 2a */
+        /* d(2cs)/da = 2(c^2 - s^2) (Q30); d(2s^2)/da = 4cs: used as 2 * (2cs Q30)
+         * (4cs in Q30 can exceed int32) */
+        const int32_t dcs2 = (int32_t)(2 * (c * c - s * s));
+        int64_t da = 0;
+        d[0] = gsum;
+        d[3] = g[1];
+        grx = sat_add_s64(grx, g[0]);
+        grz = sat_add_s64(grz, g[2]);
+        for (int j = 1; j < J; j++) {
+            const int32_t *p = f + 4 + 3 * (j - 1);
+            const int64_t *gj = g + 3 * j;
+            int64_t *dp = d + 4 + 3 * (j - 1);
+            dp[0] = sat_add_s64(mul_shr(gj[0], one_m, 30), mul_shr(gj[2], cs2, 30));
+            dp[1] = gj[1];
+            dp[2] = sat_add_s64(-mul_shr(gj[0], cs2, 30), mul_shr(gj[2], one_m, 30));
+            /* d x'/da = -dcs2 vz - 4cs vx, d z'/da = dcs2 vx - 4cs vz (Q16 metres) */
+            const int32_t ex = sat_s32(-(mul_shr(p[2], dcs2, 30) + 2 * mul_shr(p[0], cs2, 30)));
+            const int32_t ez = sat_s32(mul_shr(p[0], dcs2, 30) - 2 * mul_shr(p[2], cs2, 30));
+            da = sat_add_s64(da, sat_add_s64(mul_shr(gj[0], ex, 16), mul_shr(gj[2], ez, 16)));
+            grx = sat_add_s64(grx, gj[0]);
+            grz = sat_add_s64(grz, gj[2]);
+        }
+        if (t > 0) {
+            feats_row(fp, w, t - 1);
+            const int32_t ex = sat_s32(-(mul_shr(fp[2], dcs2, 30) + 2 * mul_shr(fp[1], cs2, 30)));
+            const int32_t ez = sat_s32(mul_shr(fp[1], dcs2, 30) - 2 * mul_shr(fp[2], cs2, 30));
+            da = sat_add_s64(da, sat_add_s64(mul_shr(grx, ex, 16), mul_shr(grz, ez, 16)));
+        }
+        d[1] = t == N - 1 ? 0 : pend1;
+        d[2] = t == N - 1 ? 0 : pend2;
+        if (t > 0) { /* transpose of the root increment's rotation, into f_{t-1}[1:3] */
+            pend1 = sat_add_s64(mul_shr(grx, one_m, 30), mul_shr(grz, cs2, 30));
+            pend2 = sat_add_s64(-mul_shr(grx, cs2, 30), mul_shr(grz, one_m, 30));
+        }
+        /* dL/dnorm = dL/dfeat * std (Q30) */
+        for (int i = 0; i < NR; i++) w->mot[(size_t)t * NR + i] = mul_shr(d[i], m->std_q16[i], 16);
+        gsum = sat_add_s64(gsum, da);
+    }
+}
+
+/* The decoder backward from dL/dnorm in mot to grad (Z, L) Q16. */
+static void decoder_backward(edit_ws *w, int32_t *grad_q16)
+{
+    const fxq_model *m = w->m;
+    const int NR = w->NR, N = w->N, T = w->T;
+    int32_t *g = w->w0, *f1 = w->w1, *f2 = w->w2;
+    /* u (NR, T) = dL/dnorm transposed, zero for frames >= N; int64 Q30 -> block floating */
+    uint64_t mx = 0;
+    for (size_t i = 0; i < (size_t)N * NR; i++) {
+        const uint64_t a = abs64(w->mot[i]);
+        if (a > mx) mx = a;
+    }
+    int sh = bitlen64(mx) - BF_BITS;
+    int e = -30 + sh;
+    for (int ch = 0; ch < NR; ch++)
+        for (int t = 0; t < T; t++)
+            f1[(size_t)ch * T + t] = t < N ? (int32_t)shift64(w->mot[(size_t)t * NR + ch], -sh) : 0;
+    /* dL/dmotion_q = dL/dnorm S_out[c]; times the last conv's M[c] */
+    const fxq_layer *lo = &m->dec_out.l;
+    chmul cm = { m->dec_out.scale_m, m->dec_out.scale_e, lo->conv.mult, lo->conv.shift, 1, 1, 0 };
+    bf_renorm(f1, (size_t)NR * T, &e);
+    bf_scale_rows(f1, f1, NR, T, &cm, &e);
+    int C = lo->op.in_ch, Tc = T;
+    bf_conv1d_backward(g, f1, &lo->conv, C, Tc, NR, lo->op.kernel, lo->op.pad, lo->op.dilation, &e);
+    for (int i = m->n_dec - 1; i >= 0; i--) {
+        const fxq_layer *l = &m->dec[i];
+        const mola_op *o = &l->op;
+        Tc = w->Ts[i];
+        switch (o->kind) {
+        case MOLA_OP_CONV1D: {
+            const size_t n_out = (size_t)o->out_ch * fx_conv1d_out_len(Tc, o->kernel, 1, o->pad, o->dilation);
+            chmul c1 = { l->conv.mult, l->conv.shift, NULL, NULL, 1, 0, 0 };
+            bf_renorm(g, n_out, &e);
+            bf_scale_rows(f1, g, o->out_ch, (int)(n_out / (size_t)o->out_ch), &c1, &e);
+            bf_conv1d_backward(f2, f1, &l->conv, o->in_ch, Tc, o->out_ch, o->kernel, o->pad, o->dilation, &e);
+            int32_t *tmp = g;
+            g = f2;
+            f2 = tmp;
+            C = o->in_ch;
+            break;
+        }
+        case MOLA_OP_ACT:
+            bf_act_backward(g, (size_t)C * Tc, &l->act, w->mask, w->mo[i]);
+            break;
+        case MOLA_OP_UPSAMPLE:
+            /* dx[c, t] = g[c, 2t] + g[c, 2t + 1] */
+            for (int ch = 0; ch < C; ch++)
+                for (int t = 0; t < Tc; t++)
+                    f1[(size_t)ch * Tc + t] = sat_add_s32(g[(size_t)ch * 2 * Tc + 2 * t], g[(size_t)ch * 2 * Tc + 2 * t + 1]);
+            {
+                int32_t *tmp = g;
+                g = f1;
+                f1 = tmp;
+            }
+            bf_renorm(g, (size_t)C * Tc, &e);
+            break;
+        case MOLA_OP_RESBLOCK: {
+            const size_t n = (size_t)C * Tc;
+            /* out_q = Mo (Ma 2^15 a_q + Mb 2^15 b_q): d/da = 2^15 Ma Mo, d/db = 2^15 Mb Mo */
+            const int32_t am = l->add.a_m, ae = l->add.a_e, bm = l->add.b_m, be = l->add.b_e;
+            const int32_t om = l->add.out_m, oe = l->add.out_e;
+            int eb = e;
+            bf_renorm(g, n, &e);
+            eb = e;
+            /* branch: conv2 (k1) <- d/db * M2[o] */
+            chmul c2 = { l->conv2.mult, l->conv2.shift, &bm, &be, 1, 0, 15 };
+            chmul c2o = { &om, &oe, NULL, NULL, 0, 0, 0 };
+            bf_scale_rows(f1, g, C, Tc, &c2o, &eb); /* times Mo */
+            bf_renorm(f1, n, &eb);
+            bf_scale_rows(f1, f1, C, Tc, &c2, &eb); /* times 2^15 Mb M2[o] */
+            bf_conv1d_backward(f2, f1, &l->conv2, C, Tc, C, 1, 0, 1, &eb);
+            bf_act_backward(f2, n, &l->act2, w->mask, w->mo2[i]);
+            chmul c1 = { l->conv.mult, l->conv.shift, NULL, NULL, 1, 0, 0 };
+            bf_renorm(f2, n, &eb);
+            bf_scale_rows(f1, f2, C, Tc, &c1, &eb);
+            bf_conv1d_backward(f2, f1, &l->conv, C, Tc, C, 3, o->pad, o->dilation, &eb);
+            bf_act_backward(f2, n, &l->act, w->mask, w->mo[i]);
+            /* skip: g * 2^15 Ma Mo */
+            chmul ca = { &am, &ae, &om, &oe, 0, 0, 15 };
+            bf_scale_rows(g, g, C, Tc, &ca, &e);
+            bf_add(g, &e, f2, eb, n);
+            break;
+        }
+        case MOLA_OP_SANCONV:
+            break;
+        }
+    }
+    /* x0_q = mbqm(z_q16, M_in): dL/dz = 2^16 M_in dL/dx0_q; grad Q16 = 2^16 dL/dz
+     * = g M_in 2^(e + 32) = g m_in 2^(e + 32 + e_in - 31) */
+    const size_t nz = (size_t)m->cfg.latent_dim * w->L;
+    for (size_t i = 0; i < nz; i++)
+        grad_q16[i] = sat_s32(shift64((int64_t)g[i] * m->dec_in_m, e + 1 + (int)m->dec_in_e));
+}
+
+int fxq_edit_loss_grad(const fxq_model *m, int32_t *grad_q16, int64_t *loss_q16, const int32_t *z0_q16,
+                       const int32_t *control_q16, int L, int N, void *arena, size_t arena_bytes)
+{
+    if (!m || !z0_q16 || !control_q16 || !arena || ((uintptr_t)arena % 16) != 0) return -1;
+    if (!sizes_ok(m, L, N) || arena_bytes < fxq_edit_grad_arena_size(m, L, N)) return -1;
+    edit_ws w;
+    memset(&w, 0, sizeof w);
+    carve(&w, m, L, N, arena);
+    decoder_forward(&w, z0_q16);
+    const int64_t loss = ric_loss(&w, control_q16);
+    if (loss_q16) *loss_q16 = loss;
+    if (!grad_q16) return 0;
+    ric_backward(&w, control_q16);
+    decoder_backward(&w, grad_q16);
+    return 0;
+}
+
+int fxq_edit_trace(const fxq_model *m, const uint8_t **masks, const int64_t **dnorm, const int32_t *z0_q16,
+                   const int32_t *control_q16, int L, int N, void *arena, size_t arena_bytes)
+{
+    if (!m || !z0_q16 || !control_q16 || !arena || ((uintptr_t)arena % 16) != 0) return -1;
+    if (!sizes_ok(m, L, N) || arena_bytes < fxq_edit_grad_arena_size(m, L, N)) return -1;
+    edit_ws w;
+    memset(&w, 0, sizeof w);
+    carve(&w, m, L, N, arena);
+    decoder_forward(&w, z0_q16);
+    ric_loss(&w, control_q16);
+    ric_backward(&w, control_q16);
+    *masks = w.mask;
+    *dnorm = w.mot;
+    return 0;
+}
