@@ -273,6 +273,7 @@ bad:
 /* ---- the runner -------------------------------------------------------------- */
 
 #include "../fixed/fx_vectors.h"
+#include "edit.h"
 #include "io.h"
 #include "kernels.h"
 #include "kernels_backward.h"
@@ -968,6 +969,112 @@ done:
     free(w), free(pw), free(pm), free(pv);
 }
 
+/* ---- editing (vectors/ref/edit; tools/make_edit_vectors.py, spec "Editing") ---- */
+
+/* Compare got (n) with the LAST n elements of the expected output of the role
+ * (a trajectory file whose final row is what the stage computes); an index in
+ * the --verbose detail counts from the start of that last row. */
+static void emit_f_tail(cctx *c, const char *role, const float *got, int64_t n)
+{
+    const int k = want_index(c, role);
+    if (k < 0 || c->done[k]) return;
+    tensor *w = &c->want[k];
+    if (w->dtype != NPY_F32 || w->size < n) {
+        c->done[k] = 1;
+        ctx_fail(c, "output %s is not float32 with a last row of the size the stage computes", role);
+        return;
+    }
+    void *data = w->data;
+    const int64_t size = w->size;
+    w->data = (float *)data + (size - n), w->size = n; /* a view of the last row, restored below */
+    emit_f(c, role, got, n);
+    w->data = data, w->size = size;
+}
+
+/* The control loss of z0 (Z, L) against control (N, J, 3), its gradient
+ * dL/dz0 (Z, L) and the joints of z0 (N, J, 3): outputs loss (1), grad,
+ * joints (each optional: a vector lists the ones it checks). */
+static void st_edit_grad(cctx *c)
+{
+    const tensor *tz, *tc;
+    const float *z0 = in_f(c, "z0", 2, &tz), *control = in_f(c, "control", 3, &tc);
+    if (c->fail || !need_model(c)) return;
+    const mola_config *cf = &c->model->cfg;
+    float *grad = NULL;
+    mola_edit_ws ws;
+    int have_ws = 0;
+    const int Z = DIM(tz, 0), L = DIM(tz, 1), N = DIM(tc, 0), J = cf->n_joints;
+    REQUIRE(Z == cf->latent_dim && DIM(tc, 1) == J && DIM(tc, 2) == 3 && N >= 1 &&
+                N <= L * mola_latent_factor(cf),
+            "z0 (Z, L) / control (N <= 4 L, J, 3)");
+    if (mola_edit_ws_init(&ws, c->model, L, N)) {
+        ctx_fail(c, "edit: %s", mola_last_error());
+        goto done;
+    }
+    have_ws = 1;
+    grad = fbuf(c, (size_t)Z * L);
+    if (c->fail) goto done;
+    double loss = 0;
+    if (mola_edit_loss_grad(&ws, c->model, grad, &loss, z0, control)) {
+        ctx_fail(c, "edit: %s", mola_last_error());
+        goto done;
+    }
+    const float loss32 = (float)loss;
+    emit_f(c, "loss", &loss32, 1);
+    emit_f(c, "grad", grad, (int64_t)Z * L);
+    emit_f(c, "joints", ws.joints, (int64_t)N * J * 3);
+done:
+    if (have_ws) mola_edit_ws_free(&ws);
+    free(grad);
+}
+
+/* steps guided editing steps (mola_edit_sample) from init (Z, L) with text (D)
+ * and control (N, J, 3); params steps, s (cfg), scale (edit scale), step
+ * (0 quadratic, 1 constant rho_t), r (repeats of every step), seed (the
+ * time-travel noise).  Outputs: latents (steps + 1, Z, L), of which the last
+ * row (z_0) is compared (the sampler returns z_0 only), and losses (steps * r)
+ * the control loss of every pass. */
+static void st_edit_sample(cctx *c)
+{
+    const tensor *tz, *tc;
+    const float *init = in_f(c, "init", 2, &tz), *text = in_f(c, "text", 1, NULL);
+    const float *control = in_f(c, "control", 3, &tc);
+    if (c->fail || !need_model(c)) return;
+    const mola_config *cf = &c->model->cfg;
+    const int steps = (int)stage_param(c, "steps", 10), r = (int)stage_param(c, "r", 1);
+    const int Z = DIM(tz, 0), L = DIM(tz, 1), N = DIM(tc, 0);
+    float *z = NULL, *losses = NULL;
+    int *rep = NULL;
+    double *trace = NULL;
+    REQUIRE(Z == cf->latent_dim && DIM(tc, 1) == cf->n_joints && DIM(tc, 2) == 3 && N >= 1 &&
+                N <= L * mola_latent_factor(cf),
+            "init (Z, L) / control (N <= 4 L, J, 3)");
+    REQUIRE(steps >= 1 && steps <= 1000 && r >= 1 && r <= 100, "steps / r parameters");
+    z = fbuf(c, (size_t)Z * L), losses = fbuf(c, (size_t)steps * r);
+    rep = malloc(sizeof(int) * steps), trace = malloc(sizeof(double) * steps * r);
+    if (!rep || !trace) ctx_fail(c, "%s", "out of memory");
+    if (c->fail) goto done;
+    for (int i = 0; i < steps; i++) rep[i] = r;
+    mola_edit_opts eo = {steps, (float)stage_param(c, "s", 1), (float)stage_param(c, "scale", 0),
+                         stage_param(c, "step", 0) != 0 ? MOLA_STEP_CONSTANT : MOLA_STEP_QUADRATIC, rep};
+    mola_rng rng;
+    mola_rng_seed(&rng, (uint64_t)stage_param(c, "seed", 0));
+    memcpy(z, init, sizeof(float) * Z * L);
+    const int quiet = mola_quiet;
+    mola_quiet = 1; /* no progress line inside the report */
+    const int rc = mola_edit_sample(c->model, z, text, L, control, N, &eo, &rng, trace);
+    mola_quiet = quiet;
+    if (rc) {
+        ctx_fail(c, "edit: %s", mola_last_error());
+        goto done;
+    }
+    emit_f_tail(c, "latents", z, (int64_t)Z * L);
+    for (int i = 0; i < steps * r; i++) losses[i] = (float)trace[i];
+    emit_f(c, "losses", losses, (int64_t)steps * r);
+done:
+    free(z), free(losses), free(rep), free(trace);
+}
+
 /* ---- fixed-point kernels: fx_vector_run, fast and reference variants ---- */
 
 static int fx_dtype_of(npy_dtype t)
@@ -1080,6 +1187,8 @@ static const stage_entry STAGES[] = {
     {"float", "loss_mse", st_loss},
     {"float", "loss_san", st_loss},
     {"float", "adamw", st_adamw},
+    {"float", "edit_grad", st_edit_grad},
+    {"float", "edit_sample", st_edit_sample},
 };
 
 /* Read dir/rel whole; check its SHA-256.  0, or -1 with c->msg set. */

@@ -161,6 +161,29 @@ for pre, model, guidance in [("", "t2m-small", "11"), ("kit_", "kit-small", "7")
     float_vec(tag + "joints", "joints", model, [mdl, ("features", f"{S}{pre}joints_features.npy")],
               [("joints", f"{S}{pre}joints_out.npy")], "stage")
 
+# ---- the editing step and its gradient: vectors/ref/edit/ (the t2m small model) ----
+# tools/make_edit_vectors.py: the control loss, dL/dz0 (float64 autograd rounded),
+# the joints of z0; ten guided editing steps (cfg 11) with the quadratic and
+# the constant step size and with time travel (r = 2, noise from seed 5).  The
+# runner recomputes z_0 (the last row of the latents file) and the loss of
+# every pass; loss, gradient and joints are separate vectors so each gets a
+# tolerance scaled to its own magnitude.
+ED = "ref/edit/"
+if exists(f"{ED}grad_grad.npy"):
+    mdl = ("model", f"{S}model.safetensors")
+    gin = [mdl, ("z0", f"{ED}grad_z0.npy"), ("control", f"{ED}grad_control.npy")]
+    for what in ["loss", "grad", "joints"]:
+        float_vec(f"float.t2m.edit_{what}", "edit_grad", "t2m-small", gin, [(what, f"{ED}grad_{what}.npy")],
+                  "stage")
+    sin = [mdl, ("init", f"{ED}steps_init.npy"), ("text", f"{ED}steps_text.npy"),
+           ("control", f"{ED}steps_control.npy")]
+    for tag, step, scale, r, seed in [("q", 0, "2", 1, 0), ("c", 1, "0.3", 1, 0), ("r2", 0, "2", 2, 5)]:
+        params = f"steps=10,s=11,scale={scale},step={step},r={r},seed={seed}"
+        float_vec(f"float.t2m.edit_steps_{tag}", "edit_sample", "t2m-small", sin,
+                  [("latents", f"{ED}steps_{tag}_latents.npy")], "stage", params)
+        float_vec(f"float.t2m.edit_steps_{tag}_losses", "edit_sample", "t2m-small", sin,
+                  [("losses", f"{ED}steps_{tag}_losses.npy")], "stage", params)
+
 # ---- recover_from_ric and its gradient: vectors/ref/motion/ -----------------
 M = "ref/motion/"
 for tag in ["t2m", "kit"]:

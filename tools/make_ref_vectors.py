@@ -15,18 +15,30 @@ mirror modules (tools/mola_torch.py) loaded back from the converted file.
 Writes float32 / int32 .npy files and a README.txt listing each one.
 Deterministic: a re-run gives byte-identical files.
 """
-import argparse
-import json
-import math
 import os
-import shutil
-import subprocess
-import sys
-import tempfile
 
-import numpy as np
-import torch
-import torch.nn.functional as F
+# One BLAS / LAPACK thread, set before numpy and torch load OpenBLAS: the
+# results of OpenBLAS calls (the LAPACK pinv of shape_denoiser among them)
+# depend on how many threads split the work, and OpenBLAS sizes its pool from
+# the machine's cores unless told (torch.set_num_threads does not reach it):
+# on the 2-core machine, OMP_NUM_THREADS=1 and the default gave 41 different
+# files of vectors/ref/small.  Pinned here, the suite does not depend on the
+# caller's environment or core count.
+# The converter run in a subprocess inherits the setting.
+os.environ["OMP_NUM_THREADS"] = "1"
+os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import shutil  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+import torch.nn.functional as F  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)

@@ -8,6 +8,9 @@
 set -e
 cd "$(dirname "$0")/.."
 PY=/usr/bin/python3
+# one BLAS thread for every generator (numpy / torch load OpenBLAS, whose
+# results depend on the thread split; tools/make_ref_vectors.py pins it itself too)
+export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1
 start=$(date +%s)
 for g in tools/make_*_vectors.py; do
   t0=$(date +%s)
