@@ -10,7 +10,11 @@
 #  - --length at the model's minimum and maximum (10, 200 frames) gives
 #    exactly that many frames; 9 and 201 are refused;
 #  - all-zero and constant inputs (text embedding, latent, motion, features)
-#    give finite outputs.
+#    give finite outputs;
+#  - mola edit: --cfg 0 = --cfg 1, --cfg 1000 and --steps 1 finite, --length
+#    10 and 200 exact, 9 / 201 / steps 0 / 1001 / cfg 1000.5 refused,
+#    --edit-scale 1000 finite, 1e6 refused at the end (positions beyond 10 km),
+#    above 1e6 refused as an option.
 # "Finite" is checked by feeding the output to a command that refuses NaN/Inf
 # in its inputs (decode for latents, joints for features, render for joints).
 # Prints "ok NAME" / "FAIL NAME".
@@ -128,4 +132,31 @@ run "joints feat0" -- "$MOLA" joints --model "$M" --features "$T/feat0.npy" --ou
   run "joints feat0" -- "$MOLA" render --joints "$T/j0.npy" --out "$T/j0.svg" && ok "joints feat0 finite"
 run "denoise zeros" -- "$MOLA" denoise --model "$M" --latent "$T/lat0.npy" --timestep 999 --cfg 1000 --text-emb "$T/text0.npy" --out "$T/eps0.npy" &&
   run "denoise zeros" -- "$MOLA" decode --model "$M" --latent "$T/eps0.npy" --out "$T/eps0d.npy" && ok "denoise zeros cfg 1000 finite"
+
+# ---- editing (mola edit: the same sampler with the control gradient)
+X="--model $M --text-emb $E1 --control path:zigzag --seed 7 --quiet"
+run edit_cfg0 -- "$MOLA" edit $X --length 40 --steps 3 --cfg 0 --out "$T/ec0" &&
+run edit_cfg1 -- "$MOLA" edit $X --length 40 --steps 3 --cfg 1 --out "$T/ec1" &&
+if cmp -s "$T/ec0/latent.npy" "$T/ec1/latent.npy"; then ok "edit cfg 0 = no guidance = cfg 1"
+else bad "edit cfg 0 = no guidance = cfg 1"; fi
+run edit_cfg1000 -- "$MOLA" edit $X --length 40 --steps 3 --cfg 1000 --out "$T/ec1000" && finite_gen "edit cfg 1000 finite" "$T/ec1000"
+run edit_steps1 -- "$MOLA" edit $X --length 40 --steps 1 --out "$T/es1" && finite_gen "edit steps 1 finite" "$T/es1"
+for l in 10 200; do
+  run "edit length $l" -- "$MOLA" edit $X --length $l --steps 2 --out "$T/el$l" &&
+  has_shape "edit length $l gives $l frames" "$T/el$l/features.npy" "($l, 263)" && finite_gen "edit length $l finite" "$T/el$l"
+done
+for l in 9 201; do
+  refuse "edit length $l refused" "out of the model's range [10, 200]" "$T/elbad/latent.npy" -- "$MOLA" edit $X --length $l --steps 2 --out "$T/elbad"
+done
+for s in 0 1001; do
+  refuse "edit steps $s refused" "--steps" "$T/esbad/latent.npy" -- "$MOLA" edit $X --length 40 --steps $s --out "$T/esbad"
+done
+refuse "edit cfg 1000.5 refused" "--cfg" "$T/ecbad/latent.npy" -- "$MOLA" edit $X --length 40 --steps 2 --cfg 1000.5 --out "$T/ecbad"
+# --edit-scale: accepted up to 1e6; 1e3 stays finite; at 1e6 the gradient steps
+# throw the joints beyond 10 km and edit refuses its own result (exit 2, one
+# line, no output file: the render check of positions, ref/render.c)
+run edit_scale1000 -- "$MOLA" edit $X --length 40 --steps 2 --edit-scale 1000 --out "$T/ex1000" && finite_gen "edit scale 1000 finite" "$T/ex1000"
+refuse "edit scale 1e6 refused at the end" "joints" "$T/exbig/latent.npy" -- "$MOLA" edit $X --length 40 --steps 2 --edit-scale 1000000 --out "$T/exbig"
+if [ -d "$T/exbig" ] && [ -n "$(ls -A "$T/exbig")" ]; then bad "edit scale 1e6 leaves no file" "$(ls "$T/exbig")"; else ok "edit scale 1e6 leaves no file"; fi
+refuse "edit scale above 1e6 refused" "--edit-scale" "$T/exbad/latent.npy" -- "$MOLA" edit $X --length 40 --steps 2 --edit-scale 2e6 --out "$T/exbad"
 exit 0
