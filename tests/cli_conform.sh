@@ -7,6 +7,9 @@
 #     comparison itself (float and fixed);
 #   - one changed constant in a kernel (a perturbed copy of ref/kernels.c and of
 #     fixed/requant.h, linked in place of the originals) fails the right vectors;
+#     five more fixed-point constants (exp2 and sin table entries, the softmax
+#     rounding, the cfg and DDIM shifts) each fail exactly their kernels' vectors
+#     (every file and every float kernel of the runner: tests/test_conform_every.c);
 #   - usage errors;
 #   - with arm-none-eabi-gcc and qemu-system-arm: `make conform-cortexm` (M0+, M4F, M7).
 # Prints "ok NAME" / "FAIL NAME" lines.
@@ -145,6 +148,37 @@ if [ $okb -eq 1 ] && perturbed "$tmp"/fobj/*.o; then
 else
   cat "$tmp/cc.err"; bad "conform-perturbed-requant: could not build the perturbed copy"
 fi
+
+# more fixed-point constants, one at a time: a table entry, a rounding constant, a shift.
+# Each patched copy of fixed/ must fail exactly the vectors of the kernels that use the
+# constant (the set of failing stages below, from the manifest), by name, and no other.
+# perturb_fixed NAME FILE SED-EXPRESSION "STAGE STAGE ..." (sorted, unique)
+perturb_fixed() {
+  rm -rf "$tmp/fixed" "$tmp/fobj"; mkdir -p "$tmp/fixed" "$tmp/fobj"
+  cp fixed/*.c fixed/*.h fixed/*.inc "$tmp/fixed/"
+  sed "$3" "fixed/$2" >"$tmp/fixed/$2"
+  if cmp -s "fixed/$2" "$tmp/fixed/$2"; then bad "conform-perturbed-$1: the patch did not apply to fixed/$2"; return; fi
+  for s in "$tmp"/fixed/*.c; do
+    $CC -std=c99 -O1 $SAN -Iarch -c "$s" -o "$tmp/fobj/$(basename "$s" .c).o" 2>>"$tmp/cc.err" ||
+      { cat "$tmp/cc.err"; bad "conform-perturbed-$1: could not build the patched copy"; return; }
+  done
+  perturbed "$tmp"/fobj/*.o || { cat "$tmp/cc.err"; bad "conform-perturbed-$1: could not link"; return; }
+  "$tmp/mola-p" conform --engine fixed $V >"$tmp/pp.out" 2>&1; rc=$?
+  stages=$(sed -n 's/^FAIL fixed\.[^ ]* *\([^ ]*\) .*/\1/p' "$tmp/pp.out" | sort -u | tr '\n' ' ' | sed 's/ $//')
+  nf=$(grep -c '^FAIL fixed\.' "$tmp/pp.out")
+  if [ $rc -ne 0 ] && [ "$stages" = "$4" ]; then
+    ok "conform-perturbed-$1 ($nf vectors of $4 fail by name, the others pass)"
+  else
+    bad "conform-perturbed-$1 (status $rc; failing stages '$stages', want '$4')"
+  fi
+}
+perturb_fixed exp2-table tables_exp2.inc 's/1062175491/1062175492/' "exp2_neg_q30 table_exp2"
+perturb_fixed sin-table tables_sin.inc 's/ 201,/ 202,/' "rotary_tables_q15 sincos_q15 table_sin"
+perturb_fixed softmax-rounding kernels_attn.c 's/((uint64_t)1 << 46)) >> 47/((uint64_t)1 << 45)) >> 47/' \
+  "attention_s8 softmax_q15"
+perturb_fixed cfg-shift kernels_sched.c 's/rdbpot64(diff \* scale_q16, 16)/rdbpot64(diff * scale_q16, 15)/' "cfg_q16"
+perturb_fixed ddim-shift kernels_sched.c 's/rdbpot64((int64_t)diff \* c_inv, 26)/rdbpot64((int64_t)diff * c_inv, 25)/' \
+  "ddim_step_q16"
 
 # ---- usage ----
 "$MOLA" conform --engine double $V >/dev/null 2>"$tmp/u.err"; rc=$?
