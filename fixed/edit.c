@@ -84,29 +84,34 @@ static int32_t out_q16(int16_t q, int32_t sm, int32_t se) { return sat_s32(shift
 /* ---- the s16 decoder kernels (the forms of fixed/vae.c, bit for bit) -------- */
 
 /* out (Cout, Tout) s16 = clamp(mbqm64(bias + sum w x)), inp (Cin, T) s16, taps
- * outside [0, T) are 0; only output channels [0, Cout) are computed. */
+ * outside [0, T) are 0; only output channels [0, Cout) are computed; stride 1.
+ * The integers of fixed/vae.c's conv1d_s16 (exact int64 sums in another
+ * order; a bias beyond 2^62, which only a hostile file has, is clamped
+ * there so no sum can overflow).  acc: Tout int64 of scratch. */
 static void conv1d_s16(int16_t *out, const int16_t *inp, const fxq_conv *c, int Cin, int T, int Cout, int K,
-                       int stride, int pad, int dil)
+                       int pad, int dil, int64_t *acc)
 {
-    const int Tout = fx_conv1d_out_len(T, K, stride, pad, dil);
+    const int Tout = fx_conv1d_out_len(T, K, 1, pad, dil);
+    const int64_t lim = (int64_t)1 << 62;
     for (int o = 0; o < Cout; o++) {
         const int8_t *wo = c->w + (size_t)o * Cin * K; // (Cin, K)
-        for (int t = 0; t < Tout; t++) {
-            int64_t acc = c->bias[o];
-            const int t0 = t * stride - pad;
-            for (int i = 0; i < Cin; i++) {
-                const int16_t *x = inp + (size_t)i * T;
-                const int8_t *w = wo + (size_t)i * K;
-                int32_t part = 0;
-                for (int k = 0; k < K; k++) {
-                    const int ti = t0 + k * dil;
-                    if (ti >= 0 && ti < T) part += (int32_t)x[ti] * (int32_t)w[k];
-                }
-                acc += part;
+        const int64_t b = c->bias[o] > lim ? lim : c->bias[o] < -lim ? -lim : c->bias[o];
+        for (int t = 0; t < Tout; t++) acc[t] = b;
+        for (int i = 0; i < Cin; i++) {
+            const int16_t *x = inp + (size_t)i * T;
+            for (int k = 0; k < K; k++) {
+                const int32_t wk = wo[(size_t)i * K + k];
+                const int off = k * dil - pad; /* out frame t reads x[t + off] */
+                int lo = -off, hi = T - off;
+                if (lo < 0) lo = 0;
+                if (hi > Tout) hi = Tout;
+                if (!wk) continue;
+                for (int t = lo; t < hi; t++) acc[t] += (int32_t)x[t + off] * wk;
             }
-            out[(size_t)o * Tout + t] =
-                (int16_t)clamp_s32(mbqm64(acc, c->mult[o], (int)c->shift[o]), c->act_min, c->act_max);
         }
+        for (int t = 0; t < Tout; t++)
+            out[(size_t)o * Tout + t] =
+                (int16_t)clamp_s32(mbqm64(acc[t], c->mult[o], (int)c->shift[o]), c->act_min, c->act_max);
     }
 }
 
@@ -207,9 +212,11 @@ static void bf_scale_rows(int32_t *out, const int32_t *g, int C, int T, const ch
 /* Transposed conv (the input gradient of a stride-1 conv1d):
  * dx (Cin, T) = sum_{o,k} w[o,i,k] u[o, t + pad - k dil], u (Cout, Tout) with
  * Tout = T + 2 pad - dil (K - 1); int64 sums shifted right by
- * s = max(0, bitlen(max_i sum_{o,k}|w[o,i,k]| * max|u|) - BF_BITS); e += s. */
+ * s = max(0, bitlen(max_i sum_{o,k}|w[o,i,k]| * max|u|) - BF_BITS); e += s.
+ * acc: T int64 of scratch (one input channel's sums, so the inner loop runs
+ * along time; integer sums, so the order does not change a bit). */
 static void bf_conv1d_backward(int32_t *dx, const int32_t *u, const fxq_conv *c, int Cin, int T, int Cout, int K,
-                               int pad, int dil, int *e)
+                               int pad, int dil, int *e, int64_t *acc)
 {
     const int Tout = fx_conv1d_out_len(T, K, 1, pad, dil);
     uint64_t umax = 0, wmax = 0;
@@ -225,19 +232,23 @@ static void bf_conv1d_backward(int32_t *dx, const int32_t *u, const fxq_conv *c,
     }
     int sh = bitlen64(umax * wmax) - BF_BITS; /* umax < 2^31, wmax < 2^31: no wrap */
     if (sh < 0) sh = 0;
-    for (int i = 0; i < Cin; i++)
-        for (int ti = 0; ti < T; ti++) {
-            int64_t acc = 0;
-            for (int o = 0; o < Cout; o++) {
-                const int8_t *w = c->w + ((size_t)o * Cin + i) * K;
-                const int32_t *uo = u + (size_t)o * Tout;
-                for (int k = 0; k < K; k++) {
-                    const int t = ti + pad - k * dil; /* the output frame that read x[i, ti] at tap k */
-                    if (t >= 0 && t < Tout) acc += (int64_t)w[k] * uo[t];
-                }
+    for (int i = 0; i < Cin; i++) {
+        memset(acc, 0, sizeof(int64_t) * (size_t)T);
+        for (int o = 0; o < Cout; o++) {
+            const int8_t *w = c->w + ((size_t)o * Cin + i) * K;
+            const int32_t *uo = u + (size_t)o * Tout;
+            for (int k = 0; k < K; k++) {
+                const int64_t wk = w[k];
+                const int off = pad - k * dil; /* x[i, ti] fed output frame ti + off at tap k */
+                int lo = -off, hi = Tout - off;   /* ti with 0 <= ti + off < Tout */
+                if (lo < 0) lo = 0;
+                if (hi > T) hi = T;
+                if (!wk) continue;
+                for (int ti = lo; ti < hi; ti++) acc[ti] += wk * uo[ti + off];
             }
-            dx[(size_t)i * T + ti] = (int32_t)rdbpot64(acc, sh);
         }
+        for (int ti = 0; ti < T; ti++) dx[(size_t)i * T + ti] = (int32_t)rdbpot64(acc[ti], sh);
+    }
     *e += sh;
 }
 
@@ -290,6 +301,7 @@ typedef struct {
     int64_t *mot;          /* (N, NR): the s16 decoder output, then dL/dnorm Q30 */
     int32_t *ang, *rx, *rz; /* (N) the yaw a_t and the root x, z of every frame, Q16 */
     int32_t *w0, *w1, *w2; /* work buffers */
+    int64_t *acc;          /* (T) one channel's transposed-conv sums */
     size_t mo[MOLA_MAX_OPS], mo2[MOLA_MAX_OPS];
     int Ts[MOLA_MAX_OPS];  /* T at the input of dec op i */
 } edit_ws;
@@ -339,8 +351,9 @@ size_t fxq_edit_grad_arena_size(const fxq_model *m, int L, int N)
     size_t work;
     const size_t bits = mask_bits(m, L, &work);
     const int NR = 4 + 3 * (m->cfg.n_joints - 1);
+    const size_t T = (size_t)L * mola_latent_factor(&m->cfg);
     return up16((bits + 7) / 8) + up16(sizeof(int64_t) * (size_t)N * NR) + 3 * up16(sizeof(int32_t) * (size_t)N) +
-           3 * up16(sizeof(int32_t) * work);
+           3 * up16(sizeof(int32_t) * work) + up16(sizeof(int64_t) * T);
 }
 
 static void carve(edit_ws *w, const fxq_model *m, int L, int N, void *arena)
@@ -368,6 +381,8 @@ static void carve(edit_ws *w, const fxq_model *m, int L, int N, void *arena)
     w->w1 = (int32_t *)(void *)p;
     p += up16(sizeof(int32_t) * w->work);
     w->w2 = (int32_t *)(void *)p;
+    p += up16(sizeof(int32_t) * w->work);
+    w->acc = (int64_t *)(void *)p;
 }
 
 static void swap16(int16_t **a, int16_t **b)
@@ -394,7 +409,7 @@ static void decoder_forward(edit_ws *w, const int32_t *z0_q16)
         switch (o->kind) {
         case MOLA_OP_CONV1D: {
             const int To = fx_conv1d_out_len(T, o->kernel, o->stride, o->pad, o->dilation);
-            conv1d_s16(t1, cur, &l->conv, o->in_ch, T, o->out_ch, o->kernel, o->stride, o->pad, o->dilation);
+            conv1d_s16(t1, cur, &l->conv, o->in_ch, T, o->out_ch, o->kernel, o->pad, o->dilation, w->acc);
             swap16(&cur, &t1);
             C = o->out_ch;
             T = To;
@@ -411,11 +426,11 @@ static void decoder_forward(edit_ws *w, const int32_t *z0_q16)
             w->mo[i] = bit;
             act_s16_mask(t1, nel, &l->act, w->mask, bit); /* t1 (C, T) */
             bit += nel;
-            conv1d_s16(t2, t1, &l->conv, C, T, C, 3, 1, o->pad, o->dilation); /* t2 (C, T) */
+            conv1d_s16(t2, t1, &l->conv, C, T, C, 3, o->pad, o->dilation, w->acc); /* t2 (C, T) */
             w->mo2[i] = bit;
             act_s16_mask(t2, nel, &l->act2, w->mask, bit);
             bit += nel;
-            conv1d_s16(t1, t2, &l->conv2, C, T, C, 1, 1, 0, 1); /* t1 (C, T) */
+            conv1d_s16(t1, t2, &l->conv2, C, T, C, 1, 0, 1, w->acc); /* t1 (C, T) */
             add_s16(cur, cur, t1, nel, l->add.a_m, l->add.a_e, l->add.b_m, l->add.b_e, 15, l->add.out_m,
                     l->add.out_e, -32768, 32767);
             break;
@@ -431,7 +446,7 @@ static void decoder_forward(edit_ws *w, const int32_t *z0_q16)
     /* the last conv, channels [0, NR): t1 (NR, T) */
     const fxq_layer *l = &m->dec_out.l;
     const mola_op *o = &l->op;
-    conv1d_s16(t1, cur, &l->conv, C, T, w->NR, o->kernel, 1, o->pad, o->dilation);
+    conv1d_s16(t1, cur, &l->conv, C, T, w->NR, o->kernel, o->pad, o->dilation, w->acc);
     for (int t = 0; t < w->N; t++)
         for (int ch = 0; ch < w->NR; ch++) w->mot[(size_t)t * w->NR + ch] = t1[(size_t)ch * T + t];
 }
@@ -603,7 +618,7 @@ static void decoder_backward(edit_ws *w, int32_t *grad_q16)
     bf_renorm(f1, (size_t)NR * T, &e);
     bf_scale_rows(f1, f1, NR, T, &cm, &e);
     int C = lo->op.in_ch, Tc = T;
-    bf_conv1d_backward(g, f1, &lo->conv, C, Tc, NR, lo->op.kernel, lo->op.pad, lo->op.dilation, &e);
+    bf_conv1d_backward(g, f1, &lo->conv, C, Tc, NR, lo->op.kernel, lo->op.pad, lo->op.dilation, &e, w->acc);
     for (int i = m->n_dec - 1; i >= 0; i--) {
         const fxq_layer *l = &m->dec[i];
         const mola_op *o = &l->op;
@@ -614,7 +629,7 @@ static void decoder_backward(edit_ws *w, int32_t *grad_q16)
             chmul c1 = { l->conv.mult, l->conv.shift, NULL, NULL, 1, 0, 0 };
             bf_renorm(g, n_out, &e);
             bf_scale_rows(f1, g, o->out_ch, (int)(n_out / (size_t)o->out_ch), &c1, &e);
-            bf_conv1d_backward(f2, f1, &l->conv, o->in_ch, Tc, o->out_ch, o->kernel, o->pad, o->dilation, &e);
+            bf_conv1d_backward(f2, f1, &l->conv, o->in_ch, Tc, o->out_ch, o->kernel, o->pad, o->dilation, &e, w->acc);
             int32_t *tmp = g;
             g = f2;
             f2 = tmp;
@@ -650,12 +665,12 @@ static void decoder_backward(edit_ws *w, int32_t *grad_q16)
             bf_scale_rows(f1, g, C, Tc, &c2o, &eb); /* times Mo */
             bf_renorm(f1, n, &eb);
             bf_scale_rows(f1, f1, C, Tc, &c2, &eb); /* times 2^15 Mb M2[o] */
-            bf_conv1d_backward(f2, f1, &l->conv2, C, Tc, C, 1, 0, 1, &eb);
+            bf_conv1d_backward(f2, f1, &l->conv2, C, Tc, C, 1, 0, 1, &eb, w->acc);
             bf_act_backward(f2, n, &l->act2, w->mask, w->mo2[i]);
             chmul c1 = { l->conv.mult, l->conv.shift, NULL, NULL, 1, 0, 0 };
             bf_renorm(f2, n, &eb);
             bf_scale_rows(f1, f2, C, Tc, &c1, &eb);
-            bf_conv1d_backward(f2, f1, &l->conv, C, Tc, C, 3, o->pad, o->dilation, &eb);
+            bf_conv1d_backward(f2, f1, &l->conv, C, Tc, C, 3, o->pad, o->dilation, &eb, w->acc);
             bf_act_backward(f2, n, &l->act, w->mask, w->mo[i]);
             /* skip: g * 2^15 Ma Mo */
             chmul ca = { &am, &ae, &om, &oe, 0, 0, 15 };
