@@ -5,10 +5,20 @@
  *
  * Writes DIR/latent.npy (Z, L), DIR/features.npy (n, n_feats) normalised
  * features cut at the flag's length (or at N), DIR/joints.npy (n, J, 3)
- * metres.  With a batch (E (B, D) or Z (B, Z, L)) every file gets the batch
+ * metres (with --text also DIR/text_emb.npy, the embedding used).  With a batch (E (B, D) or Z (B, Z, L)) every file gets the batch
  * axis; motions shorter than the longest are zero-padded and
  * DIR/lengths.npy (B) int32 holds each length.  --cfg defaults to the
- * model's guidance (11 for HumanML3D, 7 for KIT); 0 or 1 disables guidance. */
+ * model's guidance (11 for HumanML3D, 7 for KIT); 0 or 1 disables guidance.
+ *
+ * A .q8 model (by magic; issue 7): the integer engine (fixed/sampler.c
+ * fxq_generate: the same initial noise as the float for one seed, guided
+ * DDIM in Q16, the integer decoder, the integer recover_from_ric).  The text
+ * embedding must come as --text-emb (a .q8 carries no text encoder); it and
+ * --init-noise are rounded to Q16 at the boundary, the outputs are
+ * dequantised to float32, and --raw-out also writes DIR/latent_q16.npy
+ * (int32 Q16), DIR/motion_s16.npy (int16 (4L, C), the decoder's output with
+ * its per-channel scales) and DIR/joints_q16.npy (int32 Q16 metres). */
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -16,14 +26,174 @@
 #include "../ref/io.h"
 #include "../ref/model.h"
 #include "../ref/motion.h"
+#include "../ref/quantize.h"
 #include "../ref/util.h"
 #include "cli.h"
+
+static int32_t q16_of(double x)
+{
+    double v = floor(x * 65536.0 + 0.5);
+    return (int32_t)(v > 2147483647.0 ? 2147483647.0 : v < -2147483648.0 ? -2147483648.0 : v);
+}
+
+static int generate_q8(const char *model, const char *text_path, long length, long steps, double cfg, long seed,
+                       const char *init_path, const char *dir, int raw_out)
+{
+    fxq_model q;
+    uint8_t *qbuf = NULL;
+    if (mola_q8_load(model, &q, &qbuf)) return 2;
+    int rc = 2, written = 0, nfiles = 0;
+    tensor z0 = { 0 };
+    float *emb = NULL, *latent = NULL, *feats = NULL, *joints = NULL;
+    int32_t *tq = NULL, *lq = NULL, *iq = NULL, *nq = NULL, *fq = NULL, *jq = NULL;
+    int16_t *mq = NULL;
+    int *lengths = NULL;
+    void *arena = NULL;
+    char paths[7][4200];
+    const mola_config *c = &q.cfg;
+    if (!(q.parts & MOLA_PART_DENOISER)) {
+        mola_error("%s: the .q8 has no integer denoiser (quantised without one)", model);
+        goto done;
+    }
+    if (length && (length < c->min_frames || length > c->max_frames)) {
+        mola_error("--length: %ld out of range [%d, %d]", length, c->min_frames, c->max_frames);
+        goto done;
+    }
+    const int L = mola_latent_frames(c, (int)length), Z = c->latent_dim, T = L * mola_latent_factor(c);
+    const int C = mola_motion_channels(c), NF = c->n_feats, J = c->n_joints, D = c->dit_dim;
+    int64_t di[1] = { D }, df[1], zi[2] = { Z, L }, zf[2];
+    int Bt = 0, Bn = 0;
+    char what[64];
+    tensor e = { 0 };
+    snprintf(what, sizeof what, "(%d)", D);
+    if (mola_read_batched(text_path, &e, 1, di, NULL, what, &Bt, df)) goto done;
+    tensor_free(&e);
+    if (init_path) {
+        snprintf(what, sizeof what, "(%d, %d) for this --length", Z, L);
+        if (mola_read_batched(init_path, &z0, 2, zi, NULL, what, &Bn, zf)) goto done;
+        if (Bt > 1 && Bn > 0 && Bt != Bn) {
+            mola_error("%s: batch %d does not match the %d text embeddings", init_path, Bn, Bt);
+            goto done;
+        }
+    }
+    const int batched = Bt > 0 || Bn > 0, nb = Bt > Bn ? (Bt ? Bt : 1) : (Bn ? Bn : 1);
+    if (mola_read_text_emb(text_path, c, nb, &emb)) goto done;
+    const size_t n = (size_t)Z * L, asz = fxq_generate_arena_size(&q, L);
+    tq = mola_calloc((size_t)D, sizeof(int32_t));
+    iq = mola_calloc(n, sizeof(int32_t));
+    lq = mola_calloc((size_t)nb * n, sizeof(int32_t));
+    mq = mola_calloc((size_t)nb * T * C, sizeof(int16_t));
+    nq = mola_calloc((size_t)T * NF, sizeof(int32_t));
+    fq = mola_calloc((size_t)T * NF, sizeof(int32_t));
+    jq = mola_calloc((size_t)nb * T * J * 3, sizeof(int32_t));
+    latent = mola_calloc((size_t)nb * n, sizeof(float));
+    lengths = mola_calloc((size_t)nb, sizeof(int));
+    arena = aligned_alloc(16, (asz + 15) / 16 * 16);
+    if (!tq || !iq || !lq || !mq || !nq || !fq || !jq || !latent || !lengths || !arena) {
+        mola_error("out of memory");
+        goto done;
+    }
+    double sv = floor((cfg >= 0 ? cfg : c->guidance_x10 / 10.0) * 65536.0 + 0.5);
+    const int32_t s16 = (int32_t)(sv > 2147483647.0 ? 2147483647.0 : sv);
+    int maxlen = 0;
+    for (int b = 0; b < nb; b++) {
+        for (int i = 0; i < D; i++) tq[i] = q16_of(emb[(size_t)b * D + i]);
+        const float *zb = z0.data ? (const float *)z0.data + (Bn ? (size_t)b * n : 0) : NULL;
+        if (zb)
+            for (size_t i = 0; i < n; i++) iq[i] = q16_of(zb[i]);
+        int16_t *mb = mq + (size_t)b * T * C;
+        if (fxq_generate(&q, mb, lq + b * n, tq, L, (int)steps, s16, (uint64_t)seed, zb ? iq : NULL, arena, asz)) {
+            mola_error("%s: the integer engine rejected the sizes", model);
+            goto done;
+        }
+        lengths[b] = length ? (int)length : fxq_flag_length(&q, mb, T);
+        if (lengths[b] > maxlen) maxlen = lengths[b];
+        mola_progress("generating (integer)", b + 1, nb);
+    }
+    mola_progress_end();
+    feats = mola_calloc((size_t)nb * maxlen * NF + 1, sizeof(float));
+    joints = mola_calloc((size_t)nb * maxlen * J * 3 + 1, sizeof(float));
+    if (!feats || !joints) goto done;
+    for (size_t i = 0; i < (size_t)nb * n; i++) latent[i] = (float)(lq[i] / 65536.0);
+    for (int b = 0; b < nb; b++) {
+        const int len = lengths[b];
+        const int16_t *mb = mq + (size_t)b * T * C;
+        float *fb = feats + (size_t)b * maxlen * NF;
+        for (int t = 0; t < len; t++)
+            for (int ch = 0; ch < NF; ch++) {
+                double v = mb[(size_t)t * C + ch] * mola_q8_scale(q.dec_out.scale_m[ch], q.dec_out.scale_e[ch]);
+                fb[(size_t)t * NF + ch] = (float)v;
+                nq[(size_t)t * NF + ch] = q16_of(v);
+            }
+        fxq_denormalize(fq, nq, &q, len, NF);
+        int32_t *jb = jq + (size_t)b * T * J * 3;
+        fxq_recover_from_ric(jb, fq, len, J, NF);
+        for (size_t i = 0; i < (size_t)len * J * 3; i++) joints[(size_t)b * maxlen * J * 3 + i] = (float)(jb[i] / 65536.0);
+    }
+    if (mola_mkdir_p(dir)) goto done;
+    const char *names[7] = { "latent.npy", "features.npy", "joints.npy", "lengths.npy",
+                             "latent_q16.npy", "motion_s16.npy", "joints_q16.npy" };
+    for (int i = 0; i < 7; i++)
+        if (mola_path_join(paths[i], sizeof paths[i], dir, names[i])) goto done;
+    int64_t ls[3] = { nb, Z, L }, fs[3] = { nb, maxlen, NF }, js[4] = { nb, maxlen, J, 3 }, bs[1] = { nb };
+    int64_t ms[3] = { nb, T, C };
+    nfiles = 0;
+    if (npy_write_f32(paths[0], latent, batched ? 3 : 2, batched ? ls : ls + 1)) goto done;
+    written = 1;
+    if (npy_write_f32(paths[1], feats, batched ? 3 : 2, batched ? fs : fs + 1)) goto done;
+    written = 2;
+    if (npy_write_f32(paths[2], joints, batched ? 4 : 3, batched ? js : js + 1)) goto done;
+    written = 3;
+    if (batched) {
+        int32_t *l32 = malloc(sizeof(int32_t) * nb);
+        if (!l32) goto done;
+        for (int b = 0; b < nb; b++) l32[b] = lengths[b];
+        int bad = npy_write(paths[3], NPY_I32, l32, 1, bs);
+        free(l32);
+        if (bad) goto done;
+    }
+    written = 4;
+    if (raw_out) {
+        if (npy_write(paths[4], NPY_I32, lq, batched ? 3 : 2, batched ? ls : ls + 1)) goto done;
+        written = 5;
+        if (npy_write(paths[5], NPY_I16, mq, batched ? 3 : 2, batched ? ms : ms + 1)) goto done;
+        written = 6;
+        /* joints_q16 (nb, maxlen, J, 3): repack the (T, J, 3) rows to maxlen */
+        for (int b = 0; b < nb; b++)
+            memmove(jq + (size_t)b * maxlen * J * 3, jq + (size_t)b * T * J * 3, sizeof(int32_t) * (size_t)maxlen * J * 3);
+        if (npy_write(paths[6], NPY_I32, jq, batched ? 4 : 3, batched ? js : js + 1)) goto done;
+    }
+    written = 0;
+    rc = 0;
+done:
+    /* no partial output: remove what this run already wrote */
+    for (int i = 0; i < written; i++)
+        if (i != 3 || batched) remove(paths[i]);
+    (void)nfiles;
+    free(emb);
+    free(latent);
+    free(feats);
+    free(joints);
+    free(tq);
+    free(lq);
+    free(iq);
+    free(nq);
+    free(fq);
+    free(jq);
+    free(mq);
+    free(lengths);
+    free(arena);
+    free(qbuf);
+    tensor_free(&z0);
+    return rc;
+}
 
 int cmd_generate(int argc, char **argv)
 {
     const char *model = NULL, *text_path = NULL, *text = NULL, *init_path = NULL, *dir = NULL;
     long length = 0, steps = 50, seed = 0;
     double cfg = -1;
+    int raw_out = 0;
     cli_opt opts[] = {
         { "--model", OPT_STR, &model, 0, 0, 0 },
         { "--text-emb", OPT_STR, &text_path, 0, 0, 0 },
@@ -34,20 +204,33 @@ int cmd_generate(int argc, char **argv)
         { "--seed", OPT_INT, &seed, 0, 9007199254740991.0, 0 },
         { "--init-noise", OPT_STR, &init_path, 0, 0, 0 },
         { "--out", OPT_STR, &dir, 0, 0, 1 },
+        { "--raw-out", OPT_FLAG, &raw_out, 0, 0, 0 },
     };
-    if (cli_parse(argc, argv, opts, 9)) return 2;
+    if (cli_parse(argc, argv, opts, 10)) return 2;
     if (!!text_path == !!text) {
         mola_error("give exactly one of --text-emb E.npy and --text \"...\"");
         return 2;
     }
     if (!model) model = cli_default_model();
+    if (mola_is_q8(model)) {
+        if (text) {
+            mola_error("--text: a .q8 model carries no text encoder; give --text-emb E.npy (mola generate --text "
+                       "with the float model writes DIR/text_emb.npy)");
+            return 2;
+        }
+        return generate_q8(model, text_path, length, steps, cfg, seed, init_path, dir, raw_out);
+    }
+    if (raw_out) {
+        mola_error("--raw-out needs a .q8 model");
+        return 2;
+    }
     mola_model m;
     if (mola_model_load(&m, model, 0)) return 2;
     int rc = 2, written = 0;
     tensor e = { 0 }, z0 = { 0 };
     float *emb = NULL, *latent = NULL, *motion = NULL, *feats = NULL, *joints = NULL, *tmp = NULL;
     int *lengths = NULL;
-    char paths[4][4200];
+    char paths[5][4200];
     const mola_config *c = &m.cfg;
     if (text && !m.has_text_encoder) {
         mola_error("--text: %s has no built-in text encoder (add one with mola train-text); give --text-emb E.npy, a "
@@ -113,8 +296,8 @@ int cmd_generate(int argc, char **argv)
         recover_from_ric(joints + (size_t)b * maxlen * J * 3, tmp, n, J, NF);
     }
     if (mola_mkdir_p(dir)) goto done;
-    const char *names[4] = { "latent.npy", "features.npy", "joints.npy", "lengths.npy" };
-    for (int i = 0; i < 4; i++)
+    const char *names[5] = { "latent.npy", "features.npy", "joints.npy", "lengths.npy", "text_emb.npy" };
+    for (int i = 0; i < 5; i++)
         if (mola_path_join(paths[i], sizeof paths[i], dir, names[i])) goto done;
     int64_t ls[3] = { nb, Z, L }, fs[3] = { nb, maxlen, NF }, js[4] = { nb, maxlen, J, 3 }, bs[1] = { nb };
     if (npy_write_f32(paths[0], latent, batched ? 3 : 2, batched ? ls : ls + 1)) goto done;
@@ -131,6 +314,10 @@ int cmd_generate(int argc, char **argv)
         free(l32);
         if (bad) goto done;
     }
+    written = 4;
+    /* --text: the embedding the built-in encoder made, the --text-emb input of a .q8 run */
+    int64_t es[2] = { nb, c->dit_dim };
+    if (text && npy_write_f32(paths[4], emb, batched ? 2 : 1, batched ? es : es + 1)) goto done;
     written = 0;
     rc = 0;
 done:

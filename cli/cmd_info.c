@@ -19,17 +19,32 @@ static int info_q8(const char *path)
     int L = mola_latent_frames(c, 0), T = L * mola_latent_factor(c);
     size_t dec = fxq_decode_arena_size(&q, L), enc = fxq_encode_arena_size(&q, T);
     size_t motion = (size_t)T * mola_motion_channels(c) * sizeof(int16_t), lat = (size_t)c->latent_dim * L * 4;
-    printf("model: %s (.q8 version %d, rounding %s)\n", path, MOLA_Q8_VERSION, "double-rounding-v1");
+    printf("model: %s (.q8 version %d, rounding %s)\n", path, q.version, "double-rounding-v1");
     printf("dataset: %s, %d joints, %d features, encoder input %s, act %s\n", mola_dataset_name(c->dataset),
            c->n_joints, c->n_feats, mola_enc_input_name(c->encoder_input), mola_act_name(c->vae_act));
     printf("vae: latent %d, width %d, down_t %d, depth %d, growth %d\n", c->latent_dim, c->width, c->down_t,
            c->depth, c->dilation_growth);
     printf("parts: vae%s\n", (q.parts & MOLA_PART_DENOISER) ? " denoiser" : " (no integer denoiser in this file)");
     printf("flash: %zu bytes (%.1f KiB) in the file\n", q.file_bytes, q.file_bytes / 1024.0);
+    if (q.parts & MOLA_PART_DENOISER) {
+        size_t vae = (size_t)((const uint8_t *)q.dit.fourier_q26 - buf) - 16 - 144 - MOLA_Q8_HEADER_BYTES;
+        printf("weight bytes: %zu VAE + %zu denoiser (weights, biases, multipliers, tables)\n", vae,
+               q.weight_bytes - vae);
+    }
     printf("arena decode (L=%d): %zu bytes (%.1f KiB) + motion out %zu + latent %zu\n", L, dec, dec / 1024.0, motion,
            lat);
     printf("arena encode (T=%d): %zu bytes (%.1f KiB)\n", T, enc, enc / 1024.0);
-    printf("arena generation: n/a (no integer denoiser yet)\n");
+    if (q.parts & MOLA_PART_DENOISER) {
+        size_t gen = fxq_generate_arena_size(&q, L), dit = fxq_dit_arena_size(&q, L);
+        printf("denoiser: dim %d, depth %d, heads %d, ff hidden %d, fourier %d\n", c->dit_dim, c->dit_depth,
+               c->dit_heads, c->ff_hidden, c->n_fourier);
+        printf("arena guided denoiser call (L=%d): %zu bytes (%.1f KiB)\n", L, dit, dit / 1024.0);
+        printf("arena generation (L=%d, guided DDIM + decode): %zu bytes (%.1f KiB) + motion out %zu + latent %zu = "
+               "%zu bytes (%.1f KiB)\n",
+               L, gen, gen / 1024.0, motion, lat, gen + motion + lat, (gen + motion + lat) / 1024.0);
+    } else {
+        printf("arena generation: n/a (no integer denoiser in this file)\n");
+    }
     printf("arena editing: n/a (no integer backward yet)\n");
     free(buf);
     return 0;

@@ -1,6 +1,8 @@
 /* cmd_quantize.c — `mola quantize --model M.safetensors --calib DIR --out M.q8
- * [--emit-c DIR] [--max-clips N]` (issue 7, item 1): calibrate the float model on
- * the motions of a HumanML3D-format folder and write the integer model
+ * [--emit-c DIR] [--max-clips N] [--dit-clips N] [--dit-steps S] [--vae-only]`
+ * (issue 7, item 1): calibrate the float model on the motions of a
+ * HumanML3D-format folder (the denoiser: guided DDIM runs of S steps on the
+ * latents and captions of the first N clips) and write the integer model
  * (doc/fixed-point.md "The .q8 file"); --emit-c also writes DIR/mola_q8.{h,c},
  * the same bytes as a const array for flash. */
 #include <stdlib.h>
@@ -13,22 +15,26 @@
 int cmd_quantize(int argc, char **argv)
 {
     const char *model = NULL, *calib = NULL, *out = NULL, *emit = NULL;
-    long max_clips = 200;
+    long max_clips = 200, dit_clips = 16, dit_steps = 50;
+    int vae_only = 0;
     cli_opt opts[] = {
         { "--model", OPT_STR, &model, 0, 0, 0 },
         { "--calib", OPT_STR, &calib, 0, 0, 1 },
         { "--out", OPT_STR, &out, 0, 0, 1 },
         { "--emit-c", OPT_STR, &emit, 0, 0, 0 },
         { "--max-clips", OPT_INT, &max_clips, 1, 100000, 0 },
+        { "--dit-clips", OPT_INT, &dit_clips, 1, 100000, 0 },
+        { "--dit-steps", OPT_INT, &dit_steps, 1, MOLA_T_TRAIN, 0 },
+        { "--vae-only", OPT_FLAG, &vae_only, 0, 0, 0 },
     };
-    if (cli_parse(argc, argv, opts, 5)) return 2;
+    if (cli_parse(argc, argv, opts, 8)) return 2;
     if (!model) model = cli_default_model();
     mola_model m;
     if (mola_model_load(&m, model, 0)) return 2;
     uint8_t *img = NULL;
     size_t n = 0;
     int rc = 2;
-    mola_quantize_opts qo = { calib, max_clips, 0 };
+    mola_quantize_opts qo = { calib, max_clips, 0, (int)dit_clips, (int)dit_steps, vae_only };
     if (mola_quantize(&m, &qo, &img, &n)) goto done;
     /* the image must parse before it is written */
     fxq_model q;

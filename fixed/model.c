@@ -161,16 +161,134 @@ static void parse_head(reader *r, fxq_head *h, const mola_op *op, int32_t lo, in
         if (h->scale_m[i] < 0) r->err = "head scale out of range";
 }
 
+/* ---- the denoiser's records (version 2; ref/quantize.c dit_records) ------ */
+
+static void check_ms(reader *r, int32_t m_, int32_t e, const char *what)
+{
+    if (!r->err && (!mult_ok(m_) || !shift_ok(e))) r->err = what;
+}
+
+/* W (Dout*Din) i8, [B (Dout) i64], M, S (Dout) i32 */
+static void parse_linear(reader *r, fxq_linear *l, int din, int dout, int has_bias)
+{
+    l->w = take(r, 'W', 1, (uint32_t)dout * (uint32_t)din);
+    l->bias = has_bias ? take(r, 'B', 8, (uint32_t)dout) : NULL;
+    l->mult = take(r, 'M', 4, (uint32_t)dout);
+    l->shift = take(r, 'S', 4, (uint32_t)dout);
+    for (int o = 0; o < dout && !r->err; o++)
+        check_ms(r, l->mult[o], l->shift[o], "denoiser linear multiplier or shift out of range");
+}
+
+static void parse_ln(reader *r, fxq_ln *ln, const int32_t *p, int D)
+{
+    ln->eps_q = p[0];
+    ln->mult = p[1];
+    ln->shift = p[2];
+    ln->gamma = take(r, 'G', 2, (uint32_t)D);
+    ln->beta = take(r, 'B', 8, (uint32_t)D);
+    if (!r->err && (ln->eps_q < 0 || ln->eps_q > (1 << 20))) r->err = "layernorm eps out of range";
+    check_ms(r, ln->mult, ln->shift, "layernorm multiplier out of range");
+}
+
+static void silu_scalars(reader *r, fxq_silu *s, const int32_t *p)
+{
+    s->t_m = p[0];
+    s->t_e = p[1];
+    s->y_m = p[2];
+    s->y_e = p[3];
+    check_ms(r, s->t_m, s->t_e, "silu parameters out of range");
+    check_ms(r, s->y_m, s->y_e, "silu parameters out of range");
+}
+
+static void add_scalars(reader *r, fxq_add *a, const int32_t *p)
+{
+    a->a_m = p[0];
+    a->a_e = p[1];
+    a->b_m = p[2];
+    a->b_e = p[3];
+    a->out_m = p[4];
+    a->out_e = p[5];
+    check_ms(r, a->a_m, a->a_e, "residual add parameters out of range");
+    check_ms(r, a->b_m, a->b_e, "residual add parameters out of range");
+    check_ms(r, a->out_m, a->out_e, "residual add parameters out of range");
+}
+
+/* The order of doc/fixed-point.md "The .q8 file (version 2)". */
+static void parse_dit(reader *r, fxq_dit *d, const mola_config *c)
+{
+    const int D = c->dit_dim, F = c->n_fourier, H = c->ff_hidden, Z = c->latent_dim, R = mola_rotary_dim(c);
+    const int32_t *p = take(r, 'P', 4, MOLA_Q8_PARAMS);
+    if (!p) return;
+    if (p[0] != FXQ_DIT_KIND_GLOBAL) {
+        r->err = "denoiser record of another kind";
+        return;
+    }
+    d->text_m = p[1];
+    d->text_e = p[2];
+    d->z_m = p[3];
+    d->z_e = p[4];
+    check_ms(r, d->text_m, d->text_e, "denoiser input scales out of range");
+    check_ms(r, d->z_m, d->z_e, "denoiser input scales out of range");
+    silu_scalars(r, &d->t_silu, p + 5);
+    silu_scalars(r, &d->g_silu, p + 9);
+    add_scalars(r, &d->glob_add, p + 13);
+    d->fourier_q26 = take(r, 'T', 4, (uint32_t)F);
+    d->rot_inc = take(r, 'T', 4, (uint32_t)(R / 2));
+    d->sqrt_ab_q30 = take(r, 'T', 4, MOLA_T_SCHEDULE);
+    d->sqrt_1mab_q30 = take(r, 'T', 4, MOLA_T_SCHEDULE);
+    d->inv_sqrt_ab_q26 = take(r, 'T', 4, MOLA_T_SCHEDULE);
+    for (int t = 0; t < MOLA_T_SCHEDULE && !r->err; t++)
+        if (d->sqrt_ab_q30[t] < 0 || d->sqrt_ab_q30[t] > (1 << 30) || d->sqrt_1mab_q30[t] < 0 ||
+            d->sqrt_1mab_q30[t] > (1 << 30) || d->inv_sqrt_ab_q26[t] < (1 << 26))
+            r->err = "noise schedule table out of range";
+    parse_linear(r, &d->t1, 2 * F, D, 1);
+    parse_linear(r, &d->t2, D, D, 1);
+    parse_linear(r, &d->g1, D, D, 0);
+    parse_linear(r, &d->g2, D, D, 0);
+    parse_linear(r, &d->proj_in, Z, D, 0);
+    for (int k = 0; k < c->dit_depth && !r->err; k++) {
+        fxq_dit_block *b = &d->blocks[k];
+        p = take(r, 'P', 4, MOLA_Q8_PARAMS);
+        if (!p) return;
+        if (p[0] != FXQ_DIT_KIND_BLOCK) {
+            r->err = "denoiser block record of another kind";
+            return;
+        }
+        parse_ln(r, &b->ln1, p + 1, D);
+        parse_linear(r, &b->qkv, D, 3 * D, 0);
+        b->sm_m = p[4];
+        b->sm_e = p[5];
+        b->av_m = p[6];
+        b->av_e = p[7];
+        check_ms(r, b->sm_m, b->sm_e, "attention parameters out of range");
+        check_ms(r, b->av_m, b->av_e, "attention parameters out of range");
+        if (!r->err && b->sm_m <= 0) r->err = "attention parameters out of range";
+        parse_linear(r, &b->out, D, D, 0);
+        add_scalars(r, &b->add1, p + 8);
+        parse_ln(r, &b->ln2, p + 14, D);
+        parse_linear(r, &b->ff_in, D, 2 * H, 1);
+        silu_scalars(r, &b->sw, p + 17);
+        parse_linear(r, &b->ff_out, H, D, 1);
+        add_scalars(r, &b->add2, p + 21);
+    }
+    parse_linear(r, &d->proj_out, D, Z, 0);
+}
+
 const char *fxq_model_parse(fxq_model *m, const uint8_t *buf, size_t n)
 {
     memset(m, 0, sizeof *m);
     if (!buf || ((uintptr_t)buf % MOLA_Q8_ALIGN) != 0) return "buffer not 16-byte aligned";
     if (n < MOLA_Q8_HEADER_BYTES || memcmp(buf, MOLA_Q8_MAGIC, 8) != 0) return "not a .q8 model (bad magic)";
-    if (rd32(buf + 8) != MOLA_Q8_VERSION) return "unsupported .q8 version";
+    const uint32_t version = rd32(buf + 8);
+    if (version != MOLA_Q8_VERSION && version != MOLA_Q8_VERSION_VAE_ONLY) return "unsupported .q8 version";
     if (rd32(buf + 12) != MOLA_FIXED_ROUNDING_ID) return "made for another rounding mode";
     if (rd32(buf + 16) != n) return "file size does not match the header (truncated or padded)";
+    m->version = (int)version;
     m->parts = (int)rd32(buf + 20);
-    if (m->parts != MOLA_PART_VAE) return "unknown parts mask (version 1 holds the VAE only)";
+    if (version == MOLA_Q8_VERSION_VAE_ONLY && m->parts != MOLA_PART_VAE)
+        return "unknown parts mask (version 1 holds the VAE only)";
+    if (version == MOLA_Q8_VERSION && m->parts != MOLA_PART_VAE && m->parts != (MOLA_PART_VAE | MOLA_PART_DENOISER))
+        return "unknown parts mask (version 2: VAE, or VAE and denoiser)";
     int32_t cf[18];
     for (int i = 0; i < 18; i++) cf[i] = (int32_t)rd32(buf + 32 + 4 * i);
     mola_config *c = &m->cfg;
@@ -224,6 +342,10 @@ const char *fxq_model_parse(fxq_model *m, const uint8_t *buf, size_t n)
     m->n_dec = nd - 1;
     for (int i = 0; i < m->n_dec; i++) parse_layer(&r, &m->dec[i], &ops[i], -32768, 32767);
     parse_head(&r, &m->dec_out, &ops[nd - 1], -32768, 32767);
+    if (!r.err && (m->parts & MOLA_PART_DENOISER)) {
+        if (c->dit_depth > MOLA_Q8_MAX_DIT_DEPTH) return "denoiser deeper than MOLA_Q8_MAX_DIT_DEPTH blocks";
+        parse_dit(&r, &m->dit, c);
+    }
     if (r.err) return r.err;
     if (r.pos != n) return "trailing bytes after the last record";
     if (rd32(buf + 24) != r.seq) return "record count does not match the header";

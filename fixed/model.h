@@ -22,7 +22,8 @@
 #include "mola_arch.h"
 
 #define MOLA_Q8_MAGIC "MOLAQ8\r\n" /* 8 bytes at offset 0 */
-#define MOLA_Q8_VERSION 1
+#define MOLA_Q8_VERSION 2           /* 2: VAE + denoiser; version 1 (VAE only) still loads */
+#define MOLA_Q8_VERSION_VAE_ONLY 1
 #define MOLA_Q8_HEADER_BYTES 128
 #define MOLA_Q8_ALIGN 16           /* every record and the buffer itself */
 #define MOLA_Q8_PARAMS 32          /* int32 scalars of one layer record */
@@ -75,9 +76,77 @@ typedef struct {
     const int32_t *scale_e;
 } fxq_head;
 
+/* ---- the integer denoiser's parameters (fixed/dit.c; doc/fixed-point.md
+ * "The integer denoiser").  Every activation is s16 (zp 0, one scale per
+ * tensor), weights w8 per output channel, accumulators int64. */
+#define MOLA_Q8_MAX_DIT_DEPTH 16 /* blocks a .q8 may hold (the official model has 9) */
+#define MOLA_T_SCHEDULE MOLA_T_TRAIN
+
+/* out (N, Dout) = clamp(mbqm64(sum_i x[n,i] w[o,i] + bias[o], mult[o], shift[o])) on s16 x:
+ * linear_s16 of fixed_kernels.h.  bias NULL for the bias-free layers of the model. */
+typedef struct {
+    const int8_t *w;             /* (Dout, Din) w8 */
+    const int64_t *bias;         /* (Dout) of scale S_in * S_w[o], or NULL */
+    const int32_t *mult, *shift; /* (Dout) */
+} fxq_linear;
+
+/* layernorm_s16: gamma (D) int16, beta (D) int64 (scale S_gamma / 4096). */
+typedef struct {
+    const int16_t *gamma;
+    const int64_t *beta;
+    int32_t eps_q, mult, shift;
+} fxq_ln;
+
+/* SiLU on s16 (no table: 2^16 entries would not fit): e = 2^(t/2^16) with
+ * t = mbqm(-x, t_m, t_e) = -x S_x log2(e) in Q16, sigmoid = 2^31 / (2^16 + e) in
+ * Q15, y = mbqm(x * sigmoid, y_m, y_e), (y_m, y_e) = S_x / (2^15 S_y). */
+typedef struct {
+    int32_t t_m, t_e, y_m, y_e;
+} fxq_silu;
+
+/* One transformer block (spec Stage 2 item 7). */
+typedef struct {
+    fxq_ln ln1;            /* pre_norm: x (S_x) -> h s16 (S_h1) */
+    fxq_linear qkv;        /* (3D, D), no bias: q, k, v each at its own scale (per-channel multipliers) */
+    int32_t sm_m, sm_e;    /* softmax: S_q S_k 2^FXQ_SCORE_SHIFT / sqrt(head_dim) * log2(e) * 2^16 */
+    int32_t av_m, av_e;    /* sum_j P_ij v_j (P Q15) -> attention out s16: S_v / (2^15 S_att) */
+    fxq_linear out;        /* to_out (D, D), no bias */
+    fxq_add add1;          /* x + to_out(...) -> S_x1 */
+    fxq_ln ln2;            /* ff_norm */
+    fxq_linear ff_in;      /* (2H, D) + bias: value a (S_a) then gate g (S_g) */
+    fxq_silu sw;           /* the gate's sigmoid (t_m, t_e); y_m, y_e = S_a S_g / S_sw */
+    fxq_linear ff_out;     /* (D, H) + bias */
+    fxq_add add2;          /* x + ff(...) -> S_x2 */
+} fxq_dit_block;
+
+/* Attention logits: the int64 dot products of s16 q and k are shifted right by
+ * this many bits (RDBPOT) into int32 before the softmax (|q.k| < head_dim 2^30). */
+#define FXQ_SCORE_SHIFT 8
+/* P[0] of the denoiser's parameter records (after the VAE's op kinds). */
+#define FXQ_DIT_KIND_GLOBAL 16
+#define FXQ_DIT_KIND_BLOCK 17
+
+typedef struct {
+    int32_t text_m, text_e;     /* text_emb Q16 -> s16: mbqm(x, text_m, text_e) = x / (S_text 2^16) */
+    int32_t z_m, z_e;           /* z_t Q16 -> s16 (S_z) */
+    const int32_t *fourier_q26; /* (F) learned frequencies, Q26 */
+    const uint32_t *rot_inc;    /* (R/2) rotary phase increments inv_freq / 2 pi, Q32 turns */
+    const int32_t *sqrt_ab_q30, *sqrt_1mab_q30, *inv_sqrt_ab_q26; /* (1000) the noise schedule */
+    fxq_linear t1, t2;          /* to_timestep_embed: (D, 2F) + b, (D, D) + b; Fourier in Q15 */
+    fxq_silu t_silu;
+    fxq_linear g1, g2;          /* to_global_embed: (D, D), (D, D), no bias */
+    fxq_silu g_silu;
+    fxq_add glob_add;           /* g + temb -> the residual stream scale S_x0 */
+    fxq_linear proj_in;         /* (D, Z): project_in (I + preprocess_conv), folded by the quantiser */
+    fxq_dit_block blocks[MOLA_Q8_MAX_DIT_DEPTH];
+    fxq_linear proj_out;        /* (Z, D): (I + postprocess_conv) project_out, folded; output int32 Q16 */
+} fxq_dit;
+
 typedef struct {
     mola_config cfg;
-    int parts;                    /* MOLA_PART_VAE (| MOLA_PART_DENOISER later) */
+    int parts;                    /* MOLA_PART_VAE (| MOLA_PART_DENOISER, version 2) */
+    int version;                  /* of the file: 1 or 2 */
+    fxq_dit dit;                  /* valid when parts & MOLA_PART_DENOISER */
     int n_enc, n_dec;
     fxq_scale enc_in_scale;       /* encoder input s16 (Cin, T): real = q * S (the float boundary quantises) */
     fxq_layer enc[MOLA_MAX_OPS];  /* trunk (mola_arch_vae_encoder) */

@@ -191,6 +191,12 @@ static void record(writer *w, uint32_t tag, uint32_t esize, uint32_t count, cons
     put32(w, w->seq++);
     if (esize == 1)
         put(w, data, count);
+    else if (esize == 2)
+        for (uint32_t i = 0; i < count; i++) {
+            uint16_t v = (uint16_t)((const int16_t *)data)[i];
+            uint8_t b2[2] = { (uint8_t)v, (uint8_t)(v >> 8) };
+            put(w, b2, 2);
+        }
     else if (esize == 4)
         for (uint32_t i = 0; i < count; i++) put32(w, (uint32_t)((const int32_t *)data)[i]);
     else
@@ -357,6 +363,409 @@ static void head_record(writer *w, const mola_layer *l, aq in, const double *S, 
     free(h);
 }
 
+/* ---- the denoiser: calibration and records ------------------------------- */
+
+/* Ranges of every tensor of one transformer block (ref/dit.c step 7). */
+typedef struct {
+    range ln1, q, k, v, att, o, x1, ln2, a, g, sw, f, x2;
+} dit_block_stats;
+
+typedef struct {
+    range text, z, t_h, t_s, temb, g_h, g_s, g, x0;
+    dit_block_stats blk[MOLA_Q8_MAX_DIT_DEPTH];
+} dit_stats;
+
+/* columns [off, off + len) of the rows of x (N, stride) */
+static void see_cols(range *r, const float *x, int N, int stride, int off, int len)
+{
+    for (int n = 0; n < N; n++) see(r, x + (size_t)n * stride + off, (size_t)len);
+}
+
+typedef struct {
+    float *x, *h, *qkv, *ff, *ffh, *att, *cos_t, *sin_t, *four, *cond, *glob, *temb, *zt, *zt2, *seq, *conv;
+    float *mem;
+} dit_fws;
+
+static int dit_fws_alloc(dit_fws *w, const mola_config *c, int L)
+{
+    const size_t N = (size_t)L + 1, D = c->dit_dim, H = c->ff_hidden, Z = c->latent_dim;
+    const size_t R2 = (size_t)mola_rotary_dim(c) / 2;
+    size_t sz[16] = { N * D, N * D, N * 3 * D, N * (2 * H > D ? 2 * H : D), N * H,
+                      attention_buffer_size((int)N, (int)D, c->dit_heads), N * R2, N * R2, 2 * (size_t)c->n_fourier,
+                      D, D, D, Z * L, N * Z, N * Z, conv1d_buffer_size((int)Z, L, 1, 1, 0, 1) };
+    size_t tot = 0;
+    for (int i = 0; i < 16; i++) tot += (sz[i] + 15) / 16 * 16;
+    w->mem = mola_calloc(tot, sizeof(float));
+    if (!w->mem) return -1;
+    float **f[16] = { &w->x, &w->h, &w->qkv, &w->ff, &w->ffh, &w->att, &w->cos_t, &w->sin_t, &w->four,
+                      &w->cond, &w->glob, &w->temb, &w->zt, &w->zt2, &w->seq, &w->conv };
+    float *p = w->mem;
+    for (int i = 0; i < 16; i++) {
+        *f[i] = p;
+        p += (sz[i] + 15) / 16 * 16;
+    }
+    return 0;
+}
+
+/* ref/dit.c mola_dit_forward for one sequence (B = 1), op for op with the same
+ * kernels, plus the range of every tensor the integer engine quantises.
+ * text (D): the conditioning (zeros for the unconditional pass, as
+ * mola_dit_guided); eps (Z, L). */
+static void dit_f(const mola_model *m, float *eps, const float *z, int t, const float *text, int L, dit_stats *st,
+                  dit_fws *w)
+{
+    const mola_config *c = &m->cfg;
+    const mola_dit_weights *dw = &m->dit;
+    const int D = c->dit_dim, H = c->ff_hidden, Z = c->latent_dim, F = c->n_fourier, N = L + 1;
+    const int R = mola_rotary_dim(c);
+    see(&st->text, text, (size_t)D);
+    see(&st->z, z, (size_t)Z * L);
+    /* 1. timestep embedding */
+    fourier_features(w->four, (float)t, dw->fourier_w, F);
+    linear(w->cond, w->four, dw->t_w1, dw->t_b1, 1, 2 * F, D);
+    see(&st->t_h, w->cond, (size_t)D);
+    silu(w->cond, w->cond, (size_t)D);
+    see(&st->t_s, w->cond, (size_t)D);
+    linear(w->temb, w->cond, dw->t_w2, dw->t_b2, 1, D, D);
+    see(&st->temb, w->temb, (size_t)D);
+    /* 2-3. text MLP, global token */
+    linear(w->cond, text, dw->g_w1, NULL, 1, D, D);
+    see(&st->g_h, w->cond, (size_t)D);
+    silu(w->cond, w->cond, (size_t)D);
+    see(&st->g_s, w->cond, (size_t)D);
+    linear(w->glob, w->cond, dw->g_w2, NULL, 1, D, D);
+    see(&st->g, w->glob, (size_t)D);
+    for (int i = 0; i < D; i++) w->glob[i] += w->temb[i];
+    /* 4-5. x = z + conv1x1(z), project_in */
+    conv1d(w->zt, z, dw->pre_conv_w, NULL, Z, L, Z, 1, 1, 0, 1, w->conv);
+    for (int i = 0; i < Z; i++)
+        for (int l = 0; l < L; l++) w->zt2[(size_t)l * Z + i] = w->zt[(size_t)i * L + l] + z[(size_t)i * L + l];
+    memcpy(w->x, w->glob, sizeof(float) * D);
+    linear(w->x + D, w->zt2, dw->proj_in_w, NULL, L, Z, D);
+    see(&st->x0, w->x, (size_t)N * D);
+    /* 6. rotary tables */
+    rotary_tables(w->cos_t, w->sin_t, dw->inv_freq, N, R);
+    /* 7. blocks */
+    for (int k = 0; k < c->dit_depth; k++) {
+        const mola_dit_block *b = &dw->blocks[k];
+        dit_block_stats *s = &st->blk[k];
+        layernorm(w->h, w->x, b->attn_gamma, b->attn_beta, N, D, 1e-5f);
+        see(&s->ln1, w->h, (size_t)N * D);
+        linear(w->qkv, w->h, b->qkv_w, NULL, N, D, 3 * D);
+        see_cols(&s->q, w->qkv, N, 3 * D, 0, D); /* before and after the rotation */
+        see_cols(&s->k, w->qkv, N, 3 * D, D, D);
+        see_cols(&s->v, w->qkv, N, 3 * D, 2 * D, D);
+        attention(w->h, w->qkv, w->cos_t, w->sin_t, N, D, c->dit_heads, R, w->att);
+        see_cols(&s->q, w->qkv, N, 3 * D, 0, D);
+        see_cols(&s->k, w->qkv, N, 3 * D, D, D);
+        see(&s->att, w->h, (size_t)N * D);
+        linear(w->ff, w->h, b->out_w, NULL, N, D, D);
+        see(&s->o, w->ff, (size_t)N * D);
+        for (size_t i = 0; i < (size_t)N * D; i++) w->x[i] += w->ff[i];
+        see(&s->x1, w->x, (size_t)N * D);
+        layernorm(w->h, w->x, b->ff_gamma, b->ff_beta, N, D, 1e-5f);
+        see(&s->ln2, w->h, (size_t)N * D);
+        linear(w->ff, w->h, b->ff_in_w, b->ff_in_b, N, D, 2 * H);
+        see_cols(&s->a, w->ff, N, 2 * H, 0, H);
+        see_cols(&s->g, w->ff, N, 2 * H, H, H);
+        swiglu(w->ffh, w->ff, N, H);
+        see(&s->sw, w->ffh, (size_t)N * H);
+        linear(w->h, w->ffh, b->ff_out_w, b->ff_out_b, N, H, D);
+        see(&s->f, w->h, (size_t)N * D);
+        for (size_t i = 0; i < (size_t)N * D; i++) w->x[i] += w->h[i];
+        see(&s->x2, w->x, (size_t)N * D);
+    }
+    /* 8. project_out, drop the global token, eps = out + conv1x1(out) */
+    linear(w->seq, w->x, dw->proj_out_w, NULL, N, D, Z);
+    for (int i = 0; i < Z; i++)
+        for (int l = 0; l < L; l++) w->zt[(size_t)i * L + l] = w->seq[(size_t)(l + 1) * Z + i];
+    conv1d(eps, w->zt, dw->post_conv_w, NULL, Z, L, Z, 1, 1, 0, 1, w->conv);
+    for (size_t i = 0; i < (size_t)Z * L; i++) eps[i] += w->zt[i];
+}
+
+/* Calibration of the denoiser on one clip: its latent mu (Z, L) and its text
+ * embedding text (D).  Two runs over the timesteps of a guided DDIM of
+ * `steps` steps (arch mola_ddim_timesteps), each step with the conditional and
+ * the unconditional pass: (1) the sampler itself from N(0, I) noise of the
+ * shared generator (seed), as generation visits them; (2) the clip's latent
+ * noised to each visited t, z_t = sqrt(ab) mu + sqrt(1 - ab) n (the inputs of
+ * training / editing).  -1 on out of memory. */
+static int dit_calibrate_clip(const mola_model *m, const float *mu, const float *text, int L, int steps, float cfg,
+                              uint64_t seed, dit_stats *st)
+{
+    const mola_config *c = &m->cfg;
+    const size_t n = (size_t)c->latent_dim * L;
+    dit_fws w;
+    if (dit_fws_alloc(&w, c, L)) return -1;
+    float *z = mola_calloc(5 * n + (size_t)c->dit_dim, sizeof(float));
+    int *ts = mola_calloc((size_t)steps, sizeof(int));
+    if (!z || !ts) {
+        free(w.mem);
+        free(z);
+        free(ts);
+        return -1;
+    }
+    float *ec = z + n, *eu = z + 2 * n, *zr = z + 3 * n, *nz = z + 4 * n, *zero = z + 5 * n;
+    float ab[MOLA_T_TRAIN];
+    mola_alpha_bar(ab);
+    mola_ddim_timesteps(steps, ts);
+    mola_rng rng;
+    mola_rng_seed(&rng, seed);
+    mola_randn_fill(z, n, &rng);
+    mola_randn_fill(nz, n, &rng);
+    for (int i = 0; i < steps; i++) {
+        const int t = ts[i], prev = mola_ddim_prev(t, steps);
+        dit_f(m, ec, z, t, text, L, st, &w);
+        dit_f(m, eu, z, t, zero, L, st, &w);
+        for (size_t j = 0; j < n; j++) ec[j] = eu[j] + (ec[j] - eu[j]) * cfg;
+        mola_ddim_step(z, NULL, ec, ab[t], ab[prev >= 0 ? prev : 0], n);
+        const float sa = sqrtf(ab[t]), sb = sqrtf(1.0f - ab[t]);
+        for (size_t j = 0; j < n; j++) zr[j] = sa * mu[j] + sb * nz[j];
+        dit_f(m, ec, zr, t, text, L, st, &w);
+        dit_f(m, eu, zr, t, zero, L, st, &w);
+    }
+    free(w.mem);
+    free(z);
+    free(ts);
+    return 0;
+}
+
+/* A linear layer's arrays W [B] M S: w8 per output channel (S_w = max|w| / 127,
+ * an all-zero row gets S_w = 1 and weights 0), bias round(b / (S_in S_w)) int64,
+ * multipliers S_in S_w[o] / S_out[o].  W (Dout, Din) in double (folded layers). */
+static void linear_rec(writer *w, const double *W, const float *bias, int din, int dout, double S_in,
+                       const double *S_out)
+{
+    int8_t *q = malloc((size_t)dout * din + 1);
+    int64_t *b = malloc(sizeof(int64_t) * dout + 8);
+    int32_t *ms = malloc(sizeof(int32_t) * 2 * dout + 8);
+    if (!q || !b || !ms) {
+        w->oom = 1;
+        free(q);
+        free(b);
+        free(ms);
+        return;
+    }
+    for (int o = 0; o < dout; o++) {
+        double amax = 0;
+        for (int i = 0; i < din; i++) amax = fmax(amax, fabs(W[(size_t)o * din + i]));
+        double Sw = amax > 0 ? amax / 127.0 : 1.0;
+        for (int i = 0; i < din; i++) {
+            int32_t v = round_away(W[(size_t)o * din + i] / Sw);
+            q[(size_t)o * din + i] = (int8_t)(v < -127 ? -127 : v > 127 ? 127 : v);
+        }
+        b[o] = bias ? round_away64(bias[o] / (S_in * Sw)) : 0;
+        mola_quantize_multiplier(S_in * Sw / S_out[o], &ms[o], &ms[dout + o]);
+    }
+    record(w, 'W', 1, (uint32_t)((size_t)dout * din), q);
+    if (bias) record(w, 'B', 8, (uint32_t)dout, b);
+    record(w, 'M', 4, (uint32_t)dout, ms);
+    record(w, 'S', 4, (uint32_t)dout, ms + dout);
+    free(q);
+    free(b);
+    free(ms);
+}
+
+/* The same from a float (Dout, Din) matrix with one output scale for all rows. */
+static void linear_rec_f(writer *w, const float *W, const float *bias, int din, int dout, double S_in, double S_out)
+{
+    double *Wd = malloc(sizeof(double) * (size_t)dout * din + 8), *So = malloc(sizeof(double) * dout + 8);
+    if (!Wd || !So) {
+        w->oom = 1;
+        free(Wd);
+        free(So);
+        return;
+    }
+    for (size_t i = 0; i < (size_t)dout * din; i++) Wd[i] = W[i];
+    fill(So, dout, S_out);
+    linear_rec(w, Wd, bias, din, dout, S_in, So);
+    free(Wd);
+    free(So);
+}
+
+/* LayerNorm: p[0..2] = eps_q, mult, shift; records G gamma (D) int16, B beta (D) int64. */
+static void ln_rec(writer *w, int32_t *p, const float *gamma, const float *beta, int D, double S_in, double S_out)
+{
+    double gmax = 0;
+    for (int i = 0; i < D; i++) gmax = fmax(gmax, fabs(gamma[i]));
+    const double Sg = gmax > 0 ? gmax / 32767.0 : 1.0;
+    int16_t *g = malloc(sizeof(int16_t) * D + 8);
+    int64_t *b = malloc(sizeof(int64_t) * D + 8);
+    if (!g || !b) {
+        w->oom = 1;
+        free(g);
+        free(b);
+        return;
+    }
+    for (int i = 0; i < D; i++) {
+        int32_t v = round_away(gamma[i] / Sg);
+        g[i] = (int16_t)(v < -32767 ? -32767 : v > 32767 ? 32767 : v);
+        b[i] = beta ? round_away64(beta[i] / (Sg / 4096.0)) : 0;
+    }
+    double eq = floor(1e-5 / (S_in * S_in) + 0.5);
+    p[0] = (int32_t)(eq > (1 << 20) ? (1 << 20) : eq);
+    mola_quantize_multiplier(Sg / (4096.0 * S_out), &p[1], &p[2]);
+    record(w, 'G', 2, (uint32_t)D, g);
+    record(w, 'B', 8, (uint32_t)D, b);
+    free(g);
+    free(b);
+}
+
+/* SiLU / SwiGLU gate: p[0..1] = S_x log2(e) 2^16; p[2..3] = y multiplier. */
+static void silu_params(int32_t *p, double S_x, double y_mult)
+{
+    mola_quantize_multiplier(S_x * 1.4426950408889634 * 65536.0, &p[0], &p[1]);
+    mola_quantize_multiplier(y_mult, &p[2], &p[3]);
+}
+
+/* add (TFLM form, left shift 15): p[0..5] */
+static void add_params(int32_t *p, double Sa, double Sb, double Sy)
+{
+    double S2 = 2 * fmax(Sa, Sb);
+    mola_quantize_multiplier(Sa / S2, &p[0], &p[1]);
+    mola_quantize_multiplier(Sb / S2, &p[2], &p[3]);
+    mola_quantize_multiplier(S2 / (32768.0 * Sy), &p[4], &p[5]);
+}
+
+/* The denoiser's records (fixed/model.c parse_dit reads them in this order). */
+static void dit_records(writer *w, const mola_model *m, const dit_stats *st)
+{
+    const mola_config *c = &m->cfg;
+    const mola_dit_weights *dw = &m->dit;
+    const int D = c->dit_dim, H = c->ff_hidden, Z = c->latent_dim, F = c->n_fourier, R = mola_rotary_dim(c);
+    const int hd = mola_head_dim(c);
+    range zr = st->z;
+    if (zr.lo > -6) zr.lo = -6; /* the initial noise of mola_randn_q16 is in [-6, 6) */
+    if (zr.hi < 6) zr.hi = 6;
+    const double S_text = aq_of(st->text).S, S_z = aq_of(zr).S, S_four = 1.0 / 32768;
+    const double S_th = aq_of(st->t_h).S, S_ts = aq_of(st->t_s).S, S_temb = aq_of(st->temb).S;
+    const double S_gh = aq_of(st->g_h).S, S_gs = aq_of(st->g_s).S, S_g = aq_of(st->g).S;
+    const double S_x0 = aq_of(st->x0).S;
+    int32_t p[MOLA_Q8_PARAMS] = { 0 };
+    p[0] = FXQ_DIT_KIND_GLOBAL;
+    mola_quantize_multiplier(1.0 / (S_text * 65536.0), &p[1], &p[2]);
+    mola_quantize_multiplier(1.0 / (S_z * 65536.0), &p[3], &p[4]);
+    silu_params(p + 5, S_th, S_th / (32768.0 * S_ts));
+    silu_params(p + 9, S_gh, S_gh / (32768.0 * S_gs));
+    add_params(p + 13, S_g, S_temb, S_x0);
+    record(w, 'P', 4, MOLA_Q8_PARAMS, p);
+    /* tables: Fourier frequencies Q26, rotary increments Q32 turns, the schedule */
+    int32_t *tab = malloc(sizeof(int32_t) * (F + R + 3 * MOLA_T_TRAIN) + 16);
+    double *Wd = malloc(sizeof(double) * ((size_t)D * Z + (size_t)Z * D) + 16), *So = malloc(sizeof(double) * D + 16);
+    if (!tab || !Wd || !So) {
+        w->oom = 1;
+        free(tab);
+        free(Wd);
+        free(So);
+        return;
+    }
+    for (int i = 0; i < F; i++) {
+        double v = floor(fabs(dw->fourier_w[i]) * 67108864.0 + 0.5);
+        if (v > 2147483647.0) v = 2147483647.0; /* |w| >= 32: saturates (not in any trained model) */
+        tab[i] = dw->fourier_w[i] < 0 ? -(int32_t)v : (int32_t)v;
+    }
+    record(w, 'T', 4, (uint32_t)F, tab);
+    for (int i = 0; i < R / 2; i++) {
+        double turns = (double)dw->inv_freq[i] / (2 * M_PI);
+        double v = fmod(floor(turns * 4294967296.0 + 0.5), 4294967296.0);
+        ((uint32_t *)tab)[i] = (uint32_t)v;
+    }
+    record(w, 'T', 4, (uint32_t)(R / 2), tab);
+    float ab[MOLA_T_TRAIN];
+    mola_alpha_bar(ab);
+    for (int t = 0; t < MOLA_T_TRAIN; t++) tab[t] = sat32d(sqrt((double)ab[t]) * 1073741824.0);
+    record(w, 'T', 4, MOLA_T_TRAIN, tab);
+    for (int t = 0; t < MOLA_T_TRAIN; t++) tab[t] = sat32d(sqrt(1.0 - (double)ab[t]) * 1073741824.0);
+    record(w, 'T', 4, MOLA_T_TRAIN, tab);
+    for (int t = 0; t < MOLA_T_TRAIN; t++) tab[t] = sat32d(67108864.0 / sqrt((double)ab[t]));
+    record(w, 'T', 4, MOLA_T_TRAIN, tab);
+    free(tab);
+    /* timestep and text MLPs */
+    linear_rec_f(w, dw->t_w1, dw->t_b1, 2 * F, D, S_four, S_th);
+    linear_rec_f(w, dw->t_w2, dw->t_b2, D, D, S_ts, S_temb);
+    linear_rec_f(w, dw->g_w1, NULL, D, D, S_text, S_gh);
+    linear_rec_f(w, dw->g_w2, NULL, D, D, S_gs, S_g);
+    /* project_in folded with preprocess_conv: x = P_in (I + W_pre) z, (D, Z) */
+    for (int o = 0; o < D; o++)
+        for (int j = 0; j < Z; j++) {
+            double acc = dw->proj_in_w[(size_t)o * Z + j];
+            for (int i = 0; i < Z; i++) acc += (double)dw->proj_in_w[(size_t)o * Z + i] * dw->pre_conv_w[(size_t)i * Z + j];
+            Wd[(size_t)o * Z + j] = acc;
+        }
+    fill(So, D, S_x0);
+    linear_rec(w, Wd, NULL, Z, D, S_z, So);
+    double S_x = S_x0;
+    for (int k = 0; k < c->dit_depth; k++) {
+        const mola_dit_block *b = &dw->blocks[k];
+        const dit_block_stats *s = &st->blk[k];
+        const double S_h1 = aq_of(s->ln1).S, S_q = aq_of(s->q).S, S_k = aq_of(s->k).S, S_v = aq_of(s->v).S;
+        const double S_att = aq_of(s->att).S, S_o = aq_of(s->o).S, S_x1 = aq_of(s->x1).S;
+        const double S_h2 = aq_of(s->ln2).S, S_a = aq_of(s->a).S, S_gg = aq_of(s->g).S, S_sw = aq_of(s->sw).S;
+        const double S_f = aq_of(s->f).S, S_x2 = aq_of(s->x2).S;
+        memset(p, 0, sizeof p);
+        p[0] = FXQ_DIT_KIND_BLOCK;
+        writer arr = { 0 };
+        arr.seq = w->seq + 1;
+        ln_rec(&arr, p + 1, b->attn_gamma, b->attn_beta, D, S_x, S_h1);
+        double *Sq = malloc(sizeof(double) * (3 * D > 2 * H ? 3 * D : 2 * H) + 8);
+        double *Wq = malloc(sizeof(double) * (size_t)3 * D * D + 8);
+        if (!Sq || !Wq) {
+            w->oom = 1;
+            free(Sq);
+            free(Wq);
+            free(arr.buf);
+            break;
+        }
+        for (size_t i = 0; i < (size_t)3 * D * D; i++) Wq[i] = b->qkv_w[i];
+        fill(Sq, D, S_q);
+        fill(Sq + D, D, S_k);
+        fill(Sq + 2 * D, D, S_v);
+        linear_rec(&arr, Wq, NULL, D, 3 * D, S_h1, Sq);
+        mola_quantize_multiplier(S_q * S_k * (double)(1 << FXQ_SCORE_SHIFT) / sqrt((double)hd) * 1.4426950408889634 *
+                                     65536.0,
+                                 &p[4], &p[5]);
+        mola_quantize_multiplier(S_v / (32768.0 * S_att), &p[6], &p[7]);
+        linear_rec_f(&arr, b->out_w, NULL, D, D, S_att, S_o);
+        add_params(p + 8, S_x, S_o, S_x1);
+        ln_rec(&arr, p + 14, b->ff_gamma, b->ff_beta, D, S_x1, S_h2);
+        double *Wf = malloc(sizeof(double) * (size_t)2 * H * D + 8);
+        if (!Wf) {
+            w->oom = 1;
+            free(Sq);
+            free(Wq);
+            free(arr.buf);
+            break;
+        }
+        for (size_t i = 0; i < (size_t)2 * H * D; i++) Wf[i] = b->ff_in_w[i];
+        fill(Sq, H, S_a);
+        fill(Sq + H, H, S_gg);
+        linear_rec(&arr, Wf, b->ff_in_b, D, 2 * H, S_h2, Sq);
+        silu_params(p + 17, S_gg, S_a * S_gg / S_sw);
+        linear_rec_f(&arr, b->ff_out_w, b->ff_out_b, H, D, S_sw, S_f);
+        add_params(p + 21, S_x1, S_f, S_x2);
+        free(Sq);
+        free(Wq);
+        free(Wf);
+        record(w, 'P', 4, MOLA_Q8_PARAMS, p);
+        put(w, arr.buf, arr.n);
+        w->seq = arr.seq;
+        if (arr.oom) w->oom = 1;
+        free(arr.buf);
+        S_x = S_x2;
+    }
+    /* project_out folded with postprocess_conv: eps = (I + W_post) P_out x, (Z, D), Q16 out */
+    for (int o = 0; o < Z; o++)
+        for (int j = 0; j < D; j++) {
+            double acc = dw->proj_out_w[(size_t)o * D + j];
+            for (int i = 0; i < Z; i++) acc += (double)dw->post_conv_w[(size_t)o * Z + i] * dw->proj_out_w[(size_t)i * D + j];
+            Wd[(size_t)o * D + j] = acc;
+        }
+    fill(So, Z, 1.0 / 65536);
+    linear_rec(w, Wd, NULL, D, Z, S_x, So);
+    free(Wd);
+    free(So);
+}
+
 /* ---- the calibration run and the image --------------------------------------- */
 
 int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **img, size_t *nimg)
@@ -388,7 +797,16 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
     layer_stats *st_dec = mola_calloc(MOLA_MAX_OPS, sizeof(layer_stats));
     double *amax_mu = mola_calloc((size_t)Z * 3 + Cm, sizeof(double));
     writer w = { 0 };
-    if (!mem || !motion || !mu || !st_enc || !st_dec || !amax_mu) goto done;
+    const int with_dit = (m->parts & MOLA_PART_DENOISER) && !opt->vae_only;
+    const int dit_clips = opt->dit_clips > 0 ? opt->dit_clips : 16, dit_steps = opt->dit_steps > 0 ? opt->dit_steps : 50;
+    int n_dit = 0;
+    dit_stats *dst = mola_calloc(1, sizeof(dit_stats));
+    float *text = mola_calloc((size_t)c->dit_dim, sizeof(float));
+    if (!mem || !motion || !mu || !st_enc || !st_dec || !amax_mu || !dst || !text) goto done;
+    if (with_dit && c->dit_depth > MOLA_Q8_MAX_DIT_DEPTH) {
+        mola_error("quantize: the denoiser has %d blocks, a .q8 holds at most %d", c->dit_depth, MOLA_Q8_MAX_DIT_DEPTH);
+        goto done;
+    }
     double *amax_lv = amax_mu + Z, *amax_out = amax_mu + 2 * Z;
     range r_in = { 0, 0 }, r_lat = { 0, 0 };
     for (int i = 0; i < MOLA_MAX_OPS; i++) st_enc[i] = st_dec[i] = (layer_stats){ { 0, 0 }, { 0, 0 }, { 0, 0 }, { 0, 0 }, { 0, 0 } };
@@ -459,6 +877,23 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
         conv1d(b.t2, b.cur, m->enc_logvar.w, m->enc_logvar.b, C, Tc, Z, o->kernel, o->stride, o->pad, o->dilation,
                b.scratch);
         see_ch(amax_lv, b.t2, Z, Tc);
+        /* the denoiser on this clip's latent and caption (the first dit_clips clips) */
+        if (with_dit && n_dit < dit_clips) {
+            if (m->has_text_encoder && cl->n_captions > 0) {
+                if (mola_text_encode(m, text, cl->captions[0].text)) goto done;
+            } else { /* no text encoder: N(0, I) embeddings from the shared generator (documented) */
+                mola_rng tr;
+                mola_rng_seed(&tr, 0x7E47u + (uint64_t)k);
+                mola_randn_fill(text, (size_t)c->dit_dim, &tr);
+            }
+            if (dit_calibrate_clip(m, mu, text, Tc, dit_steps, (float)(c->guidance_x10 / 10.0), 0xD17u + (uint64_t)k,
+                                   dst)) {
+                mola_error("out of memory in the denoiser calibration");
+                goto done;
+            }
+            n_dit++;
+            if (opt->verbose) mola_progress("calibrating the denoiser", n_dit, dit_clips);
+        }
         /* decoder on mu, and on a prior draw N(0, I) of the same size (the
          * latents of generation: the diffusion model samples the prior) */
         int L = Tc;
@@ -521,13 +956,21 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
     aq dcur = layers_record(&w, m->dec, m->n_dec - 1, st_dec, lat);
     head_record(&w, last, dcur, Sh, -32768, 32767);
     free(Sh);
+    if (with_dit) {
+        if (n_dit == 0) {
+            mola_error("%s: no clip long enough to calibrate the denoiser", opt->calib_dir);
+            goto done;
+        }
+        dit_records(&w, m, dst);
+    }
     if (w.oom) {
         mola_error("out of memory while writing the .q8 image");
         goto done;
     }
     /* fill the header */
     memcpy(w.buf, MOLA_Q8_MAGIC, 8);
-    uint32_t hv[5] = { MOLA_Q8_VERSION, 1 /* MOLA_FIXED_ROUNDING_ID */, (uint32_t)w.n, MOLA_PART_VAE, w.seq };
+    uint32_t hv[5] = { opt->vae_only ? MOLA_Q8_VERSION_VAE_ONLY : MOLA_Q8_VERSION, 1 /* MOLA_FIXED_ROUNDING_ID */,
+                       (uint32_t)w.n, MOLA_PART_VAE | (with_dit ? MOLA_PART_DENOISER : 0), w.seq };
     for (int i = 0; i < 5; i++)
         for (int j = 0; j < 4; j++) w.buf[8 + 4 * i + j] = (uint8_t)(hv[i] >> (8 * j));
     const int32_t cf[18] = { c->dataset,    c->n_joints,  c->n_feats,   c->encoder_input, c->latent_dim,
@@ -553,6 +996,8 @@ done:
     free(st_enc);
     free(st_dec);
     free(amax_mu);
+    free(dst);
+    free(text);
     ds_free(&ds);
     return rc;
 }

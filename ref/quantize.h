@@ -28,6 +28,9 @@ typedef struct {
     const char *calib_dir; /* HumanML3D-format folder (mola synth makes one) */
     long max_clips;        /* clips used for calibration (0 -> 200) */
     int verbose;
+    int dit_clips;         /* clips the denoiser is calibrated on (0 -> 16; each costs 4 passes per step) */
+    int dit_steps;         /* DDIM steps of the calibration runs (0 -> 50) */
+    int vae_only;          /* 1: a version-1 file, the VAE only (as before the denoiser) */
 } mola_quantize_opts;
 
 /* Calibrate m on the folder and serialise the .q8 image into *img (*n bytes,

@@ -75,4 +75,58 @@ expect_fail q8_other_rounding rnd.q8 "$T/o.npy" -- "$MOLA" encode --model "$T/rn
 expect_fail quantize_no_calib nonexistent "$T/o.q8" -- "$MOLA" quantize --model $M --calib "$T/nonexistent" --out "$T/o.q8"
 expect_fail raw_out_float_model raw-out "$T/o.npy" -- "$MOLA" decode --model $M --latent $V/dec_latent.npy --out "$T/o.npy" --raw-out "$T/r.npy"
 expect_fail q8_latent_wrong_shape enc_motion "$T/o.npy" -- "$MOLA" decode --model "$T/m.q8" --latent $V/enc_motion.npy --out "$T/o.npy"
+
+# ---- the integer denoiser, CFG, DDIM, generation (.q8 version 2) ----
+Q=vectors/fixed/dit/small.q8
+"$MOLA" info "$T/m.q8" >"$T/info" 2>&1
+grep -q "parts: vae denoiser" "$T/info" && grep -q "arena generation (L=50" "$T/info" && grep -q "weight bytes:" "$T/info" \
+  && ok info_q8_denoiser || bad info_q8_denoiser "$(cat "$T/info")"
+"$MOLA" --quiet denoise --model "$T/m.q8" --latent $V/den_zt.npy --timestep 57 --text-emb $V/den_text.npy --cfg 11 \
+  --out "$T/eps.npy" --raw-out "$T/eps_raw.npy" 2>"$T/err" || bad denoise_q8 "$(cat "$T/err")"
+"$MOLA" --quiet denoise --model "$T/m.q8" --latent $V/den_zt.npy --timestep 999 --text-emb $V/den_text.npy \
+  --out "$T/eps999.npy" 2>"$T/err" || bad denoise_q8_cond "$(cat "$T/err")"
+"$MOLA" --quiet denoise --model $Q --latent $V/den_zt.npy --timestep 57 --text-emb $V/den_text.npy --cfg 11 \
+  --out "$T/epsv.npy" --raw-out "$T/epsv_raw.npy" 2>"$T/err" || bad denoise_q8_vector "$(cat "$T/err")"
+"$MOLA" --quiet generate --model $Q --text-emb $V/ddim_text.npy --init-noise $V/ddimlen_init.npy --length 37 \
+  --steps 10 --cfg 11 --out "$T/gq" --raw-out 2>"$T/err" || bad generate_q8 "$(cat "$T/err")"
+"$MOLA" --quiet generate --model "$T/m.q8" --text-emb $V/ddim_text.npy --init-noise $V/ddim_init.npy --steps 10 \
+  --cfg 11 --out "$T/gq50" 2>"$T/err" || bad generate_q8_50 "$(cat "$T/err")"
+"$MOLA" --quiet generate --model "$T/m.q8" --text-emb $V/ddim_text.npy --seed 9 --steps 3 --out "$T/gs1" 2>"$T/err" || bad generate_q8_seed "$(cat "$T/err")"
+"$MOLA" --quiet generate --model "$T/m.q8" --text-emb $V/ddim_text.npy --seed 9 --steps 3 --out "$T/gs2" 2>"$T/err" || bad generate_q8_seed "$(cat "$T/err")"
+"$MOLA" --quiet generate --model "$T/m.q8" --text-emb $V/ddim_text.npy --seed 10 --steps 3 --out "$T/gs3" 2>"$T/err" || bad generate_q8_seed "$(cat "$T/err")"
+"$PY" - "$T" $V <<'PYEOF'
+import sys, numpy as np
+t, v = sys.argv[1], sys.argv[2]
+def sqnr(a, b): return 10 * np.log10((a.astype(float) ** 2).sum() / ((a.astype(float) - b) ** 2).sum())
+e, raw = np.load(f"{t}/eps.npy"), np.load(f"{t}/eps_raw.npy")
+s = sqnr(np.load(f"{v}/den_eps_cfg_t57.npy"), e)
+print("ok denoise_q8_cfg_vs_torch" if e.shape == (16, 12) and s >= 30 else f"FAIL denoise_q8_cfg_vs_torch {s:.1f} dB")
+s = sqnr(np.load(f"{v}/den_eps_t999.npy"), np.load(f"{t}/eps999.npy"))
+print("ok denoise_q8_vs_torch" if s >= 35 else f"FAIL denoise_q8_vs_torch {s:.1f} dB")
+print("ok denoise_raw_out_q16" if raw.dtype == np.int32 and np.array_equal(raw / 65536.0, e.astype(float)) else "FAIL denoise_raw_out_q16")
+vr = np.load(f"{t}/epsv_raw.npy")
+print("ok denoise_q8_bitexact" if np.array_equal(vr, np.load("vectors/fixed/dit/eps_cfg_t57.npy")) else "FAIL denoise_q8_bitexact")
+g = f"{t}/gq"
+ok = (np.array_equal(np.load(f"{g}/latent_q16.npy"), np.load("vectors/fixed/dit/gen_latent.npy"))
+      and np.array_equal(np.load(f"{g}/motion_s16.npy"), np.load("vectors/fixed/dit/gen_motion.npy")))
+print("ok generate_q8_bitexact" if ok else "FAIL generate_q8_bitexact")
+f, j, jr = np.load(f"{g}/features.npy"), np.load(f"{g}/joints.npy"), np.load(f"{g}/joints_q16.npy")
+print("ok generate_q8_length" if f.shape == (37, 263) and j.shape == (37, 22, 3) else f"FAIL generate_q8_length {f.shape} {j.shape}")
+print("ok generate_q8_raw_joints" if jr.dtype == np.int32 and np.array_equal(jr / 65536.0, j.astype(float)) else "FAIL generate_q8_raw_joints")
+lat = np.load(f"{t}/gq50/latent.npy")
+s = sqnr(np.load(f"{v}/ddim_latents.npy")[-1], lat)
+print("ok generate_q8_vs_torch" if s >= 30 else f"FAIL generate_q8_vs_torch {s:.1f} dB")
+a, b, c = (np.load(f"{t}/{d}/latent.npy") for d in ("gs1", "gs2", "gs3"))
+print("ok generate_q8_seed" if np.array_equal(a, b) and not np.array_equal(a, c) else "FAIL generate_q8_seed")
+PYEOF
+"$MOLA" --quiet quantize --model $M --calib "$T/calib" --out "$T/vae.q8" --vae-only --max-clips 4 2>"$T/err" || bad quantize_vae_only "$(cat "$T/err")"
+"$MOLA" info "$T/vae.q8" | grep -q "version 1" && ok q8_version1 || bad q8_version1
+expect_fail denoise_q8_no_denoiser "no integer denoiser" "$T/o.npy" -- "$MOLA" denoise --model "$T/vae.q8" --latent $V/den_zt.npy --timestep 5 --text-emb $V/den_text.npy --out "$T/o.npy"
+expect_fail generate_q8_text "--text-emb" "$T/go" -- "$MOLA" generate --model $Q --text "a person walks" --out "$T/go"
+n=$(wc -c <$Q)
+head -c $((n - 4096)) $Q >"$T/dtrunc.q8"
+expect_fail q8_dit_truncated dtrunc.q8 "$T/go" -- "$MOLA" generate --model "$T/dtrunc.q8" --text-emb $V/ddim_text.npy --out "$T/go"
+expect_fail denoise_raw_out_float raw-out "$T/o.npy" -- "$MOLA" denoise --model $M --latent $V/den_zt.npy --timestep 5 --text-emb $V/den_text.npy --out "$T/o.npy" --raw-out "$T/r.npy"
+expect_fail generate_raw_out_float raw-out "$T/go" -- "$MOLA" generate --model $M --text-emb $V/ddim_text.npy --out "$T/go" --raw-out
+expect_fail denoise_q8_text_shape den_zt "$T/o.npy" -- "$MOLA" denoise --model $Q --latent $V/den_zt.npy --timestep 5 --text-emb $V/den_zt.npy --out "$T/o.npy"
 exit 0

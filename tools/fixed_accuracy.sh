@@ -18,7 +18,116 @@
 # fixed/vae.c, fixed/motion.c and the kernels with gcc and clang at -O0 / -O2 (and clang
 # UBSan) and print, per compiler, the FNV-1a of one decode (L = 50, fixed pseudo-random
 # Q16 latent), one encode of its output and the integer joints of it, for each .q8 given.
+#
+# tools/fixed_accuracy.sh --dit BUILD [MODEL] [CORPUS] : the integer denoiser and
+# generation against the float reference on MODEL (default models/mola-small.safetensors),
+# quantised on `mola synth --count 200` (mola quantize defaults: 16 clips x 50 guided steps
+# for the denoiser); captions: the first caption of the first 50 clips of CORPUS/test.txt
+# (default /tmp/mola/b3/corpus, else a `mola synth --count 400` corpus), their text
+# embeddings from the float model's built-in encoder (mola generate --text writes
+# text_emb.npy).  Prints a markdown table:
+#   guided call SQNR : mola denoise --cfg <model guidance> on caption i's float z0 noised
+#                      to t_i (the 50 DDIM timesteps 999, 979, ..., 19 in turn; noise numpy
+#                      seed 2), float vs .q8, 10 log10(sum ref^2 / sum err^2) over the 50
+#                      calls (and the worst call); also the conditional pass alone
+#   generation       : mola generate --seed i --length 196 (L = 50), float vs .q8, the same
+#                      initial noise; mean |joints_float - joints_q8| over frames, joints and
+#                      the 50 captions in cm (and the worst caption), final latent SQNR
+#   host wall time   : the 50 float and the 50 integer generate commands, seconds each
+#   footprint        : .q8 bytes and the arenas printed by mola info
 set -eu
+if [ "${1:-}" = "--dit" ]; then
+    BUILD=${2:-build}
+    M=${3:-models/mola-small.safetensors}
+    CORPUS=${4:-/tmp/mola/b3/corpus}
+    MOLA=$BUILD/mola
+    PY=/usr/bin/python3
+    [ -x "$MOLA" ] || { echo "build $MOLA first (make BUILD=$BUILD)" >&2; exit 2; }
+    TMP=$(mktemp -d /tmp/mola_fxd.XXXXXX)
+    trap 'rm -rf "$TMP"' EXIT
+    "$MOLA" --quiet synth --out "$TMP/calib" --count 200 >/dev/null
+    if [ ! -f "$CORPUS/test.txt" ]; then
+        CORPUS=$TMP/corpus
+        "$MOLA" --quiet synth --out "$CORPUS" --count 400 --seed 11 >/dev/null
+    fi
+    now() { date +%s.%N; }
+    t0=$(now)
+    "$MOLA" --quiet quantize --model "$M" --calib "$TMP/calib" --out "$TMP/m.q8" 2>/dev/null
+    tq=$(echo "$(now) - $t0" | bc)
+    cfg=$("$MOLA" info "$M" | sed -n 's/.*guidance \([0-9.]*\).*/\1/p')
+    head -50 "$CORPUS/test.txt" >"$TMP/names"
+    i=0 tf=0 tx=0
+    while read -r n; do
+        cap=$(head -1 "$CORPUS/texts/$n.txt" | cut -d'#' -f1)
+        a=$(now)
+        "$MOLA" --quiet generate --model "$M" --text "$cap" --seed $i --length 196 --out "$TMP/f$i" 2>/dev/null
+        b=$(now)
+        "$MOLA" --quiet generate --model "$TMP/m.q8" --text-emb "$TMP/f$i/text_emb.npy" --seed $i --length 196 --out "$TMP/q$i"
+        c=$(now)
+        tf=$(echo "$tf + $b - $a" | bc)
+        tx=$(echo "$tx + $c - $b" | bc)
+        i=$((i + 1))
+    done <"$TMP/names"
+    "$PY" - "$TMP" "$i" <<'PYEOF'
+import sys, math, numpy as np
+tmp, n = sys.argv[1], int(sys.argv[2])
+# the scaled-linear alpha_bar of ref/sampler.c (float64 here: it only sets the noise level)
+ab = np.cumprod(1 - np.linspace(math.sqrt(0.00085), math.sqrt(0.012), 1000) ** 2)
+ts = [round(1000 - k * 1000 / n) - 1 for k in range(n)]
+rng = np.random.default_rng(2)
+for i, t in enumerate(ts):
+    z = np.load(f"{tmp}/f{i}/latent.npy")
+    z = math.sqrt(ab[t]) * z + math.sqrt(1 - ab[t]) * rng.standard_normal(z.shape)
+    np.save(f"{tmp}/z{i}.npy", z.astype(np.float32))
+open(f"{tmp}/ts", "w").write(" ".join(map(str, ts)))
+PYEOF
+    k=0
+    for t in $(cat "$TMP/ts"); do
+        for mm in f q; do
+            mod=$M
+            [ $mm = q ] && mod=$TMP/m.q8
+            "$MOLA" --quiet denoise --model "$mod" --latent "$TMP/z$k.npy" --timestep "$t" --text-emb "$TMP/f$k/text_emb.npy" --cfg "$cfg" --out "$TMP/d$mm$k.npy"
+            "$MOLA" --quiet denoise --model "$mod" --latent "$TMP/z$k.npy" --timestep "$t" --text-emb "$TMP/f$k/text_emb.npy" --out "$TMP/c$mm$k.npy"
+        done
+        k=$((k + 1))
+    done
+    "$MOLA" info "$TMP/m.q8" >"$TMP/info"
+    bytes=$(wc -c <"$TMP/m.q8")
+    gen=$(sed -n 's/^arena generation (L=50.* = \([0-9]*\) bytes.*/\1/p' "$TMP/info")
+    dit=$(sed -n 's/^arena guided denoiser call (L=50): \([0-9]*\) bytes.*/\1/p' "$TMP/info")
+    wb=$(sed -n 's/^weight bytes: \([0-9]* VAE + [0-9]* denoiser\).*/\1/p' "$TMP/info")
+    "$PY" - "$TMP" "$i" "$M" "$bytes" "$gen" "$dit" "$tf" "$tx" "$cfg" "$wb" "$tq" <<'PYEOF'
+import sys, numpy as np
+tmp, n, model, nbytes, gen, dit, tf, tx, cfg, wb, tq = sys.argv[1:12]
+n = int(n)
+def acc(pairs):
+    s = e = 0.0
+    worst = 1e9
+    for a, b in pairs:
+        a = a.astype(np.float64); b = b.astype(np.float64)
+        s += (a ** 2).sum(); e += ((a - b) ** 2).sum()
+        worst = min(worst, 10 * np.log10((a ** 2).sum() / max(((a - b) ** 2).sum(), 1e-30)))
+    return 10 * np.log10(s / e), worst
+ld = lambda p: np.load(f"{tmp}/{p}")
+g, gw = acc([(ld(f"df{k}.npy"), ld(f"dq{k}.npy")) for k in range(n)])
+c, cw = acc([(ld(f"cf{k}.npy"), ld(f"cq{k}.npy")) for k in range(n)])
+l, lw = acc([(ld(f"f{i}/latent.npy"), ld(f"q{i}/latent.npy")) for i in range(n)])
+je = [100 * np.linalg.norm(ld(f"f{i}/joints.npy") - ld(f"q{i}/joints.npy"), axis=-1).mean() for i in range(n)]
+print("| quantity | value |")
+print("|---|---|")
+print(f"| model | {model} ({n} captions, cfg {cfg}) |")
+print(f"| one guided denoiser call, SQNR (all {n} calls / worst call) | {g:.1f} dB / {gw:.1f} dB |")
+print(f"| one conditional pass, SQNR (all / worst) | {c:.1f} dB / {cw:.1f} dB |")
+print(f"| generation (50 guided DDIM steps, same seed), final latent SQNR (all / worst) | {l:.1f} dB / {lw:.1f} dB |")
+print(f"| generation, mean joint error over {n} captions (196 frames) | {np.mean(je):.2f} cm (median {np.median(je):.2f}, worst caption {np.max(je):.2f}) |")
+print(f"| host wall time per generate command, float / integer | {float(tf)/n:.2f} s / {float(tx)/n:.2f} s |")
+print(f"| mola quantize (calibration included) | {float(tq):.1f} s |")
+print(f"| flash (.q8 bytes) | {nbytes} ({wb}) |")
+print(f"| arena, one guided denoiser call (L = 50) | {dit} bytes ({int(dit)/1024:.1f} KiB) |")
+print(f"| RAM for generation (arena + motion out + latent, L = 50) | {gen} bytes ({int(gen)/1024:.1f} KiB) |")
+PYEOF
+    exit 0
+fi
 if [ "${1:-}" = "--bitexact" ]; then
     shift
     TMP=$(mktemp -d /tmp/mola_fxb.XXXXXX)
