@@ -9,6 +9,11 @@
  *   DIR/denoise_step_NN.svg  with a model that has a denoiser and a text: the
  *                            predicted clean latent z0|t of DDIM step NN, decoded
  *                            and drawn as a filmstrip (how a motion emerges)
+ *   DIR/loss_NAME.svg        with --loss A.tsv[,B.tsv...]: the loss curve of a
+ *                            training log (--log of the train-* commands), column
+ *                            --loss-column (default: the third, the main loss), every
+ *                            iteration light and a 100-iteration moving mean dark,
+ *                            log y; NAME is the log's file name without .tsv
  */
 #include <math.h>
 #include <stdlib.h>
@@ -101,9 +106,102 @@ done:
     return rc;
 }
 
+/* One training log (a header line of column names, then one row of numbers
+ * per iteration) -> DIR/loss_NAME.svg.  column: a header name, or NULL for
+ * the third column (after iter and lr: the loss every train-* command logs
+ * first). */
+static int loss_figure(const char *dir, const char *log, const char *column)
+{
+    uint8_t *text = NULL;
+    size_t size = 0;
+    if (mola_read_file(log, (size_t)1 << 30, &text, &size)) return -1;
+    char *line = (char *)text, *nl = strchr(line, '\n');
+    int col = -1, rc = -1;
+    float *x = NULL, *y = NULL, *mean = NULL;
+    if (!nl) {
+        mola_error("%s: no header line", log);
+        goto done;
+    }
+    *nl = 0;
+    {
+        int k = 0;
+        for (char *tok = strtok(line, "\t\r"); tok; tok = strtok(NULL, "\t\r"), k++)
+            if (column ? strcmp(tok, column) == 0 : k == 2) col = k;
+    }
+    if (col < 0) {
+        mola_error("%s: no column %s", log, column ? column : "3 (the loss)");
+        goto done;
+    }
+    long cap = 1024, n = 0;
+    x = malloc(cap * sizeof *x), y = malloc(cap * sizeof *y);
+    if (!x || !y) goto oom;
+    for (char *row = nl + 1; *row;) {
+        char *end = strchr(row, '\n');
+        if (end) *end = 0;
+        char *p = row;
+        double v = NAN, it = NAN;
+        for (int k = 0; k <= col && p && *p; k++) {
+            char *q;
+            double d = strtod(p, &q);
+            if (q == p) break;
+            if (k == 0) it = d;
+            if (k == col) v = d;
+            p = strchr(q, '\t');
+            if (p) p++;
+        }
+        if (isfinite(it) && isfinite(v)) {
+            if (n == cap) {
+                cap *= 2;
+                float *nx = realloc(x, cap * sizeof *x), *ny = nx ? realloc(y, cap * sizeof *y) : NULL;
+                if (nx) x = nx;
+                if (!nx || !ny) goto oom;
+                y = ny;
+            }
+            x[n] = (float)it, y[n] = (float)v, n++;
+        }
+        if (!end) break;
+        row = end + 1;
+    }
+    if (n < 1) {
+        mola_error("%s: no row with a number in column %d", log, col + 1);
+        goto done;
+    }
+    mean = malloc(n * sizeof *mean);
+    if (!mean) goto oom;
+    double acc = 0;
+    for (long i = 0; i < n; i++) {
+        acc += y[i];
+        if (i >= 100) acc -= y[i - 100];
+        mean[i] = (float)(acc / (i < 100 ? i + 1 : 100));
+    }
+    char name[256], path[4200], title[512];
+    const char *base = strrchr(log, '/');
+    base = base ? base + 1 : log;
+    snprintf(name, sizeof name, "%s", base);
+    char *dot = strstr(name, ".tsv");
+    if (dot) *dot = 0;
+    snprintf(title, sizeof title, "%s: %s over %ld iterations", name, column ? column : "loss", n);
+    plot_series s[2] = { { "every iteration", x, y, (int)n, "#c8d6e8", 0 },
+                         { "mean of 100", x, mean, (int)n, "#1f4e8c", 0 } };
+    plot_opts o = { title, "iteration", column ? column : "loss", 1, 0, 0, 0, 0, 0, 0 };
+    char file[300];
+    snprintf(file, sizeof file, "loss_%s.svg", name);
+    if (mola_path_join(path, sizeof path, dir, file) || plot_svg(path, s, 2, &o)) goto done;
+    rc = 0;
+    goto done;
+oom:
+    mola_error("%s: out of memory", log);
+done:
+    free(text);
+    free(x);
+    free(y);
+    free(mean);
+    return rc;
+}
+
 int cmd_figures(int argc, char **argv)
 {
-    const char *out = NULL, *model = NULL, *text = NULL, *text_emb = NULL;
+    const char *out = NULL, *model = NULL, *text = NULL, *text_emb = NULL, *loss = NULL, *loss_col = NULL;
     long seed = 0, steps = 50;
     double cfg = -1;
     cli_opt opts[] = {
@@ -114,13 +212,21 @@ int cmd_figures(int argc, char **argv)
         { "--seed", OPT_INT, &seed, 0, 2147483647, 0 },
         { "--steps", OPT_INT, &steps, 1, 1000, 0 },
         { "--cfg", OPT_FLOAT, &cfg, 0, 1000, 0 },
+        { "--loss", OPT_STR, &loss, 0, 0, 0 },
+        { "--loss-column", OPT_STR, &loss_col, 0, 0, 0 },
     };
-    if (cli_parse(argc, argv, opts, 7)) return 2;
+    if (cli_parse(argc, argv, opts, 9)) return 2;
     if (text && text_emb) {
         mola_error("give --text or --text-emb, not both");
         return 2;
     }
     if (mola_mkdir_p(out) || schedule_figures(out)) return 2;
+    if (loss) { /* a comma-separated list of logs */
+        char buf[8192];
+        snprintf(buf, sizeof buf, "%s", loss);
+        for (char *save = NULL, *lg = strtok_r(buf, ",", &save); lg; lg = strtok_r(NULL, ",", &save))
+            if (loss_figure(out, lg, loss_col)) return 2;
+    }
     if (!text && !text_emb) return 0;
     mola_model m;
     if (mola_model_load(&m, model ? model : cli_default_model(), 0)) return 2;

@@ -81,7 +81,7 @@ int plot_svg(const char *path, const plot_series *s, int n_series, const plot_op
         fprintf(f, "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"#e5e5e5\"/>\n", L, PY(v), L + pw, PY(v));
         double lab = fabs(v) < 1e-12 * sy ? 0.0 : v;
         if (o->logy)
-            fprintf(f, "<text x=\"%.1f\" y=\"%.1f\" text-anchor=\"end\">1e%g</text>\n", L - 6, PY(v) + 4, lab);
+            fprintf(f, "<text x=\"%.1f\" y=\"%.1f\" text-anchor=\"end\">%.3g</text>\n", L - 6, PY(v) + 4, pow(10.0, lab));
         else
             fprintf(f, "<text x=\"%.1f\" y=\"%.1f\" text-anchor=\"end\">%g</text>\n", L - 6, PY(v) + 4, lab);
     }

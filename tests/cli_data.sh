@@ -130,3 +130,14 @@ if [ -f "$tmp/a/new_joints/000000.npy" ]; then
   refuse describe_missing "$tmp/d3.json" $MOLA describe --joints "$tmp/none.npy" --json "$tmp/d3.json"
   refuse describe_unwritable "$tmp/nodir/d.json" $MOLA describe --joints "$tmp/a/new_joints/000000.npy" --json "$tmp/nodir/d.json"
 fi
+
+# figures --loss: a training log becomes a plot with both curves; bad logs are refused
+printf 'iter\tlr\tloss\tother\n0\t0.1\t2.0\t9\n1\t0.1\t1.0\t8\n2\t0.1\t0.5\t7\n' > "$tmp/l.tsv"
+if $MOLA figures --out "$tmp/fig" --loss "$tmp/l.tsv" >/dev/null 2>"$tmp/e" && grep -q "mean of 100" "$tmp/fig/loss_l.svg" &&
+   grep -q "l: loss over 3 iterations" "$tmp/fig/loss_l.svg"; then ok figures_loss; else fail figures_loss "$(cat "$tmp/e")"; fi
+if $MOLA figures --out "$tmp/fig2" --loss "$tmp/l.tsv" --loss-column other >/dev/null 2>&1 &&
+   grep -q "l: other over 3 iterations" "$tmp/fig2/loss_l.svg"; then ok figures_loss_column; else fail figures_loss_column; fi
+refuse figures_loss_no_column "$tmp/fig3/loss_l.svg" $MOLA figures --out "$tmp/fig3" --loss "$tmp/l.tsv" --loss-column nope
+printf 'iter\tlr\tloss\n' > "$tmp/h.tsv"
+refuse figures_loss_no_rows "$tmp/fig4/loss_h.svg" $MOLA figures --out "$tmp/fig4" --loss "$tmp/h.tsv"
+refuse figures_loss_missing "$tmp/fig5/loss_none.svg" $MOLA figures --out "$tmp/fig5" --loss "$tmp/none.tsv"
