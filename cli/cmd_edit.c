@@ -17,16 +17,31 @@
  * Writes DIR/latent.npy (Z, L), DIR/features.npy (N, n_feats),
  * DIR/joints.npy (N, J, 3) as generate, DIR/control.npy (N, J, 3) the
  * control used, DIR/control_error.json (the release's editing metrics) and
- * DIR/filmstrip.svg with the control targets drawn as crosses. */
+ * DIR/filmstrip.svg with the control targets drawn as crosses.
+ *
+ * A .q8 --model (by magic, issue 7) runs the integer engine: fixed/edit_sample.c
+ * (Algorithm 1 in integers) and the integer decoder / recover_from_ric; the
+ * text embedding (--text-emb, required: a .q8 carries no text encoder), the
+ * control, the edit scale and --init-noise are rounded to Q16 at the
+ * boundary (a non-zero control coordinate stays non-zero), the initial noise
+ * is the shared generator's mola_randn_q16 (the numbers the float path
+ * divides by 65536), and the outputs are dequantised to float32.
+ * --raw-out DIR (only with a .q8) also writes the integer tensors:
+ * DIR/latent_q16.npy (Z, L) int32, DIR/motion_s16.npy (4L, C) int16 (the
+ * decoder's per-channel s16 output) and DIR/joints_q16.npy (N, J, 3) int32. */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include <math.h>
+
+#include "../fixed/model.h"
 #include "../ref/controls.h"
 #include "../ref/edit.h"
 #include "../ref/io.h"
 #include "../ref/model.h"
 #include "../ref/motion.h"
+#include "../ref/quantize.h"
 #include "../ref/render.h"
 #include "../ref/synth.h"
 #include "../ref/util.h"
@@ -39,7 +54,7 @@ static int ends_with(const char *s, const char *suf)
 }
 
 static int write_json(const char *path, const mola_control_error *e, const mola_edit_opts *o, int N, double loss,
-                      double skate, double seconds)
+                      double skate, double seconds, size_t arena_bytes)
 {
     mola_out out;
     if (mola_out_open(&out, path)) return -1;
@@ -47,17 +62,244 @@ static int write_json(const char *path, const mola_control_error *e, const mola_
             "{\n  \"traj_fail_20cm\": %.9g,\n  \"traj_fail_50cm\": %.9g,\n  \"kps_fail_20cm\": %.9g,\n"
             "  \"kps_fail_50cm\": %.9g,\n  \"kps_mean_err\": %.9g,\n  \"constrained_entries\": %ld,\n"
             "  \"frames\": %d,\n  \"control_loss\": %.9g,\n  \"edit_scale\": %.9g,\n  \"step_size\": \"%s\",\n"
-            "  \"steps\": %d,\n  \"cfg\": %.9g,\n  \"skate_ratio\": %.9g,\n  \"seconds\": %.6g\n}\n",
+            "  \"steps\": %d,\n  \"cfg\": %.9g,\n  \"skate_ratio\": %.9g,\n  \"seconds\": %.6g,\n"
+            "  \"engine\": \"%s\",\n  \"arena_bytes\": %zu\n}\n",
             e->traj_fail_20cm, e->traj_fail_50cm, e->kps_fail_20cm, e->kps_fail_50cm, e->kps_mean_err, e->n_entries,
             N, loss, o->edit_scale, o->step_mode == MOLA_STEP_CONSTANT ? "constant" : "quadratic", o->steps, o->cfg,
-            skate, seconds);
+            skate, seconds, arena_bytes ? "int8" : "float", arena_bytes);
     return mola_out_commit(&out);
+}
+
+/* Everything the two engines share from the command line. */
+typedef struct {
+    const char *model, *text_path, *text, *init_path, *dir, *control_arg, *raw_out;
+    long seed, length;
+    double cfg, dist;
+} edit_args;
+
+/* The control of the command line: a builder spec or a file (N frames within
+ * the model's range, at least one constrained joint).  *control is ct->data
+ * for a file, else newly allocated. */
+static int load_control(const mola_config *c, const edit_args *a, float **control, int *N, tensor *ct)
+{
+    const int J = c->n_joints;
+    const char *arg = a->control_arg;
+    int is_spec = !ends_with(arg, ".npy") || !strncmp(arg, "path:", 5) || !strncmp(arg, "inbetween", 9) ||
+                  !strncmp(arg, "upper:", 6);
+    if (is_spec) {
+        *N = (int)a->length;
+        if (ctrl_build(control, N, J, arg, a->dist)) return -1;
+        if (*N < c->min_frames || *N > c->max_frames) {
+            mola_error("--control: %d frames, out of the model's range [%d, %d]", *N, c->min_frames, c->max_frames);
+            return -1;
+        }
+        if (ctrl_count(*control, *N, J) == 0) {
+            mola_error("--control: %s constrains no joint", arg);
+            return -1;
+        }
+        return 0;
+    }
+    if (a->length) {
+        mola_error("--length: only for builder controls; a control file sets the length");
+        return -1;
+    }
+    if (ctrl_read(arg, ct, J, c->min_frames, c->max_frames)) return -1;
+    *N = (int)ct->shape[0];
+    *control = ct->data;
+    return 0;
+}
+
+static int32_t to_q16(double x)
+{
+    double v = floor(x * 65536.0 + 0.5);
+    return (int32_t)(v > 2147483647.0 ? 2147483647.0 : v < -2147483648.0 ? -2147483648.0 : v);
+}
+
+/* The s16 decoder output of channel ch as a float (q * scale[ch]) and as Q16
+ * (round(q * scale * 2^16), ties away from zero: fixed/edit.c's rule). */
+static float out_real(const fxq_model *q, int16_t v, int ch)
+{
+    return (float)(v * mola_q8_scale(q->dec_out.scale_m[ch], q->dec_out.scale_e[ch]));
+}
+static int32_t out_q16(const fxq_model *q, int16_t v, int ch)
+{
+    const int64_t p = (int64_t)v * q->dec_out.scale_m[ch];
+    const int sh = 15 - q->dec_out.scale_e[ch];
+    if (sh <= 0) return (int32_t)(p * ((int64_t)1 << (sh < -30 ? 30 : -sh)));
+    if (sh >= 63) return 0;
+    const int64_t half = (int64_t)1 << (sh - 1), mag = (p < 0 ? -p : p);
+    const int64_t r = (mag + half) >> sh; /* ties away from zero on the magnitude */
+    return (int32_t)(p < 0 ? -r : r);
+}
+
+/* The integer engine (issue 7): a .q8 model. */
+static int edit_q8(const edit_args *a, mola_edit_opts *eo)
+{
+    fxq_model q;
+    uint8_t *qbuf = NULL;
+    if (mola_q8_load(a->model, &q, &qbuf)) return 2;
+    int rc = 2, written = 0;
+    tensor ct = { 0 }, z0t = { 0 };
+    float *control = NULL, *emb = NULL, *latent = NULL, *feats = NULL, *joints = NULL;
+    int32_t *zq = NULL, *tq = NULL, *cq = NULL, *nq = NULL, *fq = NULL, *jq = NULL;
+    int16_t *mq = NULL;
+    void *arena = NULL;
+    char paths[6][4200], raw[3][4200];
+    const mola_config *c = &q.cfg;
+    double t0 = mola_now();
+    if (a->text) {
+        mola_error("--text: %s is a .q8 model, which has no text encoder; give --text-emb E.npy (a %d-float text "
+                   "embedding)",
+                   a->model, c->dit_dim);
+        goto done;
+    }
+    if (!(q.parts & MOLA_PART_DENOISER)) {
+        mola_error("%s: the .q8 model has no denoiser (quantise a model with one)", a->model);
+        goto done;
+    }
+    const int J = c->n_joints, NF = c->n_feats, Z = c->latent_dim, C = mola_motion_channels(c);
+    int N = 0;
+    if (load_control(c, a, &control, &N, &ct)) goto done;
+    const int L = mola_latent_frames(c, N), T = L * mola_latent_factor(c);
+    if (mola_read_text_emb(a->text_path, c, 1, &emb)) goto done;
+    const size_t nz = (size_t)Z * L, nc = (size_t)N * J * 3;
+    size_t asz = fxq_edit_arena_size(&q, L, N), dsz = fxq_decode_arena_size(&q, L);
+    if (!asz) {
+        mola_error("--control: %d frames do not fit the integer editor of %s", N, a->model);
+        goto done;
+    }
+    const size_t arena_bytes = asz > dsz ? asz : dsz;
+    latent = mola_calloc(nz, sizeof(float));
+    feats = mola_calloc((size_t)N * NF, sizeof(float));
+    joints = mola_calloc(nc, sizeof(float));
+    zq = mola_calloc(nz, sizeof(int32_t));
+    tq = mola_calloc((size_t)c->dit_dim, sizeof(int32_t));
+    cq = mola_calloc(nc, sizeof(int32_t));
+    nq = mola_calloc((size_t)N * NF, sizeof(int32_t));
+    fq = mola_calloc((size_t)N * NF, sizeof(int32_t));
+    jq = mola_calloc(nc, sizeof(int32_t));
+    mq = mola_calloc((size_t)T * C, sizeof(int16_t));
+    arena = aligned_alloc(16, (arena_bytes + 15) / 16 * 16);
+    if (!latent || !feats || !joints || !zq || !tq || !cq || !nq || !fq || !jq || !mq || !arena) {
+        mola_error("out of memory");
+        goto done;
+    }
+    /* the float boundary: Q16 inputs */
+    for (int i = 0; i < c->dit_dim; i++) tq[i] = to_q16(emb[i]);
+    for (size_t i = 0; i < nc; i++) {
+        cq[i] = to_q16(control[i]);
+        if (control[i] != 0.0f && cq[i] == 0) cq[i] = control[i] > 0 ? 1 : -1; /* stays constrained */
+    }
+    mola_rng rng;
+    mola_rng_seed(&rng, (uint64_t)a->seed);
+    if (a->init_path) {
+        int64_t zi[2] = { Z, L }, zf[2];
+        int Bn = 0;
+        char what[64];
+        snprintf(what, sizeof what, "(%d, %d) for %d frames", Z, L, N);
+        if (mola_read_batched(a->init_path, &z0t, 2, zi, NULL, what, &Bn, zf)) goto done;
+        if (Bn > 1) {
+            mola_error("%s: batch %d, editing takes one initial latent", a->init_path, Bn);
+            goto done;
+        }
+        for (size_t i = 0; i < nz; i++) zq[i] = to_q16(((const float *)z0t.data)[i]);
+    } else {
+        for (size_t i = 0; i < nz; i++) zq[i] = mola_randn_q16(&rng); /* = mola_randn_fill * 65536 */
+    }
+    eo->cfg = a->cfg >= 0 ? (float)a->cfg : (float)(c->guidance_x10 / 10.0);
+    if (eo->edit_scale >= 32768.0f) {
+        mola_error("--edit-scale: %g is beyond the integer engine's Q16 range (below 32768)", (double)eo->edit_scale);
+        goto done;
+    }
+    const int32_t cfg_q16 = to_q16(eo->cfg), scale_q16 = to_q16(eo->edit_scale);
+    if (fxq_edit_sample(&q, zq, tq, L, cq, N, eo->steps, cfg_q16, scale_q16, eo->step_mode, eo->repeats, &rng, arena,
+                        arena_bytes)) {
+        mola_error("%s: the integer editor rejected the sizes (%d frames, %d steps)", a->model, N, eo->steps);
+        goto done;
+    }
+    int64_t loss_q16 = 0;
+    if (fxq_edit_loss_grad(&q, NULL, &loss_q16, zq, cq, L, N, arena, arena_bytes) ||
+        fxq_vae_decode(&q, mq, zq, L, arena, arena_bytes)) {
+        mola_error("%s: the integer decoder rejected the sizes", a->model);
+        goto done;
+    }
+    /* as generate: the first N frames; joints through the integer recover_from_ric */
+    for (int t = 0; t < N; t++)
+        for (int ch = 0; ch < NF; ch++) {
+            const int16_t v = mq[(size_t)t * C + ch];
+            feats[(size_t)t * NF + ch] = out_real(&q, v, ch);
+            nq[(size_t)t * NF + ch] = out_q16(&q, v, ch);
+        }
+    fxq_denormalize(fq, nq, &q, N, NF);
+    fxq_recover_from_ric(jq, fq, N, J, NF);
+    for (size_t i = 0; i < nz; i++) latent[i] = (float)(zq[i] / 65536.0);
+    for (size_t i = 0; i < nc; i++) joints[i] = (float)(jq[i] / 65536.0);
+    mola_control_error ce;
+    mola_control_errors(&ce, joints, control, N, J);
+    double skate = -1.0;
+    if (J == 22 && N >= 2) {
+        long sk = 0, pairs = 0;
+        synth_foot_skate(joints, N, &sk, &pairs);
+        skate = pairs ? (double)sk / (double)pairs : 0.0;
+    }
+    double seconds = mola_now() - t0;
+    if (mola_mkdir_p(a->dir)) goto done;
+    const char *names[6] = { "latent.npy", "features.npy", "joints.npy", "control.npy", "control_error.json",
+                             "filmstrip.svg" };
+    const char *rnames[3] = { "latent_q16.npy", "motion_s16.npy", "joints_q16.npy" };
+    for (int i = 0; i < 6; i++)
+        if (mola_path_join(paths[i], sizeof paths[i], a->dir, names[i])) goto done;
+    if (a->raw_out) {
+        if (mola_mkdir_p(a->raw_out)) goto done;
+        for (int i = 0; i < 3; i++)
+            if (mola_path_join(raw[i], sizeof raw[i], a->raw_out, rnames[i])) goto done;
+    }
+    int64_t ls[2] = { Z, L }, fs[2] = { N, NF }, js[3] = { N, J, 3 }, ms[2] = { T, C };
+    if (npy_write_f32(paths[0], latent, 2, ls)) goto done;
+    written = 1;
+    if (npy_write_f32(paths[1], feats, 2, fs)) goto done;
+    written = 2;
+    if (npy_write_f32(paths[2], joints, 3, js)) goto done;
+    written = 3;
+    if (npy_write_f32(paths[3], control, 3, js)) goto done;
+    written = 4;
+    if (write_json(paths[4], &ce, eo, N, loss_q16 / 65536.0, skate, seconds, arena_bytes)) goto done;
+    written = 5;
+    render_opts ro = { 0 };
+    char title[160];
+    snprintf(title, sizeof title, "mola edit (int8): kps_mean_err %.3f m, edit-scale %g", ce.kps_mean_err,
+             (double)eo->edit_scale);
+    ro.title = title;
+    ro.control = control;
+    ro.n_control = N;
+    if (render_svg(paths[5], joints, N, J, &ro)) goto done;
+    written = 6;
+    if (a->raw_out) {
+        if (npy_write(raw[0], NPY_I32, zq, 2, ls)) goto done;
+        written = 7;
+        if (npy_write(raw[1], NPY_I16, mq, 2, ms)) goto done;
+        written = 8;
+        if (npy_write(raw[2], NPY_I32, jq, 3, js)) goto done;
+    }
+    written = 0;
+    rc = 0;
+done:
+    for (int i = 0; i < written && i < 6; i++) remove(paths[i]);
+    for (int i = 6; i < written; i++) remove(raw[i - 6]);
+    if (control != ct.data) free(control);
+    tensor_free(&ct);
+    tensor_free(&z0t);
+    free(emb), free(latent), free(feats), free(joints);
+    free(zq), free(tq), free(cq), free(nq), free(fq), free(jq), free(mq);
+    free(arena);
+    free(qbuf);
+    return rc;
 }
 
 int cmd_edit(int argc, char **argv)
 {
     const char *model = NULL, *text_path = NULL, *text = NULL, *init_path = NULL, *dir = NULL;
-    const char *control_arg = NULL, *repeats_arg = NULL, *step_arg = NULL;
+    const char *control_arg = NULL, *repeats_arg = NULL, *step_arg = NULL, *raw_out = NULL;
     long steps = 50, seed = 0, length = 0;
     double cfg = -1, edit_scale = 0.6, dist = 2.5;
     cli_opt opts[] = {
@@ -75,6 +317,7 @@ int cmd_edit(int argc, char **argv)
         { "--length", OPT_INT, &length, 1, MOLA_MAX_MOTION_FRAMES, 0 },
         { "--dist", OPT_FLOAT, &dist, 0.01, 1000, 0 },
         { "--out", OPT_STR, &dir, 0, 0, 1 },
+        { "--raw-out", OPT_STR, &raw_out, 0, 0, 0 },
     };
     if (cli_parse(argc, argv, opts, (int)(sizeof opts / sizeof opts[0]))) return 2;
     if (!!text_path == !!text) {
@@ -99,6 +342,17 @@ int cmd_edit(int argc, char **argv)
     }
     eo.repeats = repeats;
     if (!model) model = cli_default_model();
+    if (mola_is_q8(model)) {
+        edit_args ea = { model, text_path, text, init_path, dir, control_arg, raw_out, seed, length, cfg, dist };
+        int r = edit_q8(&ea, &eo);
+        free(repeats);
+        return r;
+    }
+    if (raw_out) {
+        mola_error("--raw-out needs a .q8 model");
+        free(repeats);
+        return 2;
+    }
     mola_model m;
     if (mola_model_load(&m, model, 0)) {
         free(repeats);
@@ -123,27 +377,9 @@ int cmd_edit(int argc, char **argv)
     const int J = c->n_joints, NF = c->n_feats, Z = c->latent_dim, C = mola_motion_channels(c);
     /* the control: a file in the release's format, or a builder spec */
     int N = 0;
-    int is_spec = !ends_with(control_arg, ".npy") || !strncmp(control_arg, "path:", 5) ||
-                  !strncmp(control_arg, "inbetween", 9) || !strncmp(control_arg, "upper:", 6);
-    if (is_spec) {
-        N = (int)length;
-        if (ctrl_build(&control, &N, J, control_arg, dist)) goto done;
-        if (N < c->min_frames || N > c->max_frames) {
-            mola_error("--control: %d frames, out of the model's range [%d, %d]", N, c->min_frames, c->max_frames);
-            goto done;
-        }
-        if (ctrl_count(control, N, J) == 0) {
-            mola_error("--control: %s constrains no joint", control_arg);
-            goto done;
-        }
-    } else {
-        if (length) {
-            mola_error("--length: only for builder controls; a control file sets the length");
-            goto done;
-        }
-        if (ctrl_read(control_arg, &ct, J, c->min_frames, c->max_frames)) goto done;
-        N = (int)ct.shape[0];
-        control = ct.data;
+    {
+        edit_args ea = { model, text_path, text, init_path, dir, control_arg, NULL, seed, length, cfg, dist };
+        if (load_control(c, &ea, &control, &N, &ct)) goto done;
     }
     const int L = mola_latent_frames(c, N), T = L * mola_latent_factor(c);
     if (text) { /* the built-in text encoder (ref/textenc.h), as generate */
@@ -212,7 +448,7 @@ int cmd_edit(int argc, char **argv)
     written = 3;
     if (npy_write_f32(paths[3], control, 3, js)) goto done;
     written = 4;
-    if (write_json(paths[4], &ce, &eo, N, loss, skate, seconds)) goto done;
+    if (write_json(paths[4], &ce, &eo, N, loss, skate, seconds, 0)) goto done;
     written = 5;
     render_opts ro = { 0 };
     char title[160];

@@ -45,7 +45,15 @@ static int info_q8(const char *path)
     } else {
         printf("arena generation: n/a (no integer denoiser in this file)\n");
     }
-    printf("arena editing: n/a (no integer backward yet)\n");
+    if (q.parts & MOLA_PART_DENOISER) { /* fixed/edit_sample.c: denoiser and gradient share one region */
+        const int N = L * mola_latent_factor(c) - 4; /* the longest control of L latent frames */
+        size_t ed = fxq_edit_arena_size(&q, L, N);
+        printf("arena editing (L=%d, N=%d, guided DDIM + control gradient): %zu bytes (%.1f KiB) + motion out %zu + "
+               "latent %zu = %zu bytes (%.1f KiB)\n",
+               L, N, ed, ed / 1024.0, motion, lat, ed + motion + lat, (ed + motion + lat) / 1024.0);
+    } else {
+        printf("arena editing: n/a (no integer denoiser in this file)\n");
+    }
     free(buf);
     return 0;
 }

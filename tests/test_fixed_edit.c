@@ -22,6 +22,7 @@
 #include "../fixed/requant.h"
 #include "edit.h"
 #include "model.h"
+#include "motion.h"
 #include "quantize.h"
 #include "synth.h"
 #include "testutil.h"
@@ -213,6 +214,63 @@ static void self_control_is_zero(void **state)
     tensor_free(&tz);
 }
 
+/* The integer recover_from_ric backward against the float one
+ * (ref/motion.c recover_from_ric_backward, double inside) on the very same
+ * integer features and the same unit vectors dL/dJ: dL/dnorm of
+ * fxq_edit_trace = dL/dfeat * std to 1e-4 (measured 8e-6: Q15 sin/cos, Q30 products). */
+static void ric_backward_vs_float(void **state)
+{
+    (void)state;
+    tensor tz, tc;
+    const float *z0 = tu_load("ref/edit/grad_z0.npy", &tz), *control = tu_load("ref/edit/grad_control.npy", &tc);
+    const int Z = (int)tz.shape[0], L = (int)tz.shape[1], T = 4 * L, N = (int)tc.shape[0], J = 22, C = 264, F = 263;
+    const int NR = 4 + 3 * (J - 1);
+    const size_t nz = (size_t)Z * L, nc = (size_t)N * J * 3;
+    int32_t *zq = malloc(sizeof(int32_t) * nz), *cq = malloc(sizeof(int32_t) * nc);
+    int16_t *mq = malloc(sizeof(int16_t) * T * C);
+    int32_t *nq = malloc(sizeof(int32_t) * T * C), *fq = malloc(sizeof(int32_t) * T * F), *jq = malloc(sizeof(int32_t) * nc);
+    float *ff = malloc(sizeof(float) * N * F), *dj = malloc(sizeof(float) * nc), *df = malloc(sizeof(float) * N * F);
+    for (size_t i = 0; i < nz; i++) zq[i] = q16(z0[i]);
+    for (size_t i = 0; i < nc; i++) cq[i] = q16(control[i]);
+    size_t dsz = fxq_decode_arena_size(&g_q, L), asz = fxq_edit_grad_arena_size(&g_q, L, N);
+    void *darena = arena_for(dsz), *arena = arena_for(asz);
+    assert_int_equal(fxq_vae_decode(&g_q, mq, zq, L, darena, dsz), 0);
+    for (int t = 0; t < T; t++)
+        for (int ch = 0; ch < C; ch++) {
+            const int64_t v = (int64_t)mq[(size_t)t * C + ch] * g_q.dec_out.scale_m[ch];
+            const int sh = 15 - g_q.dec_out.scale_e[ch];
+            nq[(size_t)t * C + ch] = (int32_t)(sh > 0 ? rdbpot64(v, sh) : v * ((int64_t)1 << -sh));
+        }
+    fxq_denormalize(fq, nq, &g_q, T, C);
+    fxq_recover_from_ric(jq, fq, N, J, F);
+    for (int i = 0; i < N * F; i++) ff[i] = (float)(fq[i] / 65536.0);
+    for (int e = 0; e < N * J; e++) {
+        double r[3], n2 = 0;
+        for (int k = 0; k < 3; k++) {
+            const int i = e * 3 + k;
+            r[k] = cq[i] != 0 ? (jq[i] - (double)cq[i]) / 65536.0 : 0.0;
+            n2 += r[k] * r[k];
+        }
+        for (int k = 0; k < 3; k++) dj[e * 3 + k] = n2 > 0 ? (float)(r[k] / sqrt(n2)) : 0.0f;
+    }
+    recover_from_ric_backward(df, dj, ff, N, J, F);
+    const uint8_t *mk;
+    const int64_t *dn;
+    assert_int_equal(fxq_edit_trace(&g_q, &mk, &dn, zq, cq, L, N, arena, asz), 0);
+    double e2 = 0, r2 = 0;
+    for (int t = 0; t < N; t++)
+        for (int ch = 0; ch < NR; ch++) {
+            const double ref = df[(size_t)t * F + ch] * (g_q.std_q16[ch] / 65536.0);
+            const double d = dn[(size_t)t * NR + ch] / 1073741824.0 - ref;
+            e2 += d * d;
+            r2 += ref * ref;
+        }
+    print_message("integer recover_from_ric backward vs float on the same integer data: rel %.3g\n", sqrt(e2 / r2));
+    assert_true(sqrt(e2 / r2) <= 1e-4);
+    free(zq), free(cq), free(mq), free(nq), free(fq), free(jq), free(ff), free(dj), free(df), free(arena), free(darena);
+    tensor_free(&tz), tensor_free(&tc);
+}
+
 /* Bad sizes and arenas. */
 static void bad_inputs(void **state)
 {
@@ -366,6 +424,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(grad_vs_float),
         cmocka_unit_test(self_control_is_zero),
+        cmocka_unit_test(ric_backward_vs_float),
         cmocka_unit_test(bad_inputs),
         cmocka_unit_test(synth_bitexact),
     };
