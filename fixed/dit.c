@@ -114,6 +114,8 @@ static void attention_s16(int16_t *out, int16_t *qkv, const int16_t *cos_t, cons
     }
 }
 
+/* The linears are linear_s16 (int64 accumulators; 77 % of a generation's host time:
+ * fixed/ is built with -mgeneral-regs-only, so no SIMD on x86-64 either). */
 static void lin(int16_t *out, const int16_t *inp, const fxq_linear *l, int N, int Din, int Dout)
 {
     linear_s16(out, inp, l->w, l->bias, l->mult, l->shift, N, Din, Dout, -32768, 32767);

@@ -627,9 +627,22 @@ static void add_params(int32_t *p, double Sa, double Sb, double Sy)
     mola_quantize_multiplier(S2 / (32768.0 * Sy), &p[4], &p[5]);
 }
 
-/* The denoiser's records (fixed/model.c parse_dit reads them in this order). */
-static void dit_records(writer *w, const mola_model *m, const dit_stats *st)
+/* The scale of one of the denoiser's non-residual tensors: s16 with 2x headroom
+ * (aq_of), or, for the measurement of doc/fixed-point.md ("why s16"), int8
+ * resolution in the s16 container: S = max|x| / 127, no headroom (act_bits 8). */
+static aq aq_bits(range r, int act_bits)
 {
+    if (act_bits != 8) return aq_of(r);
+    double amax = fmax(fabs(r.lo), fabs(r.hi));
+    aq a;
+    a.S = amax > 1e-30 && isfinite(amax) ? amax / 127.0 : 1.0;
+    return a;
+}
+
+/* The denoiser's records (fixed/model.c parse_dit reads them in this order). */
+static void dit_records(writer *w, const mola_model *m, const dit_stats *st, int act_bits)
+{
+#define aq_dit(r) aq_bits(r, act_bits)
     const mola_config *c = &m->cfg;
     const mola_dit_weights *dw = &m->dit;
     const int D = c->dit_dim, H = c->ff_hidden, Z = c->latent_dim, F = c->n_fourier, R = mola_rotary_dim(c);
@@ -637,9 +650,9 @@ static void dit_records(writer *w, const mola_model *m, const dit_stats *st)
     range zr = st->z;
     if (zr.lo > -6) zr.lo = -6; /* the initial noise of mola_randn_q16 is in [-6, 6) */
     if (zr.hi < 6) zr.hi = 6;
-    const double S_text = aq_of(st->text).S, S_z = aq_of(zr).S, S_four = 1.0 / 32768;
-    const double S_th = aq_of(st->t_h).S, S_ts = aq_of(st->t_s).S, S_temb = aq_of(st->temb).S;
-    const double S_gh = aq_of(st->g_h).S, S_gs = aq_of(st->g_s).S, S_g = aq_of(st->g).S;
+    const double S_text = aq_dit(st->text).S, S_z = aq_dit(zr).S, S_four = 1.0 / 32768;
+    const double S_th = aq_dit(st->t_h).S, S_ts = aq_dit(st->t_s).S, S_temb = aq_dit(st->temb).S;
+    const double S_gh = aq_dit(st->g_h).S, S_gs = aq_dit(st->g_s).S, S_g = aq_dit(st->g).S;
     const double S_x0 = aq_of(st->x0).S;
     int32_t p[MOLA_Q8_PARAMS] = { 0 };
     p[0] = FXQ_DIT_KIND_GLOBAL;
@@ -698,10 +711,10 @@ static void dit_records(writer *w, const mola_model *m, const dit_stats *st)
     for (int k = 0; k < c->dit_depth; k++) {
         const mola_dit_block *b = &dw->blocks[k];
         const dit_block_stats *s = &st->blk[k];
-        const double S_h1 = aq_of(s->ln1).S, S_q = aq_of(s->q).S, S_k = aq_of(s->k).S, S_v = aq_of(s->v).S;
-        const double S_att = aq_of(s->att).S, S_o = aq_of(s->o).S, S_x1 = aq_of(s->x1).S;
-        const double S_h2 = aq_of(s->ln2).S, S_a = aq_of(s->a).S, S_gg = aq_of(s->g).S, S_sw = aq_of(s->sw).S;
-        const double S_f = aq_of(s->f).S, S_x2 = aq_of(s->x2).S;
+        const double S_h1 = aq_dit(s->ln1).S, S_q = aq_dit(s->q).S, S_k = aq_dit(s->k).S, S_v = aq_dit(s->v).S;
+        const double S_att = aq_dit(s->att).S, S_o = aq_dit(s->o).S, S_x1 = aq_of(s->x1).S;
+        const double S_h2 = aq_dit(s->ln2).S, S_a = aq_dit(s->a).S, S_gg = aq_dit(s->g).S, S_sw = aq_dit(s->sw).S;
+        const double S_f = aq_dit(s->f).S, S_x2 = aq_of(s->x2).S;
         memset(p, 0, sizeof p);
         p[0] = FXQ_DIT_KIND_BLOCK;
         writer arr = { 0 };
@@ -764,6 +777,7 @@ static void dit_records(writer *w, const mola_model *m, const dit_stats *st)
     linear_rec(w, Wd, NULL, D, Z, S_x, So);
     free(Wd);
     free(So);
+#undef aq_dit
 }
 
 /* ---- the calibration run and the image --------------------------------------- */
@@ -961,7 +975,7 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
             mola_error("%s: no clip long enough to calibrate the denoiser", opt->calib_dir);
             goto done;
         }
-        dit_records(&w, m, dst);
+        dit_records(&w, m, dst, opt->dit_act_bits);
     }
     if (w.oom) {
         mola_error("out of memory while writing the .q8 image");

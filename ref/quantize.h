@@ -31,6 +31,8 @@ typedef struct {
     int dit_clips;         /* clips the denoiser is calibrated on (0 -> 16; each costs 4 passes per step) */
     int dit_steps;         /* DDIM steps of the calibration runs (0 -> 50) */
     int vae_only;          /* 1: a version-1 file, the VAE only (as before the denoiser) */
+    int dit_act_bits;      /* 0 / 16: s16 activations in the denoiser; 8: int8 resolution (max/127) in
+                              every non-residual tensor, to measure what s8 would cost (doc/fixed-point.md) */
 } mola_quantize_opts;
 
 /* Calibrate m on the folder and serialise the .q8 image into *img (*n bytes,

@@ -17,7 +17,9 @@
 # tools/fixed_accuracy.sh --bitexact Q8... : compile a small harness over fixed/model.c,
 # fixed/vae.c, fixed/motion.c and the kernels with gcc and clang at -O0 / -O2 (and clang
 # UBSan) and print, per compiler, the FNV-1a of one decode (L = 50, fixed pseudo-random
-# Q16 latent), one encode of its output and the integer joints of it, for each .q8 given.
+# Q16 latent), one encode of its output and the integer joints of it, for each .q8 given;
+# for a .q8 with the denoiser also "/ FNV-1a" of one guided denoiser call (t 499, cfg 11)
+# and a 5-step guided generation (seed 7, L = 50: latent and decoded motion).
 #
 # tools/fixed_accuracy.sh --dit BUILD [MODEL] [CORPUS] : the integer denoiser and
 # generation against the float reference on MODEL (default models/mola-small.safetensors),
@@ -33,6 +35,8 @@
 #   generation       : mola generate --seed i --length 196 (L = 50), float vs .q8, the same
 #                      initial noise; mean |joints_float - joints_q8| over frames, joints and
 #                      the 50 captions in cm (and the worst caption), final latent SQNR
+#   int8 activations : the same calls on a .q8 quantised with --dit-act-bits 8 (scales
+#                      max|x|/127 in every tensor but the residual stream: what s8 costs)
 #   host wall time   : the 50 float and the 50 integer generate commands, seconds each
 #   footprint        : .q8 bytes and the arenas printed by mola info
 set -eu
@@ -54,6 +58,8 @@ if [ "${1:-}" = "--dit" ]; then
     t0=$(now)
     "$MOLA" --quiet quantize --model "$M" --calib "$TMP/calib" --out "$TMP/m.q8" 2>/dev/null
     tq=$(echo "$(now) - $t0" | bc)
+    # the same with int8 resolution in every non-residual tensor (the measurement behind "why s16")
+    "$MOLA" --quiet quantize --model "$M" --calib "$TMP/calib" --out "$TMP/m8.q8" --dit-act-bits 8 2>/dev/null
     cfg=$("$MOLA" info "$M" | sed -n 's/.*guidance \([0-9.]*\).*/\1/p')
     head -50 "$CORPUS/test.txt" >"$TMP/names"
     i=0 tf=0 tx=0
@@ -83,9 +89,10 @@ open(f"{tmp}/ts", "w").write(" ".join(map(str, ts)))
 PYEOF
     k=0
     for t in $(cat "$TMP/ts"); do
-        for mm in f q; do
+        for mm in f q 8; do
             mod=$M
             [ $mm = q ] && mod=$TMP/m.q8
+            [ $mm = 8 ] && mod=$TMP/m8.q8
             "$MOLA" --quiet denoise --model "$mod" --latent "$TMP/z$k.npy" --timestep "$t" --text-emb "$TMP/f$k/text_emb.npy" --cfg "$cfg" --out "$TMP/d$mm$k.npy"
             "$MOLA" --quiet denoise --model "$mod" --latent "$TMP/z$k.npy" --timestep "$t" --text-emb "$TMP/f$k/text_emb.npy" --out "$TMP/c$mm$k.npy"
         done
@@ -111,6 +118,8 @@ def acc(pairs):
 ld = lambda p: np.load(f"{tmp}/{p}")
 g, gw = acc([(ld(f"df{k}.npy"), ld(f"dq{k}.npy")) for k in range(n)])
 c, cw = acc([(ld(f"cf{k}.npy"), ld(f"cq{k}.npy")) for k in range(n)])
+g8, g8w = acc([(ld(f"df{k}.npy"), ld(f"d8{k}.npy")) for k in range(n)])
+c8, c8w = acc([(ld(f"cf{k}.npy"), ld(f"c8{k}.npy")) for k in range(n)])
 l, lw = acc([(ld(f"f{i}/latent.npy"), ld(f"q{i}/latent.npy")) for i in range(n)])
 je = [100 * np.linalg.norm(ld(f"f{i}/joints.npy") - ld(f"q{i}/joints.npy"), axis=-1).mean() for i in range(n)]
 print("| quantity | value |")
@@ -118,6 +127,7 @@ print("|---|---|")
 print(f"| model | {model} ({n} captions, cfg {cfg}) |")
 print(f"| one guided denoiser call, SQNR (all {n} calls / worst call) | {g:.1f} dB / {gw:.1f} dB |")
 print(f"| one conditional pass, SQNR (all / worst) | {c:.1f} dB / {cw:.1f} dB |")
+print(f"| the same with int8 resolution in the non-residual activations (--dit-act-bits 8): guided / conditional | {g8:.1f} dB / {c8:.1f} dB (worst {g8w:.1f} / {c8w:.1f}) |")
 print(f"| generation (50 guided DDIM steps, same seed), final latent SQNR (all / worst) | {l:.1f} dB / {lw:.1f} dB |")
 print(f"| generation, mean joint error over {n} captions (196 frames) | {np.mean(je):.2f} cm (median {np.median(je):.2f}, worst caption {np.max(je):.2f}) |")
 print(f"| host wall time per generate command, float / integer | {float(tf)/n:.2f} s / {float(tx)/n:.2f} s |")
@@ -169,11 +179,27 @@ int main(int argc, char **argv)
     fxq_denormalize(fq, nq, &m, 200, 264);
     fxq_recover_from_ric(jq, fq, 200, 22, 263);
     h = fnv(h, jq, sizeof jq);
-    printf("%08x\n", h);
+    if (!(m.parts & MOLA_PART_DENOISER)) {
+        printf("%08x\n", h);
+        return 0;
+    }
+    /* the denoiser: one guided call and a 5-step guided generation (L = 50, cfg 11) */
+    static int32_t tq[4096], eps[16 * 50], lat[16 * 50];
+    for (int i = 0; i < m.cfg.dit_dim; i++) {
+        s = s * 6364136223846793005ull + 1442695040888963407ull;
+        tq[i] = (int32_t)((s >> 33) % 131072) - 65536;
+    }
+    uint32_t g = 2166136261u;
+    if (fxq_dit_guided(&m, eps, z, 499, tq, 11 << 16, 50, arena, sizeof arena)) return 1;
+    g = fnv(g, eps, sizeof(int32_t) * m.cfg.latent_dim * 50);
+    if (fxq_generate(&m, mo, lat, tq, 50, 5, 11 << 16, 7, NULL, arena, sizeof arena)) return 1;
+    g = fnv(g, lat, sizeof(int32_t) * m.cfg.latent_dim * 50);
+    g = fnv(g, mo, sizeof mo);
+    printf("%08x / %08x\n", h, g);
     return 0;
 }
 CEOF
-    SRC="fixed/model.c fixed/vae.c fixed/motion.c fixed/kernels_s8.c fixed/kernels_s16.c fixed/kernels_attn.c fixed/kernels_math.c fixed/kernels_sched.c arch/mola_arch.c"
+    SRC="fixed/model.c fixed/vae.c fixed/motion.c fixed/dit.c fixed/sampler.c fixed/kernels_s8.c fixed/kernels_s16.c fixed/kernels_attn.c fixed/kernels_math.c fixed/kernels_sched.c arch/mola_arch.c"
     hdr="| compiler |" sep="|---|"
     for q in "$@"; do hdr="$hdr $(basename "$q") |" sep="$sep---|"; done
     echo "$hdr"

@@ -11,6 +11,8 @@
 #   gen_latent.npy    int32 Q16 (16, 10): 10 guided steps (cfg 11) from ddimlen_init, ddim_text
 #   gen_motion.npy    int16 (40, 264): its integer decode
 set -e
+# one OpenBLAS thread: the float calibration sums in one order (as make_vectors.sh)
+export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
 build=${1:-build}
 MOLA=${MOLA:-$build/mola}
 V=vectors/ref/small
