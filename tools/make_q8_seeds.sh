@@ -4,9 +4,14 @@
 # corpus) from
 #   tiny-relu.q8    a 1-iteration train-vae model: width 2, depth 1, down_t 1, relu, root_pos_rot
 #   tiny-leaky.q8   width 3, depth 2, growth 3, down_t 2, leakyrelu, encoder input "all"
-#   small.q8        vectors/ref/small/model.safetensors (the conformance model; with its
-#                   denoiser when the quantiser writes .q8 version 2)
-# into tests/fuzz/corpus/q8/ (each < 200 KB).  Deterministic: fixed seeds.
+#   tiny-dit.q8     tiny-relu's VAE + a 1-iteration train-diffusion denoiser (dit_dim 32,
+#                   1 block, 1 head, ff 8, 4 Fourier features; random text embeddings):
+#                   the version-2 records of the denoiser
+# into tests/fuzz/corpus/q8/ (each < 200 KB; the conformance model quantised with
+# its denoiser is 384 KB, too big for a seed).  Deterministic: fixed seeds.
+# tests/fuzz/corpus/q8/tiny-relu-v1.q8 is not made here: the same model written
+# by the version-1 quantiser (before .q8 version 2), kept so the fuzzer also
+# starts from a version-1 image (which the parser still loads).
 set -eu
 build=${1:-build}
 MOLA=${MOLA:-$build/mola}
@@ -26,9 +31,21 @@ JSON
 }
 cfg tiny-relu relu root_pos_rot 2 2 1 1 1 40
 cfg tiny-leaky leakyrelu all 3 3 2 2 3 48
+# a denoiser for tiny-relu: text embeddings (one random row of dit_dim values per caption line)
+mkdir -p "$T/emb"
+/usr/bin/python3 - "$T" <<'PY'
+import sys, numpy as np
+t = sys.argv[1]
+rng = np.random.default_rng(1)
+for n in open(f"{t}/calib/all.txt").read().split():
+    k = len(open(f"{t}/calib/texts/{n}.txt").read().strip().splitlines())
+    np.save(f"{t}/emb/{n}.npy", (0.5 * rng.standard_normal((k, 32))).astype(np.float32))
+PY
+"$MOLA" --quiet train-diffusion --data "$T/calib" --vae "$T/tiny-relu.safetensors" --out "$T/tiny-dit.safetensors" \
+  --iters 1 --batch 2 --seed 1 --threads 1 --text-emb-dir "$T/emb" >/dev/null
 mkdir -p "$out"
-for m in tiny-relu tiny-leaky; do
-  "$MOLA" --quiet quantize --model "$T/$m.safetensors" --calib "$T/calib" --out "$out/$m.q8"
+for m in tiny-relu tiny-leaky tiny-dit; do
+  "$MOLA" --quiet quantize --model "$T/$m.safetensors" --calib "$T/calib" --out "$out/$m.q8" --dit-clips 2 --dit-steps 2
 done
-"$MOLA" --quiet quantize --model vectors/ref/small/model.safetensors --calib "$T/calib" --out "$out/small.q8"
+rm -f "$out/small.q8" # the version-1 seed of the conformance model (104 KB); with its denoiser it is 384 KB
 ls -l "$out"

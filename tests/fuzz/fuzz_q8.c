@@ -16,7 +16,10 @@
  *  - the decoder (L = 1 and 2 latent frames) and the encoder (T = one and
  *    two latent factors of frames) accept an arena of exactly the size the
  *    model asks for (fxq_*_arena_size), refuse one 16 bytes smaller, and
- *    give the same output twice; the flag length is within [1, T].
+ *    give the same output twice; the flag length is within [1, T];
+ *  - with a denoiser (version 2, MOLA_PART_DENOISER): one unconditional
+ *    denoiser call at t = 999 and one guided call (cfg 11) at t = 0 on L = 1
+ *    and 2 latent frames, with the same arena rules and determinism.
  * Output values are not checked (a fuzzed weight gives any s16): the
  * integer kernels saturate by design, what matters is no overflow UB.
  *
@@ -92,6 +95,34 @@ static void q8_encode_check(const fxq_model *m, int T)
     free(arena);
 }
 
+/* The denoiser on L latent frames: unconditional at t = 999, guided (cfg 11) at t = 0. */
+static void q8_dit_check(const fxq_model *m, int L)
+{
+    const mola_config *c = &m->cfg;
+    size_t need = fxq_dit_arena_size(m, L);
+    if (need > Q8_FUZZ_MAX_ARENA) return;
+    const int Z = c->latent_dim, D = c->dit_dim;
+    int32_t *z = q8_alloc16(sizeof(int32_t) * (size_t)Z * L);    // z (Z, L) Q16
+    int32_t *text = q8_alloc16(sizeof(int32_t) * (size_t)D);     // text_emb (D) Q16
+    int32_t *eps = q8_alloc16(sizeof(int32_t) * (size_t)Z * L);  // eps (Z, L) Q16
+    int32_t *eps2 = q8_alloc16(sizeof(int32_t) * (size_t)Z * L);
+    void *arena = q8_alloc16(need);
+    if (!z || !text || !eps || !eps2 || !arena) abort();
+    for (int i = 0; i < Z * L; i++) z[i] = (int32_t)((i * 40503 % 524289) - 262144); /* +-4 */
+    for (int i = 0; i < D; i++) text[i] = (int32_t)((i * 2654435761u) % 131073) - 65536; /* +-1 */
+    if (need >= 16 && fxq_dit_forward(m, eps, z, 999, NULL, L, arena, need - 16) != -1) abort();
+    if (fxq_dit_forward(m, eps, z, 999, NULL, L, arena, need) != 0) abort();
+    memset(arena, 0xC3, need);
+    if (fxq_dit_forward(m, eps2, z, 999, NULL, L, arena, need) != 0) abort();
+    if (memcmp(eps, eps2, sizeof(int32_t) * (size_t)Z * L)) abort();
+    if (fxq_dit_guided(m, eps, z, 0, text, 11 << 16, L, arena, need) != 0) abort();
+    free(z);
+    free(text);
+    free(eps);
+    free(eps2);
+    free(arena);
+}
+
 /* 1: accepted and the VAE ran; 0: rejected with a message.  Aborts on a
  * broken property. */
 static int q8_check(const uint8_t *data, size_t size)
@@ -115,6 +146,10 @@ static int q8_check(const uint8_t *data, size_t size)
     q8_decode_check(&m, 2);
     q8_encode_check(&m, f);
     q8_encode_check(&m, 2 * f);
+    if (m.parts & MOLA_PART_DENOISER) {
+        q8_dit_check(&m, 1);
+        q8_dit_check(&m, 2);
+    }
     free(buf);
     return 1;
 }
