@@ -115,11 +115,12 @@ FUZZ_SECONDS ?= 60
 fuzz:
 	@sh tools/fuzz.sh $(FUZZ_SECONDS)
 
-# fixed/ on Cortex-M0+/M4F/M7 under qemu: build, no-float check, kernel vectors (cortexm/run.sh).
+# fixed/ on Cortex-M0+/M4F/M7 under qemu: build, no-float check, kernel vectors, and a whole
+# guided generation of the bundled model checked against the host CLI (cortexm/run.sh).
 .PHONY: cortexm
-cortexm:
+cortexm: all
 	@sh tools/deps.sh cortexm
-	@sh cortexm/run.sh build-cortexm
+	@sh cortexm/run.sh build-cortexm $(BUILD)/mola
 
 clean:
 	rm -rf build build-san build-cortexm

@@ -66,3 +66,43 @@ $(OUT)/conform.elf: $(OUT)/app/startup.o $(OUT)/app/conform_main.o $(OUT)/app/fx
                     $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a cortexm/link.ld
 	$(CC) $(LDFLAGS) $(OUT)/app/startup.o $(OUT)/app/conform_main.o $(OUT)/app/fx_vectors_data.o \
 	      $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a -o $@
+
+# `make cortexm` (cortexm/run.sh): a whole guided generation of the bundled model from its
+# flash arrays (cortexm/gen_main.c).  $(BUILD)/gen holds mola_q8.{h,c} (mola quantize --emit-c)
+# and gen_input.c, written by cortexm/gen_data.sh; the memory map is cortexm/link_gen.ld.
+GEN        := $(BUILD)/gen
+LDFLAGS_GEN := $(CPU) -T cortexm/link_gen.ld --specs=nano.specs --specs=rdimon.specs \
+              -Wl,--gc-sections -Wl,-Map=$(OUT)/gen.map
+$(OUT)/gen/gen_main.o: cortexm/gen_main.c cortexm/gen_input.h $(GEN)/mola_q8.h fixed/*.h arch/*.h
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) -mgeneral-regs-only -Ifixed -Iarch -Icortexm -I$(GEN) -c $< -o $@
+$(OUT)/gen/mola_q8.o: $(GEN)/mola_q8.c $(GEN)/mola_q8.h
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) -I$(GEN) -c $< -o $@
+$(OUT)/gen/gen_input.o: $(GEN)/gen_input.c cortexm/gen_input.h
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) -Icortexm -c $< -o $@
+$(OUT)/gen.elf: $(OUT)/app/startup.o $(OUT)/gen/gen_main.o $(OUT)/gen/mola_q8.o $(OUT)/gen/gen_input.o \
+                $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a cortexm/link_gen.ld
+	$(CC) $(LDFLAGS_GEN) $(OUT)/app/startup.o $(OUT)/gen/gen_main.o $(OUT)/gen/mola_q8.o $(OUT)/gen/gen_input.o \
+	      $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a -o $@
+
+# `make conform-cortexm` (cortexm/conform.sh), second program: the pipeline-stage vectors of the
+# integer engine (fixed.pipeline.* of vectors/MANIFEST.tsv, the small model) from flash, with the
+# report lines of `mola conform --engine fixed` (cortexm/conform_pipeline.c); mps2 memory map.
+# The two programs of this file's last parts are built -mgeneral-regs-only like the library:
+# nothing enables the FPU (CPACR), and gcc moves int64 values through d registers otherwise.
+$(BUILD)/fx_pipeline_data.c: vectors/MANIFEST.tsv tools/fixed_pipeline_to_c.py
+	@mkdir -p $(BUILD)
+	$(PYTHON) tools/fixed_pipeline_to_c.py vectors fixed.pipeline. $@
+$(OUT)/app/fx_pipeline_data.o: $(BUILD)/fx_pipeline_data.c cortexm/fx_pipeline.h fixed/fx_vectors.h
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) -Ifixed -Icortexm -c $< -o $@
+$(OUT)/app/conform_pipeline.o: cortexm/conform_pipeline.c cortexm/fx_pipeline.h fixed/*.h arch/*.h
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) -mgeneral-regs-only -Ifixed -Iarch -Icortexm -c $< -o $@
+$(OUT)/conform_pipeline.elf: $(OUT)/app/startup.o $(OUT)/app/conform_pipeline.o $(OUT)/app/fx_pipeline_data.o \
+                             $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a cortexm/link_gen.ld
+	$(CC) $(CPU) -T cortexm/link_gen.ld --specs=nano.specs --specs=rdimon.specs -Wl,--gc-sections \
+	      -Wl,-Map=$(OUT)/conform_pipeline.map $(OUT)/app/startup.o $(OUT)/app/conform_pipeline.o \
+	      $(OUT)/app/fx_pipeline_data.o $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a -o $@

@@ -1,11 +1,20 @@
 #!/bin/sh
-# run.sh [BUILD] — `make cortexm`: build fixed/ and the kernel-vector test program for
+# run.sh [BUILD [MOLA]] — `make cortexm`: build fixed/ and the kernel-vector test program for
 # Cortex-M0+, M4F and M7, check that fixed/ needs no floating-point helper, run the three
-# programs under qemu-system-arm (semihosting, with a timeout) and print one
+# programs under qemu-system-arm (semihosting, with a timeout), then a whole guided
+# generation of the bundled model from its flash arrays on the three cores
+# (cortexm/gen_main.c; inputs by cortexm/gen_data.sh with the host CLI MOLA, default
+# build/mola; skipped, saying so, without it) compared checksum for checksum with
+# `mola generate --model M.q8 --raw-out` on the host, and print one
 # "ok NAME" / "FAIL NAME" line per step, then "N passed, N failed".
+# The generation's boards: the v6-M (M0+) build on mps2-an385 (qemu's Cortex-M3: no M0
+# board of qemu has the 1.3 MiB flash / 256 KiB RAM, and mps2-an385 accepts no -cpu
+# cortex-m0; gen_main.c sets CCR.UNALIGN_TRP so unaligned accesses fault as on an M0+),
+# the M4F build on mps2-an386, the M7 build on mps2-an500.  GEN_STEPS (default 10) DDIM steps.
 # Needs: sh tools/deps.sh cortexm (gcc-arm-none-eabi, libnewlib-arm-none-eabi, qemu-system-arm)
 # and /usr/bin/python3 with numpy (tools/fixed_vectors_to_c.py).
 build=${1:-build-cortexm}
+mola=${2:-build/mola}
 pass=0; fail=0
 ok()   { echo "ok $1"; pass=$((pass + 1)); }
 bad()  { echo "FAIL $1"; fail=$((fail + 1)); }
@@ -56,5 +65,37 @@ done
 # The three cores agree with each other (and, through the vectors, with the host).
 sums=$(cat "$build"/*/report.txt 2>/dev/null | sed -n 's/.*checksum \([0-9a-f]*\)$/\1/p' | sort -u)
 if [ "$(printf '%s\n' "$sums" | grep -c .)" -eq 1 ]; then ok "cortexm-checksums-agree ($sums)"; else bad "cortexm-checksums-agree: $sums"; fi
+
+# ---- a whole guided generation of the bundled model, device against host ----
+gboard_m0plus="-M mps2-an385"
+gboard_m4f="-M mps2-an386"
+gboard_m7="-M mps2-an500"
+if [ ! -x "$mola" ]; then
+  echo "# cortexm-gen skipped: no host CLI $mola (make first)"
+elif sh cortexm/gen_data.sh "$build/gen" "$mola" >"$build/gen.log" 2>&1; then
+  host=$(sed -n 's/.* all \([0-9a-f]*\)$/\1/p' "$build/gen/host.txt")
+  ok "cortexm-gen-data (mola generate --raw-out on the host: checksum $host)"
+  for core in m0plus m4f m7; do
+    if ! make -s -f cortexm/Makefile CORE=$core BUILD="$build" "$build/$core/gen.elf" >"$build/$core.gen.build.log" 2>&1; then
+      cat "$build/$core.gen.build.log"; bad "cortexm-gen-$core (build)"; continue
+    fi
+    eval board=\$gboard_$core
+    t0=$(date +%s)
+    timeout 1200 qemu-system-arm $board -icount shift=0 -nographic -monitor none -serial none \
+      -semihosting-config enable=on,target=native -kernel "$build/$core/gen.elf" </dev/null \
+      >"$build/$core/gen.txt" 2>/dev/null; rc=$?
+    t1=$(date +%s)
+    sed "s/^/  $core /" "$build/$core/gen.txt" | grep -E 'RAM|instructions'
+    got=$(sed -n 's/^gen checksum .* all \([0-9a-f]*\)$/\1/p' "$build/$core/gen.txt")
+    if [ "$rc" -eq 0 ] && [ -n "$got" ] && [ "$got" = "$host" ] && grep -q '^gen ok$' "$build/$core/gen.txt"; then
+      ok "cortexm-gen-$core: checksum $got = host's ($((t1 - t0)) s in qemu)"
+    else
+      sed 's/^/# /' "$build/$core/gen.txt" | tail -5
+      bad "cortexm-gen-$core (qemu status $rc): checksum '$got', host's $host"
+    fi
+  done
+else
+  tail -20 "$build/gen.log"; bad "cortexm-gen-data (cortexm/gen_data.sh)"
+fi
 echo "$pass passed, $fail failed"
 [ "$fail" -eq 0 ]

@@ -1,0 +1,232 @@
+/* gen_main.c — a whole guided generation of the bundled model on a Cortex-M (qemu,
+ * semihosting) or on the host, from the model's flash arrays.
+ *
+ * The model is the .q8 image as a const array (mola quantize --emit-c: mola_q8.c),
+ * the text embedding, seed, length, steps and guidance come from gen_input.c
+ * (cortexm/gen_data.sh).  The program parses the image in place (fxq_model_parse:
+ * no copy, no malloc), runs fxq_generate (initial noise from the shared generator,
+ * guided DDIM, integer decoder) in one static RAM pool, and prints
+ *
+ *   gen checksum latent H motion H all H
+ *
+ * the FNV-1a (32-bit) of the integer latent z_0 (Z, L) int32 followed by the
+ * decoded motion (4L, C) int16, each value as its little-endian bytes — the
+ * checksum tools compute from `mola generate --model M.q8 --raw-out`
+ * (latent_q16.npy then motion_s16.npy), so device and host are compared integer
+ * for integer.  Then the RAM used (arena + motion + latent) and, on Arm under
+ * `qemu -icount shift=0`, the instruction counts of the generation, of one
+ * conditional denoiser call and of one decoder pass with their multiply-accumulate
+ * counts (from the model's sizes) and instructions per MAC.
+ *
+ * Exit status 0 when the generation ran and (if gen_host_checksum is known) its
+ * checksum equals the host's.  C99. */
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "gen_input.h"
+#include "mola_q8.h"
+#include "model.h"
+
+/* One static pool for everything the generation writes: the arena, the motion
+ * and the latent (issue 7: the generation RAM of the bundled model <= 256 KiB). */
+#ifndef GEN_POOL_BYTES
+#define GEN_POOL_BYTES (256u * 1024u)
+#endif
+static uint64_t pool[GEN_POOL_BYTES / 8] __attribute__((aligned(16))); /* the arena must be 16-aligned */
+
+/* ---- FNV-1a over little-endian bytes (byte-order independent) ---- */
+static uint32_t fnv_bytes(uint32_t h, uint32_t v, int nbytes)
+{
+    for (int b = 0; b < nbytes; b++) h = (h ^ ((v >> (8 * b)) & 0xffu)) * 16777619u;
+    return h;
+}
+
+/* decimal of a uint64_t without %llu (newlib-nano's printf has no long long) */
+static const char *u64s(char *buf, uint64_t v)
+{
+    char t[24];
+    int n = 0;
+    do t[n++] = (char)('0' + (int)(v % 10u)), v /= 10u;
+    while (v);
+    for (int i = 0; i < n; i++) buf[i] = t[n - 1 - i];
+    buf[n] = 0;
+    return buf;
+}
+
+/* ---- instruction counts: the CMSDK APB timer 0 of the mps2 boards ----------
+ * Under qemu -icount shift=0 each guest instruction advances virtual time by
+ * 1 ns and the timer (clocked from the board's system clock) follows virtual
+ * time, so ticks x (instructions per tick) is the instruction count: a
+ * deterministic count of executed instructions, not cycles of real silicon.
+ * Instructions per tick are calibrated on a loop of known length. */
+#if defined(__arm__)
+#define TIMER_CTRL (*(volatile uint32_t *)0x40000000u)
+#define TIMER_VALUE (*(volatile uint32_t *)0x40000004u)
+#define TIMER_RELOAD (*(volatile uint32_t *)0x40000008u)
+#define SCB_CCR (*(volatile uint32_t *)0xE000ED14u)
+static uint32_t ipt_x1000; /* instructions per tick x 1000 */
+static uint32_t now(void) { return TIMER_VALUE; } /* counts down */
+static void spin(uint32_t n)
+{
+#if defined(__ARM_ARCH_6M__)
+    __asm__ volatile("1: sub %0, #1\n bne 1b\n" : "+l"(n) : : "cc"); /* divided syntax: 16-bit SUBS */
+#else
+    __asm__ volatile("1: subs %0, %0, #1\n bne 1b\n" : "+l"(n) : : "cc");
+#endif
+}
+static int timer_start(void)
+{
+    TIMER_CTRL = 0;
+    TIMER_RELOAD = 0xFFFFFFFFu;
+    TIMER_VALUE = 0xFFFFFFFFu;
+    TIMER_CTRL = 1u; /* enable, no interrupt */
+    const uint32_t t0 = now();
+    spin(4000000u); /* 8 000 000 instructions (+ a few) */
+    const uint32_t ticks = t0 - now();
+    if (ticks == 0) return -1;
+    ipt_x1000 = (uint32_t)((8000000ull * 1000u + ticks / 2u) / ticks);
+    return 0;
+}
+static uint64_t instructions(uint32_t t0) { return (uint64_t)(t0 - now()) * ipt_x1000 / 1000u; }
+#endif
+
+/* ---- multiply-accumulates of one denoiser call and one decoder pass ----
+ * From the sizes (fixed/dit.c: N = L + 1 tokens, the global token first):
+ * timestep MLP 2F D + D^2, global MLP 2 D^2, project_in L Z D, per block
+ * N (3D^2 + D^2 + 2HD + HD) + 2 N^2 D (scores and P V), project_out L D Z. */
+static uint64_t dit_macs(const mola_config *c, int L)
+{
+    const uint64_t D = (uint64_t)c->dit_dim, H = (uint64_t)c->ff_hidden, Z = (uint64_t)c->latent_dim;
+    const uint64_t F = (uint64_t)c->n_fourier, N = (uint64_t)L + 1u;
+    uint64_t m = 2u * F * D + D * D + 2u * D * D + (uint64_t)L * Z * D * 2u;
+    m += (uint64_t)c->dit_depth * (N * (4u * D * D + 3u * H * D) + 2u * N * N * D);
+    return m;
+}
+/* The decoder's convolutions along the arch layer list (mola_arch_vae_decoder). */
+static uint64_t dec_macs(const mola_config *c, int L)
+{
+    mola_op ops[MOLA_MAX_OPS];
+    const int n = mola_arch_vae_decoder(c, ops);
+    uint64_t m = 0, T = (uint64_t)L;
+    for (int i = 0; i < n; i++) {
+        const mola_op *o = &ops[i];
+        if (o->kind == MOLA_OP_CONV1D) {
+            const int64_t span = (int64_t)o->dilation * (o->kernel - 1) + 1;
+            const uint64_t To = (uint64_t)(((int64_t)T + 2 * o->pad - span) / o->stride + 1);
+            m += (uint64_t)o->out_ch * (uint64_t)o->in_ch * (uint64_t)o->kernel * To;
+            T = To;
+        } else if (o->kind == MOLA_OP_RESBLOCK) {
+            m += (uint64_t)o->out_ch * (uint64_t)o->in_ch * (3u + 1u) * T;
+        } else if (o->kind == MOLA_OP_UPSAMPLE) {
+            T *= 2u;
+        }
+    }
+    return m;
+}
+
+int main(void)
+{
+    char b1[24], b2[24], b3[24];
+    fxq_model m;
+    const char *err = fxq_model_parse(&m, mola_q8_model, mola_q8_model_size);
+    if (err) {
+        printf("gen FAIL: the flash image does not parse: %s\n", err);
+        return 1;
+    }
+    const mola_config *c = &m.cfg;
+    const int L = gen_L, Z = c->latent_dim, C = mola_motion_channels(c), T = 4 * L;
+    if (!(m.parts & MOLA_PART_DENOISER) || gen_text_n != c->dit_dim) {
+        printf("gen FAIL: the model has no denoiser or the text embedding is not (%d)\n", c->dit_dim);
+        return 1;
+    }
+    const size_t arena_bytes = (fxq_generate_arena_size(&m, L) + 15u) / 16u * 16u;
+    const size_t motion_bytes = ((size_t)T * C * sizeof(int16_t) + 15u) / 16u * 16u;
+    const size_t latent_bytes = ((size_t)Z * L * sizeof(int32_t) + 15u) / 16u * 16u;
+    const size_t used = arena_bytes + motion_bytes + latent_bytes;
+    printf("gen model: %lu bytes of flash (.q8 version %d), latent %d x %d, motion %d x %d\n",
+           (unsigned long)mola_q8_model_size, m.version, Z, L, T, C);
+    printf("gen input: \"%s\", seed %lu, %d DDIM steps, cfg_q16 %ld\n", gen_caption, (unsigned long)gen_seed,
+           gen_steps, (long)gen_cfg_q16);
+    printf("gen RAM: arena %lu + motion %lu + latent %lu = %lu bytes (pool %lu)\n", (unsigned long)arena_bytes,
+           (unsigned long)motion_bytes, (unsigned long)latent_bytes, (unsigned long)used,
+           (unsigned long)sizeof pool);
+    if (used > sizeof pool) {
+        printf("gen FAIL: needs %lu bytes of RAM, the pool has %lu (build with -DGEN_POOL_BYTES=...)\n",
+               (unsigned long)used, (unsigned long)sizeof pool);
+        return 1;
+    }
+    uint8_t *p = (uint8_t *)pool;
+    void *arena = p;
+    int16_t *motion = (int16_t *)(void *)(p + arena_bytes);                 // (4L, C) s16
+    int32_t *latent = (int32_t *)(void *)(p + arena_bytes + motion_bytes);  // (Z, L) Q16
+#if defined(__arm__)
+#if defined(__ARM_ARCH_6M__)
+    /* the v6-M build runs on qemu's Cortex-M3 model (no M0 board has the RAM):
+     * trap unaligned accesses as an M0/M0+ would (CCR.UNALIGN_TRP) */
+    SCB_CCR |= 1u << 3;
+#endif
+    const int timed = timer_start() == 0;
+    const uint32_t t0 = now();
+#endif
+    if (fxq_generate(&m, motion, latent, gen_text_q16, L, gen_steps, gen_cfg_q16, gen_seed, NULL, arena,
+                     arena_bytes)) {
+        printf("gen FAIL: fxq_generate rejected the sizes\n");
+        return 1;
+    }
+#if defined(__arm__)
+    const uint64_t n_gen = instructions(t0);
+#endif
+    uint32_t hl = 2166136261u, hm = 2166136261u, ha = 2166136261u;
+    for (int i = 0; i < Z * L; i++) {
+        hl = fnv_bytes(hl, (uint32_t)latent[i], 4);
+        ha = fnv_bytes(ha, (uint32_t)latent[i], 4);
+    }
+    for (int i = 0; i < T * C; i++) {
+        hm = fnv_bytes(hm, (uint32_t)(uint16_t)motion[i], 2);
+        ha = fnv_bytes(ha, (uint32_t)(uint16_t)motion[i], 2);
+    }
+    printf("gen checksum latent %08lx motion %08lx all %08lx\n", (unsigned long)hl, (unsigned long)hm,
+           (unsigned long)ha);
+    int rc = 0;
+#if defined(__arm__)
+    if (timed) {
+        /* one conditional denoiser call at the first DDIM timestep, then one decoder
+         * pass of z_0 (into the same motion buffer: the same integers again) */
+        int ts[MOLA_T_SCHEDULE];
+        mola_ddim_timesteps(gen_steps, ts);
+        int32_t *eps = (int32_t *)arena; /* (Z, L) at the arena's start: the call's arena follows */
+        const size_t off = latent_bytes;
+        uint32_t t1 = now();
+        const int e1 = fxq_dit_forward(&m, eps, latent, ts[0], gen_text_q16, L, (uint8_t *)arena + off,
+                                       arena_bytes - off);
+        const uint64_t n_dit = instructions(t1);
+        t1 = now();
+        const int e2 = fxq_vae_decode(&m, motion, latent, L, arena, arena_bytes);
+        const uint64_t n_dec = instructions(t1);
+        uint32_t h2 = 2166136261u;
+        for (int i = 0; i < T * C; i++) h2 = fnv_bytes(h2, (uint32_t)(uint16_t)motion[i], 2);
+        if (e1 || e2 || h2 != hm) {
+            printf("gen FAIL: the timed denoiser call / decode failed or decoded other integers\n");
+            rc = 1;
+        }
+        const uint64_t md = dit_macs(c, L), mv = dec_macs(c, L);
+        printf("gen instructions: generation %s (%d guided steps + decode)\n", u64s(b1, n_gen), gen_steps);
+        printf("gen instructions: denoiser call %s, %s MACs, %lu.%02lu instructions/MAC\n", u64s(b1, n_dit),
+               u64s(b2, md), (unsigned long)(n_dit * 100u / md / 100u), (unsigned long)(n_dit * 100u / md % 100u));
+        printf("gen instructions: decoder %s, %s MACs, %lu.%02lu instructions/MAC\n", u64s(b1, n_dec),
+               u64s(b3, mv), (unsigned long)(n_dec * 100u / mv / 100u), (unsigned long)(n_dec * 100u / mv % 100u));
+    } else {
+        printf("gen instructions: the timer does not count here (run qemu with -icount shift=0)\n");
+    }
+#else
+    (void)b1, (void)b2, (void)b3, (void)dit_macs, (void)dec_macs;
+#endif
+    if (gen_host_checksum) {
+        const int same = gen_host_checksum == ha;
+        printf("gen host checksum %08lx: %s\n", (unsigned long)gen_host_checksum, same ? "same" : "DIFFERENT");
+        if (!same) rc = 1;
+    }
+    printf("gen %s\n", rc ? "FAIL" : "ok");
+    return rc;
+}
