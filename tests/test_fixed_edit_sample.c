@@ -177,11 +177,15 @@ static void run_steps(const char *tag, int mode, float s, int r, uint64_t seed, 
     mola_rng_seed(&rf, seed);
     assert_int_equal(mola_edit_sample(&g_m, zf, tf, in.L, cf, in.N, &o, &rf, NULL), 0);
     const double e_t = rel_l2(a, lat + (size_t)10 * n, n), e_f = rel_l2(a, zf, n);
+    uint32_t sum = 2166136261u; /* FNV-1a of the integer result (tools/fixed_edit_accuracy.sh compares builds) */
+    for (size_t i = 0; i < n; i++)
+        for (int k = 0; k < 4; k++) sum = (sum ^ (((uint32_t)a[i] >> (8 * k)) & 0xffu)) * 16777619u;
+    print_message("integer edit sampler %s checksum %08x\n", tag, sum);
     /* how well posed the comparison is: the float run from an initial latent
      * changed by 1e-3 (a fixed pattern) against the float run */
     {
         float *zp = malloc(sizeof(float) * n);
-        int32_t *zi = malloc(sizeof(int32_t) * n);
+        int32_t *zi = calloc(n, sizeof(int32_t));
         for (size_t i = 0; i < n; i++) zp[i] = (float)(in.zq[i] / 65536.0) + 1e-3f * (float)((int)(i * 7919 % 13) - 6) / 6.0f;
         mola_rng_seed(&rf, seed);
         assert_int_equal(mola_edit_sample(&g_m, zp, tf, in.L, cf, in.N, &o, &rf, NULL), 0);

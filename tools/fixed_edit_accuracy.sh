@@ -23,8 +23,10 @@
 #      seconds per motion;
 #   3. the editing arena (bytes) of the bundled sizes (L = 50, N = 196);
 #   4. bit-exactness: fixed/ and arch/ rebuilt with gcc and clang at -O0, -O2
-#      and -O1 + UBSan, tests/test_fixed_edit.c linked against each, its
-#      synthetic-model vector (vectors/fixed/edit/synth_grad.npy) and checksum.
+#      and -O1 + UBSan, tests/test_fixed_edit.c and test_fixed_edit_sample.c
+#      linked against each: the synthetic-model vector
+#      (vectors/fixed/edit/synth_grad.npy) and the checksums of the loss and
+#      gradient and of three 10-step sampler runs (equal in every row).
 # Prints markdown on stdout.
 set -u
 export LC_ALL=C
@@ -120,10 +122,11 @@ echo "Editing arena of the int8 run above (N = 100, L = 26): $arena bytes."
 sed -n 's/^arena grad L \([0-9]*\) N \([0-9]*\): \([0-9]*\) bytes; edit (with the guided denoiser): \([0-9]*\) bytes; denoiser alone \([0-9]*\)/Longest motion (L = \1, N = \2): fxq_edit_arena_size \4 bytes (the loss\/gradient part \3, the guided denoiser \5, sharing one region; budget 524288)./p' "$W/grad"
 
 echo
-echo "Bit-exactness of the integer loss and gradient (tests/test_fixed_edit.c synth_bitexact, vectors/fixed/edit/synth_grad.npy):"
+echo "Bit-exactness: the integer loss and gradient (tests/test_fixed_edit.c synth_bitexact against vectors/fixed/edit/synth_grad.npy)"
+echo "and the integer sampler (tests/test_fixed_edit_sample.c, 10 guided steps q / c / r2 on a .q8 quantised in process), FNV-1a checksums:"
 echo
-echo "| compiler | flags | checksum | unit tests |"
-echo "|---|---|---|---|"
+echo "| compiler | flags | loss + gradient | sampler q / c / r2 | unit tests (edit, sample) |"
+echo "|---|---|---|---|---|"
 for cc in gcc clang; do
   command -v $cc >/dev/null 2>&1 || { echo "| $cc | - | not installed | - |"; continue; }
   for opt in "-O0" "-O2" "-O1 -fsanitize=undefined -fno-sanitize-recover=undefined"; do
@@ -132,17 +135,21 @@ for cc in gcc clang; do
       $cc -std=c99 $opt -Wall -Wextra -Wno-unused-parameter -pedantic -mgeneral-regs-only -Iarch -c "$f" \
         -o "$d/$(basename "$f" .c).o" 2>>"$d/log" || okb=0
     done
-    [ $okb -eq 1 ] && $cc -std=c11 $opt -D_DEFAULT_SOURCE -Iarch -Iref -Ifixed -Itests tests/test_fixed_edit.c "$d"/*.o \
-      "$BUILD/libmola_ref.a" -lopenblas -lcmocka -lm -lpthread -o "$d/t" 2>>"$d/log" || okb=0
+    for t in test_fixed_edit test_fixed_edit_sample; do
+      [ $okb -eq 1 ] && $cc -std=c11 $opt -D_DEFAULT_SOURCE -Iarch -Iref -Ifixed -Itests tests/$t.c "$d"/*.o \
+        "$BUILD/libmola_ref.a" -lopenblas -lcmocka -lm -lpthread -o "$d/$t" 2>>"$d/log" || okb=0
+    done
     if [ $okb -eq 1 ]; then
-      out=$("$d/t" 2>&1); rc=$?
-      sum=$(printf '%s\n' "$out" | sed -n 's/.*checksum \([0-9a-f]*\).*/\1/p')
-      res=$(printf '%s\n' "$out" | grep -E '^\[  (PASSED|FAILED)' | tr -s ' ' | tr '\n' ' ')
-      [ $rc -eq 0 ] || res="FAILED (exit $rc) $res"
+      out=$("$d/test_fixed_edit" 2>&1); rc=$?
+      out2=$("$d/test_fixed_edit_sample" 2>&1); rc2=$?
+      sum=$(printf '%s\n' "$out" | sed -n 's/.*synthetic model.*checksum \([0-9a-f]*\).*/\1/p')
+      sum2=$(printf '%s\n' "$out2" | sed -n 's/.*sampler [a-z0-9]* checksum \([0-9a-f]*\).*/\1/p' | tr '\n' ' ' | sed 's/ $//; s/ / \/ /g')
+      res=$(printf '%s\n%s\n' "$out" "$out2" | grep -E '^\[  (PASSED|FAILED)' | tr -s ' ' | tr '\n' ' ')
+      [ $rc -eq 0 ] && [ $rc2 -eq 0 ] || res="FAILED (exit $rc, $rc2) $res"
     else
-      sum="build failed"; res="-"
+      sum="build failed"; sum2="-"; res="-"
     fi
     flags=$opt; [ "$opt" != "${opt#-O1 -fsan}" ] && flags="-O1 UBSan"
-    echo "| $cc $($cc -dumpversion) | $flags | $sum | $res|"
+    echo "| $cc $($cc -dumpversion) | $flags | $sum | $sum2 | $res|"
   done
 done
