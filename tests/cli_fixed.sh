@@ -116,6 +116,11 @@ print("ok generate_q8_raw_joints" if jr.dtype == np.int32 and np.array_equal(jr 
 lat = np.load(f"{t}/gq50/latent.npy")
 s = sqnr(np.load(f"{v}/ddim_latents.npy")[-1], lat)
 print("ok generate_q8_vs_torch" if s >= 30 else f"FAIL generate_q8_vs_torch {s:.1f} dB")
+# end to end: joints of the integer generation against PyTorch's (random small model: its
+# decoder alone costs a few cm, see doc/fixed-point.md; measured 4.3 cm)
+j, jr = np.load(f"{t}/gq50/joints.npy"), np.load(f"{v}/ddim_joints.npy")
+je = 100 * np.linalg.norm(j - jr, axis=-1).mean() if j.shape == jr.shape else 1e9
+print("ok generate_q8_joints_vs_torch" if je < 8 else f"FAIL generate_q8_joints_vs_torch {j.shape} {je:.2f} cm")
 a, b, c = (np.load(f"{t}/{d}/latent.npy") for d in ("gs1", "gs2", "gs3"))
 print("ok generate_q8_seed" if np.array_equal(a, b) and not np.array_equal(a, c) else "FAIL generate_q8_seed")
 PYEOF
