@@ -8,7 +8,11 @@
  *
  * Prints the Markdown table on stdout (or writes it to --out-md) and the
  * JSON to --out-json.  M is a float model (.safetensors) or a fixed-point
- * model (.q8, detected by its magic).
+ * model (.q8, detected by its magic).  A .q8 runs the integer engine
+ * (fixed/model.h: fxq_generate) with the same initial noise as the float
+ * run; its captions are embedded by the float text encoder of --text-model
+ * (default: the bundled float model), since the text encoder is not part of
+ * the integer port (a device is given the embedding).
  */
 #include <math.h>
 #include <stdio.h>
@@ -18,7 +22,9 @@
 #include "../fixed/model.h"
 #include "../ref/eval.h"
 #include "../ref/io.h"
+#include "../ref/motion.h"
 #include "../ref/plot.h"
+#include "../ref/quantize.h"
 #include "../ref/util.h"
 #include "cli.h"
 
@@ -28,6 +34,7 @@ static const char usage[] =
     "usage: mola eval --model M --evaluator E --data DIR [--split test] [--reps 20] [--seed S]\n"
     "                 [--cfg S] [--steps 50] [--mm-texts K] [--out-json F] [--out-md F] [--recon]\n"
     "                 [--sweep 1,3,5,7,9,11,13] [--sweep-svg F.svg] [--sweep-reps N] [--max-samples N]\n"
+    "                 [--text-model F.safetensors]   (with a .q8 --model: the float text encoder)\n"
     "  generation quality (R-Precision top 1/2/3, FID, MMDist, Diversity, MModality over K texts x 30)\n"
     "  on the split, mean +- 1.96 sigma / sqrt(reps); the real data's own row; time per sample;\n"
     "  --recon: stage-1 MPJPE (mm) and FID of reconstructions; --sweep: FID and R-Precision\n"
@@ -104,6 +111,109 @@ static int is_q8(const char *path)
     return n == 8 && !memcmp(magic, MOLA_Q8_MAGIC, 8);
 }
 
+/* ---- the integer engine as generator ------------------------------------- */
+
+/* The .q8 model as generator: the float text encoder of `text` embeds each
+ * caption, the embedding is quantised to Q16, fxq_generate samples and
+ * decodes; the rows of one length share one initial-noise stream exactly as
+ * eval_float_generator's batched mola_generate draws it (seed ^ len * K, row
+ * after row), so the two engines see the same noise sample by sample. */
+typedef struct {
+    const fxq_model *q;
+    const mola_model *text;
+    const dataset *ds;
+    int steps;
+    float guidance;
+} eval_fixed_ctx;
+
+static int32_t q16_of(double x)
+{
+    double v = floor(x * 65536.0 + 0.5);
+    return (int32_t)(v > 2147483647.0 ? 2147483647.0 : v < -2147483648.0 ? -2147483648.0 : v);
+}
+
+static int eval_fixed_generator(void *ctx_, float *motion, int *lens, const eval_request *req, int B, int Tmax,
+                                uint64_t seed)
+{
+    const eval_fixed_ctx *ctx = ctx_;
+    const fxq_model *q = ctx->q;
+    const mola_config *c = &q->cfg;
+    const dataset *ds = ctx->ds;
+    const int D = c->dit_dim, Z = c->latent_dim, Cm = mola_motion_channels(c), F = c->n_feats;
+    const int Lmax = mola_latent_frames(c, c->max_frames), Tm = Lmax * mola_latent_factor(c);
+    if (F != ds->C) {
+        mola_error("the .q8 model has %d features, the dataset %d", F, ds->C);
+        return -1;
+    }
+    const size_t asz = fxq_generate_arena_size(q, Lmax);
+    int rc = -1, qt = mola_quiet;
+    int *done_ = mola_calloc((size_t)B, sizeof(int));
+    float *emb = mola_malloc((size_t)D * sizeof(float)), *raw = mola_malloc((size_t)Tm * F * sizeof(float));
+    float *norm = mola_malloc((size_t)Tm * F * sizeof(float));
+    int32_t *tq = mola_malloc((size_t)D * sizeof(int32_t)), *noise = mola_malloc((size_t)Z * Lmax * sizeof(int32_t));
+    int32_t *lat = mola_malloc((size_t)Z * Lmax * sizeof(int32_t));
+    int16_t *mq = mola_malloc((size_t)Tm * Cm * sizeof(int16_t));
+    void *arena = aligned_alloc(16, (asz + 15) / 16 * 16);
+    if (!done_ || !emb || !raw || !norm || !tq || !noise || !lat || !mq || !arena) {
+        mola_error("out of memory");
+        goto done;
+    }
+    const int32_t s16 = q16_of(ctx->guidance);
+    for (int b0 = 0; b0 < B; b0++) {
+        if (done_[b0]) continue;
+        int len = req[b0].length;
+        if (len < c->min_frames) len = c->min_frames;
+        if (len > c->max_frames) len = c->max_frames;
+        if (len > Tmax) len = Tmax;
+        const int L = mola_latent_frames(c, len), T = L * mola_latent_factor(c);
+        mola_rng rng;
+        mola_rng_seed(&rng, seed ^ ((uint64_t)len * 0xbf58476d1ce4e5b9ull));
+        for (int b = b0; b < B; b++) {
+            int lb = req[b].length;
+            if (lb < c->min_frames) lb = c->min_frames;
+            if (lb > c->max_frames) lb = c->max_frames;
+            if (lb > Tmax) lb = Tmax;
+            if (done_[b] || lb != len) continue;
+            done_[b] = 1;
+            for (int i = 0; i < Z * L; i++) noise[i] = mola_randn_q16(&rng);
+            mola_quiet = 1;
+            int er = mola_text_encode(ctx->text, emb, req[b].caption->text);
+            mola_quiet = qt;
+            if (er) goto done;
+            for (int i = 0; i < D; i++) tq[i] = q16_of(emb[i]);
+            if (fxq_generate(q, mq, lat, tq, L, ctx->steps, s16, 0, noise, arena, asz)) {
+                mola_error("the integer engine rejected latent length %d", L);
+                goto done;
+            }
+            int n = fxq_flag_length(q, mq, T);
+            if (n > Tmax) n = Tmax;
+            for (int t = 0; t < n; t++)
+                for (int ch = 0; ch < F; ch++)
+                    norm[(size_t)t * F + ch] =
+                        (float)(mq[(size_t)t * Cm + ch] * mola_q8_scale(q->dec_out.scale_m[ch], q->dec_out.scale_e[ch]));
+            /* the model's statistics (Q16 in the file) -> raw features -> the dataset's statistics */
+            for (int t = 0; t < n; t++)
+                for (int ch = 0; ch < F; ch++)
+                    raw[(size_t)t * F + ch] = (float)(norm[(size_t)t * F + ch] * (q->std_q16[ch] / 65536.0) +
+                                                      q->mean_q16[ch] / 65536.0);
+            motion_normalize(motion + (size_t)b * Tmax * F, raw, ds->mean, ds->std, n, F);
+            lens[b] = n;
+        }
+    }
+    rc = 0;
+done:
+    free(done_);
+    free(emb);
+    free(raw);
+    free(norm);
+    free(tq);
+    free(noise);
+    free(lat);
+    free(mq);
+    free(arena);
+    return rc;
+}
+
 int cmd_eval(int argc, char **argv)
 {
     for (int i = 1; i < argc; i++)
@@ -112,7 +222,7 @@ int cmd_eval(int argc, char **argv)
             return 0;
         }
     const char *model_path = NULL, *ev_path = NULL, *data = NULL, *split = "test", *out_json = NULL,
-               *out_md = NULL, *sweep_s = NULL, *sweep_svg = NULL;
+               *out_md = NULL, *sweep_s = NULL, *sweep_svg = NULL, *text_model = NULL;
     long reps = METRICS_REPETITIONS, seed = 0, steps = 50, mm_texts = 0, max_samples = 0, sweep_reps = 1;
     double cfg = -1;
     int recon = 0;
@@ -133,6 +243,7 @@ int cmd_eval(int argc, char **argv)
         { "--sweep-svg", OPT_STR, &sweep_svg, 0, 0, 0 },
         { "--sweep-reps", OPT_INT, &sweep_reps, 1, 1000, 0 },
         { "--max-samples", OPT_INT, &max_samples, 0, 100000000, 0 },
+        { "--text-model", OPT_STR, &text_model, 0, 0, 0 },
     };
     if (cli_parse(argc, argv, opts, (int)(sizeof opts / sizeof opts[0])) != 0) return 2;
     double sweep[MAX_SWEEP];
@@ -147,28 +258,46 @@ int cmd_eval(int argc, char **argv)
         return 2;
     }
     if (!model_path) model_path = cli_default_model();
-    if (is_q8(model_path)) {
-        /* fixed/model.h has the integer VAE but no integer text encoder / DiT sampler yet */
-        mola_error("%s: fixed-point (.q8) models cannot be evaluated yet: the integer engine has no "
-                   "generation API (fixed/model.h offers the VAE only)",
-                   model_path);
+    const int fixed = is_q8(model_path);
+    if (!fixed && text_model) {
+        mola_error("--text-model is for a .q8 --model (a float model has its own text encoder)");
+        return 2;
+    }
+    if (fixed && recon) {
+        mola_error("--recon: the stage-1 reconstruction is measured on the float model (give the .safetensors)");
         return 2;
     }
 
     int rc = 2, have_model = 0, have_ev = 0, have_ds = 0;
+    fxq_model q;
+    uint8_t *qbuf = NULL;
     mola_model m;
     evaluator ev;
     dataset ds;
     strbuf js = { 0 }, md = { 0 };
     float *sx = NULL, *sfid = NULL, *srp = NULL;
-    if (mola_model_load(&m, model_path, 0)) goto done;
+    if (fixed) {
+        if (mola_q8_load(model_path, &q, &qbuf)) goto done;
+        if (!(q.parts & MOLA_PART_DENOISER)) {
+            mola_error("%s: the .q8 has no integer denoiser (quantised without one)", model_path);
+            goto done;
+        }
+        if (!text_model) text_model = cli_default_model();
+    }
+    const char *float_path = fixed ? text_model : model_path;
+    if (mola_model_load(&m, float_path, 0)) goto done;
     have_model = 1;
-    if (!(m.parts & MOLA_PART_DENOISER)) {
+    if (!fixed && !(m.parts & MOLA_PART_DENOISER)) {
         mola_error("%s: the model has no denoiser (a stage-1 file); mola eval needs a full model", model_path);
         goto done;
     }
     if (!m.textenc) {
-        mola_error("%s: the model has no built-in text encoder (add one with mola train-text)", model_path);
+        mola_error("%s: the model has no built-in text encoder (add one with mola train-text)", float_path);
+        goto done;
+    }
+    if (fixed && (m.cfg.dit_dim != q.cfg.dit_dim || m.cfg.n_feats != q.cfg.n_feats)) {
+        mola_error("%s: its text encoder's width %d does not fit the .q8 model's %d", float_path, m.cfg.dit_dim,
+                   q.cfg.dit_dim);
         goto done;
     }
     if (evaluator_load(&ev, ev_path)) goto done;
@@ -192,9 +321,12 @@ int cmd_eval(int argc, char **argv)
     if (cfg < 0) cfg = m.cfg.guidance_x10 / 10.0; /* the config keeps the scale in tenths */
 
     eval_float_ctx fc = { &m, &ds, (int)steps, (float)cfg };
+    eval_fixed_ctx xc = { &q, &m, &ds, (int)steps, (float)cfg };
+    eval_generate_fn gen = fixed ? eval_fixed_generator : eval_float_generator;
+    void *gctx = fixed ? (void *)&xc : (void *)&fc;
     eval_options eo = { (int)reps, (uint64_t)seed, (int)mm_texts, (int)max_samples, !mola_quiet };
     eval_result res;
-    if (eval_generation(&res, NULL, NULL, &ds, &ev, eval_float_generator, &fc, &eo)) goto done;
+    if (eval_generation(&res, NULL, NULL, &ds, &ev, gen, gctx, &eo)) goto done;
     double sps = res.generated ? res.gen_seconds / (double)res.generated : 0;
 
     eval_recon_result rr = { 0 };
@@ -215,8 +347,9 @@ int cmd_eval(int argc, char **argv)
         so.mm_texts = 0;
         for (int i = 0; i < n_sweep; i++) {
             eval_float_ctx sc = fc;
-            sc.guidance = (float)sweep[i];
-            if (eval_generation(&sw[i], NULL, NULL, &ds, &ev, eval_float_generator, &sc, &so)) {
+            eval_fixed_ctx sxc = xc;
+            sc.guidance = sxc.guidance = (float)sweep[i];
+            if (eval_generation(&sw[i], NULL, NULL, &ds, &ev, gen, fixed ? (void *)&sxc : (void *)&sc, &so)) {
                 free(sw);
                 goto done;
             }
@@ -229,7 +362,7 @@ int cmd_eval(int argc, char **argv)
     /* ---- JSON */
     sb_printf(&js, "{\n  \"model\": ");
     sb_json_string(&js, model_path);
-    sb_printf(&js, ",\n  \"engine\": \"float\",\n  \"evaluator\": ");
+    sb_printf(&js, ",\n  \"engine\": \"%s\",\n  \"evaluator\": ", fixed ? "fixed" : "float");
     sb_json_string(&js, ev_path);
     sb_printf(&js, ",\n  \"data\": ");
     sb_json_string(&js, data);
@@ -318,5 +451,6 @@ done:
     if (have_ds) ds_free(&ds);
     if (have_ev) evaluator_free(&ev);
     if (have_model) mola_model_free(&m);
+    free(qbuf);
     return rc;
 }

@@ -62,5 +62,24 @@ err eval_svg_without_sweep "--sweep-svg needs --sweep" $A --sweep-svg "$T/y.svg"
 err eval_bad_evaluator "$T/m.safetensors" $MD $DA --evaluator "$T/m.safetensors"
 err eval_mm_too_many "--mm-texts" $A --mm-texts 1000
 printf 'MOLAQ8\r\n' >"$T/f.q8"; head -c 200 /dev/zero >>"$T/f.q8"
-err eval_q8_pending "fixed-point" $EV $DA --model "$T/f.q8"
+err eval_q8_corrupt "$T/f.q8" $EV $DA --model "$T/f.q8" --text-model "$T/m.safetensors"
+
+# ---- the integer engine: a .q8 of the same model, captions embedded by --text-model
+if "$MOLA" --quiet quantize --model "$T/m.safetensors" --calib "$T/c" --out "$T/m.q8" --max-clips 8 --dit-clips 2 \
+     --dit-steps 2 >/dev/null 2>"$T/e"; then
+  if "$MOLA" --quiet eval --model "$T/m.q8" --text-model "$T/m.safetensors" $EV $DA --reps 1 --sweep 1,5 \
+       --out-json "$T/q.json" --out-md "$T/q.md" >/dev/null 2>"$T/e" &&
+     grep -q '"engine": "fixed"' "$T/q.json" && grep -q '"n_samples": 64' "$T/q.json" && grep -q '"guidance": 5' "$T/q.json" &&
+     grep -q '^| Model |' "$T/q.md"; then pass eval_q8_run; else failt eval_q8_run "$(cat "$T/e")"; fi
+  # the real row does not depend on the engine; the generated one does (another engine, other numbers)
+  "$MOLA" --quiet eval $A --reps 1 --out-json "$T/f1.json" >/dev/null 2>&1
+  real_f=$(tr -d '\n ' <"$T/f1.json" | sed -n 's/.*"real":\({[^}]*}\).*/\1/p')
+  real_q=$(tr -d '\n ' <"$T/q.json" | sed -n 's/.*"real":\({[^}]*}\).*/\1/p')
+  if [ -n "$real_f" ] && [ "$real_f" = "$real_q" ]; then pass eval_q8_same_real_row; else failt eval_q8_same_real_row "$real_f / $real_q"; fi
+  err eval_q8_recon "--recon" $EV $DA --model "$T/m.q8" --text-model "$T/m.safetensors" --recon
+  err eval_q8_text_model_without_encoder "no built-in text encoder" $EV $DA --model "$T/m.q8" --text-model $BASE
+else
+  failt eval_q8_quantize "$(cat "$T/e")"
+fi
+err eval_text_model_for_float "--text-model is for a .q8" $A --text-model "$T/m.safetensors"
 err eval_no_text_encoder "no built-in text encoder" $EV $DA --model $BASE
