@@ -90,6 +90,17 @@ static void act_scalars(reader *r, fxq_act *a, const int32_t *p)
         r->err = "activation parameters out of range";
 }
 
+/* Biases must leave room for the accumulator: |acc| < Cin K 2^22 < 2^42 for
+ * every layer the config allows, so |bias| <= 2^62 keeps acc + bias inside
+ * int64 (a hostile file with bias -2^63 would overflow it: fuzz finding
+ * q8-bias-overflow, doc/reliability.md). */
+#define FXQ_BIAS_MAX ((int64_t)1 << 62)
+static void check_bias(reader *r, const int64_t *bias, int n)
+{
+    for (int o = 0; bias && o < n && !r->err; o++)
+        if (bias[o] > FXQ_BIAS_MAX || bias[o] < -FXQ_BIAS_MAX) r->err = "bias out of range (|bias| > 2^62)";
+}
+
 /* The arrays of one conv: weight (Cout, Cin, K) i8, bias (Cout) i64, mult, shift (Cout) i32. */
 static void conv_arrays(reader *r, fxq_conv *c, int cin, int cout, int k)
 {
@@ -97,6 +108,7 @@ static void conv_arrays(reader *r, fxq_conv *c, int cin, int cout, int k)
     c->bias = take(r, 'B', 8, (uint32_t)cout);
     c->mult = take(r, 'M', 4, (uint32_t)cout);
     c->shift = take(r, 'S', 4, (uint32_t)cout);
+    check_bias(r, c->bias, cout);
 }
 
 /* lo..hi: output range of a plain conv (int16 inside, int32 for the Q16 heads) */
@@ -175,6 +187,7 @@ static void parse_linear(reader *r, fxq_linear *l, int din, int dout, int has_bi
     l->bias = has_bias ? take(r, 'B', 8, (uint32_t)dout) : NULL;
     l->mult = take(r, 'M', 4, (uint32_t)dout);
     l->shift = take(r, 'S', 4, (uint32_t)dout);
+    check_bias(r, l->bias, dout);
     for (int o = 0; o < dout && !r->err; o++)
         check_ms(r, l->mult[o], l->shift[o], "denoiser linear multiplier or shift out of range");
 }
@@ -186,6 +199,7 @@ static void parse_ln(reader *r, fxq_ln *ln, const int32_t *p, int D)
     ln->shift = p[2];
     ln->gamma = take(r, 'G', 2, (uint32_t)D);
     ln->beta = take(r, 'B', 8, (uint32_t)D);
+    check_bias(r, ln->beta, D);
     if (!r->err && (ln->eps_q < 0 || ln->eps_q > (1 << 20))) r->err = "layernorm eps out of range";
     check_ms(r, ln->mult, ln->shift, "layernorm multiplier out of range");
 }

@@ -220,7 +220,7 @@ static int32_t round_away(double v) { return v >= 0 ? sat32d(v) : -sat32d(-v); }
 static int64_t round_away64(double v)
 {
     double a = floor(fabs(v) + 0.5);
-    if (!(a < 9.0e18)) a = 9.0e18;
+    if (!(a < 4.6e18)) a = 4.6e18; /* < 2^62: the parser's bias bound (fixed/model.c FXQ_BIAS_MAX) */
     return v >= 0 ? (int64_t)a : -(int64_t)a;
 }
 
@@ -838,6 +838,18 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
                     (cl->motion[(size_t)t * c->n_feats + ch] - m->mean[ch]) / m->std[ch];
             motion[(size_t)t * Cm + Cm - 1] = 1.0f;
         }
+        /* A normalised feature beyond 1e4 (a hundred metres per frame, say) is
+         * not motion: the float forward of such a value can overflow and leave
+         * ranges whose scales the (q, e) pairs cannot hold, an image that parses
+         * but encodes everything to 0.  Refuse it (doc/reliability.md
+         * "Quantisation guards"). */
+        for (size_t i = 0; i < (size_t)T * Cm; i++)
+            if (!(fabsf(motion[i]) <= 1e4f)) {
+                mola_error("%s: calibration values out of range (clip %s holds a non-finite or non-physical value, "
+                           "%g standard deviations)",
+                           opt->calib_dir, cl->name, (double)motion[i]);
+                goto done;
+            }
         /* encoder (float, with ranges) */
         size_t actn = mola_vae_ws_floats(c, T, 0);
         fbufs b;

@@ -15,8 +15,8 @@
  *    clipping, the input scale covers the outlier (S = 2 max|x| / 32767), and
  *    the price is resolution on ordinary motion (measured, printed);
  *  - a calibration value so large that the float forward overflows (1e30):
- *    see calib_overflow_refused (an open finding while MOLA_OPEN_FINDINGS
- *    guards it; doc/reliability.md).
+ *    refused with a message naming the folder (calib_overflow_refused;
+ *    doc/reliability.md).
  */
 #include <unistd.h>
 
@@ -318,13 +318,12 @@ static void calib_outlier_not_clipped(void **state)
     mola_model_free(&m);
 }
 
-#ifdef MOLA_OPEN_FINDINGS
 /* A calibration value whose float forward overflows (1e30 m; finite as a
- * float, so ds_load accepts it): the ranges become Inf, the degenerate rule
- * turns them into scale 1 and the input scale saturates at 2^30 in (q, e), so
- * the image parses but its scales contradict each other.  Wanted: refused,
- * -1 with a message naming the calibration folder (proposed fix in
- * doc/reliability.md). */
+ * float, so ds_load accepts it): before the fix the ranges became Inf, the
+ * degenerate rule turned them into scale 1 and the input scale saturated at
+ * 2^30 in (q, e), so the image parsed but encoded everything to 0.  Now:
+ * refused, -1 with a message naming the calibration folder (ref/quantize.c:
+ * normalised features beyond 1e4 are not motion). */
 static void calib_overflow_refused(void **state)
 {
     (void)state;
@@ -343,7 +342,6 @@ static void calib_overflow_refused(void **state)
     assert_non_null(strstr(mola_last_error(), dir));
     mola_model_free(&m);
 }
-#endif
 
 int main(void)
 {
@@ -351,9 +349,7 @@ int main(void)
         cmocka_unit_test(zero_weight_channel),
         cmocka_unit_test(zero_activation_tensor),
         cmocka_unit_test(calib_outlier_not_clipped),
-#ifdef MOLA_OPEN_FINDINGS
         cmocka_unit_test(calib_overflow_refused),
-#endif
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
