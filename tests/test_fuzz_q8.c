@@ -7,9 +7,9 @@
  * must be rejected with the message the format promises (doc/fixed-point.md
  * "The .q8 file").  Under SANITIZE=1 the same without UB or leaks.
  *
- * tests/fuzz/open/q8-* are findings whose fix is pending (see
- * doc/reliability.md, "Findings"): replayed only when built with
- * -DMOLA_OPEN_FINDINGS (they fail until the fix lands, then move to regress/). */
+ * tests/fuzz/open/q8-* (none at present) are findings whose fix is pending:
+ * replayed only when built with -DMOLA_OPEN_FINDINGS (they fail until the fix
+ * lands, then move to regress/, as q8-bias-overflow did). */
 #include <dirent.h>
 
 #include "testutil.h"
