@@ -25,6 +25,7 @@ void mola_config_official(mola_config *c, int dataset)
     c->max_frames = 200;
     c->min_frames = 10;
     c->guidance_x10 = dataset == MOLA_DATASET_KIT ? 70 : 110;
+    c->flag_threshold_x1000 = 0; /* the release's 0.999 */
 }
 
 const char *mola_config_check(const mola_config *c)
@@ -50,6 +51,7 @@ const char *mola_config_check(const mola_config *c)
         return "max_frames must be a multiple of the latent factor (4..4096)";
     if (c->min_frames < 1 || c->min_frames > c->max_frames) return "min_frames out of range";
     if (c->guidance_x10 < 0 || c->guidance_x10 > 10000) return "guidance out of range";
+    if (c->flag_threshold_x1000 < 0 || c->flag_threshold_x1000 > 999) return "flag_threshold out of range (0..0.999)";
     return 0;
 }
 

@@ -48,6 +48,10 @@ typedef struct {
     int max_frames;      /* longest motion, 200 frames (latent 50) */
     int min_frames;      /* shortest motion the flag may give, 10 */
     int guidance_x10;    /* default CFG scale times 10: 110 (T2M) or 70 (KIT) */
+    int flag_threshold_x1000; /* the length rule's threshold on sigmoid(flag), times 1000: a motion ends at
+                               * the first frame whose flag is not above it.  0 means the release's 0.999
+                               * (official checkpoints); models trained here with BCE on the raw flag use
+                               * 500 (doc/differences.md "The length rule") */
 } mola_config;
 
 /* The official mola-v2 sizes for a dataset (spec: "Released run"). */

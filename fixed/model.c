@@ -306,6 +306,7 @@ const char *fxq_model_parse(fxq_model *m, const uint8_t *buf, size_t n)
     int32_t cf[18];
     for (int i = 0; i < 18; i++) cf[i] = (int32_t)rd32(buf + 32 + 4 * i);
     mola_config *c = &m->cfg;
+    c->flag_threshold_x1000 = 0; /* not in the header: the length rule is flag_end_q (the quantiser's) */
     c->dataset = cf[0];
     c->n_joints = cf[1];
     c->n_feats = cf[2];

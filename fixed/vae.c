@@ -241,7 +241,8 @@ int fxq_flag_length(const fxq_model *m, const int16_t *motion, int T)
 {
     const mola_config *c = &m->cfg;
     int C = mola_motion_channels(c), idx = T - 1;
-    /* forward_decoder_clip: the first frame whose flag is not above 0.999 */
+    /* forward_decoder_clip: the first frame whose flag is not above the threshold
+     * (flag_end_q: the quantiser turned the config's sigmoid threshold into a raw q) */
     for (int t = 0; t < T; t++)
         if (motion[(size_t)t * C + C - 1] <= m->flag_end_q) {
             idx = t;

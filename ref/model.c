@@ -93,7 +93,8 @@ int mola_config_parse(mola_config *c, const char *text, const char *name)
     }
     /* every key must be known: an unknown one means a file of a newer or
      * different architecture, which this code would silently misread */
-    static const char *other_keys[] = { "dataset", "encoder_input", "vae_act", "guidance", "latent_factor" };
+    static const char *other_keys[] = { "dataset", "encoder_input", "vae_act", "guidance", "latent_factor",
+                                        "flag_threshold" };
     for (int i = 0; i < j.n; i++) {
         int known = 0;
         for (int k = 0; k < N_INT_FIELDS; k++) known |= !strcmp(j.keys[i], int_fields[k].key);
@@ -123,6 +124,16 @@ int mola_config_parse(mola_config *c, const char *text, const char *name)
         mola_error("%s: config: \"guidance\" %g is not a multiple of 0.1", name, g->number);
         goto done;
     }
+    const json *ft = json_get(&j, "flag_threshold");
+    c->flag_threshold_x1000 = 0; /* absent: the release's 0.999 */
+    if (ft) {
+        if (ft->type != JSON_NUMBER || !(ft->number > 0 && ft->number < 1) ||
+            fabs(ft->number * 1000 - lround(ft->number * 1000)) > 1e-6) {
+            mola_error("%s: config: \"flag_threshold\" must be a number in (0, 1), a multiple of 0.001", name);
+            goto done;
+        }
+        c->flag_threshold_x1000 = (int)lround(ft->number * 1000);
+    }
     const char *bad = mola_config_check(c);
     if (bad) {
         mola_error("%s: config: %s", name, bad);
@@ -148,7 +159,10 @@ char *mola_config_json(const mola_config *c)
               mola_enc_input_name(c->encoder_input), mola_act_name(c->vae_act));
     for (int k = 0; k < N_INT_FIELDS; k++)
         sb_printf(&b, ", \"%s\": %d", int_fields[k].key, *(const int *)((const char *)c + int_fields[k].off));
-    sb_printf(&b, ", \"guidance\": %g, \"latent_factor\": %d}", c->guidance_x10 / 10.0, mola_latent_factor(c));
+    sb_printf(&b, ", \"guidance\": %g", c->guidance_x10 / 10.0);
+    if (c->flag_threshold_x1000) /* written only when not the release's (configs of official models stay as they were) */
+        sb_printf(&b, ", \"flag_threshold\": %g", c->flag_threshold_x1000 / 1000.0);
+    sb_printf(&b, ", \"latent_factor\": %d}", mola_latent_factor(c));
     if (b.failed) {
         sb_free(&b);
         mola_error("out of memory");
@@ -592,8 +606,9 @@ void mola_model_info(FILE *f, const mola_model *m)
     fprintf(f, "  denoiser: dim %d, depth %d, heads %d (head dim %d, rotary %d), ff hidden %d, fourier %d%s\n",
             c->dit_dim, c->dit_depth, c->dit_heads, mola_head_dim(c), mola_rotary_dim(c), c->ff_hidden, c->n_fourier,
             m->parts & MOLA_PART_DENOISER ? "" : " (not in this file)");
-    fprintf(f, "  frames %d..%d (latent %d), guidance %.1f\n", c->min_frames, c->max_frames, mola_latent_frames(c, 0),
-            c->guidance_x10 / 10.0);
+    fprintf(f, "  frames %d..%d (latent %d), guidance %.1f, the motion ends where sigmoid(flag) <= %g\n", c->min_frames,
+            c->max_frames, mola_latent_frames(c, 0), c->guidance_x10 / 10.0,
+            c->flag_threshold_x1000 ? c->flag_threshold_x1000 / 1000.0 : 0.999);
     fprintf(f, "  text encoder: %s\n", m->has_text_encoder ? "built in" : "none (give --text-emb)");
     fprintf(f, "parameters\n");
     pr_count(f, "vae", mola_arch_param_count(c, MOLA_PART_VAE));

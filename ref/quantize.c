@@ -974,7 +974,9 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
     aq lat = aq_of(r_lat);
     const mola_layer *last = &m->dec[m->n_dec - 1];
     for (int k = 0; k < Cm; k++) Sh[k] = amax_out[k] > 0 ? 2 * amax_out[k] / 32767.0 : 1.0 / 65536;
-    double thr = floor(log(0.999 / 0.001) / Sh[Cm - 1]); /* sigmoid(x) <= 0.999 <=> x <= logit(0.999) */
+    /* sigmoid(x) <= p <=> x <= logit(p), p the config's length threshold (0.999 by default) */
+    const double pthr = c->flag_threshold_x1000 ? c->flag_threshold_x1000 / 1000.0 : 0.999;
+    double thr = floor(log(pthr / (1 - pthr)) / Sh[Cm - 1]);
     memset(p, 0, sizeof p);
     mola_quantize_multiplier(1.0 / (lat.S * 65536.0), &p[0], &p[1]);
     p[3] = (int32_t)(thr > 32767 ? 32767 : thr < -32769 ? -32769 : thr);

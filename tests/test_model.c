@@ -544,7 +544,40 @@ static void config_round_trip(void **state)
     assert_non_null(js);
     assert_int_equal(mola_config_parse(&d, js, "x"), 0);
     assert_memory_equal(&c, &d, sizeof c);
+    assert_null(strstr(js, "flag_threshold")); /* the release's rule is not written: official configs stay as they were */
     free(js);
+    /* a trained model's length threshold survives the round trip */
+    c.flag_threshold_x1000 = 500;
+    js = mola_config_json(&c);
+    assert_non_null(strstr(js, "\"flag_threshold\": 0.5"));
+    assert_int_equal(mola_config_parse(&d, js, "x"), 0);
+    assert_int_equal(d.flag_threshold_x1000, 500);
+    free(js);
+    /* and bad values are refused by name */
+    const char *bad[] = { "1.2", "0", "0.0005", "\"half\"" };
+    for (int i = 0; i < 4; i++) {
+        char buf[1024];
+        js = mola_config_json(&c);
+        char *p = strstr(js, "0.5,");
+        assert_non_null(p);
+        snprintf(buf, sizeof buf, "%.*s%s%s", (int)(p - js), js, bad[i], p + 3);
+        free(js);
+        mola_clear_error();
+        assert_int_equal(mola_config_parse(&d, buf, "cfg.json"), -1);
+        assert_non_null(strstr(mola_last_error(), "flag_threshold"));
+    }
+    /* the rule itself: flags of 0.9 end a motion at once under the release's
+     * 0.999 (length min_frames) and never under 0.5 (the whole motion) */
+    enum { T = 40 };
+    const int C = mola_motion_channels(&c);
+    float *mo = calloc((size_t)T * C, sizeof(float));
+    assert_non_null(mo);
+    for (int t = 0; t < T; t++) mo[(size_t)t * C + C - 1] = t < 30 ? 0.9f : 0.1f;
+    c.flag_threshold_x1000 = 0;
+    assert_int_equal(mola_flag_length(&c, mo, T), c.min_frames);
+    c.flag_threshold_x1000 = 500;
+    assert_int_equal(mola_flag_length(&c, mo, T), 30);
+    free(mo);
 }
 
 int main(void)

@@ -22,9 +22,9 @@ cd "$(dirname "$0")/.."
 W=${1:-build/bundled}
 B=${BUILD:-build}
 M=$B/mola
-ITERS1=${ITERS1:-3000}
-ITERS2=${ITERS2:-1000}
-ITERS_TEXT=${ITERS_TEXT:-800}
+ITERS1=${ITERS1:-4000}
+ITERS2=${ITERS2:-10000}
+ITERS_TEXT=${ITERS_TEXT:-3000}
 ITERS_EVAL=${ITERS_EVAL:-600}
 STAGES=${STAGES:-"1 2 2b 3 4 5 6"}
 mkdir -p "$W"
@@ -78,7 +78,7 @@ fi
 if has 6 && [ -f "$W/model.safetensors" ]; then
   stamp "install into models/"
   cp "$W/model.safetensors" models/mola-small.safetensors.tmp && mv models/mola-small.safetensors.tmp models/mola-small.safetensors
-  [ -f "$W/evaluator.safetensors" ] && cp "$W/evaluator.safetensors" models/evaluator-small.safetensors
+  [ -f "$W/evaluator.safetensors" ] && cp "$W/evaluator.safetensors" models/evaluator.safetensors
   if "$M" quantize --help >/dev/null 2>&1; then
     "$M" quantize --model models/mola-small.safetensors --calib "$W/corpus" --out models/mola-small.q8 || \
       echo "train_bundled: quantisation failed (the float model is installed)" >&2
