@@ -656,9 +656,8 @@ static void decoder_backward(edit_ws *w, int32_t *grad_q16)
             /* out_q = Mo (Ma 2^15 a_q + Mb 2^15 b_q): d/da = 2^15 Ma Mo, d/db = 2^15 Mb Mo */
             const int32_t am = l->add.a_m, ae = l->add.a_e, bm = l->add.b_m, be = l->add.b_e;
             const int32_t om = l->add.out_m, oe = l->add.out_e;
-            int eb = e;
             bf_renorm(g, n, &e);
-            eb = e;
+            int eb = e; /* the branch's exponent */
             /* branch: conv2 (k1) <- d/db * M2[o] */
             chmul c2 = { l->conv2.mult, l->conv2.shift, &bm, &be, 1, 0, 15 };
             chmul c2o = { &om, &oe, NULL, NULL, 0, 0, 0 };
