@@ -35,6 +35,7 @@ static const char usage[] =
     "                 [--cfg S] [--steps 50] [--mm-texts K] [--out-json F] [--out-md F] [--recon]\n"
     "                 [--sweep 1,3,5,7,9,11,13] [--sweep-svg F.svg] [--sweep-reps N] [--max-samples N]\n"
     "                 [--text-model F.safetensors]   (with a .q8 --model: the float text encoder)\n"
+    "                 [--recon-only]                 (stage-1 reconstruction of a VAE file alone)\n"
     "  generation quality (R-Precision top 1/2/3, FID, MMDist, Diversity, MModality over K texts x 30)\n"
     "  on the split, mean +- 1.96 sigma / sqrt(reps); the real data's own row; time per sample;\n"
     "  --recon: stage-1 MPJPE (mm) and FID of reconstructions; --sweep: FID and R-Precision\n"
@@ -225,7 +226,7 @@ int cmd_eval(int argc, char **argv)
                *out_md = NULL, *sweep_s = NULL, *sweep_svg = NULL, *text_model = NULL;
     long reps = METRICS_REPETITIONS, seed = 0, steps = 50, mm_texts = 0, max_samples = 0, sweep_reps = 1;
     double cfg = -1;
-    int recon = 0;
+    int recon = 0, recon_only = 0;
     const cli_opt opts[] = {
         { "--model", OPT_STR, &model_path, 0, 0, 0 },
         { "--evaluator", OPT_STR, &ev_path, 0, 0, 1 },
@@ -239,6 +240,7 @@ int cmd_eval(int argc, char **argv)
         { "--out-json", OPT_STR, &out_json, 0, 0, 0 },
         { "--out-md", OPT_STR, &out_md, 0, 0, 0 },
         { "--recon", OPT_FLAG, &recon, 0, 0, 0 },
+        { "--recon-only", OPT_FLAG, &recon_only, 0, 0, 0 },
         { "--sweep", OPT_STR, &sweep_s, 0, 0, 0 },
         { "--sweep-svg", OPT_STR, &sweep_svg, 0, 0, 0 },
         { "--sweep-reps", OPT_INT, &sweep_reps, 1, 1000, 0 },
@@ -261,6 +263,10 @@ int cmd_eval(int argc, char **argv)
     const int fixed = is_q8(model_path);
     if (!fixed && text_model) {
         mola_error("--text-model is for a .q8 --model (a float model has its own text encoder)");
+        return 2;
+    }
+    if (recon_only && (fixed || sweep_s || mm_texts || text_model)) {
+        mola_error("--recon-only measures the stage-1 VAE of a float model alone (no --sweep, --mm-texts, .q8)");
         return 2;
     }
     if (fixed && recon) {
@@ -287,11 +293,11 @@ int cmd_eval(int argc, char **argv)
     const char *float_path = fixed ? text_model : model_path;
     if (mola_model_load(&m, float_path, 0)) goto done;
     have_model = 1;
-    if (!fixed && !(m.parts & MOLA_PART_DENOISER)) {
+    if (!recon_only && !fixed && !(m.parts & MOLA_PART_DENOISER)) {
         mola_error("%s: the model has no denoiser (a stage-1 file); mola eval needs a full model", model_path);
         goto done;
     }
-    if (!m.textenc) {
+    if (!recon_only && !m.textenc) {
         mola_error("%s: the model has no built-in text encoder (add one with mola train-text)", float_path);
         goto done;
     }
@@ -319,6 +325,31 @@ int cmd_eval(int argc, char **argv)
         goto done;
     }
     if (cfg < 0) cfg = m.cfg.guidance_x10 / 10.0; /* the config keeps the scale in tenths */
+    if (recon_only) { /* the stage-1 figures alone: a VAE file (e.g. the no-SAN ablation) needs no denoiser */
+        eval_recon_result r0 = { 0 };
+        if (eval_recon(&r0, &ds, &ev, &m, (int)max_samples)) goto done;
+        sb_printf(&js, "{\n  \"model\": ");
+        sb_json_string(&js, model_path);
+        sb_printf(&js, ",\n  \"engine\": \"float\",\n  \"data\": ");
+        sb_json_string(&js, data);
+        sb_printf(&js, ",\n  \"split\": ");
+        sb_json_string(&js, split);
+        sb_printf(&js, ",\n  \"recon\": {\"mpjpe_mm\": %.9g, \"fid\": %.9g, \"n\": %d, \"seconds\": %.6g}\n}\n",
+                  r0.mpjpe_mm, r0.fid, r0.n, r0.seconds);
+        sb_printf(&md, "Reconstruction (stage 1, %d clips): MPJPE %.2f mm, FID %.4f.\n", r0.n, r0.mpjpe_mm, r0.fid);
+        if (js.failed || md.failed) {
+            mola_error("out of memory");
+            goto done;
+        }
+        if (out_json && mola_write_file(out_json, js.buf, js.len)) goto done;
+        if (out_md) {
+            if (mola_write_file(out_md, md.buf, md.len)) goto done;
+        } else {
+            fwrite(md.buf, 1, md.len, stdout);
+        }
+        rc = 0;
+        goto done;
+    }
 
     eval_float_ctx fc = { &m, &ds, (int)steps, (float)cfg };
     eval_fixed_ctx xc = { &q, &m, &ds, (int)steps, (float)cfg };

@@ -82,4 +82,10 @@ else
   failt eval_q8_quantize "$(cat "$T/e")"
 fi
 err eval_text_model_for_float "--text-model is for a .q8" $A --text-model "$T/m.safetensors"
+
+# ---- --recon-only: the stage-1 figures of a file without denoiser or text encoder
+if "$MOLA" --quiet eval --model $BASE $EV $DA --recon-only --max-samples 16 --out-json "$T/ro.json" >"$T/ro.md" 2>"$T/e" &&
+   grep -q '"mpjpe_mm"' "$T/ro.json" && grep -q '"n": 16' "$T/ro.json" && grep -q 'MPJPE' "$T/ro.md"; then
+  pass eval_recon_only; else failt eval_recon_only "$(cat "$T/e")"; fi
+err eval_recon_only_with_sweep "--recon-only" $EV $DA --model $BASE --recon-only --sweep 1,2
 err eval_no_text_encoder "no built-in text encoder" $EV $DA --model $BASE

@@ -5,13 +5,15 @@
 #
 #   tools/run_results.sh [-b MOLA] [-m MODEL] [-a ABLATION] [-q Q8] [-e EVALUATOR]
 #       [-d DATA] [-r REPS] [-n MAX_SAMPLES] [-s STEPS] [-k MM_TEXTS] [-g SWEEP]
-#       [-G SWEEP_REPS] [-i EVAL_ITERS] [-w WORK] [-o OUT.md] [-p SVG]
+#       [-G SWEEP_REPS] [-i EVAL_ITERS] [-w WORK] [-o OUT.md] [-p SVG] [-F FIXED_REPS]
 #
 # Rows: the real data (inside every run), the float model MODEL (default
 # models/mola-small.safetensors) with stage-1 reconstruction, the
 # fixed-point model Q8 (default models/mola-small.q8, if present), the
 # ablation without the SAN term ABLATION (default
-# models/ablation-nosan.safetensors, if present), and the guidance sweep
+# models/ablation-nosan.safetensors, if present: a full model is evaluated
+# like MODEL, a stage-1 file — stage 2b of tools/train_bundled.sh — by its
+# reconstruction alone, `mola eval --recon-only`), and the guidance sweep
 # SWEEP (default 1,3,5,7,9,11,13; appendix E.2, Figure 6).
 # DATA: a HumanML3D-format folder (default: `mola synth --count 5000 --seed 1`,
 # made in WORK); its test split is evaluated.  EVALUATOR: a trained T2M-style
@@ -27,6 +29,7 @@ export LC_ALL=C
 MOLA=build/mola
 MODEL=models/mola-small.safetensors
 ABL=models/ablation-nosan.safetensors
+ABL_ARG=
 Q8=models/mola-small.q8
 EV=models/evaluator.safetensors
 DATA=
@@ -40,11 +43,13 @@ EVIT=2000
 W=
 OUT=doc/results.md
 SVG=doc/img/guidance_sweep.svg
-while getopts b:m:a:q:e:d:r:n:s:k:g:G:i:w:o:p: o; do
+FREPS=
+while getopts b:m:a:q:e:d:r:n:s:k:g:G:i:w:o:p:F: o; do
   case $o in
-  b) MOLA=$OPTARG ;; m) MODEL=$OPTARG ;; a) ABL=$OPTARG ;; q) Q8=$OPTARG ;; e) EV=$OPTARG ;;
+  b) MOLA=$OPTARG ;; m) MODEL=$OPTARG ;; a) ABL=$OPTARG; ABL_ARG=$OPTARG ;; q) Q8=$OPTARG ;; e) EV=$OPTARG ;;
   d) DATA=$OPTARG ;; r) REPS=$OPTARG ;; n) NMAX=$OPTARG ;; s) STEPS=$OPTARG ;; k) MM=$OPTARG ;;
   g) SWEEP=$OPTARG ;; G) SWEEP_REPS=$OPTARG ;; i) EVIT=$OPTARG ;; w) W=$OPTARG ;; o) OUT=$OPTARG ;; p) SVG=$OPTARG ;;
+  F) FREPS=$OPTARG ;;
   *) sed -n '4,7p' "$0" >&2; exit 2 ;;
   esac
 done
@@ -79,7 +84,8 @@ if [ ! -f "$MODEL" ]; then
     --iters 50 --seed 3 >"$W/train_text.log" 2>&1 || die "train-text failed: $(tail -c 300 "$W/train_text.log")"
 fi
 
-COMMON="--evaluator $EV --data $DATA --split test --reps $REPS --steps $STEPS --max-samples $NMAX --seed 0"
+FREPS=${FREPS:-$REPS}
+COMMON="--evaluator $EV --data $DATA --split test --steps $STEPS --max-samples $NMAX --seed 0"
 run() { # name, model, extra args...
   name=$1; m=$2; shift 2
   echo "run_results: $name" >&2
@@ -89,10 +95,18 @@ run() { # name, model, extra args...
 # "mean" of the top-3 R-Precision of a row ("real" or "generated") of a JSON
 top3() { tr -d '\n ' <"$1" | sed -n "s/.*\"$2\":{\"r_precision\":{\"mean\":\[[^,]*,[^,]*,\([^]]*\)\].*/\1/p"; }
 
-run float "$MODEL" --mm-texts "$MM" --recon --sweep "$SWEEP" --sweep-reps "$SWEEP_REPS" --sweep-svg "$SVG"
+run float "$MODEL" --reps "$REPS" --mm-texts "$MM" --recon --sweep "$SWEEP" --sweep-reps "$SWEEP_REPS" --sweep-svg "$SVG"
 FLOAT_OK=$?
-[ -f "$Q8" ] && run fixed "$Q8" --mm-texts "$MM"
-[ -f "$ABL" ] && run nosan "$ABL" --mm-texts "$MM" --recon
+[ -f "$Q8" ] && run fixed "$Q8" --reps "$FREPS" --text-model "$MODEL" # MModality: float only (time)
+ABL_FULL=0
+if [ -f "$ABL" ]; then
+  if "$MOLA" info "$ABL" 2>/dev/null | grep -q 'denoiser:.*not in this file'; then
+    run nosan "$ABL" --recon-only
+  else
+    ABL_FULL=1
+    run nosan "$ABL" --reps "$REPS" --mm-texts "$MM" --recon
+  fi
+fi
 
 rev=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
 {
@@ -135,10 +149,21 @@ rev=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
   echo
   echo "## Without the SAN term (ablation)"
   echo
-  if [ -f "$ABL" ]; then cat "$W/nosan.md"; else echo "\`$ABL\` not present: not run."; fi
+  if [ -f "$ABL" ]; then
+    if [ $ABL_FULL = 0 ]; then
+      echo "\`$ABL\` is a stage-1 file (the VAE trained with \`--gan-weight 0\`, stage 2b of"
+      echo "\`tools/train_bundled.sh\`, otherwise the same run): its reconstruction against the SAN-trained VAE of"
+      echo "the float model above, on the same clips:"
+      echo
+      sed -n 's/^Reconstruction/- without the SAN term: reconstruction/p' "$W/nosan.md"
+      sed -n 's/^Reconstruction/- with the SAN term (the float model): reconstruction/p' "$W/float.md"
+    else
+      cat "$W/nosan.md"
+    fi
+  else echo "\`$ABL\` not present: not run."; fi
   echo
   echo "## Command"
   echo
-  echo "    tools/run_results.sh -r $REPS -n $NMAX -s $STEPS -k $MM -g $SWEEP -G $SWEEP_REPS"
+  echo "    tools/run_results.sh -r $REPS -F $FREPS -n $NMAX -s $STEPS -k $MM -g $SWEEP -G $SWEEP_REPS${ABL_ARG:+ -a $ABL_ARG} -d DATA"
 } >"$OUT.tmp" && mv "$OUT.tmp" "$OUT"
 echo "run_results: wrote $OUT" >&2
