@@ -99,8 +99,8 @@ test: deps $(BUILD)/.deps-test $(BUILD)/mola $(TEST_BIN)
 demo: all
 	@sh tools/demo.sh $(BUILD)
 
-vectors:
-	@sh tools/make_vectors.sh
+vectors: all
+	@BUILD=$(BUILD) sh tools/make_vectors.sh
 
 # Speed benchmark of issue 2: C reference vs the PyTorch mirror -> doc/performance.md (bench/run.sh).
 .PHONY: bench

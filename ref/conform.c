@@ -281,6 +281,7 @@ bad:
 #include "model.h"
 #include "motion.h"
 #include "optim.h"
+#include "quantize.h"
 
 conform_float_kernels conform_kernels = {conv1d, linear, layernorm, sigmoid, silu, swiglu};
 void conform_kernels_reset(void)
@@ -296,6 +297,7 @@ typedef struct {
     tensor in[CONFORM_MAX_FILES], want[CONFORM_MAX_FILES];
     int done[CONFORM_MAX_FILES]; /* output k was produced and compared */
     const mola_model *model;
+    const fxq_model *q8; /* a fixed pipeline stage's .q8 (role model) */
     /* the worst comparison so far */
     int fail;
     double worst, worst_ratio; /* |a - b| (or nmse) and its share of the tolerance */
@@ -1148,6 +1150,288 @@ static void st_fixed(cctx *c)
     free(work);
 }
 
+/* ---- fixed-point pipeline stages (vectors/fixed/pipeline; tools/make_fixed_pipeline_vectors.c,
+ * doc/vectors.md "Fixed-point pipeline stages"): the integer engine on a .q8 model (role
+ * model), integer inputs and outputs compared exactly. ---- */
+
+static fxq_model cached_q8;
+static uint8_t *cached_q8_buf;
+static char cached_q8_path[1100];
+static uint8_t cached_q8_sha[32];
+
+/* Parse a SHA-checked .q8 image (a 16-aligned copy, cached by path and hash). */
+static const fxq_model *q8_of(cctx *c, const char *path, const uint8_t *sha, const uint8_t *buf, size_t n)
+{
+    if (cached_q8_buf && strcmp(path, cached_q8_path) == 0 && memcmp(sha, cached_q8_sha, 32) == 0) return &cached_q8;
+    free(cached_q8_buf);
+    cached_q8_buf = aligned_alloc(16, (n + 16) / 16 * 16);
+    cached_q8_path[0] = 0;
+    if (!cached_q8_buf) {
+        ctx_fail(c, "%s", "out of memory");
+        return NULL;
+    }
+    memcpy(cached_q8_buf, buf, n);
+    const char *err = fxq_model_parse(&cached_q8, cached_q8_buf, n);
+    if (err) {
+        free(cached_q8_buf), cached_q8_buf = NULL;
+        ctx_fail(c, "the .q8 model does not parse: %s", err);
+        return NULL;
+    }
+    snprintf(cached_q8_path, sizeof cached_q8_path, "%s", path);
+    memcpy(cached_q8_sha, sha, 32);
+    return &cached_q8;
+}
+
+static int is_q8(const char *p)
+{
+    const size_t n = strlen(p);
+    return n > 3 && strcmp(p + n - 3, ".q8") == 0;
+}
+
+/* An integer input of the role and dtype with ndim dimensions (required unless opt). */
+static const void *in_int(cctx *c, const char *role, npy_dtype dt, int ndim, const tensor **t, int opt)
+{
+    const tensor *x = in_t(c, role);
+    if (!x && opt) return NULL;
+    if (!x || x->dtype != dt || x->ndim != ndim) {
+        ctx_fail(c, "input %s is missing or not an integer array of the expected type and rank", role);
+        return NULL;
+    }
+    if (t) *t = x;
+    return x->data;
+}
+
+/* Compare an integer output (any integer dtype of the expected file) exactly. */
+static void emit_int(cctx *c, const char *role, const void *got, npy_dtype dt, int64_t n)
+{
+    const int k = want_index(c, role);
+    if (k < 0 || c->done[k]) return;
+    c->done[k] = 1;
+    const tensor *w = &c->want[k];
+    if (w->dtype != dt || w->size != n) {
+        ctx_fail(c, "output %s has another integer type or size than the stage computes", role);
+        return;
+    }
+    for (int64_t i = 0; i < n; i++) {
+        int64_t a, b;
+        switch (dt) {
+        case NPY_I16: a = ((const int16_t *)got)[i], b = ((const int16_t *)w->data)[i]; break;
+        case NPY_I32: a = ((const int32_t *)got)[i], b = ((const int32_t *)w->data)[i]; break;
+        default: a = ((const int64_t *)got)[i], b = ((const int64_t *)w->data)[i]; break;
+        }
+        if (a != b) {
+            c->fail = 1;
+            snprintf(c->detail, sizeof c->detail, "first differing element %s[%lld] = %lld, want %lld", role,
+                     (long long)i, (long long)a, (long long)b);
+            note(c, role, fabs((double)a - (double)b), INFINITY);
+            return;
+        }
+    }
+    note(c, role, 0, 0);
+}
+
+static void *fx_alloc(cctx *c, size_t n)
+{
+    void *p = aligned_alloc(16, (n + 15) / 16 * 16 + 16);
+    if (!p) ctx_fail(c, "%s", "out of memory");
+    return p;
+}
+
+#define FXQ_NEED_MODEL                                                                             \
+    const fxq_model *q = c->q8;                                                                    \
+    if (!q) {                                                                                      \
+        ctx_fail(c, "%s", "a fixed pipeline stage needs a .q8 input with role model");             \
+        return;                                                                                    \
+    }                                                                                              \
+    const mola_config *qc = &q->cfg;                                                               \
+    (void)qc
+
+static void st_fx_decode(cctx *c)
+{
+    FXQ_NEED_MODEL;
+    const tensor *zt;
+    const int32_t *z = in_int(c, "latent", NPY_I32, 2, &zt, 0);
+    if (!z) return;
+    const int Z = qc->latent_dim, L = DIM(zt, 1), T = 4 * L, C = mola_motion_channels(qc);
+    if (DIM(zt, 0) != Z || L < 1 || L > 4095) {
+        ctx_fail(c, "%s", "inconsistent shapes: latent is not (Z, L)");
+        return;
+    }
+    const size_t asz = fxq_decode_arena_size(q, L);
+    int16_t *motion = fx_alloc(c, (size_t)T * C * sizeof(int16_t));
+    void *arena = fx_alloc(c, asz);
+    if (motion && arena) {
+        if (fxq_vae_decode(q, motion, z, L, arena, asz)) ctx_fail(c, "%s", "fxq_vae_decode rejected the sizes");
+        else emit_int(c, "motion", motion, NPY_I16, (int64_t)T * C);
+    }
+    free(motion), free(arena);
+}
+
+static void st_fx_encode(cctx *c)
+{
+    FXQ_NEED_MODEL;
+    const tensor *mt;
+    const int16_t *x = in_int(c, "motion", NPY_I16, 2, &mt, 0);
+    if (!x) return;
+    const int T = DIM(mt, 0), Z = qc->latent_dim, L = T / 4;
+    if (DIM(mt, 1) != mola_motion_channels(qc) || T < 4 || T % 4) {
+        ctx_fail(c, "%s", "inconsistent shapes: motion is not (4L, n_feats + 1)");
+        return;
+    }
+    const size_t asz = fxq_encode_arena_size(q, T);
+    int32_t *mu = fx_alloc(c, (size_t)Z * L * 4), *lv = fx_alloc(c, (size_t)Z * L * 4);
+    void *arena = fx_alloc(c, asz);
+    if (mu && lv && arena) {
+        if (fxq_vae_encode(q, mu, lv, x, T, arena, asz)) {
+            ctx_fail(c, "%s", "fxq_vae_encode rejected the sizes");
+        } else {
+            emit_int(c, "mu", mu, NPY_I32, (int64_t)Z * L);
+            emit_int(c, "logvar", lv, NPY_I32, (int64_t)Z * L);
+        }
+    }
+    free(mu), free(lv), free(arena);
+}
+
+/* zt (Z, L) and the optional text (D): shared by denoise / ddim_step / sample. */
+static int fx_zt_text(cctx *c, const fxq_model *q, const int32_t **z, const int32_t **text, int *L)
+{
+    const tensor *zt = NULL, *tt = NULL;
+    *z = in_int(c, "zt", NPY_I32, 2, &zt, 0);
+    if (!*z) return -1;
+    *text = in_int(c, "text", NPY_I32, 1, &tt, 1);
+    if (c->fail) return -1;
+    *L = DIM(zt, 1);
+    if (DIM(zt, 0) != q->cfg.latent_dim || *L < 1 || *L > 4095 || (tt && DIM(tt, 0) != q->cfg.dit_dim) ||
+        !(q->parts & MOLA_PART_DENOISER)) {
+        ctx_fail(c, "%s", "inconsistent shapes (zt (Z, L), text (D)) or no denoiser in the .q8");
+        return -1;
+    }
+    return 0;
+}
+
+static void st_fx_denoise(cctx *c)
+{
+    FXQ_NEED_MODEL;
+    const int32_t *z, *text;
+    int L;
+    if (fx_zt_text(c, q, &z, &text, &L)) return;
+    const int t = (int)stage_param(c, "t", -1);
+    const double s = stage_param(c, "s", -1);
+    if (t < 0 || t >= MOLA_T_TRAIN || (s != -1 && (s < 0 || s > 2147483647.0))) {
+        ctx_fail(c, "%s", "params: t in [0, 999] and s (Q16) are needed");
+        return;
+    }
+    const size_t n = (size_t)qc->latent_dim * L, asz = fxq_dit_arena_size(q, L);
+    int32_t *eps = fx_alloc(c, n * 4);
+    void *arena = fx_alloc(c, asz);
+    if (eps && arena) {
+        const int r = s < 0 ? fxq_dit_forward(q, eps, z, t, text, L, arena, asz)
+                            : fxq_dit_guided(q, eps, z, t, text, (int32_t)s, L, arena, asz);
+        if (r) ctx_fail(c, "%s", "the integer denoiser rejected the sizes");
+        else emit_int(c, "eps", eps, NPY_I32, (int64_t)n);
+    }
+    free(eps), free(arena);
+}
+
+/* ddim_step (steps=1: t 999 -> alpha_bar_0) and sample: fxq_sample from zt. */
+static void st_fx_sample(cctx *c)
+{
+    FXQ_NEED_MODEL;
+    const int32_t *z, *text;
+    int L;
+    if (fx_zt_text(c, q, &z, &text, &L)) return;
+    const int steps = (int)stage_param(c, "steps", 0);
+    const double s = stage_param(c, "s", 65536);
+    if (steps < 1 || steps > MOLA_T_TRAIN || s < 0 || s > 2147483647.0) {
+        ctx_fail(c, "%s", "params: steps in [1, 1000], s (Q16)");
+        return;
+    }
+    const size_t n = (size_t)qc->latent_dim * L, asz = fxq_sample_arena_size(q, L);
+    int32_t *lat = fx_alloc(c, n * 4);
+    void *arena = fx_alloc(c, asz);
+    if (lat && arena) {
+        memcpy(lat, z, n * 4);
+        if (fxq_sample(q, lat, text, L, steps, (int32_t)s, arena, asz)) ctx_fail(c, "%s", "fxq_sample rejected the sizes");
+        else emit_int(c, "latent", lat, NPY_I32, (int64_t)n);
+    }
+    free(lat), free(arena);
+}
+
+static void st_fx_generate(cctx *c)
+{
+    FXQ_NEED_MODEL;
+    const tensor *tt = NULL;
+    const int32_t *text = in_int(c, "text", NPY_I32, 1, &tt, 1);
+    if (c->fail) return;
+    const int steps = (int)stage_param(c, "steps", 0), L = (int)stage_param(c, "L", 0);
+    const double s = stage_param(c, "s", 65536), seed = stage_param(c, "seed", -1);
+    if (steps < 1 || steps > MOLA_T_TRAIN || L < 1 || L > 4095 || s < 0 || s > 2147483647.0 || seed < 0 ||
+        seed > 9007199254740992.0 || (tt && DIM(tt, 0) != qc->dit_dim) || !(q->parts & MOLA_PART_DENOISER)) {
+        ctx_fail(c, "%s", "params steps, L, s, seed out of range, text not (D) or no denoiser");
+        return;
+    }
+    const int T = 4 * L, C = mola_motion_channels(qc);
+    const size_t n = (size_t)qc->latent_dim * L, asz = fxq_generate_arena_size(q, L);
+    int32_t *lat = fx_alloc(c, n * 4);
+    int16_t *motion = fx_alloc(c, (size_t)T * C * 2);
+    void *arena = fx_alloc(c, asz);
+    if (lat && motion && arena) {
+        if (fxq_generate(q, motion, lat, text, L, steps, (int32_t)s, (uint64_t)seed, NULL, arena, asz)) {
+            ctx_fail(c, "%s", "fxq_generate rejected the sizes");
+        } else {
+            emit_int(c, "latent", lat, NPY_I32, (int64_t)n);
+            emit_int(c, "motion", motion, NPY_I16, (int64_t)T * C);
+        }
+    }
+    free(lat), free(motion), free(arena);
+}
+
+static void st_fx_ric(cctx *c)
+{
+    const tensor *ft;
+    const int32_t *f = in_int(c, "feats", NPY_I32, 2, &ft, 0);
+    if (!f) return;
+    const int T = DIM(ft, 0), F = DIM(ft, 1), J = (int)stage_param(c, "j", 0);
+    if (J < 2 || J > 64 || F != 4 + 9 * (J - 1) + 3 * J + 4 || T < 1) {
+        ctx_fail(c, "%s", "inconsistent shapes: feats (T, 4 + 9 (J-1) + 3 J + 4) with param j");
+        return;
+    }
+    int32_t *joints = fx_alloc(c, (size_t)T * J * 3 * 4);
+    if (joints) {
+        fxq_recover_from_ric(joints, f, T, J, F);
+        emit_int(c, "joints", joints, NPY_I32, (int64_t)T * J * 3);
+    }
+    free(joints);
+}
+
+static void st_fx_edit_grad(cctx *c)
+{
+    FXQ_NEED_MODEL;
+    const tensor *zt, *ct;
+    const int32_t *z = in_int(c, "z0", NPY_I32, 2, &zt, 0);
+    const int32_t *ctl = z ? in_int(c, "control", NPY_I32, 3, &ct, 0) : NULL;
+    if (!z || !ctl) return;
+    const int L = DIM(zt, 1), N = DIM(ct, 0);
+    if (DIM(zt, 0) != qc->latent_dim || L < 1 || L > 4095 || N < 1 || N > 4 * L || DIM(ct, 1) != qc->n_joints ||
+        DIM(ct, 2) != 3) {
+        ctx_fail(c, "%s", "inconsistent shapes: z0 (Z, L), control (N <= 4L, J, 3)");
+        return;
+    }
+    const size_t n = (size_t)qc->latent_dim * L, asz = fxq_edit_arena_size(q, L, N);
+    int32_t *grad = fx_alloc(c, n * 4);
+    void *arena = fx_alloc(c, asz);
+    int64_t loss = 0;
+    if (grad && arena) {
+        if (fxq_edit_loss_grad(q, grad, &loss, z, ctl, L, N, arena, asz)) {
+            ctx_fail(c, "%s", "fxq_edit_loss_grad rejected the sizes");
+        } else {
+            emit_int(c, "grad", grad, NPY_I32, (int64_t)n);
+            emit_int(c, "loss", &loss, NPY_I64, 1);
+        }
+    }
+    free(grad), free(arena);
+}
+
 /* ---- the stage table ---- */
 
 typedef struct {
@@ -1189,6 +1473,14 @@ static const stage_entry STAGES[] = {
     {"float", "adamw", st_adamw},
     {"float", "edit_grad", st_edit_grad},
     {"float", "edit_sample", st_edit_sample},
+    {"fixed", "decode", st_fx_decode},
+    {"fixed", "encode", st_fx_encode},
+    {"fixed", "denoise", st_fx_denoise},
+    {"fixed", "ddim_step", st_fx_sample},
+    {"fixed", "sample", st_fx_sample},
+    {"fixed", "generate", st_fx_generate},
+    {"fixed", "recover_from_ric", st_fx_ric},
+    {"fixed", "edit_grad", st_fx_edit_grad},
 };
 
 /* Read dir/rel whole; check its SHA-256.  0, or -1 with c->msg set. */
@@ -1257,6 +1549,10 @@ static int run_one(const char *dir, const conform_vector *v, const conform_optio
         if (read_checked(&c, f, &buf, &n)) break;
         if (is_npy(f->path)) {
             if (npy_parse(buf, n, f->path, t)) ctx_fail(&c, "%s", mola_last_error());
+        } else if (isin && strcmp(f->role, "model") == 0 && is_q8(f->path)) {
+            char path[1100];
+            snprintf(path, sizeof path, "%s/%s", dir, f->path);
+            c.q8 = q8_of(&c, path, f->sha256, buf, n);
         } else if (isin && strcmp(f->role, "model") == 0) {
             char path[1100];
             snprintf(path, sizeof path, "%s/%s", dir, f->path);
@@ -1351,6 +1647,7 @@ int conform_run(const char *dir, const conform_options *o, int *passed, int *fai
     }
     conform_manifest_free(&m);
     if (cached_path[0]) mola_model_free(&cached_model), cached_path[0] = 0;
+    free(cached_q8_buf), cached_q8_buf = NULL, cached_q8_path[0] = 0;
     if (!selected) {
         mola_error("%s: no vector matches --engine %s --filter %s", path, o->engine ? o->engine : "(any)",
                    o->filter ? o->filter : "(any)");

@@ -152,7 +152,11 @@ fi
 # more fixed-point constants, one at a time: a table entry, a rounding constant, a shift.
 # Each patched copy of fixed/ must fail exactly the vectors of the kernels that use the
 # constant (the set of failing stages below, from the manifest), by name, and no other.
-# perturb_fixed NAME FILE SED-EXPRESSION "STAGE STAGE ..." (sorted, unique)
+# perturb_fixed NAME FILE SED-EXPRESSION "STAGE STAGE ..." (sorted, unique) [PIPELINE-ID]
+# The stage set is that of the kernel vectors (fixed.kernel.*); the pipeline-stage vectors
+# (fixed.pipeline.*) run the whole engine, so a constant fails every stage using it: with
+# PIPELINE-ID, that pipeline vector must fail too and fixed.pipeline.decode (which uses none
+# of these constants) must pass.
 perturb_fixed() {
   rm -rf "$tmp/fixed" "$tmp/fobj"; mkdir -p "$tmp/fixed" "$tmp/fobj"
   cp fixed/*.c fixed/*.h fixed/*.inc "$tmp/fixed/"
@@ -164,21 +168,29 @@ perturb_fixed() {
   done
   perturbed "$tmp"/fobj/*.o || { cat "$tmp/cc.err"; bad "conform-perturbed-$1: could not link"; return; }
   "$tmp/mola-p" conform --engine fixed $V >"$tmp/pp.out" 2>&1; rc=$?
-  stages=$(sed -n 's/^FAIL fixed\.[^ ]* *\([^ ]*\) .*/\1/p' "$tmp/pp.out" | sort -u | tr '\n' ' ' | sed 's/ $//')
-  nf=$(grep -c '^FAIL fixed\.' "$tmp/pp.out")
-  if [ $rc -ne 0 ] && [ "$stages" = "$4" ]; then
-    ok "conform-perturbed-$1 ($nf vectors of $4 fail by name, the others pass)"
+  stages=$(sed -n 's/^FAIL fixed\.kernel\.[^ ]* *\([^ ]*\) .*/\1/p' "$tmp/pp.out" | sort -u | tr '\n' ' ' | sed 's/ $//')
+  nf=$(grep -c '^FAIL fixed\.kernel\.' "$tmp/pp.out")
+  pipe=$(sed -n 's/^FAIL fixed\.pipeline\.\([^ ]*\) .*/\1/p' "$tmp/pp.out" | tr '\n' ' ' | sed 's/ $//')
+  pipe_ok=1
+  if [ -n "${5:-}" ]; then
+    grep -q "^FAIL $5 " "$tmp/pp.out" && grep -q '^ok   fixed.pipeline.decode ' "$tmp/pp.out" || pipe_ok=0
+  fi
+  if [ $rc -ne 0 ] && [ "$stages" = "$4" ] && [ $pipe_ok -eq 1 ]; then
+    ok "conform-perturbed-$1 ($nf kernel vectors of $4 fail by name, the others pass; pipeline vectors failing: ${pipe:-none})"
   else
-    bad "conform-perturbed-$1 (status $rc; failing stages '$stages', want '$4')"
+    bad "conform-perturbed-$1 (status $rc; failing kernel stages '$stages', want '$4'; pipeline failing '$pipe', want ${5:-any} among them, decode passing)"
   fi
 }
+# (this exp2 entry is reached by no pipeline vector's data; the sine entry only by the rotary tables)
 perturb_fixed exp2-table tables_exp2.inc 's/1062175491/1062175492/' "exp2_neg_q30 table_exp2"
-perturb_fixed sin-table tables_sin.inc 's/ 201,/ 202,/' "rotary_tables_q15 sincos_q15 table_sin"
+perturb_fixed sin-table tables_sin.inc 's/ 201,/ 202,/' "rotary_tables_q15 sincos_q15 table_sin" \
+  fixed.pipeline.denoise_t999
 perturb_fixed softmax-rounding kernels_attn.c 's/((uint64_t)1 << 46)) >> 47/((uint64_t)1 << 45)) >> 47/' \
-  "attention_s8 softmax_q15"
-perturb_fixed cfg-shift kernels_sched.c 's/rdbpot64(diff \* scale_q16, 16)/rdbpot64(diff * scale_q16, 15)/' "cfg_q16"
+  "attention_s8 softmax_q15" fixed.pipeline.denoise_t57
+perturb_fixed cfg-shift kernels_sched.c 's/rdbpot64(diff \* scale_q16, 16)/rdbpot64(diff * scale_q16, 15)/' "cfg_q16" \
+  fixed.pipeline.denoise_cfg_t57
 perturb_fixed ddim-shift kernels_sched.c 's/rdbpot64((int64_t)diff \* c_inv, 26)/rdbpot64((int64_t)diff * c_inv, 25)/' \
-  "ddim_step_q16"
+  "ddim_step_q16" fixed.pipeline.ddim_step
 
 # ---- usage ----
 "$MOLA" conform --engine double $V >/dev/null 2>"$tmp/u.err"; rc=$?

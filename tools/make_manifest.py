@@ -238,7 +238,9 @@ for group in sorted(os.listdir(os.path.join(ROOT, "fixed"))):
             if line.startswith("#") or not line.strip():
                 continue
             vid, stage, model, rounding, params, ins, outs = line.rstrip("\n").split("\t")[:7]
-            split = lambda s: [(r, f"fixed/{group}/{p}") for r, p in (x.split("=", 1) for x in s.split(","))]
+            # a file of the group, or "/fixed/dit/small.q8": a path from the vectors root (a shared model)
+            split = lambda s: [(r, p[1:] if p.startswith("/") else f"fixed/{group}/{p}")
+                               for r, p in (x.split("=", 1) for x in s.split(","))]
             add(f"fixed.{group}.{vid}", "fixed", stage, model, "exact", "0", "0", rounding, params,
                 split(ins), split(outs))
 

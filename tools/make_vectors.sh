@@ -17,6 +17,11 @@ for g in tools/make_*_vectors.py; do
   $PY "$g" >/dev/null
   echo "$g: $(( $(date +%s) - t0 )) s"
 done
+# the integer engine's pipeline-stage vectors (vectors/fixed/pipeline): a C generator built
+# against the libraries of $BUILD (default build; `make vectors` builds them first)
+t0=$(date +%s)
+sh tools/make_fixed_pipeline_vectors.sh "${BUILD:-build}" >/dev/null
+echo "tools/make_fixed_pipeline_vectors.sh: $(( $(date +%s) - t0 )) s"
 $PY tools/make_manifest.py vectors
 echo "make vectors: $(( $(date +%s) - start )) s"
 if command -v git >/dev/null 2>&1 && git rev-parse --git-dir >/dev/null 2>&1; then
