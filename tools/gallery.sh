@@ -3,7 +3,7 @@
 # of the bundled model (issue 4's "five different captions, five different
 # motions"; the README's gallery): for each caption below, `mola generate`
 # with one seed, a filmstrip doc/img/gallery_NN.svg, and `mola describe`'s
-# numbers; one zigzag edit with its control drawn in.  Writes the table
+# numbers; one zigzag edit (r = 1 and 2) with its control drawn in.  Writes the table
 # DOCDIR/gallery.md (included by doc/results.md and the README).
 #   sh tools/gallery.sh                 (after make; about a minute)
 set -eu
@@ -55,7 +55,7 @@ done < "$W/captions"
 if ls "$CTRL"/*zigzag*.npy >/dev/null 2>&1; then
   zz=$(ls "$CTRL"/*zigzag*.npy 2>/dev/null | head -1)
   text="a person walks forward"
-  for r in 1 3; do
+  for r in 1 2; do
     "$MOLA" --quiet edit --model "$MODEL" --text "$text" --control "$zz" --repeats "$r" --seed "$SEED" \
       --out "$W/e$r" >/dev/null
     "$MOLA" --quiet render --joints "$W/e$r/joints.npy" --control "$zz" --out "$DOC/img/gallery_edit_r$r.svg" \
