@@ -1,6 +1,7 @@
 /* conform_pipeline.c — `make conform-cortexm`, second program: the pipeline-stage vectors of
  * the integer engine (fixed.pipeline.* of vectors/MANIFEST.tsv: decode, encode, denoiser
- * calls, DDIM, a short generation, recover_from_ric, the editing loss and gradient on the
+ * calls, DDIM, a short generation, recover_from_ric, the editing loss and gradient, two
+ * guided editing steps with time travel on the
  * small model) on a Cortex-M under qemu (semihosting), compiled in by
  * tools/fixed_pipeline_to_c.py (SHA-256 checked), with the report lines of the host's
  * `mola conform --engine fixed` (ref/conform.c, the fixed stages):
@@ -189,6 +190,24 @@ static int run(const fxp_case *c)
         if (fxq_edit_loss_grad(&m, (int32_t *)p, &loss, z->data, ctl->data, L, N, p + zb, a)) return -1;
         const int r = check(c, "grad", p, FX_I32, n);
         return r ? r : check(c, "loss", &loss, FX_I64, 1);
+    }
+    if (!strcmp(st, "edit_sample")) {
+        const fxp_array *ctl = in_of(c, "control");
+        if (!zt || !ctl || zt->dtype != FX_I32 || ctl->dtype != FX_I32 || zt->ndim != 2 || ctl->ndim != 3) return -1;
+        const int L = zt->shape[1], N = ctl->shape[0], n = q->latent_dim * L;
+        const int steps = (int)param(c->params, "steps", 0), r = (int)param(c->params, "r", 1);
+        if (steps < 1 || steps > 64) return -1;
+        int rep[64];
+        for (int i = 0; i < steps; i++) rep[i] = r;
+        const size_t zb = up16((size_t)n * 4), a = fxq_edit_arena_size(&m, L, N);
+        ROOM(zb + a);
+        memcpy(p, zt->data, (size_t)n * 4);
+        mola_rng rng;
+        mola_rng_seed(&rng, (uint64_t)param(c->params, "seed", 0));
+        if (fxq_edit_sample(&m, (int32_t *)p, tq, L, ctl->data, N, steps, (int32_t)param(c->params, "s", 65536),
+                            (int32_t)param(c->params, "scale", 0), (int)param(c->params, "mode", 0), rep, &rng, p + zb, a))
+            return -1;
+        return check(c, "latent", p, FX_I32, n);
     }
     snprintf(detail, sizeof detail, "no fixed-point stage named %s", st);
     return -1;

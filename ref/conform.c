@@ -1432,6 +1432,41 @@ static void st_fx_edit_grad(cctx *c)
     free(grad), free(arena);
 }
 
+/* edit_sample: guided editing with time travel (fxq_edit_sample) from zt; params steps, s,
+ * scale (Q16), mode (MOLA_STEP_*), r (every step's repeats), seed (the time-travel noise). */
+static void st_fx_edit_sample(cctx *c)
+{
+    FXQ_NEED_MODEL;
+    const int32_t *z, *text;
+    int L;
+    if (fx_zt_text(c, q, &z, &text, &L)) return;
+    const tensor *ct;
+    const int32_t *ctl = in_int(c, "control", NPY_I32, 3, &ct, 0);
+    if (!ctl) return;
+    const int N = DIM(ct, 0), steps = (int)stage_param(c, "steps", 0), r = (int)stage_param(c, "r", 1);
+    const int mode = (int)stage_param(c, "mode", 0);
+    const double s = stage_param(c, "s", 65536), scale = stage_param(c, "scale", 0), seed = stage_param(c, "seed", 0);
+    if (N < 1 || N > 4 * L || DIM(ct, 1) != qc->n_joints || DIM(ct, 2) != 3 || steps < 1 || steps > MOLA_T_TRAIN ||
+        r < 1 || r > 100 || s < 0 || s > 2147483647.0 || scale < 0 || scale > 2147483647.0 || seed < 0) {
+        ctx_fail(c, "%s", "inconsistent shapes (control (N <= 4L, J, 3)) or params out of range");
+        return;
+    }
+    const size_t n = (size_t)qc->latent_dim * L, asz = fxq_edit_arena_size(q, L, N);
+    int32_t *lat = fx_alloc(c, n * 4);
+    int *rep = fx_alloc(c, (size_t)steps * sizeof(int));
+    void *arena = fx_alloc(c, asz);
+    if (lat && rep && arena) {
+        for (int i = 0; i < steps; i++) rep[i] = r;
+        memcpy(lat, z, n * 4);
+        mola_rng rng;
+        mola_rng_seed(&rng, (uint64_t)seed);
+        if (fxq_edit_sample(q, lat, text, L, ctl, N, steps, (int32_t)s, (int32_t)scale, mode, rep, &rng, arena, asz))
+            ctx_fail(c, "%s", "fxq_edit_sample rejected the sizes");
+        else emit_int(c, "latent", lat, NPY_I32, (int64_t)n);
+    }
+    free(lat), free(rep), free(arena);
+}
+
 /* ---- the stage table ---- */
 
 typedef struct {
@@ -1481,6 +1516,7 @@ static const stage_entry STAGES[] = {
     {"fixed", "generate", st_fx_generate},
     {"fixed", "recover_from_ric", st_fx_ric},
     {"fixed", "edit_grad", st_fx_edit_grad},
+    {"fixed", "edit_sample", st_fx_edit_sample},
 };
 
 /* Read dir/rel whole; check its SHA-256.  0, or -1 with c->msg set. */

@@ -21,6 +21,8 @@
  *   generate          text, steps, s, seed, L                   -> latent, motion (fxq_generate)
  *   recover_from_ric  feats (T, F) Q16 de-normalised, j          -> joints (T, J, 3) Q16 metres
  *   edit_grad         z0 (Z, L) Q16, control (N, J, 3) Q16      -> grad (Z, L) Q16, loss (1) int64 Q16
+ *   edit_sample       zt, text, control, steps, s, scale, mode, r, seed -> latent: guided editing steps
+ *                                                                  with time travel (fxq_edit_sample)
  * Deterministic: the same files on every run and machine. */
 #include <math.h>
 #include <stdio.h>
@@ -228,6 +230,19 @@ int main(int argc, char **argv)
         put("edit_loss.npy", NPY_I64, &loss, 1, one);
         snprintf(ins, sizeof ins, "model=%s,z0=edit_z0.npy,control=edit_control.npy", model_ref);
         row("edit_grad", "edit_grad", "-", ins, "grad=edit_grad.npy,loss=edit_loss.npy");
+
+        /* two guided editing steps with time travel (r = 2) from zt: Algorithm 1 in integers,
+         * edit scale 0.6 (the release's) in Q16, quadratic step size, noise seed 11 */
+        const int steps = 2, r = 2, rep[2] = { 2, 2 };
+        const int32_t scale = 39322; /* round(0.6 * 2^16) */
+        mola_rng rng;
+        mola_rng_seed(&rng, 11);
+        memcpy(lat, zt, sizeof(int32_t) * nz);
+        if (fxq_edit_sample(&m, lat, text, L, ctl, N, steps, s11, scale, 0, rep, &rng, arena, asz)) return 3;
+        put("edit_sample_latent.npy", NPY_I32, lat, 2, zs);
+        snprintf(ins, sizeof ins, "model=%s,zt=zt.npy,text=text.npy,control=edit_control.npy", model_ref);
+        snprintf(par, sizeof par, "steps=%d,s=%ld,scale=%ld,mode=0,r=%d,seed=11", steps, (long)s11, (long)scale, r);
+        row("edit_sample", "edit_sample", par, ins, "latent=edit_sample_latent.npy");
         free(norm), free(feats), free(joints), free(ctl), free(grad);
     }
     fclose(stages);
