@@ -56,10 +56,11 @@ if [ "${1:-}" = "--dit" ]; then
     fi
     now() { date +%s.%N; }
     t0=$(now)
-    "$MOLA" --quiet quantize --model "$M" --calib "$TMP/calib" --out "$TMP/m.q8" 2>/dev/null
+    # FXA_QFLAGS: extra mola quantize flags (e.g. --dit-clips 64) for both images
+    "$MOLA" --quiet quantize --model "$M" --calib "$TMP/calib" --out "$TMP/m.q8" ${FXA_QFLAGS:-} 2>/dev/null
     tq=$(echo "$(now) - $t0" | bc)
     # the same with int8 resolution in every non-residual tensor (the measurement behind "why s16")
-    "$MOLA" --quiet quantize --model "$M" --calib "$TMP/calib" --out "$TMP/m8.q8" --dit-act-bits 8 2>/dev/null
+    "$MOLA" --quiet quantize --model "$M" --calib "$TMP/calib" --out "$TMP/m8.q8" --dit-act-bits 8 ${FXA_QFLAGS:-} 2>/dev/null
     cfg=$("$MOLA" info "$M" | sed -n 's/.*guidance \([0-9.]*\).*/\1/p')
     head -50 "$CORPUS/test.txt" >"$TMP/names"
     i=0 tf=0 tx=0
