@@ -223,7 +223,7 @@ trap 'rm -rf "$TMP"' EXIT
 "$MOLA" --quiet synth --out "$TMP/calib" --count 200 >/dev/null
 
 MODELS=""
-for f in models/*.safetensors; do [ -e "$f" ] && MODELS="$MODELS $f"; done
+for f in models/*.safetensors; do [ -e "$f" ] && "$MOLA" info "$f" >/dev/null 2>&1 && MODELS="$MODELS $f"; done  # MoLA models only (not the evaluator)
 MODELS="$MODELS vectors/ref/small/model.safetensors ${FXA_EXTRA:-}"
 
 "$PY" - "$TMP" <<'EOF'
