@@ -89,6 +89,25 @@ static int timer_start(void)
     return 0;
 }
 static uint64_t instructions(uint32_t t0) { return (uint64_t)(t0 - now()) * ipt_x1000 / 1000u; }
+
+/* Stack high-water mark: paint STACK_PAINT bytes below the current stack pointer
+ * before the generation, find the deepest overwritten word after it. */
+#define STACK_PAINT (64u * 1024u)
+#define PAINT 0x5AA5C33Cu
+static uint32_t *paint_lo, *paint_hi;
+static void __attribute__((noinline)) stack_paint(void)
+{
+    uint32_t here;
+    paint_hi = (uint32_t *)(void *)((uintptr_t)&here & ~(uintptr_t)3) - 64; /* below this frame */
+    paint_lo = paint_hi - STACK_PAINT / 4;
+    for (volatile uint32_t *w = paint_lo; w < paint_hi; w++) *w = PAINT;
+}
+static uint32_t stack_used(void)
+{
+    const uint32_t *w = paint_lo;
+    while (w < paint_hi && *w == PAINT) w++;
+    return (uint32_t)((uintptr_t)paint_hi - (uintptr_t)w);
+}
 #endif
 
 /* ---- multiply-accumulates of one denoiser call and one decoder pass ----
@@ -167,6 +186,7 @@ int main(void)
     SCB_CCR |= 1u << 3;
 #endif
     const int timed = timer_start() == 0;
+    stack_paint();
     const uint32_t t0 = now();
 #endif
     if (fxq_generate(&m, motion, latent, gen_text_q16, L, gen_steps, gen_cfg_q16, gen_seed, NULL, arena,
@@ -176,6 +196,9 @@ int main(void)
     }
 #if defined(__arm__)
     const uint64_t n_gen = instructions(t0);
+    const uint32_t stk = stack_used();
+    printf("gen stack: %lu bytes below main's frame during fxq_generate (of %lu painted)\n", (unsigned long)stk,
+           (unsigned long)STACK_PAINT);
 #endif
     uint32_t hl = 2166136261u, hm = 2166136261u, ha = 2166136261u;
     for (int i = 0; i < Z * L; i++) {

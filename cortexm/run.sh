@@ -85,7 +85,7 @@ elif sh cortexm/gen_data.sh "$build/gen" "$mola" >"$build/gen.log" 2>&1; then
       -semihosting-config enable=on,target=native -kernel "$build/$core/gen.elf" </dev/null \
       >"$build/$core/gen.txt" 2>/dev/null; rc=$?
     t1=$(date +%s)
-    sed "s/^/  $core /" "$build/$core/gen.txt" | grep -E 'RAM|instructions'
+    sed "s/^/  $core /" "$build/$core/gen.txt" | grep -E 'RAM|stack|instructions'
     got=$(sed -n 's/^gen checksum .* all \([0-9a-f]*\)$/\1/p' "$build/$core/gen.txt")
     if [ "$rc" -eq 0 ] && [ -n "$got" ] && [ "$got" = "$host" ] && grep -q '^gen ok$' "$build/$core/gen.txt"; then
       ok "cortexm-gen-$core: checksum $got = host's ($((t1 - t0)) s in qemu)"
