@@ -51,7 +51,9 @@ static int check(const float *joints, int T, int J, const render_opts *o, const 
     }
     for (long i = 0; i < (long)T * J * 3; i++)
         if (!isfinite(joints[i]) || fabs(joints[i]) > 1e4) {
-            mola_error("joints: value %g at element %ld is not a finite position", joints[i], i);
+            mola_error(isfinite(joints[i]) ? "joints: value %g at element %ld is not a plausible position (|x| > 1e4 m)"
+                                           : "joints: value %g at element %ld is not a finite position",
+                       joints[i], i);
             return -1;
         }
     if (o->control)
