@@ -17,6 +17,11 @@ for g in tools/make_*_vectors.py; do
   $PY "$g" >/dev/null
   echo "$g: $(( $(date +%s) - t0 )) s"
 done
+# the integer denoiser's vectors (vectors/fixed/dit: small.q8 and its outputs, made by the
+# integer engine through the CLI of $BUILD)
+t0=$(date +%s)
+sh tools/make_fixed_dit_vectors.sh "${BUILD:-build}" >/dev/null
+echo "tools/make_fixed_dit_vectors.sh: $(( $(date +%s) - t0 )) s"
 # the integer engine's pipeline-stage vectors (vectors/fixed/pipeline): a C generator built
 # against the libraries of $BUILD (default build; `make vectors` builds them first)
 t0=$(date +%s)
