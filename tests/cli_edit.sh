@@ -12,7 +12,7 @@ build=${1:-build}
 MOLA=${MOLA:-$build/mola}
 V=vectors/ref/small
 M=$V/model.safetensors
-ZZ=/work/shared/data/mola-demo-controls/control_example_path_zigzag.npy
+ZZ=../shared/data/mola-demo-controls/control_example_path_zigzag.npy  # the release's control (outside the repository)
 T=$(mktemp -d /tmp/mola_cli_edit.XXXXXX)
 trap 'rm -rf "$T"' EXIT INT TERM
 export MOLA_MODEL=$M LC_ALL=C

@@ -16,7 +16,7 @@ MOLA=${MOLA:-$build/mola}
 PY=/usr/bin/python3
 V=vectors/ref/small
 M=$V/model.safetensors
-ZZ=/work/shared/data/mola-demo-controls/control_example_path_zigzag.npy
+ZZ=../shared/data/mola-demo-controls/control_example_path_zigzag.npy  # the release's control (outside the repository)
 T=$(mktemp -d /tmp/mola_cli_fixed_edit.XXXXXX)
 trap 'rm -rf "$T"' EXIT INT TERM
 export LC_ALL=C

@@ -40,7 +40,7 @@ if [ -z "$DATA" ]; then
   DATA=$W/corpus
   "$MOLA" synth --out "$DATA" --count 200 --seed 11 --quiet >/dev/null || exit 2
 fi
-ZZ=/work/shared/data/mola-demo-controls/control_example_path_zigzag.npy
+ZZ=../shared/data/mola-demo-controls/control_example_path_zigzag.npy  # the release's control (outside the repository)
 
 info=$("$MOLA" info "$MODEL") || exit 2
 maxf=$(printf '%s\n' "$info" | sed -n 's/.*frames \([0-9]*\)\.\.\([0-9]*\).*/\2/p')

@@ -13,7 +13,7 @@
 #      of vectors/ref/edit and the release's zigzag; cosine, relative L2,
 #      the loss and the time of one call of each;
 #   2. control error: `mola edit` on the release's zigzag control
-#      (/work/shared/data/mola-demo-controls/, 100 frames) with the float model
+#      (../shared/data/mola-demo-controls/, 100 frames) with the float model
 #      and with the .q8, the same seed, the same text embedding (the float
 #      model's text encoder on "a person walks in a zigzag", written by
 #      mola generate, or the zero embedding without one), the same initial
@@ -47,7 +47,7 @@ for f in "$MOLA" "$REPORT"; do
   [ -x "$f" ] || { echo "fixed_edit_accuracy: $f: no such executable (make test BUILD=$BUILD)" >&2; exit 2; }
 done
 [ -f "$MODEL" ] || { echo "fixed_edit_accuracy: $MODEL: no such model" >&2; exit 2; }
-ZZ=/work/shared/data/mola-demo-controls/control_example_path_zigzag.npy
+ZZ=../shared/data/mola-demo-controls/control_example_path_zigzag.npy  # the release's control (outside the repository)
 [ -f "$ZZ" ] || { echo "fixed_edit_accuracy: $ZZ: the release's zigzag control is missing" >&2; exit 2; }
 if [ -z "$W" ]; then W=$(mktemp -d /tmp/mola_fixed_edit.XXXXXX); trap 'rm -rf "$W"' EXIT INT TERM; fi
 mkdir -p "$W"
