@@ -1,6 +1,7 @@
 #!/bin/sh
 # valgrind_cli.sh [BUILD] — memcheck runs of `mola generate` and `mola edit` on
-# the small oracle model (vectors/ref/small/model.safetensors): no invalid
+# the small oracle model (vectors/ref/small/model.safetensors) and, for the
+# integer engine, on its .q8 (vectors/fixed/dit/small.q8): no invalid
 # access, no use of uninitialised values, no leak (--leak-check=full,
 # definite and indirect leaks are errors), else exit 1.  Prints one
 # "valgrind NAME: OK|FAILED (N s)" line per run.  A separate command (not part
@@ -36,4 +37,10 @@ vg() { # vg NAME EXPECTED_EXIT -- CMD...
 vg generate 0 -- "$MOLA" generate --model "$M" --text-emb $V/den_text.npy --length 40 --steps 3 --seed 1 --quiet --out "$T/gen"
 vg edit 0 -- "$MOLA" edit --model "$M" --text-emb $V/den_text.npy --control path:zigzag --steps 2 --seed 1 --quiet --out "$T/ed"
 vg generate-refusal 2 -- "$MOLA" generate --model "$M" --text-emb $V/den_zt.npy --quiet --out "$T/bad"
+# the integer engine on the committed small .q8 (vectors/fixed/dit)
+Q=vectors/fixed/dit/small.q8
+vg generate-q8 0 -- "$MOLA" generate --model "$Q" --text-emb $V/den_text.npy --length 40 --steps 3 --seed 1 --quiet \
+  --out "$T/genq" --raw-out
+vg edit-q8 0 -- "$MOLA" edit --model "$Q" --text-emb $V/den_text.npy --control path:zigzag --length 40 --steps 2 --seed 1 \
+  --quiet --out "$T/edq"
 exit $status
