@@ -21,10 +21,7 @@
 /* float -> int32 Q16, rounded half up, saturating (the float boundary of fixed/) */
 static void to_q16(int32_t *q, const float *x, size_t n)
 {
-    for (size_t i = 0; i < n; i++) {
-        double v = floor((double)x[i] * 65536.0 + 0.5);
-        q[i] = (int32_t)(v > 2147483647.0 ? 2147483647.0 : v < -2147483648.0 ? -2147483648.0 : v);
-    }
+    for (size_t i = 0; i < n; i++) q[i] = mola_q16_of(x[i]);
 }
 
 static int denoise_q8(const char *model, const char *in, const char *text_path, long timestep, int have_cfg,

@@ -109,12 +109,6 @@ static int load_control(const mola_config *c, const edit_args *a, float **contro
     return 0;
 }
 
-static int32_t to_q16(double x)
-{
-    double v = floor(x * 65536.0 + 0.5);
-    return (int32_t)(v > 2147483647.0 ? 2147483647.0 : v < -2147483648.0 ? -2147483648.0 : v);
-}
-
 /* The s16 decoder output of channel ch as a float (q * scale[ch]) and as Q16
  * (round(q * scale * 2^16), ties away from zero: fixed/edit.c's rule). */
 static float out_real(const fxq_model *q, int16_t v, int ch)
@@ -185,9 +179,9 @@ static int edit_q8(const edit_args *a, mola_edit_opts *eo)
         goto done;
     }
     /* the float boundary: Q16 inputs */
-    for (int i = 0; i < c->dit_dim; i++) tq[i] = to_q16(emb[i]);
+    for (int i = 0; i < c->dit_dim; i++) tq[i] = mola_q16_of(emb[i]);
     for (size_t i = 0; i < nc; i++) {
-        cq[i] = to_q16(control[i]);
+        cq[i] = mola_q16_of(control[i]);
         if (control[i] != 0.0f && cq[i] == 0) cq[i] = control[i] > 0 ? 1 : -1; /* stays constrained */
     }
     mola_rng rng;
@@ -202,7 +196,7 @@ static int edit_q8(const edit_args *a, mola_edit_opts *eo)
             mola_error("%s: batch %d, editing takes one initial latent", a->init_path, Bn);
             goto done;
         }
-        for (size_t i = 0; i < nz; i++) zq[i] = to_q16(((const float *)z0t.data)[i]);
+        for (size_t i = 0; i < nz; i++) zq[i] = mola_q16_of(((const float *)z0t.data)[i]);
     } else {
         for (size_t i = 0; i < nz; i++) zq[i] = mola_randn_q16(&rng); /* = mola_randn_fill * 65536 */
     }
@@ -211,7 +205,7 @@ static int edit_q8(const edit_args *a, mola_edit_opts *eo)
         mola_error("--edit-scale: %g is beyond the integer engine's Q16 range (below 32768)", (double)eo->edit_scale);
         goto done;
     }
-    const int32_t cfg_q16 = to_q16(eo->cfg), scale_q16 = to_q16(eo->edit_scale);
+    const int32_t cfg_q16 = mola_q16_of(eo->cfg), scale_q16 = mola_q16_of(eo->edit_scale);
     if (fxq_edit_sample(&q, zq, tq, L, cq, N, eo->steps, cfg_q16, scale_q16, eo->step_mode, eo->repeats, &rng, arena,
                         arena_bytes)) {
         mola_error("%s: the integer editor rejected the sizes (%d frames, %d steps)", a->model, N, eo->steps);

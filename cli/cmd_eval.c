@@ -127,12 +127,6 @@ typedef struct {
     float guidance;
 } eval_fixed_ctx;
 
-static int32_t q16_of(double x)
-{
-    double v = floor(x * 65536.0 + 0.5);
-    return (int32_t)(v > 2147483647.0 ? 2147483647.0 : v < -2147483648.0 ? -2147483648.0 : v);
-}
-
 static int eval_fixed_generator(void *ctx_, float *motion, int *lens, const eval_request *req, int B, int Tmax,
                                 uint64_t seed)
 {
@@ -159,21 +153,15 @@ static int eval_fixed_generator(void *ctx_, float *motion, int *lens, const eval
         mola_error("out of memory");
         goto done;
     }
-    const int32_t s16 = q16_of(ctx->guidance);
+    const int32_t s16 = mola_q16_of(ctx->guidance);
     for (int b0 = 0; b0 < B; b0++) {
         if (done_[b0]) continue;
-        int len = req[b0].length;
-        if (len < c->min_frames) len = c->min_frames;
-        if (len > c->max_frames) len = c->max_frames;
-        if (len > Tmax) len = Tmax;
+        int len = eval_gen_length(c, req[b0].length, Tmax);
         const int L = mola_latent_frames(c, len), T = L * mola_latent_factor(c);
         mola_rng rng;
         mola_rng_seed(&rng, seed ^ ((uint64_t)len * 0xbf58476d1ce4e5b9ull));
         for (int b = b0; b < B; b++) {
-            int lb = req[b].length;
-            if (lb < c->min_frames) lb = c->min_frames;
-            if (lb > c->max_frames) lb = c->max_frames;
-            if (lb > Tmax) lb = Tmax;
+            int lb = eval_gen_length(c, req[b].length, Tmax);
             if (done_[b] || lb != len) continue;
             done_[b] = 1;
             for (int i = 0; i < Z * L; i++) noise[i] = mola_randn_q16(&rng);
@@ -181,7 +169,7 @@ static int eval_fixed_generator(void *ctx_, float *motion, int *lens, const eval
             int er = mola_text_encode(ctx->text, emb, req[b].caption->text);
             mola_quiet = qt;
             if (er) goto done;
-            for (int i = 0; i < D; i++) tq[i] = q16_of(emb[i]);
+            for (int i = 0; i < D; i++) tq[i] = mola_q16_of(emb[i]);
             if (fxq_generate(q, mq, lat, tq, L, ctx->steps, s16, 0, noise, arena, asz)) {
                 mola_error("the integer engine rejected latent length %d", L);
                 goto done;

@@ -30,12 +30,6 @@
 #include "../ref/util.h"
 #include "cli.h"
 
-static int32_t q16_of(double x)
-{
-    double v = floor(x * 65536.0 + 0.5);
-    return (int32_t)(v > 2147483647.0 ? 2147483647.0 : v < -2147483648.0 ? -2147483648.0 : v);
-}
-
 static int generate_q8(const char *model, const char *text_path, long length, long steps, double cfg, long seed,
                        const char *init_path, const char *dir, int raw_out)
 {
@@ -93,14 +87,13 @@ static int generate_q8(const char *model, const char *text_path, long length, lo
         mola_error("out of memory");
         goto done;
     }
-    double sv = floor((cfg >= 0 ? cfg : c->guidance_x10 / 10.0) * 65536.0 + 0.5);
-    const int32_t s16 = (int32_t)(sv > 2147483647.0 ? 2147483647.0 : sv);
+    const int32_t s16 = mola_q16_of(cfg >= 0 ? cfg : c->guidance_x10 / 10.0);
     int maxlen = 0;
     for (int b = 0; b < nb; b++) {
-        for (int i = 0; i < D; i++) tq[i] = q16_of(emb[(size_t)b * D + i]);
+        for (int i = 0; i < D; i++) tq[i] = mola_q16_of(emb[(size_t)b * D + i]);
         const float *zb = z0.data ? (const float *)z0.data + (Bn ? (size_t)b * n : 0) : NULL;
         if (zb)
-            for (size_t i = 0; i < n; i++) iq[i] = q16_of(zb[i]);
+            for (size_t i = 0; i < n; i++) iq[i] = mola_q16_of(zb[i]);
         int16_t *mb = mq + (size_t)b * T * C;
         if (fxq_generate(&q, mb, lq + b * n, tq, L, (int)steps, s16, (uint64_t)seed, zb ? iq : NULL, arena, asz)) {
             mola_error("%s: the integer engine rejected the sizes", model);
@@ -123,7 +116,7 @@ static int generate_q8(const char *model, const char *text_path, long length, lo
             for (int ch = 0; ch < NF; ch++) {
                 double v = mb[(size_t)t * C + ch] * mola_q8_scale(q.dec_out.scale_m[ch], q.dec_out.scale_e[ch]);
                 fb[(size_t)t * NF + ch] = (float)v;
-                nq[(size_t)t * NF + ch] = q16_of(v);
+                nq[(size_t)t * NF + ch] = mola_q16_of(v);
             }
         fxq_denormalize(fq, nq, &q, len, NF);
         int32_t *jb = jq + (size_t)b * T * J * 3;

@@ -259,6 +259,14 @@ done:
 
 /* ---- the float model ----------------------------------------------------- */
 
+int eval_gen_length(const mola_config *c, int length, int Tmax)
+{
+    if (length < c->min_frames) length = c->min_frames;
+    if (length > c->max_frames) length = c->max_frames;
+    if (length > Tmax) length = Tmax;
+    return length;
+}
+
 int eval_float_generator(void *ctx_, float *motion, int *lens, const eval_request *req, int B, int Tmax,
                          uint64_t seed)
 {
@@ -280,15 +288,9 @@ int eval_float_generator(void *ctx_, float *motion, int *lens, const eval_reques
     for (int b0 = 0; b0 < B; b0++) {
         if (done_[b0]) continue;
         /* the rows of this length */
-        int len = req[b0].length, nb = 0;
-        if (len < c->min_frames) len = c->min_frames;
-        if (len > c->max_frames) len = c->max_frames;
-        if (len > Tmax) len = Tmax;
+        int len = eval_gen_length(c, req[b0].length, Tmax), nb = 0;
         for (int b = b0; b < B; b++) {
-            int lb = req[b].length;
-            if (lb < c->min_frames) lb = c->min_frames;
-            if (lb > c->max_frames) lb = c->max_frames;
-            if (lb > Tmax) lb = Tmax;
+            int lb = eval_gen_length(c, req[b].length, Tmax);
             if (!done_[b] && lb == len) {
                 idx[nb++] = b;
                 done_[b] = 1;

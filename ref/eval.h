@@ -108,6 +108,10 @@ typedef struct {
     int steps;
     float guidance;
 } eval_float_ctx;
+/* The length a generator makes for a requested one: clamped to the model's
+ * [min_frames, max_frames] and to Tmax (both engines' generators use it, so
+ * they group rows by length identically). */
+int eval_gen_length(const mola_config *c, int length, int Tmax);
 int eval_float_generator(void *ctx, float *motion, int *lens, const eval_request *req, int B, int Tmax,
                          uint64_t seed);
 

@@ -608,7 +608,7 @@ void mola_model_info(FILE *f, const mola_model *m)
             m->parts & MOLA_PART_DENOISER ? "" : " (not in this file)");
     fprintf(f, "  frames %d..%d (latent %d), guidance %.1f, the motion ends where sigmoid(flag) <= %g\n", c->min_frames,
             c->max_frames, mola_latent_frames(c, 0), c->guidance_x10 / 10.0,
-            c->flag_threshold_x1000 ? c->flag_threshold_x1000 / 1000.0 : 0.999);
+            mola_flag_threshold(c));
     fprintf(f, "  text encoder: %s\n", m->has_text_encoder ? "built in" : "none (give --text-emb)");
     fprintf(f, "parameters\n");
     pr_count(f, "vae", mola_arch_param_count(c, MOLA_PART_VAE));

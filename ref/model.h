@@ -176,6 +176,9 @@ size_t mola_vae_ws_floats(const mola_config *c, int T, int decoder);
  * (T, C) whose flag already went through the sigmoid, the first frame whose
  * flag is not above 0.999, else T - 1; at least min_frames (10); at most T. */
 int mola_flag_length(const mola_config *c, const float *motion, int T);
+/* The length rule's threshold on sigmoid(flag): the config's flag_threshold,
+ * or the release's 0.999 when it has none (doc/differences.md entry 6). */
+double mola_flag_threshold(const mola_config *c);
 
 /* ---- stage 2: the diffusion transformer (ref/dit.c; spec "Stage 2") ------ */
 

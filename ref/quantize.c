@@ -41,6 +41,12 @@ void mola_quantize_multiplier(double M, int32_t *q, int32_t *e)
     *e = ex;
 }
 
+int32_t mola_q16_of(double x)
+{
+    double v = floor(x * 65536.0 + 0.5);
+    return (int32_t)(v > 2147483647.0 ? 2147483647.0 : v < -2147483648.0 ? -2147483648.0 : v);
+}
+
 double mola_q8_scale(int32_t q, int32_t e) { return ldexp((double)q, e - 31); }
 
 /* ---- range bookkeeping -------------------------------------------------- */
@@ -975,7 +981,7 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
     const mola_layer *last = &m->dec[m->n_dec - 1];
     for (int k = 0; k < Cm; k++) Sh[k] = amax_out[k] > 0 ? 2 * amax_out[k] / 32767.0 : 1.0 / 65536;
     /* sigmoid(x) <= p <=> x <= logit(p), p the config's length threshold (0.999 by default) */
-    const double pthr = c->flag_threshold_x1000 ? c->flag_threshold_x1000 / 1000.0 : 0.999;
+    const double pthr = mola_flag_threshold(c);
     double thr = floor(log(pthr / (1 - pthr)) / Sh[Cm - 1]);
     memset(p, 0, sizeof p);
     mola_quantize_multiplier(1.0 / (lat.S * 65536.0), &p[0], &p[1]);

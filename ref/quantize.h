@@ -21,6 +21,11 @@
  * frexp, q = round(mantissa * 2^31) halves away from zero, q = 2^31 -> 2^30 and e + 1;
  * below e = -31 (or M = 0, NaN) -> (0, 0); above e = 30 saturates to (2^31 - 1, 30). */
 void mola_quantize_multiplier(double M, int32_t *q, int32_t *e);
+/* A real value as int32 Q16 at the float boundary of the integer engine:
+ * floor(x * 2^16 + 0.5), saturated to the int32 range (text embeddings,
+ * latents, controls and features handed to fixed/). */
+int32_t mola_q16_of(double x);
+
 /* The real value of a (q, e) pair: q * 2^(e - 31). */
 double mola_q8_scale(int32_t q, int32_t e);
 

@@ -240,13 +240,18 @@ int mola_vae_decode(const mola_model *m, float *motion, const float *latent, int
     return 0;
 }
 
+double mola_flag_threshold(const mola_config *c)
+{
+    return c->flag_threshold_x1000 ? c->flag_threshold_x1000 / 1000.0 : 0.999;
+}
+
 int mola_flag_length(const mola_config *c, const float *motion, int T)
 {
     int C = mola_motion_channels(c), idx = T - 1;
     /* forward_decoder_clip: the first frame whose |flag| is not above the
      * threshold (the release's 0.999 unless the config says otherwise);
      * the last frame (T - 1) when every flag is above */
-    const float thr = c->flag_threshold_x1000 ? c->flag_threshold_x1000 / 1000.0f : 0.999f;
+    const float thr = (float)mola_flag_threshold(c); /* equals x / 1000.0f for every allowed x */
     for (int t = 0; t < T; t++)
         if (!(fabsf(motion[(size_t)t * C + C - 1]) > thr)) {
             idx = t;
