@@ -6,7 +6,10 @@
  *       [--lr LR] [--seed S] [--checkpoint-every N] [--resume]
  *       [--text-emb-dir D] [--config C] [--log F.tsv] [--split NAME]
  *       [--max-clips N] [--threads N] [--cond-drop P] [--warmup N]
- *       [--weight-decay W]
+ *       [--weight-decay W] [--init M0]
+ *
+ * --init M0 starts the denoiser from M0's (fine-tuning a finished run with a
+ * new optimizer and learning-rate schedule); without it, from random weights.
  *
  * Writes M2 (M's VAE + denoiser.*, the config, mean/std) at the end and
  * M2.ckpt every --checkpoint-every iterations, at the end and on Ctrl-C
@@ -25,7 +28,7 @@ int cmd_train_diffusion(int argc, char **argv)
 {
     tdiff_options o;
     tdiff_defaults(&o);
-    const char *data = NULL, *vae = NULL, *out = NULL, *logp = NULL, *split = NULL, *emb = NULL, *config = NULL;
+    const char *data = NULL, *vae = NULL, *out = NULL, *logp = NULL, *split = NULL, *emb = NULL, *config = NULL, *init = NULL;
     long iters = o.iters, batch = o.batch, seed = (long)o.seed, every = 0, threads = 2, max_clips = 0, stop_after = 0;
     long warmup = o.warmup;
     double lr = o.lr, drop = o.cond_drop, wd = o.weight_decay;
@@ -42,6 +45,7 @@ int cmd_train_diffusion(int argc, char **argv)
         { "--resume", OPT_FLAG, &resume, 0, 0, 0 },
         { "--text-emb-dir", OPT_STR, &emb, 0, 0, 0 },
         { "--config", OPT_STR, &config, 0, 0, 0 },
+        { "--init", OPT_STR, &init, 0, 0, 0 },
         { "--log", OPT_STR, &logp, 0, 0, 0 },
         { "--split", OPT_STR, &split, 0, 0, 0 },
         { "--max-clips", OPT_INT, &max_clips, 0, 1e9, 0 },
@@ -58,6 +62,7 @@ int cmd_train_diffusion(int argc, char **argv)
     o.log_path = logp;
     o.text_emb_dir = emb;
     o.config_path = config;
+    o.init_path = init;
     if (split) o.split = split;
     o.iters = iters;
     o.batch = (int)batch;

@@ -324,6 +324,35 @@ static int merge_config(mola_config *c, const mola_config *vae, const char *conf
     return 0;
 }
 
+/* Copy the tensors of one part (MOLA_PART_*) of config c from src to dst. */
+static int copy_part(mola_model *dst, mola_model *src, const mola_config *c, int part, const char *src_path)
+{
+    int nt = mola_arch_tensors(c, part, NULL, 0);
+    mola_tensor_desc *td = mola_calloc((size_t)nt, sizeof *td);
+    if (!td) return -1;
+    mola_arch_tensors(c, part, td, nt);
+    for (int i = 0; i < nt; i++) {
+        size_t e = (size_t)td[i].shape[0] * (td[i].ndim > 1 ? td[i].shape[1] : 1) * (td[i].ndim > 2 ? td[i].shape[2] : 1);
+        float *d = mola_model_tensor(dst, td[i].name), *s = mola_model_tensor(src, td[i].name);
+        if (!d || !s) {
+            mola_error("%s: no tensor %s", src_path, td[i].name);
+            free(td);
+            return -1;
+        }
+        memcpy(d, s, sizeof(float) * e);
+    }
+    free(td);
+    return 0;
+}
+
+/* The denoiser of a equals in shape the denoiser of b (the fields mola_arch_tensors reads for it). */
+static int same_dit_sizes(const mola_config *a, const mola_config *b)
+{
+    return a->latent_dim == b->latent_dim && a->dit_dim == b->dit_dim && a->dit_depth == b->dit_depth &&
+           a->dit_heads == b->dit_heads && a->ff_hidden == b->ff_hidden && a->n_fourier == b->n_fourier &&
+           a->max_frames == b->max_frames && a->down_t == b->down_t;
+}
+
 /* ---- training ------------------------------------------------------------------------ */
 
 static const char LOG_HEADER[] = "iter\tlr\tloss\n";
@@ -333,6 +362,10 @@ static void describe(char *buf, size_t n, const tdiff_options *o)
     snprintf(buf, n,
              "batch %d lr %.17g warmup %ld start %.17g floor %.17g wd %.17g drop %.17g iters %ld seed %" PRIu64, o->batch,
              o->lr, o->warmup, o->warmup_start, o->lr_floor, o->weight_decay, o->cond_drop, o->iters, o->seed);
+    if (o->init_path) { /* a resume must start from the same weights */
+        size_t k = strlen(buf);
+        snprintf(buf + k, n - k, " init %s", o->init_path);
+    }
 }
 
 static int save_ckpt(const char *path, param_set *ps, const adamw *opt, long it, const mola_rng *rng,
@@ -394,26 +427,19 @@ int train_diffusion(const tdiff_options *o, tdiff_result *res)
         return -1;
     }
     model_ok = 1;
-    {
-        int nt = mola_arch_tensors(&c, MOLA_PART_VAE, NULL, 0);
-        mola_tensor_desc *td = mola_calloc((size_t)nt, sizeof *td);
-        if (!td) goto done_vae;
-        mola_arch_tensors(&c, MOLA_PART_VAE, td, nt);
-        for (int i = 0; i < nt; i++) {
-            size_t e = (size_t)td[i].shape[0] * (td[i].ndim > 1 ? td[i].shape[1] : 1) *
-                       (td[i].ndim > 2 ? td[i].shape[2] : 1);
-            float *dst = mola_model_tensor(&m, td[i].name), *src = mola_model_tensor(&vae, td[i].name);
-            if (!dst || !src) {
-                mola_error("%s: no tensor %s", o->vae_path, td[i].name);
-                free(td);
-                goto done_vae;
-            }
-            memcpy(dst, src, sizeof(float) * e);
-        }
-        free(td);
-        memcpy(m.mean, vae.mean, sizeof(float) * c.n_feats);
-        memcpy(m.std, vae.std, sizeof(float) * c.n_feats);
+    if (copy_part(&m, &vae, &c, MOLA_PART_VAE, o->vae_path)) goto done_vae;
+    if (o->init_path) { /* fine-tuning: the denoiser starts from another run's weights */
+        mola_model init;
+        if (mola_model_load(&init, o->init_path, 0)) goto done_vae;
+        const char *why = !(init.parts & MOLA_PART_DENOISER) ? "has no denoiser to start from"
+                          : !same_dit_sizes(&init.cfg, &c)     ? "its denoiser has other sizes than the config"
+                                                               : NULL;
+        int bad = why ? (mola_error("%s: %s", o->init_path, why), -1) : copy_part(&m, &init, &c, MOLA_PART_DENOISER, o->init_path);
+        mola_model_free(&init);
+        if (bad) goto done_vae;
     }
+    memcpy(m.mean, vae.mean, sizeof(float) * c.n_feats);
+    memcpy(m.std, vae.std, sizeof(float) * c.n_feats);
 
     const int B = o->batch, Z = c.latent_dim, D = c.dit_dim, L = c.max_frames / mola_latent_factor(&c);
     const size_t zl = (size_t)Z * L, nb = (size_t)B * zl;

@@ -40,6 +40,8 @@ typedef struct {
     const char *out_path;     /* M2: M's VAE + the trained denoiser (OUT.ckpt beside it) */
     const char *log_path;     /* loss curve TSV "iter lr loss", or NULL */
     const char *text_emb_dir; /* directory of NAME.npy text embeddings; NULL: the built-in text encoder of M */
+    const char *init_path;    /* model file whose denoiser the run starts from (fine-tuning: new optimizer and
+                               * schedule, its sizes must equal the config's); NULL: mola_model_init's */
     const char *config_path;  /* JSON config whose DiT sizes replace M's (its VAE sizes must equal M's); NULL: M's */
     long iters;               /* 100 000 released */
     int batch;                /* 64 released */

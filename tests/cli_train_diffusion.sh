@@ -49,6 +49,24 @@ if "$MOLA" --quiet train-diffusion $COMMON --iters $ITERS --checkpoint-every 3 -
 if "$MOLA" --quiet generate --model "$T/ref.safetensors" --text-emb "$T/corpus/emb/c000.npy" --steps 5 --out "$T/gen" >/dev/null 2>"$T/e" \
    && [ -n "$(ls "$T/gen" 2>/dev/null)" ]; then
   pass train_diffusion_generate; else failt train_diffusion_generate "$(head -c 300 "$T/e")"; fi
+# --init: the denoiser starts from another run's (fine-tuning). After 0
+# iterations the weights are the init's, so the output generates exactly what
+# the init does;
+# the first loss starts from the trained level, not the random one's; a model
+# without a denoiser is refused by name.
+INIT_COMMON="--data $T/corpus --vae $T/vae.safetensors --text-emb-dir $T/corpus/emb --batch 16 --seed 5 --threads 2"
+if "$MOLA" --quiet train-diffusion $INIT_COMMON --iters 0 --init "$T/ref.safetensors" --out "$T/init0.safetensors" \
+   && "$MOLA" --quiet generate --model "$T/init0.safetensors" --text-emb "$T/corpus/emb/c000.npy" --steps 5 --out "$T/gen0" >/dev/null 2>"$T/e" \
+   && [ -n "$(ls "$T/gen0" 2>/dev/null)" ] && diff -r "$T/gen" "$T/gen0" >/dev/null; then
+  pass train_diffusion_init_keeps_weights; else failt train_diffusion_init_keeps_weights "$(head -c 300 "$T/e")"; fi
+"$MOLA" --quiet train-diffusion $COMMON --iters 2 --init "$T/ref.safetensors" --out "$T/init2.safetensors" --log "$T/init0.tsv"
+l_rand=$(awk 'NR == 2 { print $3 }' "$T/ref.tsv"); l_init=$(awk 'NR == 2 { print $3 }' "$T/init0.tsv")
+if [ -n "$l_init" ] && awk -v a="$l_init" -v b="$l_rand" 'BEGIN { exit !(a < 0.8 * b) }'; then
+  pass train_diffusion_init_starts_trained; else failt train_diffusion_init_starts_trained "first loss $l_init vs random start $l_rand"; fi
+"$MOLA" train-diffusion $COMMON --iters 2 --init "$T/vae.safetensors" --out "$T/init1.safetensors" >"$T/o" 2>"$T/e"
+rc=$?
+if [ $rc -eq 2 ] && [ "$(wc -l <"$T/e")" -eq 1 ] && grep -q "vae.safetensors: has no denoiser" "$T/e" && [ ! -e "$T/init1.safetensors" ]; then
+  pass train_diffusion_init_without_denoiser; else failt train_diffusion_init_without_denoiser "rc $rc: $(cat "$T/e")"; fi
 # the progress line on stderr
 "$MOLA" train-diffusion $COMMON --iters 3 --out "$T/p.safetensors" 2>"$T/e" >/dev/null
 if grep -q "it/s" "$T/e" && grep -q "ETA" "$T/e" && grep -q "loss" "$T/e" && grep -q "samples/s" "$T/e"; then
