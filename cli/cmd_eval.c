@@ -4,7 +4,11 @@
  *   mola eval --model M --evaluator E --data DIR [--split test] [--reps 20]
  *       [--seed S] [--cfg S] [--steps 50] [--mm-texts K] [--out-json F]
  *       [--out-md F] [--recon] [--sweep 1,3,5,7,9,11,13] [--sweep-svg F.svg]
- *       [--sweep-reps N] [--max-samples N]
+ *       [--sweep-reps N] [--max-samples N] [--gen-length flag|real]
+ *
+ * Length of the generated motions (--gen-length): `flag` (default) as the
+ * official evaluation, no target length, the decoded flag decides (ref/eval.h
+ * eval_float_ctx); `real` generates each at its real window's length.
  *
  * Prints the Markdown table on stdout (or writes it to --out-md) and the
  * JSON to --out-json.  M is a float model (.safetensors) or a fixed-point
@@ -36,6 +40,9 @@ static const char usage[] =
     "                 [--sweep 1,3,5,7,9,11,13] [--sweep-svg F.svg] [--sweep-reps N] [--max-samples N]\n"
     "                 [--text-model F.safetensors]   (with a .q8 --model: the float text encoder)\n"
     "                 [--recon-only]                 (stage-1 reconstruction of a VAE file alone)\n"
+    "                 [--gen-length flag|real]       (flag: no target length, the decoded flag ends each\n"
+    "                                                 motion, as the official evaluation; real: the real\n"
+    "                                                 window's length)\n"
     "  generation quality (R-Precision top 1/2/3, FID, MMDist, Diversity, MModality over K texts x 30)\n"
     "  on the split, mean +- 1.96 sigma / sqrt(reps); the real data's own row; time per sample;\n"
     "  --recon: stage-1 MPJPE (mm) and FID of reconstructions; --sweep: FID and R-Precision\n"
@@ -79,6 +86,18 @@ static void md_row(strbuf *b, const char *name, const metrics_set *m, const metr
     md_cell(b, m->diversity, c->diversity);
     md_cell(b, m->mmodality, c->mmodality);
     sb_printf(b, "\n");
+}
+
+/* The protocol's table for the VAE's reconstructions of the real windows (eval_recon_generator). */
+static void recon_table(strbuf *b, const eval_result *rp)
+{
+    sb_printf(b, "\nThe protocol on the VAE's reconstructions of the same real windows (%d repetitions; the "
+                 "ceiling of a denoiser on this VAE):\n\n"
+                 "| | R-Precision top 1 | top 2 | top 3 | FID | MMDist | Diversity | MModality |\n"
+                 "|---|---|---|---|---|---|---|---|\n",
+              rp->reps);
+    md_row(b, "Real data", &rp->real_mean, &rp->real_conf);
+    md_row(b, "VAE reconstruction", &rp->gen_mean, &rp->gen_conf);
 }
 
 /* "1,3,5" -> values; -1 on a malformed list. */
@@ -125,6 +144,7 @@ typedef struct {
     const dataset *ds;
     int steps;
     float guidance;
+    int real_length; /* as eval_float_ctx */
 } eval_fixed_ctx;
 
 static int eval_fixed_generator(void *ctx_, float *motion, int *lens, const eval_request *req, int B, int Tmax,
@@ -156,12 +176,12 @@ static int eval_fixed_generator(void *ctx_, float *motion, int *lens, const eval
     const int32_t s16 = mola_q16_of(ctx->guidance);
     for (int b0 = 0; b0 < B; b0++) {
         if (done_[b0]) continue;
-        int len = eval_gen_length(c, req[b0].length, Tmax);
+        int len = eval_gen_length(c, req[b0].length, Tmax, ctx->real_length);
         const int L = mola_latent_frames(c, len), T = L * mola_latent_factor(c);
         mola_rng rng;
         mola_rng_seed(&rng, seed ^ ((uint64_t)len * 0xbf58476d1ce4e5b9ull));
         for (int b = b0; b < B; b++) {
-            int lb = eval_gen_length(c, req[b].length, Tmax);
+            int lb = eval_gen_length(c, req[b].length, Tmax, ctx->real_length);
             if (done_[b] || lb != len) continue;
             done_[b] = 1;
             for (int i = 0; i < Z * L; i++) noise[i] = mola_randn_q16(&rng);
@@ -211,7 +231,7 @@ int cmd_eval(int argc, char **argv)
             return 0;
         }
     const char *model_path = NULL, *ev_path = NULL, *data = NULL, *split = "test", *out_json = NULL,
-               *out_md = NULL, *sweep_s = NULL, *sweep_svg = NULL, *text_model = NULL;
+               *out_md = NULL, *sweep_s = NULL, *sweep_svg = NULL, *text_model = NULL, *gen_length = "flag";
     long reps = METRICS_REPETITIONS, seed = 0, steps = 50, mm_texts = 0, max_samples = 0, sweep_reps = 1;
     double cfg = -1;
     int recon = 0, recon_only = 0;
@@ -234,8 +254,14 @@ int cmd_eval(int argc, char **argv)
         { "--sweep-reps", OPT_INT, &sweep_reps, 1, 1000, 0 },
         { "--max-samples", OPT_INT, &max_samples, 0, 100000000, 0 },
         { "--text-model", OPT_STR, &text_model, 0, 0, 0 },
+        { "--gen-length", OPT_STR, &gen_length, 0, 0, 0 },
     };
     if (cli_parse(argc, argv, opts, (int)(sizeof opts / sizeof opts[0])) != 0) return 2;
+    if (strcmp(gen_length, "flag") && strcmp(gen_length, "real")) {
+        mola_error("--gen-length: \"%s\" is not flag or real", gen_length);
+        return 2;
+    }
+    const int real_length = !strcmp(gen_length, "real");
     double sweep[MAX_SWEEP];
     int n_sweep = 0;
     if (sweep_s && (n_sweep = parse_list(sweep, MAX_SWEEP, sweep_s)) < 1) {
@@ -316,15 +342,35 @@ int cmd_eval(int argc, char **argv)
     if (recon_only) { /* the stage-1 figures alone: a VAE file (e.g. the no-SAN ablation) needs no denoiser */
         eval_recon_result r0 = { 0 };
         if (eval_recon(&r0, &ds, &ev, &m, (int)max_samples)) goto done;
+        eval_float_ctx rc0 = { &m, &ds, 0, 0.0f, 1 };
+        eval_options ro = { (int)reps, (uint64_t)seed, 0, (int)max_samples, !mola_quiet };
+        eval_result rp = { 0 };
+        /* the protocol needs one complete batch of 32; a smaller split gets the stage-1 figures alone */
+        const int n_avail = max_samples > 0 && max_samples < ds.n_clips ? (int)max_samples : ds.n_clips;
+        const int protocol = n_avail >= METRICS_BATCH;
+        if (protocol && eval_generation(&rp, NULL, NULL, &ds, &ev, eval_recon_generator, &rc0, &ro)) goto done;
         sb_printf(&js, "{\n  \"model\": ");
         sb_json_string(&js, model_path);
         sb_printf(&js, ",\n  \"engine\": \"float\",\n  \"data\": ");
         sb_json_string(&js, data);
         sb_printf(&js, ",\n  \"split\": ");
         sb_json_string(&js, split);
-        sb_printf(&js, ",\n  \"recon\": {\"mpjpe_mm\": %.9g, \"fid\": %.9g, \"n\": %d, \"seconds\": %.6g}\n}\n",
+        sb_printf(&js, ",\n  \"n_samples\": %d,\n  \"n_used\": %d,\n  \"reps\": %d,\n  \"seed\": %ld,\n", rp.n_samples,
+                  rp.n_used, rp.reps, seed);
+        if (protocol) {
+            put_set(&js, "real", &rp.real_mean, &rp.real_conf, 0);
+            put_set(&js, "reconstructed", &rp.gen_mean, &rp.gen_conf, 0);
+        } else {
+            sb_printf(&js, "  \"real\": null,\n  \"reconstructed\": null,\n");
+        }
+        sb_printf(&js, "  \"recon\": {\"mpjpe_mm\": %.9g, \"fid\": %.9g, \"n\": %d, \"seconds\": %.6g}\n}\n",
                   r0.mpjpe_mm, r0.fid, r0.n, r0.seconds);
         sb_printf(&md, "Reconstruction (stage 1, %d clips): MPJPE %.2f mm, FID %.4f.\n", r0.n, r0.mpjpe_mm, r0.fid);
+        if (protocol)
+            recon_table(&md, &rp);
+        else
+            sb_printf(&md, "\n(The protocol on the reconstructions needs %d clips, the split has %d.)\n", METRICS_BATCH,
+                      n_avail);
         if (js.failed || md.failed) {
             mola_error("out of memory");
             goto done;
@@ -339,8 +385,8 @@ int cmd_eval(int argc, char **argv)
         goto done;
     }
 
-    eval_float_ctx fc = { &m, &ds, (int)steps, (float)cfg };
-    eval_fixed_ctx xc = { &q, &m, &ds, (int)steps, (float)cfg };
+    eval_float_ctx fc = { &m, &ds, (int)steps, (float)cfg, real_length };
+    eval_fixed_ctx xc = { &q, &m, &ds, (int)steps, (float)cfg, real_length };
     eval_generate_fn gen = fixed ? eval_fixed_generator : eval_float_generator;
     void *gctx = fixed ? (void *)&xc : (void *)&fc;
     eval_options eo = { (int)reps, (uint64_t)seed, (int)mm_texts, (int)max_samples, !mola_quiet };
@@ -350,6 +396,13 @@ int cmd_eval(int argc, char **argv)
 
     eval_recon_result rr = { 0 };
     if (recon && eval_recon(&rr, &ds, &ev, &m, (int)max_samples)) goto done;
+    eval_result rp = { 0 }; /* the protocol on the VAE's reconstructions: the ceiling of any denoiser on it */
+    if (recon) {
+        eval_float_ctx rc0 = { &m, &ds, 0, 0.0f, 1 };
+        eval_options ro = eo;
+        ro.mm_texts = 0;
+        if (eval_generation(&rp, NULL, NULL, &ds, &ev, eval_recon_generator, &rc0, &ro)) goto done;
+    }
 
     eval_result *sw = NULL;
     if (n_sweep) {
@@ -390,11 +443,13 @@ int cmd_eval(int argc, char **argv)
     sb_printf(&js, ",\n  \"n_samples\": %d,\n  \"n_used\": %d,\n", res.n_samples, res.n_used);
     sb_printf(&js, "  \"reps\": %d,\n  \"seed\": %ld,\n  \"guidance\": %.9g,\n  \"steps\": %ld,\n  \"mm_texts\": %ld,\n",
               res.reps, seed, cfg, steps, mm_texts);
+    sb_printf(&js, "  \"gen_length\": \"%s\",\n", real_length ? "real" : "flag");
     sb_printf(&js, "  \"real_fid\": \"real windows vs a second independent draw of windows of the same clips\",\n");
     sb_printf(&js, "  \"generated_motions\": %ld,\n  \"seconds_per_sample\": %.6g,\n  \"seconds\": %.6g,\n",
               res.generated, sps, res.seconds);
     put_set(&js, "real", &res.real_mean, &res.real_conf, 0);
     put_set(&js, "generated", &res.gen_mean, &res.gen_conf, 0);
+    if (recon) put_set(&js, "reconstructed", &rp.gen_mean, &rp.gen_conf, 0);
     if (recon)
         sb_printf(&js, "  \"recon\": {\"mpjpe_mm\": %.9g, \"fid\": %.9g, \"n\": %d, \"seconds\": %.6g},\n", rr.mpjpe_mm,
                   rr.fid, rr.n, rr.seconds);
@@ -419,8 +474,9 @@ int cmd_eval(int argc, char **argv)
 
     /* ---- Markdown */
     sb_printf(&md, "Evaluation of `%s` on `%s` (%s split): %d samples (%d in complete batches of 32), %d repetitions, "
-                   "guidance %.3g, %ld DDIM steps, seed %ld; mean ± 1.96σ/√%d.\n\n",
-              model_path, data, split, res.n_samples, res.n_used, res.reps, cfg, steps, seed, res.reps);
+                   "guidance %.3g, %ld DDIM steps, seed %ld, %s; mean ± 1.96σ/√%d.\n\n",
+              model_path, data, split, res.n_samples, res.n_used, res.reps, cfg, steps, seed,
+              real_length ? "generated at the real windows' lengths" : "lengths from the decoded flag", res.reps);
     sb_printf(&md, "| | R-Precision top 1 | top 2 | top 3 | FID | MMDist | Diversity | MModality |\n");
     sb_printf(&md, "|---|---|---|---|---|---|---|---|\n");
     md_row(&md, "Real data", &res.real_mean, &res.real_conf);
@@ -428,8 +484,10 @@ int cmd_eval(int argc, char **argv)
     sb_printf(&md, "\nReal-data FID: real windows against a second independent draw of windows. "
                    "Generation: %.4f s per sample (%ld motions).\n",
               sps, res.generated);
-    if (recon)
+    if (recon) {
         sb_printf(&md, "\nReconstruction (stage 1, %d clips): MPJPE %.2f mm, FID %.4f.\n", rr.n, rr.mpjpe_mm, rr.fid);
+        recon_table(&md, &rp);
+    }
     if (n_sweep) {
         sb_printf(&md, "\nGuidance sweep (%ld repetition%s each):\n\n| s | FID | R-Precision top 1 | top 3 |\n"
                        "|---|---|---|---|\n",

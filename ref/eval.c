@@ -259,8 +259,9 @@ done:
 
 /* ---- the float model ----------------------------------------------------- */
 
-int eval_gen_length(const mola_config *c, int length, int Tmax)
+int eval_gen_length(const mola_config *c, int length, int Tmax, int real_length)
 {
+    if (!real_length) return 0;
     if (length < c->min_frames) length = c->min_frames;
     if (length > c->max_frames) length = c->max_frames;
     if (length > Tmax) length = Tmax;
@@ -288,9 +289,9 @@ int eval_float_generator(void *ctx_, float *motion, int *lens, const eval_reques
     for (int b0 = 0; b0 < B; b0++) {
         if (done_[b0]) continue;
         /* the rows of this length */
-        int len = eval_gen_length(c, req[b0].length, Tmax), nb = 0;
+        int len = eval_gen_length(c, req[b0].length, Tmax, ctx->real_length), nb = 0;
         for (int b = b0; b < B; b++) {
-            int lb = eval_gen_length(c, req[b].length, Tmax);
+            int lb = eval_gen_length(c, req[b].length, Tmax, ctx->real_length);
             if (!done_[b] && lb == len) {
                 idx[nb++] = b;
                 done_[b] = 1;
@@ -336,6 +337,62 @@ done:
 }
 
 /* ---- stage-1 reconstruction ---------------------------------------------- */
+
+int eval_recon_generator(void *ctx_, float *motion, int *lens, const eval_request *req, int B, int Tmax,
+                         uint64_t seed)
+{
+    (void)seed;
+    const eval_float_ctx *ctx = ctx_;
+    const mola_model *m = ctx->m;
+    const dataset *ds = ctx->ds;
+    const mola_config *c = &m->cfg;
+    const int F = c->n_feats, Cm = mola_motion_channels(c), fac = mola_latent_factor(c);
+    if (F != ds->C) {
+        mola_error("%s: the model has %d features, the dataset %d", m->path, F, ds->C);
+        return -1;
+    }
+    int rc = -1;
+    float *win = mola_malloc((size_t)Tmax * F * sizeof(float));  // (Tmax, F) the real window, dataset's statistics
+    float *raw = mola_malloc((size_t)Tmax * F * sizeof(float));  // (Tmax, F) raw features
+    float *x = mola_malloc((size_t)Tmax * Cm * sizeof(float));   // (T, Cm) model-normalised + flag
+    float *y = mola_malloc((size_t)Tmax * Cm * sizeof(float));   // (T, Cm) decoded
+    float *mu = mola_malloc((size_t)c->latent_dim * (Tmax / fac + 1) * sizeof(float)); // (Z, T/fac)
+    if (!win || !raw || !x || !y || !mu) goto done;
+    for (int b = 0; b < B; b++) {
+        const eval_request *q = &req[b];
+        if (q->length > Tmax || q->clip < 0 || q->clip >= ds->n_clips ||
+            ds_window(win, ds, q->clip, q->start, q->length, Tmax) < 0) {
+            mola_error("reconstruction generator: bad request %d", b);
+            goto done;
+        }
+        int T = q->length - q->length % fac;
+        if (T < fac) T = fac;
+        if (ds->normalized)
+            motion_denormalize(raw, win, ds->mean, ds->std, T, F, F);
+        else
+            memcpy(raw, win, (size_t)T * F * sizeof(float));
+        for (int t = 0; t < T; t++) {
+            for (int k = 0; k < F; k++) x[(size_t)t * Cm + k] = (raw[(size_t)t * F + k] - m->mean[k]) / m->std[k];
+            for (int k = F; k < Cm; k++) x[(size_t)t * Cm + k] = 1.0f;
+        }
+        if (mola_vae_encode(m, mu, NULL, x, T) || mola_vae_decode(m, y, mu, mola_vae_latent_len(c, T), 1)) goto done;
+        motion_denormalize(raw, y, m->mean, m->std, T, Cm, F);
+        float *out = motion + (size_t)b * Tmax * F;
+        if (ds->normalized)
+            motion_normalize(out, raw, ds->mean, ds->std, T, F);
+        else
+            memcpy(out, raw, (size_t)T * F * sizeof(float));
+        lens[b] = T;
+    }
+    rc = 0;
+done:
+    free(win);
+    free(raw);
+    free(x);
+    free(y);
+    free(mu);
+    return rc;
+}
 
 int eval_recon(eval_recon_result *res, const dataset *ds, const evaluator *ev, const mola_model *m, int N)
 {

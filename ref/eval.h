@@ -99,20 +99,35 @@ int eval_real_generator(void *ctx, float *motion, int *lens, const eval_request 
                         uint64_t seed);
 
 /* The float model as generator: mola_text_encode of each caption, DDIM
- * with `steps` steps and guidance `guidance`, at the requested length
- * (rows of equal length share one batched call), then de-normalised with
- * the model's statistics and normalised with the dataset's. */
+ * with `steps` steps and guidance `guidance`, then de-normalised with the
+ * model's statistics and normalised with the dataset's.  Length: as the
+ * official evaluation (eval_mola.py, evaluation_stage2: `_diffusion_reverse(
+ * text, lengths=None)`), the latent is (Z, max_frames/4) and the decoded
+ * flag decides where each motion ends (spec "Generation length"), cut to
+ * Tmax; with real_length 1, the request's length instead (a target length
+ * N gives a latent of (N + 4) // 4 frames; rows of equal length share one
+ * batched call). */
 typedef struct {
     const mola_model *m;
     const dataset *ds;
     int steps;
     float guidance;
+    int real_length; /* 0: the official protocol (the flag decides); 1: generate at the real window's length */
 } eval_float_ctx;
-/* The length a generator makes for a requested one: clamped to the model's
- * [min_frames, max_frames] and to Tmax (both engines' generators use it, so
- * they group rows by length identically). */
-int eval_gen_length(const mola_config *c, int length, int Tmax);
+/* The target length a generator passes to the sampler for a requested one:
+ * 0 (no target: the flag decides) unless real_length; then the request's
+ * clamped to the model's [min_frames, max_frames] and to Tmax.  Both
+ * engines' generators use it, so they group rows by length identically. */
+int eval_gen_length(const mola_config *c, int length, int Tmax, int real_length);
 int eval_float_generator(void *ctx, float *motion, int *lens, const eval_request *req, int B, int Tmax,
+                         uint64_t seed);
+
+/* The VAE alone as generator (the ceiling of any denoiser on this VAE): each
+ * request's real window (as the real row cuts it) encoded to mu with the
+ * flag channel 1, decoded at the window's length, and returned in the
+ * dataset's statistics; the caption is not read.  ctx: eval_float_ctx (m, ds;
+ * steps and guidance unused).  Deterministic (no sampling). */
+int eval_recon_generator(void *ctx, float *motion, int *lens, const eval_request *req, int B, int Tmax,
                          uint64_t seed);
 
 /* Stage-1 reconstruction on the first N clips (0: all): each clip's first

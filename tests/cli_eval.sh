@@ -47,6 +47,24 @@ if "$MOLA" --quiet eval $A --reps 1 --out-json "$T/a.json" >/dev/null 2>&1 &&
    grep -v '"seconds' "$T/a.json" >"$T/a2" && grep -v '"seconds' "$T/b.json" >"$T/b2" && cmp -s "$T/a2" "$T/b2"; then
   pass eval_deterministic; else failt eval_deterministic; fi
 
+# the protocol on the VAE's reconstructions (--recon): its row in both outputs, its R-Precision a
+# probability, its length rule the official one by default (--gen-length flag) and the real
+# windows' lengths on request: another generation, so other generated figures, the same real row
+if tr -d '\n ' <"$T/r.json" | grep -q '"reconstructed":{"r_precision":{"mean":\[0\.[0-9]*,0\.[0-9]*,\(0\.[0-9]*\|1\)\]' &&
+   grep -q '^| VAE reconstruction |' "$T/r.md" && grep -q '"gen_length": "flag"' "$T/r.json"; then
+  pass eval_recon_protocol; else failt eval_recon_protocol "$(cat "$T/r.md")"; fi
+if "$MOLA" --quiet eval $A --reps 1 --gen-length real --out-json "$T/gl.json" >/dev/null 2>"$T/e" &&
+   grep -q '"gen_length": "real"' "$T/gl.json"; then
+  gen_a=$(tr -d '\n ' <"$T/a.json" | sed -n 's/.*"generated":\({[^}]*}\).*/\1/p')
+  gen_b=$(tr -d '\n ' <"$T/gl.json" | sed -n 's/.*"generated":\({[^}]*}\).*/\1/p')
+  real_a=$(tr -d '\n ' <"$T/a.json" | sed -n 's/.*"real":\({[^}]*}\).*/\1/p')
+  real_b=$(tr -d '\n ' <"$T/gl.json" | sed -n 's/.*"real":\({[^}]*}\).*/\1/p')
+  if [ -n "$gen_a" ] && [ "$gen_a" != "$gen_b" ] && [ "$real_a" = "$real_b" ]; then pass eval_gen_length_real;
+  else failt eval_gen_length_real "$gen_a / $gen_b"; fi
+else
+  failt eval_gen_length_real "$(cat "$T/e")"
+fi
+
 # ---- errors: status 2, one line naming the problem, no output
 err() { # name, expected text, args...
   name=$1; want=$2; shift 2
@@ -57,6 +75,7 @@ err() { # name, expected text, args...
 }
 err eval_missing_data "$T/nope" $MD $EV --data "$T/nope"
 err eval_few_samples "need at least 32" $A --max-samples 10
+err eval_bad_gen_length "--gen-length" $A --gen-length maybe
 err eval_bad_sweep "--sweep" $A --sweep 1,,3
 err eval_svg_without_sweep "--sweep-svg needs --sweep" $A --sweep-svg "$T/y.svg"
 err eval_bad_evaluator "$T/m.safetensors" $MD $DA --evaluator "$T/m.safetensors"
