@@ -95,13 +95,16 @@ run() { # name, model, extra args...
 # "mean" of the top-3 R-Precision of a row ("real" or "generated") of a JSON
 top3() { tr -d '\n ' <"$1" | sed -n "s/.*\"$2\":{\"r_precision\":{\"mean\":\[[^,]*,[^,]*,\([^]]*\)\].*/\1/p"; }
 
+# the integer engine's run (single-threaded) beside the float one: two cores, half the wall time
+FIXED_PID=
+if [ -f "$Q8" ]; then run fixed "$Q8" --reps "$FREPS" --text-model "$MODEL" & FIXED_PID=$!; fi # MModality: float only (time)
 run float "$MODEL" --reps "$REPS" --mm-texts "$MM" --recon --sweep "$SWEEP" --sweep-reps "$SWEEP_REPS" --sweep-svg "$SVG"
 FLOAT_OK=$?
-[ -f "$Q8" ] && run fixed "$Q8" --reps "$FREPS" --text-model "$MODEL" # MModality: float only (time)
+[ -n "$FIXED_PID" ] && wait "$FIXED_PID"
 ABL_FULL=0
 if [ -f "$ABL" ]; then
   if "$MOLA" info "$ABL" 2>/dev/null | grep -q 'denoiser:.*not in this file'; then
-    run nosan "$ABL" --recon-only
+    run nosan "$ABL" --recon-only --reps "$REPS"
   else
     ABL_FULL=1
     run nosan "$ABL" --reps "$REPS" --mm-texts "$MM" --recon
@@ -116,6 +119,8 @@ rev=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
   echo "copied from \`mola eval\` output by the script.  Protocol (ref/eval.h): one generated motion per"
   echo "test clip, a caption drawn per clip, the real window cut as the text-to-motion loader cuts it,"
   echo "R-Precision over batches of 32 in a shuffled order, $REPS repetitions, mean ± 1.96σ/√$REPS."
+  echo "Each motion is generated as the official evaluation generates it (no target length: the"
+  echo "decoded flag ends it; \`mola eval --gen-length flag\`, eval_mola.py evaluation_stage2)."
   echo "The real row's FID is real windows against a second independent draw of windows of the same clips."
   echo
   echo "- Data: $DATA_DESC, test split (max samples: $NMAX, 0 = all)"
@@ -157,6 +162,14 @@ rev=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
       echo
       sed -n 's/^Reconstruction/- without the SAN term: reconstruction/p' "$W/nosan.md"
       sed -n 's/^Reconstruction/- with the SAN term (the float model): reconstruction/p' "$W/float.md"
+      echo
+      echo "The protocol on each VAE's reconstructions of the same real windows ($REPS repetitions):"
+      echo
+      echo "| | R-Precision top 1 | top 2 | top 3 | FID | MMDist | Diversity | MModality |"
+      echo "|---|---|---|---|---|---|---|---|"
+      grep -m1 '^| Real data |' "$W/nosan.md"
+      grep '^| VAE reconstruction |' "$W/float.md" | sed 's/^| VAE reconstruction |/| with the SAN term |/'
+      grep '^| VAE reconstruction |' "$W/nosan.md" | sed 's/^| VAE reconstruction |/| without the SAN term |/'
     else
       cat "$W/nosan.md"
     fi
