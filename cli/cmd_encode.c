@@ -27,6 +27,11 @@ static int encode_q8(const char *model, const char *in, const char *out, const c
     fxq_model q;
     uint8_t *qbuf = NULL;
     if (mola_q8_load(model, &q, &qbuf)) return 2;
+    if (!fxq_has_encoder(&q)) {
+        mola_error("%s: no VAE encoder: quantised with --no-encoder", model);
+        free(qbuf);
+        return 2;
+    }
     int rc = 2, B = 0;
     tensor x = { 0 }, nz = { 0 };
     int16_t *xq = NULL;

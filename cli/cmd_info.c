@@ -8,8 +8,9 @@
 #include "../ref/util.h"
 #include "cli.h"
 
-/* A .q8 model (issue 7): config, flash bytes and the arenas of fixed/ at
- * max_frames (the *_arena_size functions). */
+/* A .q8 model (issue 7): config, flash bytes (the split by part, and the
+ * deployable generation + editing image against the 1 MiB target) and the
+ * arenas of fixed/ at max_frames (the *_arena_size functions). */
 static int info_q8(const char *path)
 {
     fxq_model q;
@@ -24,16 +25,33 @@ static int info_q8(const char *path)
            c->n_joints, c->n_feats, mola_enc_input_name(c->encoder_input), mola_act_name(c->vae_act));
     printf("vae: latent %d, width %d, down_t %d, depth %d, growth %d\n", c->latent_dim, c->width, c->down_t,
            c->depth, c->dilation_growth);
-    printf("parts: vae%s\n", (q.parts & MOLA_PART_DENOISER) ? " denoiser" : " (no integer denoiser in this file)");
+    const int has_enc = fxq_has_encoder(&q), has_dit = (q.parts & MOLA_PART_DENOISER) != 0;
+    printf("parts: %s%s\n", has_enc ? "vae" : "vae-decoder", has_dit ? " denoiser" : " (no integer denoiser in this file)");
+    if (!has_enc) printf("encoder: none (no VAE encoder: quantised with --no-encoder)\n");
     printf("flash: %zu bytes (%.1f KiB) in the file\n", q.file_bytes, q.file_bytes / 1024.0);
-    if (q.parts & MOLA_PART_DENOISER) {
-        size_t vae = (size_t)((const uint8_t *)q.dit.fourier_q26 - buf) - 16 - 144 - MOLA_Q8_HEADER_BYTES;
-        printf("weight bytes: %zu VAE + %zu denoiser (weights, biases, multipliers, tables)\n", vae,
-               q.weight_bytes - vae);
+    if (has_dit) {
+        size_t vae = q.stats_bytes + q.enc_bytes + q.dec_bytes;
+        printf("weight bytes: %zu VAE + %zu denoiser (weights, biases, multipliers, tables)\n", vae, q.dit_bytes);
+    }
+    /* the flash split (record headers and padding included): the file is
+     * header + statistics + encoder + decoder + denoiser */
+    printf("flash split: header %d + statistics %zu + encoder %zu + decoder %zu + denoiser %zu bytes\n",
+           MOLA_Q8_HEADER_BYTES, q.stats_bytes, q.enc_bytes, q.dec_bytes, q.dit_bytes);
+    if (has_dit) { /* what generation and editing on the device link: everything but the encoder */
+        const size_t target = (size_t)1 << 20, img = q.file_bytes - q.enc_bytes;
+        printf("flash deployable (generation + editing: header, statistics, decoder, denoiser and tables; the "
+               "--no-encoder image): %zu bytes (%.1f KiB), target 1 MiB (%zu): %s (%s %zu bytes)\n",
+               img, img / 1024.0, target, img <= target ? "met" : "NOT met", img <= target ? "margin" : "over by",
+               img <= target ? target - img : img - target);
+    } else {
+        printf("flash deployable: n/a (no integer denoiser in this file)\n");
     }
     printf("arena decode (L=%d): %zu bytes (%.1f KiB) + motion out %zu + latent %zu\n", L, dec, dec / 1024.0, motion,
            lat);
-    printf("arena encode (T=%d): %zu bytes (%.1f KiB)\n", T, enc, enc / 1024.0);
+    if (has_enc)
+        printf("arena encode (T=%d): %zu bytes (%.1f KiB)\n", T, enc, enc / 1024.0);
+    else
+        printf("arena encode: n/a (no VAE encoder in this file)\n");
     if (q.parts & MOLA_PART_DENOISER) {
         size_t gen = fxq_generate_arena_size(&q, L), dit = fxq_dit_arena_size(&q, L);
         printf("denoiser: dim %d, depth %d, heads %d, ff hidden %d, fourier %d\n", c->dit_dim, c->dit_depth,

@@ -1,11 +1,14 @@
 /* cmd_quantize.c — `mola quantize --model M.safetensors --calib DIR --out M.q8
  * [--emit-c DIR] [--max-clips N] [--dit-clips N] [--dit-steps S] [--vae-only]
- * [--dit-act-bits 8|16]`
+ * [--dit-act-bits 8|16] [--no-encoder]`
  * (issue 7, item 1): calibrate the float model on the motions of a
  * HumanML3D-format folder (the denoiser: guided DDIM runs of S steps on the
  * latents and captions of the first N clips) and write the integer model
  * (doc/fixed-point.md "The .q8 file"); --emit-c also writes DIR/mola_q8.{h,c},
- * the same bytes as a const array for flash. */
+ * the same bytes as a const array for flash.  --no-encoder leaves the VAE
+ * encoder's records out (the deployable generation + editing image, parts
+ * MOLA_Q8_PART_VAE_DECODER): the same calibration, the other records byte for
+ * byte the same. */
 #include <stdlib.h>
 
 #include "../ref/model.h"
@@ -17,7 +20,7 @@ int cmd_quantize(int argc, char **argv)
 {
     const char *model = NULL, *calib = NULL, *out = NULL, *emit = NULL;
     long max_clips = 200, dit_clips = 16, dit_steps = 50, act_bits = 16;
-    int vae_only = 0;
+    int vae_only = 0, no_encoder = 0;
     cli_opt opts[] = {
         { "--model", OPT_STR, &model, 0, 0, 0 },
         { "--calib", OPT_STR, &calib, 0, 0, 1 },
@@ -28,8 +31,9 @@ int cmd_quantize(int argc, char **argv)
         { "--dit-steps", OPT_INT, &dit_steps, 1, MOLA_T_TRAIN, 0 },
         { "--vae-only", OPT_FLAG, &vae_only, 0, 0, 0 },
         { "--dit-act-bits", OPT_INT, &act_bits, 8, 16, 0 },
+        { "--no-encoder", OPT_FLAG, &no_encoder, 0, 0, 0 },
     };
-    if (cli_parse(argc, argv, opts, 9)) return 2;
+    if (cli_parse(argc, argv, opts, 10)) return 2;
     if (act_bits != 8 && act_bits != 16) {
         mola_error("--dit-act-bits: %ld, expected 8 or 16", act_bits);
         return 2;
@@ -40,7 +44,12 @@ int cmd_quantize(int argc, char **argv)
     uint8_t *img = NULL;
     size_t n = 0;
     int rc = 2;
-    mola_quantize_opts qo = { calib, max_clips, 0, (int)dit_clips, (int)dit_steps, vae_only, (int)act_bits };
+    if (vae_only && no_encoder) { /* before loading the model: a usage error */
+        mola_error("--no-encoder and --vae-only: a version-1 (--vae-only) file always holds the encoder");
+        return 2;
+    }
+    mola_quantize_opts qo = { calib, max_clips, 0, (int)dit_clips, (int)dit_steps, vae_only, (int)act_bits,
+                              no_encoder };
     if (mola_quantize(&m, &qo, &img, &n)) goto done;
     /* the image must parse before it is written */
     fxq_model q;

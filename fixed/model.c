@@ -301,8 +301,9 @@ const char *fxq_model_parse(fxq_model *m, const uint8_t *buf, size_t n)
     m->parts = (int)rd32(buf + 20);
     if (version == MOLA_Q8_VERSION_VAE_ONLY && m->parts != MOLA_PART_VAE)
         return "unknown parts mask (version 1 holds the VAE only)";
-    if (version == MOLA_Q8_VERSION && m->parts != MOLA_PART_VAE && m->parts != (MOLA_PART_VAE | MOLA_PART_DENOISER))
-        return "unknown parts mask (version 2: VAE, or VAE and denoiser)";
+    if (version == MOLA_Q8_VERSION && m->parts != MOLA_PART_VAE && m->parts != (MOLA_PART_VAE | MOLA_PART_DENOISER) &&
+        m->parts != MOLA_Q8_PART_VAE_DECODER && m->parts != (MOLA_Q8_PART_VAE_DECODER | MOLA_PART_DENOISER))
+        return "unknown parts mask (version 2: VAE or VAE decoder, with or without the denoiser)";
     int32_t cf[18];
     for (int i = 0; i < 18; i++) cf[i] = (int32_t)rd32(buf + 32 + 4 * i);
     mola_config *c = &m->cfg;
@@ -331,19 +332,26 @@ const char *fxq_model_parse(fxq_model *m, const uint8_t *buf, size_t n)
     reader r = { buf, n, MOLA_Q8_HEADER_BYTES, 0, NULL };
     m->mean_q16 = take(&r, 'N', 4, (uint32_t)c->n_feats);
     m->std_q16 = take(&r, 'N', 4, (uint32_t)c->n_feats);
+    size_t at = r.pos; /* the flash split: record bytes of each part */
+    m->stats_bytes = at - MOLA_Q8_HEADER_BYTES;
 
     mola_op ops[MOLA_MAX_OPS], mu, lv;
-    const int32_t *p = take(&r, 'P', 4, MOLA_Q8_PARAMS);
-    if (p) {
-        m->enc_in_scale.m = p[0];
-        m->enc_in_scale.e = p[1];
-        if (p[0] < 0) r.err = "encoder input scale out of range";
+    const int32_t *p;
+    if (m->parts & MOLA_PART_VAE) { /* the encoder (absent with MOLA_Q8_PART_VAE_DECODER) */
+        p = take(&r, 'P', 4, MOLA_Q8_PARAMS);
+        if (p) {
+            m->enc_in_scale.m = p[0];
+            m->enc_in_scale.e = p[1];
+            if (p[0] < 0) r.err = "encoder input scale out of range";
+        }
+        m->n_enc = mola_arch_vae_encoder(c, ops);
+        for (int i = 0; i < m->n_enc; i++) parse_layer(&r, &m->enc[i], &ops[i], -32768, 32767);
+        mola_arch_vae_heads(c, &mu, &lv);
+        parse_head(&r, &m->enc_mu, &mu, INT32_MIN, INT32_MAX);
+        parse_head(&r, &m->enc_logvar, &lv, INT32_MIN, INT32_MAX);
     }
-    m->n_enc = mola_arch_vae_encoder(c, ops);
-    for (int i = 0; i < m->n_enc; i++) parse_layer(&r, &m->enc[i], &ops[i], -32768, 32767);
-    mola_arch_vae_heads(c, &mu, &lv);
-    parse_head(&r, &m->enc_mu, &mu, INT32_MIN, INT32_MAX);
-    parse_head(&r, &m->enc_logvar, &lv, INT32_MIN, INT32_MAX);
+    m->enc_bytes = r.pos - at;
+    at = r.pos;
 
     p = take(&r, 'P', 4, MOLA_Q8_PARAMS);
     if (p) {
@@ -357,10 +365,13 @@ const char *fxq_model_parse(fxq_model *m, const uint8_t *buf, size_t n)
     m->n_dec = nd - 1;
     for (int i = 0; i < m->n_dec; i++) parse_layer(&r, &m->dec[i], &ops[i], -32768, 32767);
     parse_head(&r, &m->dec_out, &ops[nd - 1], -32768, 32767);
+    m->dec_bytes = r.pos - at;
+    at = r.pos;
     if (!r.err && (m->parts & MOLA_PART_DENOISER)) {
         if (c->dit_depth > MOLA_Q8_MAX_DIT_DEPTH) return "denoiser deeper than MOLA_Q8_MAX_DIT_DEPTH blocks";
         parse_dit(&r, &m->dit, c);
     }
+    m->dit_bytes = r.pos - at;
     if (r.err) return r.err;
     if (r.pos != n) return "trailing bytes after the last record";
     if (rd32(buf + 24) != r.seq) return "record count does not match the header";

@@ -27,6 +27,12 @@
 #define MOLA_Q8_HEADER_BYTES 128
 #define MOLA_Q8_ALIGN 16           /* every record and the buffer itself */
 #define MOLA_Q8_PARAMS 32          /* int32 scalars of one layer record */
+/* Parts mask bit of a .q8 (version 2) without the VAE encoder's records
+ * (`mola quantize --no-encoder`): the VAE decoder alone, in place of
+ * MOLA_PART_VAE (1, both halves).  Generation and editing need the decoder and
+ * the denoiser only, so this is the deployable image (doc/fixed-point.md
+ * "The .q8 file").  arch/mola_arch.h's MOLA_PART_* are 1, 2, 4. */
+#define MOLA_Q8_PART_VAE_DECODER 8
 
 /* A real positive scale as a Q31 mantissa and an exponent:
  * S = m * 2^(e - 31), m in [2^30, 2^31) (or 0 for a zero scale).  Only the
@@ -144,10 +150,11 @@ typedef struct {
 
 typedef struct {
     mola_config cfg;
-    int parts;                    /* MOLA_PART_VAE (| MOLA_PART_DENOISER, version 2) */
+    int parts;                    /* MOLA_PART_VAE (| MOLA_PART_DENOISER, version 2), or
+                                     MOLA_Q8_PART_VAE_DECODER (| MOLA_PART_DENOISER): no encoder */
     int version;                  /* of the file: 1 or 2 */
     fxq_dit dit;                  /* valid when parts & MOLA_PART_DENOISER */
-    int n_enc, n_dec;
+    int n_enc, n_dec;             /* n_enc 0: no encoder in the file (MOLA_Q8_PART_VAE_DECODER) */
     fxq_scale enc_in_scale;       /* encoder input s16 (Cin, T): real = q * S (the float boundary quantises) */
     fxq_layer enc[MOLA_MAX_OPS];  /* trunk (mola_arch_vae_encoder) */
     fxq_head enc_mu, enc_logvar;  /* heads: output int32 Q16 directly */
@@ -158,6 +165,10 @@ typedef struct {
     const int32_t *mean_q16, *std_q16; /* (n_feats) normalisation statistics, Q16 */
     size_t weight_bytes;          /* bytes after the header: weights, biases, multipliers, tables */
     size_t file_bytes;
+    /* The flash split of the records (record headers and padding included):
+     * stats_bytes + enc_bytes + dec_bytes + dit_bytes = weight_bytes; enc_bytes
+     * is 0 without the encoder, dit_bytes 0 without the denoiser. */
+    size_t stats_bytes, enc_bytes, dec_bytes, dit_bytes;
 } fxq_model;
 
 /* Parse a .q8 image in place: buf (n bytes, MOLA_Q8_ALIGN-aligned, little-endian
@@ -173,6 +184,9 @@ const char *fxq_model_parse(fxq_model *m, const uint8_t *buf, size_t n);
  * the decoder's output goes straight to the caller's motion buffer). */
 size_t fxq_decode_arena_size(const fxq_model *m, int L);
 size_t fxq_encode_arena_size(const fxq_model *m, int T);
+/* 1 when the file holds the VAE encoder (parts has MOLA_PART_VAE), 0 for an
+ * encoder-less (--no-encoder) image. */
+int fxq_has_encoder(const fxq_model *m);
 
 /* Decoder: latent (Z, L) Q16 -> motion (4L, C) s16, C = n_feats + 1, per-channel
  * symmetric (real = q * dec_out scale[c]); the flag channel is the raw
@@ -182,7 +196,8 @@ int fxq_vae_decode(const fxq_model *m, int16_t *motion, const int32_t *latent_q1
                    size_t arena_bytes);
 /* Encoder: motion (T, Cm) s16 quantised with enc_in_scale (q = round(x / S)), all motion
  * channels (the encoder picks mola_enc_channel) -> mu, logvar (Z, T/4) Q16
- * (logvar may be NULL).  arena: fxq_encode_arena_size(m, T). */
+ * (logvar may be NULL).  arena: fxq_encode_arena_size(m, T).  -1 on bad sizes
+ * or when m has no encoder (fxq_has_encoder). */
 int fxq_vae_encode(const fxq_model *m, int32_t *mu_q16, int32_t *logvar_q16, const int16_t *motion, int T,
                    void *arena, size_t arena_bytes);
 /* The flag rule of forward_decoder_clip on a decoded s16 motion (4L = T frames):

@@ -114,6 +114,8 @@ static size_t enc_act(const fxq_model *m, int T)
 size_t fxq_decode_arena_size(const fxq_model *m, int L) { return 3 * up16(dec_act(m, L) * sizeof(int16_t)); }
 size_t fxq_encode_arena_size(const fxq_model *m, int T) { return 3 * up16(enc_act(m, T) * sizeof(int16_t)); }
 
+int fxq_has_encoder(const fxq_model *m) { return (m->parts & MOLA_PART_VAE) != 0 && m->n_enc > 0; }
+
 typedef struct {
     int16_t *cur, *t1, *t2;
 } bufs;
@@ -213,6 +215,7 @@ int fxq_vae_encode(const fxq_model *m, int32_t *mu_q16, int32_t *logvar_q16, con
 {
     const mola_config *c = &m->cfg;
     int f = mola_latent_factor(c);
+    if (!fxq_has_encoder(m)) return -1; /* an encoder-less (--no-encoder) image */
     if (T < f || T > 16384 || !arena || ((uintptr_t)arena % 16) != 0) return -1;
     if (arena_bytes < fxq_encode_arena_size(m, T)) return -1;
     bufs b;

@@ -823,6 +823,10 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
     dit_stats *dst = mola_calloc(1, sizeof(dit_stats));
     float *text = mola_calloc((size_t)c->dit_dim, sizeof(float));
     if (!mem || !motion || !mu || !st_enc || !st_dec || !amax_mu || !dst || !text) goto done;
+    if (opt->no_encoder && opt->vae_only) {
+        mola_error("quantize: --no-encoder and --vae-only: a version-1 file always holds the encoder");
+        goto done;
+    }
     if (with_dit && c->dit_depth > MOLA_Q8_MAX_DIT_DEPTH) {
         mola_error("quantize: the denoiser has %d blocks, a .q8 holds at most %d", c->dit_depth, MOLA_Q8_MAX_DIT_DEPTH);
         goto done;
@@ -963,19 +967,28 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
     for (int i = 0; i < c->n_feats; i++) tmp[i] = sat32d(m->std[i] * 65536.0);
     record(&w, 'N', 4, (uint32_t)c->n_feats, tmp);
     free(tmp);
-    /* encoder: input s16 at S_in (the float boundary quantises) */
+    /* encoder: input s16 at S_in (the float boundary quantises).  With
+     * no_encoder its records go to a writer that is thrown away: nothing the
+     * decoder and the denoiser records are made of depends on them. */
+    writer enc_discard = { 0 };
+    writer *we = opt->no_encoder ? &enc_discard : &w;
     aq in = aq_of(r_in);
     int32_t p[MOLA_Q8_PARAMS] = { 0 };
     mola_quantize_multiplier(in.S, &p[0], &p[1]);
-    record(&w, 'P', 4, MOLA_Q8_PARAMS, p);
-    aq trunk = layers_record(&w, m->enc, m->n_enc, st_enc, in);
+    record(we, 'P', 4, MOLA_Q8_PARAMS, p);
+    aq trunk = layers_record(we, m->enc, m->n_enc, st_enc, in);
     double q16[MOLA_Q8_PARAMS * 4];
     double *Sh = mola_calloc((size_t)Cm + Z + 1, sizeof(double));
-    if (!Sh) goto done;
+    if (!Sh) {
+        free(enc_discard.buf);
+        goto done;
+    }
     (void)q16;
     fill(Sh, Z, 1.0 / 65536); /* heads write Q16 */
-    head_record(&w, &m->enc_mu, trunk, Sh, INT32_MIN, INT32_MAX);
-    head_record(&w, &m->enc_logvar, trunk, Sh, INT32_MIN, INT32_MAX);
+    head_record(we, &m->enc_mu, trunk, Sh, INT32_MIN, INT32_MAX);
+    head_record(we, &m->enc_logvar, trunk, Sh, INT32_MIN, INT32_MAX);
+    free(enc_discard.buf);
+    if (enc_discard.oom) w.oom = 1;
     /* decoder: latent Q16 -> s16 at S_lat */
     aq lat = aq_of(r_lat);
     const mola_layer *last = &m->dec[m->n_dec - 1];
@@ -1004,7 +1017,9 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
     /* fill the header */
     memcpy(w.buf, MOLA_Q8_MAGIC, 8);
     uint32_t hv[5] = { opt->vae_only ? MOLA_Q8_VERSION_VAE_ONLY : MOLA_Q8_VERSION, 1 /* MOLA_FIXED_ROUNDING_ID */,
-                       (uint32_t)w.n, MOLA_PART_VAE | (with_dit ? MOLA_PART_DENOISER : 0), w.seq };
+                       (uint32_t)w.n,
+                       (opt->no_encoder ? MOLA_Q8_PART_VAE_DECODER : MOLA_PART_VAE) | (with_dit ? MOLA_PART_DENOISER : 0),
+                       w.seq };
     for (int i = 0; i < 5; i++)
         for (int j = 0; j < 4; j++) w.buf[8 + 4 * i + j] = (uint8_t)(hv[i] >> (8 * j));
     const int32_t cf[18] = { c->dataset,    c->n_joints,  c->n_feats,   c->encoder_input, c->latent_dim,

@@ -38,10 +38,14 @@ typedef struct {
     int vae_only;          /* 1: a version-1 file, the VAE only (as before the denoiser) */
     int dit_act_bits;      /* 0 / 16: s16 activations in the denoiser; 8: int8 resolution (max/127) in
                               every non-residual tensor, to measure what s8 would cost (doc/fixed-point.md) */
+    int no_encoder;        /* 1: leave out the VAE encoder's records (parts MOLA_Q8_PART_VAE_DECODER, version 2):
+                              the deployable generation + editing image; the rest byte for byte as without */
 } mola_quantize_opts;
 
 /* Calibrate m on the folder and serialise the .q8 image into *img (*n bytes,
- * malloc'd, 16-byte aligned).  -1 after mola_error (no clip, bad folder). */
+ * malloc'd, 16-byte aligned).  -1 after mola_error (no clip, bad folder,
+ * no_encoder with vae_only).  The calibration is the same with no_encoder (the
+ * float encoder still makes the latents the decoder and denoiser see). */
 int mola_quantize(const mola_model *m, const mola_quantize_opts *o, uint8_t **img, size_t *n);
 
 /* Write DIR/mola_q8.h and DIR/mola_q8.c: the image as one

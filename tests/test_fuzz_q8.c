@@ -209,6 +209,121 @@ static void weight_bytes_free(void **state)
     free(b);
 }
 
+/* The encoder-less seed (mola quantize --no-encoder of tiny-dit's model):
+ * exactly the full image without the encoder's records (the others byte for
+ * byte, only their sequence numbers shifted), the same generation, the
+ * encoder refused; every truncation and every parts mask that does not
+ * match the records refused. */
+static void encoder_less_seed(void **state)
+{
+    (void)state;
+    size_t nf, ne;
+    uint8_t *bf = seed("tiny-dit.q8", &nf), *be = seed("tiny-dit-noenc.q8", &ne);
+    uint8_t *af = q8_alloc16(nf), *ae = q8_alloc16(ne);
+    memcpy(af, bf, nf);
+    memcpy(ae, be, ne);
+    fxq_model mf, me;
+    assert_null(fxq_model_parse(&mf, af, nf));
+    assert_null(fxq_model_parse(&me, ae, ne));
+    assert_int_equal(mf.parts, MOLA_PART_VAE | MOLA_PART_DENOISER);
+    assert_int_equal(me.parts, MOLA_Q8_PART_VAE_DECODER | MOLA_PART_DENOISER);
+    assert_int_equal(fxq_has_encoder(&mf), 1);
+    assert_int_equal(fxq_has_encoder(&me), 0);
+    assert_int_equal(me.n_enc, 0);
+    assert_int_equal(me.enc_bytes, 0);
+    assert_true(mf.enc_bytes > 0);
+    assert_int_equal(ne, nf - mf.enc_bytes);
+    assert_int_equal(me.stats_bytes, mf.stats_bytes);
+    assert_int_equal(me.dec_bytes, mf.dec_bytes);
+    assert_int_equal(me.dit_bytes, mf.dit_bytes);
+    /* record by record: the same tag, sizes and payload; sequence numbers shifted
+     * by the encoder's record count (header field 24) */
+    const uint32_t n_enc_rec = (uint32_t)bf[24] - (uint32_t)be[24];
+    assert_true(n_enc_rec > 0);
+    assert_memory_equal(bf + 32, be + 32, MOLA_Q8_HEADER_BYTES - 32); /* the config */
+    assert_memory_equal(bf + MOLA_Q8_HEADER_BYTES, be + MOLA_Q8_HEADER_BYTES, mf.stats_bytes);
+    size_t pf = MOLA_Q8_HEADER_BYTES + mf.stats_bytes + mf.enc_bytes, pe = MOLA_Q8_HEADER_BYTES + me.stats_bytes;
+    int recs = 0;
+    while (pf < nf) {
+        assert_true(pe < ne);
+        uint32_t es = (uint32_t)bf[pf + 4] | (uint32_t)bf[pf + 5] << 8, cnt;
+        cnt = (uint32_t)bf[pf + 8] | (uint32_t)bf[pf + 9] << 8 | (uint32_t)bf[pf + 10] << 16 | (uint32_t)bf[pf + 11] << 24;
+        size_t len = 16 + ((size_t)es * cnt + 15) / 16 * 16;
+        assert_memory_equal(bf + pf, be + pe, 12);                        /* tag, element bytes, count */
+        uint32_t sf = (uint32_t)bf[pf + 12] | (uint32_t)bf[pf + 13] << 8; /* < 65536 records here */
+        uint32_t se = (uint32_t)be[pe + 12] | (uint32_t)be[pe + 13] << 8;
+        assert_int_equal(sf - se, n_enc_rec);
+        assert_memory_equal(bf + pf + 16, be + pe + 16, len - 16); /* payload */
+        pf += len;
+        pe += len;
+        recs++;
+    }
+    assert_int_equal(pe, ne);
+    /* the same whole generation (guided DDIM + decode), byte for byte */
+    const mola_config *c = &mf.cfg;
+    const int L = 2, Z = c->latent_dim, T = L * mola_latent_factor(c), Cm = mola_motion_channels(c);
+    size_t need = fxq_generate_arena_size(&mf, L);
+    assert_int_equal(need, fxq_generate_arena_size(&me, L));
+    void *arena = q8_alloc16(need);
+    int32_t *text = q8_alloc16(sizeof(int32_t) * (size_t)c->dit_dim);     // text_emb (D) Q16
+    int32_t *zf = q8_alloc16(sizeof(int32_t) * (size_t)Z * L), *ze = q8_alloc16(sizeof(int32_t) * (size_t)Z * L);
+    int16_t *of = q8_alloc16(sizeof(int16_t) * (size_t)T * Cm), *oe = q8_alloc16(sizeof(int16_t) * (size_t)T * Cm);
+    for (int i = 0; i < c->dit_dim; i++) text[i] = (int32_t)((i * 2654435761u) % 131073) - 65536;
+    assert_int_equal(fxq_generate(&mf, of, zf, text, L, 3, 11 << 16, 7, NULL, arena, need), 0);
+    assert_int_equal(fxq_generate(&me, oe, ze, text, L, 3, 11 << 16, 7, NULL, arena, need), 0);
+    assert_memory_equal(zf, ze, sizeof(int32_t) * (size_t)Z * L);
+    assert_memory_equal(of, oe, sizeof(int16_t) * (size_t)T * Cm);
+    /* the encoder: the full image encodes, the encoder-less one refuses */
+    size_t ea = fxq_encode_arena_size(&mf, T);
+    void *earena = q8_alloc16(ea);
+    assert_int_equal(fxq_vae_encode(&mf, zf, NULL, of, T, earena, ea), 0);
+    assert_int_equal(fxq_vae_encode(&me, ze, NULL, of, T, earena, ea), -1);
+    free(earena);
+    free(arena);
+    free(text);
+    free(zf);
+    free(ze);
+    free(of);
+    free(oe);
+    /* every truncation of the encoder-less image, the header size patched or not */
+    int cases = 0;
+    for (size_t cut = 0; cut < ne; cut += 16) {
+        assert_int_equal(q8_check(be, cut), 0);
+        if (cut >= MOLA_Q8_HEADER_BYTES) {
+            uint8_t *t = malloc(cut);
+            memcpy(t, be, cut);
+            put32(t + 16, (uint32_t)cut);
+            assert_int_equal(q8_check(t, cut), 0);
+            free(t);
+        }
+        cases++;
+    }
+    /* parts masks that do not match the records */
+    uint8_t *x = malloc(nf);
+    memcpy(x, be, ne);
+    put32(x + 20, MOLA_PART_VAE | MOLA_PART_DENOISER); /* claims the encoder it does not hold */
+    rejected_with(x, ne, "");
+    memcpy(x, be, ne);
+    put32(x + 20, MOLA_Q8_PART_VAE_DECODER); /* the denoiser's records left over */
+    rejected_with(x, ne, "trailing");
+    memcpy(x, be, ne);
+    put32(x + 20, MOLA_Q8_PART_VAE_DECODER | MOLA_PART_VAE | MOLA_PART_DENOISER);
+    rejected_with(x, ne, "parts mask");
+    memcpy(x, be, ne);
+    put32(x + 8, MOLA_Q8_VERSION_VAE_ONLY); /* version 1 holds the whole VAE only */
+    rejected_with(x, ne, "parts mask");
+    memcpy(x, bf, nf);
+    put32(x + 20, MOLA_Q8_PART_VAE_DECODER | MOLA_PART_DENOISER); /* the encoder's records where the decoder's go */
+    rejected_with(x, nf, "");
+    free(x);
+    print_message("%d records equal, %d encoder records left out, %d truncations refused\n", recs, (int)n_enc_rec,
+                  cases);
+    free(af);
+    free(ae);
+    free(bf);
+    free(be);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -217,6 +332,7 @@ int main(void)
         cmocka_unit_test(truncations_refused),
         cmocka_unit_test(header_corruptions_refused),
         cmocka_unit_test(weight_bytes_free),
+        cmocka_unit_test(encoder_less_seed),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

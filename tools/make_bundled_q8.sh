@@ -7,6 +7,8 @@
 # Deterministic (one OpenBLAS thread: the float calibration sums in one order), so
 # `tools/make_bundled_q8.sh models/mola-small.q8` regenerates the committed .q8 byte for
 # byte from whatever models/mola-small.safetensors is there.
+# Q8_FLAGS: extra mola quantize flags, e.g. Q8_FLAGS=--no-encoder for the deployable
+# generation + editing image (the encoder left out; cortexm/gen_data.sh links that one).
 set -eu
 out=$1
 emit=${2:-}
@@ -17,7 +19,7 @@ tmp=$(mktemp -d /tmp/mola_q8.XXXXXX)
 trap 'rm -rf "$tmp"' EXIT INT TERM
 "$mola" --quiet synth --out "$tmp/calib" --count 200 --seed 1 >/dev/null
 if [ -n "$emit" ]; then
-  "$mola" --quiet quantize --model "$model" --calib "$tmp/calib" --out "$out" --emit-c "$emit"
+  "$mola" --quiet quantize --model "$model" --calib "$tmp/calib" --out "$out" --emit-c "$emit" ${Q8_FLAGS:-}
 else
-  "$mola" --quiet quantize --model "$model" --calib "$tmp/calib" --out "$out"
+  "$mola" --quiet quantize --model "$model" --calib "$tmp/calib" --out "$out" ${Q8_FLAGS:-}
 fi

@@ -7,6 +7,7 @@
 #   tiny-dit.q8     tiny-relu's VAE + a 1-iteration train-diffusion denoiser (dit_dim 32,
 #                   1 block, 1 head, ff 8, 4 Fourier features; random text embeddings):
 #                   the version-2 records of the denoiser
+#   tiny-dit-noenc.q8  the same quantised with --no-encoder (parts: VAE decoder + denoiser)
 # into tests/fuzz/corpus/q8/ (each < 200 KB; the conformance model quantised with
 # its denoiser is 384 KB, too big for a seed).  Deterministic: fixed seeds.
 # tests/fuzz/corpus/q8/tiny-relu-v1.q8 is not made here: the same model written
@@ -47,5 +48,7 @@ mkdir -p "$out"
 for m in tiny-relu tiny-leaky tiny-dit; do
   "$MOLA" --quiet quantize --model "$T/$m.safetensors" --calib "$T/calib" --out "$out/$m.q8" --dit-clips 2 --dit-steps 2
 done
+"$MOLA" --quiet quantize --model "$T/tiny-dit.safetensors" --calib "$T/calib" --out "$out/tiny-dit-noenc.q8" \
+  --dit-clips 2 --dit-steps 2 --no-encoder
 rm -f "$out/small.q8" # the version-1 seed of the conformance model (104 KB); with its denoiser it is 384 KB
 ls -l "$out"

@@ -17,6 +17,10 @@
  *    two latent factors of frames) accept an arena of exactly the size the
  *    model asks for (fxq_*_arena_size), refuse one 16 bytes smaller, and
  *    give the same output twice; the flag length is within [1, T];
+ *  - an encoder-less image (MOLA_Q8_PART_VAE_DECODER, mola quantize
+ *    --no-encoder) has no encoder layers and its encoder refuses to run (-1);
+ *    its flash split (stats + encoder + decoder + denoiser bytes) adds up to
+ *    weight_bytes in every accepted image;
  *  - with a denoiser (version 2, MOLA_PART_DENOISER): one unconditional
  *    denoiser call at t = 999 and one guided call (cfg 11) at t = 0 on L = 1
  *    and 2 latent frames, with the same arena rules and determinism.
@@ -75,6 +79,18 @@ static void q8_encode_check(const fxq_model *m, int T)
     size_t need = fxq_encode_arena_size(m, T);
     if (need > Q8_FUZZ_MAX_ARENA) return;
     const int Z = c->latent_dim, Lz = T / mola_latent_factor(c), Cm = mola_motion_channels(c);
+    if (!fxq_has_encoder(m)) { /* --no-encoder image: refused, whatever the arena */
+        int16_t *mo = q8_alloc16(sizeof(int16_t) * (size_t)T * Cm);
+        int32_t *z = q8_alloc16(sizeof(int32_t) * (size_t)Z * Lz);
+        void *a = q8_alloc16(need + 4096);
+        if (!mo || !z || !a) abort();
+        memset(mo, 0, sizeof(int16_t) * (size_t)T * Cm);
+        if (fxq_vae_encode(m, z, NULL, mo, T, a, need + 4096) != -1) abort();
+        free(mo);
+        free(z);
+        free(a);
+        return;
+    }
     int16_t *motion = q8_alloc16(sizeof(int16_t) * (size_t)T * Cm); // motion (T, Cm) s16
     int32_t *mu = q8_alloc16(sizeof(int32_t) * (size_t)Z * Lz);      // mu (Z, Lz) Q16
     int32_t *logvar = q8_alloc16(sizeof(int32_t) * (size_t)Z * Lz);
@@ -139,7 +155,10 @@ static int q8_check(const uint8_t *data, size_t size)
     }
     if (mola_config_check(&m.cfg)) abort();
     if (m.file_bytes != size || m.weight_bytes > size) abort();
-    if (m.n_enc < 1 || m.n_enc > MOLA_MAX_OPS || m.n_dec < 0 || m.n_dec > MOLA_MAX_OPS) abort();
+    if (m.n_enc < 0 || m.n_enc > MOLA_MAX_OPS || m.n_dec < 0 || m.n_dec > MOLA_MAX_OPS) abort();
+    if (fxq_has_encoder(&m) != (m.n_enc >= 1) || (!fxq_has_encoder(&m) && (m.n_enc != 0 || m.enc_bytes != 0))) abort();
+    if (m.stats_bytes + m.enc_bytes + m.dec_bytes + m.dit_bytes != m.weight_bytes) abort();
+    if (!(m.parts & MOLA_PART_DENOISER) && m.dit_bytes != 0) abort();
     if (fxq_model_parse(&m2, buf, size) || memcmp(&m, &m2, sizeof m)) abort();
     const int f = mola_latent_factor(&m.cfg);
     q8_decode_check(&m, 1);
