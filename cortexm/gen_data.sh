@@ -1,7 +1,9 @@
 #!/bin/sh
 # gen_data.sh OUT [MOLA] [MODEL] — the inputs of the whole-generation test program
 # (cortexm/gen_main.c), regenerated from whatever float model is there:
-#   OUT/mola-small.q8, OUT/mola_q8.{h,c}  tools/make_bundled_q8.sh (mola quantize --emit-c)
+#   OUT/mola-small.q8, OUT/mola_q8.{h,c}  tools/make_bundled_q8.sh (mola quantize --emit-c
+#                                          --no-encoder: the deployable image, the VAE decoder
+#                                          and the denoiser; generation never runs the encoder)
 #   OUT/text_emb.npy                       the float model's text embedding of the caption
 #   OUT/host/                              mola generate --model OUT/mola-small.q8 --raw-out
 #   OUT/gen_input.c                        tools/gen_input_to_c.py: the Q16 embedding, sizes
@@ -19,7 +21,7 @@ length=196
 caption="a person walks forward then turns left"
 export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
 mkdir -p "$out"
-sh tools/make_bundled_q8.sh "$out/mola-small.q8" "$out" "$mola" "$model"
+Q8_FLAGS=--no-encoder sh tools/make_bundled_q8.sh "$out/mola-small.q8" "$out" "$mola" "$model"
 rm -rf "$out/float" "$out/host"
 "$mola" --quiet generate --model "$model" --text "$caption" --seed $seed --length $length --steps 1 \
   --out "$out/float" >/dev/null

@@ -1,7 +1,8 @@
 /* gen_main.c — a whole guided generation of the bundled model on a Cortex-M (qemu,
  * semihosting) or on the host, from the model's flash arrays.
  *
- * The model is the .q8 image as a const array (mola quantize --emit-c: mola_q8.c),
+ * The model is the .q8 image as a const array (mola quantize --emit-c: mola_q8.c;
+ * cortexm/gen_data.sh quantises with --no-encoder, the deployable image),
  * the text embedding, seed, length, steps and guidance come from gen_input.c
  * (cortexm/gen_data.sh).  The program parses the image in place (fxq_model_parse:
  * no copy, no malloc), runs fxq_generate (initial noise from the shared generator,

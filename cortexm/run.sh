@@ -8,7 +8,7 @@
 # `mola generate --model M.q8 --raw-out` on the host, and print one
 # "ok NAME" / "FAIL NAME" line per step, then "N passed, N failed".
 # The generation's boards: the v6-M (M0+) build on mps2-an385 (qemu's Cortex-M3: no M0
-# board of qemu has the 1.3 MiB flash / 256 KiB RAM, and mps2-an385 accepts no -cpu
+# board of qemu has the 1.1 MiB flash / 256 KiB RAM, and mps2-an385 accepts no -cpu
 # cortex-m0; gen_main.c sets CCR.UNALIGN_TRP so unaligned accesses fault as on an M0+),
 # the M4F build on mps2-an386, the M7 build on mps2-an500.  GEN_STEPS (default 10) DDIM steps.
 # Needs: sh tools/deps.sh cortexm (gcc-arm-none-eabi, libnewlib-arm-none-eabi, qemu-system-arm)

@@ -38,7 +38,8 @@
 #   int8 activations : the same calls on a .q8 quantised with --dit-act-bits 8 (scales
 #                      max|x|/127 in every tensor but the residual stream: what s8 costs)
 #   host wall time   : the 50 float and the 50 integer generate commands, seconds each
-#   footprint        : .q8 bytes and the arenas printed by mola info
+#   footprint        : .q8 bytes, the deployable image (the .q8 without the encoder, mola
+#                      quantize --no-encoder) and the arenas printed by mola info
 set -eu
 if [ "${1:-}" = "--dit" ]; then
     BUILD=${2:-build}
@@ -104,9 +105,10 @@ PYEOF
     gen=$(sed -n 's/^arena generation (L=50.* = \([0-9]*\) bytes.*/\1/p' "$TMP/info")
     dit=$(sed -n 's/^arena guided denoiser call (L=50): \([0-9]*\) bytes.*/\1/p' "$TMP/info")
     wb=$(sed -n 's/^weight bytes: \([0-9]* VAE + [0-9]* denoiser\).*/\1/p' "$TMP/info")
-    "$PY" - "$TMP" "$i" "$M" "$bytes" "$gen" "$dit" "$tf" "$tx" "$cfg" "$wb" "$tq" <<'PYEOF'
+    dep=$(sed -n 's/^flash deployable .*image): \([0-9]* bytes ([0-9.]* KiB)\).*: \([a-zA-Z ]*\) (\(.*\))$/\1, 1 MiB target \2, \3/p' "$TMP/info")
+    "$PY" - "$TMP" "$i" "$M" "$bytes" "$gen" "$dit" "$tf" "$tx" "$cfg" "$wb" "$tq" "$dep" <<'PYEOF'
 import sys, numpy as np
-tmp, n, model, nbytes, gen, dit, tf, tx, cfg, wb, tq = sys.argv[1:12]
+tmp, n, model, nbytes, gen, dit, tf, tx, cfg, wb, tq, dep = sys.argv[1:13]
 n = int(n)
 def acc(pairs):
     s = e = 0.0
@@ -134,6 +136,7 @@ print(f"| generation, mean joint error over {n} captions (196 frames) | {np.mean
 print(f"| host wall time per generate command, float / integer | {float(tf)/n:.2f} s / {float(tx)/n:.2f} s |")
 print(f"| mola quantize (calibration included) | {float(tq):.1f} s |")
 print(f"| flash (.q8 bytes) | {nbytes} ({wb}) |")
+print(f"| flash, deployable image (generation + editing: the .q8 without the encoder, --no-encoder) | {dep} |")
 print(f"| arena, one guided denoiser call (L = 50) | {dit} bytes ({int(dit)/1024:.1f} KiB) |")
 print(f"| RAM for generation (arena + motion out + latent, L = 50) | {gen} bytes ({int(gen)/1024:.1f} KiB) |")
 PYEOF
