@@ -38,16 +38,16 @@ int cmd_quantize(int argc, char **argv)
         mola_error("--dit-act-bits: %ld, expected 8 or 16", act_bits);
         return 2;
     }
+    if (vae_only && no_encoder) { /* before loading the model: a usage error */
+        mola_error("--no-encoder and --vae-only: a version-1 (--vae-only) file always holds the encoder");
+        return 2;
+    }
     if (!model) model = cli_default_model();
     mola_model m;
     if (mola_model_load(&m, model, 0)) return 2;
     uint8_t *img = NULL;
     size_t n = 0;
     int rc = 2;
-    if (vae_only && no_encoder) { /* before loading the model: a usage error */
-        mola_error("--no-encoder and --vae-only: a version-1 (--vae-only) file always holds the encoder");
-        return 2;
-    }
     mola_quantize_opts qo = { calib, max_clips, 0, (int)dit_clips, (int)dit_steps, vae_only, (int)act_bits,
                               no_encoder };
     if (mola_quantize(&m, &qo, &img, &n)) goto done;
