@@ -1,6 +1,6 @@
 /* cmd_quantize.c — `mola quantize --model M.safetensors --calib DIR --out M.q8
  * [--emit-c DIR] [--max-clips N] [--dit-clips N] [--dit-steps S] [--vae-only]
- * [--dit-act-bits 8|16]`
+ * [--dit-act-bits 8|16] [--no-bias-correction] [--no-gptq]`
  * (issue 7, item 1): calibrate the float model on the motions of a
  * HumanML3D-format folder (the denoiser: guided DDIM runs of S steps on the
  * latents and captions of the first N clips) and write the integer model
@@ -17,7 +17,7 @@ int cmd_quantize(int argc, char **argv)
 {
     const char *model = NULL, *calib = NULL, *out = NULL, *emit = NULL;
     long max_clips = 200, dit_clips = 16, dit_steps = 50, act_bits = 16;
-    int vae_only = 0;
+    int vae_only = 0, no_bc = 0, no_gptq = 0;
     cli_opt opts[] = {
         { "--model", OPT_STR, &model, 0, 0, 0 },
         { "--calib", OPT_STR, &calib, 0, 0, 1 },
@@ -28,8 +28,10 @@ int cmd_quantize(int argc, char **argv)
         { "--dit-steps", OPT_INT, &dit_steps, 1, MOLA_T_TRAIN, 0 },
         { "--vae-only", OPT_FLAG, &vae_only, 0, 0, 0 },
         { "--dit-act-bits", OPT_INT, &act_bits, 8, 16, 0 },
+        { "--no-bias-correction", OPT_FLAG, &no_bc, 0, 0, 0 },
+        { "--no-gptq", OPT_FLAG, &no_gptq, 0, 0, 0 },
     };
-    if (cli_parse(argc, argv, opts, 9)) return 2;
+    if (cli_parse(argc, argv, opts, 11)) return 2;
     if (act_bits != 8 && act_bits != 16) {
         mola_error("--dit-act-bits: %ld, expected 8 or 16", act_bits);
         return 2;
@@ -40,7 +42,7 @@ int cmd_quantize(int argc, char **argv)
     uint8_t *img = NULL;
     size_t n = 0;
     int rc = 2;
-    mola_quantize_opts qo = { calib, max_clips, 0, (int)dit_clips, (int)dit_steps, vae_only, (int)act_bits };
+    mola_quantize_opts qo = { calib, max_clips, 0, (int)dit_clips, (int)dit_steps, vae_only, (int)act_bits, no_bc, no_gptq };
     if (mola_quantize(&m, &qo, &img, &n)) goto done;
     /* the image must parse before it is written */
     fxq_model q;

@@ -9,6 +9,7 @@
  * forward here walks the same arch lists as ref/vae.c with the same kernels
  * and only adds the range bookkeeping.
  */
+#include <cblas.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -63,9 +64,181 @@ static void see(range *r, const float *x, size_t n)
     }
 }
 
+/* Per-channel means of a conv's or linear's input over the calibration (the E[x]
+ * of bias correction, Nagel et al. 2019 "Data-free quantization through weight
+ * equalization and bias correction", section 4.2): sum over every position of
+ * every clip, n positions.  Inputs wider than MOLA_BC_MAXCH channels are not
+ * recorded (n stays 0: that layer keeps its plain bias). */
+#define MOLA_BC_MAXCH 1024
+typedef struct {
+    double sum[MOLA_BC_MAXCH];
+    double n;
+} chmean;
+
+/* x (C, T) channel-major (the VAE's layout) */
+static void see_mean_ct(chmean *m, const float *x, int C, int T)
+{
+    if (C > MOLA_BC_MAXCH) return;
+    for (int c = 0; c < C; c++) {
+        double s = 0;
+        for (int t = 0; t < T; t++) s += x[(size_t)c * T + t];
+        m->sum[c] += s;
+    }
+    m->n += T;
+}
+
+/* columns [off, off + len) of the rows of x (N, stride) (the denoiser's layout) */
+static void see_mean_rows(chmean *m, const float *x, int N, int stride, int off, int len)
+{
+    if (len > MOLA_BC_MAXCH) return;
+    for (int n = 0; n < N; n++)
+        for (int i = 0; i < len; i++) m->sum[i] += x[(size_t)n * stride + off + i];
+    m->n += N;
+}
+
+/* The second moment E[x x^T] (len, len) of a linear's input over the calibration
+ * (the Hessian of GPTQ's layer-wise objective ||(W - W_q) X||^2): h the upper
+ * triangle's sums in double, n rows seen; allocated on first use (see_hess). */
+typedef struct {
+    double *h, *tmp;
+    int len, tmp_rows;
+    double n;
+} hess;
+
+/* rows of x (N, stride), columns [off, off + len) -> h += X^T X.  An allocation
+ * failure leaves the hessian empty (n = 0: that layer is rounded plainly). */
+static void see_hess(hess *H, const float *x, int N, int stride, int off, int len)
+{
+    if (H->len == 0) {
+        H->h = calloc((size_t)len * len, sizeof(double));
+        H->len = len;
+    }
+    if (!H->h || H->len != len) return;
+    if (H->tmp_rows < N) {
+        free(H->tmp);
+        H->tmp = malloc(sizeof(double) * (size_t)N * len);
+        H->tmp_rows = H->tmp ? N : 0;
+        if (!H->tmp) return;
+    }
+    for (int n = 0; n < N; n++)
+        for (int i = 0; i < len; i++) H->tmp[(size_t)n * len + i] = x[(size_t)n * stride + off + i];
+    cblas_dsyrk(CblasRowMajor, CblasUpper, CblasTrans, len, N, 1.0, H->tmp, len, 1.0, H->h, len);
+    H->n += N;
+}
+
+static void hess_free(hess *H)
+{
+    free(H->h);
+    free(H->tmp);
+    H->h = H->tmp = NULL;
+}
+
+/* Lower Cholesky factor of the SPD (n, n) a in place (upper part ignored);
+ * -1 if a pivot is not positive. */
+static int cholesky_lower(double *a, int n)
+{
+    for (int j = 0; j < n; j++) {
+        double d = a[(size_t)j * n + j];
+        for (int k = 0; k < j; k++) d -= a[(size_t)j * n + k] * a[(size_t)j * n + k];
+        if (!(d > 0)) return -1;
+        d = sqrt(d);
+        a[(size_t)j * n + j] = d;
+        for (int i = j + 1; i < n; i++) {
+            double v = a[(size_t)i * n + j];
+            for (int k = 0; k < j; k++) v -= a[(size_t)i * n + k] * a[(size_t)j * n + k];
+            a[(size_t)i * n + j] = v / d;
+        }
+    }
+    return 0;
+}
+
+/* GPTQ (Frantar et al. 2023, "GPTQ: accurate post-training quantization for
+ * generative pre-trained transformers", Algorithm 1 without lazy batches) with
+ * the per-output-channel scales Sw fixed beforehand (max|w_row| / 127, the .q8's
+ * rule): the columns are rounded one after the other, half away from zero, and
+ * each column's rounding error, weighted by the inverse Hessian's Cholesky
+ * factor U (H^-1 = U^T U, H = E[x x^T] + 1 % damping), is pushed onto the
+ * columns not yet rounded, so that the layer's output error ||(W - W_q) x||
+ * over the calibration inputs shrinks instead of the weight error.  The same
+ * number of int8 weights, no extra bytes.  q (dout, din) int8 out; W (dout, din);
+ * -1 (q untouched) without statistics or on a singular Hessian. */
+static int32_t round_away(double v);
+static int gptq_round(int8_t *q, const double *W, const double *Sw, int dout, int din, const hess *H)
+{
+    if (!H || !H->h || H->len != din || !(H->n > 0)) return -1;
+    const size_t nn = (size_t)din * din;
+    double *A = malloc(sizeof(double) * nn * 2 + 8), *Wc = malloc(sizeof(double) * (size_t)dout * din + 8);
+    if (!A || !Wc) {
+        free(A);
+        free(Wc);
+        return -1;
+    }
+    double *B = A + nn;
+    double mean_diag = 0;
+    for (int i = 0; i < din; i++) mean_diag += H->h[(size_t)i * din + i] / H->n;
+    mean_diag /= din;
+    const double damp = 0.01 * mean_diag + 1e-12;
+    for (int i = 0; i < din; i++)
+        for (int j = 0; j <= i; j++) A[(size_t)i * din + j] = H->h[(size_t)j * din + i] / H->n + (i == j ? damp : 0);
+    int rc = -1;
+    if (cholesky_lower(A, din)) goto out; /* H = L L^T */
+    /* H^-1 = L^-T L^-1: X = L^-1 column by column (forward substitution) into B, then H^-1 = X^T X */
+    for (size_t i = 0; i < nn; i++) B[i] = 0;
+    for (int c = 0; c < din; c++)
+        for (int i = c; i < din; i++) {
+            double v = i == c ? 1.0 : 0.0;
+            for (int k = c; k < i; k++) v -= A[(size_t)i * din + k] * B[(size_t)k * din + c];
+            B[(size_t)i * din + c] = v / A[(size_t)i * din + i];
+        }
+    for (int i = 0; i < din; i++) /* A = H^-1 (lower triangle), B = L^-1 lower */
+        for (int j = 0; j <= i; j++) {
+            double v = 0;
+            for (int k = i; k < din; k++) v += B[(size_t)k * din + i] * B[(size_t)k * din + j];
+            A[(size_t)i * din + j] = v;
+        }
+    if (cholesky_lower(A, din)) goto out; /* H^-1 = C C^T, U = C^T: U[i][j] = A[j][i] */
+    for (size_t i = 0; i < (size_t)dout * din; i++) Wc[i] = W[i];
+    for (int i = 0; i < din; i++) {
+        const double d = A[(size_t)i * din + i];
+        for (int o = 0; o < dout; o++) {
+            double *w = Wc + (size_t)o * din;
+            int32_t v = round_away(w[i] / Sw[o]);
+            v = v < -127 ? -127 : v > 127 ? 127 : v;
+            q[(size_t)o * din + i] = (int8_t)v;
+            const double err = (w[i] - v * Sw[o]) / d;
+            for (int j = i + 1; j < din; j++) w[j] -= err * A[(size_t)j * din + i];
+        }
+    }
+    rc = 0;
+out:
+    free(A);
+    free(Wc);
+    return rc;
+}
+
 typedef struct {
     range out, a1, c1, a2, c2; /* op output; RESBLOCK: act1, conv1, act2, conv2 */
+    chmean in1, in2;           /* E[x] of the conv's input; RESBLOCK: of conv1's and conv2's */
+    hess h1, h2;               /* E[c c^T] of the same inputs' im2col columns c (Cin K) (GPTQ) */
 } layer_stats;
+
+/* The im2col columns of a conv's input x (C, T): rows (To, C K) in the weights'
+ * (Cin, K) order, zero padding -> see_hess. */
+static void see_hess_conv(hess *H, const float *x, int C, int T, int K, int stride, int pad, int dil)
+{
+    const int To = conv1d_out_len(T, K, stride, pad, dil), CK = C * K;
+    if (To < 1) return;
+    float *col = malloc(sizeof(float) * (size_t)To * CK + 8);
+    if (!col) return;
+    for (int t = 0; t < To; t++)
+        for (int c = 0; c < C; c++)
+            for (int k = 0; k < K; k++) {
+                const int pos = t * stride + k * dil - pad;
+                col[(size_t)t * CK + (size_t)c * K + k] = pos >= 0 && pos < T ? x[(size_t)c * T + pos] : 0.0f;
+            }
+    see_hess(H, col, To, CK, 0, CK);
+    free(col);
+}
 
 /* per-channel |max| of a (C, T) tensor */
 static void see_ch(double *amax, const float *x, int C, int T)
@@ -97,7 +270,7 @@ static void act_f(float *out, const float *in, size_t n, int act)
 }
 
 /* ref/vae.c run_layers with a range per tensor. */
-static void run_f(const mola_layer *ls, int n, fbufs *b, int *C, int *T, layer_stats *st)
+static void run_f(const mola_layer *ls, int n, fbufs *b, int *C, int *T, layer_stats *st, int gptq)
 {
     for (int i = 0; i < n; i++) {
         const mola_op *o = &ls[i].op;
@@ -106,6 +279,8 @@ static void run_f(const mola_layer *ls, int n, fbufs *b, int *C, int *T, layer_s
         switch (o->kind) {
         case MOLA_OP_CONV1D: {
             int To = conv1d_out_len(*T, o->kernel, o->stride, o->pad, o->dilation);
+            see_mean_ct(&st[i].in1, b->cur, *C, *T);
+            if (gptq) see_hess_conv(&st[i].h1, b->cur, *C, *T, o->kernel, o->stride, o->pad, o->dilation);
             conv1d(b->t1, b->cur, l->w, l->b, o->in_ch, *T, o->out_ch, o->kernel, o->stride, o->pad, o->dilation,
                    b->scratch);
             swapf(&b->cur, &b->t1);
@@ -119,10 +294,14 @@ static void run_f(const mola_layer *ls, int n, fbufs *b, int *C, int *T, layer_s
         case MOLA_OP_RESBLOCK:
             act_f(b->t1, b->cur, nel, o->act);
             see(&st[i].a1, b->t1, nel);
+            see_mean_ct(&st[i].in1, b->t1, *C, *T);
+            if (gptq) see_hess_conv(&st[i].h1, b->t1, *C, *T, 3, 1, o->pad, o->dilation);
             conv1d(b->t2, b->t1, l->w, l->b, *C, *T, *C, 3, 1, o->pad, o->dilation, b->scratch);
             see(&st[i].c1, b->t2, nel);
             act_f(b->t2, b->t2, nel, o->act);
             see(&st[i].a2, b->t2, nel);
+            see_mean_ct(&st[i].in2, b->t2, *C, *T);
+            if (gptq) see_hess_conv(&st[i].h2, b->t2, *C, *T, 1, 1, 0, 1);
             conv1d(b->t1, b->t2, l->w2, l->b2, *C, *T, *C, 1, 1, 0, 1, b->scratch);
             see(&st[i].c2, b->t1, nel);
             for (size_t k = 0; k < nel; k++) b->cur[k] += b->t1[k];
@@ -232,30 +411,57 @@ static int64_t round_away64(double v)
 
 /* One conv's arrays and its scalars p[0..1] = act_min, act_max.
  * out_S (Cout): the output scale per channel (all equal for a tensor). */
+/* Bias correction of one output channel: (W - W_q) E[x] summed over the row's
+ * (Cin, K) (or Din with K = 1) weights, E[x] per input channel (the padding of a
+ * conv's edges is ignored: E[x] stands for every tap).  0 without statistics. */
+static double bias_corr(const float *Wrow, const int8_t *qrow, double Sw, int cin, int k, const chmean *xm)
+{
+    if (!xm || !(xm->n > 0) || cin > MOLA_BC_MAXCH) return 0;
+    double corr = 0;
+    for (int c = 0; c < cin; c++) {
+        double dw = 0;
+        for (int j = 0; j < k; j++) dw += (double)Wrow[(size_t)c * k + j] - qrow[(size_t)c * k + j] * Sw;
+        corr += dw * (xm->sum[c] / xm->n);
+    }
+    return corr;
+}
+
+/* xm: E[x] of the input for bias correction (NULL: none; only where the layer has a bias). */
 static void conv_record(writer *w, int32_t *p, const float *W, const float *bias, int cin, int cout, int k, aq in,
-                        const double *out_S, int32_t act_min, int32_t act_max)
+                        const double *out_S, int32_t act_min, int32_t act_max, const chmean *xm, const hess *H)
 {
     size_t per = (size_t)cin * k;
     int8_t *q = malloc((size_t)cout * per + 1);
     int64_t *b = malloc(sizeof(int64_t) * cout + 8);
     int32_t *ms = malloc(sizeof(int32_t) * 2 * cout + 8);
-    if (!q || !b || !ms) {
+    double *Sws = calloc((size_t)cout + 1, sizeof(double)), *Wd = H ? malloc(sizeof(double) * cout * per + 8) : NULL;
+    if (!q || !b || !ms || !Sws || (H && !Wd)) {
         w->oom = 1;
         free(q);
         free(b);
         free(ms);
+        free(Sws);
+        free(Wd);
         return;
     }
     int32_t *mult = ms, *shift = ms + cout;
     for (int o = 0; o < cout; o++) {
         double amax = 0;
         for (size_t i = 0; i < per; i++) amax = fmax(amax, fabs(W[o * per + i]));
-        double Sw = amax > 0 ? amax / 127.0 : 1.0; /* an all-zero channel: q = 0, any scale */
-        for (size_t i = 0; i < per; i++) {
+        Sws[o] = amax > 0 ? amax / 127.0 : 1.0; /* an all-zero channel: q = 0, any scale */
+    }
+    int rounded = 0;
+    if (H) {
+        for (size_t i = 0; i < cout * per; i++) Wd[i] = W[i];
+        rounded = gptq_round(q, Wd, Sws, cout, (int)per, H) == 0;
+    }
+    for (int o = 0; o < cout; o++) {
+        const double Sw = Sws[o];
+        for (size_t i = 0; i < per && !rounded; i++) {
             int32_t v = round_away(W[o * per + i] / Sw);
             q[o * per + i] = (int8_t)(v < -127 ? -127 : v > 127 ? 127 : v);
         }
-        b[o] = bias ? round_away64(bias[o] / (in.S * Sw)) : 0;
+        b[o] = bias ? round_away64((bias[o] + bias_corr(W + o * per, q + o * per, Sw, cin, k, xm)) / (in.S * Sw)) : 0;
         mola_quantize_multiplier(in.S * Sw / out_S[o], &mult[o], &shift[o]);
     }
     p[0] = act_min;
@@ -267,6 +473,8 @@ static void conv_record(writer *w, int32_t *p, const float *W, const float *bias
     free(q);
     free(b);
     free(ms);
+    free(Sws);
+    free(Wd);
 }
 
 /* Activation scalars p[0..2] = leaky, (m_neg, e_neg) = 0.01; same scale in and out. */
@@ -282,9 +490,9 @@ static void fill(double *S, int n, double v)
 }
 
 /* The records of layer list ls with its stats; cur: the input quantisation;
- * returns the output quantisation.  The P record precedes the arrays, so the
+ * returns the output quantisation; bc: bias-correct every conv with st's E[x].  The P record precedes the arrays, so the
  * arrays are staged in a second writer. */
-static aq layers_record(writer *w, const mola_layer *ls, int n, const layer_stats *st, aq cur)
+static aq layers_record(writer *w, const mola_layer *ls, int n, const layer_stats *st, aq cur, int bc)
 {
     for (int i = 0; i < n; i++) {
         const mola_op *o = &ls[i].op;
@@ -303,7 +511,8 @@ static aq layers_record(writer *w, const mola_layer *ls, int n, const layer_stat
         case MOLA_OP_CONV1D: {
             aq out = aq_of(st[i].out);
             fill(S, o->out_ch, out.S);
-            conv_record(&arr, p + 1, l->w, l->b, o->in_ch, o->out_ch, o->kernel, cur, S, -32768, 32767);
+            conv_record(&arr, p + 1, l->w, l->b, o->in_ch, o->out_ch, o->kernel, cur, S, -32768, 32767, bc ? &st[i].in1 : NULL,
+                        &st[i].h1);
             cur = out;
             break;
         }
@@ -315,11 +524,13 @@ static aq layers_record(writer *w, const mola_layer *ls, int n, const layer_stat
             act_params(p + 5, o->act);
             aq c1 = aq_of(st[i].c1);
             fill(S, o->in_ch, c1.S);
-            conv_record(&arr, p + 1, l->w, l->b, o->in_ch, o->in_ch, 3, x, S, -32768, 32767);
+            conv_record(&arr, p + 1, l->w, l->b, o->in_ch, o->in_ch, 3, x, S, -32768, 32767, bc ? &st[i].in1 : NULL,
+                        &st[i].h1);
             act_params(p + 15, o->act);
             aq c2 = aq_of(st[i].c2);
             fill(S, o->in_ch, c2.S);
-            conv_record(&arr, p + 11, l->w2, l->b2, o->in_ch, o->in_ch, 1, c1, S, -32768, 32767);
+            conv_record(&arr, p + 11, l->w2, l->b2, o->in_ch, o->in_ch, 1, c1, S, -32768, 32767, bc ? &st[i].in2 : NULL,
+                        &st[i].h2);
             aq y = aq_of(st[i].out);
             /* TFLM add: S2 = 2 max(Sa, Sb); a/S2, b/S2, S2/(2^15 S_y) */
             double S2 = 2 * fmax(x.S, c2.S);
@@ -344,7 +555,8 @@ static aq layers_record(writer *w, const mola_layer *ls, int n, const layer_stat
 }
 
 /* A head conv with per-channel output scales S[o] (real = q S[o]), clamp lo..hi. */
-static void head_record(writer *w, const mola_layer *l, aq in, const double *S, int32_t lo, int32_t hi)
+static void head_record(writer *w, const mola_layer *l, aq in, const double *S, int32_t lo, int32_t hi,
+                        const chmean *xm, const hess *H)
 {
     const mola_op *o = &l->op;
     int C = o->out_ch;
@@ -357,7 +569,7 @@ static void head_record(writer *w, const mola_layer *l, aq in, const double *S, 
     }
     writer arr = { 0 };
     arr.seq = w->seq + 1;
-    conv_record(&arr, p + 1, l->w, l->b, o->in_ch, C, o->kernel, in, S, lo, hi);
+    conv_record(&arr, p + 1, l->w, l->b, o->in_ch, C, o->kernel, in, S, lo, hi, xm, H);
     for (int k = 0; k < C; k++) mola_quantize_multiplier(S[k], &h[k], &h[C + k]);
     record(w, 'P', 4, MOLA_Q8_PARAMS, p);
     put(w, arr.buf, arr.n);
@@ -374,10 +586,15 @@ static void head_record(writer *w, const mola_layer *l, aq in, const double *S, 
 /* Ranges of every tensor of one transformer block (ref/dit.c step 7). */
 typedef struct {
     range ln1, q, k, v, att, o, x1, ln2, a, g, sw, f, x2;
+    chmean m_ln2, m_sw; /* E[x] of the FF's two linears' inputs (bias correction) */
+    hess h_ln1, h_att, h_ln2, h_sw; /* E[x x^T] of to_qkv's, to_out's, FF in's, FF out's inputs (GPTQ) */
 } dit_block_stats;
 
 typedef struct {
     range text, z, t_h, t_s, temb, g_h, g_s, g, x0;
+    int gptq; /* 1: record the second moments (GPTQ rounding) */
+    chmean m_four, m_ts; /* E[x] of the timestep MLP's two linears' inputs */
+    hess h_four, h_ts, h_text, h_gs, h_z, h_x; /* E[x x^T] of the MLPs', project_in's (z), project_out's inputs */
     dit_block_stats blk[MOLA_Q8_MAX_DIT_DEPTH];
 } dit_stats;
 
@@ -426,12 +643,22 @@ static void dit_f(const mola_model *m, float *eps, const float *z, int t, const 
     const int R = mola_rotary_dim(c);
     see(&st->text, text, (size_t)D);
     see(&st->z, z, (size_t)Z * L);
+    if (st->gptq) {
+        see_hess(&st->h_text, text, 1, D, 0, D);
+        for (int l = 0; l < L; l++) /* z (Z, L) -> the rows z[:, l] */
+            for (int i = 0; i < Z; i++) w->zt2[(size_t)l * Z + i] = z[(size_t)i * L + l];
+        see_hess(&st->h_z, w->zt2, L, Z, 0, Z);
+    }
     /* 1. timestep embedding */
     fourier_features(w->four, (float)t, dw->fourier_w, F);
+    see_mean_rows(&st->m_four, w->four, 1, 2 * F, 0, 2 * F);
+    if (st->gptq) see_hess(&st->h_four, w->four, 1, 2 * F, 0, 2 * F);
     linear(w->cond, w->four, dw->t_w1, dw->t_b1, 1, 2 * F, D);
     see(&st->t_h, w->cond, (size_t)D);
     silu(w->cond, w->cond, (size_t)D);
     see(&st->t_s, w->cond, (size_t)D);
+    see_mean_rows(&st->m_ts, w->cond, 1, D, 0, D);
+    if (st->gptq) see_hess(&st->h_ts, w->cond, 1, D, 0, D);
     linear(w->temb, w->cond, dw->t_w2, dw->t_b2, 1, D, D);
     see(&st->temb, w->temb, (size_t)D);
     /* 2-3. text MLP, global token */
@@ -439,6 +666,7 @@ static void dit_f(const mola_model *m, float *eps, const float *z, int t, const 
     see(&st->g_h, w->cond, (size_t)D);
     silu(w->cond, w->cond, (size_t)D);
     see(&st->g_s, w->cond, (size_t)D);
+    if (st->gptq) see_hess(&st->h_gs, w->cond, 1, D, 0, D);
     linear(w->glob, w->cond, dw->g_w2, NULL, 1, D, D);
     see(&st->g, w->glob, (size_t)D);
     for (int i = 0; i < D; i++) w->glob[i] += w->temb[i];
@@ -457,6 +685,7 @@ static void dit_f(const mola_model *m, float *eps, const float *z, int t, const 
         dit_block_stats *s = &st->blk[k];
         layernorm(w->h, w->x, b->attn_gamma, b->attn_beta, N, D, 1e-5f);
         see(&s->ln1, w->h, (size_t)N * D);
+        if (st->gptq) see_hess(&s->h_ln1, w->h, N, D, 0, D);
         linear(w->qkv, w->h, b->qkv_w, NULL, N, D, 3 * D);
         see_cols(&s->q, w->qkv, N, 3 * D, 0, D); /* before and after the rotation */
         see_cols(&s->k, w->qkv, N, 3 * D, D, D);
@@ -465,23 +694,29 @@ static void dit_f(const mola_model *m, float *eps, const float *z, int t, const 
         see_cols(&s->q, w->qkv, N, 3 * D, 0, D);
         see_cols(&s->k, w->qkv, N, 3 * D, D, D);
         see(&s->att, w->h, (size_t)N * D);
+        if (st->gptq) see_hess(&s->h_att, w->h, N, D, 0, D);
         linear(w->ff, w->h, b->out_w, NULL, N, D, D);
         see(&s->o, w->ff, (size_t)N * D);
         for (size_t i = 0; i < (size_t)N * D; i++) w->x[i] += w->ff[i];
         see(&s->x1, w->x, (size_t)N * D);
         layernorm(w->h, w->x, b->ff_gamma, b->ff_beta, N, D, 1e-5f);
         see(&s->ln2, w->h, (size_t)N * D);
+        see_mean_rows(&s->m_ln2, w->h, N, D, 0, D);
+        if (st->gptq) see_hess(&s->h_ln2, w->h, N, D, 0, D);
         linear(w->ff, w->h, b->ff_in_w, b->ff_in_b, N, D, 2 * H);
         see_cols(&s->a, w->ff, N, 2 * H, 0, H);
         see_cols(&s->g, w->ff, N, 2 * H, H, H);
         swiglu(w->ffh, w->ff, N, H);
         see(&s->sw, w->ffh, (size_t)N * H);
+        see_mean_rows(&s->m_sw, w->ffh, N, H, 0, H);
+        if (st->gptq) see_hess(&s->h_sw, w->ffh, N, H, 0, H);
         linear(w->h, w->ffh, b->ff_out_w, b->ff_out_b, N, H, D);
         see(&s->f, w->h, (size_t)N * D);
         for (size_t i = 0; i < (size_t)N * D; i++) w->x[i] += w->h[i];
         see(&s->x2, w->x, (size_t)N * D);
     }
     /* 8. project_out, drop the global token, eps = out + conv1x1(out) */
+    if (st->gptq) see_hess(&st->h_x, w->x + D, L, D, 0, D);
     linear(w->seq, w->x, dw->proj_out_w, NULL, N, D, Z);
     for (int i = 0; i < Z; i++)
         for (int l = 0; l < L; l++) w->zt[(size_t)i * L + l] = w->seq[(size_t)(l + 1) * Z + i];
@@ -538,29 +773,40 @@ static int dit_calibrate_clip(const mola_model *m, const float *mu, const float 
 
 /* A linear layer's arrays W [B] M S: w8 per output channel (S_w = max|w| / 127,
  * an all-zero row gets S_w = 1 and weights 0), bias round(b / (S_in S_w)) int64,
- * multipliers S_in S_w[o] / S_out[o].  W (Dout, Din) in double (folded layers). */
+ * multipliers S_in S_w[o] / S_out[o].  W (Dout, Din) in double (folded layers).
+ * xm: E[x] (Din) for bias correction, b + (W - W_q) E[x] (NULL: none; only with a bias). */
 static void linear_rec(writer *w, const double *W, const float *bias, int din, int dout, double S_in,
-                       const double *S_out)
+                       const double *S_out, const chmean *xm, const hess *H)
 {
     int8_t *q = malloc((size_t)dout * din + 1);
     int64_t *b = malloc(sizeof(int64_t) * dout + 8);
     int32_t *ms = malloc(sizeof(int32_t) * 2 * dout + 8);
-    if (!q || !b || !ms) {
+    double *Sws = calloc((size_t)dout + 1, sizeof(double));
+    if (!q || !b || !ms || !Sws) {
         w->oom = 1;
         free(q);
         free(b);
         free(ms);
+        free(Sws);
         return;
     }
     for (int o = 0; o < dout; o++) {
         double amax = 0;
         for (int i = 0; i < din; i++) amax = fmax(amax, fabs(W[(size_t)o * din + i]));
-        double Sw = amax > 0 ? amax / 127.0 : 1.0;
-        for (int i = 0; i < din; i++) {
+        Sws[o] = amax > 0 ? amax / 127.0 : 1.0;
+    }
+    const int rounded = H && gptq_round(q, W, Sws, dout, din, H) == 0;
+    for (int o = 0; o < dout; o++) {
+        const double Sw = Sws[o];
+        for (int i = 0; i < din && !rounded; i++) {
             int32_t v = round_away(W[(size_t)o * din + i] / Sw);
             q[(size_t)o * din + i] = (int8_t)(v < -127 ? -127 : v > 127 ? 127 : v);
         }
-        b[o] = bias ? round_away64(bias[o] / (S_in * Sw)) : 0;
+        double corr = 0;
+        if (bias && xm && xm->n > 0 && din <= MOLA_BC_MAXCH)
+            for (int i = 0; i < din; i++)
+                corr += (W[(size_t)o * din + i] - q[(size_t)o * din + i] * Sw) * (xm->sum[i] / xm->n);
+        b[o] = bias ? round_away64((bias[o] + corr) / (S_in * Sw)) : 0;
         mola_quantize_multiplier(S_in * Sw / S_out[o], &ms[o], &ms[dout + o]);
     }
     record(w, 'W', 1, (uint32_t)((size_t)dout * din), q);
@@ -570,10 +816,12 @@ static void linear_rec(writer *w, const double *W, const float *bias, int din, i
     free(q);
     free(b);
     free(ms);
+    free(Sws);
 }
 
 /* The same from a float (Dout, Din) matrix with one output scale for all rows. */
-static void linear_rec_f(writer *w, const float *W, const float *bias, int din, int dout, double S_in, double S_out)
+static void linear_rec_f(writer *w, const float *W, const float *bias, int din, int dout, double S_in, double S_out,
+                         const chmean *xm, const hess *H)
 {
     double *Wd = malloc(sizeof(double) * (size_t)dout * din + 8), *So = malloc(sizeof(double) * dout + 8);
     if (!Wd || !So) {
@@ -584,7 +832,7 @@ static void linear_rec_f(writer *w, const float *W, const float *bias, int din, 
     }
     for (size_t i = 0; i < (size_t)dout * din; i++) Wd[i] = W[i];
     fill(So, dout, S_out);
-    linear_rec(w, Wd, bias, din, dout, S_in, So);
+    linear_rec(w, Wd, bias, din, dout, S_in, So, xm, H);
     free(Wd);
     free(So);
 }
@@ -646,7 +894,7 @@ static aq aq_bits(range r, int act_bits)
 }
 
 /* The denoiser's records (fixed/model.c parse_dit reads them in this order). */
-static void dit_records(writer *w, const mola_model *m, const dit_stats *st, int act_bits)
+static void dit_records(writer *w, const mola_model *m, const dit_stats *st, int act_bits, int bc)
 {
 #define aq_dit(r) aq_bits(r, act_bits)
     const mola_config *c = &m->cfg;
@@ -700,10 +948,10 @@ static void dit_records(writer *w, const mola_model *m, const dit_stats *st, int
     record(w, 'T', 4, MOLA_T_TRAIN, tab);
     free(tab);
     /* timestep and text MLPs */
-    linear_rec_f(w, dw->t_w1, dw->t_b1, 2 * F, D, S_four, S_th);
-    linear_rec_f(w, dw->t_w2, dw->t_b2, D, D, S_ts, S_temb);
-    linear_rec_f(w, dw->g_w1, NULL, D, D, S_text, S_gh);
-    linear_rec_f(w, dw->g_w2, NULL, D, D, S_gs, S_g);
+    linear_rec_f(w, dw->t_w1, dw->t_b1, 2 * F, D, S_four, S_th, bc ? &st->m_four : NULL, &st->h_four);
+    linear_rec_f(w, dw->t_w2, dw->t_b2, D, D, S_ts, S_temb, bc ? &st->m_ts : NULL, &st->h_ts);
+    linear_rec_f(w, dw->g_w1, NULL, D, D, S_text, S_gh, NULL, &st->h_text);
+    linear_rec_f(w, dw->g_w2, NULL, D, D, S_gs, S_g, NULL, &st->h_gs);
     /* project_in folded with preprocess_conv: x = P_in (I + W_pre) z, (D, Z) */
     for (int o = 0; o < D; o++)
         for (int j = 0; j < Z; j++) {
@@ -712,7 +960,7 @@ static void dit_records(writer *w, const mola_model *m, const dit_stats *st, int
             Wd[(size_t)o * Z + j] = acc;
         }
     fill(So, D, S_x0);
-    linear_rec(w, Wd, NULL, Z, D, S_z, So);
+    linear_rec(w, Wd, NULL, Z, D, S_z, So, NULL, &st->h_z);
     double S_x = S_x0;
     for (int k = 0; k < c->dit_depth; k++) {
         const mola_dit_block *b = &dw->blocks[k];
@@ -739,12 +987,12 @@ static void dit_records(writer *w, const mola_model *m, const dit_stats *st, int
         fill(Sq, D, S_q);
         fill(Sq + D, D, S_k);
         fill(Sq + 2 * D, D, S_v);
-        linear_rec(&arr, Wq, NULL, D, 3 * D, S_h1, Sq);
+        linear_rec(&arr, Wq, NULL, D, 3 * D, S_h1, Sq, NULL, &s->h_ln1);
         mola_quantize_multiplier(S_q * S_k * (double)(1 << FXQ_SCORE_SHIFT) / sqrt((double)hd) * 1.4426950408889634 *
                                      65536.0,
                                  &p[4], &p[5]);
         mola_quantize_multiplier(S_v / (32768.0 * S_att), &p[6], &p[7]);
-        linear_rec_f(&arr, b->out_w, NULL, D, D, S_att, S_o);
+        linear_rec_f(&arr, b->out_w, NULL, D, D, S_att, S_o, NULL, &s->h_att);
         add_params(p + 8, S_x, S_o, S_x1);
         ln_rec(&arr, p + 14, b->ff_gamma, b->ff_beta, D, S_x1, S_h2);
         double *Wf = malloc(sizeof(double) * (size_t)2 * H * D + 8);
@@ -758,9 +1006,9 @@ static void dit_records(writer *w, const mola_model *m, const dit_stats *st, int
         for (size_t i = 0; i < (size_t)2 * H * D; i++) Wf[i] = b->ff_in_w[i];
         fill(Sq, H, S_a);
         fill(Sq + H, H, S_gg);
-        linear_rec(&arr, Wf, b->ff_in_b, D, 2 * H, S_h2, Sq);
+        linear_rec(&arr, Wf, b->ff_in_b, D, 2 * H, S_h2, Sq, bc ? &s->m_ln2 : NULL, &s->h_ln2);
         silu_params(p + 17, S_gg, S_a * S_gg / S_sw);
-        linear_rec_f(&arr, b->ff_out_w, b->ff_out_b, H, D, S_sw, S_f);
+        linear_rec_f(&arr, b->ff_out_w, b->ff_out_b, H, D, S_sw, S_f, bc ? &s->m_sw : NULL, &s->h_sw);
         add_params(p + 21, S_x1, S_f, S_x2);
         free(Sq);
         free(Wq);
@@ -780,7 +1028,7 @@ static void dit_records(writer *w, const mola_model *m, const dit_stats *st, int
             Wd[(size_t)o * D + j] = acc;
         }
     fill(So, Z, 1.0 / 65536);
-    linear_rec(w, Wd, NULL, D, Z, S_x, So);
+    linear_rec(w, Wd, NULL, D, Z, S_x, So, NULL, &st->h_x);
     free(Wd);
     free(So);
 #undef aq_dit
@@ -821,15 +1069,19 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
     const int dit_clips = opt->dit_clips > 0 ? opt->dit_clips : 16, dit_steps = opt->dit_steps > 0 ? opt->dit_steps : 50;
     int n_dit = 0;
     dit_stats *dst = mola_calloc(1, sizeof(dit_stats));
+    if (dst) dst->gptq = !opt->no_gptq;
+    chmean *hm = mola_calloc(2, sizeof(chmean)); /* hm[1]: E[x] of the decoder's last conv's input */
+    const int bc = !opt->no_bias_correction, gq = !opt->no_gptq;
+    hess hlast = { 0 }; /* E[c c^T] of the decoder's last conv's input columns */
     float *text = mola_calloc((size_t)c->dit_dim, sizeof(float));
-    if (!mem || !motion || !mu || !st_enc || !st_dec || !amax_mu || !dst || !text) goto done;
+    if (!mem || !motion || !mu || !st_enc || !st_dec || !amax_mu || !dst || !text || !hm) goto done;
     if (with_dit && c->dit_depth > MOLA_Q8_MAX_DIT_DEPTH) {
         mola_error("quantize: the denoiser has %d blocks, a .q8 holds at most %d", c->dit_depth, MOLA_Q8_MAX_DIT_DEPTH);
         goto done;
     }
     double *amax_lv = amax_mu + Z, *amax_out = amax_mu + 2 * Z;
     range r_in = { 0, 0 }, r_lat = { 0, 0 };
-    for (int i = 0; i < MOLA_MAX_OPS; i++) st_enc[i] = st_dec[i] = (layer_stats){ { 0, 0 }, { 0, 0 }, { 0, 0 }, { 0, 0 }, { 0, 0 } };
+    /* st_enc, st_dec: calloc, every range [0, 0] and every E[x] sum 0 */
     /* the buffers of the float walker: three activations + scratch (ref/vae.c layout) */
     size_t a = (wsz - 64) / 3; /* generous: ws = 3 act + scratch */
     (void)a;
@@ -901,7 +1153,7 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
         }
         see(&r_in, b.cur, (size_t)Cin * T);
         int C = Cin, Tc = T;
-        run_f(m->enc, m->n_enc, &b, &C, &Tc, st_enc);
+        run_f(m->enc, m->n_enc, &b, &C, &Tc, st_enc, 0);
         const mola_op *o = &m->enc_mu.op;
         conv1d(mu, b.cur, m->enc_mu.w, m->enc_mu.b, C, Tc, o->out_ch, o->kernel, o->stride, o->pad, o->dilation,
                b.scratch);
@@ -939,9 +1191,11 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
             see(&r_lat, b.cur, (size_t)Z * L);
             C = Z;
             Tc = L;
-            run_f(m->dec, m->n_dec - 1, &b, &C, &Tc, st_dec);
+            run_f(m->dec, m->n_dec - 1, &b, &C, &Tc, st_dec, gq);
+            see_mean_ct(&hm[1], b.cur, C, Tc);
             const mola_layer *last = &m->dec[m->n_dec - 1];
             o = &last->op;
+            if (gq) see_hess_conv(&hlast, b.cur, C, Tc, o->kernel, o->stride, o->pad, o->dilation);
             conv1d(b.t1, b.cur, last->w, last->b, C, Tc, o->out_ch, o->kernel, o->stride, o->pad, o->dilation,
                    b.scratch);
             see_ch(amax_out, b.t1, o->out_ch, Tc);
@@ -968,14 +1222,17 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
     int32_t p[MOLA_Q8_PARAMS] = { 0 };
     mola_quantize_multiplier(in.S, &p[0], &p[1]);
     record(&w, 'P', 4, MOLA_Q8_PARAMS, p);
-    aq trunk = layers_record(&w, m->enc, m->n_enc, st_enc, in);
+    /* the encoder is not bias-corrected: its E[x] is that of the calibration motions, and on
+     * the small test model (whose statistics do not fit the synthetic corpus) the correction
+     * cost 6 dB against PyTorch's encoder (doc/fixed-point.md "Bias correction and GPTQ") */
+    aq trunk = layers_record(&w, m->enc, m->n_enc, st_enc, in, 0);
     double q16[MOLA_Q8_PARAMS * 4];
     double *Sh = mola_calloc((size_t)Cm + Z + 1, sizeof(double));
     if (!Sh) goto done;
     (void)q16;
     fill(Sh, Z, 1.0 / 65536); /* heads write Q16 */
-    head_record(&w, &m->enc_mu, trunk, Sh, INT32_MIN, INT32_MAX);
-    head_record(&w, &m->enc_logvar, trunk, Sh, INT32_MIN, INT32_MAX);
+    head_record(&w, &m->enc_mu, trunk, Sh, INT32_MIN, INT32_MAX, NULL, NULL);
+    head_record(&w, &m->enc_logvar, trunk, Sh, INT32_MIN, INT32_MAX, NULL, NULL);
     /* decoder: latent Q16 -> s16 at S_lat */
     aq lat = aq_of(r_lat);
     const mola_layer *last = &m->dec[m->n_dec - 1];
@@ -987,15 +1244,15 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
     mola_quantize_multiplier(1.0 / (lat.S * 65536.0), &p[0], &p[1]);
     p[3] = (int32_t)(thr > 32767 ? 32767 : thr < -32769 ? -32769 : thr);
     record(&w, 'P', 4, MOLA_Q8_PARAMS, p);
-    aq dcur = layers_record(&w, m->dec, m->n_dec - 1, st_dec, lat);
-    head_record(&w, last, dcur, Sh, -32768, 32767);
+    aq dcur = layers_record(&w, m->dec, m->n_dec - 1, st_dec, lat, bc);
+    head_record(&w, last, dcur, Sh, -32768, 32767, bc ? &hm[1] : NULL, &hlast);
     free(Sh);
     if (with_dit) {
         if (n_dit == 0) {
             mola_error("%s: no clip long enough to calibrate the denoiser", opt->calib_dir);
             goto done;
         }
-        dit_records(&w, m, dst, opt->dit_act_bits);
+        dit_records(&w, m, dst, opt->dit_act_bits, bc);
     }
     if (w.oom) {
         mola_error("out of memory while writing the .q8 image");
@@ -1027,10 +1284,29 @@ done:
     free(mem);
     free(motion);
     free(mu);
+    hess_free(&hlast);
+    for (int i = 0; st_enc && st_dec && i < MOLA_MAX_OPS; i++) {
+        hess_free(&st_enc[i].h1);
+        hess_free(&st_enc[i].h2);
+        hess_free(&st_dec[i].h1);
+        hess_free(&st_dec[i].h2);
+    }
     free(st_enc);
     free(st_dec);
     free(amax_mu);
+    if (dst) {
+        hess *hs[6] = { &dst->h_four, &dst->h_ts, &dst->h_text, &dst->h_gs, &dst->h_z, &dst->h_x };
+        for (int i = 0; i < 6; i++) hess_free(hs[i]);
+        for (int k = 0; k < MOLA_Q8_MAX_DIT_DEPTH; k++) {
+            hess_free(&dst->blk[k].h_ln1);
+            hess_free(&dst->blk[k].h_att);
+            hess_free(&dst->blk[k].h_ln2);
+            hess_free(&dst->blk[k].h_sw);
+        }
+    }
     free(dst);
+    free(hm);
+
     free(text);
     ds_free(&ds);
     return rc;

@@ -38,6 +38,11 @@ typedef struct {
     int vae_only;          /* 1: a version-1 file, the VAE only (as before the denoiser) */
     int dit_act_bits;      /* 0 / 16: s16 activations in the denoiser; 8: int8 resolution (max/127) in
                               every non-residual tensor, to measure what s8 would cost (doc/fixed-point.md) */
+    int no_bias_correction; /* 1: biases as rounded from the float model; 0 (default): bias correction,
+                              b + (W - W_q) E[x] per output channel with E[x] from the calibration
+                              (doc/fixed-point.md "Bias correction") */
+    int no_gptq;            /* 1: the denoiser's weights rounded to nearest; 0 (default): GPTQ rounding
+                              with the calibration's E[x x^T] (doc/fixed-point.md "Bias correction") */
 } mola_quantize_opts;
 
 /* Calibrate m on the folder and serialise the .q8 image into *img (*n bytes,
