@@ -152,6 +152,50 @@ static void test_deterministic(void **state)
     free(img2);
 }
 
+/* SQNR of image q's decoder against PyTorch's on dec_latent.npy (raw output). */
+static double dec_sqnr_vs_oracle(const fxq_model *q)
+{
+    tensor tz, tx;
+    const float *z = tu_load("ref/small/dec_latent.npy", &tz), *ref = tu_load("ref/small/dec_raw.npy", &tx);
+    const int Z = (int)tz.shape[0], L = (int)tz.shape[1], C = 264, T = 4 * L;
+    int32_t *zq = malloc(sizeof(int32_t) * Z * L);
+    int16_t *mq = malloc(sizeof(int16_t) * T * C);
+    float *mf = malloc(sizeof(float) * T * C);
+    const size_t asz = fxq_decode_arena_size(q, L);
+    void *arena = aligned_alloc(16, (asz + 15) / 16 * 16);
+    for (int i = 0; i < Z * L; i++) zq[i] = (int32_t)lrint(z[i] * 65536.0);
+    assert_int_equal(fxq_vae_decode(q, mq, zq, L, arena, asz), 0);
+    for (int i = 0; i < T * C; i++)
+        mf[i] = (float)(mq[i] * mola_q8_scale(q->dec_out.scale_m[i % C], q->dec_out.scale_e[i % C]));
+    const double s = sqnr(ref, mf, (size_t)T * C, C, 0);
+    free(zq);
+    free(mq);
+    free(mf);
+    free(arena);
+    return s;
+}
+
+/* Bias correction + GPTQ (the default) against plain rounding (--no-bias-correction
+ * --no-gptq): the same weight bytes, a decoder closer to PyTorch's (measured 40.2 dB
+ * against 38.2 dB), and the plain image differs only in the weight and bias values. */
+static void test_rounding_vs_oracle(void **state)
+{
+    (void)state;
+    mola_quantize_opts o = { g_dir, 0, 0, 0, 0, 0, 0, 1, 1 };
+    uint8_t *img0;
+    size_t n0;
+    assert_int_equal(mola_quantize(&g_m, &o, &img0, &n0), 0);
+    assert_int_equal(n0, g_n); /* no extra bytes */
+    fxq_model q, q0;
+    assert_null(fxq_model_parse(&q, g_img, g_n));
+    assert_null(fxq_model_parse(&q0, img0, n0));
+    assert_true(memcmp(img0, g_img, g_n) != 0);
+    const double s = dec_sqnr_vs_oracle(&q), s0 = dec_sqnr_vs_oracle(&q0);
+    print_message("decoder SQNR vs torch: %.1f dB (bias correction + GPTQ), %.1f dB (plain rounding)\n", s, s0);
+    assert_true(s > s0 + 1.0);
+    free(img0);
+}
+
 /* The integer decoder against the PyTorch decoder (raw output, no sigmoid). */
 static void test_decode_vs_oracle(void **state)
 {
@@ -287,6 +331,7 @@ int main(void)
         cmocka_unit_test(test_corrupt),         cmocka_unit_test(test_deterministic),
         cmocka_unit_test(test_decode_vs_oracle), cmocka_unit_test(test_encode_vs_oracle),
         cmocka_unit_test(test_joints_vs_oracle), cmocka_unit_test(test_degenerate),
+        cmocka_unit_test(test_rounding_vs_oracle),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

@@ -19,10 +19,10 @@
 #   Fw16 the same with 16-bit weights: how much any small perturbation of the
 #        denoiser costs once 50 guided steps have amplified it
 #   Dw8  float denoiser, float decoder with fake-quantised int8 weights
-#   Dq   float denoiser, the integer decoder of the .q8 (on F's latents)
+#   Dq   float denoiser, the integer decoder of the .q8 (on F's latents); Dq0 of the Q0 image
 #   Qf   the integer denoiser (.q8), the float decoder on its latents
 #   Q    the integer engine throughout (what fixed_accuracy.sh --dit measures)
-#   Q-Fw8  Qf against Fw8 (both float-decoded): the integer kernels and
+#   Q0f-Fw8  Q0f against Fw8 (both float-decoded): the integer kernels and
 #        activation formats alone, the int8 weights being the same on both sides
 #   Q0, Q0f the same with `mola quantize --no-bias-correction --no-gptq`: the integer
 #        engine with weights rounded to nearest and the float biases (the quantiser
@@ -106,5 +106,6 @@ print(f"| Dq | float | integer (Q) | {cm(F, lambda i: f'Dq_{i}.npy')} | — |")
 for q in qnames:
     print(f"| {q}f | integer ({q}) | float | {cm(F, lambda i: f'{q}f_{i}.npy')} | {sq(FL, lambda i: f'{q}_{i}/latent.npy')} |")
     print(f"| {q} | integer ({q}) | integer | {cm(F, lambda i: f'{q}_{i}/joints.npy')} | — |")
-    print(f"| {q}f − Fw8 (kernels and activations alone) | integer ({q}) vs float int8 weights | float | {cm(lambda i: f'Fw8_{i}/joints.npy', lambda i: f'{q}f_{i}.npy')} | {sq(lambda i: f'Fw8_{i}/latent.npy', lambda i: f'{q}_{i}/latent.npy')} |")
+    if q == "Q0":  # the plain-rounded image holds exactly Fw8's weights
+        print(f"| {q}f − Fw8 (kernels and activations alone) | integer ({q}) vs float int8 weights | float | {cm(lambda i: f'Fw8_{i}/joints.npy', lambda i: f'{q}f_{i}.npy')} | {sq(lambda i: f'Fw8_{i}/latent.npy', lambda i: f'{q}_{i}/latent.npy')} |")
 PYEOF
