@@ -172,6 +172,8 @@ static double dec_sqnr_vs_oracle(const fxq_model *q)
     free(mq);
     free(mf);
     free(arena);
+    tensor_free(&tz);
+    tensor_free(&tx);
     return s;
 }
 
