@@ -40,6 +40,11 @@ typedef struct {
                               every non-residual tensor, to measure what s8 would cost (doc/fixed-point.md) */
     int no_encoder;        /* 1: leave out the VAE encoder's records (parts MOLA_Q8_PART_VAE_DECODER, version 2):
                               the deployable generation + editing image; the rest byte for byte as without */
+    int no_bias_correction; /* 1: biases as rounded from the float model; 0 (default): bias correction,
+                              b + (W - W_q) E[x] per output channel with E[x] from the calibration
+                              (doc/fixed-point.md "Bias correction") */
+    int no_gptq;            /* 1: the denoiser's weights rounded to nearest; 0 (default): GPTQ rounding
+                              with the calibration's E[x x^T] (doc/fixed-point.md "Bias correction") */
 } mola_quantize_opts;
 
 /* Calibrate m on the folder and serialise the .q8 image into *img (*n bytes,
