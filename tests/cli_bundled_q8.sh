@@ -8,8 +8,7 @@ build=${1:-build}
 MOLA=${MOLA:-$build/mola}
 T=$(mktemp -d /tmp/mola_cli_bq8.XXXXXX)
 trap 'rm -rf "$T"' EXIT
-pass() { echo "ok $1"; }
-failt() { echo "FAIL $1${2:+: $2}"; }
+. tests/lib_cli.sh
 if [ ! -f models/mola-small.safetensors ] || [ ! -f models/mola-small.q8 ]; then
   echo "ok bundled_q8_reproduced # SKIP the bundled model is not in this tree"; exit 0
 fi

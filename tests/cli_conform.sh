@@ -18,8 +18,7 @@ MOLA=${MOLA:-$build/mola}
 V=vectors
 tmp=$(mktemp -d "${TMPDIR:-/tmp}/mola-conform.XXXXXX")
 trap 'rm -rf "$tmp"' EXIT INT TERM
-ok()  { echo "ok $1"; }
-bad() { echo "FAIL $1"; }
+. tests/lib_cli.sh
 
 # ---- the suite, both engines ----
 for e in float fixed; do

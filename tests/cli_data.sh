@@ -8,7 +8,7 @@ CMU=../shared/data/cmu-mocap
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT INT TERM
 
-ok() { echo "ok $1"; }
+. tests/lib_cli.sh
 fail() { echo "FAIL $1${2:+: $2}"; }
 
 # refuse NAME OUTFILE CMD...: exit 2, exactly one line on stderr starting "mola ", no OUTFILE

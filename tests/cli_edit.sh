@@ -17,22 +17,8 @@ T=$(mktemp -d /tmp/mola_cli_edit.XXXXXX)
 trap 'rm -rf "$T"' EXIT INT TERM
 export MOLA_MODEL=$M LC_ALL=C
 
-ok() { echo "ok $1"; }
-bad() { echo "FAIL $1${2:+: $2}"; }
-
-expect_fail() {
-  name=$1 needle=$2 out=$3
-  shift 4
-  rm -rf "$out"
-  "$@" >"$T/stdout" 2>"$T/stderr"
-  rc=$?
-  lines=$(wc -l <"$T/stderr")
-  if [ "$rc" -ne 2 ]; then bad "$name" "exit $rc"; return; fi
-  if [ "$lines" -ne 1 ]; then bad "$name" "$lines stderr lines: $(head -c 300 "$T/stderr")"; return; fi
-  if ! grep -qF -- "$needle" "$T/stderr"; then bad "$name" "message lacks '$needle': $(cat "$T/stderr")"; return; fi
-  if [ -e "$out" ] && [ -n "$(ls -A "$out")" ]; then bad "$name" "output $out not empty"; return; fi
-  ok "$name"
-}
+. tests/lib_cli.sh
+EXPECT_FAIL_EMPTY_DIR_OK=1  # mola edit makes its output folder before it validates
 
 expect_ok() {
   name=$1

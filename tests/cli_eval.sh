@@ -8,8 +8,7 @@ build=${1:-build}
 MOLA=${MOLA:-$build/mola}
 T=$(mktemp -d /tmp/mola_cli_eval.XXXXXX)
 trap 'rm -rf "$T"' EXIT
-pass() { echo "ok $1"; }
-failt() { echo "FAIL $1${2:+: $2}"; }
+. tests/lib_cli.sh
 BASE=vectors/ref/small/model.safetensors
 
 if ! "$MOLA" --quiet synth --out "$T/c" --count 64 --seed 4 >/dev/null 2>&1 ||

@@ -14,22 +14,7 @@ T=$(mktemp -d /tmp/mola_cli_fixed.XXXXXX)
 trap 'rm -rf "$T"' EXIT INT TERM
 export LC_ALL=C
 
-ok() { echo "ok $1"; }
-bad() { echo "FAIL $1${2:+: $2}"; }
-
-expect_fail() {
-  name=$1 needle=$2 out=$3
-  shift 4
-  rm -rf "$out"
-  "$@" >"$T/stdout" 2>"$T/stderr"
-  rc=$?
-  lines=$(wc -l <"$T/stderr")
-  if [ "$rc" -ne 2 ]; then bad "$name" "exit $rc"; return; fi
-  if [ "$lines" -ne 1 ]; then bad "$name" "$lines stderr lines: $(head -c 300 "$T/stderr")"; return; fi
-  if ! grep -qF -- "$needle" "$T/stderr"; then bad "$name" "message lacks '$needle': $(cat "$T/stderr")"; return; fi
-  if [ -e "$out" ]; then bad "$name" "output $out exists"; return; fi
-  ok "$name"
-}
+. tests/lib_cli.sh
 
 "$MOLA" --quiet synth --out "$T/calib" --count 24 >/dev/null 2>&1 || bad synth
 if "$MOLA" --quiet quantize --model $M --calib "$T/calib" --out "$T/m.q8" --emit-c "$T/emit" 2>"$T/err"; then

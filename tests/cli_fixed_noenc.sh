@@ -21,22 +21,8 @@ T=$(mktemp -d /tmp/mola_cli_noenc.XXXXXX)
 trap 'rm -rf "$T"' EXIT INT TERM
 export LC_ALL=C
 
-ok() { echo "ok $1"; }
-bad() { echo "FAIL $1${2:+: $2}"; }
+. tests/lib_cli.sh
 
-expect_fail() {
-  name=$1 needle=$2 out=$3
-  shift 4
-  rm -rf "$out"
-  "$@" >"$T/stdout" 2>"$T/stderr"
-  rc=$?
-  lines=$(wc -l <"$T/stderr")
-  if [ "$rc" -ne 2 ]; then bad "$name" "exit $rc"; return; fi
-  if [ "$lines" -ne 1 ]; then bad "$name" "$lines stderr lines: $(head -c 300 "$T/stderr")"; return; fi
-  if ! grep -qF -- "$needle" "$T/stderr"; then bad "$name" "message lacks '$needle': $(cat "$T/stderr")"; return; fi
-  if [ -e "$out" ]; then bad "$name" "output $out exists"; return; fi
-  ok "$name"
-}
 # put32 FILE OFFSET VALUE: a little-endian u32 into FILE at OFFSET
 put32() {
   printf "\\$(printf '%03o' $(($3 & 255)))\\$(printf '%03o' $((($3 >> 8) & 255)))\\$(printf '%03o' $((($3 >> 16) & 255)))\\$(printf '%03o' $((($3 >> 24) & 255)))" |

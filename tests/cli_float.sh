@@ -13,26 +13,10 @@ T=$(mktemp -d /tmp/mola_cli_float.XXXXXX)
 trap 'rm -rf "$T"' EXIT INT TERM
 export MOLA_MODEL=$M LC_ALL=C
 
-ok() { echo "ok $1"; }
-bad() { echo "FAIL $1${2:+: $2}"; }
+. tests/lib_cli.sh
 
 # expect_fail NAME NEEDLE OUT -- CMD...: exit 2, one stderr line containing
 # NEEDLE (the file or flag), and OUT (a path) not created.
-expect_fail() {
-  name=$1 needle=$2 out=$3
-  shift 4
-  rm -rf "$out"
-  "$@" >"$T/stdout" 2>"$T/stderr"
-  rc=$?
-  lines=$(wc -l <"$T/stderr")
-  if [ "$rc" -ne 2 ]; then bad "$name" "exit $rc"; return; fi
-  if [ "$lines" -ne 1 ]; then bad "$name" "$lines stderr lines: $(head -c 300 "$T/stderr")"; return; fi
-  if ! grep -qF -- "$needle" "$T/stderr"; then bad "$name" "message lacks '$needle': $(cat "$T/stderr")"; return; fi
-  if [ -e "$out" ]; then bad "$name" "output $out exists"; return; fi
-  if ls "$out".tmp.* >/dev/null 2>&1; then bad "$name" "temporary output left"; return; fi
-  if ls "$out"/*.tmp.* >/dev/null 2>&1; then bad "$name" "temporary output left"; return; fi
-  ok "$name"
-}
 
 # expect_ok NAME -- CMD...: exit 0
 expect_ok() {

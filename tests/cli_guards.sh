@@ -27,8 +27,7 @@ trap 'rm -rf "$T"' EXIT INT TERM
 export LC_ALL=C
 unset MOLA_MODEL
 
-ok() { echo "ok $1"; }
-bad() { echo "FAIL $1${2:+: $2}"; }
+. tests/lib_cli.sh
 
 run() { # run NAME -- CMD...: exit 0
   name=$1

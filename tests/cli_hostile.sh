@@ -31,8 +31,7 @@ H=$T/h          # hostile inputs
 mkdir -p "$O" "$H"
 : >"$T/blocker" # a regular file: outputs under it cannot be created
 
-ok() { echo "ok $1"; }
-bad() { echo "FAIL $1${2:+: $2}"; }
+. tests/lib_cli.sh
 
 # refuse NAME NEEDLE -- CMD...: exit 2, one stderr line "mola ..." containing
 # NEEDLE, nothing in $O, no temporary next to the blocker.

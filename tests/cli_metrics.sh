@@ -9,7 +9,7 @@ V=vectors/ref/metrics
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT INT TERM
 
-ok() { echo "ok $1"; }
+. tests/lib_cli.sh
 fail() { echo "FAIL $1${2:+: $2}"; }
 
 # value KEY FILE: the number(s) of KEY in the JSON written by mola metrics,

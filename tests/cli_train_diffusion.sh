@@ -9,8 +9,7 @@ build=${1:-build}
 MOLA=${MOLA:-$build/mola}
 T=$(mktemp -d /tmp/mola_cli_tdiff.XXXXXX)
 trap 'rm -rf "$T"' EXIT
-pass() { echo "ok $1"; }
-failt() { echo "FAIL $1${2:+: $2}"; }
+. tests/lib_cli.sh
 
 # corpus, text embeddings and a VAE model file of tests/test_train_diffusion.c
 if ! "$build/tests/test_train_diffusion" --make-corpus "$T" >/dev/null 2>&1; then

@@ -8,8 +8,7 @@ build=${1:-build}
 MOLA=${MOLA:-$build/mola}
 T=$(mktemp -d /tmp/mola_cli_tvae.XXXXXX)
 trap 'rm -rf "$T"' EXIT
-pass() { echo "ok $1"; }
-failt() { echo "FAIL $1${2:+: $2}"; }
+. tests/lib_cli.sh
 
 # the random-walk corpus of tests/test_train_vae.c (no Python, no synth needed)
 if ! "$build/tests/test_train_vae" --make-corpus "$T/corpus" >/dev/null 2>&1; then
