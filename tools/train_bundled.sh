@@ -10,11 +10,15 @@
 #   2b. mola train-vae --gan-weight 0   the ablation without the SAN term (doc/results.md)
 #   3. mola train-text       the built-in text encoder (contrastive, against a motion encoder)
 #   4. mola train-diffusion  stage 2: the latent diffusion transformer on the text embeddings
+#   4b. mola train-diffusion --init   a second cosine cycle from stage 4's weights (a warm
+#                            restart: the one run of 10 000 iterations had R-Precision top-3
+#                            0.645, 4 000 more at a fresh lr already 0.719; doc/training.md)
 #   5. mola train-evaluator  the T2M-style evaluator used by mola eval (trained separately,
 #                            so it never grades its own conditioning)
-#   6. copy to models/mola-small.safetensors and quantise to models/mola-small.q8
+#   6. copy to models/mola-small.safetensors (the second cycle's model when stage 4b ran)
+#      and quantise to models/mola-small.q8 (tools/make_bundled_q8.sh)
 # The loss curves land in WORKDIR/*.tsv; doc/training.md records a run.
-# Environment: BUILD (default build), ITERS1/ITERS2/ITERS_TEXT/ITERS_EVAL override
+# Environment: BUILD (default build), ITERS1/ITERS2/ITERS2FT/ITERS_TEXT/ITERS_EVAL override
 # the iteration counts (the defaults are the committed model's), STAGES="1 2 ..."
 # runs a subset.
 set -e
@@ -24,9 +28,10 @@ B=${BUILD:-build}
 M=$B/mola
 ITERS1=${ITERS1:-4000}
 ITERS2=${ITERS2:-10000}
+ITERS2FT=${ITERS2FT:-22000}
 ITERS_TEXT=${ITERS_TEXT:-3000}
 ITERS_EVAL=${ITERS_EVAL:-600}
-STAGES=${STAGES:-"1 2 2b 3 4 5 6"}
+STAGES=${STAGES:-"1 2 2b 3 4 4b 5 6"}
 mkdir -p "$W"
 [ -x "$M" ] || make BUILD="$B"
 
@@ -69,6 +74,14 @@ if has 4 && [ ! -f "$W/model.safetensors" ]; then
     --checkpoint-every 200 --threads 1 --log "$W/stage2.tsv" --quiet $(resume_flag "$W/model.safetensors")
 fi
 
+if has 4b && [ "$ITERS2FT" -gt 0 ] && [ ! -f "$W/model-ft.safetensors" ]; then
+  stamp "train-diffusion --init (second cycle): $ITERS2FT iterations"
+  "$M" train-diffusion --data "$W/corpus" --vae "$W/stage1-text.safetensors" --init "$W/model.safetensors" \
+    --out "$W/model-ft.safetensors" --config models/configs/bundled.json --iters "$ITERS2FT" --batch 64 --lr 3e-4 \
+    --warmup 200 --seed 5 --checkpoint-every 500 --threads 1 --log "$W/stage2ft.tsv" --quiet \
+    $(resume_flag "$W/model-ft.safetensors")
+fi
+
 if has 5 && [ ! -f "$W/evaluator.safetensors" ]; then
   stamp "train-evaluator: $ITERS_EVAL iterations"
   "$M" train-evaluator --data "$W/corpus" --out "$W/evaluator.safetensors" --small --iters "$ITERS_EVAL" \
@@ -77,12 +90,13 @@ fi
 
 if has 6 && [ -f "$W/model.safetensors" ]; then
   stamp "install into models/"
-  cp "$W/model.safetensors" models/mola-small.safetensors.tmp && mv models/mola-small.safetensors.tmp models/mola-small.safetensors
+  final=$W/model.safetensors
+  [ -f "$W/model-ft.safetensors" ] && final=$W/model-ft.safetensors
+  cp "$final" models/mola-small.safetensors.tmp && mv models/mola-small.safetensors.tmp models/mola-small.safetensors
   [ -f "$W/evaluator.safetensors" ] && cp "$W/evaluator.safetensors" models/evaluator.safetensors
-  if "$M" quantize --help >/dev/null 2>&1; then
-    "$M" quantize --model models/mola-small.safetensors --calib "$W/corpus" --out models/mola-small.q8 || \
-      echo "train_bundled: quantisation failed (the float model is installed)" >&2
-  fi
+  # the committed .q8 is exactly this script's output (tests/cli_bundled_q8.sh checks it)
+  sh tools/make_bundled_q8.sh models/mola-small.q8 "" "$M" || \
+    echo "train_bundled: quantisation failed (the float model is installed)" >&2
   "$M" info models/mola-small.safetensors
 fi
 stamp "done"
