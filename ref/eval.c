@@ -338,6 +338,23 @@ done:
 
 /* ---- stage-1 reconstruction ---------------------------------------------- */
 
+/* The VAE round trip of one motion: raw (T, F) raw features -> the model's
+ * statistics with the flag channel 1 (the motion runs) -> mu -> decoded ->
+ * raw2 (T, F) raw features (raw2 may be raw: raw is read before raw2 is
+ * written).  Scratch: x, y (T, Cm), mu (Z, T / latent factor). */
+static int vae_round_trip(float *raw2, const float *raw, int T, const mola_model *m, float *x, float *y, float *mu)
+{
+    const mola_config *c = &m->cfg;
+    const int F = c->n_feats, Cm = mola_motion_channels(c);
+    for (int t = 0; t < T; t++) {
+        for (int k = 0; k < F; k++) x[(size_t)t * Cm + k] = (raw[(size_t)t * F + k] - m->mean[k]) / m->std[k];
+        for (int k = F; k < Cm; k++) x[(size_t)t * Cm + k] = 1.0f;
+    }
+    if (mola_vae_encode(m, mu, NULL, x, T) || mola_vae_decode(m, y, mu, mola_vae_latent_len(c, T), 1)) return -1;
+    motion_denormalize(raw2, y, m->mean, m->std, T, Cm, F);
+    return 0;
+}
+
 int eval_recon_generator(void *ctx_, float *motion, int *lens, const eval_request *req, int B, int Tmax,
                          uint64_t seed)
 {
@@ -371,12 +388,7 @@ int eval_recon_generator(void *ctx_, float *motion, int *lens, const eval_reques
             motion_denormalize(raw, win, ds->mean, ds->std, T, F, F);
         else
             memcpy(raw, win, (size_t)T * F * sizeof(float));
-        for (int t = 0; t < T; t++) {
-            for (int k = 0; k < F; k++) x[(size_t)t * Cm + k] = (raw[(size_t)t * F + k] - m->mean[k]) / m->std[k];
-            for (int k = F; k < Cm; k++) x[(size_t)t * Cm + k] = 1.0f;
-        }
-        if (mola_vae_encode(m, mu, NULL, x, T) || mola_vae_decode(m, y, mu, mola_vae_latent_len(c, T), 1)) goto done;
-        motion_denormalize(raw, y, m->mean, m->std, T, Cm, F);
+        if (vae_round_trip(raw, raw, T, m, x, y, mu)) goto done; /* in place */
         float *out = motion + (size_t)b * Tmax * F;
         if (ds->normalized)
             motion_normalize(out, raw, ds->mean, ds->std, T, F);
@@ -436,12 +448,7 @@ int eval_recon(eval_recon_result *res, const dataset *ds, const evaluator *ev, c
             memcpy(raw, cl->motion, (size_t)T * F * sizeof(float));
         memcpy(real + (size_t)i * Tm * F, cl->motion, (size_t)T * F * sizeof(float));
         if (!ds->normalized) motion_normalize(real + (size_t)i * Tm * F, raw, ds->mean, ds->std, T, F);
-        for (int t = 0; t < T; t++) {
-            for (int k = 0; k < F; k++) x[(size_t)t * Cm + k] = (raw[(size_t)t * F + k] - m->mean[k]) / m->std[k];
-            for (int k = F; k < Cm; k++) x[(size_t)t * Cm + k] = 1.0f;
-        }
-        if (mola_vae_encode(m, mu, NULL, x, T) || mola_vae_decode(m, y, mu, mola_vae_latent_len(c, T), 1)) goto done;
-        motion_denormalize(raw2, y, m->mean, m->std, T, Cm, F);
+        if (vae_round_trip(raw2, raw, T, m, x, y, mu)) goto done;
         motion_normalize(rec + (size_t)i * Tm * F, raw2, ds->mean, ds->std, T, F);
         recover_from_ric(j1, raw, T, J, F);
         recover_from_ric(j2, raw2, T, J, F);
