@@ -100,6 +100,26 @@ static void recon_table(strbuf *b, const eval_result *rp)
     md_row(b, "VAE reconstruction", &rp->gen_mean, &rp->gen_conf);
 }
 
+/* The protocol of o on the VAE's reconstructions of the real windows (eval_recon_generator; no
+ * MModality: the round trip is deterministic). */
+static int recon_protocol(eval_result *rp, const mola_model *m, const dataset *ds, const evaluator *ev,
+                          const eval_options *o)
+{
+    eval_float_ctx ctx = { m, ds, 0, 0.0f, 1 };
+    eval_options ro = *o;
+    ro.mm_texts = 0;
+    return eval_generation(rp, NULL, NULL, ds, ev, eval_recon_generator, &ctx, &ro);
+}
+
+/* The JSON to out_json (if given), the Markdown to out_md or else stdout. */
+static int write_outputs(const strbuf *js, const strbuf *md, const char *out_json, const char *out_md)
+{
+    if (out_json && mola_write_file(out_json, js->buf, js->len)) return -1;
+    if (out_md) return mola_write_file(out_md, md->buf, md->len);
+    fwrite(md->buf, 1, md->len, stdout);
+    return 0;
+}
+
 /* "1,3,5" -> values; -1 on a malformed list. */
 static int parse_list(double *v, int max, const char *s)
 {
@@ -339,16 +359,15 @@ int cmd_eval(int argc, char **argv)
         goto done;
     }
     if (cfg < 0) cfg = m.cfg.guidance_x10 / 10.0; /* the config keeps the scale in tenths */
+    eval_options eo = { (int)reps, (uint64_t)seed, (int)mm_texts, (int)max_samples, !mola_quiet };
     if (recon_only) { /* the stage-1 figures alone: a VAE file (e.g. the no-SAN ablation) needs no denoiser */
         eval_recon_result r0 = { 0 };
         if (eval_recon(&r0, &ds, &ev, &m, (int)max_samples)) goto done;
-        eval_float_ctx rc0 = { &m, &ds, 0, 0.0f, 1 };
-        eval_options ro = { (int)reps, (uint64_t)seed, 0, (int)max_samples, !mola_quiet };
         eval_result rp = { 0 };
         /* the protocol needs one complete batch of 32; a smaller split gets the stage-1 figures alone */
         const int n_avail = max_samples > 0 && max_samples < ds.n_clips ? (int)max_samples : ds.n_clips;
         const int protocol = n_avail >= METRICS_BATCH;
-        if (protocol && eval_generation(&rp, NULL, NULL, &ds, &ev, eval_recon_generator, &rc0, &ro)) goto done;
+        if (protocol && recon_protocol(&rp, &m, &ds, &ev, &eo)) goto done;
         sb_printf(&js, "{\n  \"model\": ");
         sb_json_string(&js, model_path);
         sb_printf(&js, ",\n  \"engine\": \"float\",\n  \"data\": ");
@@ -375,12 +394,7 @@ int cmd_eval(int argc, char **argv)
             mola_error("out of memory");
             goto done;
         }
-        if (out_json && mola_write_file(out_json, js.buf, js.len)) goto done;
-        if (out_md) {
-            if (mola_write_file(out_md, md.buf, md.len)) goto done;
-        } else {
-            fwrite(md.buf, 1, md.len, stdout);
-        }
+        if (write_outputs(&js, &md, out_json, out_md)) goto done;
         rc = 0;
         goto done;
     }
@@ -389,7 +403,6 @@ int cmd_eval(int argc, char **argv)
     eval_fixed_ctx xc = { &q, &m, &ds, (int)steps, (float)cfg, real_length };
     eval_generate_fn gen = fixed ? eval_fixed_generator : eval_float_generator;
     void *gctx = fixed ? (void *)&xc : (void *)&fc;
-    eval_options eo = { (int)reps, (uint64_t)seed, (int)mm_texts, (int)max_samples, !mola_quiet };
     eval_result res;
     if (eval_generation(&res, NULL, NULL, &ds, &ev, gen, gctx, &eo)) goto done;
     double sps = res.generated ? res.gen_seconds / (double)res.generated : 0;
@@ -397,12 +410,7 @@ int cmd_eval(int argc, char **argv)
     eval_recon_result rr = { 0 };
     if (recon && eval_recon(&rr, &ds, &ev, &m, (int)max_samples)) goto done;
     eval_result rp = { 0 }; /* the protocol on the VAE's reconstructions: the ceiling of any denoiser on it */
-    if (recon) {
-        eval_float_ctx rc0 = { &m, &ds, 0, 0.0f, 1 };
-        eval_options ro = eo;
-        ro.mm_texts = 0;
-        if (eval_generation(&rp, NULL, NULL, &ds, &ev, eval_recon_generator, &rc0, &ro)) goto done;
-    }
+    if (recon && recon_protocol(&rp, &m, &ds, &ev, &eo)) goto done;
 
     eval_result *sw = NULL;
     if (n_sweep) {
@@ -512,12 +520,7 @@ int cmd_eval(int argc, char **argv)
                          0, 0, 0, 0, 0, 0, 0 };
         if (plot_svg(sweep_svg, s, 2, &po)) goto done;
     }
-    if (out_json && mola_write_file(out_json, js.buf, js.len)) goto done;
-    if (out_md) {
-        if (mola_write_file(out_md, md.buf, md.len)) goto done;
-    } else {
-        fwrite(md.buf, 1, md.len, stdout);
-    }
+    if (write_outputs(&js, &md, out_json, out_md)) goto done;
     rc = 0;
 done:
     sb_free(&js);
