@@ -44,7 +44,7 @@ $(OUT)/libmola_arch.a: $(ARCH_OBJ)
 	$(AR) rcs $@ $^
 
 # The vectors as const C arrays (checked against the manifest's SHA-256).
-$(BUILD)/fx_vectors_data.c: vectors/fixed/kernels/MANIFEST.tsv tools/fixed_vectors_to_c.py
+$(BUILD)/fx_vectors_data.c: vectors/fixed/kernels/MANIFEST.tsv tools/fixed_vectors_to_c.py tools/c_literals.py
 	@mkdir -p $(BUILD)
 	$(PYTHON) tools/fixed_vectors_to_c.py vectors/fixed/kernels $@
 
@@ -92,7 +92,7 @@ $(OUT)/gen.elf: $(OUT)/app/startup.o $(OUT)/gen/gen_main.o $(OUT)/gen/mola_q8.o 
 # report lines of `mola conform --engine fixed` (cortexm/conform_pipeline.c); mps2 memory map.
 # The two programs of this file's last parts are built -mgeneral-regs-only like the library:
 # nothing enables the FPU (CPACR), and gcc moves int64 values through d registers otherwise.
-$(BUILD)/fx_pipeline_data.c: vectors/MANIFEST.tsv tools/fixed_pipeline_to_c.py
+$(BUILD)/fx_pipeline_data.c: vectors/MANIFEST.tsv tools/fixed_pipeline_to_c.py tools/c_literals.py
 	@mkdir -p $(BUILD)
 	$(PYTHON) tools/fixed_pipeline_to_c.py vectors fixed.pipeline. $@
 $(OUT)/app/fx_pipeline_data.o: $(BUILD)/fx_pipeline_data.c cortexm/fx_pipeline.h fixed/fx_vectors.h

@@ -15,18 +15,9 @@ import sys
 
 import numpy as np
 
+from c_literals import CT, literal
+
 vecdir, prefix, out_path = sys.argv[1:4]
-CT = {np.dtype(np.int8): ("int8_t", "FX_I8"), np.dtype(np.int16): ("int16_t", "FX_I16"),
-      np.dtype(np.int32): ("int32_t", "FX_I32"), np.dtype(np.int64): ("int64_t", "FX_I64")}
-
-
-def literal(v, ctype):
-    v = int(v)
-    if ctype == "int64_t":
-        return "INT64_MIN" if v == -(1 << 63) else f"INT64_C({v})"
-    if ctype == "int32_t" and v == -(1 << 31):
-        return "INT32_MIN"
-    return str(v)
 
 
 def checked(rel, sha):
