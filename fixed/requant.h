@@ -90,6 +90,27 @@ static inline int64_t rdbpot64(int64_t x, int e)
     return floor_shr_s64(x, e) + (rem > threshold ? 1 : 0);
 }
 
+/* x * 2^sh for any sh: RDBPOT right (0 from 63 bits down), saturating left (the
+ * block-floating exponents of the editing gradients, fixed/kernels_bf.c). */
+static inline int64_t shift_s64(int64_t x, int sh)
+{
+    if (sh >= 0) return sat_shl_s64(x, sh > 63 ? 63 : sh);
+    if (sh <= -63) return 0;
+    return rdbpot64(x, -sh);
+}
+/* Number of significant bits of x (0 for 0). */
+static inline int bitlen_u64(uint64_t x)
+{
+    int n = 0;
+    while (x) {
+        x >>= 1;
+        n++;
+    }
+    return n;
+}
+/* |x| as uint64 (defined for INT64_MIN). */
+static inline uint64_t abs_u64(int64_t x) { return x < 0 ? (uint64_t)0 - (uint64_t)x : (uint64_t)x; }
+
 /* ---- Q31 multiplies --------------------------------------------------- */
 /* SaturatingRoundingDoublingHighMul: round(a*b / 2^31), ties toward +inf;
  * INT32_MAX for a = b = INT32_MIN (the only overflow). */

@@ -1,0 +1,97 @@
+/* kernels_isa.h — which implementation of a kernel runs: the dispatch of fixed_kernels.h.
+ *
+ * A dispatcher (linear_s16, conv1d_s16, ... in the portable files) calls
+ *   KERNEL_ref   under -DMOLA_KERNELS_REF (make MOLA_KERNELS=ref): every kernel is its _ref
+ *   KERNEL_mve   FX_ISA_MVE: Cortex-M55 integer Helium (fixed/kernels_mve.c)
+ *   KERNEL_dsp   FX_ISA_DSP: Cortex-M4 / M7 / M33 DSP extension (fixed/kernels_dsp.c)
+ *   KERNEL_x86   FX_ISA_X86: x86-64 with a run-time choice AVX-512 VNNI / AVX2 / C
+ *                (fixed/kernels_x86.c)
+ *   KERNEL_c     otherwise: the portable blocked C of kernels_s16.c / kernels_attn.c
+ * Every variant computes exactly the integers of KERNEL_ref (the vectors and
+ * tests/test_fixed_fuzz.c prove it).
+ *
+ * FX_ISA_* is defined from the compiler's macros, and only when the file of
+ * that ISA is part of the build: the file's commit adds its FX_HAVE_KERNELS_*
+ * line below, so a tree without the file still builds (the portable C runs).
+ * Internal header: fixed/ sources only.  C99.
+ */
+#ifndef MOLA_FIXED_KERNELS_ISA_H
+#define MOLA_FIXED_KERNELS_ISA_H
+
+#include "fixed_kernels.h"
+
+/* One line per ISA file present in fixed/ (added with the file):
+ * #define FX_HAVE_KERNELS_MVE 1
+ * #define FX_HAVE_KERNELS_DSP 1
+ * #define FX_HAVE_KERNELS_X86 1 */
+
+#if !defined(MOLA_KERNELS_REF)
+#if defined(FX_HAVE_KERNELS_MVE) && defined(__ARM_FEATURE_MVE) && (__ARM_FEATURE_MVE & 1)
+#define FX_ISA_MVE 1
+#elif defined(FX_HAVE_KERNELS_DSP) && defined(__ARM_FEATURE_DSP)
+#define FX_ISA_DSP 1
+#elif defined(FX_HAVE_KERNELS_X86) && defined(__x86_64__)
+#define FX_ISA_X86 1
+#endif
+#endif
+
+/* The name of the implementation the dispatchers call (reports, mola conform --verbose). */
+#if defined(MOLA_KERNELS_REF)
+#define FX_KERNELS_NAME "ref"
+#elif defined(FX_ISA_MVE)
+#define FX_KERNELS_NAME "mve"
+#elif defined(FX_ISA_DSP)
+#define FX_KERNELS_NAME "dsp"
+#elif defined(FX_ISA_X86)
+#define FX_KERNELS_NAME "x86"
+#else
+#define FX_KERNELS_NAME "c"
+#endif
+
+/* ---- the portable variants (kernels_s16.c, kernels_attn.c, kernels_elem.c) ---- */
+size_t linear_s16_c_buffer_size(int N, int Din, int Dout);
+void linear_s16_c(int16_t *out, const int16_t *inp, const fx_linear_params *p, int N, int Din, int Dout,
+                  void *scratch);
+void linear_s16_s32_c(int32_t *out, const int16_t *inp, const fx_linear_params *p, int N, int Din, int Dout,
+                      void *scratch);
+size_t conv1d_s16_c_buffer_size(int Cin, int T, int Cout, const fx_conv1d_params *p);
+void conv1d_s16_c(int16_t *out, const int16_t *inp, const fx_conv1d_params *p, int Cin, int T, int Cout,
+                  void *scratch);
+void conv1d_s16_s32_c(int32_t *out, const int16_t *inp, const fx_conv1d_params *p, int Cin, int T, int Cout,
+                      void *scratch);
+size_t attention_s16_c_buffer_size(int N, int D, int heads);
+void attention_s16_c(int16_t *out, int16_t *qkv, const fx_attention_params *p, int N, int D, void *scratch);
+void silu_s16_c(int16_t *out, const int16_t *inp, size_t n, const fx_silu_params *p);
+void swiglu_s16_c(int16_t *out, const int16_t *inp, int N, int H, const fx_silu_params *p);
+
+/* ---- the ISA variants: same signatures; *_buffer_size returns 0 when the variant needs none ---- */
+#if defined(FX_ISA_MVE) || defined(FX_ISA_DSP) || defined(FX_ISA_X86)
+#if defined(FX_ISA_MVE)
+#define FX_ISA_FN(name) name##_mve
+#elif defined(FX_ISA_DSP)
+#define FX_ISA_FN(name) name##_dsp
+#else
+#define FX_ISA_FN(name) name##_x86
+#endif
+size_t FX_ISA_FN(linear_s16_buffer_size)(int N, int Din, int Dout);
+void FX_ISA_FN(linear_s16)(int16_t *out, const int16_t *inp, const fx_linear_params *p, int N, int Din, int Dout,
+                           void *scratch);
+void FX_ISA_FN(linear_s16_s32)(int32_t *out, const int16_t *inp, const fx_linear_params *p, int N, int Din,
+                               int Dout, void *scratch);
+size_t FX_ISA_FN(conv1d_s16_buffer_size)(int Cin, int T, int Cout, const fx_conv1d_params *p);
+void FX_ISA_FN(conv1d_s16)(int16_t *out, const int16_t *inp, const fx_conv1d_params *p, int Cin, int T, int Cout,
+                           void *scratch);
+void FX_ISA_FN(conv1d_s16_s32)(int32_t *out, const int16_t *inp, const fx_conv1d_params *p, int Cin, int T,
+                               int Cout, void *scratch);
+size_t FX_ISA_FN(attention_s16_buffer_size)(int N, int D, int heads);
+void FX_ISA_FN(attention_s16)(int16_t *out, int16_t *qkv, const fx_attention_params *p, int N, int D,
+                              void *scratch);
+#endif
+
+#if defined(FX_ISA_X86)
+/* 0 = C, 1 = AVX2, 2 = AVX-512 VNNI, clamped to what the CPU has; returns the level set
+ * (the CLI calls it when MOLA_X86_LEVEL is set). */
+int fx_x86_set_level(int level);
+#endif
+
+#endif
