@@ -10,12 +10,17 @@
 
 CC      ?= cc
 SANITIZE ?= 0
+# make MOLA_KERNELS=ref: every integer kernel is its plain _ref loop (fixed/kernels_isa.h),
+# in build-ref/ (build-san-ref/, build-cortexm-ref/): the same integers, proven by the suite
+MOLA_KERNELS ?=
+KSUF    := $(if $(filter ref,$(MOLA_KERNELS)),-ref,)
+KDEF    := $(if $(filter ref,$(MOLA_KERNELS)),-DMOLA_KERNELS_REF,)
 ifeq ($(SANITIZE),1)
-BUILD   ?= build-san
+BUILD   ?= build-san$(KSUF)
 OPT     ?= -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined
 LDSAN   := -fsanitize=address,undefined
 else
-BUILD   ?= build
+BUILD   ?= build$(KSUF)
 OPT     ?= -O2 -g
 LDSAN   :=
 endif
@@ -26,7 +31,7 @@ PKG_LIBS   = $(shell pkg-config --libs openblas 2>/dev/null || echo -lopenblas)
 WARN     := -Wall -Wextra -Wno-unused-parameter -Wshadow -Wstrict-prototypes
 CFLAGS_REF   = -std=c11 $(OPT) $(WARN) $(PKG_CFLAGS) -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE
 # fixed/ and arch/: C99, no floating point (-mgeneral-regs-only rejects any at compile time on x86-64 and Arm)
-CFLAGS_FIXED = -std=c99 $(OPT) $(WARN) -pedantic
+CFLAGS_FIXED = -std=c99 $(OPT) $(WARN) -pedantic $(KDEF)
 FIXED_NOFP   := $(shell $(CC) -mgeneral-regs-only -x c -c /dev/null -o /dev/null 2>/dev/null && echo -mgeneral-regs-only)
 
 ARCH_SRC  := $(wildcard arch/*.c)
@@ -120,10 +125,10 @@ fuzz:
 .PHONY: cortexm
 cortexm: all
 	@sh tools/deps.sh cortexm
-	@sh cortexm/run.sh build-cortexm $(BUILD)/mola
+	@sh cortexm/run.sh build-cortexm$(KSUF) $(BUILD)/mola
 
 clean:
-	rm -rf build build-san build-cortexm
+	rm -rf build build-san build-cortexm build-ref build-san-ref build-cortexm-ref
 
 # The golden suite's fixed vectors on Cortex-M0+/M4F/M7 under qemu, report of `mola conform` (cortexm/conform.sh).
 .PHONY: conform-cortexm

@@ -17,8 +17,10 @@ CPU_m4f    := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16
 CPU_m7     := -mcpu=cortex-m7 -mthumb -mfloat-abi=hard -mfpu=fpv5-d16
 CPU        := $(CPU_$(CORE))
 OPT        ?= -O2
+# MOLA_KERNELS=ref (make cortexm MOLA_KERNELS=ref passes it down): the _ref kernels everywhere
+KDEF       := $(if $(filter ref,$(MOLA_KERNELS)),-DMOLA_KERNELS_REF,)
 CFLAGS_LIB := -std=c99 $(OPT) -Wall -Wextra -Wno-unused-parameter -Wshadow -pedantic -ffunction-sections \
-              -fdata-sections -mgeneral-regs-only $(CPU)
+              -fdata-sections -mgeneral-regs-only $(CPU) $(KDEF)
 CFLAGS_APP := -std=c99 $(OPT) -Wall -Wextra -ffunction-sections -fdata-sections $(CPU)
 LDFLAGS    := $(CPU) -T cortexm/link.ld --specs=nano.specs --specs=rdimon.specs \
               -Wl,--gc-sections -Wl,-Map=$(OUT)/test.map

@@ -24,117 +24,53 @@
 #include "model.h"
 #include "requant.h"
 
-/* ---- the s16 pieces that have no kernel in fixed_kernels.h ------------------ */
+/* ---- the model's parameters as kernel parameters (fixed_kernels.h) ------------- */
 
-/* sigmoid(x) in Q15 [0, 32768] of an s16 x: e = 2^(t/2^16) = exp(-x) in Q16 with
- * t = mbqm(-x, t_m, t_e) = -x S_x log2(e) in Q16 (fx_exp2_q16 saturates at
- * INT32_MAX, i.e. sigmoid -> 0), sigmoid = 2^31 / (2^16 + e) rounded half up
- * (one unsigned 64-bit division). */
-static int32_t sigmoid_q15(int32_t x, int32_t t_m, int32_t t_e)
+/* The linears are linear_s16 (int64-exact sums: the bulk of a generation's work). */
+static void lin(int16_t *out, const int16_t *inp, const fxq_linear *l, int N, int Din, int Dout, void *scratch)
 {
-    const int32_t t = mbqm(-x, t_m, (int)t_e);
-    const uint64_t den = (uint64_t)65536 + (uint32_t)fx_exp2_q16(t); // >= 2^16
-    return (int32_t)((((uint64_t)1 << 31) + den / 2) / den);
-}
-
-/* out (n) s16 = silu(inp) = x sigmoid(x) at S_y: mbqm(x * sigmoid_q15, y_m, y_e),
- * (y_m, y_e) = S_x / (2^15 S_y); |x * sigmoid| <= 2^30.  out may alias inp. */
-static void silu_s16(int16_t *out, const int16_t *inp, size_t n, const fxq_silu *s)
-{
-    for (size_t i = 0; i < n; i++) {
-        const int32_t x = inp[i];
-        out[i] = sat_s16(mbqm(x * sigmoid_q15(x, s->t_m, s->t_e), s->y_m, (int)s->y_e));
-    }
-}
-
-/* SwiGLU (spec item 7 FF): inp (N, 2H) s16 = [a | g] (a at S_a, g at S_g);
- * out (N, H) s16 = a * silu(g) = mbqm64(RDBPOT(a g sigmoid(g), 15), y_m, y_e),
- * (y_m, y_e) = S_a S_g / S_out; |a g| <= 2^30, |a g sigmoid| <= 2^45. */
-static void swiglu_s16(int16_t *out, const int16_t *inp, int N, int H, const fxq_silu *s)
-{
-    for (int n = 0; n < N; n++) {
-        const int16_t *a = inp + (size_t)n * 2 * H, *g = a + H; // (H), (H)
-        for (int i = 0; i < H; i++) {
-            const int64_t ag = (int64_t)((int32_t)a[i] * (int32_t)g[i]) * sigmoid_q15(g[i], s->t_m, s->t_e);
-            out[(size_t)n * H + i] = sat_s16(mbqm64(rdbpot64(ag, 15), s->y_m, (int)s->y_e));
-        }
-    }
-}
-
-/* Rotary in place on s16 rows (rotary_s8's formula, int64 products):
- * x[i] = sat16(RDBPOT(a c - b s, 15)), x[i + R/2] = sat16(RDBPOT(b c + a s, 15)). */
-static void rotary_s16(int16_t *x, int stride, const int16_t *cos_t, const int16_t *sin_t, int N, int heads,
-                       int head_dim, int R)
-{
-    const int h = R / 2;
-    for (int p = 0; p < N; p++) {
-        const int16_t *c = cos_t + (size_t)p * h, *s = sin_t + (size_t)p * h; // (R/2) Q15
-        for (int hd = 0; hd < heads; hd++) {
-            int16_t *v = x + (size_t)p * stride + (size_t)hd * head_dim; // (head_dim)
-            for (int i = 0; i < h; i++) {
-                const int64_t a = v[i], b = v[i + h];
-                v[i] = sat_s16((int32_t)rdbpot64(a * c[i] - b * s[i], 15));     // |.| < 2^31: fits
-                v[i + h] = sat_s16((int32_t)rdbpot64(b * c[i] + a * s[i], 15));
-            }
-        }
-    }
-}
-
-/* Multi-head self-attention without mask on s16 (attention_s8's structure):
- * qkv (N, 3D) s16 = [q | k | v] (q, k get rotary in place); logits
- * s_ij = sat32(RDBPOT(sum_d q_id k_jd, FXQ_SCORE_SHIFT)) (int64 sum),
- * P = softmax_q15(s, sm_m, sm_e); out (N, D) s16 = mbqm64(sum_j P_ij v_jd, av_m, av_e).
- * scratch: attention_s8_buffer_size(N) bytes. */
-static void attention_s16(int16_t *out, int16_t *qkv, const int16_t *cos_t, const int16_t *sin_t, int N, int D,
-                          int heads, int R, const fxq_dit_block *b, void *scratch)
-{
-    const int hd = D / heads;
-    const size_t row = (size_t)3 * D;
-    int32_t *score = (int32_t *)scratch;    // (N)
-    int16_t *prob = (int16_t *)(score + N); // (N) Q15
-    rotary_s16(qkv, 3 * D, cos_t, sin_t, N, heads, hd, R);     // q
-    rotary_s16(qkv + D, 3 * D, cos_t, sin_t, N, heads, hd, R); // k
-    for (int h = 0; h < heads; h++) {
-        for (int i = 0; i < N; i++) {
-            const int16_t *q = qkv + (size_t)i * row + (size_t)h * hd; // (hd)
-            for (int j = 0; j < N; j++) {
-                const int16_t *k = qkv + (size_t)j * row + D + (size_t)h * hd;
-                int64_t s = 0; // each product <= 2^30
-                for (int d = 0; d < hd; d++) s += (int32_t)q[d] * (int32_t)k[d];
-                score[j] = sat_s32(rdbpot64(s, FXQ_SCORE_SHIFT));
-            }
-            softmax_q15(prob, score, 1, N, b->sm_m, b->sm_e);
-            for (int d = 0; d < hd; d++) {
-                int64_t acc = 0; // sum_j P_j <= 2^15 + N
-                for (int j = 0; j < N; j++)
-                    acc += (int32_t)prob[j] * (int32_t)qkv[(size_t)j * row + 2 * D + (size_t)h * hd + d];
-                out[(size_t)i * D + (size_t)h * hd + d] = sat_s16(mbqm64(acc, b->av_m, (int)b->av_e));
-            }
-        }
-    }
-}
-
-/* The linears are linear_s16 (int64 accumulators; 77 % of a generation's host time:
- * fixed/ is built with -mgeneral-regs-only, so no SIMD on x86-64 either). */
-static void lin(int16_t *out, const int16_t *inp, const fxq_linear *l, int N, int Din, int Dout)
-{
-    linear_s16(out, inp, l->w, l->bias, l->mult, l->shift, N, Din, Dout, -32768, 32767);
+    const fx_linear_params p = {l->w, l->bias, l->mult, l->shift, -32768, 32767};
+    linear_s16(out, inp, &p, N, Din, Dout, scratch);
 }
 
 static void ln(int16_t *out, const int16_t *inp, const fxq_ln *l, int N, int D)
 {
-    layernorm_s16(out, inp, l->gamma, l->beta, N, D, l->eps_q, l->mult, l->shift);
+    const fx_layernorm_params p = {l->gamma, l->beta, l->eps_q, l->mult, l->shift};
+    layernorm_s16(out, inp, &p, N, D);
 }
 
-static void add(int16_t *out, const int16_t *a, const int16_t *b, size_t n, const fxq_add *p)
+static void add(int16_t *out, const int16_t *a, const int16_t *b, size_t n, const fxq_add *q)
 {
-    add_s16(out, a, b, n, p->a_m, p->a_e, p->b_m, p->b_e, 15, p->out_m, p->out_e, -32768, 32767);
+    const fx_add_params p = {q->a_m, q->a_e, q->b_m, q->b_e, 15, q->out_m, q->out_e, -32768, 32767};
+    add_s16(out, a, b, n, &p);
+}
+
+static fx_silu_params silu_of(const fxq_silu *s)
+{
+    const fx_silu_params p = {s->t_m, s->t_e, s->y_m, s->y_e};
+    return p;
 }
 
 /* ---- arena ------------------------------------------------------------------- */
 
 static size_t up16(size_t n) { return (n + 15) / 16 * 16; }
 static size_t mx(size_t a, size_t b) { return a > b ? a : b; }
+
+/* The kernels' scratch: attention and the largest any linear of the pass asks for. */
+static size_t scratch_bytes(const mola_config *c, int L)
+{
+    const int N = L + 1, D = c->dit_dim, H = c->ff_hidden, Z = c->latent_dim, F = c->n_fourier;
+    size_t s = attention_s16_buffer_size(N, D, c->dit_heads);
+    s = mx(s, linear_s16_buffer_size(1, 2 * F, D));
+    s = mx(s, linear_s16_buffer_size(1, D, D));
+    s = mx(s, linear_s16_buffer_size(L, Z, D));
+    s = mx(s, linear_s16_buffer_size(N, D, 3 * D));
+    s = mx(s, linear_s16_buffer_size(N, D, D));
+    s = mx(s, linear_s16_buffer_size(N, D, 2 * H));
+    s = mx(s, linear_s16_buffer_size(N, H, D));
+    s = mx(s, linear_s16_buffer_size(L, D, Z));
+    return s;
+}
 
 typedef struct {
     int16_t *x, *h, *qkv, *ff, *cos_t, *sin_t, *four, *v1, *v2, *temb, *zs;
@@ -147,9 +83,10 @@ static size_t carve(dit_bufs *b, const mola_config *c, int L, uint8_t *p)
 {
     const size_t N = (size_t)L + 1, D = c->dit_dim, H = c->ff_hidden, Z = c->latent_dim;
     const size_t R2 = (size_t)mola_rotary_dim(c) / 2, s2 = sizeof(int16_t);
-    const size_t sz[13] = { N * D * s2, N * D * s2, N * mx(3 * D, H) * s2, N * mx(2 * H, D) * s2, N * R2 * s2,
-                            N * R2 * s2, 2 * (size_t)c->n_fourier * s2, D * s2, D * s2, D * s2, (size_t)L * Z * s2,
-                            attention_s8_buffer_size((int)N), Z * (size_t)L * sizeof(int32_t) };
+    /* qkv also holds project_out's (L, Z) int32 output before its transpose into eps */
+    const size_t sz[13] = { N * D * s2, N * D * s2, mx(N * mx(3 * D, H) * s2, (size_t)L * Z * sizeof(int32_t)),
+                            N * mx(2 * H, D) * s2, N * R2 * s2, N * R2 * s2, 2 * (size_t)c->n_fourier * s2, D * s2,
+                            D * s2, D * s2, (size_t)L * Z * s2, scratch_bytes(c, L), Z * (size_t)L * sizeof(int32_t) };
     size_t off = 0, at[13];
     for (int i = 0; i < 13; i++) {
         at[i] = off;
@@ -158,7 +95,7 @@ static size_t carve(dit_bufs *b, const mola_config *c, int L, uint8_t *p)
     if (b && p) {
         b->x = (int16_t *)(void *)(p + at[0]);   // (N, D) the residual stream
         b->h = (int16_t *)(void *)(p + at[1]);   // (N, D)
-        b->qkv = (int16_t *)(void *)(p + at[2]); // (N, 3D); the SwiGLU output (N, H)
+        b->qkv = (int16_t *)(void *)(p + at[2]); // (N, 3D); the SwiGLU output (N, H); (L, Z) int32 at the end
         b->ff = (int16_t *)(void *)(p + at[3]);  // (N, 2H); to_out's output (N, D)
         b->cos_t = (int16_t *)(void *)(p + at[4]);
         b->sin_t = (int16_t *)(void *)(p + at[5]);
@@ -191,19 +128,20 @@ int fxq_dit_forward(const fxq_model *m, int32_t *eps_q16, const int32_t *z_q16, 
 
     /* 1. timestep embedding: [cos 2 pi t w, sin 2 pi t w] Q15 (2F) -> Linear -> SiLU
      *    -> Linear: temb (D) */
+    const fx_silu_params t_silu = silu_of(&w->t_silu), g_silu = silu_of(&w->g_silu);
     fourier_q15(b.four, t, w->fourier_q26, F);
-    lin(b.v1, b.four, &w->t1, 1, 2 * F, D);
-    silu_s16(b.v1, b.v1, (size_t)D, &w->t_silu);
-    lin(b.temb, b.v1, &w->t2, 1, D, D);
+    lin(b.v1, b.four, &w->t1, 1, 2 * F, D, b.scratch);
+    silu_s16(b.v1, b.v1, (size_t)D, &t_silu);
+    lin(b.temb, b.v1, &w->t2, 1, D, D, b.scratch);
 
     /* 2-3. text MLP (no biases) and the global token g = text + temb (D) into
      *      x[0].  NULL text (the unconditional pass) gives g = 0 exactly, as
      *      the zero embedding does (no bias, silu(0) = 0). */
     if (text_q16) {
-        for (int i = 0; i < D; i++) b.v2[i] = sat_s16(mbqm(text_q16[i], w->text_m, (int)w->text_e));
-        lin(b.v1, b.v2, &w->g1, 1, D, D);
-        silu_s16(b.v1, b.v1, (size_t)D, &w->g_silu);
-        lin(b.v2, b.v1, &w->g2, 1, D, D);
+        requantize_s16(b.v2, text_q16, (size_t)D, w->text_m, w->text_e, -32768, 32767);
+        lin(b.v1, b.v2, &w->g1, 1, D, D, b.scratch);
+        silu_s16(b.v1, b.v1, (size_t)D, &g_silu);
+        lin(b.v2, b.v1, &w->g2, 1, D, D, b.scratch);
     } else {
         memset(b.v2, 0, sizeof(int16_t) * D);
     }
@@ -212,7 +150,7 @@ int fxq_dit_forward(const fxq_model *m, int32_t *eps_q16, const int32_t *z_q16, 
     /* 4-5. x[1..L] = project_in (I + preprocess_conv) z: z (Z, L) Q16 -> zs (L, Z) s16 */
     for (int i = 0; i < Z; i++)
         for (int l = 0; l < L; l++) b.zs[(size_t)l * Z + i] = sat_s16(mbqm(z_q16[(size_t)i * L + l], w->z_m, (int)w->z_e));
-    lin(b.x + D, b.zs, &w->proj_in, L, Z, D); /* x (N, D) at S_x0 */
+    lin(b.x + D, b.zs, &w->proj_in, L, Z, D, b.scratch); /* x (N, D) at S_x0 */
 
     /* 6. rotary tables for positions 0..L (the global token is position 0) */
     rotary_tables_q15(b.cos_t, b.sin_t, w->rot_inc, N, R);
@@ -220,31 +158,30 @@ int fxq_dit_forward(const fxq_model *m, int32_t *eps_q16, const int32_t *z_q16, 
     /* 7. the blocks: x += to_out(attn(LN1(x))); x += FF(LN2(x)) */
     for (int k = 0; k < c->dit_depth; k++) {
         const fxq_dit_block *blk = &w->blocks[k];
-        ln(b.h, b.x, &blk->ln1, N, D);                                                   /* h (N, D) */
-        lin(b.qkv, b.h, &blk->qkv, N, D, 3 * D);                                         /* qkv (N, 3D) */
-        attention_s16(b.h, b.qkv, b.cos_t, b.sin_t, N, D, c->dit_heads, R, blk, b.scratch); /* h (N, D) */
-        lin(b.ff, b.h, &blk->out, N, D, D);                                              /* ff (N, D) */
+        const fx_attention_params ap = {b.cos_t, b.sin_t, c->dit_heads, R, FXQ_SCORE_SHIFT,
+                                        blk->sm_m,   blk->sm_e, blk->av_m,     blk->av_e};
+        const fx_silu_params sw = silu_of(&blk->sw);
+        ln(b.h, b.x, &blk->ln1, N, D);                       /* h (N, D) */
+        lin(b.qkv, b.h, &blk->qkv, N, D, 3 * D, b.scratch);  /* qkv (N, 3D) */
+        attention_s16(b.h, b.qkv, &ap, N, D, b.scratch);     /* h (N, D) */
+        lin(b.ff, b.h, &blk->out, N, D, D, b.scratch);       /* ff (N, D) */
         add(b.x, b.x, b.ff, (size_t)N * D, &blk->add1);
 
         ln(b.h, b.x, &blk->ln2, N, D);
-        lin(b.ff, b.h, &blk->ff_in, N, D, 2 * H);   /* ff (N, 2H) = [value | gate] */
-        swiglu_s16(b.qkv, b.ff, N, H, &blk->sw);    /* qkv (N, H) */
-        lin(b.h, b.qkv, &blk->ff_out, N, H, D);     /* h (N, D) */
+        lin(b.ff, b.h, &blk->ff_in, N, D, 2 * H, b.scratch); /* ff (N, 2H) = [value | gate] */
+        swiglu_s16(b.qkv, b.ff, N, H, &sw);                  /* qkv (N, H) */
+        lin(b.h, b.qkv, &blk->ff_out, N, H, D, b.scratch);   /* h (N, D) */
         add(b.x, b.x, b.h, (size_t)N * D, &blk->add2);
     }
 
     /* 8. eps (Z, L) Q16 = (I + postprocess_conv) project_out x, the global token dropped
      *    (int64 accumulators, the multiplier S_x S_w[o] 2^16 writes Q16) */
     const fxq_linear *po = &w->proj_out;
-    for (int o = 0; o < Z; o++) {
-        const int8_t *wo = po->w + (size_t)o * D; // (D)
-        for (int l = 0; l < L; l++) {
-            const int16_t *x = b.x + (size_t)(l + 1) * D;
-            int64_t acc = 0;
-            for (int i = 0; i < D; i++) acc += (int32_t)x[i] * (int32_t)wo[i];
-            eps_q16[(size_t)o * L + l] = mbqm64(acc, po->mult[o], (int)po->shift[o]);
-        }
-    }
+    const fx_linear_params pp = {po->w, NULL, po->mult, po->shift, INT32_MIN, INT32_MAX};
+    int32_t *eo = (int32_t *)(void *)b.qkv; /* (L, Z) */
+    linear_s16_s32(eo, b.x + D, &pp, L, D, Z, b.scratch);
+    for (int o = 0; o < Z; o++)
+        for (int l = 0; l < L; l++) eps_q16[(size_t)o * L + l] = eo[(size_t)l * Z + o];
     return 0;
 }
 

@@ -40,7 +40,6 @@
 
 #define EDIT_MAX_J 32                    /* joints a control may have (T2M 22, KIT 21) */
 #define EDIT_MAX_NR (4 + 3 * (EDIT_MAX_J - 1))
-#define BF_BITS 28                       /* mantissa bound of the block-floating gradients */
 
 /* ---- small integer helpers ------------------------------------------------ */
 
@@ -57,223 +56,22 @@ static int64_t mul_shr(int64_t x, int32_t a, int sh)
     return sat_add_s64(hi, lo);
 }
 
-/* x * 2^sh for any sh (RDBPOT right, saturating left), to int64. */
-static int64_t shift64(int64_t x, int sh)
-{
-    if (sh >= 0) return sat_shl_s64(x, sh > 63 ? 63 : sh);
-    if (sh <= -63) return 0;
-    return rdbpot64(x, -sh);
-}
-
-static int bitlen64(uint64_t x)
-{
-    int n = 0;
-    while (x) {
-        x >>= 1;
-        n++;
-    }
-    return n;
-}
-
-static uint64_t abs64(int64_t x) { return x < 0 ? (uint64_t)0 - (uint64_t)x : (uint64_t)x; }
-
 /* The s16 decoder output of channel c as Q16 of the normalised real value:
  * round(q * scale_m * 2^(scale_e - 31 + 16)). */
-static int32_t out_q16(int16_t q, int32_t sm, int32_t se) { return sat_s32(shift64((int64_t)q * sm, (int)se - 15)); }
+static int32_t out_q16(int16_t q, int32_t sm, int32_t se) { return sat_s32(shift_s64((int64_t)q * sm, (int)se - 15)); }
 
-/* ---- the s16 decoder kernels (the forms of fixed/vae.c, bit for bit) -------- */
-
-/* out (Cout, Tout) s16 = clamp(mbqm64(bias + sum w x)), inp (Cin, T) s16, taps
- * outside [0, T) are 0; only output channels [0, Cout) are computed; stride 1.
- * The integers of fixed/vae.c's conv1d_s16 (exact int64 sums in another
- * order; a bias beyond 2^62, which only a hostile file has, is clamped
- * there so no sum can overflow).  acc: Tout int64 of scratch. */
-static void conv1d_s16(int16_t *out, const int16_t *inp, const fxq_conv *c, int Cin, int T, int Cout, int K,
-                       int pad, int dil, int64_t *acc)
-{
-    const int Tout = fx_conv1d_out_len(T, K, 1, pad, dil);
-    const int64_t lim = (int64_t)1 << 62;
-    for (int o = 0; o < Cout; o++) {
-        const int8_t *wo = c->w + (size_t)o * Cin * K; // (Cin, K)
-        const int64_t b = c->bias[o] > lim ? lim : c->bias[o] < -lim ? -lim : c->bias[o];
-        for (int t = 0; t < Tout; t++) acc[t] = b;
-        for (int i = 0; i < Cin; i++) {
-            const int16_t *x = inp + (size_t)i * T;
-            for (int k = 0; k < K; k++) {
-                const int32_t wk = wo[(size_t)i * K + k];
-                const int off = k * dil - pad; /* out frame t reads x[t + off] */
-                int lo = -off, hi = T - off;
-                if (lo < 0) lo = 0;
-                if (hi > Tout) hi = Tout;
-                if (!wk) continue;
-                for (int t = lo; t < hi; t++) acc[t] += (int32_t)x[t + off] * wk;
-            }
-        }
-        for (int t = 0; t < Tout; t++)
-            out[(size_t)o * Tout + t] =
-                (int16_t)clamp_s32(mbqm64(acc[t], c->mult[o], (int)c->shift[o]), c->act_min, c->act_max);
-    }
-}
-
-/* Record the mask bit (x > 0) of every input at bit offset `at`, then apply
- * the activation in place (fixed/vae.c act_s16). */
-static void act_s16_mask(int16_t *x, size_t n, const fxq_act *a, uint8_t *mask, size_t at)
+/* Record the mask bit (x > 0) of every input of an activation at bit offset `at`, from
+ * its output y (n): ReLU and LeakyReLU keep the sign (a negative x gives y <= 0), so
+ * y > 0 exactly when x > 0. */
+static void record_mask(const int16_t *y, size_t n, uint8_t *mask, size_t at)
 {
     for (size_t i = 0; i < n; i++) {
-        const int32_t v = x[i];
         const size_t b = at + i;
-        if (v > 0)
+        if (y[i] > 0)
             mask[b >> 3] = (uint8_t)(mask[b >> 3] | (1u << (b & 7)));
         else
             mask[b >> 3] = (uint8_t)(mask[b >> 3] & ~(1u << (b & 7)));
-        x[i] = (int16_t)(v >= 0 ? v : a->leaky ? mbqm(v, a->m_neg, (int)a->e_neg) : 0);
     }
-}
-
-static void upsample2_s16(int16_t *out, const int16_t *inp, int C, int T)
-{
-    for (int c = 0; c < C; c++)
-        for (int t = 0; t < T; t++)
-            out[(size_t)c * 2 * T + 2 * t] = out[(size_t)c * 2 * T + 2 * t + 1] = inp[(size_t)c * T + t];
-}
-
-/* ---- block-floating gradient kernels ---------------------------------------- */
-
-/* Shift the mantissas g (n) so that max |g| is in [2^(BF_BITS-1), 2^BF_BITS)
- * (all zero: unchanged); *e follows. */
-static void bf_renorm(int32_t *g, size_t n, int *e)
-{
-    uint64_t mx = 0;
-    for (size_t i = 0; i < n; i++) {
-        const uint64_t a = abs64(g[i]);
-        if (a > mx) mx = a;
-    }
-    if (!mx) return;
-    const int sh = BF_BITS - bitlen64(mx); /* > 0: left */
-    if (sh == 0) return;
-    for (size_t i = 0; i < n; i++) g[i] = (int32_t)shift64(g[i], sh);
-    *e -= sh;
-}
-
-/* A per-channel real multiplier M = m * 2^(x - 31) as the product of up to
- * two (mantissa, exponent) pairs: m1/x1 per channel (or scalar when
- * per_ch1 is 0), optionally times a second pair m2/x2 (same rule), plus
- * extra_e on the exponent. */
-typedef struct {
-    const int32_t *m1, *x1, *m2, *x2;
-    int per_ch1, per_ch2;
-    int extra_e;
-} chmul;
-
-static void chmul_get(const chmul *c, int o, int32_t *m, int *x)
-{
-    const int i1 = c->per_ch1 ? o : 0;
-    int32_t mm = c->m1[i1];
-    int xx = (int)c->x1[i1] + c->extra_e;
-    if (c->m2) {
-        const int i2 = c->per_ch2 ? o : 0;
-        /* (m1 2^(x1-31)) (m2 2^(x2-31)) = round(m1 m2 / 2^31) 2^(x1 + x2 - 31) */
-        mm = (int32_t)rdbpot64((int64_t)mm * c->m2[i2], 31);
-        xx += (int)c->x2[i2];
-    }
-    *m = mm;
-    *x = xx;
-}
-
-/* out (C, T) = g (C, T) * M[o] per channel: out[o,t] = round(g m[o] / 2^(31 + X - x[o]))
- * with X = max_o x[o] over non-zero m[o]; e_out = e_in + X.  |g| < 2^BF_BITS
- * (bf_renorm first); out may alias g. */
-static void bf_scale_rows(int32_t *out, const int32_t *g, int C, int T, const chmul *cm, int *e)
-{
-    int X = -100000;
-    for (int o = 0; o < C; o++) {
-        int32_t m;
-        int x;
-        chmul_get(cm, o, &m, &x);
-        if (m && x > X) X = x;
-    }
-    if (X == -100000) { /* all multipliers zero */
-        memset(out, 0, sizeof(int32_t) * (size_t)C * T);
-        return;
-    }
-    for (int o = 0; o < C; o++) {
-        int32_t m;
-        int x;
-        chmul_get(cm, o, &m, &x);
-        const int sh = 31 + X - x;
-        for (int t = 0; t < T; t++) {
-            const size_t i = (size_t)o * T + t;
-            out[i] = (int32_t)(sh >= 63 ? 0 : rdbpot64((int64_t)g[i] * m, sh));
-        }
-    }
-    *e += X;
-}
-
-/* Transposed conv (the input gradient of a stride-1 conv1d):
- * dx (Cin, T) = sum_{o,k} w[o,i,k] u[o, t + pad - k dil], u (Cout, Tout) with
- * Tout = T + 2 pad - dil (K - 1); int64 sums shifted right by
- * s = max(0, bitlen(max_i sum_{o,k}|w[o,i,k]| * max|u|) - BF_BITS); e += s.
- * acc: T int64 of scratch (one input channel's sums, so the inner loop runs
- * along time; integer sums, so the order does not change a bit). */
-static void bf_conv1d_backward(int32_t *dx, const int32_t *u, const fxq_conv *c, int Cin, int T, int Cout, int K,
-                               int pad, int dil, int *e, int64_t *acc)
-{
-    const int Tout = fx_conv1d_out_len(T, K, 1, pad, dil);
-    uint64_t umax = 0, wmax = 0;
-    for (size_t i = 0; i < (size_t)Cout * Tout; i++) {
-        const uint64_t a = abs64(u[i]);
-        if (a > umax) umax = a;
-    }
-    for (int i = 0; i < Cin; i++) {
-        uint64_t s = 0;
-        for (int o = 0; o < Cout; o++)
-            for (int k = 0; k < K; k++) s += abs64(c->w[((size_t)o * Cin + i) * K + k]);
-        if (s > wmax) wmax = s;
-    }
-    int sh = bitlen64(umax * wmax) - BF_BITS; /* umax < 2^31, wmax < 2^31: no wrap */
-    if (sh < 0) sh = 0;
-    for (int i = 0; i < Cin; i++) {
-        memset(acc, 0, sizeof(int64_t) * (size_t)T);
-        for (int o = 0; o < Cout; o++) {
-            const int8_t *w = c->w + ((size_t)o * Cin + i) * K;
-            const int32_t *uo = u + (size_t)o * Tout;
-            for (int k = 0; k < K; k++) {
-                const int64_t wk = w[k];
-                const int off = pad - k * dil; /* x[i, ti] fed output frame ti + off at tap k */
-                int lo = -off, hi = Tout - off;   /* ti with 0 <= ti + off < Tout */
-                if (lo < 0) lo = 0;
-                if (hi > T) hi = T;
-                if (!wk) continue;
-                for (int ti = lo; ti < hi; ti++) acc[ti] += wk * uo[ti + off];
-            }
-        }
-        for (int ti = 0; ti < T; ti++) dx[(size_t)i * T + ti] = (int32_t)rdbpot64(acc[ti], sh);
-    }
-    *e += sh;
-}
-
-/* The activation backward on g (n) in place from the recorded bits:
- * mask 1 -> g, mask 0 -> 0 (ReLU) or round(g * 0.01) with the forward's
- * (m_neg, e_neg) (LeakyReLU). */
-static void bf_act_backward(int32_t *g, size_t n, const fxq_act *a, const uint8_t *mask, size_t at)
-{
-    for (size_t i = 0; i < n; i++) {
-        const size_t b = at + i;
-        if ((mask[b >> 3] >> (b & 7)) & 1u) continue;
-        g[i] = a->leaky ? (int32_t)shift64((int64_t)g[i] * a->m_neg, (int)a->e_neg - 31) : 0;
-    }
-}
-
-/* a (n), ea += b (n), eb: aligned to the larger exponent; renormalised. */
-static void bf_add(int32_t *a, int *ea, const int32_t *b, int eb, size_t n)
-{
-    const int E = *ea > eb ? *ea : eb;
-    for (size_t i = 0; i < n; i++) {
-        const int64_t v = shift64(a[i], *ea - E) + shift64(b[i], eb - E); /* each |.| < 2^31 */
-        a[i] = sat_s32(v);
-    }
-    *ea = E;
-    bf_renorm(a, n, ea);
 }
 
 /* ---- recover_from_ric, forward per frame and backward (fixed/motion.c's
@@ -301,7 +99,7 @@ typedef struct {
     int64_t *mot;          /* (N, NR): the s16 decoder output, then dL/dnorm Q30 */
     int32_t *ang, *rx, *rz; /* (N) the yaw a_t and the root x, z of every frame, Q16 */
     int32_t *w0, *w1, *w2; /* work buffers */
-    int64_t *acc;          /* (T) one channel's transposed-conv sums */
+    void *scratch;         /* the kernels' scratch: conv1d_s16's, bf_conv1d_backward_s32's */
     size_t mo[MOLA_MAX_OPS], mo2[MOLA_MAX_OPS];
     int Ts[MOLA_MAX_OPS];  /* T at the input of dec op i */
 } edit_ws;
@@ -331,6 +129,41 @@ static size_t mask_bits(const fxq_model *m, int L, size_t *work)
     return bits;
 }
 
+/* The largest scratch the decoder's convs (forward conv1d_s16, backward
+ * bf_conv1d_backward_s32 on T frames) ask for. */
+static size_t scratch_bytes(const fxq_model *m, int L)
+{
+    const mola_config *c = &m->cfg;
+    int C = c->latent_dim, T = L;
+    size_t s = 0, v;
+    for (int i = 0; i < m->n_dec; i++) {
+        const mola_op *o = &m->dec[i].op;
+        const fxq_layer *l = &m->dec[i];
+        if (o->kind == MOLA_OP_CONV1D) {
+            const fx_conv1d_params p = fxq_conv_params(&l->conv, o->kernel, 1, o->pad, o->dilation, NULL);
+            v = conv1d_s16_buffer_size(o->in_ch, T, o->out_ch, &p);
+            if (v > s) s = v;
+            C = o->out_ch;
+            T = fx_conv1d_out_len(T, o->kernel, 1, o->pad, o->dilation);
+        } else if (o->kind == MOLA_OP_RESBLOCK) {
+            const fx_conv1d_params p1 = fxq_conv_params(&l->conv, 3, 1, o->pad, o->dilation, NULL);
+            const fx_conv1d_params p2 = fxq_conv_params(&l->conv2, 1, 1, 0, 1, NULL);
+            v = conv1d_s16_buffer_size(C, T, C, &p1);
+            if (v > s) s = v;
+            v = conv1d_s16_buffer_size(C, T, C, &p2);
+            if (v > s) s = v;
+        } else if (o->kind == MOLA_OP_UPSAMPLE) {
+            T *= 2;
+        }
+    }
+    const mola_op *o = &m->dec_out.l.op;
+    const fx_conv1d_params p = fxq_conv_params(&m->dec_out.l.conv, o->kernel, 1, o->pad, o->dilation, NULL);
+    v = conv1d_s16_buffer_size(C, T, 4 + 3 * (c->n_joints - 1), &p);
+    if (v > s) s = v;
+    v = bf_conv1d_backward_s32_buffer_size(T); /* T: the largest (the output's) frame count */
+    return v > s ? v : s;
+}
+
 static int sizes_ok(const fxq_model *m, int L, int N)
 {
     const mola_config *c = &m->cfg;
@@ -351,9 +184,8 @@ size_t fxq_edit_grad_arena_size(const fxq_model *m, int L, int N)
     size_t work;
     const size_t bits = mask_bits(m, L, &work);
     const int NR = 4 + 3 * (m->cfg.n_joints - 1);
-    const size_t T = (size_t)L * mola_latent_factor(&m->cfg);
     return up16((bits + 7) / 8) + up16(sizeof(int64_t) * (size_t)N * NR) + 3 * up16(sizeof(int32_t) * (size_t)N) +
-           3 * up16(sizeof(int32_t) * work) + up16(sizeof(int64_t) * T);
+           3 * up16(sizeof(int32_t) * work) + up16(scratch_bytes(m, L));
 }
 
 static void carve(edit_ws *w, const fxq_model *m, int L, int N, void *arena)
@@ -382,7 +214,7 @@ static void carve(edit_ws *w, const fxq_model *m, int L, int N, void *arena)
     p += up16(sizeof(int32_t) * w->work);
     w->w2 = (int32_t *)(void *)p;
     p += up16(sizeof(int32_t) * w->work);
-    w->acc = (int64_t *)(void *)p;
+    w->scratch = p;
 }
 
 static void swap16(int16_t **a, int16_t **b)
@@ -392,7 +224,8 @@ static void swap16(int16_t **a, int16_t **b)
     *b = t;
 }
 
-/* Decoder forward on s16 with masks; mot (N, NR) receives the first NR
+/* Decoder forward on s16 with masks (fixed/vae.c's run_layers with the same kernels, the
+ * ACT after a conv fused on its output as there); mot (N, NR) receives the first NR
  * channels of the first N output frames (as int64 holding the s16 value). */
 static void decoder_forward(edit_ws *w, const int32_t *z0_q16)
 {
@@ -400,7 +233,7 @@ static void decoder_forward(edit_ws *w, const int32_t *z0_q16)
     int16_t *cur = (int16_t *)(void *)w->w0, *t1 = (int16_t *)(void *)w->w1, *t2 = (int16_t *)(void *)w->w2;
     int C = m->cfg.latent_dim, T = w->L;
     size_t bit = 0;
-    for (size_t i = 0; i < (size_t)C * T; i++) cur[i] = sat_s16(mbqm(z0_q16[i], m->dec_in_m, m->dec_in_e));
+    requantize_s16(cur, z0_q16, (size_t)C * T, m->dec_in_m, m->dec_in_e, -32768, 32767);
     for (int i = 0; i < m->n_dec; i++) {
         const fxq_layer *l = &m->dec[i];
         const mola_op *o = &l->op;
@@ -408,32 +241,45 @@ static void decoder_forward(edit_ws *w, const int32_t *z0_q16)
         w->Ts[i] = T;
         switch (o->kind) {
         case MOLA_OP_CONV1D: {
-            const int To = fx_conv1d_out_len(T, o->kernel, o->stride, o->pad, o->dilation);
-            conv1d_s16(t1, cur, &l->conv, o->in_ch, T, o->out_ch, o->kernel, o->pad, o->dilation, w->acc);
+            const fxq_act *a = fxq_fused_act(m->dec, m->n_dec, i);
+            const fx_conv1d_params p = fxq_conv_params(&l->conv, o->kernel, 1, o->pad, o->dilation, a);
+            conv1d_s16(t1, cur, &p, o->in_ch, T, o->out_ch, w->scratch); /* t1 (out_ch, To) */
             swap16(&cur, &t1);
             C = o->out_ch;
-            T = To;
+            T = fx_conv1d_out_len(T, o->kernel, 1, o->pad, o->dilation);
+            if (a) { /* the ACT op i + 1 ran fused: its mask from the output */
+                i++;
+                w->Ts[i] = T;
+                w->mo[i] = bit;
+                record_mask(cur, (size_t)C * T, w->mask, bit);
+                bit += (size_t)C * T;
+            }
             break;
         }
         case MOLA_OP_ACT:
             w->mo[i] = bit;
-            act_s16_mask(cur, nel, &l->act, w->mask, bit);
+            act_s16(cur, cur, nel, fxq_act_kind(&l->act), l->act.m_neg, l->act.e_neg);
+            record_mask(cur, nel, w->mask, bit);
             bit += nel;
             break;
-        case MOLA_OP_RESBLOCK:
+        case MOLA_OP_RESBLOCK: {
             /* y = x + conv2(act2(conv1(act(x)))) as fixed/vae.c */
-            memcpy(t1, cur, sizeof(int16_t) * nel);
+            const fx_conv1d_params p1 = fxq_conv_params(&l->conv, 3, 1, o->pad, o->dilation, &l->act2);
+            const fx_conv1d_params p2 = fxq_conv_params(&l->conv2, 1, 1, 0, 1, NULL);
+            const fx_add_params pa = {l->add.a_m, l->add.a_e, l->add.b_m, l->add.b_e, 15, l->add.out_m,
+                                      l->add.out_e, -32768, 32767};
             w->mo[i] = bit;
-            act_s16_mask(t1, nel, &l->act, w->mask, bit); /* t1 (C, T) */
+            act_s16(t1, cur, nel, fxq_act_kind(&l->act), l->act.m_neg, l->act.e_neg); /* t1 (C, T) */
+            record_mask(t1, nel, w->mask, bit);
             bit += nel;
-            conv1d_s16(t2, t1, &l->conv, C, T, C, 3, o->pad, o->dilation, w->acc); /* t2 (C, T) */
+            conv1d_s16(t2, t1, &p1, C, T, C, w->scratch); /* t2 (C, T) = act2(conv1(t1)) */
             w->mo2[i] = bit;
-            act_s16_mask(t2, nel, &l->act2, w->mask, bit);
+            record_mask(t2, nel, w->mask, bit);
             bit += nel;
-            conv1d_s16(t1, t2, &l->conv2, C, T, C, 1, 0, 1, w->acc); /* t1 (C, T) */
-            add_s16(cur, cur, t1, nel, l->add.a_m, l->add.a_e, l->add.b_m, l->add.b_e, 15, l->add.out_m,
-                    l->add.out_e, -32768, 32767);
+            conv1d_s16(t1, t2, &p2, C, T, C, w->scratch); /* t1 (C, T) */
+            add_s16(cur, cur, t1, nel, &pa);
             break;
+        }
         case MOLA_OP_UPSAMPLE:
             upsample2_s16(t1, cur, C, T); /* t1 (C, 2T) */
             swap16(&cur, &t1);
@@ -446,7 +292,8 @@ static void decoder_forward(edit_ws *w, const int32_t *z0_q16)
     /* the last conv, channels [0, NR): t1 (NR, T) */
     const fxq_layer *l = &m->dec_out.l;
     const mola_op *o = &l->op;
-    conv1d_s16(t1, cur, &l->conv, C, T, w->NR, o->kernel, o->pad, o->dilation, w->acc);
+    const fx_conv1d_params p = fxq_conv_params(&l->conv, o->kernel, 1, o->pad, o->dilation, NULL);
+    conv1d_s16(t1, cur, &p, C, T, w->NR, w->scratch);
     for (int t = 0; t < w->N; t++)
         for (int ch = 0; ch < w->NR; ch++) w->mot[(size_t)t * w->NR + ch] = t1[(size_t)ch * T + t];
 }
@@ -604,21 +451,22 @@ static void decoder_backward(edit_ws *w, int32_t *grad_q16)
     /* u (NR, T) = dL/dnorm transposed, zero for frames >= N; int64 Q30 -> block floating */
     uint64_t mx = 0;
     for (size_t i = 0; i < (size_t)N * NR; i++) {
-        const uint64_t a = abs64(w->mot[i]);
+        const uint64_t a = abs_u64(w->mot[i]);
         if (a > mx) mx = a;
     }
-    int sh = bitlen64(mx) - BF_BITS;
+    int sh = bitlen_u64(mx) - FX_BF_BITS;
     int e = -30 + sh;
     for (int ch = 0; ch < NR; ch++)
         for (int t = 0; t < T; t++)
-            f1[(size_t)ch * T + t] = t < N ? (int32_t)shift64(w->mot[(size_t)t * NR + ch], -sh) : 0;
+            f1[(size_t)ch * T + t] = t < N ? (int32_t)shift_s64(w->mot[(size_t)t * NR + ch], -sh) : 0;
     /* dL/dmotion_q = dL/dnorm S_out[c]; times the last conv's M[c] */
     const fxq_layer *lo = &m->dec_out.l;
-    chmul cm = { m->dec_out.scale_m, m->dec_out.scale_e, lo->conv.mult, lo->conv.shift, 1, 1, 0 };
-    bf_renorm(f1, (size_t)NR * T, &e);
-    bf_scale_rows(f1, f1, NR, T, &cm, &e);
+    const fx_chmul cm = {m->dec_out.scale_m, m->dec_out.scale_e, lo->conv.mult, lo->conv.shift, 1, 1, 0};
+    bf_renorm_s32(f1, (size_t)NR * T, &e);
+    bf_scale_rows_s32(f1, f1, NR, T, &cm, &e);
     int C = lo->op.in_ch, Tc = T;
-    bf_conv1d_backward(g, f1, &lo->conv, C, Tc, NR, lo->op.kernel, lo->op.pad, lo->op.dilation, &e, w->acc);
+    const fx_conv1d_params po = fxq_conv_params(&lo->conv, lo->op.kernel, 1, lo->op.pad, lo->op.dilation, NULL);
+    bf_conv1d_backward_s32(g, f1, &po, C, Tc, NR, &e, w->scratch);
     for (int i = m->n_dec - 1; i >= 0; i--) {
         const fxq_layer *l = &m->dec[i];
         const mola_op *o = &l->op;
@@ -626,10 +474,11 @@ static void decoder_backward(edit_ws *w, int32_t *grad_q16)
         switch (o->kind) {
         case MOLA_OP_CONV1D: {
             const size_t n_out = (size_t)o->out_ch * fx_conv1d_out_len(Tc, o->kernel, 1, o->pad, o->dilation);
-            chmul c1 = { l->conv.mult, l->conv.shift, NULL, NULL, 1, 0, 0 };
-            bf_renorm(g, n_out, &e);
-            bf_scale_rows(f1, g, o->out_ch, (int)(n_out / (size_t)o->out_ch), &c1, &e);
-            bf_conv1d_backward(f2, f1, &l->conv, o->in_ch, Tc, o->out_ch, o->kernel, o->pad, o->dilation, &e, w->acc);
+            const fx_chmul c1 = {l->conv.mult, l->conv.shift, NULL, NULL, 1, 0, 0};
+            const fx_conv1d_params p = fxq_conv_params(&l->conv, o->kernel, 1, o->pad, o->dilation, NULL);
+            bf_renorm_s32(g, n_out, &e);
+            bf_scale_rows_s32(f1, g, o->out_ch, (int)(n_out / (size_t)o->out_ch), &c1, &e);
+            bf_conv1d_backward_s32(f2, f1, &p, o->in_ch, Tc, o->out_ch, &e, w->scratch);
             int32_t *tmp = g;
             g = f2;
             f2 = tmp;
@@ -637,44 +486,43 @@ static void decoder_backward(edit_ws *w, int32_t *grad_q16)
             break;
         }
         case MOLA_OP_ACT:
-            bf_act_backward(g, (size_t)C * Tc, &l->act, w->mask, w->mo[i]);
+            bf_act_backward_s32(g, (size_t)C * Tc, fxq_act_kind(&l->act), l->act.m_neg, l->act.e_neg, w->mask, w->mo[i]);
             break;
         case MOLA_OP_UPSAMPLE:
-            /* dx[c, t] = g[c, 2t] + g[c, 2t + 1] */
-            for (int ch = 0; ch < C; ch++)
-                for (int t = 0; t < Tc; t++)
-                    f1[(size_t)ch * Tc + t] = sat_add_s32(g[(size_t)ch * 2 * Tc + 2 * t], g[(size_t)ch * 2 * Tc + 2 * t + 1]);
+            bf_upsample2_backward_s32(f1, g, C, Tc); /* f1 (C, Tc) from g (C, 2 Tc) */
             {
                 int32_t *tmp = g;
                 g = f1;
                 f1 = tmp;
             }
-            bf_renorm(g, (size_t)C * Tc, &e);
+            bf_renorm_s32(g, (size_t)C * Tc, &e);
             break;
         case MOLA_OP_RESBLOCK: {
             const size_t n = (size_t)C * Tc;
             /* out_q = Mo (Ma 2^15 a_q + Mb 2^15 b_q): d/da = 2^15 Ma Mo, d/db = 2^15 Mb Mo */
             const int32_t am = l->add.a_m, ae = l->add.a_e, bm = l->add.b_m, be = l->add.b_e;
             const int32_t om = l->add.out_m, oe = l->add.out_e;
-            bf_renorm(g, n, &e);
+            const fx_conv1d_params p1 = fxq_conv_params(&l->conv, 3, 1, o->pad, o->dilation, NULL);
+            const fx_conv1d_params p2 = fxq_conv_params(&l->conv2, 1, 1, 0, 1, NULL);
+            bf_renorm_s32(g, n, &e);
             int eb = e; /* the branch's exponent */
             /* branch: conv2 (k1) <- d/db * M2[o] */
-            chmul c2 = { l->conv2.mult, l->conv2.shift, &bm, &be, 1, 0, 15 };
-            chmul c2o = { &om, &oe, NULL, NULL, 0, 0, 0 };
-            bf_scale_rows(f1, g, C, Tc, &c2o, &eb); /* times Mo */
-            bf_renorm(f1, n, &eb);
-            bf_scale_rows(f1, f1, C, Tc, &c2, &eb); /* times 2^15 Mb M2[o] */
-            bf_conv1d_backward(f2, f1, &l->conv2, C, Tc, C, 1, 0, 1, &eb, w->acc);
-            bf_act_backward(f2, n, &l->act2, w->mask, w->mo2[i]);
-            chmul c1 = { l->conv.mult, l->conv.shift, NULL, NULL, 1, 0, 0 };
-            bf_renorm(f2, n, &eb);
-            bf_scale_rows(f1, f2, C, Tc, &c1, &eb);
-            bf_conv1d_backward(f2, f1, &l->conv, C, Tc, C, 3, o->pad, o->dilation, &eb, w->acc);
-            bf_act_backward(f2, n, &l->act, w->mask, w->mo[i]);
+            const fx_chmul c2 = {l->conv2.mult, l->conv2.shift, &bm, &be, 1, 0, 15};
+            const fx_chmul c2o = {&om, &oe, NULL, NULL, 0, 0, 0};
+            bf_scale_rows_s32(f1, g, C, Tc, &c2o, &eb); /* times Mo */
+            bf_renorm_s32(f1, n, &eb);
+            bf_scale_rows_s32(f1, f1, C, Tc, &c2, &eb); /* times 2^15 Mb M2[o] */
+            bf_conv1d_backward_s32(f2, f1, &p2, C, Tc, C, &eb, w->scratch);
+            bf_act_backward_s32(f2, n, fxq_act_kind(&l->act2), l->act2.m_neg, l->act2.e_neg, w->mask, w->mo2[i]);
+            const fx_chmul c1 = {l->conv.mult, l->conv.shift, NULL, NULL, 1, 0, 0};
+            bf_renorm_s32(f2, n, &eb);
+            bf_scale_rows_s32(f1, f2, C, Tc, &c1, &eb);
+            bf_conv1d_backward_s32(f2, f1, &p1, C, Tc, C, &eb, w->scratch);
+            bf_act_backward_s32(f2, n, fxq_act_kind(&l->act), l->act.m_neg, l->act.e_neg, w->mask, w->mo[i]);
             /* skip: g * 2^15 Ma Mo */
-            chmul ca = { &am, &ae, &om, &oe, 0, 0, 15 };
-            bf_scale_rows(g, g, C, Tc, &ca, &e);
-            bf_add(g, &e, f2, eb, n);
+            const fx_chmul ca = {&am, &ae, &om, &oe, 0, 0, 15};
+            bf_scale_rows_s32(g, g, C, Tc, &ca, &e);
+            bf_add_s32(g, &e, f2, eb, n);
             break;
         }
         case MOLA_OP_SANCONV:
@@ -685,7 +533,7 @@ static void decoder_backward(edit_ws *w, int32_t *grad_q16)
      * = g M_in 2^(e + 32) = g m_in 2^(e + 32 + e_in - 31) */
     const size_t nz = (size_t)m->cfg.latent_dim * w->L;
     for (size_t i = 0; i < nz; i++)
-        grad_q16[i] = sat_s32(shift64((int64_t)g[i] * m->dec_in_m, e + 1 + (int)m->dec_in_e));
+        grad_q16[i] = sat_s32(shift_s64((int64_t)g[i] * m->dec_in_m, e + 1 + (int)m->dec_in_e));
 }
 
 int fxq_edit_loss_grad(const fxq_model *m, int32_t *grad_q16, int64_t *loss_q16, const int32_t *z0_q16,

@@ -27,8 +27,8 @@ typedef struct {
 
 #define FX_MAX_INPUTS 6
 typedef struct {
-    const char *id;     /* "conv1d_s8_stride2", unique */
-    const char *kernel; /* "conv1d_s8", ... */
+    const char *id;     /* "conv1d_s16_stride2", unique */
+    const char *kernel; /* "conv1d_s16", ... (fx_vector_kernel) */
     fx_array params;    /* int32 */
     int n_in;
     fx_array in[FX_MAX_INPUTS];
@@ -45,11 +45,17 @@ typedef struct {
 
 enum { FX_OK = 0, FX_DIFFER = 1, FX_BAD = -1, FX_NOWORK = -2, FX_UNKNOWN = -3 };
 
-/* Run c with the fast (variant 0) or reference (variant 1) implementation
+/* Run c with the fast (variant 0: the dispatcher of fixed_kernels.h) or the reference
+ * (variant 1: the _ref twin) implementation
  * and compare with c->out.  Returns FX_OK, FX_DIFFER (r->index, got, want
  * set) or a negative status (r->why says what is malformed).  Every size and
  * range is validated first, so a corrupted vector cannot make the kernel read
  * or write out of bounds. */
 int fx_vector_run(const fx_case *c, int variant, void *work, size_t work_bytes, fx_result *r);
+
+/* The kernels the runner knows (its table, in order): i in [0, fx_vector_n_kernels()),
+ * NULL outside. */
+int fx_vector_n_kernels(void);
+const char *fx_vector_kernel(int i);
 
 #endif

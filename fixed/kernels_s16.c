@@ -205,7 +205,9 @@ void conv1d_s16_s32_c(int32_t *out, const int16_t *inp, const fx_conv1d_params *
 
 /* ---- dispatchers (kernels_isa.h) ------------------------------------------------------ */
 
+#if defined(FX_ISA_FN)
 static size_t max_size(size_t a, size_t b) { return a > b ? a : b; }
+#endif
 
 size_t linear_s16_buffer_size(int N, int Din, int Dout)
 {

@@ -19,6 +19,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "fixed_kernels.h"
 #include "mola_arch.h"
 
 #define MOLA_Q8_MAGIC "MOLAQ8\r\n" /* 8 bytes at offset 0 */
@@ -203,6 +204,14 @@ int fxq_vae_encode(const fxq_model *m, int32_t *mu_q16, int32_t *logvar_q16, con
 /* The flag rule of forward_decoder_clip on a decoded s16 motion (4L = T frames):
  * first frame whose raw flag q <= flag_end_q, else T - 1; at least min_frames, at most T. */
 int fxq_flag_length(const fxq_model *m, const int16_t *motion, int T);
+
+/* The layers as kernel parameters (fixed/vae.c; fixed/edit.c runs the same convs):
+ * the fx_act_kind of an ACT (NULL: FX_ACT_NONE), the conv1d_s16 parameters of a conv
+ * with the activation a fused on its output (NULL: none; dense output), and the ACT op
+ * that follows conv layer i of ls[0..n) (run fused on its output), or NULL. */
+int fxq_act_kind(const fxq_act *a);
+fx_conv1d_params fxq_conv_params(const fxq_conv *c, int K, int stride, int pad, int dil, const fxq_act *a);
+const fxq_act *fxq_fused_act(const fxq_layer *ls, int n, int i);
 
 /* ---- motion (fixed/motion.c) --------------------------------------------- */
 

@@ -21,55 +21,34 @@
 #include "model.h"
 #include "requant.h"
 
-/* ---- the s16 kernels of the VAE ------------------------------------------ */
+/* ---- the layers as kernel parameters (fixed_kernels.h) ----------------------------- */
 
-/* out (Cout, Tout) = clamp(mbqm64(bias[o] + sum_{i,k} w[o,i,k] x[i, t*stride - pad + k*dil],
- * mult[o], shift[o]), act_min, act_max) with out-of-range taps 0 (zp 0 = real 0).
- * inp (Cin, T) s16; one of out16 / out32 (the other NULL); |acc| < Cin*K*2^22
- * (exact in int64).  Plain loops: the reference form of the kernel. */
-static void conv1d_s16(int16_t *out16, int32_t *out32, const int16_t *inp, const fxq_conv *c, int Cin, int T,
-                       int Cout, int K, int stride, int pad, int dil)
+int fxq_act_kind(const fxq_act *a) { return !a ? FX_ACT_NONE : a->leaky ? FX_ACT_LEAKY : FX_ACT_RELU; }
+
+fx_conv1d_params fxq_conv_params(const fxq_conv *c, int K, int stride, int pad, int dil, const fxq_act *a)
 {
-    const int Tout = fx_conv1d_out_len(T, K, stride, pad, dil);
-    for (int o = 0; o < Cout; o++) {
-        const int8_t *wo = c->w + (size_t)o * Cin * K; // (Cin, K)
-        for (int t = 0; t < Tout; t++) {
-            int64_t acc = c->bias[o];
-            const int t0 = t * stride - pad;
-            for (int i = 0; i < Cin; i++) {
-                const int16_t *x = inp + (size_t)i * T;
-                const int8_t *w = wo + (size_t)i * K;
-                int32_t part = 0; // K * 2^22 < 2^31 for K <= 256
-                for (int k = 0; k < K; k++) {
-                    const int ti = t0 + k * dil;
-                    if (ti >= 0 && ti < T) part += (int32_t)x[ti] * (int32_t)w[k];
-                }
-                acc += part;
-            }
-            const int32_t v = clamp_s32(mbqm64(acc, c->mult[o], (int)c->shift[o]), c->act_min, c->act_max);
-            if (out16)
-                out16[(size_t)o * Tout + t] = (int16_t)v;
-            else
-                out32[(size_t)o * Tout + t] = v;
-        }
-    }
+    fx_conv1d_params p;
+    memset(&p, 0, sizeof p);
+    p.w = c->w;
+    p.bias = c->bias;
+    p.mult = c->mult;
+    p.shift = c->shift;
+    p.act_min = c->act_min;
+    p.act_max = c->act_max;
+    p.K = K;
+    p.stride = stride;
+    p.pad = pad;
+    p.dilation = dil;
+    p.act = fxq_act_kind(a);
+    p.leaky_m = a ? a->m_neg : 0;
+    p.leaky_e = a ? a->e_neg : 0;
+    return p;
 }
 
-/* In place allowed: ReLU max(x, 0), or LeakyReLU x < 0 -> mbqm(x, 0.01) (same scale). */
-static void act_s16(int16_t *out, const int16_t *inp, size_t n, const fxq_act *a)
+/* The activation fused on the output of conv layer i: the ACT op that follows it, or NULL. */
+const fxq_act *fxq_fused_act(const fxq_layer *ls, int n, int i)
 {
-    for (size_t i = 0; i < n; i++) {
-        const int32_t v = inp[i];
-        out[i] = (int16_t)(v >= 0 ? v : a->leaky ? mbqm(v, a->m_neg, (int)a->e_neg) : 0);
-    }
-}
-
-/* out (C, 2T) = nearest-neighbour x2 of inp (C, T) */
-static void upsample2_s16(int16_t *out, const int16_t *inp, int C, int T)
-{
-    for (int c = 0; c < C; c++)
-        for (int t = 0; t < T; t++) out[(size_t)c * 2 * T + 2 * t] = out[(size_t)c * 2 * T + 2 * t + 1] =
-                                        inp[(size_t)c * T + t];
+    return i + 1 < n && ls[i + 1].op.kind == MOLA_OP_ACT ? &ls[i + 1].act : NULL;
 }
 
 /* ---- arena ----------------------------------------------------------------- */
@@ -80,14 +59,26 @@ static void grow(size_t *a, size_t b)
     if (b > *a) *a = b;
 }
 
-/* Largest C*T through ls[0..n) from (C, T). */
-static void walk(const fxq_layer *ls, int n, int *C, int *T, size_t *act)
+/* The scratch conv1d_s16 asks for one conv of the model (no activation: the size does not
+ * depend on it). */
+static size_t conv_scratch(const fxq_conv *c, int Cin, int T, int Cout, int K, int stride, int pad, int dil)
+{
+    const fx_conv1d_params p = fxq_conv_params(c, K, stride, pad, dil, NULL);
+    return conv1d_s16_buffer_size(Cin, T, Cout, &p);
+}
+
+/* Largest C*T and conv scratch through ls[0..n) from (C, T). */
+static void walk(const fxq_layer *ls, int n, int *C, int *T, size_t *act, size_t *scr)
 {
     for (int i = 0; i < n; i++) {
         const mola_op *o = &ls[i].op;
         if (o->kind == MOLA_OP_CONV1D) {
+            grow(scr, conv_scratch(&ls[i].conv, o->in_ch, *T, o->out_ch, o->kernel, o->stride, o->pad, o->dilation));
             *T = fx_conv1d_out_len(*T, o->kernel, o->stride, o->pad, o->dilation);
             *C = o->out_ch;
+        } else if (o->kind == MOLA_OP_RESBLOCK) {
+            grow(scr, conv_scratch(&ls[i].conv, *C, *T, *C, 3, 1, o->pad, o->dilation));
+            grow(scr, conv_scratch(&ls[i].conv2, *C, *T, *C, 1, 1, 0, 1));
         } else if (o->kind == MOLA_OP_UPSAMPLE) {
             *T *= 2;
         }
@@ -95,29 +86,52 @@ static void walk(const fxq_layer *ls, int n, int *C, int *T, size_t *act)
     }
 }
 
-static size_t dec_act(const fxq_model *m, int L)
+static size_t head_scratch(const fxq_head *h, int C, int T)
+{
+    const mola_op *o = &h->l.op;
+    return conv_scratch(&h->l.conv, C, T, o->out_ch, o->kernel, o->stride, o->pad, o->dilation);
+}
+
+static size_t dec_act(const fxq_model *m, int L, size_t *scr)
 {
     size_t act = (size_t)m->cfg.latent_dim * L;
     int C = m->cfg.latent_dim, T = L;
-    walk(m->dec, m->n_dec, &C, &T, &act);
+    *scr = 0;
+    walk(m->dec, m->n_dec, &C, &T, &act, scr);
+    grow(scr, head_scratch(&m->dec_out, C, T));
     return act;
 }
 
-static size_t enc_act(const fxq_model *m, int T)
+static size_t enc_act(const fxq_model *m, int T, size_t *scr)
 {
     size_t act = (size_t)mola_enc_in_channels(&m->cfg) * T;
     int C = mola_enc_in_channels(&m->cfg);
-    walk(m->enc, m->n_enc, &C, &T, &act);
+    *scr = 0;
+    walk(m->enc, m->n_enc, &C, &T, &act, scr);
+    grow(scr, head_scratch(&m->enc_mu, C, T));
+    grow(scr, head_scratch(&m->enc_logvar, C, T));
     return act;
 }
 
-size_t fxq_decode_arena_size(const fxq_model *m, int L) { return 3 * up16(dec_act(m, L) * sizeof(int16_t)); }
-size_t fxq_encode_arena_size(const fxq_model *m, int T) { return 3 * up16(enc_act(m, T) * sizeof(int16_t)); }
+/* three activation buffers of the largest inner tensor, then the kernels' scratch */
+size_t fxq_decode_arena_size(const fxq_model *m, int L)
+{
+    size_t scr;
+    const size_t act = dec_act(m, L, &scr);
+    return 3 * up16(act * sizeof(int16_t)) + up16(scr);
+}
+size_t fxq_encode_arena_size(const fxq_model *m, int T)
+{
+    size_t scr;
+    const size_t act = enc_act(m, T, &scr);
+    return 3 * up16(act * sizeof(int16_t)) + up16(scr);
+}
 
 int fxq_has_encoder(const fxq_model *m) { return (m->parts & MOLA_PART_VAE) != 0 && m->n_enc > 0; }
 
 typedef struct {
     int16_t *cur, *t1, *t2;
+    void *scratch;
 } bufs;
 
 static void carve(bufs *b, void *arena, size_t act)
@@ -127,6 +141,7 @@ static void carve(bufs *b, void *arena, size_t act)
     b->cur = (int16_t *)(void *)p;
     b->t1 = (int16_t *)(void *)(p + a);
     b->t2 = (int16_t *)(void *)(p + 2 * a);
+    b->scratch = p + 3 * a;
 }
 
 static void swap(int16_t **a, int16_t **b)
@@ -136,8 +151,15 @@ static void swap(int16_t **a, int16_t **b)
     *b = t;
 }
 
+static void add(int16_t *out, const int16_t *a, const int16_t *b, size_t n, const fxq_add *q)
+{
+    const fx_add_params p = {q->a_m, q->a_e, q->b_m, q->b_e, 15, q->out_m, q->out_e, -32768, 32767};
+    add_s16(out, a, b, n, &p);
+}
+
 /* Run layers[0..n) on b->cur (C, T) s16; the result is in b->cur again
- * (ref/vae.c run_layers, op for op). */
+ * (ref/vae.c run_layers, op for op; an ACT that follows a conv runs fused on its output:
+ * the same integers, one pass less). */
 static void run_layers(const fxq_layer *ls, int n, bufs *b, int *C, int *T)
 {
     for (int i = 0; i < n; i++) {
@@ -146,27 +168,29 @@ static void run_layers(const fxq_layer *ls, int n, bufs *b, int *C, int *T)
         size_t nel = (size_t)*C * (size_t)*T;
         switch (o->kind) {
         case MOLA_OP_CONV1D: {
-            int To = fx_conv1d_out_len(*T, o->kernel, o->stride, o->pad, o->dilation);
-            /* t1 (out_ch, To) = conv1d(cur (in_ch, T)) */
-            conv1d_s16(b->t1, NULL, b->cur, &l->conv, o->in_ch, *T, o->out_ch, o->kernel, o->stride, o->pad,
-                       o->dilation);
+            const fxq_act *a = fxq_fused_act(ls, n, i);
+            const fx_conv1d_params p = fxq_conv_params(&l->conv, o->kernel, o->stride, o->pad, o->dilation, a);
+            /* t1 (out_ch, To) = act(conv1d(cur (in_ch, T))) */
+            conv1d_s16(b->t1, b->cur, &p, o->in_ch, *T, o->out_ch, b->scratch);
             swap(&b->cur, &b->t1);
             *C = o->out_ch;
-            *T = To;
+            *T = fx_conv1d_out_len(*T, o->kernel, o->stride, o->pad, o->dilation);
+            if (a) i++; /* the ACT ran fused */
             break;
         }
         case MOLA_OP_ACT:
-            act_s16(b->cur, b->cur, nel, &l->act);
+            act_s16(b->cur, b->cur, nel, fxq_act_kind(&l->act), l->act.m_neg, l->act.e_neg);
             break;
-        case MOLA_OP_RESBLOCK:
-            /* y = x + conv2(act(conv1(act(x)))) (spec ResConv1DBlock) */
-            act_s16(b->t1, b->cur, nel, &l->act);                                            /* t1 (C, T) */
-            conv1d_s16(b->t2, NULL, b->t1, &l->conv, *C, *T, *C, 3, 1, o->pad, o->dilation); /* t2 (C, T) */
-            act_s16(b->t2, b->t2, nel, &l->act2);
-            conv1d_s16(b->t1, NULL, b->t2, &l->conv2, *C, *T, *C, 1, 1, 0, 1); /* t1 (C, T) */
-            add_s16(b->cur, b->cur, b->t1, nel, l->add.a_m, l->add.a_e, l->add.b_m, l->add.b_e, 15, l->add.out_m,
-                    l->add.out_e, -32768, 32767);
+        case MOLA_OP_RESBLOCK: {
+            /* y = x + conv2(act2(conv1(act(x)))) (spec ResConv1DBlock), act2 fused on conv1 */
+            const fx_conv1d_params p1 = fxq_conv_params(&l->conv, 3, 1, o->pad, o->dilation, &l->act2);
+            const fx_conv1d_params p2 = fxq_conv_params(&l->conv2, 1, 1, 0, 1, NULL);
+            act_s16(b->t1, b->cur, nel, fxq_act_kind(&l->act), l->act.m_neg, l->act.e_neg); /* t1 (C, T) */
+            conv1d_s16(b->t2, b->t1, &p1, *C, *T, *C, b->scratch);                          /* t2 (C, T) */
+            conv1d_s16(b->t1, b->t2, &p2, *C, *T, *C, b->scratch);                          /* t1 (C, T) */
+            add(b->cur, b->cur, b->t1, nel, &l->add);
             break;
+        }
         case MOLA_OP_UPSAMPLE:
             upsample2_s16(b->t1, b->cur, *C, *T); /* t1 (C, 2T) */
             swap(&b->cur, &b->t1);
@@ -187,26 +211,20 @@ int fxq_vae_decode(const fxq_model *m, int16_t *motion, const int32_t *latent_q1
     if (L < 1 || L > 4096 || !arena || ((uintptr_t)arena % 16) != 0) return -1;
     if (arena_bytes < fxq_decode_arena_size(m, L)) return -1;
     bufs b;
-    carve(&b, arena, dec_act(m, L));
+    size_t scr;
+    carve(&b, arena, dec_act(m, L, &scr));
     /* latent Q16 -> s16 at the decoder's input scale: cur (Z, L) */
     int C = c->latent_dim, T = L;
-    for (size_t i = 0; i < (size_t)C * L; i++) b.cur[i] = sat_s16(mbqm(latent_q16[i], m->dec_in_m, m->dec_in_e));
+    requantize_s16(b.cur, latent_q16, (size_t)C * L, m->dec_in_m, m->dec_in_e, -32768, 32767);
     run_layers(m->dec, m->n_dec, &b, &C, &T);
-    /* the last conv: per-channel output scales, written as t1 (C_out, T) in the
-     * largest buffer?  No: its output (n_feats + 1, 4L) can exceed the inner
-     * tensors, so each output channel goes straight into motion (T, C). */
+    /* the last conv, per-channel output scales: its (C_out, 4L) output, which can exceed the
+     * inner tensors, goes straight into motion (4L, C_out) through the output strides */
     const fxq_layer *l = &m->dec_out.l;
     const mola_op *o = &l->op;
-    const int Cm = o->out_ch, To = fx_conv1d_out_len(T, o->kernel, o->stride, o->pad, o->dilation);
-    for (int ch = 0; ch < Cm; ch++) {
-        fxq_conv one = l->conv; /* one output channel at a time: (1, To) into t1 */
-        one.w = l->conv.w + (size_t)ch * C * o->kernel;
-        one.bias = l->conv.bias + ch;
-        one.mult = l->conv.mult + ch;
-        one.shift = l->conv.shift + ch;
-        conv1d_s16(b.t1, NULL, b.cur, &one, C, T, 1, o->kernel, o->stride, o->pad, o->dilation);
-        for (int t = 0; t < To; t++) motion[(size_t)t * Cm + ch] = b.t1[t];
-    }
+    fx_conv1d_params p = fxq_conv_params(&l->conv, o->kernel, o->stride, o->pad, o->dilation, NULL);
+    p.out_cs = 1;
+    p.out_ts = o->out_ch;
+    conv1d_s16(motion, b.cur, &p, C, T, o->out_ch, b.scratch);
     return 0;
 }
 
@@ -219,7 +237,8 @@ int fxq_vae_encode(const fxq_model *m, int32_t *mu_q16, int32_t *logvar_q16, con
     if (T < f || T > 16384 || !arena || ((uintptr_t)arena % 16) != 0) return -1;
     if (arena_bytes < fxq_encode_arena_size(m, T)) return -1;
     bufs b;
-    carve(&b, arena, enc_act(m, T));
+    size_t scr;
+    carve(&b, arena, enc_act(m, T, &scr));
     /* the encoder's channels of the (T, Cm) motion, transposed: cur (Cin, T) */
     int Cin = mola_enc_in_channels(c), Cm = mola_motion_channels(c);
     for (int i = 0; i < Cin; i++) {
@@ -230,12 +249,12 @@ int fxq_vae_encode(const fxq_model *m, int32_t *mu_q16, int32_t *logvar_q16, con
     run_layers(m->enc, m->n_enc, &b, &C, &Tc); /* cur (width, T/4) */
     /* the two heads read the same trunk output: mu, logvar (Z, Lz) Q16 */
     const mola_op *o = &m->enc_mu.l.op;
-    conv1d_s16(NULL, mu_q16, b.cur, &m->enc_mu.l.conv, C, Tc, o->out_ch, o->kernel, o->stride, o->pad,
-               o->dilation);
+    fx_conv1d_params p = fxq_conv_params(&m->enc_mu.l.conv, o->kernel, o->stride, o->pad, o->dilation, NULL);
+    conv1d_s16_s32(mu_q16, b.cur, &p, C, Tc, o->out_ch, b.scratch);
     if (logvar_q16) {
         o = &m->enc_logvar.l.op;
-        conv1d_s16(NULL, logvar_q16, b.cur, &m->enc_logvar.l.conv, C, Tc, o->out_ch, o->kernel, o->stride, o->pad,
-                   o->dilation);
+        p = fxq_conv_params(&m->enc_logvar.l.conv, o->kernel, o->stride, o->pad, o->dilation, NULL);
+        conv1d_s16_s32(logvar_q16, b.cur, &p, C, Tc, o->out_ch, b.scratch);
     }
     return 0;
 }

@@ -199,20 +199,14 @@ static void note_kernel(vec *v, void *vctx)
 }
 static void every_kernel_has_vectors(void **state)
 {
-    static const char *kernels[] = {"conv1d_s8", "linear_s8", "linear_s8_s16", "linear_s16", "relu_s8", "leaky_relu_s8",
-                                    "upsample2_s8", "lut_s8", "swiglu_s8", "add_s8", "add_s16", "requantize_s8",
-                                    "requantize_s16", "layernorm_s16_s8", "layernorm_s16", "softmax_q15",
-                                    "rotary_s8", "attention_s8", "fourier_q15", "rotary_tables_q15", "sincos_q15",
-                                    "isqrt32", "isqrt64", "inv_sqrt_q31", "exp2_neg_q30", "table_exp2",
-                                    "table_sin", "srdhm", "rdbpot", "mbqm", "mbqm64", "cfg_q16", "axpby_q30",
-                                    "ddim_step_q16", "exp2_q16", "vae_sample_q16"};
     kernel_set s;
     memset(&s, 0, sizeof s);
     for_each_vector(note_kernel, &s);
-    for (size_t k = 0; k < sizeof kernels / sizeof *kernels; k++) {
+    assert_true(fx_vector_n_kernels() >= 38);
+    for (int k = 0; k < fx_vector_n_kernels(); k++) {
         int found = 0;
-        for (int i = 0; i < s.n; i++) found |= !strcmp(s.seen[i], kernels[k]);
-        if (!found) fail_msg("no vector for kernel %s", kernels[k]);
+        for (int i = 0; i < s.n; i++) found |= !strcmp(s.seen[i], fx_vector_kernel(k));
+        if (!found) fail_msg("no vector for kernel %s", fx_vector_kernel(k));
     }
 }
 
@@ -221,19 +215,19 @@ static void every_kernel_has_vectors(void **state)
 static void corrupted_vectors_are_caught(void **state)
 {
     vec v;
-    assert_int_equal(vec_load(&v, "conv1d_s8_k3", "conv1d_s8", 5), 0);
+    assert_int_equal(vec_load(&v, "conv1d_s16_k3", "conv1d_s16", 5), 0);
     void *work = malloc(WORK_BYTES);
     fx_result r;
     assert_int_equal(fx_vector_run(&v.c, 0, work, WORK_BYTES, &r), FX_OK);
-    int8_t *out = (int8_t *)v.files[6].buf;
+    int16_t *out = (int16_t *)v.files[6].buf;
     out[7] ^= 1;
     assert_int_equal(fx_vector_run(&v.c, 0, work, WORK_BYTES, &r), FX_DIFFER);
     assert_int_equal(r.index, 7);
     out[7] ^= 1;
-    int8_t *x = (int8_t *)v.files[1].buf; /* an input value changes some output */
-    x[3] = (int8_t)(x[3] ^ 0x40);
+    int16_t *x = (int16_t *)v.files[1].buf; /* an input value changes some output */
+    x[3] = (int16_t)(x[3] ^ 0x4000);
     assert_int_equal(fx_vector_run(&v.c, 1, work, WORK_BYTES, &r), FX_DIFFER);
-    x[3] = (int8_t)(x[3] ^ 0x40);
+    x[3] = (int16_t)(x[3] ^ 0x4000);
     int32_t *p = (int32_t *)v.files[0].buf;
     p[1] = 2; /* another rounding mode */
     assert_int_equal(fx_vector_run(&v.c, 0, work, WORK_BYTES, &r), FX_BAD);
@@ -354,40 +348,6 @@ static void sin_cos_unit_circle(void **state)
     assert_int_equal(fx_cos_q15(1u << 31), -32767);
 }
 
-static void fast_kernels_equal_reference(void **state)
-{
-    uint32_t s = 99;
-    static int8_t x[4096], w[8192], o1[4096], o2[4096];
-    static int32_t bias[64], mult[64], shift[64];
-    static int32_t scratch[4096];
-    for (int trial = 0; trial < 200; trial++) {
-        const int Cin = 1 + (int)(lcg(&s) % 8), T = 1 + (int)(lcg(&s) % 40), Cout = 1 + (int)(lcg(&s) % 8);
-        const int K = 1 + (int)(lcg(&s) % 5), st = 1 + (int)(lcg(&s) % 3), pad = (int)(lcg(&s) % 5),
-                  dil = 1 + (int)(lcg(&s) % 4);
-        const int32_t in_zp = (int32_t)(lcg(&s) % 256) - 128, out_zp = (int32_t)(lcg(&s) % 256) - 128;
-        for (int i = 0; i < Cin * T; i++) x[i] = (int8_t)lcg(&s);
-        for (int i = 0; i < Cout * Cin * K; i++) w[i] = (int8_t)((int32_t)(lcg(&s) % 255) - 127);
-        for (int o = 0; o < Cout; o++) {
-            bias[o] = (int32_t)(lcg(&s) % 100001) - 50000;
-            mult[o] = (int32_t)(1u << 30) + (int32_t)(lcg(&s) % (1u << 30));
-            shift[o] = -(int32_t)(lcg(&s) % 14) + 1;
-        }
-        if (fx_conv1d_out_len(T, K, st, pad, dil) < 1) continue;
-        const int Tout = fx_conv1d_out_len(T, K, st, pad, dil);
-        conv1d_s8(o1, x, w, trial % 3 ? bias : NULL, mult, shift, Cin, T, Cout, K, st, pad, dil, in_zp, out_zp, -128,
-                  127, scratch);
-        conv1d_s8_ref(o2, x, w, trial % 3 ? bias : NULL, mult, shift, Cin, T, Cout, K, st, pad, dil, in_zp, out_zp,
-                      -128, 127);
-        assert_memory_equal(o1, o2, (size_t)Cout * Tout);
-        const int N = 1 + (int)(lcg(&s) % 6), Din = 1 + (int)(lcg(&s) % 200), Dout = Cout;
-        for (int i = 0; i < N * Din; i++) x[i] = (int8_t)lcg(&s);
-        for (int i = 0; i < Dout * Din; i++) w[i] = (int8_t)((int32_t)(lcg(&s) % 255) - 127);
-        linear_s8(o1, x, w, bias, mult, shift, N, Din, Dout, in_zp, out_zp, -128, 127, scratch);
-        linear_s8_ref(o2, x, w, bias, mult, shift, N, Din, Dout, in_zp, out_zp, -128, 127);
-        assert_memory_equal(o1, o2, (size_t)N * Dout);
-    }
-}
-
 /* mbqm is a multiply by m * 2^(e-31), rounded: within one unit of the exact value. */
 static void mbqm_close_to_exact(void **state)
 {
@@ -410,7 +370,7 @@ int main(void)
         cmocka_unit_test(corrupted_vectors_are_caught), cmocka_unit_test(mutated_parameters_never_crash),
         cmocka_unit_test(softmax_rows_sum_to_one),
         cmocka_unit_test(isqrt_exact_on_squares),    cmocka_unit_test(sin_cos_unit_circle),
-        cmocka_unit_test(fast_kernels_equal_reference), cmocka_unit_test(mbqm_close_to_exact),
+        cmocka_unit_test(mbqm_close_to_exact),
     };
     return cmocka_run_group_tests_name("fixed_kernels", tests, NULL, NULL);
 }
