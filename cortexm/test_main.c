@@ -67,45 +67,55 @@ static void bench(void)
         return;
     }
     const uint32_t ipt_x1000 = (uint32_t)((4000000ull * 1000u + cal / 2u) / cal); /* instructions per tick x1000 */
-    int8_t *base = (int8_t *)work;
-    /* conv1d_s8 (Cin 64, T 32, K 3, Cout 64, pad 1): the VAE's k3 conv at a small width */
+    uint8_t *base = (uint8_t *)work;
+    /* conv1d_s16 (Cin 64, T 32, K 3, Cout 48, pad 1): the VAE's k3 conv at the bundled width */
     {
-        const int Cin = 64, T = 32, K = 3, Cout = 64;
-        int8_t *x = base, *w = x + Cin * T, *o = w + Cout * Cin * K;
-        int32_t *m = (int32_t *)(void *)(o + Cout * T), *e = m + Cout, *b = e + Cout;
-        void *scr = b + Cout;
-        for (int i = 0; i < Cin * T; i++) x[i] = rnd8();
+        const int Cin = 64, T = 32, K = 3, Cout = 48;
+        int16_t *x = (int16_t *)(void *)base, *o = x + Cin * T; // (Cin, T), (Cout, T)
+        int8_t *w = (int8_t *)(o + Cout * T);                    // (Cout, Cin, K)
+        int32_t *m = (int32_t *)(void *)(w + Cout * Cin * K), *e = m + Cout;
+        void *scr = e + Cout + (Cout & 1); /* 8-aligned */
+        for (int i = 0; i < Cin * T; i++) x[i] = (int16_t)(rnd8() * 256);
         for (int i = 0; i < Cout * Cin * K; i++) w[i] = rnd8();
-        for (int i = 0; i < Cout; i++) m[i] = 1518500250, e[i] = -10, b[i] = 100;
+        for (int i = 0; i < Cout; i++) m[i] = 1518500250, e[i] = -18;
+        fx_conv1d_params p = {w, NULL, m, e, -32768, 32767, K, 1, 1, 1, FX_ACT_RELU, 0, 0, 0, 0};
         const uint32_t macs = (uint32_t)(Cin * K * T * Cout);
         t0 = SYST_CVR;
-        conv1d_s8(o, x, w, b, m, e, Cin, T, Cout, K, 1, 1, 1, -3, 2, -128, 127, scr);
-        report("conv1d_s8 64x32 k3 -> 64", ticks_since(t0), ipt_x1000, macs);
+        conv1d_s16(o, x, &p, Cin, T, Cout, scr);
+        report("conv1d_s16 64x32 k3 -> 48", ticks_since(t0), ipt_x1000, macs);
         t0 = SYST_CVR;
-        conv1d_s8_ref(o, x, w, b, m, e, Cin, T, Cout, K, 1, 1, 1, -3, 2, -128, 127);
-        report("conv1d_s8_ref 64x32 k3 -> 64", ticks_since(t0), ipt_x1000, macs);
+        conv1d_s16_ref(o, x, &p, Cin, T, Cout);
+        report("conv1d_s16_ref 64x32 k3 -> 48", ticks_since(t0), ipt_x1000, macs);
     }
-    /* linear_s8 (N 16, Din 256, Dout 64): a DiT projection at a small width */
+    /* linear_s16 (N 8, Din 256, Dout 32): a DiT projection at a small width */
     {
-        const int N = 16, Din = 256, Dout = 64;
-        int8_t *x = base, *w = x + N * Din, *o = w + Dout * Din;
-        int32_t *m = (int32_t *)(void *)(o + N * Dout), *e = m + Dout, *b = e + Dout;
-        void *scr = b + Dout;
-        for (int i = 0; i < N * Din; i++) x[i] = rnd8();
+        const int N = 8, Din = 256, Dout = 32;
+        int16_t *x = (int16_t *)(void *)base, *o = x + N * Din; // (N, Din), (N, Dout)
+        int8_t *w = (int8_t *)(o + N * Dout);                    // (Dout, Din)
+        int32_t *m = (int32_t *)(void *)(w + Dout * Din), *e = m + Dout;
+        void *scr = e + Dout + (Dout & 1); /* linear_s16_buffer_size: 0 for the portable version */
+        for (int i = 0; i < N * Din; i++) x[i] = (int16_t)(rnd8() * 256);
         for (int i = 0; i < Dout * Din; i++) w[i] = rnd8();
-        for (int i = 0; i < Dout; i++) m[i] = 1518500250, e[i] = -10, b[i] = 100;
+        for (int i = 0; i < Dout; i++) m[i] = 1518500250, e[i] = -18;
+        const fx_linear_params p = {w, NULL, m, e, -32768, 32767};
         const uint32_t macs = (uint32_t)(N * Din * Dout);
         t0 = SYST_CVR;
-        linear_s8(o, x, w, b, m, e, N, Din, Dout, -3, 2, -128, 127, scr);
-        report("linear_s8 16x256 -> 64", ticks_since(t0), ipt_x1000, macs);
+        linear_s16(o, x, &p, N, Din, Dout, scr);
+        report("linear_s16 8x256 -> 32", ticks_since(t0), ipt_x1000, macs);
         t0 = SYST_CVR;
-        linear_s8_ref(o, x, w, b, m, e, N, Din, Dout, -3, 2, -128, 127);
-        report("linear_s8_ref 16x256 -> 64", ticks_since(t0), ipt_x1000, macs);
+        linear_s16_ref(o, x, &p, N, Din, Dout);
+        report("linear_s16_ref 8x256 -> 32", ticks_since(t0), ipt_x1000, macs);
     }
 }
 
 int main(void)
 {
+#if defined(__ARM_FP)
+    /* this program (not fixed/) is built with the FPU allowed, and gcc copies 8-byte
+     * values (the kernel parameter structs) through d registers: enable CP10/CP11 */
+    *(volatile uint32_t *)0xE000ED88u |= 0xFu << 20;
+    __asm__ volatile("dsb\n isb" ::: "memory");
+#endif
     int pass = 0, fail = 0;
     uint32_t checksum = 2166136261u;
     for (int i = 0; i < fx_n_cases; i++) {

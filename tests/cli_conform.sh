@@ -82,7 +82,7 @@ cp "$V/$f" "$tmp/v/$f"
 
 # a changed expected value with its SHA-256 updated: the comparison itself catches it
 for pair in "float.kernel.linear_bias ref/kernels/linear_bias_out.npy" \
-            "fixed.kernel.conv1d_s8_k3 fixed/kernels/conv1d_s8_k3.out.npy" \
+            "fixed.kernel.conv1d_s16_k3 fixed/kernels/conv1d_s16_k3.out.npy" \
             "float.t2m.denoise_cfg_t57 ref/small/den_eps_cfg_t57.npy"; do
   set -- $pair
   size=$(wc -c <"$V/$2")
@@ -139,7 +139,7 @@ if [ $okb -eq 1 ] && perturbed "$tmp"/fobj/*.o; then
   "$tmp/mola-p" conform --engine fixed $V >"$tmp/px.out" 2>&1; rc=$?
   nf=$(grep -c '^FAIL ' "$tmp/px.out")
   if [ $rc -ne 0 ] && grep -q '^FAIL fixed.kernel.srdhm_edges ' "$tmp/px.out" &&
-     grep -q '^ok   fixed.kernel.upsample2_s8_len1 ' "$tmp/px.out"; then
+     grep -q '^ok   fixed.kernel.upsample2_s16_len1 ' "$tmp/px.out"; then
     ok "conform-perturbed-requant ($nf fixed vectors fail, srdhm_edges among them; pure copies pass)"
   else
     bad "conform-perturbed-requant (status $rc, $nf fail)"
@@ -185,7 +185,7 @@ perturb_fixed exp2-table tables_exp2.inc 's/1062175491/1062175492/' "exp2_neg_q3
 perturb_fixed sin-table tables_sin.inc 's/ 201,/ 202,/' "rotary_tables_q15 sincos_q15 table_sin" \
   fixed.pipeline.denoise_t999
 perturb_fixed softmax-rounding kernels_attn.c 's/((uint64_t)1 << 46)) >> 47/((uint64_t)1 << 45)) >> 47/' \
-  "attention_s8 softmax_q15" fixed.pipeline.denoise_t57
+  "attention_s16 softmax_q15" fixed.pipeline.denoise_t57
 perturb_fixed cfg-shift kernels_sched.c 's/rdbpot64(diff \* scale_q16, 16)/rdbpot64(diff * scale_q16, 15)/' "cfg_q16" \
   fixed.pipeline.denoise_cfg_t57
 perturb_fixed ddim-shift kernels_sched.c 's/rdbpot64((int64_t)diff \* c_inv, 26)/rdbpot64((int64_t)diff * c_inv, 25)/' \

@@ -181,11 +181,32 @@ static void oracle_vectors_bit_exact(void **state)
     free(ctx.work);
     printf("fixed kernels: %d passed, %d failed (%d vectors x fast/ref), checksum %08x\n", ctx.pass, ctx.fail, n,
            (unsigned)ctx.checksum);
-    assert_true(n >= 85); /* the suite did not silently shrink */
+    assert_true(n >= 120); /* the suite did not silently shrink */
     assert_int_equal(ctx.fail, 0);
 }
 
-/* Every kernel named by the dispatcher has at least one vector. */
+/* Every vector runs in the Cortex-M runners' work buffer (cortexm/test_main.c,
+ * cortexm/conform_main.c: 24 KiB), fast and reference. */
+#define DEVICE_WORK_BYTES 24576
+static void fits_device(vec *v, void *vctx)
+{
+    void *work = vctx;
+    for (int variant = 0; variant < 2; variant++) {
+        fx_result r;
+        const int st = fx_vector_run(&v->c, variant, work, DEVICE_WORK_BYTES, &r);
+        if (st != FX_OK) fail_msg("vector %s (variant %d) in %d bytes of work: status %d (%s)", v->id, variant,
+                                  DEVICE_WORK_BYTES, st, r.why);
+    }
+}
+static void vectors_fit_the_device_work_buffer(void **state)
+{
+    void *work = malloc(DEVICE_WORK_BYTES);
+    assert_non_null(work);
+    for_each_vector(fits_device, work);
+    free(work);
+}
+
+/* Every kernel of the runner's table has at least one vector. */
 typedef struct {
     char seen[64][48];
     int n;
@@ -367,6 +388,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(oracle_vectors_bit_exact),  cmocka_unit_test(every_kernel_has_vectors),
+        cmocka_unit_test(vectors_fit_the_device_work_buffer),
         cmocka_unit_test(corrupted_vectors_are_caught), cmocka_unit_test(mutated_parameters_never_crash),
         cmocka_unit_test(softmax_rows_sum_to_one),
         cmocka_unit_test(isqrt_exact_on_squares),    cmocka_unit_test(sin_cos_unit_circle),

@@ -183,90 +183,66 @@ def conv_out_len(T, K, stride, pad, dil):
     return 0 if span < 0 else span // stride + 1
 
 
-def _epilogue_s8(acc, bias, mult, shift, out_zp, lo, hi):
-    """acc (Cout, ...) int: per-channel bias, requantise, zero point, clamp."""
-    out = np.empty(acc.shape, dtype=np.int8)
-    for o in range(acc.shape[0]):
-        for idx in np.ndindex(acc.shape[1:]):
-            a = int(acc[(o,) + idx])
-            if bias is not None:
-                a = sat(a + int(bias[o]), 32)
-            out[(o,) + idx] = clamp(sat(mbqm(a, int(mult[o]), int(shift[o])) + out_zp, 32), lo, hi)
+def shift64(x, sh):
+    """x * 2^sh for any sh: RDBPOT right (0 from 63 bits down), saturating left (requant.h shift_s64)."""
+    if sh >= 0:
+        return sat(x << min(sh, 63), 64)
+    if sh <= -63:
+        return 0
+    return rdbpot(x, -sh)
+
+
+def requant_out(acc, bias_o, m, sh, lo, hi):
+    """The epilogue of linear / conv: clamp(mbqm64(sat64(acc + bias), m, sh), lo, hi)."""
+    if bias_o is not None:
+        acc = sat(acc + int(bias_o), 64)
+    return clamp(mbqm(acc, int(m), int(sh), bits=64), lo, hi)
+
+
+def act(v, kind, lm, le):
+    """fx_act_kind: 0 none, 1 ReLU, 2 LeakyReLU with slope (lm, le) on v < 0."""
+    if v >= 0 or kind == 0:
+        return v
+    return mbqm(v, lm, le) if kind == 2 else 0
+
+
+def linear_s16(x, w, bias, mult, shift, lo, hi, dtype=np.int16):
+    """x (N, Din) int16, w (Dout, Din) -> (N, Dout) int16 (or int32 for linear_s16_s32)."""
+    acc = x.astype(np.int64) @ w.astype(np.int64).T  # (N, Dout), exact: |.| < 2^22 * Din
+    N, Dout = acc.shape
+    out = np.empty((N, Dout), dtype=dtype)
+    for n in range(N):
+        for o in range(Dout):
+            out[n, o] = requant_out(int(acc[n, o]), None if bias is None else bias[o], mult[o], shift[o], lo, hi)
     return out
 
 
-def conv1d_s8(x, w, bias, mult, shift, stride, pad, dil, in_zp, out_zp, lo, hi):
-    """x (Cin, T) int8, w (Cout, Cin, K) -> (Cout, Tout) int8."""
+def conv1d_s16(x, w, bias, mult, shift, stride, pad, dil, lo, hi, kind=0, lm=0, le=0, dtype=np.int16):
+    """x (Cin, T) int16, w (Cout, Cin, K) -> (Cout, Tout): zero padding, then the epilogue
+    and the fused activation."""
     Cin, T = x.shape
     Cout, _, K = w.shape
     Tout = conv_out_len(T, K, stride, pad, dil)
-    xp = np.full((Cin, T + 2 * pad), in_zp, dtype=np.int64)  # padding = the zero point
+    xp = np.zeros((Cin, T + 2 * pad), dtype=np.int64)  # padding = 0 (zp 0)
     xp[:, pad:pad + T] = x
-    xp -= in_zp
     acc = np.zeros((Cout, Tout), dtype=np.int64)
     for k in range(K):
         cols = xp[:, k * dil: k * dil + stride * (Tout - 1) + 1: stride]  # (Cin, Tout)
         acc += w[:, :, k].astype(np.int64) @ cols
-    return _epilogue_s8(acc, bias, mult, shift, out_zp, lo, hi)
-
-
-def linear_s8(x, w, bias, mult, shift, in_zp, out_zp, lo, hi):
-    """x (N, Din) int8, w (Dout, Din) -> (N, Dout)."""
-    acc = w.astype(np.int64) @ (x.astype(np.int64) - in_zp).T  # (Dout, N)
-    return _epilogue_s8(acc, bias, mult, shift, out_zp, lo, hi).T.copy()
-
-
-def linear_s8_s16(x, w, bias, mult, shift, in_zp, lo, hi):
-    """x (N, Din) int8 -> (N, Dout) int16 (zp 0)."""
-    acc = (x.astype(np.int64) - in_zp) @ w.astype(np.int64).T  # (N, Dout)
-    out = np.empty(acc.shape, dtype=np.int16)
-    for (n, o), a in np.ndenumerate(acc):
-        a = int(a)
-        if bias is not None:
-            a = sat(a + int(bias[o]), 32)
-        out[n, o] = clamp(mbqm(a, int(mult[o]), int(shift[o])), lo, hi)
+    out = np.empty((Cout, Tout), dtype=dtype)
+    for o in range(Cout):
+        for t in range(Tout):
+            v = requant_out(int(acc[o, t]), None if bias is None else bias[o], mult[o], shift[o], lo, hi)
+            out[o, t] = act(v, kind, lm, le)
     return out
 
 
-def linear_s16(x, w, bias, mult, shift, lo, hi):
-    acc = x.astype(np.int64) @ w.astype(np.int64).T  # (N, Dout), exact here
-    N, Dout = acc.shape
-    out = np.empty((N, Dout), dtype=np.int16)
-    for n in range(N):
-        for o in range(Dout):
-            a = int(acc[n, o])
-            if bias is not None:
-                a = sat(a + int(bias[o]), 64)
-            out[n, o] = clamp(mbqm(a, int(mult[o]), int(shift[o]), bits=64), lo, hi)
-    return out
+def act_s16(x, kind, lm, le):
+    return np.array([act(int(v), kind, lm, le) for v in x], dtype=np.int16)
 
 
-def relu_s8(x, zp):
-    return np.maximum(x, np.int8(zp)).astype(np.int8)
-
-
-def leaky_relu_s8(x, in_zp, out_zp, mp, ep, mn, en):
-    def f(v):
-        v = int(v) - in_zp
-        r = mbqm(v, mp, ep) if v >= 0 else mbqm(v, mn, en)
-        return sat(r + out_zp, 8)
-    return np.array([f(v) for v in x], dtype=np.int8)
-
-
-def upsample2_s8(x):
+def upsample2_s16(x):
     return np.repeat(x, 2, axis=1)
-
-
-def lut_s8(x, table):
-    return table[x.astype(np.int64) + 128]
-
-
-def swiglu_s8(x, table, in_zp, silu_zp, mult, shift, out_zp):
-    H = x.shape[1] // 2
-    a = x[:, :H].astype(np.int64) - in_zp
-    g = table[x[:, H:].astype(np.int64) + 128].astype(np.int64) - silu_zp
-    prod = a * g
-    return np.vectorize(lambda p: sat(mbqm(int(p), mult, shift) + out_zp, 8), otypes=[np.int8])(prod)
 
 
 def add(a, b, a_zp, a_m, a_e, b_zp, b_m, b_e, ls, out_zp, out_m, out_e, lo, hi, dtype):
@@ -282,10 +258,10 @@ def requantize(x, mult, shift, zp, lo, hi, dtype):
     return np.array([clamp(sat(mbqm(int(v), mult, shift) + zp, 32), lo, hi) for v in x], dtype=dtype)
 
 
-def layernorm_s16(x, gamma, beta, eps_q, mult, shift, out_zp, out_bits):
-    """x (N, D) int16 -> (N, D) int8 (with out_zp) or int16."""
+def layernorm_s16(x, gamma, beta, eps_q, mult, shift):
+    """x (N, D) int16 -> (N, D) int16."""
     N, D = x.shape
-    out = np.empty((N, D), dtype=np.int8 if out_bits == 8 else np.int16)
+    out = np.empty((N, D), dtype=np.int16)
     for n in range(N):
         row = [int(v) for v in x[n]]
         s1 = sum(row)
@@ -298,8 +274,29 @@ def layernorm_s16(x, gamma, beta, eps_q, mult, shift, out_zp, out_bits):
             y = z * int(gamma[i])
             if beta is not None:
                 y = sat(y + int(beta[i]), 64)
-            r = mbqm(y, mult, shift, bits=64)
-            out[n, i] = sat(r + out_zp, 8) if out_bits == 8 else sat(r, 16)
+            out[n, i] = sat(mbqm(y, mult, shift, bits=64), 16)
+    return out
+
+
+def sigmoid_q15(x, t_m, t_e):
+    """(2^31 + den/2) // den, den = 2^16 + exp2_q16(mbqm(-x, t_m, t_e)): sigmoid(x) in Q15."""
+    den = 65536 + exp2_q16(mbqm(-x, t_m, t_e))
+    return ((1 << 31) + den // 2) // den
+
+
+def silu_s16(x, t_m, t_e, y_m, y_e):
+    return np.array([sat(mbqm(v * sigmoid_q15(v, t_m, t_e), y_m, y_e), 16) for v in x.tolist()], dtype=np.int16)
+
+
+def swiglu_s16(x, t_m, t_e, y_m, y_e):
+    """x (N, 2H) = [a | g] -> (N, H)."""
+    N, H2 = x.shape
+    H = H2 // 2
+    out = np.empty((N, H), dtype=np.int16)
+    for n in range(N):
+        for i in range(H):
+            a, g = int(x[n, i]), int(x[n, H + i])
+            out[n, i] = sat(mbqm(rdbpot(a * g * sigmoid_q15(g, t_m, t_e), 15), y_m, y_e, bits=64), 16)
     return out
 
 
@@ -321,37 +318,116 @@ def softmax_q15(x, mult, shift):
     return out
 
 
-def rotary_s8(x, cos_t, sin_t, R):
-    """x (N, heads, head_dim) int8; tables (N, R/2)."""
+def rotary_s16(x, cos_t, sin_t, R):
+    """x (N, heads, head_dim) int16; tables (N, R/2) Q15."""
     h = R // 2
     y = x.astype(np.int64).copy()
+    if h == 0:
+        return y.astype(np.int16)
     a, b = y[:, :, :h].copy(), y[:, :, h:R].copy()
     c = cos_t.astype(np.int64)[:, None, :]
     s = sin_t.astype(np.int64)[:, None, :]
-    rnd = np.vectorize(lambda v: sat(rdbpot(int(v), 15), 8))
+    rnd = np.vectorize(lambda v: sat(rdbpot(int(v), 15), 16))
     y[:, :, :h] = rnd(a * c - b * s)
     y[:, :, h:R] = rnd(b * c + a * s)
-    return y.astype(np.int8)
+    return y.astype(np.int16)
 
 
-def attention_s8(qkv, cos_t, sin_t, heads, R, sm_m, sm_e, out_m, out_e, out_zp):
+def attention_s16(qkv, cos_t, sin_t, heads, R, score_shift, sm_m, sm_e, av_m, av_e):
     N, D3 = qkv.shape
     D = D3 // 3
     hd = D // heads
     q = qkv[:, :D].reshape(N, heads, hd)
     k = qkv[:, D:2 * D].reshape(N, heads, hd)
     v = qkv[:, 2 * D:].reshape(N, heads, hd).astype(np.int64)
-    if R > 0:
-        q, k = rotary_s8(q, cos_t, sin_t, R), rotary_s8(k, cos_t, sin_t, R)
-    out = np.empty((N, heads, hd), dtype=np.int8)
+    q, k = rotary_s16(q, cos_t, sin_t, R), rotary_s16(k, cos_t, sin_t, R)
+    out = np.empty((N, heads, hd), dtype=np.int16)
     for h in range(heads):
-        scores = q[:, h, :].astype(np.int64) @ k[:, h, :].astype(np.int64).T  # (N, N)
+        dots = q[:, h, :].astype(np.int64) @ k[:, h, :].astype(np.int64).T  # (N, N), |.| <= hd 2^30
+        scores = np.vectorize(lambda d: sat(rdbpot(int(d), score_shift), 32))(dots).astype(np.int64).reshape(N, N)
         P = softmax_q15(scores, sm_m, sm_e).astype(np.int64)
         acc = P @ v[:, h, :]  # (N, hd)
         for i in range(N):
             for d in range(hd):
-                out[i, h, d] = sat(mbqm(int(acc[i, d]), out_m, out_e) + out_zp, 8)
+                out[i, h, d] = sat(mbqm(int(acc[i, d]), av_m, av_e, bits=64), 16)
     return out.reshape(N, D)
+
+
+# ---- the editing backward's block-floating kernels (mantissas int32, one exponent) ----
+
+BF_BITS = 28
+
+
+def bf_renorm(g, e):
+    g = [int(v) for v in g]
+    mx = max(abs(v) for v in g)
+    if mx == 0:
+        return g, e
+    sh = BF_BITS - mx.bit_length()
+    if sh == 0:
+        return g, e
+    return [shift64(v, sh) for v in g], e - sh
+
+
+def chmul_get(m1, x1, m2, x2, pc1, pc2, extra, o):
+    i1 = o if pc1 else 0
+    mm, xx = int(m1[i1]), int(x1[i1]) + extra
+    if m2 is not None:
+        i2 = o if pc2 else 0
+        mm = rdbpot(mm * int(m2[i2]), 31)
+        xx += int(x2[i2])
+    return mm, xx
+
+
+def bf_scale_rows(g, C, T, m1, x1, m2, x2, pc1, pc2, extra, e):
+    """g (C*T) -> (out (C*T), e)."""
+    ms = [chmul_get(m1, x1, m2, x2, pc1, pc2, extra, o) for o in range(C)]
+    xs = [x for m, x in ms if m]
+    if not xs:
+        return [0] * (C * T), e
+    X = max(xs)
+    out = []
+    for o in range(C):
+        m, x = ms[o]
+        sh = 31 + X - x
+        for t in range(T):
+            out.append(0 if m == 0 or sh >= 63 else rdbpot(int(g[o * T + t]) * m, sh))
+    return out, e + X
+
+
+def bf_conv1d_backward(u, w, T, pad, dil, e):
+    """u (Cout, Tout) int32, w (Cout, Cin, K) -> (dx (Cin, T), e): the transposed stride-1 conv,
+    shifted by the a-priori bound."""
+    Cout, Cin, K = w.shape
+    Tout = u.shape[1]
+    umax = int(np.abs(u.astype(np.int64)).max()) if u.size else 0
+    wmax = int(np.abs(w.astype(np.int64)).sum(axis=(0, 2)).max())
+    sh = max(0, (umax * wmax).bit_length() - BF_BITS)
+    acc = np.zeros((Cin, T), dtype=np.int64)
+    for k in range(K):
+        off = pad - k * dil  # dx[i, ti] takes u[o, ti + off]
+        us = np.zeros((Cout, T), dtype=np.int64)
+        for ti in range(T):
+            if 0 <= ti + off < Tout:
+                us[:, ti] = u[:, ti + off]
+        acc += w[:, :, k].astype(np.int64).T @ us
+    return [rdbpot(int(v), sh) for v in acc.ravel()], e + sh
+
+
+def bf_act_backward(g, mask, kind, lm, le):
+    return [int(v) if b else (shift64(int(v) * lm, le - 31) if kind == 2 else 0) for v, b in zip(g, mask)]
+
+
+def bf_add(a, ea, b, eb):
+    E = max(ea, eb)
+    s = [sat(shift64(int(u), ea - E) + shift64(int(v), eb - E), 32) for u, v in zip(a, b)]
+    return bf_renorm(s, E)
+
+
+def bf_upsample2_backward(g, C, T):
+    g = g.reshape(C, 2 * T).astype(np.int64)
+    return np.array([[sat(int(g[c, 2 * t]) + int(g[c, 2 * t + 1]), 32) for t in range(T)] for c in range(C)],
+                    dtype=np.int32)
 
 
 def fourier_q15(t, w_q26):
@@ -436,7 +512,7 @@ def accuracy():
         eps_q = max(0, round(1e-5 / s_x ** 2))
         g = np.full(D, 4096, np.int16)  # gamma = 1 with S_g = 1/4096
         m, sh = quantize_multiplier((1 / 4096) / (4096 * (1 / 4096)))  # out = z in Q12 (int16 saturates at |z| 8)
-        y = layernorm_s16(x, g, None, eps_q, m, sh, 0, 16)[0].astype(np.int64)
+        y = layernorm_s16(x, g, None, eps_q, m, sh)[0].astype(np.int64)
         xf = x[0].astype(np.float64) * s_x
         zf = (xf - xf.mean()) / np.sqrt(xf.var() + 1e-5)
         mask = np.abs(zf) < 7.9
@@ -483,12 +559,16 @@ def accuracy():
         t = sat(rdbpot(lq * LOG2E_HALF_Q30, 30), 32)
         worst = max(worst, abs(exp2_q16(t) / 65536 / math.exp(lq / 65536 / 2) - 1) if lv > -6 else 0)
     rows.append(("exp(logvar/2) in Q16 (VAE sampling), logvar in [-6, 6]", f"max relative err {worst:.2e}"))
-    # SiLU table
-    s_in, zp_in, s_o, zp_o = 8 / 127, 0, 8 / 127, 0
-    silu = lambda v: v / (1 + math.exp(-v))  # noqa: E731
-    tab = [sat(int(round(silu((q - zp_in) * s_in) / s_o)) + zp_o, 8) for q in range(-128, 128)]
-    e = max(abs((tab[q + 128] - zp_o) * s_o - silu((q - zp_in) * s_in)) for q in range(-128, 128))
-    rows.append(("SiLU 256-entry s8 table, input and output range +-8", f"max abs err {e:.3f} = {e / s_o:.2f} LSB (pure rounding)"))
+    # SiLU on s16 (sigmoid through exp2_q16 and one division), input range +-8
+    s_x = 8 / 32767
+    s_y = 8 / 32767
+    t_m, t_e = quantize_multiplier(s_x * math.log2(math.e) * 65536)
+    y_m, y_e = quantize_multiplier(s_x / (32768 * s_y))
+    xs = list(range(-32768, 32768, 37)) + [32767]
+    ys = silu_s16(np.array(xs, np.int64), t_m, t_e, y_m, y_e).astype(np.int64)
+    e = max(abs(int(y) * s_y - xv * s_x / (1 + math.exp(-xv * s_x))) for xv, y in zip(xs, ys))
+    rows.append(("SiLU on s16 (sigmoid Q15 = 2^31 / (2^16 + 2^(-x log2 e))), input and output range +-8",
+                 f"max abs err {e:.2e} = {e / s_y:.2f} LSB"))
     print("| kernel | accuracy against float64 |")
     print("|---|---|")
     for k, v in rows:
@@ -519,6 +599,7 @@ def selftest():
         m, k = inv_sqrt_q31(v)
         assert abs(m / 2 ** k * math.sqrt(v) - 1) < 1e-8, v
     assert LOG2E_HALF_Q30 == 774541002  # FX_LOG2E_HALF_Q30 of fixed/fixed_kernels.h
+    assert sigmoid_q15(0, 1 << 30, 0) == 16384 and shift64(-1, 63) == I64_MIN and shift64(5, -1) == 3
     assert exp2_q16(0) == 65536 and exp2_q16(65536) == 131072 and exp2_q16(-65536) == 32768
     print("fixed_oracle selftest ok")
 
