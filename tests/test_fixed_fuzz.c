@@ -85,7 +85,7 @@ static uint8_t MASK[MAXB / 8 + 8];
 static void fuzz_linear(void **state)
 {
     rng_state = 11;
-    for (int trial = 0; trial < 600; trial++) {
+    for (int trial = 0; trial < 2000; trial++) {
         const int N = urange(1, 7), Dout = urange(1, 9);
         const int Din = (rnd() % 8) == 0 ? urange(500, 1100) : urange(1, 70);
         if ((size_t)N * Din > MAXB || (size_t)Dout * Din > MAXB) continue;
@@ -119,7 +119,7 @@ static void fuzz_conv1d(void **state)
 {
     rng_state = 12;
     int ran = 0;
-    for (int trial = 0; trial < 800; trial++) {
+    for (int trial = 0; trial < 3000; trial++) {
         const int K = urange(1, 5), st = urange(1, 3), pad = urange(0, 5), dil = urange(1, 4);
         const int Cin = (rnd() % 8) == 0 ? urange(100, 220) : urange(1, 12);
         const int T = urange(1, 40), Cout = urange(1, 9);
@@ -155,13 +155,13 @@ static void fuzz_conv1d(void **state)
         SAME16(Z3, Z2, Cout * Tout, what);
         ran++;
     }
-    assert_true(ran > 400);
+    assert_true(ran > 1500);
 }
 
 static void fuzz_attention(void **state)
 {
     rng_state = 13;
-    for (int trial = 0; trial < 300; trial++) {
+    for (int trial = 0; trial < 1000; trial++) {
         const int heads = urange(1, 4), hd = urange(1, 12), N = urange(1, 20), D = heads * hd;
         const int R = 2 * urange(0, hd / 2);
         int16_t *cs = Y3, *sn = Y3 + N * (R / 2); /* tables (N, R/2) */
@@ -201,7 +201,7 @@ static void fuzz_attention(void **state)
 static void fuzz_elementwise(void **state)
 {
     rng_state = 14;
-    for (int trial = 0; trial < 400; trial++) {
+    for (int trial = 0; trial < 1000; trial++) {
         const size_t n = (size_t)urange(1, 300);
         fill16(X, n);
         fill16(Y3, n);
@@ -297,7 +297,7 @@ static void sigmoid_division_in_32_bits(void **state)
 static void fuzz_bf(void **state)
 {
     rng_state = 16;
-    for (int trial = 0; trial < 300; trial++) {
+    for (int trial = 0; trial < 1000; trial++) {
         const int C = urange(1, 6), T = urange(1, 30), K = urange(1, 4), pad = urange(0, 4), dil = urange(1, 3);
         const int Cout = urange(1, 5), Tout = fx_conv1d_out_len(T, K, 1, pad, dil);
         if (Tout < 1) continue;
