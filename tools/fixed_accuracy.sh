@@ -203,7 +203,7 @@ int main(int argc, char **argv)
     return 0;
 }
 CEOF
-    SRC="fixed/model.c fixed/vae.c fixed/motion.c fixed/dit.c fixed/sampler.c fixed/kernels_s8.c fixed/kernels_s16.c fixed/kernels_attn.c fixed/kernels_math.c fixed/kernels_sched.c arch/mola_arch.c"
+    SRC="fixed/model.c fixed/vae.c fixed/motion.c fixed/dit.c fixed/sampler.c fixed/kernels_s16.c fixed/kernels_elem.c fixed/kernels_attn.c fixed/kernels_bf.c fixed/kernels_math.c fixed/kernels_sched.c arch/mola_arch.c"
     hdr="| compiler |" sep="|---|"
     for q in "$@"; do hdr="$hdr $(basename "$q") |" sep="$sep---|"; done
     echo "$hdr"
