@@ -6,8 +6,9 @@
  * through fixed/fx_vectors.c (the same code cortexm/ runs on the
  * microcontrollers) and must match integer for integer.  Then properties
  * that hold whatever the oracle says: softmax rows sum to one, isqrt is exact
- * on squares, sin^2 + cos^2 = 1, fast kernels equal their references on
- * random shapes, and a corrupted vector is caught and named.
+ * on squares, sin^2 + cos^2 = 1, every kernel of the runner has vectors and
+ * every vector fits the Cortex-M work buffer, and a corrupted vector is caught
+ * and named (random shapes, fast against reference: tests/test_fixed_fuzz.c).
  *
  * Report lines: "ok fixed/ID" or "FAIL fixed/ID (variant): ..." per vector
  * and variant, then "fixed kernels: N passed, N failed".
