@@ -70,5 +70,15 @@ MOLA_COMMAND(cmd_quantize);
 MOLA_COMMAND(cmd_conform);
 /* issue 9: documentation */
 MOLA_COMMAND(cmd_figures);
+/* CLIP ViT-B/32's text encoder (doc/text.md) */
+MOLA_COMMAND(cmd_text_embed);
+
+/* The CLIP embedding of text with the file clip_path (cmd_text_embed.c):
+ * *emb (embed_dim floats) and, if ids is not NULL, *ids (context int32), both
+ * malloc'd; dim > 0 requires embed_dim == dim (the denoiser's text width);
+ * cfg (may be NULL) receives the sizes.  -1 with mola_error on failure. */
+#include <stdint.h>
+#include "../ref/clip.h"
+int cli_clip_embed(const char *clip_path, const char *text, int dim, float **emb, int32_t **ids, clip_config *cfg);
 
 #endif

@@ -25,6 +25,7 @@ static const cli_command commands[] = {
     { "eval", cmd_eval, "the paper's evaluation protocol on a dataset's test split" },
     { "quantize", cmd_quantize, "float model -> int8 .q8 model (and C arrays)" },
     { "conform", cmd_conform, "run the golden test-vector suite" },
+    { "text-embed", cmd_text_embed, "caption -> CLIP ViT-B/32 text features (512), the official --text-emb" },
     { "figures", cmd_figures, "draw the documentation's pictures (schedule, step size, denoising)" },
 };
 

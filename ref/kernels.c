@@ -467,3 +467,84 @@ void attention(float *out, float *qkv, const float *cos_t, const float *sin_t, i
                     out + (size_t)h * hd, D);
     }
 }
+
+/* ---- causal attention and QuickGELU (CLIP's text transformer) --------- */
+
+size_t attention_causal_buffer_size(int N, int heads)
+{
+    /* one head's scores (N, N) at a time */
+    return (size_t)N * N;
+}
+
+void attention_causal_naive(float *out, const float *qkv, int N, int D, int heads, int q0, float *scratch)
+{
+    // out (N - q0, D), qkv (N, 3D), scratch: one row of scores (N)
+    const int hd = D / heads;
+    const size_t row = (size_t)3 * D;
+    const float scale = (float)(1.0 / sqrt((double)hd));
+    for (int h = 0; h < heads; h++)
+        for (int i = q0; i < N; i++) {
+            const float *q = qkv + i * row + (size_t)h * hd;
+            for (int j = 0; j <= i; j++) {
+                const float *k = qkv + j * row + D + (size_t)h * hd;
+                float dot = 0.0f;
+                for (int d = 0; d < hd; d++) dot += q[d] * k[d];
+                scratch[j] = dot * scale;
+            }
+            softmax_row(scratch, i + 1); /* the masked j > i have weight exp(-inf) = 0 */
+            float *o = out + (size_t)(i - q0) * D + (size_t)h * hd;
+            for (int d = 0; d < hd; d++) {
+                float acc = 0.0f;
+                for (int j = 0; j <= i; j++) acc += scratch[j] * qkv[j * row + 2 * D + (size_t)h * hd + d];
+                o[d] = acc;
+            }
+        }
+}
+
+void attention_causal(float *out, const float *qkv, int N, int D, int heads, int q0, float *scratch)
+{
+    // out (N - q0, D), qkv (N, 3D), scratch: att (N - q0, N) of one head
+    const int hd = D / heads, ld = 3 * D, M = N - q0;
+    const float scale = (float)(1.0 / sqrt((double)hd));
+    for (int h = 0; h < heads; h++) {
+        const float *q = qkv + (size_t)q0 * ld + (size_t)h * hd;
+        const float *k = qkv + D + (size_t)h * hd;
+        const float *v = qkv + 2 * D + (size_t)h * hd;
+        // att (M, N) = scale * q_h[q0:] (M, hd) @ k_h^T (hd, N)
+        cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, M, N, hd, scale, q, ld, k, ld, 0.0f, scratch, N);
+        for (int i = 0; i < M; i++) {
+            float *a = scratch + (size_t)i * N;
+            const int valid = q0 + i + 1;
+            softmax_row_fast(a, valid);
+            memset(a + valid, 0, (size_t)(N - valid) * sizeof *a);
+        }
+        // out[:, h*hd:(h+1)*hd] (M, hd) = att (M, N) @ v_h (N, hd)
+        cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, M, hd, N, 1.0f, scratch, N, v, ld, 0.0f,
+                    out + (size_t)h * hd, D);
+    }
+}
+
+void quick_gelu_naive(float *out, const float *inp, size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        const float x = inp[i], z = 1.702f * x; /* as torch: the product rounded to float first */
+        out[i] = x * (1.0f / (1.0f + expf(-z)));
+    }
+}
+
+void quick_gelu(float *out, const float *inp, size_t n)
+{
+    size_t i = 0;
+    for (; i + 8 <= n; i += 8) {
+        float v[8];
+        for (int k = 0; k < 8; k++) {
+            const float x = inp[i + k];
+            v[k] = x * (1.0f / (1.0f + expf_fast_inline(-(1.702f * x))));
+        }
+        memcpy(out + i, v, sizeof v);
+    }
+    for (; i < n; i++) {
+        const float x = inp[i];
+        out[i] = x * (1.0f / (1.0f + expf_fast_inline(-(1.702f * x))));
+    }
+}

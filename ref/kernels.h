@@ -81,5 +81,19 @@ void attention_naive(float *out, float *qkv, const float *cos_t, const float *si
                      int R, float *scratch);
 void attention(float *out, float *qkv, const float *cos_t, const float *sin_t, int N, int D, int heads, int R,
                float *scratch);
+/* Causal multi-head self-attention without rotary (CLIP's text transformer,
+ * doc/text.md): qkv (N, 3D) = [q | k | v], each (N, heads, head_dim); query
+ * row i attends to the keys j <= i (PyTorch's additive -inf mask above the
+ * diagonal: those weights are exactly 0).  out (N - q0, D) holds the rows
+ * q0 .. N-1 only (q0 = 0: all; the earlier rows still serve as keys and
+ * values).  scratch: attention_causal_buffer_size(N, heads) floats. */
+size_t attention_causal_buffer_size(int N, int heads);
+void attention_causal_naive(float *out, const float *qkv, int N, int D, int heads, int q0, float *scratch);
+void attention_causal(float *out, const float *qkv, int N, int D, int heads, int q0, float *scratch);
+
+/* QuickGELU (CLIP): out = x * sigmoid(1.702 x), n values, out may equal inp;
+ * the fast one with expf_fast, the naive one with libm. */
+void quick_gelu_naive(float *out, const float *inp, size_t n);
+void quick_gelu(float *out, const float *inp, size_t n);
 
 #endif
