@@ -1,4 +1,4 @@
-/* cmd_edit.c — `mola edit --model M (--text "..." | --text-emb E.npy)
+/* cmd_edit.c — `mola edit --model M (--text "..." [--clip C] | --text-emb E.npy)
  * --control C.npy [--edit-scale s] [--repeats r] [--steps 50] [--cfg S]
  * [--seed S] [--init-noise Z.npy] [--step-size quadratic|constant]
  * [--length N] [--dist D] --out DIR` (issue 6, item 4; spec mola-v2.md "Editing").
@@ -75,6 +75,7 @@ typedef struct {
     const char *model, *text_path, *text, *init_path, *dir, *control_arg, *raw_out;
     long seed, length;
     double cfg, dist;
+    const char *clip; /* --clip: CLIP encodes --text (ref/clip.h) */
 } edit_args;
 
 /* The control of the command line: a builder spec or a file (N frames within
@@ -141,7 +142,7 @@ static int edit_q8(const edit_args *a, mola_edit_opts *eo)
     char paths[6][4200], raw[3][4200];
     const mola_config *c = &q.cfg;
     double t0 = mola_now();
-    if (a->text) {
+    if (a->text && !a->clip) {
         mola_error("--text: %s is a .q8 model, which has no text encoder; give --text-emb E.npy (a %d-float text "
                    "embedding)",
                    a->model, c->dit_dim);
@@ -155,7 +156,9 @@ static int edit_q8(const edit_args *a, mola_edit_opts *eo)
     int N = 0;
     if (load_control(c, a, &control, &N, &ct)) goto done;
     const int L = mola_latent_frames(c, N), T = L * mola_latent_factor(c);
-    if (mola_read_text_emb(a->text_path, c, 1, &emb)) goto done;
+    if (a->clip ? cli_clip_embed(a->clip, a->text, c->dit_dim, &emb, NULL, NULL)
+                : mola_read_text_emb(a->text_path, c, 1, &emb))
+        goto done;
     const size_t nz = (size_t)Z * L, nc = (size_t)N * J * 3;
     size_t asz = fxq_edit_arena_size(&q, L, N), dsz = fxq_decode_arena_size(&q, L);
     if (!asz) {
@@ -293,7 +296,7 @@ done:
 int cmd_edit(int argc, char **argv)
 {
     const char *model = NULL, *text_path = NULL, *text = NULL, *init_path = NULL, *dir = NULL;
-    const char *control_arg = NULL, *repeats_arg = NULL, *step_arg = NULL, *raw_out = NULL;
+    const char *control_arg = NULL, *repeats_arg = NULL, *step_arg = NULL, *raw_out = NULL, *clip = NULL;
     long steps = 50, seed = 0, length = 0;
     double cfg = -1, edit_scale = 0.6, dist = 2.5;
     cli_opt opts[] = {
@@ -312,10 +315,15 @@ int cmd_edit(int argc, char **argv)
         { "--dist", OPT_FLOAT, &dist, 0.01, 1000, 0 },
         { "--out", OPT_STR, &dir, 0, 0, 1 },
         { "--raw-out", OPT_STR, &raw_out, 0, 0, 0 },
+        { "--clip", OPT_STR, &clip, 0, 0, 0 },
     };
     if (cli_parse(argc, argv, opts, (int)(sizeof opts / sizeof opts[0]))) return 2;
     if (!!text_path == !!text) {
         mola_error("give exactly one of --text-emb E.npy and --text \"...\"");
+        return 2;
+    }
+    if (clip && !text) {
+        mola_error("--clip: give the caption with --text \"...\" (the CLIP embedding replaces --text-emb)");
         return 2;
     }
     mola_edit_opts eo = { (int)steps, 0.0f, (float)edit_scale, MOLA_STEP_QUADRATIC, NULL };
@@ -337,7 +345,7 @@ int cmd_edit(int argc, char **argv)
     eo.repeats = repeats;
     if (!model) model = cli_default_model();
     if (mola_is_q8(model)) {
-        edit_args ea = { model, text_path, text, init_path, dir, control_arg, raw_out, seed, length, cfg, dist };
+        edit_args ea = { model, text_path, text, init_path, dir, control_arg, raw_out, seed, length, cfg, dist, clip };
         int r = edit_q8(&ea, &eo);
         free(repeats);
         return r;
@@ -358,7 +366,7 @@ int cmd_edit(int argc, char **argv)
     char paths[6][4200];
     const mola_config *c = &m.cfg;
     double t0 = mola_now();
-    if (text && !m.has_text_encoder) {
+    if (text && !clip && !m.has_text_encoder) {
         mola_error("--text: %s has no built-in text encoder (add one with mola train-text); give --text-emb E.npy, a "
                    "%d-float text embedding (CLIP ViT-B/32 encode_text for the official model)",
                    model, c->dit_dim);
@@ -372,11 +380,13 @@ int cmd_edit(int argc, char **argv)
     /* the control: a file in the release's format, or a builder spec */
     int N = 0;
     {
-        edit_args ea = { model, text_path, text, init_path, dir, control_arg, NULL, seed, length, cfg, dist };
+        edit_args ea = { model, text_path, text, init_path, dir, control_arg, NULL, seed, length, cfg, dist, clip };
         if (load_control(c, &ea, &control, &N, &ct)) goto done;
     }
     const int L = mola_latent_frames(c, N), T = L * mola_latent_factor(c);
-    if (text) { /* the built-in text encoder (ref/textenc.h), as generate */
+    if (clip) { /* CLIP ViT-B/32 (ref/clip.h), the official model's conditioning */
+        if (cli_clip_embed(clip, text, c->dit_dim, &emb, NULL, NULL)) goto done;
+    } else if (text) { /* the built-in text encoder (ref/textenc.h), as generate */
         emb = mola_calloc((size_t)c->dit_dim, sizeof(float));
         if (!emb || mola_text_encode(&m, emb, text)) goto done;
     } else if (mola_read_text_emb(text_path, c, 1, &emb)) {

@@ -1,11 +1,13 @@
-/* cmd_generate.c — `mola generate --model M (--text-emb E.npy | --text "...")
+/* cmd_generate.c — `mola generate --model M (--text-emb E.npy | --text "..." [--clip C.safetensors])
  * [--length N] [--steps 50] [--cfg S] [--seed S] [--init-noise Z.npy] --out DIR`
  * (issue 2, item 4; spec mola-v2.md "Noise schedule and sampler",
  * "Generation length").
  *
  * Writes DIR/latent.npy (Z, L), DIR/features.npy (n, n_feats) normalised
  * features cut at the flag's length (or at N), DIR/joints.npy (n, J, 3)
- * metres (with --text also DIR/text_emb.npy, the embedding used).  With a batch (E (B, D) or Z (B, Z, L)) every file gets the batch
+ * metres (with --text also DIR/text_emb.npy, the embedding used).  --clip C
+ * encodes --text with CLIP ViT-B/32 (ref/clip.h, doc/text.md) instead of the
+ * model's built-in encoder: the official model's conditioning.  With a batch (E (B, D) or Z (B, Z, L)) every file gets the batch
  * axis; motions shorter than the longest are zero-padded and
  * DIR/lengths.npy (B) int32 holds each length.  --cfg defaults to the
  * model's guidance (11 for HumanML3D, 7 for KIT); 0 or 1 disables guidance.
@@ -30,8 +32,8 @@
 #include "../ref/util.h"
 #include "cli.h"
 
-static int generate_q8(const char *model, const char *text_path, long length, long steps, double cfg, long seed,
-                       const char *init_path, const char *dir, int raw_out)
+static int generate_q8(const char *model, const char *text_path, const char *clip, const char *text, long length,
+                       long steps, double cfg, long seed, const char *init_path, const char *dir, int raw_out)
 {
     fxq_model q;
     uint8_t *qbuf = NULL;
@@ -39,6 +41,7 @@ static int generate_q8(const char *model, const char *text_path, long length, lo
     int rc = 2, written = 0, nfiles = 0;
     tensor z0 = { 0 };
     float *emb = NULL, *latent = NULL, *feats = NULL, *joints = NULL;
+    float *clip_emb = NULL; /* --clip: the CLIP embedding goes where --text-emb's would */
     int32_t *tq = NULL, *lq = NULL, *iq = NULL, *nq = NULL, *fq = NULL, *jq = NULL;
     int16_t *mq = NULL;
     int *lengths = NULL;
@@ -60,7 +63,8 @@ static int generate_q8(const char *model, const char *text_path, long length, lo
     char what[64];
     tensor e = { 0 };
     snprintf(what, sizeof what, "(%d)", D);
-    if (mola_read_batched(text_path, &e, 1, di, NULL, what, &Bt, df)) goto done;
+    if (clip && cli_clip_embed(clip, text, D, &clip_emb, NULL, NULL)) goto done;
+    if (!clip && mola_read_batched(text_path, &e, 1, di, NULL, what, &Bt, df)) goto done;
     tensor_free(&e);
     if (init_path) {
         snprintf(what, sizeof what, "(%d, %d) for this --length", Z, L);
@@ -71,7 +75,13 @@ static int generate_q8(const char *model, const char *text_path, long length, lo
         }
     }
     const int batched = Bt > 0 || Bn > 0, nb = Bt > Bn ? (Bt ? Bt : 1) : (Bn ? Bn : 1);
-    if (mola_read_text_emb(text_path, c, nb, &emb)) goto done;
+    if (clip) {
+        emb = mola_calloc((size_t)nb * D, sizeof(float));
+        for (int b = 0; emb && b < nb; b++) memcpy(emb + (size_t)b * D, clip_emb, sizeof(float) * D);
+        if (!emb) goto done;
+    } else if (mola_read_text_emb(text_path, c, nb, &emb)) {
+        goto done;
+    }
     const size_t n = (size_t)Z * L, asz = fxq_generate_arena_size(&q, L);
     tq = mola_calloc((size_t)D, sizeof(int32_t));
     iq = mola_calloc(n, sizeof(int32_t));
@@ -163,6 +173,7 @@ done:
     for (int i = 0; i < written; i++)
         if (i != 3 || batched) remove(paths[i]);
     (void)nfiles;
+    free(clip_emb);
     free(emb);
     free(latent);
     free(feats);
@@ -183,7 +194,7 @@ done:
 
 int cmd_generate(int argc, char **argv)
 {
-    const char *model = NULL, *text_path = NULL, *text = NULL, *init_path = NULL, *dir = NULL;
+    const char *model = NULL, *text_path = NULL, *text = NULL, *init_path = NULL, *dir = NULL, *clip = NULL;
     long length = 0, steps = 50, seed = 0;
     double cfg = -1;
     int raw_out = 0;
@@ -198,20 +209,25 @@ int cmd_generate(int argc, char **argv)
         { "--init-noise", OPT_STR, &init_path, 0, 0, 0 },
         { "--out", OPT_STR, &dir, 0, 0, 1 },
         { "--raw-out", OPT_FLAG, &raw_out, 0, 0, 0 },
+        { "--clip", OPT_STR, &clip, 0, 0, 0 },
     };
-    if (cli_parse(argc, argv, opts, 10)) return 2;
+    if (cli_parse(argc, argv, opts, 11)) return 2;
     if (!!text_path == !!text) {
         mola_error("give exactly one of --text-emb E.npy and --text \"...\"");
         return 2;
     }
+    if (clip && !text) {
+        mola_error("--clip: give the caption with --text \"...\" (the CLIP embedding replaces --text-emb)");
+        return 2;
+    }
     if (!model) model = cli_default_model();
     if (mola_is_q8(model)) {
-        if (text) {
+        if (text && !clip) {
             mola_error("--text: a .q8 model carries no text encoder; give --text-emb E.npy (mola generate --text "
                        "with the float model writes DIR/text_emb.npy)");
             return 2;
         }
-        return generate_q8(model, text_path, length, steps, cfg, seed, init_path, dir, raw_out);
+        return generate_q8(model, text_path, clip, text, length, steps, cfg, seed, init_path, dir, raw_out);
     }
     if (raw_out) {
         mola_error("--raw-out needs a .q8 model");
@@ -225,7 +241,7 @@ int cmd_generate(int argc, char **argv)
     int *lengths = NULL;
     char paths[5][4200];
     const mola_config *c = &m.cfg;
-    if (text && !m.has_text_encoder) {
+    if (text && !clip && !m.has_text_encoder) {
         mola_error("--text: %s has no built-in text encoder (add one with mola train-text); give --text-emb E.npy, a "
                    "%d-float text embedding (CLIP ViT-B/32 encode_text for the official model)",
                    model, c->dit_dim);
@@ -256,9 +272,17 @@ int cmd_generate(int argc, char **argv)
     }
     const int batched = Bt > 0 || Bn > 0, nb = Bt > Bn ? (Bt ? Bt : 1) : (Bn ? Bn : 1);
     if (text_path && mola_read_text_emb(text_path, c, nb, &emb)) goto done;
-    if (text) { /* the built-in text encoder (ref/textenc.h), one embedding for every row */
+    if (text) { /* CLIP (--clip) or the built-in text encoder (ref/textenc.h), one embedding for every row */
         emb = mola_malloc((size_t)nb * c->dit_dim * sizeof(float));
-        if (!emb || mola_text_encode(&m, emb, text)) goto done;
+        float *ce = NULL;
+        if (!emb) goto done;
+        if (clip) {
+            if (cli_clip_embed(clip, text, c->dit_dim, &ce, NULL, NULL)) goto done;
+            memcpy(emb, ce, sizeof(float) * c->dit_dim);
+            free(ce);
+        } else if (mola_text_encode(&m, emb, text)) {
+            goto done;
+        }
         for (int b = 1; b < nb; b++) memcpy(emb + (size_t)b * c->dit_dim, emb, sizeof(float) * c->dit_dim);
     }
     latent = mola_calloc((size_t)nb * Z * L, sizeof(float));

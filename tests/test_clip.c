@@ -230,14 +230,14 @@ static void small_model_matches_torch(void **state)
     const int32_t *want = load_i32("ref/clip/small_tokens.npy", &tt, n, 77);
     const float *emb = tu_load("ref/clip/small_emb.npy", &te);
     for (int i = 0; i < n; i++) {
-        float out[16];
+        float out[128];
         int32_t ids[77];
         if (clip_encode_text(&m, out, ids, caps[i], "--text")) fail_msg("%s", mola_last_error());
         assert_memory_equal(ids, want + i * 77, sizeof ids);
-        assert_close(out, emb + i * 16, 16, 1e-4);
+        assert_close(out, emb + i * 128, 128, 1e-4);
     }
     /* the ids of a caption with a literal <|endoftext|>: the first largest id is the row */
-    float o1[16], o2[16], *s = malloc(clip_encode_buffer_size(&m.cfg, 77) * sizeof *s);
+    float o1[128], o2[128], *s = malloc(clip_encode_buffer_size(&m.cfg, 77) * sizeof *s);
     int32_t ids[77] = { 998, 5, 999, 7, 999 }, ids2[77] = { 998, 5, 999, 8, 3, 4 };
     assert_int_equal(clip_encode_tokens(&m, o1, ids, s), 0);
     assert_int_equal(clip_encode_tokens(&m, o2, ids2, s), 0);
@@ -288,13 +288,13 @@ static void files_refused(void **state)
         const char *skip, *reshape, *extra, *cfg, *needle;
     } cases[] = {
         { "transformer.resblocks.1.mlp.c_fc.bias", NULL, NULL, NULL, "missing tensor transformer.resblocks.1.mlp.c_fc.bias" },
-        { NULL, "text_projection", NULL, NULL, "tensor text_projection is not float32 of shape (32, 16)" },
+        { NULL, "text_projection", NULL, NULL, "tensor text_projection is not float32 of shape (32, 128)" },
         { NULL, NULL, "visual.proj", NULL, "unexpected tensor visual.proj" },
         { NULL, NULL, "transformer.resblocks.2.ln_1.weight", NULL, "unexpected tensor transformer.resblocks.2" },
         { "tokenizer.bpe_merges", NULL, NULL, NULL, "missing tensor tokenizer.bpe_merges" },
-        { NULL, NULL, NULL, "{\"vocab_size\":1001,\"context_length\":77,\"width\":32,\"heads\":4,\"layers\":2,\"embed_dim\":16}",
+        { NULL, NULL, NULL, "{\"vocab_size\":1001,\"context_length\":77,\"width\":32,\"heads\":4,\"layers\":2,\"embed_dim\":128}",
           "vocab_size 1001" },
-        { NULL, NULL, NULL, "{\"vocab_size\":1000,\"context_length\":77,\"width\":32,\"heads\":3,\"layers\":2,\"embed_dim\":16}",
+        { NULL, NULL, NULL, "{\"vocab_size\":1000,\"context_length\":77,\"width\":32,\"heads\":3,\"layers\":2,\"embed_dim\":128}",
           "not a multiple of heads" },
         { NULL, NULL, NULL, "{\"vocab_size\":1000}", "context_length" },
     };
@@ -387,7 +387,7 @@ static void random_bytes_file(void **state)
             refused++;
             continue;
         }
-        float out[16];
+        float out[128];
         (void)clip_encode_text(&m, out, NULL, "a person walks", "--text"); /* may be refused: never crash */
         clip_free(&m);
     }

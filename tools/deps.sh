@@ -6,7 +6,7 @@ want=""
 need() { dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q "install ok installed" || want="$want $1"; }
 case "${1:-build}" in
   build|test) need libopenblas-dev; need libcmocka-dev; need pkg-config ;;
-  python)     need python3-torch; need python3-numpy; need python3-scipy ;;
+  python)     need python3-torch; need python3-numpy; need python3-scipy; need python3-regex ;;
   cortexm)    need gcc-arm-none-eabi; need libnewlib-arm-none-eabi; need qemu-system-arm ;;
   fuzz)       need clang; need libclang-rt-14-dev ;;
 esac

@@ -8,8 +8,8 @@ Writes
   captions.npy            uint8: the test captions, UTF-8, each ended by a NUL byte
   tokens.npy              (N, 77) int32: tools/clip_torch.py Tokenizer.tokenize of each
   small.safetensors       a small random text encoder (width 32, 4 heads, 2 layers,
-                          embed 16, context 77, vocabulary 1000 = the first 486 merges)
-  small_captions.npy, small_tokens.npy (K, 77), small_emb.npy (K, 16)
+                          embed 128 (the small MoLA model's dit_dim), context 77, vocabulary 1000 = the first 486 merges)
+  small_captions.npy, small_tokens.npy (K, 77), small_emb.npy (K, 128)
                           a few captions through the small model: its tokenizer and the
                           PyTorch mirror's encode_text (float64 weights-as-float32 forward)
 
@@ -122,7 +122,7 @@ def main():
     np.save(os.path.join(a.out, "captions.npy"), pack(caps))
     np.save(os.path.join(a.out, "tokens.npy"), ids)
     # the small model: its tokenizer is the first 486 merges
-    cfg = dict(vocab_size=1000, context_length=77, width=32, heads=4, layers=2, embed_dim=16)
+    cfg = dict(vocab_size=1000, context_length=77, width=32, heads=4, layers=2, embed_dim=128)  # 128: the dit_dim of vectors/ref/small
     sd = C.random_state(cfg, seed=5)
     CC.convert_state(sd, "random", os.path.join(a.out, "small.safetensors"), a.bpe, heads=cfg["heads"])
     small_tok = C.Tokenizer(merges[:cfg["vocab_size"] - 514])
