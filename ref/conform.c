@@ -273,6 +273,7 @@ bad:
 /* ---- the runner -------------------------------------------------------------- */
 
 #include "../fixed/fx_vectors.h"
+#include "clip.h"
 #include "edit.h"
 #include "io.h"
 #include "kernels.h"
@@ -298,6 +299,9 @@ typedef struct {
     int done[CONFORM_MAX_FILES]; /* output k was produced and compared */
     const mola_model *model;
     const fxq_model *q8; /* a fixed pipeline stage's .q8 (role model) */
+    uint8_t *clip_buf;   /* a CLIP text file (role clip; ref/clip.h), parsed by the stage */
+    size_t clip_n;
+    char clip_name[1100];
     /* the worst comparison so far */
     int fail;
     double worst, worst_ratio; /* |a - b| (or nmse) and its share of the tolerance */
@@ -1474,6 +1478,82 @@ typedef struct {
     void (*run)(cctx *c);
 } stage_entry;
 
+/* ---- CLIP's text side (vectors/ref/clip; tools/make_clip_vectors.py) ---- */
+
+/* captions: uint8 .npy of NUL-ended UTF-8 captions -> tokens (N, context) int32,
+ * clip.tokenize(caption, truncate=True) with the merges of the clip file. */
+static void st_clip_tokenize(cctx *c)
+{
+    const tensor *tc = in_t(c, "captions");
+    const int k = want_index(c, "tokens");
+    safetensors st;
+    clip_tokenizer tok;
+    if (!tc || tc->dtype != NPY_U8 || !c->clip_buf || k < 0) {
+        ctx_fail(c, "%s", "clip_tokenize needs inputs captions (uint8), clip and an output tokens");
+        return;
+    }
+    const tensor *w = &c->want[k];
+    if (w->ndim != 2 || w->shape[1] < 2 || w->shape[1] > 1024) {
+        ctx_fail(c, "%s", "inconsistent shapes: tokens (N, context)");
+        return;
+    }
+    const int ctx = DIM(w, 1);
+    if (st_parse(&st, c->clip_buf, c->clip_n, c->clip_name)) {
+        ctx_fail(c, "%s", mola_last_error());
+        return;
+    }
+    snprintf(st.path, sizeof st.path, "%.1000s", c->clip_name);
+    if (clip_tokenizer_from_st(&tok, &st)) {
+        ctx_fail(c, "%s", mola_last_error());
+        st_close(&st);
+        return;
+    }
+    const char *text = tc->data;
+    int64_t n = 0, start = 0;
+    int32_t *ids = malloc((size_t)(w->size ? w->size : 1) * sizeof *ids);
+    for (int64_t i = 0; ids && i < tc->size && !c->fail; i++) {
+        if (text[i]) continue;
+        if (n >= w->shape[0]) {
+            ctx_fail(c, "%s", "more captions than rows of tokens");
+            break;
+        }
+        if (clip_tokenize(&tok, ids + n * ctx, ctx, text + start, (size_t)(i - start), "caption") < 0)
+            ctx_fail(c, "%s", mola_last_error());
+        n++, start = i + 1;
+    }
+    if (!ids) ctx_fail(c, "%s", "out of memory");
+    if (!c->fail && n != w->shape[0]) ctx_fail(c, "%s", "fewer captions than rows of tokens");
+    if (!c->fail) emit_i32(c, "tokens", ids, w->size);
+    free(ids);
+    clip_tokenizer_free(&tok);
+    st_close(&st);
+}
+
+/* tokens (N, context) int32 -> emb (N, embed): encode_text of the clip file. */
+static void st_clip_encode(cctx *c)
+{
+    const tensor *tt = in_t(c, "tokens");
+    clip_model m;
+    float *emb = NULL, *s = NULL;
+    if (!tt || tt->dtype != NPY_I32 || tt->ndim != 2 || !c->clip_buf) {
+        ctx_fail(c, "%s", "clip_encode needs inputs tokens (int32, 2-D) and clip");
+        return;
+    }
+    if (clip_parse(&m, c->clip_buf, c->clip_n, c->clip_name)) {
+        ctx_fail(c, "%s", mola_last_error());
+        return;
+    }
+    REQUIRE(DIM(tt, 1) == m.cfg.context, "tokens width (the context length)");
+    emb = fbuf(c, (size_t)DIM(tt, 0) * m.cfg.embed), s = fbuf(c, clip_encode_buffer_size(&m.cfg, m.cfg.context));
+    for (int i = 0; !c->fail && i < DIM(tt, 0); i++)
+        if (clip_encode_tokens(&m, emb + (size_t)i * m.cfg.embed, (const int32_t *)tt->data + (size_t)i * m.cfg.context, s))
+            ctx_fail(c, "%s", mola_last_error());
+    if (!c->fail) emit_f(c, "emb", emb, (int64_t)DIM(tt, 0) * m.cfg.embed);
+done:
+    free(emb), free(s);
+    clip_free(&m);
+}
+
 static const stage_entry STAGES[] = {
     {"float", "conv1d", st_conv1d},
     {"float", "conv1d_backward", st_conv1d_backward},
@@ -1508,6 +1588,8 @@ static const stage_entry STAGES[] = {
     {"float", "adamw", st_adamw},
     {"float", "edit_grad", st_edit_grad},
     {"float", "edit_sample", st_edit_sample},
+    {"float", "clip_tokenize", st_clip_tokenize},
+    {"float", "clip_encode", st_clip_encode},
     {"fixed", "decode", st_fx_decode},
     {"fixed", "encode", st_fx_encode},
     {"fixed", "denoise", st_fx_denoise},
@@ -1589,6 +1671,9 @@ static int run_one(const char *dir, const conform_vector *v, const conform_optio
             char path[1100];
             snprintf(path, sizeof path, "%s/%s", dir, f->path);
             c.q8 = q8_of(&c, path, f->sha256, buf, n);
+        } else if (isin && strcmp(f->role, "clip") == 0 && !c.clip_buf) {
+            snprintf(c.clip_name, sizeof c.clip_name, "%s", f->path);
+            c.clip_buf = buf, c.clip_n = n, buf = NULL; /* kept: the tensors point into it */
         } else if (isin && strcmp(f->role, "model") == 0) {
             char path[1100];
             snprintf(path, sizeof path, "%s/%s", dir, f->path);
@@ -1633,6 +1718,7 @@ static int run_one(const char *dir, const conform_vector *v, const conform_optio
     }
     if (!pass && o->verbose && c.detail[0] && strcmp(v->rule, "exact") != 0) fprintf(out, "     %s\n", c.detail);
     for (int i = 0; i < CONFORM_MAX_FILES; i++) tensor_free(&c.in[i]), tensor_free(&c.want[i]);
+    free(c.clip_buf);
     return pass;
 }
 

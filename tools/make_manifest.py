@@ -227,6 +227,20 @@ with open(os.path.join(ROOT, FK, "MANIFEST.tsv")) as f:
         add("fixed.kernel." + vid, "fixed", kernel, "-", "exact", "0", "0", rounding, None, ins,
             [("out", f"{FK}{vid}.out.npy")])
 
+# ---- CLIP's text side: vectors/ref/clip/ (tools/make_clip_vectors.py, doc/text.md) ----
+# the tokenizer with the real merges on the caption set (exact ids), and the
+# small random text encoder against the PyTorch mirror (a whole network: 1e-4).
+CL = "ref/clip/"
+if exists(f"{CL}tokens.npy"):
+    add("float.clip.tokenize", "float", "clip_tokenize", "-", "exact", "0", "0", FLOAT_ROUNDING, None,
+        [("clip", f"{CL}tokenizer.safetensors"), ("captions", f"{CL}captions.npy")], [("tokens", f"{CL}tokens.npy")])
+    add("float.clip.small_tokenize", "float", "clip_tokenize", "-", "exact", "0", "0", FLOAT_ROUNDING, None,
+        [("clip", f"{CL}small.safetensors"), ("captions", f"{CL}small_captions.npy")],
+        [("tokens", f"{CL}small_tokens.npy")])
+    float_vec("float.clip.small_encode", "clip_encode", "-",
+              [("clip", f"{CL}small.safetensors"), ("tokens", f"{CL}small_tokens.npy")],
+              [("emb", f"{CL}small_emb.npy")], "stage")
+
 # ---- fixed-point pipeline stages (issue 7): vectors/fixed/<stage>/MANIFEST.tsv when they land ----
 for group in sorted(os.listdir(os.path.join(ROOT, "fixed"))):
     man = os.path.join(ROOT, "fixed", group, "STAGES.tsv")
