@@ -94,8 +94,9 @@ static int entity_find(const char *s, size_t n)
     while (lo <= hi) {
         int mid = (lo + hi) / 2;
         const char *e = clip_entity_name[mid];
-        int c = strncmp(e, s, n);
-        if (c == 0) c = e[n] ? 1 : 0; /* a longer name sorts after its prefix */
+        const size_t le = strlen(e); /* s may hold NUL (a name character): compare lengths, not strncmp */
+        int c = memcmp(e, s, le < n ? le : n);
+        if (c == 0) c = le < n ? -1 : le > n ? 1 : 0; /* a prefix sorts first */
         if (c == 0) return mid;
         if (c < 0) lo = mid + 1;
         else hi = mid - 1;

@@ -11,6 +11,8 @@
  *    never a crash (a random-bytes test of the tokenizer and of clip_parse). */
 #include "testutil.h"
 
+#include <dirent.h>
+
 #include "clip.h"
 #include "kernels.h"
 
@@ -396,6 +398,44 @@ static void random_bytes_file(void **state)
     free(file);
 }
 
+/* Replay tests/fuzz/regress/clip_tokenizer-* (first byte even: a caption with
+ * the real merges; odd: a merges text) and clip_file-* (a CLIP file). */
+static void fuzz_regressions(void **state)
+{
+    (void)state;
+    DIR *d = opendir("tests/fuzz/regress");
+    if (!d) skip();
+    struct dirent *e;
+    int count = 0;
+    while ((e = readdir(d))) {
+        const int is_tok = !strncmp(e->d_name, "clip_tokenizer-", 15), is_file = !strncmp(e->d_name, "clip_file-", 10);
+        if (!is_tok && !is_file) continue;
+        char path[512];
+        snprintf(path, sizeof path, "tests/fuzz/regress/%s", e->d_name);
+        uint8_t *b;
+        size_t n;
+        if (mola_read_file(path, (size_t)1 << 24, &b, &n)) fail_msg("%s", mola_last_error());
+        int32_t ids[77];
+        mola_clear_error();
+        if (is_tok && n && !(b[0] & 1)) {
+            if (clip_tokenize(&tok, ids, 77, (const char *)b + 1, n - 1, path) < 0)
+                assert_non_null(strstr(mola_last_error(), path));
+        } else if (is_tok && n) {
+            clip_tokenizer t;
+            if (clip_tokenizer_init(&t, b + 1, n - 1, path) == 0) clip_tokenizer_free(&t);
+            else assert_non_null(strstr(mola_last_error(), path));
+        } else if (is_file) {
+            clip_model m;
+            if (clip_parse(&m, b, n, path) == 0) clip_free(&m);
+            else assert_non_null(strstr(mola_last_error(), path));
+        }
+        free(b);
+        count++;
+    }
+    closedir(d);
+    print_message("replayed %d CLIP fuzz regression inputs\n", count);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -403,7 +443,7 @@ int main(void)
         cmocka_unit_test(cleaning_steps),           cmocka_unit_test(merges_refused),
         cmocka_unit_test(kernels_causal),           cmocka_unit_test(small_model_matches_torch),
         cmocka_unit_test(files_refused),            cmocka_unit_test(random_bytes_tokenizer),
-        cmocka_unit_test(random_bytes_file),
+        cmocka_unit_test(random_bytes_file),        cmocka_unit_test(fuzz_regressions),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

@@ -919,7 +919,8 @@ static void fuzz_regressions(void **state)
         /* the text and control parsers' findings: tests/test_fuzz_regress.c */
         if (!strncmp(e->d_name, "mocap-", 6) || !strncmp(e->d_name, "caption-", 8) ||
             !strncmp(e->d_name, "control-", 8) || !strncmp(e->d_name, "vocab-", 6) ||
-            !strncmp(e->d_name, "q8-", 3)) /* tests/test_fuzz_q8.c */
+            !strncmp(e->d_name, "q8-", 3) || /* tests/test_fuzz_q8.c */
+            !strncmp(e->d_name, "clip_", 5)) /* tests/test_clip.c */
             continue;
         char path[512];
         snprintf(path, sizeof path, "tests/fuzz/regress/%s", e->d_name);

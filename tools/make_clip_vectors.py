@@ -104,11 +104,30 @@ def pack(captions):
     return np.frombuffer(b"".join(c.encode("utf-8") + b"\0" for c in captions), dtype=np.uint8)
 
 
+def fuzz_seeds(root, bpe):
+    """A tiny CLIP file (width 8, 2 heads, 1 layer, 10 merges, context 8) and a few framed captions."""
+    d = os.path.join(root, "clip_file")
+    os.makedirs(d, exist_ok=True)
+    cfg = dict(vocab_size=524, context_length=8, width=8, heads=2, layers=1, embed_dim=4)
+    CC.convert_state(C.random_state(cfg, seed=9), "random", os.path.join(d, "tiny.safetensors"), bpe, heads=2)
+    d = os.path.join(root, "clip_tokenizer")
+    os.makedirs(d, exist_ok=True)
+    for i, text in enumerate(FIXED[:12]):
+        with open(os.path.join(d, f"caption{i}"), "wb") as f:
+            f.write(b"\0" + text.encode("utf-8"))
+    with open(os.path.join(d, "merges"), "wb") as f:
+        f.write(b"\1" + "\n".join(C.read_merges(bpe, 40)).encode("utf-8") + b"\n")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--bpe", default=CC.DEFAULT_BPE)
     ap.add_argument("--out", default="vectors/ref/clip")
+    ap.add_argument("--fuzz-seeds", metavar="DIR", help="also write the seeds of tests/fuzz/fuzz_clip_*.c under DIR "
+                    "(tests/fuzz/corpus)")
     a = ap.parse_args()
+    if a.fuzz_seeds:
+        fuzz_seeds(a.fuzz_seeds, a.bpe)
     os.makedirs(a.out, exist_ok=True)
     rng = random.Random(22)
     caps = FIXED + [random_caption(rng) for _ in range(300)] + long_captions(rng, 12)
