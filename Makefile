@@ -108,6 +108,12 @@ bench: all $(BUILD)/bench_c
 	@sh bench/run.sh $(BUILD)
 $(BUILD)/bench_c: bench/bench_c.c $(LIBS)
 	$(CC) $(CFLAGS_REF) -Iarch -Iref bench/bench_c.c $(LIBS) $(LDLIBS) -o $@
+# CLIP's text embedding, C against PyTorch's encode_text (bench/clip_bench.py; a quiet machine only).
+.PHONY: bench-clip
+bench-clip: all $(BUILD)/bench_clip
+	@/usr/bin/python3 bench/clip_bench.py --bench $(BUILD)/bench_clip
+$(BUILD)/bench_clip: bench/bench_clip.c $(LIBS)
+	$(CC) $(CFLAGS_REF) -Iarch -Iref bench/bench_clip.c $(LIBS) $(LDLIBS) -o $@
 
 # libFuzzer targets tests/fuzz/fuzz_*.c (clang), each for FUZZ_SECONDS (tools/fuzz.sh).
 FUZZ_SECONDS ?= 60
