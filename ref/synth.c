@@ -39,7 +39,20 @@ const int synth_parent[SYNTH_J] = { -1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9
 static const char *family_names[SYN_N_FAMILIES] = {
     "walk", "run", "jog", "walk_backwards", "side_step", "turn", "circle", "jump", "jump_forward",
     "squat", "wave", "raise_arms", "kick", "bow", "walk_turn", "walk_turn_back", "walk_stop_wave",
+    "sit_down", "stand_up", "punch", "throw", "walk_stop_start", "crouch", "crawl", "dance_step", "spin",
 };
+
+int synth_n_families(int version)
+{
+    return version == SYNTH_V1 ? SYN_N_FAMILIES_V1 : version == SYNTH_V2 ? SYN_N_FAMILIES : 0;
+}
+
+int synth_version_parse(const char *name)
+{
+    if (!strcmp(name, "v1")) return SYNTH_V1;
+    if (!strcmp(name, "v2")) return SYNTH_V2;
+    return 0;
+}
 
 const char *synth_family_name(int family)
 {
@@ -233,6 +246,10 @@ typedef struct {
     double toe[2][3];          /* foot joint (10 / 11) target, world */
     double foot_yaw[2], foot_pitch[2]; /* foot heading, pitch (+ = heel up, about the toe) */
     int planted[2];
+    /* hands placed by two-bone IK instead of arm_u / arm_w (crawling): the
+     * wrist target (world) and the side the elbow bends to (chest frame) */
+    int hand_ik[2];
+    double wrist[2][3], elbow_pole[2][3];
 } ctl;
 
 static void arm_hang(ctl *c)
@@ -272,6 +289,47 @@ static void ctl_stand(ctl *c, const synth_body *b)
         c->foot_yaw[s] = (s == 0 ? 1 : -1) * 6 * DEG;
         c->planted[s] = 1;
     }
+}
+
+/* Two-bone IK of arm s (a hand placed on the floor): the shoulder from the
+ * trunk's forward kinematics (G of joints 0..9 already set), the elbow in the
+ * plane of the shoulder-wrist line and the pole c->elbow_pole (chest frame);
+ * writes the chest-frame upper-arm and forearm directions u, w.  A target out
+ * of reach gives the straight arm towards it. */
+static void arm_ik(double u[3], double w[3], const synth_body *b, const ctl *c, const mat3 *G, const double p0[3], int s)
+{
+    static const int chain[4] = { 3, 6, 9, 13 };
+    double sh[3] = { p0[0], p0[1], p0[2] }, d[3];
+    for (int i = 0; i < 4; i++) { /* pelvis -> spine1 -> spine2 -> spine3 -> collar -> shoulder */
+        int j = i == 3 ? 13 + s : chain[i], q = synth_parent[j];
+        m_apply(d, G[q], b->offset[j]);
+        for (int k = 0; k < 3; k++) sh[k] += d[k];
+    }
+    m_apply(d, G[9], b->offset[16 + s]); /* the collars carry the chest's rotation */
+    for (int k = 0; k < 3; k++) sh[k] += d[k];
+    double L1 = v_norm(b->offset[18 + s]), L2 = v_norm(b->offset[20 + s]), D[3], pole[3], v[3];
+    for (int k = 0; k < 3; k++) D[k] = c->wrist[s][k] - sh[k];
+    double dist = v_norm(D);
+    double dmin = fabs(L1 - L2) + 1e-6, dmax = (L1 + L2) * (1 - 1e-9);
+    if (dist < 1e-9) D[0] = 0, D[1] = -1, D[2] = 0, dist = dmax;
+    v_unit(D);
+    dist = fmin(dmax, fmax(dmin, dist));
+    m_apply(pole, G[9], c->elbow_pole[s]);
+    double pu = v_dot(pole, D);
+    for (int k = 0; k < 3; k++) v[k] = pole[k] - pu * D[k];
+    if (v_norm(v) < 1e-9) v[0] = 0, v[1] = 1, v[2] = 0;
+    v_unit(v);
+    double a = (L1 * L1 - L2 * L2 + dist * dist) / (2 * dist), h = sqrt(fmax(0, L1 * L1 - a * a));
+    double up[3], fo[3];
+    for (int k = 0; k < 3; k++) {
+        up[k] = a * D[k] + h * v[k];           /* shoulder -> elbow */
+        fo[k] = dist * D[k] - up[k];           /* elbow -> wrist */
+    }
+    mat3 Gt = m_t(G[9]);
+    m_apply(u, Gt, up);
+    m_apply(w, Gt, fo);
+    v_unit(u);
+    v_unit(w);
 }
 
 /* Solve one control frame: global rotations G (22) and positions p (22). */
@@ -346,8 +404,12 @@ static void pose_solve(const synth_body *b, const ctl *c, mat3 G[SYNTH_J], doubl
     G[14] = G[9];
     /* arms: chest-frame directions -> rotations relative to the chest */
     for (int s = 0; s < 2; s++) {
-        G[16 + s] = m_mul(G[9], align_min(b->offset[18 + s], c->arm_u[s]));
-        G[18 + s] = m_mul(G[9], align_min(b->offset[20 + s], c->arm_w[s]));
+        double au[3], aw[3];
+        memcpy(au, c->arm_u[s], sizeof au);
+        memcpy(aw, c->arm_w[s], sizeof aw);
+        if (c->hand_ik[s]) arm_ik(au, aw, b, c, G, p0, s);
+        G[16 + s] = m_mul(G[9], align_min(b->offset[18 + s], au));
+        G[18 + s] = m_mul(G[9], align_min(b->offset[20 + s], aw));
         G[20 + s] = G[18 + s];
     }
     /* forward kinematics: p_j = p_parent + G_parent offset_j */
@@ -536,8 +598,12 @@ typedef struct {
     int T;
     mola_rng *r;
     const synth_body *b;
+    int v2; /* the v2 family set: more caption templates (synth.h) */
     char cap[SYNTH_CAPTIONS][SYNTH_CAPTION_LEN];
 } build;
+
+/* The templates of a family: v1's, and in v2 v1's followed by more. */
+#define TPL(B, v1, v2x) ((B)->v2 ? (v2x) : (v1)), ((B)->v2 ? (int)(sizeof(v2x) / sizeof(v2x)[0]) : (int)(sizeof(v1) / sizeof(v1)[0]))
 
 /* Write 3 captions, each from a different template (fmt has one %s for the
  * subject, then up to two more strings a1, a2). */
@@ -600,6 +666,21 @@ static void fam_walk(build *B, int family)
                                        "%s jogs in a straight line%s", "%s runs forward at a slow pace%s" };
     static const char *const back[] = { "%s walks backwards%s", "%s is walking backward%s",
                                         "%s steps backwards%s", "%s moves backward step by step%s" };
+    static const char *const walk2[] = { "%s walks forward%s", "%s is walking straight ahead%s",
+                                         "%s walks in a straight line%s", "%s takes several steps forward%s",
+                                         "%s walks forwards%s", "%s strolls forward%s", "%s goes forward on foot%s",
+                                         "%s walks ahead for a while%s", "step by step, %s moves forward%s" };
+    static const char *const run2[] = { "%s runs forward%s", "%s is running straight ahead%s",
+                                        "%s races forward%s", "%s runs in a straight line%s", "%s dashes ahead%s",
+                                        "%s is running forwards%s", "%s runs ahead for a few seconds%s" };
+    static const char *const jog2[] = { "%s jogs forward%s", "%s is jogging straight ahead%s",
+                                        "%s jogs in a straight line%s", "%s runs forward at a slow pace%s",
+                                        "%s goes for a short jog forward%s", "%s jogs ahead%s",
+                                        "at an easy pace, %s jogs forward%s" };
+    static const char *const back2[] = { "%s walks backwards%s", "%s is walking backward%s",
+                                         "%s steps backwards%s", "%s moves backward step by step%s",
+                                         "%s retreats backwards%s", "%s walks back without turning around%s",
+                                         "%s takes steps backward%s", "facing forward, %s walks backwards%s" };
     gait g;
     seg s = { 0 };
     double v;
@@ -613,7 +694,7 @@ static void fam_walk(build *B, int family)
         g.arm_amp = 0.6, g.elbow = 1.4, g.smooth = 1.0;
         adv = v > 3.2 ? (rnd_u(r) < 0.5 ? " fast" : " quickly") : "";
         s.dur = rnd_range(r, 3.5, 8);
-        captions(B, run, 4, adv, NULL);
+        captions(B, TPL(B, run, run2), adv, NULL);
     } else if (family == SYN_JOG) {
         v = rnd_range(r, 1.8, 2.4);
         g = gait_walk(r, 1.2);
@@ -622,7 +703,7 @@ static void fam_walk(build *B, int family)
         g.crouch = 0.04, g.bob = -0.018, g.sway = 0.012, g.lean = 0.12;
         g.arm_amp = 0.45, g.elbow = 1.25, g.smooth = 1.0;
         s.dur = rnd_range(r, 3.5, 9);
-        captions(B, jog, 4, "", NULL);
+        captions(B, TPL(B, jog, jog2), "", NULL);
     } else if (family == SYN_WALK_BACK) {
         v = -rnd_range(r, 0.6, 1.0);
         g = gait_walk(r, 1.0);
@@ -631,7 +712,7 @@ static void fam_walk(build *B, int family)
         g.lean = 0, g.arm_amp *= 0.5;
         adv = v > -0.75 ? " slowly" : "";
         s.dur = rnd_range(r, 3, 9);
-        captions(B, back, 4, adv, NULL);
+        captions(B, TPL(B, back, back2), adv, NULL);
     } else {
         v = rnd_range(r, 0.8, 1.7);
         g = gait_walk(r, v);
@@ -639,7 +720,7 @@ static void fam_walk(build *B, int family)
         static const char *const fast[] = { " quickly", " briskly", " fast" };
         adv = v < 1.0 ? rnd_pick(r, slow, 3) : v > 1.45 ? rnd_pick(r, fast, 3) : "";
         s.dur = rnd_range(r, 3, 9.5);
-        captions(B, walk, 5, adv, NULL);
+        captions(B, TPL(B, walk, walk2), adv, NULL);
     }
     s.vf = v;
     B->T = frames_for(s.dur);
@@ -650,6 +731,10 @@ static void fam_side(build *B)
 {
     static const char *const tpl[] = { "%s side steps to the %s", "%s steps sideways to the %s",
                                        "%s shuffles sideways to the %s", "%s moves sideways to the %s" };
+    static const char *const tpl2[] = { "%s side steps to the %s", "%s steps sideways to the %s",
+                                        "%s shuffles sideways to the %s", "%s moves sideways to the %s",
+                                        "%s sidesteps to the %s", "%s moves to the %s with side steps",
+                                        "%s steps to the %s side several times", "facing forward, %s steps sideways to the %s" };
     int left = rnd_u(B->r) < 0.5;
     gait g = gait_walk(B->r, 1.0);
     g.freq = 0.9 + rnd_range(B->r, -0.05, 0.05), g.duty = 0.66, g.lift = rnd_range(B->r, 0.055, 0.075);
@@ -657,7 +742,7 @@ static void fam_side(build *B)
     seg s = { rnd_range(B->r, 3, 8), 0, (left ? 1 : -1) * rnd_range(B->r, 0.3, 0.45), 0 };
     B->T = frames_for(s.dur + 0.8);
     locomotion(B->c, B->T, B->b, &g, &s, 1);
-    captions(B, tpl, 4, left ? "left" : "right", NULL);
+    captions(B, TPL(B, tpl, tpl2), left ? "left" : "right", NULL);
 }
 
 static gait gait_turn(mola_rng *r)
@@ -674,6 +759,17 @@ static void fam_turn(build *B)
                                        "%s rotates the body to the %s" };
     static const char *const t180[] = { "%s turns around to the %s", "%s turns around over the %s shoulder",
                                         "%s does a half turn to the %s", "%s turns all the way around to the %s" };
+    static const char *const t90b[] = { "%s turns to the %s", "%s turns %s in place", "%s turns ninety degrees to the %s",
+                                        "%s rotates the body to the %s", "%s pivots to the %s",
+                                        "%s makes a quarter turn to the %s", "standing in place, %s turns %s" };
+    static const char *const t180b[] = { "%s turns around to the %s", "%s turns around over the %s shoulder",
+                                         "%s does a half turn to the %s", "%s turns all the way around to the %s",
+                                         "%s turns to face the other way, turning %s",
+                                         "%s turns back over the %s shoulder" };
+    static const char *const t90cw[] = { "%s turns %s", "%s turns %s in place", "%s rotates %s by ninety degrees",
+                                         "%s makes a quarter turn %s" };
+    static const char *const t180cw[] = { "%s turns around %s", "%s does a half turn %s",
+                                          "%s turns %s to face the other way" };
     int left = rnd_u(B->r) < 0.5, half = rnd_u(B->r) < 0.35;
     double ang = (half ? PI : PI / 2) * (left ? 1 : -1), dur = rnd_range(B->r, 1.4, 2.2) * (half ? 1.5 : 1);
     gait g = gait_turn(B->r);
@@ -681,7 +777,12 @@ static void fam_turn(build *B)
     g.t_stop = 0.3 + dur + 0.5;
     B->T = frames_for(0.3 + dur + rnd_range(B->r, 1.2, 2.0));
     locomotion(B->c, B->T, B->b, &g, s, 3);
-    captions(B, half ? t180 : t90, 4, left ? "left" : "right", NULL);
+    if (B->v2 && rnd_u(B->r) < 0.3) {
+        const char *cw = left ? "counterclockwise" : "clockwise";
+        if (half) captions(B, t180cw, 3, cw, NULL);
+        else captions(B, t90cw, 4, cw, NULL);
+    } else if (half) captions(B, TPL(B, t180, t180b), left ? "left" : "right", NULL);
+    else captions(B, TPL(B, t90, t90b), left ? "left" : "right", NULL);
 }
 
 static void fam_circle(build *B)
@@ -699,6 +800,18 @@ static void fam_circle(build *B)
     const char *dir = ccw ? " counterclockwise" : " clockwise";
     static const char *const tpl2[] = { "%s walks in a%s circle", "%s walks around in a%s circle",
                                         "%s walks%s in a circle", "%s walks in a circle to the %s" };
+    if (B->v2) {
+        static const char *const cw3[] = { "%s walks in a%s circle", "%s walks around in a%s circle",
+                                           "%s walks%s in a circle", "%s walks in a circle%s",
+                                           "%s circles around%s", "%s walks a full circle%s",
+                                           "%s walks in a loop%s" };
+        static const char *const lr3[] = { "%s walks in a circle to the %s", "%s walks around in a circle to the %s",
+                                           "%s walks in a circle turning %s", "%s circles around to the %s",
+                                           "%s walks a full circle, turning to the %s" };
+        if (rnd_u(B->r) < 0.6) captions(B, cw3, 7, dir, NULL);
+        else captions(B, lr3, 5, ccw ? "left" : "right", NULL);
+        return;
+    }
     if (rnd_u(B->r) < 0.5) captions(B, tpl, 3, "", NULL), snprintf(B->cap[2], SYNTH_CAPTION_LEN, "%s walks in a circle to the %s", rnd_pick(B->r, subjects, NSUBJ), ccw ? "left" : "right");
     else captions(B, tpl2, 3, dir, NULL);
     (void)tpl2[3];
@@ -774,8 +887,15 @@ static void fam_jump(build *B, int forward)
         arm_set(c, 0, arm, 0.3, 0.08);
         arm_set(c, 1, arm, 0.3, 0.08);
     }
+    static const char *const inplace2[] = { "%s jumps up and down%s", "%s jumps in place%s", "%s jumps on the spot%s",
+                                            "%s hops up in place%s", "%s jumps straight up%s",
+                                            "%s does a jump in place%s", "without moving forward, %s jumps%s" };
+    static const char *const fwd2[] = { "%s jumps forward%s", "%s leaps forward%s", "%s does a long jump forward%s",
+                                        "%s jumps ahead with both feet%s", "%s hops forward%s",
+                                        "%s jumps forwards%s", "with both feet together, %s jumps ahead%s" };
     const char *cnt = reps == 1 ? (rnd_u(r) < 0.5 ? " once" : "") : reps == 2 ? " twice" : " three times";
-    captions(B, forward ? fwd : inplace, 4, cnt, NULL);
+    if (forward) captions(B, TPL(B, fwd, fwd2), cnt, NULL);
+    else captions(B, TPL(B, inplace, inplace2), cnt, NULL);
 }
 
 static void fam_squat(build *B)
@@ -811,7 +931,12 @@ static void fam_squat(build *B)
         arm_set(c, 0, 1.5 * k, 0.15, 0.05);
         arm_set(c, 1, 1.5 * k, 0.15, 0.05);
     }
-    captions(B, tpl, 5, reps == 1 ? "" : counts[reps], NULL);
+    static const char *const tpl2[] = { "%s squats down and stands back up%s", "%s does squats%s",
+                                        "%s bends the knees and squats%s", "%s squats%s",
+                                        "%s lowers into a squat and rises again%s", "%s squats down%s",
+                                        "%s bends both knees deeply into a squat and comes back up%s",
+                                        "keeping the back straight, %s squats%s" };
+    captions(B, TPL(B, tpl, tpl2), reps == 1 ? "" : counts[reps], NULL);
 }
 
 /* arm s at the waving pose blended by k (0 hang .. 1 up), forearm angle th */
@@ -846,6 +971,23 @@ static void fam_wave(build *B)
         arm_wave(c, s, k, -th);
         c->side = (s == 0 ? -1 : 1) * 0.04 * k;
     }
+    static const char *const tpl2[] = { "%s waves with the %s hand%s", "%s raises the %s hand and waves%s",
+                                        "%s waves hello with the %s hand%s", "%s lifts the %s arm and waves it%s",
+                                        "%s waves the %s hand in a friendly way%s", "%s waves hello to someone with the %s hand%s",
+                                        "%s, with the %s hand raised, waves%s" };
+    if (B->v2) {
+        /* the count: the swings (maxima of the forearm angle, at u = tr + (m + 1/4) / f)
+         * made with the arm up; named only when it does not depend on where "up"
+         * begins (the same with the arm blended in by more than 0.1 or than 0.9) */
+        int n_lo = 0, n_hi = 0;
+        for (int m = 0; m < 12; m++) {
+            double u = tr + (m + 0.25) / f, k = smooth3(u / tr) * (1 - smooth3((u - tr - tw) / tr));
+            n_lo += k > 0.1, n_hi += k > 0.9;
+        }
+        const char *cnt = n_lo == n_hi && n_hi <= 4 && rnd_u(r) < 0.5 ? counts[n_hi] : "";
+        captions(B, tpl2, 7, s == 0 ? "left" : "right", cnt);
+        return;
+    }
     captions(B, tpl, 5, s == 0 ? "left" : "right", NULL);
 }
 
@@ -875,7 +1017,15 @@ static void fam_raise(build *B)
         }
         c->neck = -0.2 * k * !sideways;
     }
-    captions(B, sideways ? side : fwd, 4, reps == 1 ? "" : counts[reps], NULL);
+    static const char *const fwd2[] = { "%s raises both arms%s", "%s lifts both arms above the head%s",
+                                        "%s puts both hands up in the air%s", "%s raises both hands over the head%s",
+                                        "%s reaches up high with both hands%s", "%s holds both arms up overhead%s" };
+    static const char *const side2[] = { "%s raises both arms out to the sides%s", "%s lifts both arms sideways%s",
+                                         "%s spreads both arms out to the side%s", "%s raises both arms sideways%s",
+                                         "%s stretches both arms out to the sides%s", "%s opens both arms wide%s" };
+    const char *cnt = reps == 1 ? "" : counts[reps];
+    if (sideways) captions(B, TPL(B, side, side2), cnt, NULL);
+    else captions(B, TPL(B, fwd, fwd2), cnt, NULL);
 }
 
 static void fam_kick(build *B)
@@ -914,7 +1064,12 @@ static void fam_kick(build *B)
         arm_set(c, 0, -0.3 * k * sx, 0.3, 0.1 + 0.5 * shift);
         arm_set(c, 1, 0.3 * k * sx, 0.3, 0.1 + 0.5 * shift);
     }
-    captions(B, tpl, 4, s == 0 ? "left" : "right", reps == 1 ? "" : " twice");
+    static const char *const tpl2[] = { "%s kicks with the %s leg%s", "%s kicks forward with the %s foot%s",
+                                        "%s does a front kick with the %s leg%s", "%s kicks the %s leg out in front%s",
+                                        "%s lifts the %s leg in a kick%s", "%s kicks the air with the %s foot%s",
+                                        "standing on one leg, %s kicks with the %s leg%s" };
+    const char *cnt = reps == 1 ? (B->v2 && rnd_u(r) < 0.4 ? " once" : "") : " twice";
+    captions(B, TPL(B, tpl, tpl2), s == 0 ? "left" : "right", cnt);
 }
 
 static void fam_bow(build *B)
@@ -941,8 +1096,12 @@ static void fam_bow(build *B)
         arm_set(c, 0, ang * k * 0.9, 0.1, 0.06);
         arm_set(c, 1, ang * k * 0.9, 0.1, 0.06);
     }
+    static const char *const tpl2[] = { "%s bows%s", "%s bends forward at the waist and stands back up%s",
+                                        "%s takes a bow%s", "%s bows forward%s", "%s bows down%s",
+                                        "%s leans forward in a bow%s", "bending at the waist, %s bows%s" };
     const char *a = ang > 55 * DEG ? " deeply" : reps == 2 ? " twice" : "";
-    captions(B, tpl, 4, a, NULL);
+    if (B->v2 && reps == 2) a = ang > 55 * DEG ? " deeply twice" : " twice";
+    captions(B, TPL(B, tpl, tpl2), a, NULL);
 }
 
 static void fam_composed(build *B, int family)
@@ -967,14 +1126,32 @@ static void fam_composed(build *B, int family)
         g.t_stop = tw + dur + 0.4;
         B->T = frames_for(tw + dur + 1.4);
         locomotion(B->c, B->T, B->b, &g, s, 3);
-        captions(B, turn, 4, left ? "left" : "right", NULL);
+        static const char *const turn2[] = { "%s walks forward then turns %s", "%s walks ahead and then turns to the %s",
+                                             "%s walks forwards and turns %s", "%s takes a few steps forward and turns %s",
+                                             "%s walks straight and then makes a %s turn",
+                                             "after walking forward, %s turns to the %s" };
+        captions(B, TPL(B, turn, turn2), left ? "left" : "right", NULL);
     } else if (family == SYN_WALK_TURN_BACK) {
         double dur = rnd_range(r, 2.0, 2.6), tw2 = rnd_range(r, 2.0, 3.0);
         tw = fmin(tw, 8.8 - dur - tw2);
         seg s[3] = { { tw, v, 0, 0 }, { dur, 0.1, 0, (left ? 1 : -1) * PI / dur }, { tw2, v, 0, 0 } };
         B->T = frames_for(tw + dur + tw2 + 0.4);
         locomotion(B->c, B->T, B->b, &g, s, 3);
-        captions(B, back, 4, NULL, NULL);
+        static const char *const back2[] = { "%s walks forward, turns around and walks back",
+                                             "%s walks ahead, turns around, and comes back",
+                                             "%s walks forward then turns around and walks back",
+                                             "%s walks a few steps, turns around and returns",
+                                             "%s walks forward, turns around to the %s and walks back",
+                                             "%s walks away, turns back over the %s shoulder and returns",
+                                             "%s goes forward, turns around %s and comes back" };
+        if (B->v2) {
+            int cw = rnd_u(r) < 0.3;
+            static const char *const cw3[] = { "%s walks forward, turns around %s and walks back",
+                                               "%s walks ahead, turns %s and comes back" };
+            if (cw) captions(B, cw3, 2, left ? "counterclockwise" : "clockwise", NULL);
+            else captions(B, back2, 7, left ? "left" : "right", NULL);
+        } else
+            captions(B, back, 4, NULL, NULL);
     } else {
         int s = left ? 0 : 1, n = 3 + rnd_int(r, 3);
         double f = rnd_range(r, 1.5, 2.3), tr = 0.6, t1 = tw + 1.2;
@@ -988,24 +1165,552 @@ static void fam_composed(build *B, int family)
             double th = 10 * DEG + 30 * DEG * sin(2 * PI * f * fmax(0, u - tr));
             arm_wave(&B->c[t], s, k, -th);
         }
-        captions(B, wave, 4, left ? "left" : "right", NULL);
+        static const char *const wave2[] = { "%s walks forward, stops and waves with the %s hand",
+                                             "%s walks a few steps then waves the %s hand",
+                                             "%s walks forward and then waves with the %s hand",
+                                             "%s walks up and waves the %s hand",
+                                             "%s walks up to someone and waves the %s hand",
+                                             "after a short walk, %s stops and waves the %s hand" };
+        captions(B, TPL(B, wave, wave2), left ? "left" : "right", NULL);
     }
+}
+
+/* ---- the families of the v2 set --------------------------------------- */
+
+/* 0 -> 1 in `up` seconds, held `hold`, 1 -> 0 in `down`, at time q after the start. */
+static double plateau(double q, double up, double hold, double down)
+{
+    if (q <= 0) return 0;
+    if (q < up) return smooth3(q / up);
+    if (q < up + hold) return 1;
+    return 1 - smooth3((q - up - hold) / down);
+}
+
+/* A sequence of transitions of a scalar "amount" k (0 standing .. 1 seated /
+ * crouched): transition i goes from its start value to `to` between t0 and
+ * t0 + dur.  Values at time tm; lead > 0 gives the variable that leads (the
+ * pelvis going back before it goes down), and the progress bump (0 at rest, 1
+ * mid-transition) for the lean. */
+typedef struct {
+    double t0, dur, to;
+} transition;
+
+static void amount_at(double *k, double *k_lead, double *busy, const transition *tr, int n, double k0, double tm)
+{
+    double v = k0, vl = k0, bz = 0;
+    for (int i = 0; i < n; i++) {
+        double q = (tm - tr[i].t0) / tr[i].dur;
+        if (q <= 0) break;
+        double from = i == 0 ? k0 : tr[i - 1].to;
+        v = from + (tr[i].to - from) * smooth5(q);
+        vl = from + (tr[i].to - from) * smooth3(q / 0.8);
+        bz = bump(q);
+    }
+    *k = v, *k_lead = vl, *busy = bz;
+}
+
+/* Sit down on a chair that is not modelled (family SYN_SIT_DOWN: sit and stay,
+ * or sit and stand back up once or twice; SYN_STAND_UP: start seated, stand).
+ * Seated: the pelvis is behind the feet by most of a thigh, at about knee
+ * height (shin near vertical), the feet stay planted throughout; the trunk
+ * leans forward while the weight moves, the hands rest on the thighs. */
+static void fam_sit(build *B, int family)
+{
+    static const char *const stay[] = { "%s sits down%s", "%s sits down on a chair%s", "%s takes a seat%s",
+                                        "%s lowers into a chair and stays seated%s", "%s sits on a chair%s",
+                                        "%s sits down and remains seated%s" };
+    static const char *const back_up[] = { "%s sits down and stands back up%s", "%s sits on a chair and then gets up%s",
+                                           "%s takes a seat, then rises again%s", "%s sits down then stands up%s",
+                                           "%s sits down briefly and gets back up%s" };
+    static const char *const up[] = { "%s stands up from a chair%s", "%s gets up from a seated position%s",
+                                      "%s rises from the chair%s", "%s stands up%s",
+                                      "%s is sitting and then stands up%s", "%s gets up out of a chair%s" };
+    mola_rng *r = B->r;
+    const synth_body *b = B->b;
+    double back = b->leg_thigh * rnd_range(r, 0.72, 0.88);
+    double ysit = b->ankle_y + b->leg_shin * rnd_range(r, 0.9, 1.0) - b->offset[1][1];
+    double lean = rnd_range(r, 0.45, 0.65), sit_pitch = rnd_range(r, 0.02, 0.15);
+    int mode = family == SYN_STAND_UP ? 2 : rnd_u(r) < 0.5 ? 0 : 1, reps = mode == 1 && rnd_u(r) < 0.35 ? 2 : 1;
+    transition tr[4];
+    int n = 0;
+    double t = mode == 2 ? rnd_range(r, 0.5, 1.5) : rnd_range(r, 0.3, 0.8), k0 = mode == 2 ? 1 : 0;
+    for (int i = 0; i < (mode == 1 ? 2 * reps : 1); i++) { /* at most 9.5 s in all */
+        double dur = reps == 2 ? rnd_range(r, 0.9, 1.2) : rnd_range(r, 1.0, 1.5);
+        tr[n].t0 = t, tr[n].dur = dur, tr[n].to = mode == 2 ? 0 : (i % 2 == 0 ? 1 : 0);
+        n++;
+        double hold = i % 2 == 0 && mode != 2 ? rnd_range(r, 0.8, 2.2) : rnd_range(r, 0.3, 0.7);
+        if (reps == 2 && i % 2 == 0) hold = rnd_range(r, 0.6, 1.1);
+        t += dur + hold;
+    }
+    if (mode == 0) t += rnd_range(r, 0.2, 1.0);
+    B->T = frames_for(t);
+    stand_all(B);
+    double y0 = B->c[0].root[1];
+    for (int f = 0; f < B->T; f++) {
+        ctl *c = &B->c[f];
+        double k, kl, bz;
+        amount_at(&k, &kl, &bz, tr, n, k0, f * DT);
+        c->root[1] = y0 + (ysit - y0) * k;
+        c->root[2] = -back * kl;
+        c->pitch = lean * bz + sit_pitch * k + 0.02;
+        c->bend = 0.25 * bz + 0.05 * k;
+        c->neck = -0.5 * bz;
+        for (int s = 0; s < 2; s++) arm_set(c, s, 0.5 * bz + 0.35 * k, 0.1 + 0.9 * k, 0.07 + 0.08 * k);
+    }
+    if (mode == 0) captions(B, stay, 6, "", NULL);
+    else if (mode == 1) captions(B, back_up, 5, reps == 2 ? " twice" : "", NULL);
+    else captions(B, up, 6, "", NULL);
+}
+
+/* Arm s between the fists-up guard (k 0) and the straight punch forward at
+ * shoulder height (k 1); g blends in the guard from hanging arms. */
+static void arm_punch(ctl *c, int s, double g, double k)
+{
+    double a = 0.55 + 0.97 * k, e = 1.95 - 1.9 * k, ab = 0.25 - 0.32 * k;
+    arm_set(c, s, a * g, 0.1 + (e - 0.1) * g, 0.07 + (ab - 0.07) * g);
+}
+
+/* Punches: the guard up, then n straight punches of one fist (or alternating
+ * fists), the trunk twisting into each. */
+static void fam_punch(build *B)
+{
+    static const char *const one[] = { "%s punches with the %s hand%s", "%s punches forward with the %s fist%s",
+                                       "%s jabs with the %s arm%s", "%s strikes forward with the %s fist%s",
+                                       "%s boxes with the %s hand%s", "%s punches straight ahead with the %s arm%s",
+                                       "with the fists raised, %s punches with the %s hand%s" };
+    static const char *const both[] = { "%s punches with both hands%s", "%s punches forward with both fists%s",
+                                        "%s punches left and right alternately%s", "%s boxes, punching with both arms%s",
+                                        "%s throws punches with both fists%s", "%s jabs with both arms in turn%s" };
+    mola_rng *r = B->r;
+    int mode = rnd_int(r, 3); /* 0 left, 1 right, 2 both alternately */
+    int n = mode == 2 ? 2 + rnd_int(r, 3) : 1 + rnd_int(r, 4), first = rnd_u(r) < 0.5 ? 0 : 1;
+    double t0 = rnd_range(r, 0.3, 0.6), tg = rnd_range(r, 0.35, 0.5), period = rnd_range(r, 0.5, 0.8);
+    double te = rnd_range(r, 0.12, 0.18), tr = rnd_range(r, 0.2, 0.3), t1 = t0 + tg + 0.2;
+    double end = t1 + n * period + 0.2;
+    B->T = frames_for(end + tg + rnd_range(r, 0.3, 0.8));
+    stand_all(B);
+    for (int f = 0; f < B->T; f++) {
+        ctl *c = &B->c[f];
+        double tm = f * DT, g = smooth3((tm - t0) / tg) * (1 - smooth3((tm - end) / tg)), k[2] = { 0, 0 };
+        for (int i = 0; i < n; i++) {
+            int s = mode == 2 ? (first + i) % 2 : mode;
+            double q = tm - (t1 + i * period);
+            double v = q < te ? smooth3(q / te) : 1 - smooth3((q - te) / tr);
+            if (q > 0 && q < te + tr) k[s] = fmax(k[s], v);
+        }
+        for (int s = 0; s < 2; s++) arm_punch(c, s, g, k[s]);
+        c->twist = 0.4 * (k[1] - k[0]); /* a right punch turns the shoulders to the left */
+        c->yaw = 0.08 * (k[1] - k[0]);
+        c->neck = -0.1 * g;
+        c->pitch = 0.02 + 0.06 * g;
+    }
+    const char *cnt = n == 1 ? (rnd_u(r) < 0.5 ? " once" : "") : counts[n];
+    if (mode == 2) captions(B, both, 6, cnt, NULL);
+    else captions(B, one, 7, mode == 0 ? "left" : "right", cnt);
+}
+
+/* Arm s between two chest-frame poses (upper arm ua, forearm wa -> ub, wb; x
+ * mirrored for the right arm), normalised linear blend by k. */
+static void arm_blend(ctl *c, int s, const double ua[3], const double wa[3], const double ub[3], const double wb[3], double k)
+{
+    double sx = s == 0 ? 1 : -1;
+    for (int i = 0; i < 3; i++) {
+        double m = i == 0 ? sx : 1;
+        c->arm_u[s][i] = m * (ua[i] * (1 - k) + ub[i] * k);
+        c->arm_w[s][i] = m * (wa[i] * (1 - k) + wb[i] * k);
+    }
+    v_unit(c->arm_u[s]);
+    v_unit(c->arm_w[s]);
+}
+
+/* An overhand throw with hand s: wind-up (the arm back and up, the trunk
+ * turned away, the other foot stepping forward), the whip forward with the
+ * trunk turning into it, follow-through and recovery. */
+static void fam_throw(build *B)
+{
+    static const char *const tpl[] = { "%s throws a ball with the %s hand%s", "%s throws something forward with the %s arm%s",
+                                       "%s makes an overhand throw with the %s hand%s",
+                                       "%s winds up and throws with the %s arm%s",
+                                       "%s tosses a ball forward with the %s hand%s",
+                                       "%s throws an object overhand using the %s arm%s",
+                                       "stepping forward, %s throws with the %s hand%s" };
+    mola_rng *r = B->r;
+    int s = rnd_u(r) < 0.5 ? 0 : 1, o = 1 - s, reps = rnd_u(r) < 0.3 ? 2 : 1;
+    double sx = s == 0 ? 1 : -1, step = rnd_range(r, 0.25, 0.4), t0 = rnd_range(r, 0.3, 0.7);
+    double tw = rnd_range(r, 0.6, 0.9), tt = rnd_range(r, 0.2, 0.3), tf = rnd_range(r, 0.4, 0.6), trec = rnd_range(r, 0.6, 0.9);
+    double period = tw + tt + tf + trec;
+    B->T = frames_for(t0 + reps * period + rnd_range(r, 0.3, 0.7));
+    stand_all(B);
+    /* the other foot steps forward during the first wind-up */
+    plant pl[2];
+    memset(pl, 0, sizeof pl);
+    memcpy(pl[0].toe, B->c[0].toe[o], sizeof pl[0].toe);
+    pl[0].yaw = B->c[0].foot_yaw[o];
+    pl[1] = pl[0];
+    pl[1].toe[2] += step;
+    pl[0].t_on = -1e9, pl[0].t_off = t0 + 0.35 * tw, pl[0].lift = 0.07;
+    pl[1].t_on = t0 + tw * 0.95, pl[1].t_off = 1e9;
+    foot_track(B->c, B->T, o, pl, 2, 0);
+    for (int f = 0; f < B->T; f++) {
+        ctl *c = &B->c[f];
+        double tm = f * DT, u = tm - t0;
+        int k = u < 0 ? 0 : (int)(u / period);
+        if (k >= reps) k = reps - 1;
+        double q = u - k * period;
+        /* throwing-arm poses (chest frame, left arm; the right one mirrored) */
+        static const double hang_u[3] = { 0.07, -1, 0 }, hang_w[3] = { 0.03, -0.96, 0.26 };
+        static const double cock_u[3] = { 0.9, 0.1, -0.35 }, cock_w[3] = { 0.1, 0.9, -0.4 };
+        static const double rel_u[3] = { 0.35, 0.5, 0.8 }, rel_w[3] = { 0.1, 0.45, 0.9 };
+        static const double fol_u[3] = { -0.1, -0.6, 0.8 }, fol_w[3] = { -0.3, -0.7, 0.6 };
+        double tw_, p; /* trunk twist (+ left) and pitch */
+        double wind = smooth3(q / tw), whip = smooth3((q - tw) / tt), fol = smooth3((q - tw - tt) / tf);
+        double rec = smooth3((q - tw - tt - tf) / trec);
+        if (u < 0) wind = whip = fol = rec = 0;
+        if (u > reps * period) rec = 1;
+        if (whip <= 0) arm_blend(c, s, hang_u, hang_w, cock_u, cock_w, wind);
+        else if (fol <= 0) arm_blend(c, s, cock_u, cock_w, rel_u, rel_w, whip);
+        else if (rec <= 0) arm_blend(c, s, rel_u, rel_w, fol_u, fol_w, fol);
+        else arm_blend(c, s, fol_u, fol_w, hang_u, hang_w, rec);
+        tw_ = sx * (0.45 * wind - 0.85 * whip - 0.1 * fol);
+        p = -0.1 * wind + 0.4 * whip + 0.05 * fol;
+        double r1 = 1 - rec;
+        arm_set(c, o, (0.9 * wind - 0.6 * whip) * r1, 0.1 + 0.5 * wind * r1, 0.07 + 0.25 * wind * r1);
+        c->twist = tw_ * r1;
+        c->pitch = 0.02 + p * r1;
+        c->neck = -0.6 * p * r1;
+        c->root[2] = step * 0.5 * smooth3((tm - t0 - 0.35 * tw) / (0.65 * tw + tt));
+    }
+    captions(B, tpl, 7, s == 0 ? "left" : "right", reps == 2 ? " twice" : "");
+}
+
+/* Walk, stop (feet together), walk on: parts of locomotion, each starting
+ * from the standing pose the previous one ended in. */
+static void fam_stop_start(build *B)
+{
+    static const char *const one[] = { "%s walks forward, stops, and then walks on",
+                                       "%s walks, pauses for a moment and keeps walking",
+                                       "%s walks forward, stops briefly, then continues walking",
+                                       "%s starts walking, stops, and starts walking again",
+                                       "%s walks a few steps, halts, then walks again",
+                                       "%s walks forward with one pause in between",
+                                       "after a few steps, %s stops, then walks forward again" };
+    static const char *const two[] = { "%s walks forward and stops twice along the way",
+                                       "%s walks, stops, walks, stops and walks again",
+                                       "%s walks forward with two pauses",
+                                       "%s keeps stopping and starting while walking forward, twice",
+                                       "%s walks and pauses two times before walking on" };
+    mola_rng *r = B->r;
+    int stops = rnd_u(r) < 0.4 ? 2 : 1;
+    double v = rnd_range(r, 0.9, 1.35), tw[3], tp[2], total = 0;
+    gait g = gait_walk(r, v);
+    /* each stop: 1.2 s to come to rest (the closing step), then tp standing;
+     * at most 9.8 s in all */
+    for (int i = 0; i <= stops; i++) {
+        tw[i] = stops == 2 ? rnd_range(r, 1.2, 1.7) : rnd_range(r, 1.5, 2.4);
+        if (i < stops) tp[i] = stops == 2 ? rnd_range(r, 0.5, 1.0) : rnd_range(r, 0.7, 1.5);
+        total += tw[i] + (i < stops ? 1.2 + tp[i] : 0.3);
+    }
+    B->T = frames_for(total);
+    stand_all(B);
+    int f0 = 0;
+    for (int i = 0; i <= stops && f0 < B->T - 1; i++) {
+        gait gi = g;
+        seg sg[2] = { { tw[i], v, 0, 0 }, { 9, 0, 0, 0 } };
+        int last = i == stops;
+        gi.t_stop = last ? 0 : tw[i] + 0.4;
+        int n = last ? B->T - f0 : (int)((tw[i] + 1.2 + tp[i]) * SYNTH_FPS + 0.5);
+        if (f0 + n > B->T) n = B->T - f0;
+        if (f0 > 0) {
+            const ctl *e = &B->c[f0 - 1];
+            ctl *c = &B->c[f0];
+            c->root[0] = e->root[0], c->root[2] = e->root[2], c->yaw = e->yaw;
+        }
+        locomotion(B->c + f0, n, B->b, &gi, sg, last ? 1 : 2);
+        f0 += n;
+    }
+    if (stops == 1) captions(B, one, 7, NULL, NULL);
+    else captions(B, two, 5, NULL, NULL);
+}
+
+/* Crouch: down low on the toes (heels up), the trunk forward, the hands in
+ * front of the knees; stay down, or rise (once or twice). */
+static void fam_crouch(build *B)
+{
+    static const char *const stay[] = { "%s crouches down%s", "%s crouches down low and stays there%s",
+                                        "%s gets down into a crouch%s", "%s ducks down and stays low%s",
+                                        "%s crouches low to the ground%s", "%s squats down on the toes and stays down%s" };
+    static const char *const rise[] = { "%s crouches down and stands back up%s", "%s crouches, then rises again%s",
+                                        "%s ducks down low and gets back up%s", "%s crouches briefly and stands up%s",
+                                        "%s drops into a low crouch and comes back up%s" };
+    mola_rng *r = B->r;
+    int stay_down = rnd_u(r) < 0.5, reps = !stay_down && rnd_u(r) < 0.3 ? 2 : 1;
+    double depth = B->b->height * rnd_range(r, 0.24, 0.29), down = rnd_range(r, 0.8, 1.3);
+    double hold = reps == 2 ? rnd_range(r, 0.4, 1.0) : rnd_range(r, 0.8, 2.0), up = rnd_range(r, 0.9, 1.3);
+    double t0 = rnd_range(r, 0.3, 0.7);
+    double period = down + hold + up + 0.3;
+    double lean = rnd_range(r, 0.55, 0.8), heel = rnd_range(r, 20, 35) * DEG;
+    B->T = frames_for(stay_down ? t0 + down + hold + rnd_range(r, 0.5, 1.5) : t0 + reps * period + 0.4);
+    stand_all(B);
+    for (int t = 0; t < B->T; t++) {
+        ctl *c = &B->c[t];
+        double u = t * DT - t0, k = 0;
+        if (stay_down) k = u > 0 ? smooth3(u / down) : 0;
+        else if (u > 0 && u < reps * period) k = plateau(fmod(u, period), down, hold, up);
+        for (int s = 0; s < 2; s++) {
+            double sx = s == 0 ? 1 : -1;
+            c->toe[s][0] = sx * 0.12;
+            c->foot_yaw[s] = sx * 12 * DEG;
+            c->foot_pitch[s] = heel * k;
+        }
+        c->root[1] -= depth * k;
+        c->root[2] = -0.08 * k;
+        c->pitch = 0.02 + lean * k;
+        c->bend = 0.25 * k;
+        c->neck = -0.75 * k;
+        for (int s = 0; s < 2; s++) arm_set(c, s, 1.0 * k, 0.1 + 0.4 * k, 0.07 + 0.08 * k);
+    }
+    if (stay_down) captions(B, stay, 6, "", NULL);
+    else captions(B, rise, 5, reps == 2 ? " twice" : "", NULL);
+}
+
+/* The track of a point that is planted, lifts, travels and lands again:
+ * out[t] for frames 0..T-1 from plants pl[0..n) (toe = the point), lift height
+ * `lift`; down[t] = 1 while planted. */
+static void point_track(double (*out)[3], int *down, int T, const plant *pl, int n, double lift)
+{
+    for (int t = 0; t < T; t++) {
+        double tm = t * DT;
+        int i = 0;
+        while (i + 1 < n && tm > pl[i].t_off && tm >= pl[i + 1].t_on) i++;
+        const plant *a = &pl[i];
+        if (tm <= a->t_off || i + 1 >= n) {
+            memcpy(out[t], a->toe, sizeof a->toe);
+            down[t] = 1;
+            continue;
+        }
+        const plant *b = &pl[i + 1];
+        double u = (tm - a->t_off) / (b->t_on - a->t_off), hf = smooth5((u - 0.14) / 0.72);
+        for (int k = 0; k < 3; k++) out[t][k] = a->toe[k] + (b->toe[k] - a->toe[k]) * hf;
+        out[t][1] += lift * pow(bump(u), 0.6);
+        down[t] = 0;
+    }
+}
+
+/* The pelvis of a crawl frame: the height and the roll (about the world's
+ * forward axis, after the pitch) that put each hip joint one thigh length
+ * from its knee target kn[s] (a planted knee on the floor, a swinging one
+ * lifted), so the leg IK lands the knees on their targets.  Writes the
+ * rotation as the ctl's yaw / pitch / roll (R = Ry Rx Rz) and root[1]. */
+static void crawl_pelvis(ctl *c, const synth_body *b, double pitch, const double kn[2][3])
+{
+    double L1 = b->leg_thigh, span = 2 * fabs(b->offset[1][0]), rho = 0, y = c->root[1];
+    double mid[3] = { 0, b->offset[1][1], b->offset[1][2] };
+    mat3 R = m_rx(pitch);
+    for (int it = 0; it < 4; it++) {
+        double h[2], d[3];
+        for (int s = 0; s < 2; s++) {
+            m_apply(d, R, b->offset[1 + s]);
+            double dx = kn[s][0] - (c->root[0] + d[0]), dz = kn[s][2] - (c->root[2] + d[2]);
+            h[s] = kn[s][1] + sqrt(fmax(0, L1 * L1 - dx * dx - dz * dz));
+        }
+        rho = asin(fmax(-0.5, fmin(0.5, (h[0] - h[1]) / span)));
+        R = m_mul(m_rz(rho), m_rx(pitch));
+        m_apply(d, R, mid);
+        y = 0.5 * (h[0] + h[1]) - d[1];
+    }
+    c->root[1] = y;
+    c->pitch = asin(fmax(-1, fmin(1, -R.m[5])));
+    c->yaw = atan2(R.m[2], R.m[8]);
+    c->roll = atan2(R.m[3], R.m[4]);
+}
+
+/* Crawling on hands and knees.  The trunk is pitched forward until the
+ * shoulders are at the height of a nearly straight arm; the hip joints sit
+ * above the knees (crawl_pelvis); knees and wrists are planted by a diagonal
+ * gait (left hand with the right knee); each shin lies on the floor behind
+ * its knee with the foot pointing back, so the feet go with the knees. */
+static void fam_crawl(build *B)
+{
+    static const char *const fwd[] = { "%s crawls forward on hands and knees%s", "%s crawls forward%s",
+                                       "%s is crawling on all fours%s", "%s gets on all fours and crawls ahead%s",
+                                       "%s crawls along the floor%s", "on hands and knees, %s crawls forward%s" };
+    static const char *const bwd[] = { "%s crawls backwards on hands and knees%s", "%s crawls backward%s",
+                                       "%s is crawling backwards on all fours%s", "%s moves backward on hands and knees%s",
+                                       "on all fours, %s crawls back%s" };
+    mola_rng *r = B->r;
+    const synth_body *b = B->b;
+    int backwards = rnd_u(r) < 0.35;
+    double v = rnd_range(r, 0.22, 0.42) * (backwards ? -0.8 : 1), f = rnd_range(r, 0.7, 0.95), duty = 0.72;
+    double t_go = rnd_range(r, 0.3, 0.6), t_end = t_go + rnd_range(r, 3.0, 6.5);
+    const double yk = 0.055, yw = 0.045, eps = 3 * DEG, fp = 150 * DEG;
+    B->T = frames_for(t_end + 1.4);
+    /* the pitch that puts the shoulders at yw + 0.86 arm lengths (reachable as
+     * the pelvis bobs and rolls) */
+    double arm = v_norm(b->offset[18]) + v_norm(b->offset[20]), lo = 0.8, hi = 1.9, pitch = 1.3, ry = 0;
+    double hip_b[2][3], sh_b[2][3]; /* hips and shoulders relative to the pelvis, body frame */
+    for (int it = 0; it < 40; it++) {
+        ctl c;
+        mat3 G[SYNTH_J];
+        double p[SYNTH_J][3];
+        pitch = 0.5 * (lo + hi);
+        ctl_stand(&c, b);
+        c.pitch = pitch, c.bend = 0.15, c.planted[0] = c.planted[1] = 0;
+        c.root[1] = 1.0;
+        pose_solve(b, &c, G, p);
+        ry = yk + 0.985 * b->leg_thigh - (p[1][1] - p[0][1]);
+        for (int s = 0; s < 2; s++)
+            for (int k = 0; k < 3; k++) hip_b[s][k] = p[1 + s][k] - p[0][k], sh_b[s][k] = p[16 + s][k] - p[0][k];
+        double shy = ry + sh_b[0][1];
+        if (shy > yw + 0.86 * arm) lo = pitch; else hi = pitch;
+    }
+    /* the pelvis path: straight along +z at v, ramped */
+    double pz[SYNTH_MAX_FRAMES + PATH_EXTRA];
+    int TX = B->T + PATH_EXTRA;
+    pz[0] = 0;
+    for (int t = 1; t < TX; t++) {
+        double tm = t * DT;
+        pz[t] = pz[t - 1] + v * smooth3((tm - t_go) / 0.8) * (1 - smooth3((tm - t_end) / 0.8)) * DT;
+    }
+    /* limbs 0/1 left/right knee, 2/3 left/right wrist; phases of the diagonal gait */
+    static const double phase[4] = { 0.6, 0.1, 0.0, 0.5 };
+    double track[4][SYNTH_MAX_FRAMES][3];
+    int down[4][SYNTH_MAX_FRAMES];
+    for (int L = 0; L < 4; L++) {
+        plant pl[MAX_PLANTS];
+        int np = 0, s = L % 2;
+        const double *anchor = L < 2 ? hip_b[s] : sh_b[s];
+        double y = L < 2 ? yk : yw, fwd_off = L < 2 ? 0.0 : 0.04;
+        for (int k = 0; k < MAX_PLANTS - 1; k++) {
+            double tmid = (k + phase[L]) / f, ton = tmid - duty / (2 * f), toff = tmid + duty / (2 * f);
+            if (k > 0 && ton > t_end + 0.4) break;
+            int im = (int)fmin(TX - 1, fmax(0, tmid * SYNTH_FPS));
+            plant *p = &pl[np++];
+            memset(p, 0, sizeof *p);
+            p->toe[0] = anchor[0] * 1.1;
+            p->toe[1] = y;
+            p->toe[2] = (k == 0 ? pz[0] : pz[im]) + anchor[2] + fwd_off;
+            p->t_on = k == 0 ? -1e9 : ton;
+            p->t_off = toff;
+        }
+        plant *last = &pl[np - 1], *p = &pl[np++]; /* closing plant where the body comes to rest */
+        *p = *last;
+        p->toe[2] = pz[TX - 1] + anchor[2] + fwd_off;
+        p->t_on = last->t_off + (1 - duty) / f;
+        p->t_off = 1e9;
+        point_track(track[L], down[L], B->T, pl, np, L < 2 ? 0.04 : 0.07);
+    }
+    double arm_pole[3] = { 0.3, -1, 0 };
+    for (int t = 0; t < B->T; t++) {
+        ctl *c = &B->c[t];
+        double tm = t * DT;
+        ctl_stand(c, b);
+        c->root[0] = 0, c->root[1] = ry, c->root[2] = pz[t];
+        c->bend = 0.15, c->neck = -1.0;
+        double kn2[2][3];
+        memcpy(kn2[0], track[0][t], sizeof kn2[0]);
+        memcpy(kn2[1], track[1][t], sizeof kn2[1]);
+        crawl_pelvis(c, b, pitch, kn2);
+        (void)tm;
+        for (int s = 0; s < 2; s++) {
+            double *kn = track[s][t], sx = s == 0 ? 1 : -1;
+            double el = eps + 12 * DEG * fmin(1, (kn[1] - yk) / 0.04); /* a swinging shin lifts the foot */
+            double ank[3] = { kn[0], kn[1] + b->leg_shin * sin(el), kn[2] - b->leg_shin * cos(el) }, d[3];
+            mat3 Gf = m_mul(m_ry(0), m_rx(fp));
+            m_apply(d, Gf, b->offset[10 + s]);
+            for (int k = 0; k < 3; k++) c->toe[s][k] = ank[k] + d[k];
+            c->foot_yaw[s] = 0, c->foot_pitch[s] = fp;
+            c->planted[s] = 0; /* no reach clamp: the hips sit above the knees */
+            c->hand_ik[s] = 1;
+            memcpy(c->wrist[s], track[2 + s][t], sizeof c->wrist[s]);
+            c->elbow_pole[s][0] = sx * arm_pole[0], c->elbow_pole[s][1] = arm_pole[1], c->elbow_pole[s][2] = arm_pole[2];
+        }
+    }
+    const char *adv = fabs(v) < 0.28 ? " slowly" : "";
+    if (backwards) captions(B, bwd, 5, adv, NULL);
+    else captions(B, fwd, 6, adv, NULL);
+}
+
+/* Dance: side steps to one side and back (2-4 moves, the first to the named
+ * side), the arms swinging up and out on every step, the trunk leaning into
+ * the move. */
+static void fam_dance(build *B)
+{
+    static const char *const tpl[] = { "%s dances side to side, starting to the %s",
+                                       "%s does a side step dance to the %s and back to the %s",
+                                       "%s dances, stepping to the %s then to the %s while swinging the arms",
+                                       "%s steps %s and %s in a dance, moving the arms",
+                                       "%s dances from side to side, first to the %s",
+                                       "moving the arms, %s dances to the %s and then to the %s" };
+    mola_rng *r = B->r;
+    int left = rnd_u(r) < 0.5, n = 2 + rnd_int(r, 3);
+    double tm = rnd_range(r, 0.9, 1.3), d = rnd_range(r, 0.3, 0.5), t0 = rnd_range(r, 0.2, 0.5);
+    gait g = gait_walk(r, 1.0);
+    g.freq = 1.0 / tm, g.duty = 0.62, g.lift = rnd_range(r, 0.06, 0.09), g.width = 0.13, g.heel = 0, g.bias = 0;
+    g.arm_amp = 0, g.sway = 0, g.lean = 0, g.smooth = 0.35, g.t_stop = t0 + n * tm + 0.2;
+    seg sg[6];
+    sg[0] = (seg){ t0, 0, 0, 0 };
+    for (int i = 0; i < n; i++) sg[1 + i] = (seg){ tm, 0, ((i % 2 == 0) == left ? 1 : -1) * d / tm, 0 };
+    B->T = frames_for(t0 + n * tm + rnd_range(r, 0.8, 1.3));
+    locomotion(B->c, B->T, B->b, &g, sg, n + 1);
+    double amp = rnd_range(r, 1.8, 2.4); /* the arms swing up past the horizontal on every step */
+    for (int t = 0; t < B->T; t++) {
+        ctl *c = &B->c[t];
+        double u = t * DT - t0, on = smooth3(u / 0.4) * (1 - smooth3((u - n * tm) / 0.5));
+        double beat = 0.5 - 0.5 * cos(2 * PI * u / tm);
+        int i = (int)floor(u / tm);
+        double dir = i < 0 || i >= n ? 0 : ((i % 2 == 0) == left ? 1 : -1);
+        for (int s = 0; s < 2; s++) arm_set(c, s, 0.3 * on, 0.1 + 0.6 * on, 0.07 + amp * beat * on);
+        c->side = -0.12 * dir * bump(u / tm - i) * on; /* leans into the move (side > 0 bends to the right) */
+        c->roll = 0.05 * dir * bump(u / tm - i) * on;
+    }
+    const char *a = left ? "left" : "right", *o = left ? "right" : "left";
+    captions(B, tpl, 6, a, o);
+}
+
+/* Spins: one or two whole turns in place, quick steps, the arms out. */
+static void fam_spin(build *B)
+{
+    static const char *const lr[] = { "%s spins around to the %s%s", "%s does a full turn to the %s%s",
+                                      "%s twirls around to the %s%s", "%s spins in place to the %s%s",
+                                      "%s makes a full spin to the %s%s", "with the arms out, %s spins to the %s%s" };
+    static const char *const cw[] = { "%s spins %s%s", "%s twirls %s%s", "%s spins around %s%s",
+                                      "%s does a full turn %s%s" };
+    mola_rng *r = B->r;
+    int left = rnd_u(r) < 0.5, turns = rnd_u(r) < 0.35 ? 2 : 1;
+    double dur = turns * rnd_range(r, 1.4, 2.0), ang = (left ? 1 : -1) * 2 * PI * turns;
+    gait g = gait_turn(r);
+    g.freq = rnd_range(r, 1.7, 2.1), g.duty = 0.58, g.lift = rnd_range(r, 0.09, 0.12), g.smooth = 0.4;
+    g.arm_amp = 0;
+    seg s[3] = { { 0.3, 0, 0, 0 }, { dur, 0, 0, ang / dur }, { 1.0, 0, 0, 0 } };
+    g.t_stop = 0.3 + dur + 0.3;
+    B->T = frames_for(0.3 + dur + rnd_range(r, 1.2, 1.8));
+    locomotion(B->c, B->T, B->b, &g, s, 3);
+    for (int t = 0; t < B->T; t++) {
+        ctl *c = &B->c[t];
+        double u = t * DT - 0.3, k = smooth3(u / 0.4) * (1 - smooth3((u - dur) / 0.5));
+        for (int q = 0; q < 2; q++) arm_set(c, q, 0.2 * k, 0.1 + 0.3 * k, 0.07 + 1.1 * k);
+    }
+    const char *cnt = turns == 2 ? " twice" : rnd_u(r) < 0.5 ? " once" : "";
+    if (rnd_u(r) < 0.4) captions(B, cw, 4, left ? "counterclockwise" : "clockwise", cnt);
+    else captions(B, lr, 6, left ? "left" : "right", cnt);
 }
 
 /* ---- clips ------------------------------------------------------------ */
 
-void synth_make_family(synth_clip *c, int family, uint64_t seed)
+void synth_make_family(synth_clip *c, int version, int family, uint64_t seed)
 {
+    if (!synth_n_families(version)) version = SYNTH_DEFAULT_VERSION;
     mola_rng r;
     mola_rng_seed(&r, seed);
     static _Thread_local build storage; /* ~70 KB: off the stack of worker threads */
     build *B = &storage;
     memset(B, 0, sizeof *B);
-    if (family < 0 || family >= SYN_N_FAMILIES) family = SYN_WALK;
+    if (family < 0 || family >= synth_n_families(version)) family = SYN_WALK;
     double H = rnd_range(&r, 1.6, 1.9);
     synth_body_make(&c->body, H, mola_rng_next(&r) | 1);
     B->r = &r;
     B->b = &c->body;
+    B->v2 = version >= SYNTH_V2;
     stand_all(B);
     switch (family) {
     case SYN_WALK: case SYN_RUN: case SYN_JOG: case SYN_WALK_BACK: fam_walk(B, family); break;
@@ -1019,6 +1724,14 @@ void synth_make_family(synth_clip *c, int family, uint64_t seed)
     case SYN_RAISE_ARMS: fam_raise(B); break;
     case SYN_KICK: fam_kick(B); break;
     case SYN_BOW: fam_bow(B); break;
+    case SYN_SIT_DOWN: case SYN_STAND_UP: fam_sit(B, family); break;
+    case SYN_PUNCH: fam_punch(B); break;
+    case SYN_THROW: fam_throw(B); break;
+    case SYN_WALK_STOP_START: fam_stop_start(B); break;
+    case SYN_CROUCH: fam_crouch(B); break;
+    case SYN_CRAWL: fam_crawl(B); break;
+    case SYN_DANCE_STEP: fam_dance(B); break;
+    case SYN_SPIN: fam_spin(B); break;
     default: fam_composed(B, family); break;
     }
     c->family = family;
@@ -1040,9 +1753,20 @@ void synth_make_family(synth_clip *c, int family, uint64_t seed)
         for (int j = 0; j < SYNTH_J; j++) c->joints[t][j][1] = (float)(c->joints[t][j][1] - floor_y);
 }
 
-void synth_make_clip(synth_clip *c, uint64_t seed, long index)
+void synth_make_clip(synth_clip *c, int version, uint64_t seed, long index)
 {
-    synth_make_family(c, (int)(index % SYN_N_FAMILIES), mix_seed(seed, (uint64_t)index));
+    if (!synth_n_families(version)) version = SYNTH_DEFAULT_VERSION;
+    synth_make_family(c, version, (int)(index % synth_n_families(version)), mix_seed(seed, (uint64_t)index));
+}
+
+void synth_example_caption(char *out, int n, int version, int family)
+{
+    synth_clip *c = malloc(sizeof *c);
+    if (n > 0) out[0] = 0;
+    if (!c) return;
+    synth_make_family(c, version, family, 1);
+    snprintf(out, (size_t)(n > 0 ? n : 0), "%s", c->captions[0]);
+    free(c);
 }
 
 void synth_foot_skate(const float *joints, int T, long *skating, long *pairs)
@@ -1082,6 +1806,7 @@ typedef struct {
     const char *dir;
     long count;
     uint64_t seed;
+    int version;
     long next;               /* next clip index (under lock) */
     pthread_mutex_t lock;
     int failed;
@@ -1122,7 +1847,7 @@ static int corpus_clip(corpus_job *J, long i, synth_clip *c, float *feats, float
 {
     char name[32], path[4200];
     snprintf(name, sizeof name, "%06ld", i);
-    synth_make_clip(c, J->seed, i);
+    synth_make_clip(c, J->version, J->seed, i);
     int T = c->T;
     if (features_from_joints(feats, NULL, &c->joints[0][0][0], T, SYNTH_J)) return -1;
     /* new_joints as HumanML3D makes them: recover_from_ric of the features */
@@ -1229,10 +1954,14 @@ static int write_split(const char *dir, const char *name, const long *idx, long 
     return rc;
 }
 
-int synth_corpus(const char *out_dir, long count, uint64_t seed, int threads, synth_summary *sum)
+int synth_corpus(const char *out_dir, long count, uint64_t seed, int version, int threads, synth_summary *sum)
 {
     double t0 = mola_now();
     struct stat st;
+    if (!synth_n_families(version)) {
+        mola_error("family set %d: unknown (v1 or v2)", version);
+        return -1;
+    }
     if (count < 1 || count > 1000000) {
         mola_error("--count: %ld is outside 1 .. 1000000", count);
         return -1;
@@ -1270,7 +1999,7 @@ int synth_corpus(const char *out_dir, long count, uint64_t seed, int threads, sy
         corpus_remove(tmp, 0);
         return -1;
     }
-    J->dir = tmp, J->count = count, J->seed = seed, J->hmin = 1e9, J->hmax = 0;
+    J->dir = tmp, J->count = count, J->seed = seed, J->version = version, J->hmin = 1e9, J->hmax = 0;
     pthread_mutex_init(&J->lock, NULL);
     if (threads <= 0) threads = 2;
     if (threads > 64) threads = 64;
@@ -1334,6 +2063,7 @@ int synth_corpus(const char *out_dir, long count, uint64_t seed, int threads, sy
     if (sum) {
         memset(sum, 0, sizeof *sum);
         sum->clips = count, sum->rows = J->rows;
+        sum->version = version, sum->n_families = synth_n_families(version);
         memcpy(sum->per_family, J->per_family, sizeof sum->per_family);
         sum->skate_pairs = J->pairs, sum->skate_frames = J->skate;
         sum->min_height = J->hmin, sum->max_height = J->hmax;

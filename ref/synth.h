@@ -45,8 +45,37 @@ typedef enum {
     SYN_WALK_TURN,       /* walks forward then turns left / right */
     SYN_WALK_TURN_BACK,  /* walks forward, turns around, walks back */
     SYN_WALK_STOP_WAVE,  /* walks forward, stops, waves */
+    /* the v2 set adds these (SYNTH_V2) */
+    SYN_SIT_DOWN,        /* sits down on a chair (and stands back up) */
+    SYN_STAND_UP,        /* starts seated, stands up */
+    SYN_PUNCH,           /* punches with the left / right / both fists */
+    SYN_THROW,           /* an overhand throw with the left / right hand */
+    SYN_WALK_STOP_START, /* walks, stops, walks on (once or twice) */
+    SYN_CROUCH,          /* crouches down low (and rises) */
+    SYN_CRAWL,           /* crawls on hands and knees, forward or backwards */
+    SYN_DANCE_STEP,      /* dance: side steps left and right with the arms */
+    SYN_SPIN,            /* spins in place, once or twice, either way */
     SYN_N_FAMILIES
 } synth_family;
+
+/* Family sets ("corpus versions").  v1: the 17 families up to
+ * SYN_WALK_STOP_WAVE with their original captions; the committed bundled
+ * model, its .q8 and the vectors were made on v1 corpora, and a v1 corpus is
+ * byte-identical to what the code made before v2 existed.  v2 (the default):
+ * all SYN_N_FAMILIES families, and more caption templates for the v1 ones
+ * (paraphrases, direction words, counts); the motions of the v1 families are
+ * the same as in v1 for a seed.  A set is frozen once a committed model or
+ * checkpoint was trained on it: a change of motion or caption goes into a
+ * new version. */
+#define SYNTH_V1 1
+#define SYNTH_V2 2
+#define SYNTH_DEFAULT_VERSION SYNTH_V2
+#define SYN_N_FAMILIES_V1 (SYN_WALK_STOP_WAVE + 1)
+
+/* Families of a set (17 for v1, SYN_N_FAMILIES for v2); 0 for an unknown version. */
+int synth_n_families(int version);
+/* "v1" / "v2" -> SYNTH_V1 / SYNTH_V2; 0 for anything else. */
+int synth_version_parse(const char *name);
 
 /* Short family name ("walk", "run", ..., "walk_turn"). */
 const char *synth_family_name(int family);
@@ -76,13 +105,18 @@ typedef struct {
     char captions[SYNTH_CAPTIONS][SYNTH_CAPTION_LEN];
 } synth_clip;
 
-/* Make clip number `index` of a corpus with `seed`: family = the one chosen
- * for the index (a round robin over the families, so every family appears in
- * any corpus of >= SYN_N_FAMILIES clips), parameters from the rng.  Never
- * fails. */
-void synth_make_clip(synth_clip *c, uint64_t seed, long index);
-/* Make a clip of a given family (params from seed). */
-void synth_make_family(synth_clip *c, int family, uint64_t seed);
+/* Make clip number `index` of a corpus of family set `version` with `seed`:
+ * family = index modulo synth_n_families(version) (a round robin, so every
+ * family appears in any corpus of that many clips), parameters from the rng.
+ * Never fails (an unknown version is read as SYNTH_DEFAULT_VERSION). */
+void synth_make_clip(synth_clip *c, int version, uint64_t seed, long index);
+/* Make a clip of a given family (params from seed) with the captions of
+ * `version` (a family outside the set becomes SYN_WALK). */
+void synth_make_family(synth_clip *c, int version, int family, uint64_t seed);
+
+/* One example caption per family (for `mola synth --list`): the first
+ * caption of the family's clip of seed 1. */
+void synth_example_caption(char *out, int n, int version, int family);
 
 /* Foot skating (MotionLCM / GMD "skating ratio", joints 10 and 11):
  * a frame pair t, t+1 is in contact for a foot when the foot joint is below
@@ -96,6 +130,7 @@ void synth_foot_skate(const float *joints, int T, long *skating, long *pairs);
 /* Summary of a corpus run. */
 typedef struct {
     long clips, rows;
+    int version, n_families;
     long per_family[SYN_N_FAMILIES];
     long skate_pairs, skate_frames;
     double min_height, max_height; /* body statures */
@@ -113,8 +148,9 @@ typedef struct {
  * Std.npy (263,) as HumanML3D's notebook computes them (mean per feature;
  * std averaged within the groups root yaw, root xz velocity, root y, ric,
  * rot, vel, feet).  The corpus is built in out_dir.tmp.<pid> and renamed into
- * place at the end, so an error leaves nothing.  threads <= 0: 2. */
-int synth_corpus(const char *out_dir, long count, uint64_t seed, int threads, synth_summary *sum);
+ * place at the end, so an error leaves nothing.  threads <= 0: 2.  version:
+ * the family set (SYNTH_V1, SYNTH_V2; anything else is an error). */
+int synth_corpus(const char *out_dir, long count, uint64_t seed, int version, int threads, synth_summary *sum);
 
 /* Write a clip as BVH (pelvis root with 6 channels, 3 rotation channels
  * Zrotation Xrotation Yrotation per joint, offsets in centimetres, frame

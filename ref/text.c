@@ -76,7 +76,7 @@ static const struct {
 } LEXICON[] = {
     {L_DET, "a an the this that these those each every some any another all no either neither"},
     {L_DET | L_PRON, "both"},
-    {L_ADP, "in on at to from with by of over under into onto through across along towards toward "
+    {L_ADP, "in on at to from for with by of over under into onto through across along towards toward "
             "behind above below beside besides about after before between against like near past "
             "upon within without during throughout beneath among via per around off out"},
     {L_NUM, "one two three four five six seven eight nine ten eleven twelve twenty hundred"},
@@ -94,23 +94,26 @@ static const struct {
             "constantly finally later soon here there where how now too so even ever never always far "
             "apart aside ahead overhead outward inward outwards inwards up down clockwise "
             "counterclockwise anticlockwise happily angrily sadly first afterwards simultaneously "
-            "alternately vigorously energetically steadily casually quietly loudly suddenly"},
+            "alternately vigorously energetically steadily casually quietly loudly suddenly briskly leisurely "
+            "deeply"},
+    {L_ADJ | L_ADV, "overhand underhand"},
     {L_ADJ, "left right big small large little high low other wide narrow quick slow happy sad angry "
             "careful long short full half several same entire whole straight front upper next last "
             "previous few many much more most circular heavy light imaginary invisible deep tall ready "
-            "open closed different single double various high low diagonal"},
+            "open closed different single double various high low diagonal easy friendly"},
     {L_NOUN, "person man woman guy lady boy girl child kid human figure body arm hand leg foot head "
              "knee shoulder hip waist chest torso elbow wrist finger toe chin face mouth eye thigh neck "
              "ankle heel side direction ground floor ball chair stair time motion movement position "
              "place line way air spot room object box table wall door car window handrail dumbbell "
              "baseball basketball rope pose posture stance distance degree angle path square pattern "
-             "center centre middle jack pushup situp curve clock weight bar beam"},
+             "center centre middle jack pushup situp curve clock weight bar beam fist moment quarter second "
+             "hello ninety"},
     {L_NOUN | L_VERB,
      "walk run jog jump hop skip leap turn spin twist wave kick punch squat bow lean stretch reach "
      "swing shake clap throw catch step march stomp pace dance balance stumble fall trip slip move "
      "start stop end finish play look face circle point hug roll slide rest lunge flip dodge drink "
      "salute brush cross touch hit drop toss wipe pass shoot lap pause lift rub climb crawl lower "
-     "kneel sit stand"},
+     "kneel sit stand seat jab strike dash race retreat loop halt twirl wind"},
     {L_VERB, "rotate pivot crouch rise raise bend extend pick put place hold carry bring push pull drag "
              "stamp tiptoe shuffle stroll stride sway rock bounce go come begin continue keep repeat "
              "return make take get use perform do grab tilt nod glide swim fly gesture scratch dribble "
@@ -241,6 +244,14 @@ void text_lemma(char *out, const char *word)
         if (n > 4 && w[n - 3] == w[n - 4] && try_base(out, w, n - 3, "")) return; /* stopped */
     }
 #undef ENDS
+}
+
+int text_word_known(const char *word)
+{
+    char base[TEXT_MAX_WORD];
+    if (known_word(word)) return 1;
+    text_lemma(base, word);
+    return known_word(base);
 }
 
 /* ---- tokenising -------------------------------------------------------- */

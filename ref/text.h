@@ -50,6 +50,11 @@ int text_vip_list(const char *word);
  * never lemmatised (HumanML3D keeps it).  out has TEXT_MAX_WORD bytes. */
 void text_lemma(char *out, const char *word);
 
+/* 1 when the built-in lexicon (or a VIP list) knows the lower-case word or
+ * its lemma (text_lemma), so text_tokenize tags it from the lexicon rather
+ * than by the fallback rule; 0 otherwise. */
+int text_word_known(const char *word);
+
 /* Tokenise a caption without tags: remove '-', lower-case, split on
  * anything that is not a letter (an apostrophe drops the rest of its word:
  * "person's" -> "person", "don't" -> "do"), tag each word from the built-in

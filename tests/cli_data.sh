@@ -21,20 +21,36 @@ refuse() {
 }
 
 # synth: a corpus, its summary, byte-identical for a seed
-if $MOLA synth --out "$tmp/a" --count 34 --seed 5 --quiet >"$tmp/sum" 2>"$tmp/e" &&
-   $MOLA synth --out "$tmp/b" --count 34 --seed 5 --threads 1 --quiet >/dev/null 2>&1; then
+# (52 clips: 2 of each of the 26 families of the default set v2)
+if $MOLA synth --out "$tmp/a" --count 52 --seed 5 --quiet >"$tmp/sum" 2>"$tmp/e" &&
+   $MOLA synth --out "$tmp/b" --count 52 --seed 5 --threads 1 --quiet >/dev/null 2>&1; then
   if diff -r "$tmp/a" "$tmp/b" >/dev/null; then ok synth_deterministic; else fail synth_deterministic; fi
   n=$(ls "$tmp/a/new_joint_vecs" | wc -l); t=$(ls "$tmp/a/texts" | wc -l)
-  if [ "$n" -eq 34 ] && [ "$t" -eq 34 ] && [ -s "$tmp/a/Mean.npy" ] && [ -s "$tmp/a/Std.npy" ] &&
-     [ "$(cat "$tmp/a/train.txt" "$tmp/a/val.txt" "$tmp/a/test.txt" | sort | uniq | wc -l)" -eq 34 ]; then
+  if [ "$n" -eq 52 ] && [ "$t" -eq 52 ] && [ -s "$tmp/a/Mean.npy" ] && [ -s "$tmp/a/Std.npy" ] &&
+     [ "$(cat "$tmp/a/train.txt" "$tmp/a/val.txt" "$tmp/a/test.txt" | sort | uniq | wc -l)" -eq 52 ]; then
     ok synth_files; else fail synth_files "$n clips, $t texts"; fi
-  if grep -q 'foot skate' "$tmp/sum" && grep -q 'kick  *2$' "$tmp/sum"; then ok synth_summary; else fail synth_summary; fi
+  if grep -q 'foot skate' "$tmp/sum" && grep -q 'kick  *2$' "$tmp/sum" && grep -q 'crawl  *2$' "$tmp/sum" &&
+     grep -q 'family set v2 (26 families)' "$tmp/sum" && [ "$(grep -c '^  [a-z_]*  *2$' "$tmp/sum")" -eq 26 ]; then
+    ok synth_summary; else fail synth_summary "$(cat "$tmp/sum")"; fi
   if ! grep -qv '#.*#0\.0#0\.0$' "$tmp/a/texts/000003.txt" && grep -q '/VERB' "$tmp/a/texts/000003.txt"; then
     ok synth_caption_format; else fail synth_caption_format "$(head -1 "$tmp/a/texts/000003.txt")"; fi
 else
   fail synth_runs "$(cat "$tmp/e")"
 fi
-$MOLA synth --out "$tmp/c" --count 34 --seed 6 --quiet >/dev/null 2>&1
+# the v1 set (the committed model's corpus): 17 families, and the same motions as v2's
+if $MOLA synth --out "$tmp/v1" --count 34 --seed 5 --families v1 --quiet >"$tmp/sum1" 2>"$tmp/e" &&
+   grep -q 'kick  *2$' "$tmp/sum1" && ! grep -q crawl "$tmp/sum1" && grep -q 'family set v1 (17 families)' "$tmp/sum1" &&
+   cmp -s "$tmp/v1/new_joint_vecs/000016.npy" "$tmp/a/new_joint_vecs/000016.npy" &&
+   ! cmp -s "$tmp/v1/new_joint_vecs/000017.npy" "$tmp/a/new_joint_vecs/000017.npy"; then
+  ok synth_families_v1; else fail synth_families_v1 "$(cat "$tmp/e")"; fi
+# --list: the families with an example caption, nothing written
+if $MOLA synth --list >"$tmp/list" 2>"$tmp/e" && [ "$(grep -c '^  *[0-9][0-9]* [a-z_]' "$tmp/list")" -eq 26 ] &&
+   grep -q ' sit_down  *a' "$tmp/list" && grep -q ' dance_step .*danc' "$tmp/list" &&
+   [ "$($MOLA synth --list --families v1 | grep -c '^  *[0-9][0-9]* [a-z_]')" -eq 17 ]; then
+  ok synth_list; else fail synth_list "$(head -3 "$tmp/list") $(cat "$tmp/e")"; fi
+refuse synth_bad_families "$tmp/d" $MOLA synth --out "$tmp/d" --count 3 --families v9
+refuse synth_no_out "$tmp/d" $MOLA synth --count 3
+$MOLA synth --out "$tmp/c" --count 52 --seed 6 --quiet >/dev/null 2>&1
 if ! diff -r "$tmp/a" "$tmp/c" >/dev/null 2>&1; then ok synth_seed_matters; else fail synth_seed_matters; fi
 refuse synth_not_empty "$tmp/a/000000" $MOLA synth --out "$tmp/a" --count 3
 touch "$tmp/file"

@@ -329,7 +329,7 @@ static void test_degenerate(void **state)
     char dir[256];
     snprintf(dir, sizeof dir, "/tmp/mola_test_fixed_dit.%d", (int)getpid());
     synth_summary sum;
-    assert_int_equal(synth_corpus(dir, 6, 3, 1, &sum), 0);
+    assert_int_equal(synth_corpus(dir, 6, 3, SYNTH_V1, 1, &sum), 0);
     mola_model m;
     assert_int_equal(mola_model_load(&m, "vectors/ref/small/model.safetensors", 0), 0);
     float *g1 = (float *)m.dit.g_w1;

@@ -36,7 +36,7 @@ static int setup(void **state)
     (void)state;
     snprintf(g_dir, sizeof g_dir, "/tmp/mola_test_fixed_model.%d", (int)getpid());
     synth_summary sum;
-    if (synth_corpus(g_dir, 24, 7, 1, &sum)) return -1;
+    if (synth_corpus(g_dir, 24, 7, SYNTH_V1, 1, &sum)) return -1;
     if (mola_model_load(&g_m, "vectors/ref/small/model.safetensors", 0)) return -1;
     mola_quantize_opts o = { g_dir, 0, 0, 0, 0, 0, 0, 0, 0, 0 };
     return mola_quantize(&g_m, &o, &g_img, &g_n);

@@ -282,7 +282,7 @@ static void test_bvh_round_trip(void **state)
     close(fd);
     double worst = 0;
     for (int f = 0; f < SYN_N_FAMILIES; f++) {
-        synth_make_family(c, f, 31 + f);
+        synth_make_family(c, SYNTH_DEFAULT_VERSION, f, 31 + f);
         assert_int_equal(synth_write_bvh(path, c), 0);
         float *j;
         int T;

@@ -14,7 +14,7 @@ static synth_clip *clip_of(int family, uint64_t seed)
 {
     synth_clip *c = malloc(sizeof *c);
     assert_non_null(c);
-    synth_make_family(c, family, seed);
+    synth_make_family(c, SYNTH_V1, family, seed);
     return c;
 }
 

@@ -35,7 +35,7 @@ static int setup(void **state)
     (void)state;
     snprintf(g_dir, sizeof g_dir, "/tmp/mola_test_quant_guards.%d", (int)getpid());
     synth_summary sum;
-    return synth_corpus(g_dir, 12, 7, 1, &sum);
+    return synth_corpus(g_dir, 12, 7, SYNTH_V1, 1, &sum);
 }
 
 static int teardown(void **state)

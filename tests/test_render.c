@@ -86,7 +86,7 @@ static void test_filmstrip_and_animation(void **state)
 {
     (void)state;
     synth_clip *c = malloc(sizeof *c);
-    synth_make_family(c, SYN_WALK, 12);
+    synth_make_family(c, SYNTH_V1, SYN_WALK, 12);
     char path[] = "/tmp/mola-render-XXXXXX";
     int fd = mkstemp(path);
     assert_true(fd >= 0);

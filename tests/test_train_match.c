@@ -143,7 +143,7 @@ static int setup(void **state)
     (void)state;
     snprintf(corpus, sizeof corpus, "/tmp/mola_test_match_%d", (int)getpid());
     mola_quiet = 1;
-    if (synth_corpus(corpus, 80, 5, 2, NULL)) {
+    if (synth_corpus(corpus, 80, 5, SYNTH_V1, 2, NULL)) {
         fprintf(stderr, "%s\n", mola_last_error());
         return -1;
     }

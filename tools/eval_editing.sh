@@ -18,6 +18,8 @@
 # FID / R-precision are not computed yet (the evaluator-based protocol,
 # `mola eval`, is another issue).
 # Prints markdown tables on stdout (doc/editing.md quotes them).
+# SYNTH_FAMILIES: the family set of the `mola synth` corpora made here (default v1, the
+# committed model's corpus; doc/data.md).
 set -u
 export LC_ALL=C
 MOLA=build/mola
@@ -38,7 +40,7 @@ if [ -z "$W" ]; then W=$(mktemp -d /tmp/mola_eval_edit.XXXXXX); trap 'rm -rf "$W
 mkdir -p "$W"
 if [ -z "$DATA" ]; then
   DATA=$W/corpus
-  "$MOLA" synth --out "$DATA" --count 200 --seed 11 --quiet >/dev/null || exit 2
+  "$MOLA" synth --families "${SYNTH_FAMILIES:-v1}" --out "$DATA" --count 200 --seed 11 --quiet >/dev/null || exit 2
 fi
 ZZ=../shared/data/mola-demo-controls/control_example_path_zigzag.npy  # the release's control (outside the repository)
 

@@ -40,6 +40,8 @@
 #   host wall time   : the 50 float and the 50 integer generate commands, seconds each
 #   footprint        : .q8 bytes, the deployable image (the .q8 without the encoder, mola
 #                      quantize --no-encoder) and the arenas printed by mola info
+# SYNTH_FAMILIES: the family set of the `mola synth` corpora made here (default v1, the
+# committed model's corpus; doc/data.md).
 set -eu
 if [ "${1:-}" = "--dit" ]; then
     BUILD=${2:-build}
@@ -50,10 +52,10 @@ if [ "${1:-}" = "--dit" ]; then
     [ -x "$MOLA" ] || { echo "build $MOLA first (make BUILD=$BUILD)" >&2; exit 2; }
     TMP=$(mktemp -d /tmp/mola_fxd.XXXXXX)
     trap 'rm -rf "$TMP"' EXIT
-    "$MOLA" --quiet synth --out "$TMP/calib" --count 200 >/dev/null
+    "$MOLA" --quiet synth --families "${SYNTH_FAMILIES:-v1}" --out "$TMP/calib" --count 200 >/dev/null
     if [ ! -f "$CORPUS/test.txt" ]; then
         CORPUS=$TMP/corpus
-        "$MOLA" --quiet synth --out "$CORPUS" --count 400 --seed 11 >/dev/null
+        "$MOLA" --quiet synth --families "${SYNTH_FAMILIES:-v1}" --out "$CORPUS" --count 400 --seed 11 >/dev/null
     fi
     now() { date +%s.%N; }
     t0=$(now)
@@ -223,7 +225,7 @@ PY=/usr/bin/python3
 [ -x "$MOLA" ] || { echo "build $MOLA first (make BUILD=$BUILD)" >&2; exit 2; }
 TMP=$(mktemp -d /tmp/mola_fxa.XXXXXX)
 trap 'rm -rf "$TMP"' EXIT
-"$MOLA" --quiet synth --out "$TMP/calib" --count 200 >/dev/null
+"$MOLA" --quiet synth --families "${SYNTH_FAMILIES:-v1}" --out "$TMP/calib" --count 200 >/dev/null
 
 MODELS=""
 for f in models/*.safetensors; do [ -e "$f" ] && "$MOLA" info "$f" >/dev/null 2>&1 && MODELS="$MODELS $f"; done  # MoLA models only (not the evaluator)

@@ -28,6 +28,8 @@
 #      (vectors/fixed/edit/synth_grad.npy) and the checksums of the loss and
 #      gradient and of three 10-step sampler runs (equal in every row).
 # Prints markdown on stdout.
+# SYNTH_FAMILIES: the family set of the `mola synth` corpora made here (default v1, the
+# committed model's corpus; doc/data.md).
 set -u
 export LC_ALL=C
 BUILD=build
@@ -52,7 +54,7 @@ ZZ=../shared/data/mola-demo-controls/control_example_path_zigzag.npy  # the rele
 if [ -z "$W" ]; then W=$(mktemp -d /tmp/mola_fixed_edit.XXXXXX); trap 'rm -rf "$W"' EXIT INT TERM; fi
 mkdir -p "$W"
 
-"$MOLA" --quiet synth --out "$W/calib" --count 64 --seed 3 >/dev/null 2>&1 || { echo "fixed_edit_accuracy: synth failed" >&2; exit 2; }
+"$MOLA" --quiet synth --families "${SYNTH_FAMILIES:-v1}" --out "$W/calib" --count 64 --seed 3 >/dev/null 2>&1 || { echo "fixed_edit_accuracy: synth failed" >&2; exit 2; }
 "$MOLA" --quiet quantize --model "$MODEL" --calib "$W/calib" --out "$W/m.q8" 2>"$W/err" || {
   echo "fixed_edit_accuracy: quantize: $(cat "$W/err")" >&2; exit 2; }
 Q8=$W/m.q8

@@ -29,6 +29,8 @@
 #        before bias correction and GPTQ, doc/fixed-point.md "Bias correction and GPTQ")
 # $FEB_EXTRA_Q8="name:path.q8 ..." adds rows for other .q8 images of the same model
 # (e.g. quantised with other flags).  Prints the markdown table.
+# SYNTH_FAMILIES: the family set of the `mola synth` corpora made here (default v1, the
+# committed model's corpus; doc/data.md).
 set -eu
 BUILD=${1:-build}
 M=${2:-models/mola-small.safetensors}
@@ -38,10 +40,10 @@ PY=/usr/bin/python3
 [ -x "$MOLA" ] || { echo "build $MOLA first (make BUILD=$BUILD)" >&2; exit 2; }
 TMP=$(mktemp -d /tmp/mola_feb.XXXXXX)
 trap 'rm -rf "$TMP"' EXIT
-"$MOLA" --quiet synth --out "$TMP/calib" --count 200 >/dev/null
+"$MOLA" --quiet synth --families "${SYNTH_FAMILIES:-v1}" --out "$TMP/calib" --count 200 >/dev/null
 if [ ! -f "$CORPUS/test.txt" ]; then
     CORPUS=$TMP/corpus
-    "$MOLA" --quiet synth --out "$CORPUS" --count 400 --seed 11 >/dev/null
+    "$MOLA" --quiet synth --families "${SYNTH_FAMILIES:-v1}" --out "$CORPUS" --count 400 --seed 11 >/dev/null
 fi
 # shellcheck disable=SC2086
 "$MOLA" --quiet quantize --model "$M" --calib "$TMP/calib" --out "$TMP/m.q8" ${FEB_QFLAGS:-} 2>/dev/null

@@ -20,7 +20,7 @@ O=vectors/fixed/dit
 T=$(mktemp -d /tmp/mola_dit_vec.XXXXXX)
 trap 'rm -rf "$T"' EXIT INT TERM
 mkdir -p $O
-"$MOLA" --quiet synth --out "$T/calib" --count 24 --seed 7 >/dev/null
+"$MOLA" --quiet synth --out "$T/calib" --count 24 --seed 7 --families v1 >/dev/null  # v1: the vectors' bytes
 "$MOLA" --quiet quantize --model $V/model.safetensors --calib "$T/calib" --out $O/small.q8 --dit-clips 8 --dit-steps 20
 "$MOLA" --quiet denoise --model $O/small.q8 --latent $V/den_zt.npy --timestep 999 --text-emb $V/den_text.npy \
   --out "$T/e.npy" --raw-out $O/eps_t999.npy

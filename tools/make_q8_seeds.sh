@@ -19,7 +19,7 @@ MOLA=${MOLA:-$build/mola}
 out=tests/fuzz/corpus/q8
 T=$(mktemp -d /tmp/mola_q8_seeds.XXXXXX)
 trap 'rm -rf "$T"' EXIT INT TERM
-"$MOLA" --quiet synth --out "$T/calib" --count 24 --seed 3 >/dev/null
+"$MOLA" --quiet synth --out "$T/calib" --count 24 --seed 3 --families v1 >/dev/null  # v1: the seeds' bytes
 cfg() { # name act encoder_input latent width down_t depth growth max_frames
   cat >"$T/$1.json" <<JSON
 {"dataset": "t2m", "encoder_input": "$3", "vae_act": "$2", "n_joints": 22, "n_feats": 263,

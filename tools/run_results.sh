@@ -16,7 +16,8 @@
 # reconstruction alone, `mola eval --recon-only`), and the guidance sweep
 # SWEEP (default 1,3,5,7,9,11,13; appendix E.2, Figure 6).
 # DATA: a HumanML3D-format folder (default: `mola synth --count 5000 --seed 1`,
-# made in WORK); its test split is evaluated.  EVALUATOR: a trained T2M-style
+# made in WORK, of the family set SYNTH_FAMILIES, default v1: the committed
+# model's; doc/data.md); its test split is evaluated.  EVALUATOR: a trained T2M-style
 # evaluator (default models/evaluator.safetensors; if missing, one is
 # trained here with `mola train-evaluator` on DATA's train split for
 # EVAL_ITERS iterations, default 2000).
@@ -60,7 +61,7 @@ mkdir -p "$W" "$(dirname "$OUT")" "$(dirname "$SVG")"
 
 if [ -z "$DATA" ]; then
   DATA=$W/corpus
-  "$MOLA" --quiet synth --out "$DATA" --count 5000 --seed 1 >/dev/null || die "synth failed"
+  "$MOLA" --quiet synth --families "${SYNTH_FAMILIES:-v1}" --out "$DATA" --count 5000 --seed 1 >/dev/null || die "synth failed"
   DATA_DESC="\`mola synth --count 5000 --seed 1\`"
 else
   DATA_DESC="\`$DATA\`"
