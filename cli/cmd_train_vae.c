@@ -5,12 +5,15 @@
  *       [--batch B] [--window W] [--lr LR] [--seed S] [--checkpoint-every N]
  *       [--resume] [--gan-weight W] [--kl-weight W] [--vel-weight W]
  *       [--warmup N] [--milestone N] [--split NAME] [--max-clips N]
- *       [--threads N] [--log F.tsv]
+ *       [--threads N] [--log F.tsv] [--val-every N --val-log V.tsv]
+ *       [--val-split NAME] [--val-clips N]
  *
  * Writes M.safetensors (vae.* and discriminator.*, the config, mean/std) at
  * the end and M.safetensors.ckpt every --checkpoint-every iterations, at the
  * end and on Ctrl-C (then exits 0); --resume continues from the checkpoint
- * to the same numbers as an uninterrupted run.
+ * to the same numbers as an uninterrupted run (also after moving a --milestone
+ * that the run has not reached).  --val-every N writes the held-out clips'
+ * reconstruction figures to V.tsv every N iterations (ref/train_vae.h).
  */
 #include <stdio.h>
 #include <stdlib.h>
@@ -25,7 +28,9 @@ int cmd_train_vae(int argc, char **argv)
 {
     tvae_options o;
     tvae_defaults(&o);
-    const char *data = NULL, *config = NULL, *out = NULL, *logp = NULL, *split = NULL;
+    const char *data = NULL, *config = NULL, *out = NULL, *logp = NULL, *split = NULL, *val_log = NULL;
+    const char *val_split = "val";
+    long val_every = 0, val_clips = 0;
     long iters = o.iters, batch = o.batch, window = o.window, seed = (long)o.seed, every = 0, warmup = o.warmup;
     long milestone = o.milestone, threads = 2, max_clips = 0, stop_after = 0;
     double lr = o.lr, gan = o.gan_w, kl = o.kl_w, vel = o.vel_w;
@@ -51,6 +56,10 @@ int cmd_train_vae(int argc, char **argv)
         { "--threads", OPT_INT, &threads, 1, 64, 0 },
         { "--log", OPT_STR, &logp, 0, 0, 0 },
         { "--stop-after", OPT_INT, &stop_after, 0, 1e9, 0 }, /* testing: stop as on Ctrl-C after iteration N */
+        { "--val-every", OPT_INT, &val_every, 0, 1e9, 0 },
+        { "--val-log", OPT_STR, &val_log, 0, 0, 0 },
+        { "--val-split", OPT_STR, &val_split, 0, 0, 0 },
+        { "--val-clips", OPT_INT, &val_clips, 0, 1e9, 0 },
     };
     if (cli_parse(argc, argv, opts, (int)(sizeof opts / sizeof opts[0]))) return 2;
     if (train_read_config(&o.cfg, config)) return 2;
@@ -73,6 +82,10 @@ int cmd_train_vae(int argc, char **argv)
     o.threads = (int)threads;
     o.max_clips = max_clips;
     o.stop_after = stop_after;
+    o.val_every = val_every;
+    o.val_log = val_log;
+    o.val_split = val_split;
+    o.val_clips = val_clips;
     tvae_result r;
     if (train_vae(&o, &r)) return 2;
     if (!mola_quiet && !r.interrupted)
@@ -81,5 +94,8 @@ int cmd_train_vae(int argc, char **argv)
                 r.iters_done, r.seconds, r.seconds > 0 ? r.iters_done * (double)o.batch / r.seconds : 0.0,
                 r.cpu_seconds > 0 ? r.iters_done * (double)o.batch / r.cpu_seconds : 0.0, r.clips,
                 r.recon_first, r.recon_last, out);
+    if (!mola_quiet && !r.interrupted && r.val_clips)
+        fprintf(stderr, "train-vae: validation on %d clips: feat %.4f, MPJPE %.1f mm, root-relative %.1f mm\n", r.val_clips,
+                r.val_feat, r.val_mpjpe_mm, r.val_mpjpe_rel_mm);
     return 0;
 }

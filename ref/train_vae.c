@@ -15,6 +15,7 @@
 #include "losses.h"
 #include "model.h"
 #include "model_init.h"
+#include "motion.h"
 #include "optim.h"
 #include "train_common.h"
 #include "util.h"
@@ -77,7 +78,7 @@ static int read_stat(float *out, const char *dir, const char *name, int n)
     return 0;
 }
 
-static int corpus_load(corpus *d, const tvae_options *o)
+static int corpus_load(corpus *d, const tvae_options *o, const char *split, long max_clips)
 {
     const mola_config *c = &o->cfg;
     int F = c->n_feats;
@@ -95,7 +96,7 @@ static int corpus_load(corpus *d, const tvae_options *o)
         if (i < 4 || i >= F - 4) d->std[i] /= 5.0f;
     }
     char path[4096], name[1024];
-    snprintf(name, sizeof name, "%s.txt", o->split ? o->split : "train");
+    snprintf(name, sizeof name, "%s.txt", split);
     if (mola_path_join(path, sizeof path, o->data_dir, name)) goto fail;
     uint8_t *list = NULL;
     size_t n = 0;
@@ -112,7 +113,7 @@ static int corpus_load(corpus *d, const tvae_options *o)
             free(list);
             goto fail;
         }
-        if (o->max_clips > 0 && d->n >= o->max_clips) break;
+        if (max_clips > 0 && d->n >= max_clips) break;
         char mp[4096], rel[320];
         snprintf(rel, sizeof rel, "new_joint_vecs/%s.npy", line);
         if (mola_path_join(mp, sizeof mp, o->data_dir, rel)) {
@@ -225,6 +226,68 @@ static int make_layers(cn_layer *out, const mola_layer *ml, int n, param_set *s)
 /* ---- loss log ---------------------------------------------------------------------- */
 
 static const char LOG_HEADER[] = "iter\tlr\trecon\tfeat\tflag\tvel\tkl\tgen\tdisc_real\tdisc_fake\n";
+static const char VAL_HEADER[] = "iter\tval_feat\tval_mpjpe_mm\tval_mpjpe_rel_mm\n";
+
+/* ---- validation (train_vae.h) ------------------------------------------------------- */
+
+#define VAL_MAX_T 196 /* HumanML3D's longest motion: the evaluation's window */
+
+/* The VAE round trip of every clip of val on the model's current weights:
+ * res->val_* (frame-weighted means) and res->val_clips. */
+static int validate(tvae_result *res, const mola_model *m, const corpus *val)
+{
+    const mola_config *c = &m->cfg;
+    const int F = c->n_feats, Cm = mola_motion_channels(c), J = c->n_joints, fac = mola_latent_factor(c);
+    const int Tm = VAL_MAX_T;
+    int rc = -1;
+    float *x = mola_malloc(sizeof(float) * Tm * Cm);   // (T, Cm) normalised clip + flag 1
+    float *y = mola_malloc(sizeof(float) * Tm * Cm);   // (T, Cm) decoded
+    float *g = mola_malloc(sizeof(float) * Tm * Cm);   // (T, Cm) scratch gradient of the loss
+    float *mu = mola_malloc(sizeof(float) * c->latent_dim * (Tm / fac + 1)); // (Z, T / fac)
+    float *r1 = mola_malloc(sizeof(float) * Tm * F), *r2 = mola_malloc(sizeof(float) * Tm * F); // (T, F) raw
+    float *j1 = mola_malloc(sizeof(float) * Tm * J * 3), *j2 = mola_malloc(sizeof(float) * Tm * J * 3); // (T, J, 3)
+    if (!x || !y || !g || !mu || !r1 || !r2 || !j1 || !j2) goto done;
+    double feat = 0, err = 0, rel = 0;
+    long frames = 0;
+    for (int i = 0; i < val->n; i++) {
+        const clip *cl = &val->clips[i];
+        int T = cl->T < Tm ? cl->T : Tm;
+        T -= T % fac;
+        for (int t = 0; t < T; t++) {
+            memcpy(x + (size_t)t * Cm, cl->x + (size_t)t * F, sizeof(float) * F);
+            for (int k = F; k < Cm; k++) x[(size_t)t * Cm + k] = 1.0f;
+        }
+        if (mola_vae_encode(m, mu, NULL, x, T) || mola_vae_decode(m, y, mu, mola_vae_latent_len(c, T), 1)) goto done;
+        feat += loss_smooth_l1_masked(g, y, x, T, Cm, 0, F, 1.0f) * T;
+        motion_denormalize(r1, x, m->mean, m->std, T, Cm, F);
+        motion_denormalize(r2, y, m->mean, m->std, T, Cm, F);
+        recover_from_ric(j1, r1, T, J, F);
+        recover_from_ric(j2, r2, T, J, F);
+        for (int t = 0; t < T; t++) {
+            const float *a = j1 + (size_t)t * J * 3, *b = j2 + (size_t)t * J * 3;
+            double eg = 0, er = 0;
+            for (int j = 0; j < J; j++) {
+                double d2 = 0, r2s = 0;
+                for (int k = 0; k < 3; k++) {
+                    double d = a[3 * j + k] - b[3 * j + k];
+                    double dr = (a[3 * j + k] - a[k]) - (b[3 * j + k] - b[k]); /* relative to the pelvis */
+                    d2 += d * d, r2s += dr * dr;
+                }
+                eg += sqrt(d2), er += sqrt(r2s);
+            }
+            err += eg / J, rel += er / J;
+        }
+        frames += T;
+    }
+    res->val_clips = val->n;
+    res->val_feat = feat / (double)(frames ? frames : 1);
+    res->val_mpjpe_mm = 1000.0 * err / (double)(frames ? frames : 1); /* joints in metres */
+    res->val_mpjpe_rel_mm = 1000.0 * rel / (double)(frames ? frames : 1);
+    rc = 0;
+done:
+    free(x), free(y), free(g), free(mu), free(r1), free(r2), free(j1), free(j2);
+    return rc;
+}
 
 /* ---- training ---------------------------------------------------------------------- */
 
@@ -239,6 +302,25 @@ static void describe(char *buf, size_t n, const tvae_options *o)
              "seed %" PRIu64,
              o->batch, o->window, o->pad_frames, o->lr, o->warmup, o->milestone, o->gamma, o->kl_w, o->vel_w, o->gan_w,
              o->seed);
+}
+
+/* 1 when a checkpoint with training options ckpt_desc may be continued with o
+ * after it0 iterations: the same options, or the same but for a milestone that
+ * neither has reached (every learning rate of iterations 0 .. it0-1 is then the
+ * same; a long run can be given its rate drop once it stops improving). */
+static int same_training(const char *ckpt_desc, const tvae_options *o, long it0)
+{
+    char mine[512];
+    describe(mine, sizeof mine, o);
+    if (!strcmp(ckpt_desc, mine)) return 1;
+    const char *p = strstr(ckpt_desc, " milestone ");
+    if (!p) return 0;
+    tvae_options t = *o;
+    t.milestone = strtol(p + 11, NULL, 10);
+    describe(mine, sizeof mine, &t);
+    if (strcmp(ckpt_desc, mine)) return 0;
+    int old_passed = t.milestone > 0 && t.milestone < it0, new_passed = o->milestone > 0 && o->milestone < it0;
+    return !old_passed && !new_passed;
 }
 
 int train_vae(const tvae_options *o, tvae_result *res)
@@ -261,15 +343,19 @@ int train_vae(const tvae_options *o, tvae_result *res)
     }
     openblas_set_num_threads(o->threads > 0 ? o->threads : 2);
 
+    if (o->val_every > 0 && !o->val_log) {
+        mola_error("validation (--val-every) needs a log (--val-log)");
+        return -1;
+    }
     int rc = -1;
-    corpus data;
+    corpus data, val = { 0 };
     mola_model m;
     int model_ok = 0;
     param_set pv = { 0 }, pd = { 0 }, pall = { 0 };
     convnet ct, cmu, clv, cd, cs;
     int nets = 0;
     float *buf = NULL;
-    FILE *logf = NULL;
+    FILE *logf = NULL, *valf = NULL;
     st_writer *dump = NULL; /* testing: the first iteration's dump */
     char ckpt_path[4200], desc[512], cfg_cmp[64];
     char *cfg_json = NULL;
@@ -277,8 +363,12 @@ int train_vae(const tvae_options *o, tvae_result *res)
     (void)cfg_cmp;
     snprintf(ckpt_path, sizeof ckpt_path, "%s.ckpt", o->out_path);
 
-    if (corpus_load(&data, o)) return -1;
+    if (corpus_load(&data, o, o->split ? o->split : "train", o->max_clips)) return -1;
     res->clips = data.n;
+    if (o->val_every > 0 && corpus_load(&val, o, o->val_split ? o->val_split : "val", o->val_clips)) {
+        corpus_free(&data);
+        return -1;
+    }
     if (mola_model_init(&m, c, MOLA_PART_VAE | MOLA_PART_DISC, o->seed)) goto done;
     model_ok = 1;
     memcpy(m.mean, data.mean, sizeof(float) * c->n_feats);
@@ -366,12 +456,12 @@ int train_vae(const tvae_options *o, tvae_result *res)
             st_close(&st);
             goto done;
         }
-        if (!tr || strcmp(tr, desc) != 0) {
+        it0 = strtol(its, NULL, 10);
+        if (!tr || !same_training(tr, o, it0)) {
             mola_error("%s: the checkpoint was made with other training options (%s)", ckpt_path, tr ? tr : "none");
             st_close(&st);
             goto done;
         }
-        it0 = strtol(its, NULL, 10);
         rng.s = strtoull(rs, NULL, 10);
         od.step = strtol(dst, NULL, 10);
         od.lr = strtod(dlr, NULL);
@@ -387,6 +477,15 @@ int train_vae(const tvae_options *o, tvae_result *res)
         logf = fopen(o->log_path, "a");
         if (!logf) {
             mola_error("%s: %s", o->log_path, strerror(errno));
+            goto done;
+        }
+    }
+    if (o->val_every > 0) {
+        if (o->resume ? train_log_truncate(o->val_log, VAL_HEADER, it0) : mola_write_file(o->val_log, VAL_HEADER, sizeof VAL_HEADER - 1))
+            goto done;
+        valf = fopen(o->val_log, "a");
+        if (!valf) {
+            mola_error("%s: %s", o->val_log, strerror(errno));
             goto done;
         }
     }
@@ -552,6 +651,11 @@ int train_vae(const tvae_options *o, tvae_result *res)
                     it + 1, o->iters, ls.recon, ls.vel, ls.kl, ls.gen, ls.dreal + ls.dfake, ov.lr, ips, eta);
             t_last = now;
         }
+        if (valf && (it + 1) % o->val_every == 0) {
+            if (validate(res, &m, &val)) goto done;
+            fprintf(valf, "%ld\t%.9g\t%.9g\t%.9g\n", it, res->val_feat, res->val_mpjpe_mm, res->val_mpjpe_rel_mm);
+            fflush(valf);
+        }
         int save_now = o->checkpoint_every > 0 && (it + 1) % o->checkpoint_every == 0;
         stopped = ckpt_stop_requested || (o->stop_after > 0 && it + 1 == o->stop_after);
         if (save_now || stopped) {
@@ -605,6 +709,8 @@ dump_fail:
 done:
     st_writer_free(dump);
     if (logf) fclose(logf);
+    if (valf) fclose(valf);
+    corpus_free(&val);
     free(buf);
     free(cfg_json);
     if (nets > 0) convnet_free(&ct);

@@ -56,11 +56,26 @@ typedef struct {
     int threads;             /* OpenBLAS threads (0: 2) */
     long max_clips;          /* 0: all clips of the split */
     long stop_after;         /* testing: stop (as on Ctrl-C, with a checkpoint) after this iteration; 0 never */
+    long val_every;          /* validate every N iterations (0: never); needs val_log */
+    const char *val_split;   /* the held-out clips: DIR/<val_split>.txt ("val") */
+    const char *val_log;     /* validation TSV: iter val_feat val_mpjpe_mm val_mpjpe_rel_mm */
+    long val_clips;          /* at most this many validation clips (0: all) */
     const char *dump_path;   /* testing: write the first iteration's inputs, initial weights ("w.NAME"),
                                 gradients before the AdamW steps ("g.NAME"), the batch "gt" (B, W, C),
                                 the noise "noise" (B, Z, L) and "losses" (8: recon feat flag vel kl gen
                                 disc_real disc_fake) as safetensors (tools/make_train_vectors.py --step) */
 } tvae_options;
+
+/* Validation (not part of the training: it reads no random number and
+ * changes no weight, so a run with it is bit-identical to one without, and
+ * --resume may switch it on or off): every val_every iterations each held-out
+ * clip of at least `window` frames, its first min(T, 196) frames rounded down
+ * to a multiple of the latent factor, goes through the VAE deterministically
+ * (mu, flag channel 1) as doc/results.md's reconstructions do; val_feat is
+ * the SmoothL1 of the normalised features (the training loss's "feat"),
+ * val_mpjpe_mm the mean joint error after recover_from_ric (global, as
+ * `mola eval --recon-only`), val_mpjpe_rel_mm the same with each frame's
+ * pelvis subtracted (root-relative).  Frame-weighted means over the clips. */
 
 /* Defaults of the released run (spec "Hyper-parameters of the released run");
  * cfg = the official t2m size. */
@@ -74,6 +89,8 @@ typedef struct {
     double cpu_seconds;             /* CPU time of the process during the training loop (all threads) */
     int clips;                      /* clips used */
     int interrupted;                /* stopped by Ctrl-C / stop_after (checkpoint written) */
+    int val_clips;                  /* validation clips (0: no validation) */
+    double val_feat, val_mpjpe_mm, val_mpjpe_rel_mm; /* the last validation */
 } tvae_result;
 
 /* Run the training.  Returns 0 (also after an interruption that saved its

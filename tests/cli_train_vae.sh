@@ -62,3 +62,33 @@ if [ $rc -eq 0 ] && [ -f "$out.ckpt" ]; then
 else
   failt train_vae_sigint_resume "rc $rc, checkpoint $(ls "$out.ckpt" 2>&1)"
 fi
+
+# ---- validation (--val-every): logged, and it changes nothing of the training
+V="--val-every 10 --val-split train --val-clips 6"
+if "$MOLA" --quiet train-vae $COMMON --iters $ITERS --checkpoint-every 3 --out "$T/v.safetensors" --log "$T/v.tsv" \
+     $V --val-log "$T/val.tsv" 2>"$T/e" &&
+   cmp -s "$T/ref.tsv" "$T/v.tsv" && cmp -s "$T/ref.safetensors" "$T/v.safetensors" &&
+   [ "$(head -1 "$T/val.tsv")" = "$(printf 'iter\tval_feat\tval_mpjpe_mm\tval_mpjpe_rel_mm')" ] &&
+   [ "$(wc -l <"$T/val.tsv")" -eq 7 ] && [ "$(cut -f1 "$T/val.tsv" | tail -1)" = 59 ] &&
+   awk -F'\t' 'NR > 1 && !($2 > 0 && $3 > 0 && $4 > 0 && $4 <= $3 * 2) { bad = 1 } END { exit bad }' "$T/val.tsv"; then
+  pass train_vae_validation; else failt train_vae_validation "$(cat "$T/e") $(cat "$T/val.tsv" 2>&1 | head -3)"; fi
+# stopped at 30 and resumed: the same validation rows (and the first run's rows past the stop are dropped)
+"$MOLA" --quiet train-vae $COMMON --iters $ITERS --out "$T/w.safetensors" $V --val-log "$T/wval.tsv" --stop-after 35 2>/dev/null
+printf '59\t1\t1\t1\n' >>"$T/wval.tsv" # a row from beyond the checkpoint (a killed run may leave one)
+if "$MOLA" --quiet train-vae $COMMON --iters $ITERS --out "$T/w.safetensors" $V --val-log "$T/wval.tsv" --resume 2>"$T/e" &&
+   cmp -s "$T/val.tsv" "$T/wval.tsv" && cmp -s "$T/ref.safetensors" "$T/w.safetensors"; then
+  pass train_vae_validation_resume; else failt train_vae_validation_resume "$(cat "$T/e"; diff "$T/val.tsv" "$T/wval.tsv")"; fi
+expect_fail train_vae_validation_needs_log "--val-log" "$T/nv.safetensors" -- \
+  "$MOLA" train-vae $COMMON --iters 3 --out "$T/nv.safetensors" --val-every 2
+
+# ---- a milestone not reached yet may be moved on --resume (the run so far is the same)
+"$MOLA" --quiet train-vae $COMMON --iters $ITERS --milestone 40 --out "$T/m40.safetensors" --log "$T/m40.tsv"
+"$MOLA" --quiet train-vae $COMMON --iters $ITERS --milestone 1000 --out "$T/mv.safetensors" --log "$T/mv.tsv" --stop-after 25
+if "$MOLA" --quiet train-vae $COMMON --iters $ITERS --milestone 40 --out "$T/mv.safetensors" --log "$T/mv.tsv" --resume &&
+   cmp -s "$T/m40.tsv" "$T/mv.tsv" && cmp -s "$T/m40.safetensors" "$T/mv.safetensors" && ! cmp -s "$T/ref.tsv" "$T/mv.tsv"; then
+  pass train_vae_move_milestone; else failt train_vae_move_milestone; fi
+"$MOLA" --quiet train-vae $COMMON --iters $ITERS --milestone 1000 --out "$T/mp.safetensors" --stop-after 25
+"$MOLA" train-vae $COMMON --iters $ITERS --milestone 20 --out "$T/mp.safetensors" --resume >"$T/o" 2>"$T/e"
+rc=$?
+if [ $rc -eq 2 ] && grep -q "other training options" "$T/e" && [ ! -e "$T/mp.safetensors" ]; then
+  pass train_vae_passed_milestone_refused; else failt train_vae_passed_milestone_refused "rc $rc: $(cat "$T/e")"; fi

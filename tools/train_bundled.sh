@@ -5,7 +5,7 @@
 #
 # Stages (each skipped when its output exists, each resumable after a kill:
 # re-running the script continues from the checkpoints):
-#   1. mola synth            the procedural corpus (5 000 clips, seed 1)
+#   1. mola synth            the procedural corpus (5 000 clips, seed 1, the family set v1)
 #   2. mola train-vae        stage 1: VAE + SAN discriminator (models/configs/bundled.json)
 #   2b. mola train-vae --gan-weight 0   the ablation without the SAN term (doc/results.md)
 #   3. mola train-text       the built-in text encoder (contrastive, against a motion encoder)
@@ -21,6 +21,19 @@
 # Environment: BUILD (default build), ITERS1/ITERS2/ITERS2FT/ITERS_TEXT/ITERS_EVAL override
 # the iteration counts (the defaults are the committed model's), STAGES="1 2 ..."
 # runs a subset.
+#
+# The long stage 1 on the v2 corpus (doc/training.md "The long stage-1 run"), not part of the
+# default list; a run spans sessions, so its checkpoint is committed under models/training/:
+#   STAGES="1L 2L" sh tools/train_bundled.sh build/long      (then STAGES=keep ... to save it)
+#   1L   mola synth --count 10000 --seed 1 (family set v2) into WORKDIR/corpus-v2
+#   2L   mola train-vae to LONG_ITERS iterations (default 100 000; batch 32, lr 2e-4, the rate
+#        drop x0.1 at LONG_MILESTONE, default 80 000: a milestone not reached yet may be moved
+#        on a later resume), validated every 1 000 iterations on the 500 val clips
+#        (WORKDIR/long.val.tsv: val_feat, MPJPE, root-relative MPJPE), under nice -n ${NICE:-19}
+#        on one thread.  When WORKDIR has no checkpoint it starts from the committed one,
+#        models/training/stage1/ (checkpoint, validation log, the loss log's every 10th row).
+#   2Lb  the same without the SAN term (--gan-weight 0; models/training/stage1-nosan/)
+#   keep copy the long runs' checkpoints and logs into models/training/ (to be committed)
 set -e
 cd "$(dirname "$0")/.."
 W=${1:-build/bundled}
@@ -42,7 +55,45 @@ stamp() { echo "[$(date -u +%H:%M:%S)] $*" >&2; }
 if has 1 && [ ! -f "$W/corpus/all.txt" ]; then
   stamp "synth: 5000 clips"
   rm -rf "$W/corpus"
-  "$M" synth --out "$W/corpus" --count 5000 --seed 1
+  "$M" synth --out "$W/corpus" --count 5000 --seed 1 --families v1
+fi
+
+# ---- the long stage 1 (resumable across sessions from models/training/) ----
+LONG_ITERS=${LONG_ITERS:-100000}
+LONG_MILESTONE=${LONG_MILESTONE:-80000}
+# long_vae NAME EXTRA_FLAGS: WORKDIR/NAME.safetensors from the committed models/training/NAME/
+long_vae() {
+  name=$1; shift
+  saved=models/training/$name
+  if [ ! -f "$W/$name.safetensors.ckpt" ] && [ -f "$saved/$name.safetensors.ckpt" ]; then
+    stamp "$name: continuing from the committed checkpoint $saved"
+    cp "$saved/$name.safetensors.ckpt" "$W/"
+    cp "$saved/$name.val.tsv" "$W/$name.val.tsv"
+    cp "$saved/$name.every10.tsv" "$W/$name.tsv"
+  fi
+  stamp "train-vae ($name): to $LONG_ITERS iterations"
+  nice -n "${NICE:-19}" "$M" --quiet train-vae --data "$W/corpus-v2" --config models/configs/bundled.json \
+    --out "$W/$name.safetensors" --iters "$LONG_ITERS" --batch 32 --lr 2e-4 --warmup 10 --milestone "$LONG_MILESTONE" \
+    --seed 1 --checkpoint-every 500 --threads 1 --log "$W/$name.tsv" --val-every 1000 --val-log "$W/$name.val.tsv" \
+    "$@" $(resume_flag "$W/$name.safetensors")
+}
+if has 1L && [ ! -f "$W/corpus-v2/all.txt" ]; then
+  stamp "synth: 10000 clips, family set v2"
+  rm -rf "$W/corpus-v2"
+  "$M" synth --out "$W/corpus-v2" --count 10000 --seed 1 --families v2
+fi
+if has 2L; then long_vae stage1; fi
+if has 2Lb; then long_vae stage1-nosan --gan-weight 0; fi
+if has keep; then
+  for name in stage1 stage1-nosan; do
+    [ -f "$W/$name.safetensors.ckpt" ] || continue
+    mkdir -p "models/training/$name"
+    cp "$W/$name.safetensors.ckpt" "models/training/$name/"
+    cp "$W/$name.val.tsv" "models/training/$name/"
+    # the loss log thinned to every 10th iteration (a full one grows by 110 bytes an iteration)
+    awk -F'\t' 'NR == 1 || ($1 + 1) % 10 == 0' "$W/$name.tsv" >"models/training/$name/$name.every10.tsv"
+    stamp "keep: models/training/$name at iteration $(tail -1 "$W/$name.val.tsv" | cut -f1)"
+  done
 fi
 
 if has 2 && [ ! -f "$W/stage1.safetensors" ]; then
