@@ -39,9 +39,13 @@ int cmd_describe(int argc, char **argv)
                 "{\"frames\": %d, \"seconds\": %.4f, \"travel_m\": %.4f, \"path_m\": %.4f, \"speed_mps\": %.4f, "
                 "\"forward_m\": %.4f, \"sideways_m\": %.4f, \"turn_deg\": %.2f, \"rise_m\": %.4f, \"drop_m\": %.4f, "
                 "\"hands_above_head_s\": %.3f, \"wrist_max_m\": %.4f, \"foot_max_m\": %.4f, \"head_drop_m\": %.4f, "
+                "\"foot_max_left_m\": %.4f, \"foot_max_right_m\": %.4f, \"wrist_max_left_m\": %.4f, "
+                "\"wrist_max_right_m\": %.4f, \"reach_left_m\": %.4f, \"reach_right_m\": %.4f, \"end_drop_m\": %.4f, "
                 "\"summary\": \"%s\"}\n",
                 s.frames, s.seconds, s.travel_m, s.path_m, s.speed_mps, s.forward_m, s.sideways_m, s.turn_deg,
-                s.rise_m, s.drop_m, s.hands_above_head_s, s.wrist_max_m, s.foot_max_m, s.head_drop_m, line);
+                s.rise_m, s.drop_m, s.hands_above_head_s, s.wrist_max_m, s.foot_max_m, s.head_drop_m,
+                s.foot_side_max_m[0], s.foot_side_max_m[1], s.wrist_side_max_m[0], s.wrist_side_max_m[1],
+                s.reach_side_m[0], s.reach_side_m[1], s.end_drop_m, line);
         if (mola_out_commit(&o)) goto done;
     }
     printf("%s\n", line);
@@ -50,6 +54,10 @@ int cmd_describe(int argc, char **argv)
     printf("pelvis rise %.2f m, drop %.2f m; head drop %.2f m; wrist max %.2f m above the head, above it %.1f s; "
            "foot max %.2f m\n",
            s.rise_m, s.drop_m, s.head_drop_m, s.wrist_max_m, s.hands_above_head_s, s.foot_max_m);
+    printf("left / right: foot max %.2f / %.2f m, wrist max %.2f / %.2f m above the head, reach %.2f / %.2f m in front; "
+           "pelvis at the end %.2f m below the start\n",
+           s.foot_side_max_m[0], s.foot_side_max_m[1], s.wrist_side_max_m[0], s.wrist_side_max_m[1], s.reach_side_m[0],
+           s.reach_side_m[1], s.end_drop_m);
     rc = 0;
 done:
     tensor_free(&j);

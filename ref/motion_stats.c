@@ -40,6 +40,7 @@ int motion_describe(motion_stats *s, const float *joints, int T, int J, double f
     double prev = y0, turn = 0, floor_y = INFINITY;
     double h0 = p0[1], head0 = joint(joints, 0, HEAD, J)[1];
     double pmax = h0, pmin = h0, hmin = head0, wmax = -INFINITY;
+    for (int k = 0; k < 2; k++) s->wrist_side_max_m[k] = s->reach_side_m[k] = -INFINITY;
     int above = 0;
     for (int t = 0; t < T; t++) {
         const float *p = joint(joints, t, PELVIS, J);
@@ -56,7 +57,13 @@ int motion_describe(motion_stats *s, const float *joints, int T, int J, double f
         if (p[1] < pmin) pmin = p[1];
         double head = joint(joints, t, HEAD, J)[1];
         if (head < hmin) hmin = head;
-        double lw = joint(joints, t, L_WRIST, J)[1], rw = joint(joints, t, R_WRIST, J)[1];
+        double lw = joint(joints, t, L_WRIST, J)[1], rw = joint(joints, t, R_WRIST, J)[1], yt = yaw_at(joints, t, J);
+        for (int k = 0; k < 2; k++) {
+            const float *w = joint(joints, t, k ? R_WRIST : L_WRIST, J);
+            double r = ((double)w[0] - p[0]) * sin(yt) + ((double)w[2] - p[2]) * cos(yt);
+            if (w[1] - head0 > s->wrist_side_max_m[k]) s->wrist_side_max_m[k] = w[1] - head0;
+            if (r > s->reach_side_m[k]) s->reach_side_m[k] = r;
+        }
         double w = lw > rw ? lw : rw;
         if (w > wmax) wmax = w;
         if (w > head) above++;
@@ -70,7 +77,9 @@ int motion_describe(motion_stats *s, const float *joints, int T, int J, double f
         for (int f = L_FOOT; f <= R_FOOT; f++) {
             double fy = joint(joints, t, f, J)[1];
             if (fy > fmax) fmax = fy;
+            if (t == 0 || fy - floor_y > s->foot_side_max_m[f - L_FOOT]) s->foot_side_max_m[f - L_FOOT] = fy - floor_y;
         }
+    s->end_drop_m = h0 - pT[1];
     s->speed_mps = s->path_m / s->seconds;
     s->turn_deg = turn * 180 / M_PI;
     s->rise_m = pmax - h0;

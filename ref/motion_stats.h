@@ -30,6 +30,11 @@ typedef struct {
     double wrist_max_m;    /* highest wrist height above the first frame's head */
     double foot_max_m;     /* highest foot height above the floor (the lowest foot of the clip) */
     double head_drop_m;    /* first frame's head height - min head height (bows, squats) */
+    /* per side ([0] left, [1] right), for the captions that name one (kicks, waves, punches) */
+    double foot_side_max_m[2];  /* each foot's highest height above the floor */
+    double wrist_side_max_m[2]; /* each wrist's highest height above the first frame's head */
+    double reach_side_m[2];     /* each wrist's farthest reach in front of the pelvis, along each frame's facing */
+    double end_drop_m;          /* first frame's pelvis height - last frame's (sits down and stays: > 0) */
 } motion_stats;
 
 /* Fill *s from joints (T, J, 3), J = 22, T >= 1, fps > 0.  Returns 0, or -1

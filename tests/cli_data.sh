@@ -140,7 +140,8 @@ fi
 # describe: the numbers of a walk say "forward"; bad joints are refused without output
 if [ -f "$tmp/a/new_joints/000000.npy" ]; then
   if $MOLA describe --joints "$tmp/a/new_joints/000000.npy" --json "$tmp/d.json" >"$tmp/o" 2>"$tmp/e" &&
-     grep -q 'forward' "$tmp/o" && grep -q '"forward_m": [0-9]' "$tmp/d.json"; then ok describe_walk
+     grep -q 'forward' "$tmp/o" && grep -q '"forward_m": [0-9]' "$tmp/d.json" && grep -q '^left / right: foot max' "$tmp/o" &&
+     grep -q '"reach_right_m": [0-9-]' "$tmp/d.json" && grep -q '"end_drop_m"' "$tmp/d.json"; then ok describe_walk
   else fail describe_walk "$(head -c 200 "$tmp/o" "$tmp/e")"; fi
   refuse describe_features_not_joints "$tmp/d2.json" $MOLA describe --joints "$tmp/a/new_joint_vecs/000000.npy" --json "$tmp/d2.json"
   refuse describe_missing "$tmp/d3.json" $MOLA describe --joints "$tmp/none.npy" --json "$tmp/d3.json"

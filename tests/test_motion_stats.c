@@ -10,12 +10,24 @@
 #include "motion_stats.h"
 #include "synth.h"
 
-static synth_clip *clip_of(int family, uint64_t seed)
+static synth_clip *clip_of_v(int version, int family, uint64_t seed)
 {
     synth_clip *c = malloc(sizeof *c);
     assert_non_null(c);
-    synth_make_family(c, SYNTH_V1, family, seed);
+    synth_make_family(c, version, family, seed);
     return c;
+}
+static synth_clip *clip_of(int family, uint64_t seed) { return clip_of_v(SYNTH_V1, family, seed); }
+
+/* +1 left / counterclockwise, -1 right / clockwise (the first named), 0 neither */
+static int side_of(const char *s)
+{
+    const char *l = strstr(s, "left"), *r = strstr(s, "right"), *ccw = strstr(s, "counterclockwise");
+    const char *cw = strstr(s, " clockwise");
+    if (ccw && !l) l = ccw;
+    if (cw && !r) r = cw;
+    if (l && r) return l < r ? 1 : -1;
+    return l ? 1 : r ? -1 : 0;
 }
 
 static motion_stats stats_of(const synth_clip *c)
@@ -62,6 +74,64 @@ static void test_families(void **state)
     }
 }
 
+/* The families of the v2 set and the sided ones, by describe's numbers: what
+ * `mola describe` would print for the clip matches its first caption. */
+static void test_families_v2(void **state)
+{
+    (void)state;
+    for (uint64_t seed = 1; seed <= 8; seed++) {
+        synth_clip *c;
+        motion_stats s;
+        const char *cap;
+        int side, k;
+        c = clip_of_v(SYNTH_V2, SYN_KICK, seed), s = stats_of(c), side = side_of(c->captions[0]), k = side > 0 ? 0 : 1;
+        assert_true(side != 0 && s.foot_side_max_m[k] > 0.3 && s.foot_side_max_m[1 - k] < 0.05); /* the named foot kicks */
+        free(c);
+        c = clip_of_v(SYNTH_V2, SYN_WAVE, seed), s = stats_of(c), side = side_of(c->captions[0]), k = side > 0 ? 0 : 1;
+        assert_true(s.wrist_side_max_m[k] > 0 && s.wrist_side_max_m[1 - k] < -0.3); /* the named hand above the head */
+        free(c);
+        c = clip_of_v(SYNTH_V2, SYN_PUNCH, seed), s = stats_of(c), cap = c->captions[0], side = side_of(cap);
+        if (!strstr(cap, "both") && !(strstr(cap, "left") && strstr(cap, "right"))) {
+            k = side > 0 ? 0 : 1;
+            assert_true(s.reach_side_m[k] > 0.5 && s.reach_side_m[1 - k] < 0.4);
+        }
+        free(c);
+        c = clip_of_v(SYNTH_V2, SYN_THROW, seed), s = stats_of(c), side = side_of(c->captions[0]), k = side > 0 ? 0 : 1;
+        assert_true(s.wrist_side_max_m[k] > 0 && s.wrist_side_max_m[1 - k] < 0 && s.forward_m > 0.05);
+        free(c);
+        c = clip_of_v(SYNTH_V2, SYN_SIT_DOWN, seed), s = stats_of(c), cap = c->captions[0];
+        int back_up = strstr(cap, "stand") || strstr(cap, "get") || strstr(cap, "rise");
+        assert_true(s.drop_m > 0.3 && (back_up ? fabs(s.end_drop_m) < 0.05 : s.end_drop_m > 0.3) && s.travel_m < 0.5);
+        free(c);
+        c = clip_of_v(SYNTH_V2, SYN_STAND_UP, seed), s = stats_of(c);
+        assert_true(s.end_drop_m < -0.3 && s.rise_m > 0.3);
+        free(c);
+        c = clip_of_v(SYNTH_V2, SYN_CROUCH, seed), s = stats_of(c);
+        assert_true(s.drop_m > 0.38 && s.head_drop_m > 0.4 && s.travel_m < 0.3);
+        free(c);
+        c = clip_of_v(SYNTH_V2, SYN_CRAWL, seed), s = stats_of(c), cap = c->captions[0];
+        assert_true(strstr(cap, "back") ? s.forward_m < -0.4 : s.forward_m > 0.5);
+        assert_true(fabs(s.turn_deg) < 20 && s.foot_max_m < 0.3);
+        free(c);
+        c = clip_of_v(SYNTH_V2, SYN_SPIN, seed), s = stats_of(c), side = side_of(c->captions[0]);
+        int turns = strstr(c->captions[0], "twice") ? 2 : 1;
+        assert_true(side * s.turn_deg > 360 * turns * 0.88 && side * s.turn_deg < 360 * turns * 1.12 && s.travel_m < 0.3);
+        free(c);
+        c = clip_of_v(SYNTH_V2, SYN_DANCE_STEP, seed), s = stats_of(c);
+        assert_true(fabs(s.turn_deg) < 20 && s.hands_above_head_s > 0 && fabs(s.forward_m) < 0.3);
+        free(c);
+        c = clip_of_v(SYNTH_V2, SYN_WALK_STOP_START, seed), s = stats_of(c);
+        assert_true(s.forward_m > 1.5 && fabs(s.turn_deg) < 20);
+        free(c);
+        c = clip_of_v(SYNTH_V2, SYN_CIRCLE, seed), s = stats_of(c), side = side_of(c->captions[0]);
+        assert_true(side * s.turn_deg > 340); /* a whole circle, the named way (clockwise: about -360) */
+        free(c);
+        c = clip_of_v(SYNTH_V2, SYN_TURN, seed), s = stats_of(c), side = side_of(c->captions[0]);
+        assert_true(side * s.turn_deg > 60);
+        free(c);
+    }
+}
+
 /* Rotating every joint about y by a and shifting it on the floor leaves every number unchanged. */
 static void test_invariance(void **state)
 {
@@ -80,6 +150,10 @@ static void test_invariance(void **state)
     assert_true(fabs(a.travel_m - b.travel_m) < 1e-4 && fabs(a.forward_m - b.forward_m) < 1e-4);
     assert_true(fabs(a.sideways_m - b.sideways_m) < 1e-4 && fabs(a.turn_deg - b.turn_deg) < 1e-2);
     assert_true(fabs(a.path_m - b.path_m) < 1e-4 && a.rise_m == b.rise_m && a.foot_max_m == b.foot_max_m);
+    for (int k = 0; k < 2; k++)
+        assert_true(fabs(a.reach_side_m[k] - b.reach_side_m[k]) < 1e-4 && a.foot_side_max_m[k] == b.foot_side_max_m[k] &&
+                    a.wrist_side_max_m[k] == b.wrist_side_max_m[k]);
+    assert_true(a.end_drop_m == b.end_drop_m);
     free(c);
 }
 
@@ -111,6 +185,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_families),
+        cmocka_unit_test(test_families_v2),
         cmocka_unit_test(test_invariance),
         cmocka_unit_test(test_known),
     };
