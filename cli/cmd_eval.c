@@ -89,6 +89,14 @@ static void md_row(strbuf *b, const char *name, const metrics_set *m, const metr
 }
 
 /* The protocol's table for the VAE's reconstructions of the real windows (eval_recon_generator). */
+/* The reconstruction in the conventions of motion VAEs (ref/eval.h), the line after the MPJPE one. */
+static void recon_vae_line(strbuf *b, const eval_recon_result *r)
+{
+    sb_printf(b, "In motion-VAE terms: root-relative MPJPE %.2f mm, PA-MPJPE %.2f mm, acceleration error %.2f mm/frame^2 "
+                 "(20 fps), beside the global MPJPE above.\n",
+              r->mpjpe_rel_mm, r->pa_mpjpe_mm, r->accel_mm);
+}
+
 static void recon_table(strbuf *b, const eval_result *rp)
 {
     sb_printf(b, "\nThe protocol on the VAE's reconstructions of the same real windows (%d repetitions; the "
@@ -382,9 +390,12 @@ int cmd_eval(int argc, char **argv)
         } else {
             sb_printf(&js, "  \"real\": null,\n  \"reconstructed\": null,\n");
         }
-        sb_printf(&js, "  \"recon\": {\"mpjpe_mm\": %.9g, \"fid\": %.9g, \"n\": %d, \"seconds\": %.6g}\n}\n",
-                  r0.mpjpe_mm, r0.fid, r0.n, r0.seconds);
+        sb_printf(&js,
+                  "  \"recon\": {\"mpjpe_mm\": %.9g, \"fid\": %.9g, \"n\": %d, \"seconds\": %.6g, \"mpjpe_rel_mm\": %.9g, "
+                  "\"pa_mpjpe_mm\": %.9g, \"accel_mm\": %.9g}\n}\n",
+                  r0.mpjpe_mm, r0.fid, r0.n, r0.seconds, r0.mpjpe_rel_mm, r0.pa_mpjpe_mm, r0.accel_mm);
         sb_printf(&md, "Reconstruction (stage 1, %d clips): MPJPE %.2f mm, FID %.4f.\n", r0.n, r0.mpjpe_mm, r0.fid);
+        recon_vae_line(&md, &r0);
         if (protocol)
             recon_table(&md, &rp);
         else
@@ -459,8 +470,10 @@ int cmd_eval(int argc, char **argv)
     put_set(&js, "generated", &res.gen_mean, &res.gen_conf, 0);
     if (recon) put_set(&js, "reconstructed", &rp.gen_mean, &rp.gen_conf, 0);
     if (recon)
-        sb_printf(&js, "  \"recon\": {\"mpjpe_mm\": %.9g, \"fid\": %.9g, \"n\": %d, \"seconds\": %.6g},\n", rr.mpjpe_mm,
-                  rr.fid, rr.n, rr.seconds);
+        sb_printf(&js,
+                  "  \"recon\": {\"mpjpe_mm\": %.9g, \"fid\": %.9g, \"n\": %d, \"seconds\": %.6g, \"mpjpe_rel_mm\": %.9g, "
+                  "\"pa_mpjpe_mm\": %.9g, \"accel_mm\": %.9g},\n",
+                  rr.mpjpe_mm, rr.fid, rr.n, rr.seconds, rr.mpjpe_rel_mm, rr.pa_mpjpe_mm, rr.accel_mm);
     else
         sb_printf(&js, "  \"recon\": null,\n");
     if (n_sweep) {
@@ -494,6 +507,7 @@ int cmd_eval(int argc, char **argv)
               sps, res.generated);
     if (recon) {
         sb_printf(&md, "\nReconstruction (stage 1, %d clips): MPJPE %.2f mm, FID %.4f.\n", rr.n, rr.mpjpe_mm, rr.fid);
+        recon_vae_line(&md, &rr);
         recon_table(&md, &rp);
     }
     if (n_sweep) {

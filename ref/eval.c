@@ -406,6 +406,35 @@ done:
     return rc;
 }
 
+/* The motion-VAE figures of one clip, added to the sums: root-relative joint
+ * errors (*rel, per joint), PA-MPJPE (*pa, per frame) and the acceleration
+ * errors (*acc over *acc_n joint-frames).  Real j1, reconstructed j2 (T, J, 3),
+ * overwritten with their root-relative joints. */
+static void recon_pose_errors(double *rel, double *pa, double *acc, long *acc_n, float *j1, float *j2, int T, int J)
+{
+    for (int t = 0; t < T; t++) {
+        *pa += metrics_pa_mpjpe_frame(j2 + (size_t)t * J * 3, j1 + (size_t)t * J * 3, J);
+        float *a = j1 + (size_t)t * J * 3, *b = j2 + (size_t)t * J * 3;
+        for (int j = J - 1; j >= 0; j--) /* the pelvis (joint 0) last: it is the reference */
+            for (int k = 0; k < 3; k++) a[3 * j + k] -= a[k], b[3 * j + k] -= b[k];
+        for (int j = 0; j < J; j++) {
+            double dx = a[3 * j] - b[3 * j], dy = a[3 * j + 1] - b[3 * j + 1], dz = a[3 * j + 2] - b[3 * j + 2];
+            *rel += sqrt(dx * dx + dy * dy + dz * dz);
+        }
+    }
+    for (int t = 1; t + 1 < T; t++)
+        for (int j = 0; j < J; j++) {
+            double d2 = 0;
+            for (int k = 0; k < 3; k++) {
+                size_t i0 = ((size_t)(t - 1) * J + j) * 3 + k, i1 = i0 + (size_t)J * 3, i2 = i1 + (size_t)J * 3;
+                double e = (j1[i0] - 2.0 * j1[i1] + j1[i2]) - (j2[i0] - 2.0 * j2[i1] + j2[i2]);
+                d2 += e * e;
+            }
+            *acc += sqrt(d2);
+            (*acc_n)++;
+        }
+}
+
 int eval_recon(eval_recon_result *res, const dataset *ds, const evaluator *ev, const mola_model *m, int N)
 {
     memset(res, 0, sizeof *res);
@@ -434,8 +463,8 @@ int eval_recon(eval_recon_result *res, const dataset *ds, const evaluator *ev, c
     float *j1 = mola_malloc((size_t)Tm * J * 3 * sizeof(float)), *j2 = mola_malloc((size_t)Tm * J * 3 * sizeof(float));
     float *f1 = mola_malloc((size_t)N * D * sizeof(float)), *f2 = mola_malloc((size_t)N * D * sizeof(float));
     if (!real || !rec || !lens || !x || !y || !raw || !raw2 || !mu || !j1 || !j2 || !f1 || !f2) goto done;
-    double err = 0;
-    long count = 0;
+    double err = 0, rel = 0, pa = 0, acc = 0;
+    long count = 0, frames = 0, acc_count = 0;
     for (int i = 0; i < N; i++) {
         const ds_clip *cl = &ds->clips[i];
         int T = MIN(cl->T, Tm);
@@ -457,11 +486,16 @@ int eval_recon(eval_recon_result *res, const dataset *ds, const evaluator *ev, c
             err += sqrt(dx * dx + dy * dy + dz * dz);
             count++;
         }
+        recon_pose_errors(&rel, &pa, &acc, &acc_count, j1, j2, T, J);
+        frames += T;
     }
     if (eval_motion_features(f1, ev, real, lens, N, Tm, F) || eval_motion_features(f2, ev, rec, lens, N, Tm, F) ||
         metrics_fid(&res->fid, f1, N, f2, N, D))
         goto done;
     res->mpjpe_mm = 1000.0 * err / (double)count; /* joints are in metres */
+    res->mpjpe_rel_mm = 1000.0 * rel / (double)count;
+    res->pa_mpjpe_mm = 1000.0 * pa / (double)frames;
+    res->accel_mm = acc_count ? 1000.0 * acc / (double)acc_count : 0;
     res->n = N;
     res->seconds = mola_now() - t0;
     rc = 0;

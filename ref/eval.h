@@ -135,9 +135,15 @@ int eval_recon_generator(void *ctx, float *motion, int *lens, const eval_request
  * (mu, flag channel 1) and decoded.  mpjpe_mm = mean over clips, frames and
  * joints of |joints_real - joints_rec| in millimetres, joints from
  * recover_from_ric of the de-normalised features; fid = FID of the
- * reconstructions' evaluator features against the real ones. */
+ * reconstructions' evaluator features against the real ones.  In the
+ * conventions of motion VAEs (the same joints): mpjpe_rel_mm with each
+ * frame's pelvis subtracted from both (root-relative), pa_mpjpe_mm after the
+ * per-frame similarity alignment (metrics_pa_mpjpe_frame), accel_mm the mean
+ * |a_real - a_rec| of the root-relative joints' second differences
+ * x[t-1] - 2 x[t] + x[t+1] (mm per frame^2 at the data's 20 fps). */
 typedef struct {
     double mpjpe_mm, fid;
+    double mpjpe_rel_mm, pa_mpjpe_mm, accel_mm;
     int n;
     double seconds;
 } eval_recon_result;

@@ -16,6 +16,83 @@ extern void dsyevd_(const char *jobz, const char *uplo, const int *n, double *a,
                     double *work, const int *lwork, int *iwork, const int *liwork, int *info, size_t jobz_len,
                     size_t uplo_len);
 
+/* ---- pose errors ------------------------------------------------------ */
+
+/* Cyclic Jacobi on the symmetric 4x4 a (destroyed: eigenvalues end on the
+ * diagonal); v's columns become the eigenvectors. */
+static void jacobi4(double a[4][4], double v[4][4])
+{
+    for (int i = 0; i < 4; i++)
+        for (int j = 0; j < 4; j++) v[i][j] = i == j;
+    for (int sweep = 0; sweep < 60; sweep++) {
+        double off = 0, diag = 0;
+        for (int p = 0; p < 4; p++) {
+            diag += fabs(a[p][p]);
+            for (int q = p + 1; q < 4; q++) off += fabs(a[p][q]);
+        }
+        if (off <= 1e-15 * (diag + 1e-300)) break;
+        for (int p = 0; p < 4; p++)
+            for (int q = p + 1; q < 4; q++) {
+                if (fabs(a[p][q]) < 1e-300) continue;
+                double th = (a[q][q] - a[p][p]) / (2 * a[p][q]);
+                double t = (th >= 0 ? 1 : -1) / (fabs(th) + sqrt(th * th + 1)), c = 1 / sqrt(t * t + 1), s = t * c;
+                for (int k = 0; k < 4; k++) { /* columns p, q */
+                    double akp = a[k][p], akq = a[k][q];
+                    a[k][p] = c * akp - s * akq, a[k][q] = s * akp + c * akq;
+                }
+                for (int k = 0; k < 4; k++) { /* rows p, q */
+                    double apk = a[p][k], aqk = a[q][k];
+                    a[p][k] = c * apk - s * aqk, a[q][k] = s * apk + c * aqk;
+                }
+                for (int k = 0; k < 4; k++) {
+                    double vkp = v[k][p], vkq = v[k][q];
+                    v[k][p] = c * vkp - s * vkq, v[k][q] = s * vkp + c * vkq;
+                }
+            }
+    }
+}
+
+double metrics_pa_mpjpe_frame(const float *pred, const float *gt, int J)
+{
+    double cp[3] = { 0, 0, 0 }, cg[3] = { 0, 0, 0 }, S[3][3] = { { 0 } }, var = 0;
+    for (int j = 0; j < J; j++)
+        for (int k = 0; k < 3; k++) cp[k] += pred[3 * j + k] / (double)J, cg[k] += gt[3 * j + k] / (double)J;
+    for (int j = 0; j < J; j++) {
+        double a[3], b[3];
+        for (int k = 0; k < 3; k++) a[k] = pred[3 * j + k] - cp[k], b[k] = gt[3 * j + k] - cg[k];
+        for (int r = 0; r < 3; r++)
+            for (int c = 0; c < 3; c++) S[r][c] += a[r] * b[c]; /* S_rc = sum a_r b_c */
+        var += a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
+    }
+    double N[4][4] = {
+        { S[0][0] + S[1][1] + S[2][2], S[1][2] - S[2][1], S[2][0] - S[0][2], S[0][1] - S[1][0] },
+        { S[1][2] - S[2][1], S[0][0] - S[1][1] - S[2][2], S[0][1] + S[1][0], S[2][0] + S[0][2] },
+        { S[2][0] - S[0][2], S[0][1] + S[1][0], -S[0][0] + S[1][1] - S[2][2], S[1][2] + S[2][1] },
+        { S[0][1] - S[1][0], S[2][0] + S[0][2], S[1][2] + S[2][1], -S[0][0] - S[1][1] + S[2][2] },
+    }, V[4][4];
+    jacobi4(N, V);
+    int best = 0;
+    for (int i = 1; i < 4; i++)
+        if (N[i][i] > N[best][best]) best = i;
+    double w = V[0][best], x = V[1][best], y = V[2][best], z = V[3][best], n = sqrt(w * w + x * x + y * y + z * z);
+    w /= n, x /= n, y /= n, z /= n;
+    double R[3][3] = { { 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y) },
+                       { 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x) },
+                       { 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y) } };
+    double s = var > 1e-30 && N[best][best] > 0 ? N[best][best] / var : 1;
+    double err = 0;
+    for (int j = 0; j < J; j++) {
+        double a[3], d2 = 0;
+        for (int k = 0; k < 3; k++) a[k] = pred[3 * j + k] - cp[k];
+        for (int r = 0; r < 3; r++) {
+            double e = s * (R[r][0] * a[0] + R[r][1] * a[1] + R[r][2] * a[2]) + cg[r] - gt[3 * j + r];
+            d2 += e * e;
+        }
+        err += sqrt(d2);
+    }
+    return err / J;
+}
+
 /* ---- distances ------------------------------------------------------- */
 
 void metrics_distance_matrix(double *dist, const float *a, const float *b, int N1, int N2, int D)

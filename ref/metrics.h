@@ -154,4 +154,16 @@ void metrics_summarize(metrics_set *mean, metrics_set *conf, const metrics_set *
 int metrics_compute(metrics_set *gen_out, metrics_set *real_out, int *n_used, const float *real, const float *gen,
                     const float *text, int N, int D, const float *mm, int K, int R, mola_rng *r);
 
+/* ---- pose errors (the conventions of motion VAEs and pose estimation) ---- */
+
+/* PA-MPJPE of one frame: the mean joint distance |s R (pred_j - c_pred) +
+ * c_gt - gt_j| after the similarity transform (scale s > 0, rotation R,
+ * translation) that maps pred onto gt best in least squares (Procrustes
+ * alignment; solved in Horn's quaternion form, J. Opt. Soc. Am. A 4, 1987:
+ * R from the top eigenvector of the 4x4 matrix of the cross-covariance, s =
+ * its eigenvalue / sum |pred_j - c_pred|^2).  A proper rotation: a mirror
+ * image is not aligned away.  pred, gt (J, 3); units of the input; J >= 1
+ * (J < 3 or a degenerate pred gives the centred error). */
+double metrics_pa_mpjpe_frame(const float *pred, const float *gt, int J);
+
 #endif

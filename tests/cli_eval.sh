@@ -103,7 +103,24 @@ err eval_text_model_for_float "--text-model is for a .q8" $A --text-model "$T/m.
 
 # ---- --recon-only: the stage-1 figures of a file without denoiser or text encoder
 if "$MOLA" --quiet eval --model $BASE $EV $DA --recon-only --max-samples 16 --out-json "$T/ro.json" >"$T/ro.md" 2>"$T/e" &&
-   grep -q '"mpjpe_mm"' "$T/ro.json" && grep -q '"n": 16' "$T/ro.json" && grep -q 'MPJPE' "$T/ro.md"; then
+   grep -q '"mpjpe_mm"' "$T/ro.json" && grep -q '"n": 16' "$T/ro.json" && grep -q 'MPJPE' "$T/ro.md" &&
+   grep -q '"pa_mpjpe_mm": [0-9]' "$T/ro.json" && grep -q '"mpjpe_rel_mm": [0-9]' "$T/ro.json" &&
+   grep -q '"accel_mm": [0-9]' "$T/ro.json" && grep -q 'root-relative MPJPE .* PA-MPJPE .* acceleration error' "$T/ro.md"; then
   pass eval_recon_only; else failt eval_recon_only "$(cat "$T/e")"; fi
 err eval_recon_only_with_sweep "--recon-only" $EV $DA --model $BASE --recon-only --sweep 1,2
 err eval_no_text_encoder "no built-in text encoder" $EV $DA --model $BASE
+
+# ---- the motion-VAE figures of the committed model's VAE on a v1 corpus: aligning more
+# removes more (PA-MPJPE < root-relative < global MPJPE), the acceleration error is positive
+if [ -f models/mola-small.safetensors ] && [ -f models/evaluator.safetensors ]; then
+  if "$MOLA" --quiet synth --out "$T/v1" --count 100 --seed 77 --families v1 >/dev/null 2>&1 &&
+     "$MOLA" --quiet eval --model models/mola-small.safetensors --evaluator models/evaluator.safetensors --data "$T/v1" \
+       --split test --recon-only --out-json "$T/b.json" >/dev/null 2>"$T/e"; then
+    g=$(sed -n 's/.*"mpjpe_mm": \([0-9.e+-]*\).*/\1/p' "$T/b.json"); r=$(sed -n 's/.*"mpjpe_rel_mm": \([0-9.e+-]*\).*/\1/p' "$T/b.json")
+    p=$(sed -n 's/.*"pa_mpjpe_mm": \([0-9.e+-]*\).*/\1/p' "$T/b.json"); a=$(sed -n 's/.*"accel_mm": \([0-9.e+-]*\).*/\1/p' "$T/b.json")
+    if awk -v g="$g" -v r="$r" -v p="$p" -v a="$a" 'BEGIN { exit !(p > 0 && p < r && r < g && a > 0) }'; then
+      pass eval_recon_vae_figures; else failt eval_recon_vae_figures "global $g, root-relative $r, PA $p, accel $a"; fi
+  else
+    failt eval_recon_vae_figures "$(cat "$T/e")"
+  fi
+fi

@@ -372,6 +372,77 @@ static void test_interval(void **state)
     assert_true(fabs(m.mmodality - 2 * mean) < 1e-12 && fabs(c.mmodality - 2 * conf) < 1e-12);
 }
 
+/* PA-MPJPE: zero for a similar copy, unchanged by a similarity of the
+ * prediction, a mirror image not aligned away, and for planar poses the
+ * closed-form 2-D Procrustes optimum (a rotation in the plane, or a turn
+ * about an in-plane axis, which mirrors the plane). */
+static void pa_similar(float *out, const float *in, int J, double s, const double q[4], const double t[3])
+{
+    double w = q[0], x = q[1], y = q[2], z = q[3], n = sqrt(w * w + x * x + y * y + z * z);
+    w /= n, x /= n, y /= n, z /= n;
+    double R[3][3] = { { 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y) },
+                       { 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x) },
+                       { 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y) } };
+    for (int j = 0; j < J; j++)
+        for (int r = 0; r < 3; r++)
+            out[3 * j + r] = (float)(s * (R[r][0] * in[3 * j] + R[r][1] * in[3 * j + 1] + R[r][2] * in[3 * j + 2]) + t[r]);
+}
+
+/* 2-D Procrustes of (x, z) points (proper, or mirrored first): mean error */
+static double pa_planar(const float *p, const float *g, int J, int mirror)
+{
+    double cp[2] = { 0, 0 }, cg[2] = { 0, 0 }, C = 0, S = 0, var = 0;
+    for (int j = 0; j < J; j++) {
+        cp[0] += p[3 * j] / J, cp[1] += (mirror ? -1 : 1) * p[3 * j + 2] / J;
+        cg[0] += g[3 * j] / J, cg[1] += g[3 * j + 2] / J;
+    }
+    for (int j = 0; j < J; j++) {
+        double ax = p[3 * j] - cp[0], az = (mirror ? -1 : 1) * p[3 * j + 2] - cp[1], bx = g[3 * j] - cg[0], bz = g[3 * j + 2] - cg[1];
+        C += ax * bx + az * bz, S += ax * bz - az * bx, var += ax * ax + az * az;
+    }
+    double th = atan2(S, C), sc = sqrt(C * C + S * S) / var, e = 0;
+    for (int j = 0; j < J; j++) {
+        double ax = p[3 * j] - cp[0], az = (mirror ? -1 : 1) * p[3 * j + 2] - cp[1];
+        double rx = sc * (cos(th) * ax - sin(th) * az) + cg[0], rz = sc * (sin(th) * ax + cos(th) * az) + cg[1];
+        e += hypot(rx - g[3 * j], rz - g[3 * j + 2]);
+    }
+    return e / J;
+}
+
+static void test_pa_mpjpe(void **state)
+{
+    (void)state;
+    enum { J = 22 };
+    float g[J * 3], p[J * 3], p2[J * 3];
+    mola_rng r;
+    mola_rng_seed(&r, 99);
+    for (int trial = 0; trial < 20; trial++) {
+        for (int i = 0; i < J * 3; i++) g[i] = (float)(mola_randn_q16(&r) / 65536.0 * 0.4);
+        double q[4], t[3] = { 0.5, -1.0, 2.0 };
+        for (int k = 0; k < 4; k++) q[k] = mola_randn_q16(&r) / 65536.0;
+        pa_similar(p, g, J, 1.3, q, t);
+        assert_true(metrics_pa_mpjpe_frame(p, g, J) < 1e-5); /* a similar copy */
+        assert_true(metrics_pa_mpjpe_frame(g, g, J) < 1e-6);
+        for (int i = 0; i < J * 3; i++) p[i] = g[i] + (float)(mola_randn_q16(&r) / 65536.0 * 0.05);
+        double e = metrics_pa_mpjpe_frame(p, g, J);
+        pa_similar(p2, p, J, 0.7, q, t); /* any similarity of the prediction changes nothing */
+        if (!(fabs(metrics_pa_mpjpe_frame(p2, g, J) - e) < 1e-5 && e > 0.005 && e < 0.1))
+            fail_msg("noisy: %.6f, after a similarity %.6f", e, metrics_pa_mpjpe_frame(p2, g, J));
+        for (int j = 0; j < J; j++) p[3 * j] = -g[3 * j]; /* a mirror image stays wrong */
+        for (int j = 0; j < J; j++) p[3 * j + 1] = g[3 * j + 1], p[3 * j + 2] = g[3 * j + 2];
+        assert_true(metrics_pa_mpjpe_frame(p, g, J) > 0.02);
+        /* planar poses: the better of the two 2-D optima */
+        for (int j = 0; j < J; j++) {
+            g[3 * j + 1] = 0, p[3 * j + 1] = 0;
+            p[3 * j] = g[3 * j] * 0.8f + (float)(mola_randn_q16(&r) / 65536.0 * 0.1);
+            p[3 * j + 2] = g[3 * j + 2] + (float)(mola_randn_q16(&r) / 65536.0 * 0.1);
+        }
+        /* (the 3-D optimum is one of the two 2-D ones: a rotation out of the plane only adds error) */
+        double e0 = pa_planar(p, g, J, 0), e1 = pa_planar(p, g, J, 1), got = metrics_pa_mpjpe_frame(p, g, J);
+        if (fabs(got - e0) > 1e-5 && fabs(got - e1) > 1e-5) fail_msg("planar: got %.6f, 2-D optima %.6f / %.6f", got, e0, e1);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -380,7 +451,7 @@ int main(void)
         cmocka_unit_test(test_fid_identities), cmocka_unit_test(test_diversity_mmodality),
         cmocka_unit_test(test_choice),         cmocka_unit_test(test_r_precision_invariants),
         cmocka_unit_test(test_errors),         cmocka_unit_test(test_interval),
-        cmocka_unit_test(test_compute),
+        cmocka_unit_test(test_compute),       cmocka_unit_test(test_pa_mpjpe),
     };
     return cmocka_run_group_tests_name("metrics", tests, NULL, NULL);
 }
