@@ -161,8 +161,8 @@ rev=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
       echo "\`tools/train_bundled.sh\`, otherwise the same run): its reconstruction against the SAN-trained VAE of"
       echo "the float model above, on the same clips:"
       echo
-      sed -n 's/^Reconstruction/- without the SAN term: reconstruction/p' "$W/nosan.md"
-      sed -n 's/^Reconstruction/- with the SAN term (the float model): reconstruction/p' "$W/float.md"
+      sed -n 's/^Reconstruction/- without the SAN term: reconstruction/p; s/^In motion-VAE terms/  In motion-VAE terms/p' "$W/nosan.md"
+      sed -n 's/^Reconstruction/- with the SAN term (the float model): reconstruction/p; s/^In motion-VAE terms/  In motion-VAE terms/p' "$W/float.md"
       echo
       echo "The protocol on each VAE's reconstructions of the same real windows ($REPS repetitions):"
       echo

@@ -29,7 +29,7 @@
 #   2L   mola train-vae to LONG_ITERS iterations (default 100 000; batch 32, lr 2e-4, the rate
 #        drop x0.1 at LONG_MILESTONE, default 80 000: a milestone not reached yet may be moved
 #        on a later resume), validated every 1 000 iterations on the 500 val clips
-#        (WORKDIR/long.val.tsv: val_feat, MPJPE, root-relative MPJPE), under nice -n ${NICE:-19}
+#        (WORKDIR/NAME.val.tsv: val_feat, MPJPE, root-relative MPJPE), under nice -n ${NICE:-19}
 #        on one thread.  When WORKDIR has no checkpoint it starts from the committed one,
 #        models/training/stage1/ (checkpoint, validation log, the loss log's every 10th row).
 #   2Lb  the same without the SAN term (--gan-weight 0; models/training/stage1-nosan/)
@@ -92,7 +92,8 @@ if has keep; then
     cp "$W/$name.val.tsv" "models/training/$name/"
     # the loss log thinned to every 10th iteration (a full one grows by 110 bytes an iteration)
     awk -F'\t' 'NR == 1 || ($1 + 1) % 10 == 0' "$W/$name.tsv" >"models/training/$name/$name.every10.tsv"
-    stamp "keep: models/training/$name at iteration $(tail -1 "$W/$name.val.tsv" | cut -f1)"
+    it=$(head -c 65536 "$W/$name.safetensors.ckpt" | grep -a -o '"iteration":"[0-9]*"' | tr -dc 0-9)
+    stamp "keep: models/training/$name: the checkpoint of iteration $it; last validation: $(tail -1 "$W/$name.val.tsv")"
   done
 fi
 
