@@ -66,7 +66,7 @@ typedef enum {
  * (paraphrases, direction words, counts); the motions of the v1 families are
  * the same as in v1 for a seed.  A set is frozen once a committed model or
  * checkpoint was trained on it: a change of motion or caption goes into a
- * new version. */
+ * new version (v2's motions are: models/training/stage1 trains on them). */
 #define SYNTH_V1 1
 #define SYNTH_V2 2
 #define SYNTH_DEFAULT_VERSION SYNTH_V2

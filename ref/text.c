@@ -113,7 +113,7 @@ static const struct {
      "swing shake clap throw catch step march stomp pace dance balance stumble fall trip slip move "
      "start stop end finish play look face circle point hug roll slide rest lunge flip dodge drink "
      "salute brush cross touch hit drop toss wipe pass shoot lap pause lift rub climb crawl lower "
-     "kneel sit stand seat jab strike dash race retreat loop halt twirl wind"},
+     "kneel sit stand seat jab strike dash race retreat loop halt twirl wind box"},
     {L_VERB, "rotate pivot crouch rise raise bend extend pick put place hold carry bring push pull drag "
              "stamp tiptoe shuffle stroll stride sway rock bounce go come begin continue keep repeat "
              "return make take get use perform do grab tilt nod glide swim fly gesture scratch dribble "
@@ -195,7 +195,9 @@ static const char *const IRREGULAR[][2] = {
     {"caught", "catch"}, {"made", "make"}, {"got", "get"}, {"kept", "keep"}, {"leapt", "leap"},
     {"men", "man"}, {"women", "woman"}, {"children", "child"}, {"stepped", "step"},
     {"stairs", "stair"}, {"lying", "lie"}, {"dove", "dive"}, {"did", "do"}, {"done", "do"},
-    {"does", "do"}, {"goes", "go"}, {"flew", "fly"}, {"hit", "hit"}, {"put", "put"}};
+    {"does", "do"}, {"goes", "go"}, {"flew", "fly"}, {"hit", "hit"}, {"put", "put"},
+    /* the suffix rules would find a shorter known word first ("to", "us") */
+    {"toes", "toe"}, {"using", "use"}};
 
 static int known_word(const char *w) { return lex_mask(w) != 0 || text_vip_list(w) >= 0; }
 

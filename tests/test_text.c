@@ -29,6 +29,10 @@ static void tokenizer_tags_like_humanml3d(void **state)
     expect_tokens("person takes a step back and sits down slowly",
                   "person/NOUN take/VERB a/DET step/NOUN back/ADV and/CCONJ sit/VERB down/ADV "
                   "slowly/ADV");
+    /* words of the v2 synth captions: a shorter known word must not win ("toes" is not "to") */
+    expect_tokens("someone crouches on the toes, using the left arm; a man boxes and twirls",
+                  "someone/PRON crouch/VERB on/ADP the/DET toe/NOUN use/VERB the/DET left/ADJ arm/NOUN a/DET "
+                  "man/NOUN box/VERB and/CCONJ twirl/VERB");
     expect_tokens("  12 3 ... ", "");
     /* more words than room: the rest are dropped, the count is what was written */
     text_token t[2];
