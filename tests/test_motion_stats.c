@@ -93,7 +93,7 @@ static void test_families_v2(void **state)
         c = clip_of_v(SYNTH_V2, SYN_PUNCH, seed), s = stats_of(c), cap = c->captions[0], side = side_of(cap);
         if (!strstr(cap, "both") && !(strstr(cap, "left") && strstr(cap, "right"))) {
             k = side > 0 ? 0 : 1;
-            assert_true(s.reach_side_m[k] > 0.5 && s.reach_side_m[1 - k] < 0.4);
+            assert_true(s.reach_side_m[k] > 0.5 && s.reach_side_m[k] > s.reach_side_m[1 - k] + 0.2); /* the other in guard */
         }
         free(c);
         c = clip_of_v(SYNTH_V2, SYN_THROW, seed), s = stats_of(c), side = side_of(c->captions[0]), k = side > 0 ? 0 : 1;

@@ -317,8 +317,9 @@ static void check_punch(const synth_clip *c, const char *cap)
     double rl[SYNTH_MAX_FRAMES], rr[SYNTH_MAX_FRAMES], ml = -9, mr = -9;
     reach(rl, c, 20), reach(rr, c, 21);
     for (int t = 0; t < c->T; t++) ml = fmax(ml, rl[t]), mr = fmax(mr, rr[t]);
-    /* the guard holds the fists about 0.33 m in front of the pelvis, a punch reaches 0.55-0.65 m */
-    int nl = episodes(rl, c->T, 0.42, 0.5), nr = episodes(rr, c->T, 0.42, 0.5), side = side_of(cap);
+    /* the guard holds the fists about 0.21 H in front of the pelvis, a punch reaches 0.36 H */
+    const double H = c->body.height;
+    int nl = episodes(rl, c->T, 0.25 * H, 0.29 * H), nr = episodes(rr, c->T, 0.25 * H, 0.29 * H), side = side_of(cap);
     int both = has(cap, "both") || (has(cap, "left") && has(cap, "right"));
     if (both) {
         if (!(nl >= 1 && nr >= 1 && nl + nr == count_of(cap, nl + nr))) fail_msg("punch '%s': %d + %d punches", cap, nl, nr);
