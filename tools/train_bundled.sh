@@ -65,6 +65,11 @@ LONG_MILESTONE=${LONG_MILESTONE:-80000}
 long_vae() {
   name=$1; shift
   saved=models/training/$name
+  # the corpus must be the one the checkpoint was trained on (the v2 motions are frozen: doc/data.md)
+  root=$(pwd)
+  if [ -f "$saved/corpus.sha256" ] && ! (cd "$W/corpus-v2" && sha256sum -c --quiet "$root/$saved/corpus.sha256"); then
+    echo "train_bundled: $W/corpus-v2 is not the corpus of $saved (Mean.npy / Std.npy / train.txt differ)" >&2; exit 2
+  fi
   if [ ! -f "$W/$name.safetensors.ckpt" ] && [ -f "$saved/$name.safetensors.ckpt" ]; then
     stamp "$name: continuing from the committed checkpoint $saved"
     cp "$saved/$name.safetensors.ckpt" "$W/"
@@ -90,6 +95,7 @@ if has keep; then
     mkdir -p "models/training/$name"
     cp "$W/$name.safetensors.ckpt" "models/training/$name/"
     cp "$W/$name.val.tsv" "models/training/$name/"
+    (cd "$W/corpus-v2" && sha256sum Mean.npy Std.npy train.txt val.txt) >"models/training/$name/corpus.sha256"
     # the loss log thinned to every 10th iteration (a full one grows by 110 bytes an iteration)
     awk -F'\t' 'NR == 1 || ($1 + 1) % 10 == 0' "$W/$name.tsv" >"models/training/$name/$name.every10.tsv"
     it=$(head -c 65536 "$W/$name.safetensors.ckpt" | grep -a -o '"iteration":"[0-9]*"' | tr -dc 0-9)
