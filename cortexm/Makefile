@@ -1,108 +1,162 @@
-# cortexm/Makefile — fixed/ (+ arch/) and the kernel-vector test program for three Cortex-M cores.
-# Called by `make cortexm` (cortexm/run.sh builds, checks for float helpers, runs qemu).
-#   make -f cortexm/Makefile CORE=m0plus|m4f|m7 [BUILD=build-cortexm]
-# Targets per core: $(OUT)/libmola_fixed.a, $(OUT)/libmola_arch.a, $(OUT)/test.elf.
-# fixed/ and arch/ are compiled with -mgeneral-regs-only (no float at compile time)
-# on every core; the M0+ build is also soft-float so `nm -u` shows any helper.
-CROSS   ?= arm-none-eabi-
-CC      := $(CROSS)gcc
-AR      := $(CROSS)ar
-BUILD   ?= build-cortexm
+# cortexm/Makefile — fixed/ + arch/ and the device programs for one target of the target table
+# cortexm/targets.tsv (doc/porting.md "The target table"): every flag, the startup, the memory maps,
+# the counter and the output channels come from the target's row (cortexm/target.sh reads it).
+#   make -f cortexm/Makefile TARGET=m0plus|m4f|m7|m33|m55|rv32imac [BUILD=build-cortexm] [GEN=dir]
+# (CORE= is the older name of TARGET.)  In $(BUILD)/$(TARGET):
+#   libmola_fixed.a, libmola_arch.a   the library: fixed/ and arch/ with the row's nofp flag (the
+#                                     vector kernels fixed/*_mve.c, fixed/*_simd.c with vecflags)
+#   test.elf, conform.elf             the kernel vectors (test_main.c: make cortexm; conform_main.c:
+#                                     the report of `mola conform`), memory map kmem
+#   conform_pipeline.elf              the pipeline-stage vectors, memory map gmem
+#   gen.elf                           a whole generation of the bundled model, memory map gmem
+#                                     (its inputs in GEN, default $(BUILD)/gen: cortexm/gen_data.sh)
+#   gen_board.elf                     the same on the bare-board channel (column board)
+# Each program links startup + plat_print + the counter + the channel (cortexm/platform.h).
+TABLE   ?= cortexm/targets.tsv
 CORE    ?= m0plus
-OUT     := $(BUILD)/$(CORE)
+TARGET  ?= $(CORE)
+BUILD   ?= build-cortexm
+OUT     := $(BUILD)/$(TARGET)
+GEN     ?= $(BUILD)/gen
 PYTHON  ?= /usr/bin/python3
+OPT     ?= -O2
 
-CPU_m0plus := -mcpu=cortex-m0plus -mthumb -mfloat-abi=soft
-CPU_m4f    := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16
-CPU_m7     := -mcpu=cortex-m7 -mthumb -mfloat-abi=hard -mfpu=fpv5-d16
-CPU        := $(CPU_$(CORE))
-OPT        ?= -O2
+col = $(shell sh cortexm/target.sh '$(TARGET)' $(1) '$(TABLE)')
+ifeq ($(shell sh cortexm/target.sh '$(TARGET)' name '$(TABLE)'),)
+$(error cortexm/Makefile: $(TARGET) is not a row of $(TABLE) (rows: $(shell sh cortexm/target.sh --names '$(TABLE)')))
+endif
+CROSS    := $(call col,cross)
+CPU      := $(call col,cflags)
+NOFP     := $(call col,nofp)
+VECFLAGS := $(call col,vecflags)
+LIBC     := $(call col,libc)
+STARTUP  := $(call col,startup)
+SECTIONS := $(call col,sections)
+KMEM     := $(call col,kmem)
+GMEM     := $(call col,gmem)
+COUNTER  := $(call col,counter)
+CHANNEL  := $(call col,channel)
+BOARD    := $(call col,board)
+CC       := $(CROSS)gcc
+AR       := $(CROSS)ar
+
 CFLAGS_LIB := -std=c99 $(OPT) -Wall -Wextra -Wno-unused-parameter -Wshadow -pedantic -ffunction-sections \
-              -fdata-sections -mgeneral-regs-only $(CPU)
-CFLAGS_APP := -std=c99 $(OPT) -Wall -Wextra -ffunction-sections -fdata-sections $(CPU)
-LDFLAGS    := $(CPU) -T cortexm/link.ld --specs=nano.specs --specs=rdimon.specs \
-              -Wl,--gc-sections -Wl,-Map=$(OUT)/test.map
-# rdimon.specs links rdimon-crt0 (_start); link.ld puts our vector table first.
+              -fdata-sections $(CPU) $(LIBC)
+CFLAGS_APP := -std=c99 $(OPT) -Wall -Wextra -ffunction-sections -fdata-sections $(CPU) $(LIBC)
+# No crt0 of the C library: cortexm/startup.c (startup_rv.S) is the whole runtime, no heap.
+LDFLAGS    := $(CPU) $(LIBC) -nostartfiles -Wl,--gc-sections
 
-FIXED_OBJ := $(patsubst fixed/%.c,$(OUT)/fixed/%.o,$(wildcard fixed/*.c))
+# Any change of the row rebuilds the target's objects.
+FLAGS := $(CC) | $(CFLAGS_LIB) | $(NOFP) | $(VECFLAGS) | $(CFLAGS_APP) | $(STARTUP) | $(COUNTER) | $(CHANNEL) | $(BOARD)
+$(shell mkdir -p $(OUT) && (echo '$(FLAGS)' | cmp -s - $(OUT)/flags.txt || echo '$(FLAGS)' > $(OUT)/flags.txt))
+
+# The vector kernels (fixed/*_mve.c, fixed/*_simd.c) use the vector registers, which nofp
+# (-mgeneral-regs-only) forbids: they get vecflags instead, and cortexm/targets.sh proves
+# them float-free with objdump.
+FIXED_VEC := $(wildcard fixed/*_mve.c fixed/*_simd.c)
+FIXED_STD := $(filter-out $(FIXED_VEC),$(wildcard fixed/*.c))
+FIXED_VEC_OBJ := $(patsubst fixed/%.c,$(OUT)/fixed/%.o,$(FIXED_VEC))
+FIXED_STD_OBJ := $(patsubst fixed/%.c,$(OUT)/fixed/%.o,$(FIXED_STD))
 ARCH_OBJ  := $(patsubst arch/%.c,$(OUT)/arch/%.o,$(wildcard arch/*.c))
+LIBS      := $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a
 
 .PHONY: all
 all: $(OUT)/test.elf
 
-$(OUT)/fixed/%.o: fixed/%.c fixed/*.h fixed/*.inc arch/*.h
+$(FIXED_STD_OBJ): $(OUT)/fixed/%.o: fixed/%.c fixed/*.h $(wildcard fixed/*.inc) arch/*.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_LIB) -Iarch -c $< -o $@
-$(OUT)/arch/%.o: arch/%.c arch/*.h
+	$(CC) $(CFLAGS_LIB) $(NOFP) -Iarch -c $< -o $@
+$(FIXED_VEC_OBJ): $(OUT)/fixed/%.o: fixed/%.c fixed/*.h $(wildcard fixed/*.inc) arch/*.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_LIB) -c $< -o $@
-$(OUT)/libmola_fixed.a: $(FIXED_OBJ)
+	$(CC) $(CFLAGS_LIB) $(VECFLAGS) -Iarch -c $< -o $@
+$(OUT)/arch/%.o: arch/%.c arch/*.h $(OUT)/flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_LIB) $(NOFP) -c $< -o $@
+$(OUT)/libmola_fixed.a: $(FIXED_STD_OBJ) $(FIXED_VEC_OBJ)
 	@rm -f $@
 	$(AR) rcs $@ $^
 $(OUT)/libmola_arch.a: $(ARCH_OBJ)
 	@rm -f $@
 	$(AR) rcs $@ $^
 
+# ---- the platform layer (cortexm/platform.h) ----
+# A channel is DRIVER[:BASE[:ARG]]: cortexm/plat_DRIVER.c with -DPLAT_UART_BASE=BASE -DPLAT_UART_CLOCK=ARG.
+chan_src  = cortexm/plat_$(word 1,$(subst :, ,$(1))).c
+chan_defs = $(if $(word 2,$(subst :, ,$(1))),-DPLAT_UART_BASE=$(word 2,$(subst :, ,$(1)))u) \
+            $(if $(word 3,$(subst :, ,$(1))),-DPLAT_UART_CLOCK=$(word 3,$(subst :, ,$(1)))u)
+$(OUT)/plat/startup.o: $(STARTUP) cortexm/platform.h $(OUT)/flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) -Icortexm -c $< -o $@
+$(OUT)/plat/plat_print.o: cortexm/plat_print.c cortexm/platform.h $(OUT)/flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) $(NOFP) -Icortexm -c $< -o $@
+$(OUT)/plat/counter.o: cortexm/counter_$(COUNTER).c cortexm/platform.h $(OUT)/flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) $(NOFP) -Icortexm -c $< -o $@
+$(OUT)/plat/channel.o: $(call chan_src,$(CHANNEL)) cortexm/platform.h $(OUT)/flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) $(NOFP) $(call chan_defs,$(CHANNEL)) -Icortexm -c $< -o $@
+$(OUT)/plat/board.o: $(if $(BOARD),$(call chan_src,$(BOARD)),no-board-channel-in-$(TABLE)) cortexm/platform.h $(OUT)/flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) $(NOFP) $(call chan_defs,$(BOARD)) -Icortexm -c $< -o $@
+PLAT  := $(OUT)/plat/startup.o $(OUT)/plat/plat_print.o $(OUT)/plat/counter.o
+SEMI  := $(PLAT) $(OUT)/plat/channel.o
+BARE  := $(PLAT) $(OUT)/plat/board.o
+
+# ---- the memory maps: kmem (kernel suite), gmem (pipeline, generation) ----
+$(OUT)/mem_k.ld: $(TABLE) cortexm/memory_ld.sh $(SECTIONS)
+	sh cortexm/memory_ld.sh '$(KMEM)' $(SECTIONS) >$@.tmp && mv $@.tmp $@
+$(OUT)/mem_g.ld: $(TABLE) cortexm/memory_ld.sh $(SECTIONS)
+	sh cortexm/memory_ld.sh '$(GMEM)' $(SECTIONS) >$@.tmp && mv $@.tmp $@
+
 # The vectors as const C arrays (checked against the manifest's SHA-256).
 $(BUILD)/fx_vectors_data.c: vectors/fixed/kernels/MANIFEST.tsv tools/fixed_vectors_to_c.py tools/c_literals.py
 	@mkdir -p $(BUILD)
 	$(PYTHON) tools/fixed_vectors_to_c.py vectors/fixed/kernels $@
-
-$(OUT)/app/%.o: cortexm/%.c fixed/*.h
-	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_APP) -Ifixed -Iarch -c $< -o $@
-$(OUT)/app/fx_vectors_data.o: $(BUILD)/fx_vectors_data.c fixed/fx_vectors.h
-	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_APP) -Ifixed -c $< -o $@
-
-$(OUT)/test.elf: $(OUT)/app/startup.o $(OUT)/app/test_main.o $(OUT)/app/fx_vectors_data.o $(OUT)/libmola_fixed.a \
-                 $(OUT)/libmola_arch.a cortexm/link.ld
-	$(CC) $(LDFLAGS) $(OUT)/app/startup.o $(OUT)/app/test_main.o $(OUT)/app/fx_vectors_data.o \
-	      $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a -o $@
-
-# `make conform-cortexm` (tests/cli_conform.sh, cortexm/conform.sh): the golden suite's fixed
-# vectors with the report format of `mola conform` (cortexm/conform_main.c).
-$(OUT)/conform.elf: $(OUT)/app/startup.o $(OUT)/app/conform_main.o $(OUT)/app/fx_vectors_data.o \
-                    $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a cortexm/link.ld
-	$(CC) $(LDFLAGS) $(OUT)/app/startup.o $(OUT)/app/conform_main.o $(OUT)/app/fx_vectors_data.o \
-	      $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a -o $@
-
-# `make cortexm` (cortexm/run.sh): a whole guided generation of the bundled model from its
-# flash arrays (cortexm/gen_main.c).  $(BUILD)/gen holds mola_q8.{h,c} (mola quantize --emit-c)
-# and gen_input.c, written by cortexm/gen_data.sh; the memory map is cortexm/link_gen.ld.
-GEN        := $(BUILD)/gen
-LDFLAGS_GEN := $(CPU) -T cortexm/link_gen.ld --specs=nano.specs --specs=rdimon.specs \
-              -Wl,--gc-sections -Wl,-Map=$(OUT)/gen.map
-$(OUT)/gen/gen_main.o: cortexm/gen_main.c cortexm/gen_input.h $(GEN)/mola_q8.h fixed/*.h arch/*.h
-	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_APP) -mgeneral-regs-only -Ifixed -Iarch -Icortexm -I$(GEN) -c $< -o $@
-$(OUT)/gen/mola_q8.o: $(GEN)/mola_q8.c $(GEN)/mola_q8.h
-	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_APP) -I$(GEN) -c $< -o $@
-$(OUT)/gen/gen_input.o: $(GEN)/gen_input.c cortexm/gen_input.h
-	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_APP) -Icortexm -c $< -o $@
-$(OUT)/gen.elf: $(OUT)/app/startup.o $(OUT)/gen/gen_main.o $(OUT)/gen/mola_q8.o $(OUT)/gen/gen_input.o \
-                $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a cortexm/link_gen.ld
-	$(CC) $(LDFLAGS_GEN) $(OUT)/app/startup.o $(OUT)/gen/gen_main.o $(OUT)/gen/mola_q8.o $(OUT)/gen/gen_input.o \
-	      $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a -o $@
-
-# `make conform-cortexm` (cortexm/conform.sh), second program: the pipeline-stage vectors of the
-# integer engine (fixed.pipeline.* of vectors/MANIFEST.tsv, the small model) from flash, with the
-# report lines of `mola conform --engine fixed` (cortexm/conform_pipeline.c); mps2 memory map.
-# The two programs of this file's last parts are built -mgeneral-regs-only like the library:
-# nothing enables the FPU (CPACR), and gcc moves int64 values through d registers otherwise.
 $(BUILD)/fx_pipeline_data.c: vectors/MANIFEST.tsv tools/fixed_pipeline_to_c.py tools/c_literals.py
 	@mkdir -p $(BUILD)
 	$(PYTHON) tools/fixed_pipeline_to_c.py vectors fixed.pipeline. $@
-$(OUT)/app/fx_pipeline_data.o: $(BUILD)/fx_pipeline_data.c cortexm/fx_pipeline.h fixed/fx_vectors.h
+
+$(OUT)/app/%.o: cortexm/%.c cortexm/platform.h fixed/*.h arch/*.h $(OUT)/flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) -Ifixed -Iarch -Icortexm -c $< -o $@
+$(OUT)/app/fx_vectors_data.o: $(BUILD)/fx_vectors_data.c fixed/fx_vectors.h $(OUT)/flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) -Ifixed -c $< -o $@
+$(OUT)/app/fx_pipeline_data.o: $(BUILD)/fx_pipeline_data.c cortexm/fx_pipeline.h fixed/fx_vectors.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_APP) -Ifixed -Icortexm -c $< -o $@
-$(OUT)/app/conform_pipeline.o: cortexm/conform_pipeline.c cortexm/fx_pipeline.h fixed/*.h arch/*.h
+# The pipeline and generation programs are built with nofp like the library: gcc would
+# otherwise move int64 values through the FPU's d registers.
+$(OUT)/app/conform_pipeline.o: cortexm/conform_pipeline.c cortexm/fx_pipeline.h cortexm/platform.h fixed/*.h \
+                               arch/*.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_APP) -mgeneral-regs-only -Ifixed -Iarch -Icortexm -c $< -o $@
-$(OUT)/conform_pipeline.elf: $(OUT)/app/startup.o $(OUT)/app/conform_pipeline.o $(OUT)/app/fx_pipeline_data.o \
-                             $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a cortexm/link_gen.ld
-	$(CC) $(CPU) -T cortexm/link_gen.ld --specs=nano.specs --specs=rdimon.specs -Wl,--gc-sections \
-	      -Wl,-Map=$(OUT)/conform_pipeline.map $(OUT)/app/startup.o $(OUT)/app/conform_pipeline.o \
-	      $(OUT)/app/fx_pipeline_data.o $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a -o $@
+	$(CC) $(CFLAGS_APP) $(NOFP) -Ifixed -Iarch -Icortexm -c $< -o $@
+$(OUT)/gen/gen_main.o: cortexm/gen_main.c cortexm/gen_input.h cortexm/platform.h $(GEN)/mola_q8.h fixed/*.h \
+                       arch/*.h $(OUT)/flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) $(NOFP) -Ifixed -Iarch -Icortexm -I$(GEN) -c $< -o $@
+$(OUT)/gen/mola_q8.o: $(GEN)/mola_q8.c $(GEN)/mola_q8.h $(OUT)/flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) -I$(GEN) -c $< -o $@
+$(OUT)/gen/gen_input.o: $(GEN)/gen_input.c cortexm/gen_input.h $(OUT)/flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) -Icortexm -c $< -o $@
+
+# ---- the programs ----
+# link OBJECTS MEMORY-MAP: the objects, the library, the C library of the row's specs.
+link = $(CC) $(LDFLAGS) -T $(2) -Wl,-Map=$(@:.elf=.map) $(1) $(LIBS) -o $@
+$(OUT)/test.elf: $(OUT)/app/test_main.o $(OUT)/app/fx_vectors_data.o $(SEMI) $(LIBS) $(OUT)/mem_k.ld
+	$(call link,$(OUT)/app/test_main.o $(OUT)/app/fx_vectors_data.o $(SEMI),$(OUT)/mem_k.ld)
+$(OUT)/conform.elf: $(OUT)/app/conform_main.o $(OUT)/app/fx_vectors_data.o $(SEMI) $(LIBS) $(OUT)/mem_k.ld
+	$(call link,$(OUT)/app/conform_main.o $(OUT)/app/fx_vectors_data.o $(SEMI),$(OUT)/mem_k.ld)
+$(OUT)/conform_pipeline.elf: $(OUT)/app/conform_pipeline.o $(OUT)/app/fx_pipeline_data.o $(SEMI) $(LIBS) \
+                             $(OUT)/mem_g.ld
+	$(call link,$(OUT)/app/conform_pipeline.o $(OUT)/app/fx_pipeline_data.o $(SEMI),$(OUT)/mem_g.ld)
+# the generation paints 64 KiB of stack below main's frame (cortexm/gen_main.c): 72 KiB at least
+GEN_OBJ := $(OUT)/gen/gen_main.o $(OUT)/gen/mola_q8.o $(OUT)/gen/gen_input.o
+$(OUT)/gen.elf: $(GEN_OBJ) $(SEMI) $(LIBS) $(OUT)/mem_g.ld
+	$(call link,$(GEN_OBJ) $(SEMI) -Wl$(,)--defsym=__stack_min=0x12000,$(OUT)/mem_g.ld)
+$(OUT)/gen_board.elf: $(GEN_OBJ) $(BARE) $(LIBS) $(OUT)/mem_g.ld
+	$(call link,$(GEN_OBJ) $(BARE) -Wl$(,)--defsym=__stack_min=0x12000,$(OUT)/mem_g.ld)
+, := ,

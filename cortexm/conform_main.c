@@ -1,5 +1,5 @@
 /* conform_main.c — `make conform-cortexm`: the fixed-point vectors of the golden suite on a
- * Cortex-M under qemu (semihosting), with the report of the host's `mola conform --engine
+ * device of cortexm/targets.tsv (qemu, cortexm/platform.h), with the report of the host's `mola conform --engine
  * fixed` (ref/conform.c): one "ok   fixed.kernel.ID  KERNEL  exact (out)" or "FAIL ..."
  * line per vector (fast and reference kernel both run), then "N passed, N failed".
  * The vectors are compiled in by tools/fixed_vectors_to_c.py, which checks every file
@@ -9,6 +9,7 @@
 #include <stdio.h>
 
 #include "fx_vectors.h"
+#include "platform.h"
 
 extern const fx_case fx_cases[];
 extern const int fx_n_cases;
@@ -31,18 +32,18 @@ int main(void)
             const int st = fx_vector_run(c, variant, work, sizeof work, &r);
             const char *vn = variant ? "reference" : "fast";
             if (st == FX_DIFFER) {
-                printf("FAIL %-40s %-18s exact: first differing element out[%ld] = %ld, want %ld (%s kernel)\n", id,
-                       c->kernel, (long)r.index, (long)r.got, (long)r.want, vn);
+                plat_printf("FAIL %-40s %-18s exact: first differing element out[%ld] = %ld, want %ld (%s kernel)\n", id,
+                            c->kernel, (long)r.index, (long)r.got, (long)r.want, vn);
                 ok = 0;
             } else if (st != FX_OK) {
-                printf("FAIL %-40s %-18s malformed vector: %s\n", id, c->kernel, r.why ? r.why : "no work memory");
+                plat_printf("FAIL %-40s %-18s malformed vector: %s\n", id, c->kernel, r.why ? r.why : "no work memory");
                 ok = 0;
             }
         }
-        if (ok) printf("ok   %-40s %-18s exact (out)\n", id, c->kernel);
+        if (ok) plat_printf("ok   %-40s %-18s exact (out)\n", id, c->kernel);
         if (ok) pass++;
         else fail++;
     }
-    printf("%d passed, %d failed\n", pass, fail);
+    plat_printf("%d passed, %d failed\n", pass, fail);
     return fail ? 1 : 0;
 }

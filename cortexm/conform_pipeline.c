@@ -2,7 +2,7 @@
  * the integer engine (fixed.pipeline.* of vectors/MANIFEST.tsv: decode, encode, denoiser
  * calls, DDIM, a short generation, recover_from_ric, the editing loss and gradient, two
  * guided editing steps with time travel on the
- * small model) on a Cortex-M under qemu (semihosting), compiled in by
+ * small model) on a device of cortexm/targets.tsv (qemu, cortexm/platform.h), compiled in by
  * tools/fixed_pipeline_to_c.py (SHA-256 checked), with the report lines of the host's
  * `mola conform --engine fixed` (ref/conform.c, the fixed stages):
  *   "ok   ID  STAGE  exact (ROLE)" or "FAIL ID  STAGE  exact: first differing element ..."
@@ -14,6 +14,7 @@
 
 #include "fx_pipeline.h"
 #include "model.h"
+#include "platform.h"
 
 extern const fxp_case fxp_cases[];
 extern const int fxp_n_cases;
@@ -220,14 +221,14 @@ int main(void)
         const fxp_case *c = &fxp_cases[i];
         const int r = run(c);
         if (r == 0) {
-            printf("ok   %-40s %-18s exact (%s)\n", c->id, c->stage, c->out[0].role);
+            plat_printf("ok   %-40s %-18s exact (%s)\n", c->id, c->stage, c->out[0].role);
             pass++;
         } else {
-            if (r > 0) printf("FAIL %-40s %-18s exact: %s\n", c->id, c->stage, detail);
-            else printf("FAIL %-40s %-18s %s\n", c->id, c->stage, detail[0] ? detail : "malformed vector or sizes rejected");
+            if (r > 0) plat_printf("FAIL %-40s %-18s exact: %s\n", c->id, c->stage, detail);
+            else plat_printf("FAIL %-40s %-18s %s\n", c->id, c->stage, detail[0] ? detail : "malformed vector or sizes rejected");
             fail++;
         }
     }
-    printf("%d passed, %d failed\n", pass, fail);
+    plat_printf("%d passed, %d failed\n", pass, fail);
     return fail ? 1 : 0;
 }

@@ -1,5 +1,6 @@
-/* gen_main.c — a whole guided generation of the bundled model on a Cortex-M (qemu,
- * semihosting) or on the host, from the model's flash arrays.
+/* gen_main.c — a whole guided generation of the bundled model on a device of
+ * cortexm/targets.tsv (qemu; cortexm/platform.h: semihosting or a bare-board UART) or
+ * on the host (cortexm/plat_host.c), from the model's flash arrays.
  *
  * The model is the .q8 image as a const array (mola quantize --emit-c: mola_q8.c;
  * cortexm/gen_data.sh quantises with --no-encoder, the deployable image),
@@ -14,7 +15,7 @@
  * decoded motion (4L, C) int16, each value as its little-endian bytes — the
  * checksum tools compute from `mola generate --model M.q8 --raw-out`
  * (latent_q16.npy then motion_s16.npy), so device and host are compared integer
- * for integer.  Then the RAM used (arena + motion + latent) and, on Arm under
+ * for integer.  Then the RAM used (arena + motion + latent) and, on a device under
  * `qemu -icount shift=0`, the instruction counts of the generation, of one
  * conditional denoiser call and of one decoder pass with their multiply-accumulate
  * counts (from the model's sizes) and instructions per MAC.
@@ -22,12 +23,12 @@
  * Exit status 0 when the generation ran and (if gen_host_checksum is known) its
  * checksum equals the host's.  C99. */
 #include <stdint.h>
-#include <stdio.h>
 #include <string.h>
 
 #include "gen_input.h"
 #include "mola_q8.h"
 #include "model.h"
+#include "platform.h"
 
 /* One static pool for everything the generation writes: the arena, the motion
  * and the latent (issue 7: the generation RAM of the bundled model <= 256 KiB). */
@@ -55,42 +56,12 @@ static const char *u64s(char *buf, uint64_t v)
     return buf;
 }
 
-/* ---- instruction counts: the CMSDK APB timer 0 of the mps2 boards ----------
- * Under qemu -icount shift=0 each guest instruction advances virtual time by
- * 1 ns and the timer (clocked from the board's system clock) follows virtual
- * time, so ticks x (instructions per tick) is the instruction count: a
- * deterministic count of executed instructions, not cycles of real silicon.
- * Instructions per tick are calibrated on a loop of known length. */
-#if defined(__arm__)
-#define TIMER_CTRL (*(volatile uint32_t *)0x40000000u)
-#define TIMER_VALUE (*(volatile uint32_t *)0x40000004u)
-#define TIMER_RELOAD (*(volatile uint32_t *)0x40000008u)
-#define SCB_CCR (*(volatile uint32_t *)0xE000ED14u)
-static uint32_t ipt_x1000; /* instructions per tick x 1000 */
-static uint32_t now(void) { return TIMER_VALUE; } /* counts down */
-static void spin(uint32_t n)
-{
-#if defined(__ARM_ARCH_6M__)
-    __asm__ volatile("1: sub %0, #1\n bne 1b\n" : "+l"(n) : : "cc"); /* divided syntax: 16-bit SUBS */
-#else
-    __asm__ volatile("1: subs %0, %0, #1\n bne 1b\n" : "+l"(n) : : "cc");
-#endif
-}
-static int timer_start(void)
-{
-    TIMER_CTRL = 0;
-    TIMER_RELOAD = 0xFFFFFFFFu;
-    TIMER_VALUE = 0xFFFFFFFFu;
-    TIMER_CTRL = 1u; /* enable, no interrupt */
-    const uint32_t t0 = now();
-    spin(4000000u); /* 8 000 000 instructions (+ a few) */
-    const uint32_t ticks = t0 - now();
-    if (ticks == 0) return -1;
-    ipt_x1000 = (uint32_t)((8000000ull * 1000u + ticks / 2u) / ticks);
-    return 0;
-}
-static uint64_t instructions(uint32_t t0) { return (uint64_t)(t0 - now()) * ipt_x1000 / 1000u; }
-
+/* ---- instruction counts: the target's counter (cortexm/platform.h, the column counter
+ * of cortexm/targets.tsv: SysTick on the Arm rows, minstret on RISC-V); under
+ * qemu -icount shift=0 a deterministic count of executed instructions, not cycles of
+ * real silicon.  The device builds (Arm, RISC-V) also measure the stack. */
+#if defined(__arm__) || defined(__riscv)
+#define ON_DEVICE 1
 /* Stack high-water mark: paint STACK_PAINT bytes below the current stack pointer
  * before the generation, find the deepest overwritten word after it. */
 #define STACK_PAINT (64u * 1024u)
@@ -109,6 +80,8 @@ static uint32_t stack_used(void)
     while (w < paint_hi && *w == PAINT) w++;
     return (uint32_t)((uintptr_t)paint_hi - (uintptr_t)w);
 }
+#else
+#define ON_DEVICE 0
 #endif
 
 /* ---- multiply-accumulates of one denoiser call and one decoder pass ----
@@ -151,55 +124,51 @@ int main(void)
     fxq_model m;
     const char *err = fxq_model_parse(&m, mola_q8_model, mola_q8_model_size);
     if (err) {
-        printf("gen FAIL: the flash image does not parse: %s\n", err);
+        plat_printf("gen FAIL: the flash image does not parse: %s\n", err);
         return 1;
     }
     const mola_config *c = &m.cfg;
     const int L = gen_L, Z = c->latent_dim, C = mola_motion_channels(c), T = 4 * L;
     if (!(m.parts & MOLA_PART_DENOISER) || gen_text_n != c->dit_dim) {
-        printf("gen FAIL: the model has no denoiser or the text embedding is not (%d)\n", c->dit_dim);
+        plat_printf("gen FAIL: the model has no denoiser or the text embedding is not (%d)\n", c->dit_dim);
         return 1;
     }
     const size_t arena_bytes = (fxq_generate_arena_size(&m, L) + 15u) / 16u * 16u;
     const size_t motion_bytes = ((size_t)T * C * sizeof(int16_t) + 15u) / 16u * 16u;
     const size_t latent_bytes = ((size_t)Z * L * sizeof(int32_t) + 15u) / 16u * 16u;
     const size_t used = arena_bytes + motion_bytes + latent_bytes;
-    printf("gen model: %lu bytes of flash (.q8 version %d), latent %d x %d, motion %d x %d\n",
-           (unsigned long)mola_q8_model_size, m.version, Z, L, T, C);
-    printf("gen input: \"%s\", seed %lu, %d DDIM steps, cfg_q16 %ld\n", gen_caption, (unsigned long)gen_seed,
-           gen_steps, (long)gen_cfg_q16);
-    printf("gen RAM: arena %lu + motion %lu + latent %lu = %lu bytes (pool %lu)\n", (unsigned long)arena_bytes,
-           (unsigned long)motion_bytes, (unsigned long)latent_bytes, (unsigned long)used,
-           (unsigned long)sizeof pool);
+    plat_printf("gen model: %lu bytes of flash (.q8 version %d), latent %d x %d, motion %d x %d\n",
+                (unsigned long)mola_q8_model_size, m.version, Z, L, T, C);
+    plat_printf("gen input: \"%s\", seed %lu, %d DDIM steps, cfg_q16 %ld\n", gen_caption, (unsigned long)gen_seed,
+                gen_steps, (long)gen_cfg_q16);
+    plat_printf("gen RAM: arena %lu + motion %lu + latent %lu = %lu bytes (pool %lu)\n", (unsigned long)arena_bytes,
+                (unsigned long)motion_bytes, (unsigned long)latent_bytes, (unsigned long)used,
+                (unsigned long)sizeof pool);
     if (used > sizeof pool) {
-        printf("gen FAIL: needs %lu bytes of RAM, the pool has %lu (build with -DGEN_POOL_BYTES=...)\n",
-               (unsigned long)used, (unsigned long)sizeof pool);
+        plat_printf("gen FAIL: needs %lu bytes of RAM, the pool has %lu (build with -DGEN_POOL_BYTES=...)\n",
+                    (unsigned long)used, (unsigned long)sizeof pool);
         return 1;
     }
     uint8_t *p = (uint8_t *)pool;
     void *arena = p;
     int16_t *motion = (int16_t *)(void *)(p + arena_bytes);                 // (4L, C) s16
     int32_t *latent = (int32_t *)(void *)(p + arena_bytes + motion_bytes);  // (Z, L) Q16
-#if defined(__arm__)
-#if defined(__ARM_ARCH_6M__)
-    /* the v6-M build runs on qemu's Cortex-M3 model (no M0 board has the RAM):
-     * trap unaligned accesses as an M0/M0+ would (CCR.UNALIGN_TRP) */
-    SCB_CCR |= 1u << 3;
-#endif
-    const int timed = timer_start() == 0;
+    /* (the v6-M build traps unaligned accesses as an M0+ would: cortexm/startup.c) */
+    const int timed = plat_counter_start() == 0;
+#if ON_DEVICE
     stack_paint();
-    const uint32_t t0 = now();
 #endif
+    const uint64_t t0 = plat_now();
     if (fxq_generate(&m, motion, latent, gen_text_q16, L, gen_steps, gen_cfg_q16, gen_seed, NULL, arena,
                      arena_bytes)) {
-        printf("gen FAIL: fxq_generate rejected the sizes\n");
+        plat_printf("gen FAIL: fxq_generate rejected the sizes\n");
         return 1;
     }
-#if defined(__arm__)
-    const uint64_t n_gen = instructions(t0);
+    const uint64_t n_gen = plat_instructions(t0);
+#if ON_DEVICE
     const uint32_t stk = stack_used();
-    printf("gen stack: %lu bytes below main's frame during fxq_generate (of %lu painted)\n", (unsigned long)stk,
-           (unsigned long)STACK_PAINT);
+    plat_printf("gen stack: %lu bytes below main's frame during fxq_generate (of %lu painted)\n", (unsigned long)stk,
+                (unsigned long)STACK_PAINT);
 #endif
     uint32_t hl = 2166136261u, hm = 2166136261u, ha = 2166136261u;
     for (int i = 0; i < Z * L; i++) {
@@ -210,10 +179,9 @@ int main(void)
         hm = fnv_bytes(hm, (uint32_t)(uint16_t)motion[i], 2);
         ha = fnv_bytes(ha, (uint32_t)(uint16_t)motion[i], 2);
     }
-    printf("gen checksum latent %08lx motion %08lx all %08lx\n", (unsigned long)hl, (unsigned long)hm,
-           (unsigned long)ha);
+    plat_printf("gen checksum latent %08lx motion %08lx all %08lx\n", (unsigned long)hl, (unsigned long)hm,
+                (unsigned long)ha);
     int rc = 0;
-#if defined(__arm__)
     if (timed) {
         /* one conditional denoiser call at the first DDIM timestep, then one decoder
          * pass of z_0 (into the same motion buffer: the same integers again) */
@@ -221,36 +189,33 @@ int main(void)
         mola_ddim_timesteps(gen_steps, ts);
         int32_t *eps = (int32_t *)arena; /* (Z, L) at the arena's start: the call's arena follows */
         const size_t off = latent_bytes;
-        uint32_t t1 = now();
+        uint64_t t1 = plat_now();
         const int e1 = fxq_dit_forward(&m, eps, latent, ts[0], gen_text_q16, L, (uint8_t *)arena + off,
                                        arena_bytes - off);
-        const uint64_t n_dit = instructions(t1);
-        t1 = now();
+        const uint64_t n_dit = plat_instructions(t1);
+        t1 = plat_now();
         const int e2 = fxq_vae_decode(&m, motion, latent, L, arena, arena_bytes);
-        const uint64_t n_dec = instructions(t1);
+        const uint64_t n_dec = plat_instructions(t1);
         uint32_t h2 = 2166136261u;
         for (int i = 0; i < T * C; i++) h2 = fnv_bytes(h2, (uint32_t)(uint16_t)motion[i], 2);
         if (e1 || e2 || h2 != hm) {
-            printf("gen FAIL: the timed denoiser call / decode failed or decoded other integers\n");
+            plat_printf("gen FAIL: the timed denoiser call / decode failed or decoded other integers\n");
             rc = 1;
         }
         const uint64_t md = dit_macs(c, L), mv = dec_macs(c, L);
-        printf("gen instructions: generation %s (%d guided steps + decode)\n", u64s(b1, n_gen), gen_steps);
-        printf("gen instructions: denoiser call %s, %s MACs, %lu.%02lu instructions/MAC\n", u64s(b1, n_dit),
-               u64s(b2, md), (unsigned long)(n_dit * 100u / md / 100u), (unsigned long)(n_dit * 100u / md % 100u));
-        printf("gen instructions: decoder %s, %s MACs, %lu.%02lu instructions/MAC\n", u64s(b1, n_dec),
-               u64s(b3, mv), (unsigned long)(n_dec * 100u / mv / 100u), (unsigned long)(n_dec * 100u / mv % 100u));
+        plat_printf("gen instructions: generation %s (%d guided steps + decode)\n", u64s(b1, n_gen), gen_steps);
+        plat_printf("gen instructions: denoiser call %s, %s MACs, %lu.%02lu instructions/MAC\n", u64s(b1, n_dit),
+                    u64s(b2, md), (unsigned long)(n_dit * 100u / md / 100u), (unsigned long)(n_dit * 100u / md % 100u));
+        plat_printf("gen instructions: decoder %s, %s MACs, %lu.%02lu instructions/MAC\n", u64s(b1, n_dec),
+                    u64s(b3, mv), (unsigned long)(n_dec * 100u / mv / 100u), (unsigned long)(n_dec * 100u / mv % 100u));
     } else {
-        printf("gen instructions: the timer does not count here (run qemu with -icount shift=0)\n");
+        plat_printf("gen instructions: the counter does not count here (under qemu: -icount shift=0)\n");
     }
-#else
-    (void)b1, (void)b2, (void)b3, (void)dit_macs, (void)dec_macs;
-#endif
     if (gen_host_checksum) {
         const int same = gen_host_checksum == ha;
-        printf("gen host checksum %08lx: %s\n", (unsigned long)gen_host_checksum, same ? "same" : "DIFFERENT");
+        plat_printf("gen host checksum %08lx: %s\n", (unsigned long)gen_host_checksum, same ? "same" : "DIFFERENT");
         if (!same) rc = 1;
     }
-    printf("gen %s\n", rc ? "FAIL" : "ok");
+    plat_printf("gen %s\n", rc ? "FAIL" : "ok");
     return rc;
 }

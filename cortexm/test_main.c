@@ -1,14 +1,13 @@
-/* test_main.c — the fixed-point kernel vectors on a Cortex-M, under qemu with semihosting.
+/* test_main.c — the fixed-point kernel vectors on a device of cortexm/targets.tsv (make cortexm).
  * The vectors are compiled in (tools/fixed_vectors_to_c.py); the report is the
  * host test's (tests/test_fixed_kernels.c): one "ok fixed/ID" / "FAIL fixed/ID"
  * line per vector, then "fixed kernels: N passed, N failed (V vectors x
  * fast/ref), checksum H".  Exit status 0 only when every vector matches. */
 #include <stdint.h>
-#include <stdio.h>
-#include <stdlib.h>
 
 #include "fixed_kernels.h"
 #include "fx_vectors.h"
+#include "platform.h"
 
 extern const fx_case fx_cases[];
 extern const int fx_n_cases;
@@ -19,25 +18,9 @@ extern const int fx_n_cases;
 static uint64_t work[WORK_BYTES / 8];
 
 /* ---- cost: instructions per multiply-accumulate --------------------------
- * Under qemu -icount shift=0 every guest instruction advances virtual time by
- * 1 ns, and SysTick (processor clock) follows virtual time; the tick length in
- * instructions is calibrated on a loop of known length (2 instructions per
- * iteration).  A deterministic count, not a cycle count of real silicon. */
-#define SYST_CSR (*(volatile uint32_t *)0xE000E010u)
-#define SYST_RVR (*(volatile uint32_t *)0xE000E014u)
-#define SYST_CVR (*(volatile uint32_t *)0xE000E018u)
-
-static uint32_t ticks_since(uint32_t start) { return (start - SYST_CVR) & 0xFFFFFFu; }
-
-static void spin(uint32_t n)
-{
-#if defined(__ARM_ARCH_6M__)
-    __asm__ volatile("1: sub %0, #1\n bne 1b\n" : "+l"(n) : : "cc"); /* divided syntax: 16-bit SUBS */
-#else
-    __asm__ volatile("1: subs %0, %0, #1\n bne 1b\n" : "+l"(n) : : "cc");
-#endif
-}
-
+ * The target's instruction counter (cortexm/platform.h: SysTick calibrated on a loop of
+ * known length, or minstret); under qemu -icount shift=0 a deterministic count of
+ * instructions, not a cycle count of real silicon. */
 static uint32_t lcg_state = 12345u;
 static int8_t rnd8(void)
 {
@@ -45,28 +28,21 @@ static int8_t rnd8(void)
     return (int8_t)(lcg_state >> 24);
 }
 
-static void report(const char *name, uint32_t ticks, uint32_t inst_per_tick_x1000, uint32_t macs)
+static void report(const char *name, uint64_t instructions, uint32_t macs)
 {
     /* instructions per MAC, times 100, in integers */
-    const uint64_t inst_x1000 = (uint64_t)ticks * inst_per_tick_x1000;
-    const uint32_t per_mac_x100 = (uint32_t)((inst_x1000 / 10u + macs / 2u) / macs);
-    printf("bench %s: %lu MACs, %lu.%02lu instructions/MAC\n", name, (unsigned long)macs,
-           (unsigned long)(per_mac_x100 / 100u), (unsigned long)(per_mac_x100 % 100u));
+    const uint32_t per_mac_x100 = (uint32_t)((instructions * 100u + macs / 2u) / macs);
+    plat_printf("bench %s: %lu MACs, %lu.%02lu instructions/MAC\n", name, (unsigned long)macs,
+                (unsigned long)(per_mac_x100 / 100u), (unsigned long)(per_mac_x100 % 100u));
 }
 
 static void bench(void)
 {
-    SYST_RVR = 0xFFFFFFu;
-    SYST_CVR = 0;
-    SYST_CSR = 5u; /* enable, processor clock, no interrupt */
-    uint32_t t0 = SYST_CVR;
-    spin(2000000u);
-    const uint32_t cal = ticks_since(t0);
-    if (cal == 0) {
-        printf("bench: SysTick does not count here (run qemu with -icount shift=0)\n");
+    if (plat_counter_start() != 0) {
+        plat_printf("bench: the counter does not count here (run qemu with -icount shift=0)\n");
         return;
     }
-    const uint32_t ipt_x1000 = (uint32_t)((4000000ull * 1000u + cal / 2u) / cal); /* instructions per tick x1000 */
+    uint64_t t0;
     int8_t *base = (int8_t *)work;
     /* conv1d_s8 (Cin 64, T 32, K 3, Cout 64, pad 1): the VAE's k3 conv at a small width */
     {
@@ -78,12 +54,12 @@ static void bench(void)
         for (int i = 0; i < Cout * Cin * K; i++) w[i] = rnd8();
         for (int i = 0; i < Cout; i++) m[i] = 1518500250, e[i] = -10, b[i] = 100;
         const uint32_t macs = (uint32_t)(Cin * K * T * Cout);
-        t0 = SYST_CVR;
+        t0 = plat_now();
         conv1d_s8(o, x, w, b, m, e, Cin, T, Cout, K, 1, 1, 1, -3, 2, -128, 127, scr);
-        report("conv1d_s8 64x32 k3 -> 64", ticks_since(t0), ipt_x1000, macs);
-        t0 = SYST_CVR;
+        report("conv1d_s8 64x32 k3 -> 64", plat_instructions(t0), macs);
+        t0 = plat_now();
         conv1d_s8_ref(o, x, w, b, m, e, Cin, T, Cout, K, 1, 1, 1, -3, 2, -128, 127);
-        report("conv1d_s8_ref 64x32 k3 -> 64", ticks_since(t0), ipt_x1000, macs);
+        report("conv1d_s8_ref 64x32 k3 -> 64", plat_instructions(t0), macs);
     }
     /* linear_s8 (N 16, Din 256, Dout 64): a DiT projection at a small width */
     {
@@ -95,12 +71,12 @@ static void bench(void)
         for (int i = 0; i < Dout * Din; i++) w[i] = rnd8();
         for (int i = 0; i < Dout; i++) m[i] = 1518500250, e[i] = -10, b[i] = 100;
         const uint32_t macs = (uint32_t)(N * Din * Dout);
-        t0 = SYST_CVR;
+        t0 = plat_now();
         linear_s8(o, x, w, b, m, e, N, Din, Dout, -3, 2, -128, 127, scr);
-        report("linear_s8 16x256 -> 64", ticks_since(t0), ipt_x1000, macs);
-        t0 = SYST_CVR;
+        report("linear_s8 16x256 -> 64", plat_instructions(t0), macs);
+        t0 = plat_now();
         linear_s8_ref(o, x, w, b, m, e, N, Din, Dout, -3, 2, -128, 127);
-        report("linear_s8_ref 16x256 -> 64", ticks_since(t0), ipt_x1000, macs);
+        report("linear_s8_ref 16x256 -> 64", plat_instructions(t0), macs);
     }
 }
 
@@ -117,19 +93,19 @@ int main(void)
                 for (int b = 0; b < 32; b += 8) checksum = (checksum ^ ((r.hash >> b) & 0xffu)) * 16777619u;
             if (st == FX_OK) {
                 pass++;
-                if (variant == 0) printf("ok fixed/%s (%d integers)\n", c->id, (int)r.n_out);
+                if (variant == 0) plat_printf("ok fixed/%s (%d integers)\n", c->id, (int)r.n_out);
             } else if (st == FX_DIFFER) {
                 fail++;
-                printf("FAIL fixed/%s (%s): element %d is %ld, want %ld\n", c->id, variant ? "ref" : "fast",
-                       (int)r.index, (long)r.got, (long)r.want);
+                plat_printf("FAIL fixed/%s (%s): element %d is %ld, want %ld\n", c->id, variant ? "ref" : "fast",
+                            (int)r.index, (long)r.got, (long)r.want);
             } else {
                 fail++;
-                printf("FAIL fixed/%s (%s): %s\n", c->id, variant ? "ref" : "fast", r.why);
+                plat_printf("FAIL fixed/%s (%s): %s\n", c->id, variant ? "ref" : "fast", r.why);
             }
         }
     }
-    printf("fixed kernels: %d passed, %d failed (%d vectors x fast/ref), checksum %08x\n", pass, fail, fx_n_cases,
-           (unsigned)checksum);
+    plat_printf("fixed kernels: %d passed, %d failed (%d vectors x fast/ref), checksum %08x\n", pass, fail, fx_n_cases,
+                (unsigned)checksum);
     bench();
     return fail ? 1 : 0;
 }

@@ -1,15 +1,15 @@
-/* link_gen.ld — the memory map of the whole-generation program (cortexm/gen_main.c) on the
- * mps2 boards of qemu (an385 M3 running the v6-M build, an386 M4F, an500 M7): code and the
- * model's const arrays in the 4 MiB ZBT SSRAM1 at 0x00000000 (the "flash"), data, bss, heap
- * and stack in the 4 MiB SSRAM2&3 at 0x20000000.  The sections are those of link.ld; the
- * program's RAM use (its static pool, .data/.bss) is printed by the map file gen.map. */
-MEMORY
-{
-    FLASH (rx)  : ORIGIN = 0x00000000, LENGTH = 4M
-    RAM   (rwx) : ORIGIN = 0x20000000, LENGTH = 4M
-}
+/* sections_arm.ld — the sections of every Arm device program; the MEMORY regions come
+ * from the target's row of cortexm/targets.tsv (cortexm/memory_ld.sh writes them, then
+ * INCLUDEs this file):
+ *   CODE   the vector table and the code (defaults to FLASH);
+ *   FLASH  constants (the model's and the vectors' const arrays stay here: no RAM)
+ *          and the load image of .data;
+ *   RAM    .data, .bss, then the stack down from the top (__stack_top).
+ * The link fails, naming the reason, when the stack would get less than __stack_min
+ * bytes (4 KiB unless the Makefile passes --defsym __stack_min=...).  No heap. */
 ENTRY(Reset_Handler)
 __stack_top = ORIGIN(RAM) + LENGTH(RAM);
+PROVIDE(__stack_min = 4K);
 
 SECTIONS
 {
@@ -17,6 +17,9 @@ SECTIONS
         KEEP(*(.isr_vector))
         *(.text*)
         KEEP(*(.init)) KEEP(*(.fini))
+    } > CODE
+    .rodata : {
+        . = ALIGN(4);
         *(.rodata*)
         . = ALIGN(4);
         __preinit_array_start = .; KEEP(*(.preinit_array*)) __preinit_array_end = .;
@@ -25,21 +28,20 @@ SECTIONS
     } > FLASH
     .ARM.extab : { *(.ARM.extab* .gnu.linkonce.armextab.*) } > FLASH
     .ARM.exidx : { __exidx_start = .; *(.ARM.exidx* .gnu.linkonce.armexidx.*) __exidx_end = .; } > FLASH
-    . = ALIGN(8);
-    __data_load = .;
-    .data : AT(__data_load) {
+    .data : ALIGN(8) {
         __data_start = .;
         *(.data*)
         . = ALIGN(8);
         __data_end = .;
-    } > RAM
+    } > RAM AT > FLASH
+    __data_load = LOADADDR(.data);
     .bss (NOLOAD) : {
         __bss_start__ = .;
         *(.bss*) *(COMMON)
         . = ALIGN(8);
         __bss_end__ = .;
     } > RAM
-    end = .;        /* newlib's heap starts here (_sbrk) */
+    end = .;
     __end__ = .;
-    __HeapLimit = __stack_top - 8K;
+    ASSERT(__stack_top - __bss_end__ >= __stack_min, "RAM: .data + .bss leave less than __stack_min bytes of stack (cortexm/targets.tsv)")
 }

@@ -1,0 +1,72 @@
+/* plat_cmsdk_uart.c — a bare-board output channel of cortexm/targets.tsv,
+ * "cmsdk-uart:BASE:CLOCK": the CMSDK APB UART of the Arm MPS2/MPS3 boards (UART0:
+ * 0x40004000 on mps2-an385/386/500, 0x40200000 (secure alias 0x50200000) on mps2-an505,
+ * 0x49303000 (0x59303000) on mps3-an547), no debugger and no semihosting.  Under qemu
+ * the board's first serial port is this UART (-serial file:F or -serial stdio).
+ *
+ * Registers (Arm CMSDK "APB UART"): DATA +0x00, STATE +0x04 (bit 0 TX buffer full),
+ * CTRL +0x08 (bit 0 TX enable), BAUDDIV +0x10 (>= 16; qemu drops bytes otherwise).
+ * Exit: there is nothing to return to, so the program asks for a system reset
+ * (SCB AIRCR.SYSRESETREQ), which `qemu -no-reboot` turns into the end of the run; on
+ * a board built with -DPLAT_EXIT_HALT it waits for interrupts forever instead.
+ * The status is in the output (the programs print "... ok" / "FAIL ..." lines).  C99. */
+#include <stdint.h>
+
+#include "platform.h"
+
+#ifndef PLAT_UART_BASE
+#error "plat_cmsdk_uart.c needs -DPLAT_UART_BASE=<address> (cortexm/targets.tsv, column board)"
+#endif
+#ifndef PLAT_UART_CLOCK
+#define PLAT_UART_CLOCK 25000000u
+#endif
+#define UART_DATA (*(volatile uint32_t *)(PLAT_UART_BASE + 0x00u))
+#define UART_STATE (*(volatile uint32_t *)(PLAT_UART_BASE + 0x04u))
+#define UART_CTRL (*(volatile uint32_t *)(PLAT_UART_BASE + 0x08u))
+#define UART_BAUDDIV (*(volatile uint32_t *)(PLAT_UART_BASE + 0x10u))
+#define SCB_AIRCR (*(volatile uint32_t *)0xE000ED0Cu)
+
+static void uart_init(void)
+{
+    static int done;
+    if (done) return;
+    UART_BAUDDIV = (uint32_t)PLAT_UART_CLOCK / 115200u; /* 115200 baud */
+    UART_CTRL = 1u;                                     /* TX enable */
+    done = 1;
+}
+
+static void put(char c)
+{
+    while (UART_STATE & 1u) {
+    }
+    UART_DATA = (uint32_t)(unsigned char)c;
+}
+
+void plat_write(const char *s, size_t n)
+{
+    uart_init();
+    for (size_t i = 0; i < n; i++) {
+        if (s[i] == '\n') put('\r');
+        put(s[i]);
+    }
+}
+
+void plat_exit(int status)
+{
+    (void)status;
+    uart_init();
+    while (UART_STATE & 1u) { /* the last byte leaves */
+    }
+#if !defined(PLAT_EXIT_HALT)
+    __asm__ volatile("dsb" ::: "memory");
+    SCB_AIRCR = (0x05FAu << 16) | (1u << 2); /* VECTKEY, SYSRESETREQ */
+    __asm__ volatile("dsb" ::: "memory");
+#endif
+    for (;;) __asm__ volatile("wfi");
+}
+
+void plat_fault(unsigned long cause)
+{
+    plat_printf("FAIL fault: exception %lu\n", cause);
+    plat_exit(1);
+}

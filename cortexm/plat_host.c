@@ -1,0 +1,26 @@
+/* plat_host.c — cortexm/platform.h on the host (stdio, no counter): the host build of
+ * cortexm/gen_main.c in tests/cli_cortexm.sh, which proves the checksum comparison
+ * fails when it must.  C99. */
+#include <stdio.h>
+#include <stdlib.h>
+
+#include "platform.h"
+
+void plat_write(const char *s, size_t n) { fwrite(s, 1, n, stdout); }
+void plat_exit(int status)
+{
+    fflush(stdout);
+    exit(status);
+}
+void plat_fault(unsigned long cause)
+{
+    plat_printf("FAIL fault: exception %lu\n", cause);
+    plat_exit(1);
+}
+int plat_counter_start(void) { return -1; }
+uint64_t plat_now(void) { return 0; }
+uint64_t plat_instructions(uint64_t t0)
+{
+    (void)t0;
+    return 0;
+}

@@ -1,0 +1,75 @@
+#!/bin/sh
+# targets.sh [BUILD [MOLA [NAME...]]] — `make targets`: on every target of the target table
+# cortexm/targets.tsv (or the NAMEs given) whose tools this machine has (tools/deps.sh targets),
+#   1. build fixed/ + arch/ and the device programs from the row (cortexm/Makefile);
+#   2. prove the float ban on the built library (nm -u: no float helper; objdump: no float
+#      instruction) and that its external symbols are exactly the ones doc/porting.md lists
+#      for the target ("What the library needs");
+#   3. run the kernel vectors (conform.elf, board kboard, memory map kmem), the pipeline-stage
+#      vectors (conform_pipeline.elf, gboard, gmem) and a whole guided generation of the bundled
+#      model (gen.elf, gboard, gmem; GEN_STEPS DDIM steps, default 10) under qemu -icount
+#      shift=0, and compare them with the host CLI MOLA (default build/mola): the report lines
+#      with `mola conform --engine fixed`, the checksum with `mola generate --raw-out`
+#      (cortexm/gen_data.sh).
+# Prints the generation's RAM, stack and instruction lines ("  NAME gen instructions: ..."),
+# then one line per target: "ok target-NAME: ... checksum H = host's" or "FAIL target-NAME: why"
+# (a failing run's report end and stderr as "# " lines), "# target-NAME skipped: ..." for a
+# target without tools, and "N passed, N failed".  Exit status 0 when nothing failed.
+build=${1:-build-targets}
+mola=${2:-build/mola}
+[ $# -ge 2 ] && shift 2 || shift $#
+names=${*:-$(sh cortexm/target.sh --names)} || exit 2
+pass=0; fail=0
+ok()  { echo "ok $1"; pass=$((pass + 1)); }
+bad() { echo "FAIL $1"; fail=$((fail + 1)); }
+. cortexm/lib_targets.sh
+
+[ -x "$mola" ] || { bad "targets: no host CLI $mola (make first)"; echo "$pass passed, $fail failed"; exit 1; }
+mkdir -p "$build"
+have=""
+for n in $names; do
+  miss=$(tgt_missing "$n") || { bad "target-$n: not a row of cortexm/targets.tsv"; continue; }
+  if [ -n "$miss" ]; then echo "# target-$n skipped: no $miss (sh tools/deps.sh targets)"; else have="$have $n"; fi
+done
+[ -n "$have" ] || { echo "$pass passed, $fail failed"; [ "$fail" -eq 0 ]; exit; }
+
+# the host's side, once: the conform lines of both suites and the generation's inputs + checksum
+tgt_host_lines "$mola" fixed.kernel. "$build/host_kernels.txt" &&
+  tgt_host_lines "$mola" fixed.pipeline. "$build/host_pipeline.txt" ||
+  { cat "$build"/host_*.err; bad "targets: mola conform --engine fixed failed on the host"; }
+GEN=$build/gen
+export GEN
+if sh cortexm/gen_data.sh "$GEN" "$mola" >"$build/gen.log" 2>&1; then
+  host=$(sed -n 's/.* all \([0-9a-f]*\)$/\1/p' "$GEN/host.txt")
+else
+  sed 's/^/# /' "$build/gen.log" | tail -20; bad "targets: cortexm/gen_data.sh failed"; host=""
+fi
+nk=$(grep -c . "$build/host_kernels.txt" 2>/dev/null)
+np=$(grep -c . "$build/host_pipeline.txt" 2>/dev/null)
+
+for n in $have; do
+  why=""
+  if ! tgt_build "$n" "$build" conform conform_pipeline gen; then
+    bad "target-$n: the build failed ($build/$n.build.log)"; continue
+  fi
+  tgt_nofloat "$n" "$build" || why="$why; float in the library: $NOFLOAT"
+  doc=$(tgt_documented "$n")
+  if [ -z "$doc" ]; then why="$why; doc/porting.md lists no symbols for $n"
+  elif [ "$doc" != "$EXTERNALS" ]; then
+    why="$why; the library needs $(printf '%s\n' "$EXTERNALS" | grep -vxF "$doc" | tr '\n' ' ')and no longer $(printf '%s\n' "$doc" | grep -vxF "$EXTERNALS" | tr '\n' ' ')than doc/porting.md lists"
+  fi
+  if tgt_suite "$n" "$build" conform kboard "$build/host_kernels.txt" 300; then k="kernels $SUITE"
+  else why="$why; kernels $SUITE"; tgt_show_failure "$build/$n/conform.txt"; fi
+  if tgt_suite "$n" "$build" conform_pipeline gboard "$build/host_pipeline.txt" 600; then p="pipeline $SUITE"
+  else why="$why; pipeline $SUITE"; tgt_show_failure "$build/$n/conform_pipeline.txt"; fi
+  if [ -n "$host" ] && tgt_gen "$n" "$build" "$build/$n/gen.elf" "$(tgt "$n" channel)" "$host"; then :
+  else why="$why; generation (qemu status $GEN_RC): checksum '${GEN_SUM}', host's '$host'"; fi
+  if [ -z "$why" ]; then
+    ok "target-$n: library float-free, $(printf '%s\n' "$EXTERNALS" | grep -c .) symbols as documented; $k; $p; generation $GEN_SECS s, checksum $GEN_SUM = host's"
+  else
+    bad "target-$n:${why#;}"
+  fi
+done
+[ "$nk" -gt 0 ] && [ "$np" -gt 0 ] || bad "targets: the host gave no conform lines"
+echo "$pass passed, $fail failed"
+[ "$fail" -eq 0 ]
