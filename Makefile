@@ -4,6 +4,8 @@
 #   make              build build/mola and the libraries (installs missing Debian packages)
 #   make test         build and run every test (cmocka units, vector checks, CLI battery)
 #   make test SANITIZE=1   the same with ASan + UBSan, in build-san/
+#   make targets      fixed/ on every row of the target table cortexm/targets.tsv under qemu
+#   make board-check  the whole generation as bare-board images (UART, no semihosting) under qemu
 #   make demo         generate "a person walks forward then turns left" with the bundled model
 #
 # No fast-math flags anywhere: the tests compare against golden vectors.
@@ -88,10 +90,11 @@ $(BUILD)/tests/%: tests/%.c tests/*.h $(LIBS) | $(BUILD)/.deps
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_REF) -Iarch -Iref -Ifixed -Itests $< $(LIBS) $(LDSAN) $(LDLIBS) -lcmocka -o $@
 
-# make test also installs the Cortex-M toolchain and qemu (when it can), so the
-# golden suite runs on M0+/M4F/M7 too (tests/cli_conform.sh skips it, saying so, without them).
+# make test also installs the device toolchains and emulators (Arm and RISC-V, when it can),
+# so the golden suite and the whole generation run on every row of cortexm/targets.tsv too
+# (tests/cli_targets.sh skips a target, saying so, without its tools).
 $(BUILD)/.deps-test: | $(BUILD)/.deps
-	@sh tools/deps.sh cortexm || echo "make test: no arm toolchain / qemu: conform-cortexm will be skipped"
+	@sh tools/deps.sh targets || echo "make test: no device toolchains / qemu: the targets will be skipped"
 	@touch $@
 test: deps $(BUILD)/.deps-test $(BUILD)/mola $(TEST_BIN)
 	@sh tests/run.sh $(BUILD)
@@ -130,3 +133,16 @@ clean:
 conform-cortexm: all
 	@sh tools/deps.sh cortexm
 	@sh cortexm/conform.sh $(BUILD)/conform-cortexm $(BUILD)/mola
+
+# fixed/ on every target of the target table cortexm/targets.tsv (Cortex-M0+/M4F/M7/M33/M55,
+# RV32IMAC) under qemu: float ban, library symbols, kernel and pipeline vectors against the host,
+# a whole guided generation against the host's checksum (cortexm/targets.sh).
+.PHONY: targets board-check
+targets: all
+	@sh tools/deps.sh targets
+	@sh cortexm/targets.sh $(BUILD)/targets $(BUILD)/mola
+# The whole generation built for bare boards (a UART of cortexm/platform.h, no semihosting),
+# serial port as the only output, checked against the host (cortexm/board.sh).
+board-check: all
+	@sh tools/deps.sh targets
+	@sh cortexm/board.sh $(BUILD)/targets $(BUILD)/mola

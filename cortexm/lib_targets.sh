@@ -101,8 +101,10 @@ tgt_suite() {
 }
 
 # tgt_gen NAME BUILD ELF CHANNEL HOST-CHECKSUM -> runs a whole-generation image on gboard,
-# prints its RAM / stack / instruction lines as "  NAME gen ...", sets GEN_SUM (its checksum)
-# and GEN_SECS; returns 0 when it matched the host's and said "gen ok"
+# prints its RAM / stack / instruction lines as "  NAME gen ...", sets GEN_SUM (its checksum),
+# GEN_RC (qemu's status) and GEN_SECS; returns 0 when it matched the host's, said "gen ok"
+# and qemu ended with status 0 (semihosting's SYS_EXIT, the system reset of -no-reboot or
+# the virt test finisher: the program's exit path works too)
 tgt_gen() {
   _n=$1 _b=$2 _elf=$3 _ch=$4 _host=$5
   _out=${_elf%.elf}.txt
@@ -113,7 +115,7 @@ tgt_gen() {
   sed "s/^/  $_n /" "$_out" 2>/dev/null | grep -E 'RAM|stack|instructions'
   GEN_SUM=$(sed -n 's/^gen checksum .* all \([0-9a-f]*\)$/\1/p' "$_out" 2>/dev/null)
   GEN_RC=$_rc
-  [ -n "$GEN_SUM" ] && [ "$GEN_SUM" = "$_host" ] && grep -q '^gen ok$' "$_out" && { [ $_rc -eq 0 ] || [ "$_ch" != semihost ]; } && return 0
+  [ -n "$GEN_SUM" ] && [ "$GEN_SUM" = "$_host" ] && grep -q '^gen ok$' "$_out" && [ $_rc -eq 0 ] && return 0
   tgt_show_failure "$_out"
   return 1
 }

@@ -30,7 +30,7 @@ size_t fxq_edit_arena_size(const fxq_model *m, int L, int N)
 {
     const size_t g = fxq_edit_grad_arena_size(m, L, N);
     if (!g || !(m->parts & MOLA_PART_DENOISER)) return 0;
-    const size_t d = fxq_dit_arena_size(m, L), n = up16(sizeof(int32_t) * (size_t)m->cfg.latent_dim * L);
+    const size_t d = fxq_dit_arena_size(m, L), n = up16(sizeof(int32_t) * (size_t)m->cfg.latent_dim * (size_t)L);
     return 3 * n + up16(MOLA_T_TRAIN * sizeof(int)) + (g > d ? g : d);
 }
 
@@ -54,7 +54,7 @@ int fxq_edit_sample(const fxq_model *m, int32_t *latent_q16, const int32_t *text
     if (repeats)
         for (int i = 0; i < steps; i++)
             if (repeats[i] < 1) return -1;
-    const size_t n = (size_t)m->cfg.latent_dim * L, nb = up16(sizeof(int32_t) * n);
+    const size_t n = (size_t)m->cfg.latent_dim * (size_t)L, nb = up16(sizeof(int32_t) * n);
     uint8_t *p = arena;
     int32_t *eps = (int32_t *)(void *)p;                // (Z, L) Q16
     int32_t *z0 = (int32_t *)(void *)(p + nb);          // (Z, L) Q16

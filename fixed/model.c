@@ -298,14 +298,14 @@ const char *fxq_model_parse(fxq_model *m, const uint8_t *buf, size_t n)
     if (rd32(buf + 12) != MOLA_FIXED_ROUNDING_ID) return "made for another rounding mode";
     if (rd32(buf + 16) != n) return "file size does not match the header (truncated or padded)";
     m->version = (int)version;
-    m->parts = (int)rd32(buf + 20);
+    m->parts = s32_from_u32(rd32(buf + 20)); /* any 32 bits: checked against the masks below */
     if (version == MOLA_Q8_VERSION_VAE_ONLY && m->parts != MOLA_PART_VAE)
         return "unknown parts mask (version 1 holds the VAE only)";
     if (version == MOLA_Q8_VERSION && m->parts != MOLA_PART_VAE && m->parts != (MOLA_PART_VAE | MOLA_PART_DENOISER) &&
         m->parts != MOLA_Q8_PART_VAE_DECODER && m->parts != (MOLA_Q8_PART_VAE_DECODER | MOLA_PART_DENOISER))
         return "unknown parts mask (version 2: VAE or VAE decoder, with or without the denoiser)";
     int32_t cf[18];
-    for (int i = 0; i < 18; i++) cf[i] = (int32_t)rd32(buf + 32 + 4 * i);
+    for (int i = 0; i < 18; i++) cf[i] = s32_from_u32(rd32(buf + 32 + 4 * i)); /* little-endian int32 */
     mola_config *c = &m->cfg;
     c->flag_threshold_x1000 = 0; /* not in the header: the length rule is flag_end_q (the quantiser's) */
     c->dataset = cf[0];

@@ -32,12 +32,12 @@ void fxq_recover_from_ric(int32_t *joints, const int32_t *feats, int T, int J, i
 {
     // joints (T, J, 3) Q16, feats (T, n_feats) Q16
     if (J < 2 || n_feats < 4 + 3 * (J - 1) || T < 1) {
-        if (J > 0 && T > 0) memset(joints, 0, sizeof(int32_t) * (size_t)T * J * 3);
+        if (J > 0 && T > 0) memset(joints, 0, sizeof(int32_t) * (size_t)T * (size_t)J * 3u);
         return;
     }
     int32_t a = 0, rx = 0, rz = 0;
     for (int t = 0; t < T; t++) {
-        const int32_t *f = feats + (size_t)t * n_feats;
+        const int32_t *f = feats + (size_t)t * (size_t)n_feats;
         if (t > 0) {
             const int32_t *fp = f - n_feats; /* f_{t-1} */
             a = sat_add_s32(a, fp[0]);
@@ -51,7 +51,7 @@ void fxq_recover_from_ric(int32_t *joints, const int32_t *feats, int T, int J, i
         const uint32_t ph = phase_of(a);
         const int64_t c = fx_cos_q15(ph), s = fx_sin_q15(ph);
         const int64_t cs2 = 2 * c * s, ss2 = 2 * s * s; /* Q30 */
-        int32_t *row = joints + (size_t)t * J * 3;
+        int32_t *row = joints + (size_t)t * (size_t)J * 3u;
         row[0] = rx;
         row[1] = f[3];
         row[2] = rz;
@@ -71,7 +71,7 @@ void fxq_denormalize(int32_t *feats, const int32_t *norm, const fxq_model *m, in
     const int F = m->cfg.n_feats;
     for (int t = 0; t < T; t++)
         for (int i = 0; i < F; i++) {
-            const int64_t v = rdbpot64((int64_t)norm[(size_t)t * C_in + i] * m->std_q16[i], 16);
-            feats[(size_t)t * F + i] = sat_s32(v + m->mean_q16[i]);
+            const int64_t v = rdbpot64((int64_t)norm[(size_t)t * (size_t)C_in + (size_t)i] * m->std_q16[i], 16);
+            feats[(size_t)t * (size_t)F + (size_t)i] = sat_s32(v + m->mean_q16[i]);
         }
 }

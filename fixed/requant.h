@@ -48,6 +48,19 @@ static inline int64_t sat_add_s64(int64_t a, int64_t b)
     return a + b;
 }
 
+/* ---- two's complement ------------------------------------------------- */
+/* The int32 / int64 whose two's-complement bits are u.  A plain (int32_t) cast of a
+ * uint32 above INT32_MAX is implementation-defined (C99 6.3.1.3p3); here both branches
+ * convert in-range values only, the same integers, and compilers emit no instruction. */
+static inline int32_t s32_from_u32(uint32_t u)
+{
+    return u <= (uint32_t)INT32_MAX ? (int32_t)u : (int32_t)(u - (uint32_t)INT32_MIN) + INT32_MIN;
+}
+static inline int64_t s64_from_u64(uint64_t u)
+{
+    return u <= (uint64_t)INT64_MAX ? (int64_t)u : (int64_t)(u - (uint64_t)INT64_MIN) + INT64_MIN;
+}
+
 /* ---- shifts ----------------------------------------------------------- */
 /* floor(x / 2^e), 0 <= e <= 31 (resp. 63). */
 static inline int32_t floor_shr_s32(int32_t x, int e) { return x >= 0 ? (x >> e) : ~(~x >> e); }
@@ -59,7 +72,7 @@ static inline int32_t sat_shl_s32(int32_t x, int e)
     if (e == 0 || x == 0) return x;
     if (x > (INT32_MAX >> e)) return INT32_MAX;
     if (x < -(INT32_MAX >> e) - 1) return INT32_MIN;
-    return (int32_t)((uint32_t)x << e);
+    return s32_from_u32((uint32_t)x << e); /* in range: the bits of x * 2^e (x < 0 too) */
 }
 /* x * 2^e saturated to int64, 0 <= e <= 63. */
 static inline int64_t sat_shl_s64(int64_t x, int e)
@@ -67,7 +80,7 @@ static inline int64_t sat_shl_s64(int64_t x, int e)
     if (e == 0 || x == 0) return x;
     if (x > (INT64_MAX >> e)) return INT64_MAX;
     if (x < -(INT64_MAX >> e) - 1) return INT64_MIN;
-    return (int64_t)((uint64_t)x << e);
+    return s64_from_u64((uint64_t)x << e);
 }
 
 /* RoundingDivideByPOT: x / 2^e rounded to nearest, ties away from zero; 0 <= e <= 31.

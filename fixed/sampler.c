@@ -30,7 +30,7 @@ static size_t up16(size_t n) { return (n + 15) / 16 * 16; }
 /* arena of fxq_sample: [the guided denoiser's][eps (Z, L) int32][timesteps (1000) int] */
 size_t fxq_sample_arena_size(const fxq_model *m, int L)
 {
-    return fxq_dit_arena_size(m, L) + up16((size_t)m->cfg.latent_dim * L * sizeof(int32_t)) +
+    return fxq_dit_arena_size(m, L) + up16((size_t)m->cfg.latent_dim * (size_t)L * sizeof(int32_t)) +
            up16(MOLA_T_TRAIN * sizeof(int));
 }
 
@@ -39,7 +39,7 @@ int fxq_sample(const fxq_model *m, int32_t *latent_q16, const int32_t *text_q16,
 {
     if (!(m->parts & MOLA_PART_DENOISER) || L < 1 || L > 4095 || steps < 1 || steps > MOLA_T_TRAIN) return -1;
     if (!arena || ((uintptr_t)arena % 16) != 0 || arena_bytes < fxq_sample_arena_size(m, L)) return -1;
-    const size_t n = (size_t)m->cfg.latent_dim * L, dit = fxq_dit_arena_size(m, L);
+    const size_t n = (size_t)m->cfg.latent_dim * (size_t)L, dit = fxq_dit_arena_size(m, L);
     int32_t *eps = (int32_t *)(void *)((uint8_t *)arena + dit);                    // (Z, L) Q16
     int *ts = (int *)(void *)((uint8_t *)arena + dit + up16(n * sizeof(int32_t))); // (steps)
     if (mola_ddim_timesteps(steps, ts) != steps) return -1;
@@ -65,7 +65,7 @@ size_t fxq_generate_arena_size(const fxq_model *m, int L)
 int fxq_generate(const fxq_model *m, int16_t *motion, int32_t *latent_q16, const int32_t *text_q16, int L, int steps,
                  int32_t cfg_q16_, uint64_t seed, const int32_t *init_q16, void *arena, size_t arena_bytes)
 {
-    const size_t n = (size_t)m->cfg.latent_dim * (L > 0 ? L : 0);
+    const size_t n = (size_t)m->cfg.latent_dim * (size_t)(L > 0 ? L : 0);
     if (L < 1 || L > 4095 || arena_bytes < fxq_generate_arena_size(m, L)) return -1;
     /* the initial latent: given, or N(0, I) from the shared generator (ref/sampler.c mola_generate) */
     if (init_q16) {

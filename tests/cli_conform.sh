@@ -10,8 +10,8 @@
 #     five more fixed-point constants (exp2 and sin table entries, the softmax
 #     rounding, the cfg and DDIM shifts) each fail exactly their kernels' vectors
 #     (every file and every float kernel of the runner: tests/test_conform_every.c);
-#   - usage errors;
-#   - with arm-none-eabi-gcc and qemu-system-arm: `make conform-cortexm` (M0+, M4F, M7).
+#   - usage errors.
+# The same vectors on the devices: tests/cli_targets.sh (make targets).
 # Prints "ok NAME" / "FAIL NAME" lines.
 build=${1:-build}
 MOLA=${MOLA:-$build/mola}
@@ -204,15 +204,9 @@ printf '# mola-vectors\t2\n' >"$tmp/v/MANIFEST.tsv"
 out=$("$MOLA" conform --filter float.kernel.relu $V 2>&1); rc=$?
 [ $rc -eq 0 ] && [ "$(printf '%s\n' "$out" | tail -n 1)" = "1 passed, 0 failed" ] && ok "conform-filter" || bad "conform-filter"
 
-# ---- Cortex-M under qemu, when the toolchain is there (tools/deps.sh cortexm) ----
-if command -v arm-none-eabi-gcc >/dev/null 2>&1 && command -v qemu-system-arm >/dev/null 2>&1 &&
-   /usr/bin/python3 -c "import numpy" 2>/dev/null; then
-  if sh cortexm/conform.sh "$build/conform-cortexm" "$MOLA" >"$tmp/cm.out" 2>&1; then
-    ok "conform-cortexm ($(grep '^ok conform-cortexm' "$tmp/cm.out" | sed 's/^ok conform-cortexm-//' | tr '\n' ';'))"
-  else
-    sed 's/^/# /' "$tmp/cm.out" | grep -v '^# ok   ' | tail -20; bad "conform-cortexm"
-  fi
-else
-  echo "# conform-cortexm skipped: arm-none-eabi-gcc or qemu-system-arm missing (sh tools/deps.sh cortexm), or numpy for tools/fixed_vectors_to_c.py"
-fi
+# ---- on the devices ----
+# `make conform-cortexm` (cortexm/conform.sh: the kernel and pipeline vectors on M0+, M4F, M7,
+# lines identical to the host's) runs, with the same functions (cortexm/lib_targets.sh), on
+# every row of the target table in tests/cli_targets.sh (`make targets`): not twice here.
+echo "# conform-cortexm: the kernel and pipeline vectors run on every target in tests/cli_targets.sh"
 exit 0

@@ -1,5 +1,5 @@
 #!/bin/sh
-# deps.sh [build|test|python|cortexm] — install the Debian packages a target needs, if missing.
+# deps.sh [build|test|python|cortexm|targets] — install the Debian packages a target needs, if missing.
 # Only installs what is absent; needs root (or sudo) for apt-get.
 set -e
 want=""
@@ -8,6 +8,9 @@ case "${1:-build}" in
   build|test) need libopenblas-dev; need libcmocka-dev; need pkg-config ;;
   python)     need python3-torch; need python3-numpy; need python3-scipy ;;
   cortexm)    need gcc-arm-none-eabi; need libnewlib-arm-none-eabi; need qemu-system-arm ;;
+  # every row of cortexm/targets.tsv: the Arm rows and RV32IMAC (picolibc, qemu-system-riscv32)
+  targets)    need gcc-arm-none-eabi; need libnewlib-arm-none-eabi; need qemu-system-arm
+              need gcc-riscv64-unknown-elf; need picolibc-riscv64-unknown-elf; need qemu-system-misc ;;
   fuzz)       need clang; need libclang-rt-14-dev ;;
 esac
 [ -z "$want" ] && exit 0

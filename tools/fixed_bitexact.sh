@@ -71,7 +71,8 @@ if [ -f "$gen/gen_input.c" ] && [ -f "$gen/host.txt" ]; then
       flags=$opt; [ $opt = -O2_ubsan ] && flags="-O2 -fsanitize=undefined -fno-sanitize-recover=undefined"
       ok=1
       $cc -std=c99 $flags -Wall -Wextra -Wno-unused-parameter -mgeneral-regs-only -Iarch -Ifixed -Icortexm -I"$gen" \
-          cortexm/gen_main.c "$gen/gen_input.c" "$gen/mola_q8.c" fixed/*.c arch/*.c -o "$d/gen" 2>"$d/build.log" || ok=0
+          cortexm/gen_main.c cortexm/plat_host.c cortexm/plat_print.c "$gen/gen_input.c" "$gen/mola_q8.c" fixed/*.c arch/*.c \
+          -o "$d/gen" 2>"$d/build.log" || ok=0
       line=""
       [ $ok -eq 1 ] && line=$("$d/gen" 2>&1 | grep '^gen checksum')
       got=$(printf '%s' "$line" | sed -n 's/.* all \([0-9a-f]*\)$/\1/p')

@@ -3,7 +3,7 @@
 # as the markdown tables of doc/fixed-point.md "Cost".
 #  1. Instructions per multiply-accumulate on the Cortex-M cores: from the reports of the
 #     whole-generation program (CMBUILD/CORE/gen.txt, written by `make cortexm` /
-#     cortexm/run.sh; qemu -icount shift=0, instructions counted with the mps2 APB timer,
+#     cortexm/run.sh; qemu -icount shift=0, instructions counted with SysTick (cortexm/targets.tsv),
 #     cortexm/gen_main.c): one conditional denoiser call (L = 50, the first DDIM timestep)
 #     and one decoder pass, each divided by its MAC count from the model's sizes, and the
 #     whole 10-step guided generation.
