@@ -54,9 +54,10 @@ for n in $have; do
   fi
   tgt_nofloat "$n" "$build" || why="$why; float in the library: $NOFLOAT"
   doc=$(tgt_documented "$n")
-  if [ -z "$doc" ]; then why="$why; doc/porting.md lists no symbols for $n"
+  ext=$(printf '%s ' $EXTERNALS)
+  if [ -z "$doc" ]; then why="$why; doc/porting.md lists no symbols for $n (\"What the library needs\"; the library needs: $ext)"
   elif [ "$doc" != "$EXTERNALS" ]; then
-    why="$why; the library needs $(printf '%s\n' "$EXTERNALS" | grep -vxF "$doc" | tr '\n' ' ')and no longer $(printf '%s\n' "$doc" | grep -vxF "$EXTERNALS" | tr '\n' ' ')than doc/porting.md lists"
+    why="$why; the library's symbols differ from doc/porting.md's list: needs too $(printf '%s\n' "$EXTERNALS" | grep -vxF "$doc" | tr '\n' ' ')no longer $(printf '%s\n' "$doc" | grep -vxF "$EXTERNALS" | tr '\n' ' ')(the library: $ext)"
   fi
   if tgt_suite "$n" "$build" conform kboard "$build/host_kernels.txt" 300; then k="kernels $SUITE"
   else why="$why; kernels $SUITE"; tgt_show_failure "$build/$n/conform.txt"; fi

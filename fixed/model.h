@@ -21,6 +21,13 @@
 
 #include "mola_arch.h"
 
+/* The .q8 image is used in place: its int16 / int32 / int64 arrays are read as the
+ * target's own integers, so the target must be little-endian (doc/porting.md
+ * "Little-endian"); a big-endian one would compute other integers without a word. */
+#if defined(__BYTE_ORDER__) && defined(__ORDER_LITTLE_ENDIAN__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+#error "fixed/ reads the little-endian .q8 image in place: a big-endian target needs a byte-swapped copy"
+#endif
+
 #define MOLA_Q8_MAGIC "MOLAQ8\r\n" /* 8 bytes at offset 0 */
 #define MOLA_Q8_VERSION 2           /* 2: VAE + denoiser; version 1 (VAE only) still loads */
 #define MOLA_Q8_VERSION_VAE_ONLY 1
