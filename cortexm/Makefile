@@ -12,7 +12,7 @@
 #                                     (its inputs in GEN, default $(BUILD)/gen: cortexm/gen_data.sh)
 #   gen_board.elf                     the same on the bare-board channel (column board)
 # Each program links startup + plat_print + the counter + the channel (cortexm/platform.h).
-TABLE   ?= cortexm/targets.tsv
+TABLE   ?= $(or $(TARGETS_TSV),cortexm/targets.tsv)
 CORE    ?= m0plus
 TARGET  ?= $(CORE)
 BUILD   ?= build-cortexm

@@ -1,15 +1,16 @@
 #!/bin/sh
 # target.sh NAME COLUMN [TABLE] — one field of cortexm/targets.tsv ("-" prints nothing);
 # target.sh --names [TABLE] — the target names, in table order.
+# TABLE defaults to $TARGETS_TSV, then cortexm/targets.tsv.
 # The columns are looked up by the names of the table's first non-comment line, so the
 # Makefile and the runners keep working when a column is added.  An unknown target or
 # column is an error (exit 2) naming it and the table.
 if [ "$1" = --names ]; then
-  table=${2:-cortexm/targets.tsv}
+  table=${2:-${TARGETS_TSV:-cortexm/targets.tsv}}
   [ -f "$table" ] || { echo "target.sh: no table $table" >&2; exit 2; }
   exec awk -F'\t' '/^#/ || !NF {next} !h {h = 1; next} {print $1}' "$table"
 fi
-name=$1 col=$2 table=${3:-cortexm/targets.tsv}
+name=$1 col=$2 table=${3:-${TARGETS_TSV:-cortexm/targets.tsv}}
 [ -f "$table" ] || { echo "target.sh: no table $table" >&2; exit 2; }
 awk -F'\t' -v t="$name" -v c="$col" -v table="$table" '
   /^#/ || !NF {next}

@@ -20,4 +20,5 @@ fi
 if ! /usr/bin/python3 -c 'import numpy' 2>/dev/null; then
   echo "# cortexm skipped: /usr/bin/python3 has no numpy (tools/fixed_vectors_to_c.py)"; exit 0
 fi
-CORTEXM_GEN=0 sh cortexm/run.sh "$build/cortexm" "$MOLA" | grep -E '^(ok|FAIL|#) '
+# the build directory of tests/cli_targets.sh: the three rows' libraries are built once
+CORTEXM_GEN=0 sh cortexm/run.sh "$build/targets" "$MOLA" | grep -E '^(ok|FAIL|#) '

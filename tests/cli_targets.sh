@@ -14,6 +14,7 @@
 #     objdump on a hard-float row built without nofp);
 #   - a symbol missing from doc/porting.md's list, or one too many, is caught;
 #   - a memory map whose RAM cannot hold the program fails the link, naming the reason;
+#   - a failing run (a machine qemu does not have) shows qemu's stderr;
 #   - a fault (a load from unmapped memory) ends the run with "FAIL fault: exception N" and
 #     status 1 instead of hanging or exiting 0;
 #   - the generation program built for the host passes with the generated inputs and fails
@@ -81,6 +82,19 @@ if built m4f; then
   else
     sed 's/^/# /' "$tmp/small.log" | tail -5; bad "targets-small-ram-fails (status $rc)"
   fi
+fi
+
+# ---- a failing run fails loudly: its stderr is shown ----
+if built m4f; then
+  awk -F'\t' 'BEGIN {OFS = "\t"} $1 == "m4f" {$10 = "-M no-such-board"} {print}' cortexm/targets.tsv >"$tmp/noboard.tsv"
+  if TARGETS_TSV="$tmp/noboard.tsv" tgt_suite m4f "$tb" conform kboard "" 30 >"$tmp/nb.out" 2>&1; then
+    bad "targets-failure-shows-stderr: a run on a machine qemu does not have passed"
+  else
+    tgt_show_failure "$tb/m4f/conform.txt" >"$tmp/nb.show"
+    if grep -q '^# stderr: .*unsupported machine' "$tmp/nb.show"; then ok "targets-failure-shows-stderr ($SUITE; $(head -1 "$tmp/nb.show"))"
+    else cat "$tmp/nb.show"; bad "targets-failure-shows-stderr: qemu's message was not shown"; fi
+  fi
+  rm -f "$tb/m4f/conform.txt" "$tb/m4f/conform.txt.err"
 fi
 
 # ---- a fault ends the run loudly ----
