@@ -1,7 +1,8 @@
-/* conform_main.c — `make conform-cortexm`: the fixed-point vectors of the golden suite on a
- * device of cortexm/targets.tsv (qemu, cortexm/platform.h), with the report of the host's `mola conform --engine
- * fixed` (ref/conform.c): one "ok   fixed.kernel.ID  KERNEL  exact (out)" or "FAIL ..."
- * line per vector (fast and reference kernel both run), then "N passed, N failed".
+/* conform_main.c — `make conform-cortexm`, `make targets`: the fixed-point vectors of the
+ * golden suite on a device of cortexm/targets.tsv (qemu, cortexm/platform.h), with the
+ * report of the host's `mola conform --engine fixed` (ref/conform.c): one
+ * "ok   fixed.kernel.ID  KERNEL  exact (out)" or "FAIL ..." line per vector (fast and
+ * reference kernel both run), then "N passed, N failed".
  * The vectors are compiled in by tools/fixed_vectors_to_c.py, which checks every file
  * against its SHA-256 first; the host runner checks the same files against
  * vectors/MANIFEST.tsv.  Exit status 0 only when every vector matches. */
