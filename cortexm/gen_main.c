@@ -208,7 +208,7 @@ int main(void)
                     u64s(b2, md), (unsigned long)(n_dit * 100u / md / 100u), (unsigned long)(n_dit * 100u / md % 100u));
         plat_printf("gen instructions: decoder %s, %s MACs, %lu.%02lu instructions/MAC\n", u64s(b1, n_dec),
                     u64s(b3, mv), (unsigned long)(n_dec * 100u / mv / 100u), (unsigned long)(n_dec * 100u / mv % 100u));
-    } else {
+    } else if (ON_DEVICE) {
         plat_printf("gen instructions: the counter does not count here (under qemu: -icount shift=0)\n");
     }
     if (gen_host_checksum) {
