@@ -40,8 +40,10 @@ BOARD    := $(call col,board)
 CC       := $(CROSS)gcc
 AR       := $(CROSS)ar
 
+# MOLA_KERNELS=ref (make cortexm MOLA_KERNELS=ref passes it down): the _ref kernels everywhere
+KDEF       := $(if $(filter ref,$(MOLA_KERNELS)),-DMOLA_KERNELS_REF,)
 CFLAGS_LIB := -std=c99 $(OPT) -Wall -Wextra -Wno-unused-parameter -Wshadow -pedantic -ffunction-sections \
-              -fdata-sections $(CPU) $(LIBC)
+              -fdata-sections $(CPU) $(LIBC) $(KDEF)
 CFLAGS_APP := -std=c99 $(OPT) -Wall -Wextra -ffunction-sections -fdata-sections $(CPU) $(LIBC)
 # No crt0 of the C library: cortexm/startup.c (startup_rv.S) is the whole runtime, no heap.
 LDFLAGS    := $(CPU) $(LIBC) -nostartfiles -Wl,--gc-sections
