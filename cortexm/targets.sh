@@ -57,7 +57,9 @@ for n in $have; do
   ext=$(printf '%s ' $EXTERNALS)
   if [ -z "$doc" ]; then why="$why; doc/porting.md lists no symbols for $n (\"What the library needs\"; the library needs: $ext)"
   elif [ "$doc" != "$EXTERNALS" ]; then
-    why="$why; the library's symbols differ from doc/porting.md's list: needs too $(printf '%s\n' "$EXTERNALS" | grep -vxF "$doc" | tr '\n' ' ')no longer $(printf '%s\n' "$doc" | grep -vxF "$EXTERNALS" | tr '\n' ' ')(the library: $ext)"
+    more=$(printf '%s\n' "$EXTERNALS" | grep -vxF "$doc" | tr '\n' ' ')
+    less=$(printf '%s\n' "$doc" | grep -vxF "$EXTERNALS" | tr '\n' ' ')
+    why="$why; the library's symbols are not doc/porting.md's list (${more:+needs also: $more}${less:+no longer needs: $less}; it needs: $ext)"
   fi
   if tgt_suite "$n" "$build" conform kboard "$build/host_kernels.txt" 300; then k="kernels $SUITE"
   else why="$why; kernels $SUITE"; tgt_show_failure "$build/$n/conform.txt"; fi
