@@ -24,6 +24,7 @@
  * #define FX_HAVE_KERNELS_MVE 1
  * #define FX_HAVE_KERNELS_DSP 1
  * #define FX_HAVE_KERNELS_X86 1 */
+#define FX_HAVE_KERNELS_DSP 1
 
 #if !defined(MOLA_KERNELS_REF)
 #if defined(FX_HAVE_KERNELS_MVE) && defined(__ARM_FEATURE_MVE) && (__ARM_FEATURE_MVE & 1)
@@ -33,6 +34,12 @@
 #elif defined(FX_HAVE_KERNELS_X86) && defined(__x86_64__)
 #define FX_ISA_X86 1
 #endif
+#endif
+
+/* FX_HAVE_DSP: fixed/kernels_dsp.c is compiled in (any core with the DSP extension: M4, M7,
+ * M33, and M55, whose build runs the DSP file's scalar kernels beside its MVE ones). */
+#if !defined(MOLA_KERNELS_REF) && defined(FX_HAVE_KERNELS_DSP) && defined(__ARM_FEATURE_DSP)
+#define FX_HAVE_DSP 1
 #endif
 
 /* The name of the implementation the dispatchers call (reports, mola conform --verbose). */
