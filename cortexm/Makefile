@@ -108,3 +108,16 @@ $(OUT)/conform_pipeline.elf: $(OUT)/app/startup.o $(OUT)/app/conform_pipeline.o 
 	$(CC) $(CPU) -T cortexm/link_gen.ld --specs=nano.specs --specs=rdimon.specs -Wl,--gc-sections \
 	      -Wl,-Map=$(OUT)/conform_pipeline.map $(OUT)/app/startup.o $(OUT)/app/conform_pipeline.o \
 	      $(OUT)/app/fx_pipeline_data.o $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a -o $@
+
+# `make cortexm` (cortexm/run.sh): the s16 kernels of this build (DSP / MVE / portable C, as the
+# dispatchers choose) against their _ref twins on drawn shapes and data (cortexm/fuzz_main.c);
+# its buffers need the mps2 memory map of link_gen.ld.  -mgeneral-regs-only as the other programs
+# that move int64 values (nothing enables the FPU).
+$(OUT)/app/fuzz_main.o: cortexm/fuzz_main.c fixed/*.h
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) -mgeneral-regs-only -Ifixed -Iarch -c $< -o $@
+$(OUT)/fuzz.elf: $(OUT)/app/startup.o $(OUT)/app/fuzz_main.o $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a \
+                 cortexm/link_gen.ld
+	$(CC) $(CPU) -T cortexm/link_gen.ld --specs=nano.specs --specs=rdimon.specs -Wl,--gc-sections \
+	      -Wl,-Map=$(OUT)/fuzz.map $(OUT)/app/startup.o $(OUT)/app/fuzz_main.o $(OUT)/libmola_fixed.a \
+	      $(OUT)/libmola_arch.a -o $@

@@ -47,6 +47,7 @@ typedef struct {
 static inline int req_init(req_c *c, int32_t q, int32_t shift)
 {
     const int e = -(int)shift;
+    c->q = 0, c->e1 = 0, c->k = 0;
     if (q <= (1 << 30) || e < 1 || e > 30) return 0;
     c->q = q;
     c->e1 = e - 1;
@@ -296,10 +297,211 @@ void conv1d_s16_s32_dsp(int32_t *out, const int16_t *inp, const fx_conv1d_params
     conv_dsp(NULL, out, inp, p, Cin, T, Cout, scratch);
 }
 
-size_t attention_s16_buffer_size_dsp(int N, int D, int heads) { return 0; }
+/* ======================================================================
+ * attention_s16
+ * ====================================================================== */
+
+/* Per head, in scratch (NP = ceil(N / 2) key pairs, a missing last key all zero):
+ *   kp (NP, hd/4, 4) words: key pair (a, b), dims 4g..4g+3: [a01, a23, b01, b23], so one LDM
+ *      feeds the SMLALDs of two keys against one LDRD of the query (int64 sums: two s16 x s16
+ *      products can exceed 2^31);
+ *   vp (hd/4, NP, 4) words: dims 4g..4g+3, key pair (a, b): [a_d | b_d << 16 for d = 0..3], so
+ *      SMLAD of the pair's probabilities (P_a | P_b << 16, one word of prob) gives
+ *      P_a v_ad + P_b v_bd (int32 exact: fixed_kernels.h);
+ *   score (2 NP) int32, ex (2 NP) int32 (softmax's exponentials), prob (2 NP) Q15. */
+typedef struct {
+    uint32_t *kp, *vp;
+    int32_t *score, *ex;
+    int16_t *prob;
+} attn_bufs;
+
+static size_t attn_carve(attn_bufs *b, void *scratch, int N, int hd)
+{
+    const size_t NP = ((size_t)N + 1) / 2, kv = NP * (size_t)hd * 4u; /* bytes of kp, of vp: 2 keys x hd s16 a pair */
+    uint8_t *p = (uint8_t *)scratch;
+    if (b) {
+        b->kp = (uint32_t *)(void *)p;
+        b->vp = (uint32_t *)(void *)(p + kv);
+        b->score = (int32_t *)(void *)(p + 2 * kv);
+        b->ex = b->score + 2 * NP;
+        b->prob = (int16_t *)(void *)(b->ex + 2 * NP);
+    }
+    return 2 * kv + 2 * NP * (4u + 4u + 2u);
+}
+
+size_t attention_s16_buffer_size_dsp(int N, int D, int heads)
+{
+    const int hd = D / (heads > 0 ? heads : 1);
+    return hd % 4 == 0 ? attn_carve(NULL, NULL, N, hd) : 0;
+}
+
+static void pack_kv(const attn_bufs *b, const int16_t *qkv, int N, int D, int hd, int h)
+{
+    const size_t row = (size_t)3 * D;
+    const int NP = (N + 1) / 2, G = hd / 4;
+    for (int jp = 0; jp < NP; jp++) {
+        const int16_t *ka = qkv + (size_t)(2 * jp) * row + D + (size_t)h * hd; // (hd)
+        const int16_t *kb = ka + row;
+        const int has_b = 2 * jp + 1 < N;
+        uint32_t *k = b->kp + (size_t)jp * G * 4;
+        for (int g = 0; g < G; g++) {
+            uint32_t a01, a23, b01 = 0, b23 = 0;
+            memcpy(&a01, ka + 4 * g, 4);
+            memcpy(&a23, ka + 4 * g + 2, 4);
+            if (has_b) {
+                memcpy(&b01, kb + 4 * g, 4);
+                memcpy(&b23, kb + 4 * g + 2, 4);
+            }
+            k[4 * g] = a01, k[4 * g + 1] = a23, k[4 * g + 2] = b01, k[4 * g + 3] = b23;
+            /* the values of the same keys: interleaved per dim */
+            const int16_t *va = ka + D, *vb = kb + D;
+            memcpy(&a01, va + 4 * g, 4);
+            memcpy(&a23, va + 4 * g + 2, 4);
+            b01 = b23 = 0;
+            if (has_b) {
+                memcpy(&b01, vb + 4 * g, 4);
+                memcpy(&b23, vb + 4 * g + 2, 4);
+            }
+            uint32_t *v = b->vp + ((size_t)g * NP + jp) * 4;
+            v[0] = (a01 & 0xffffu) | (b01 << 16);
+            v[1] = (b01 & 0xffff0000u) | (a01 >> 16);
+            v[2] = (a23 & 0xffffu) | (b23 << 16);
+            v[3] = (b23 & 0xffff0000u) | (a23 >> 16);
+        }
+    }
+}
+
+/* sat32(RDBPOT(s, sh)) of an int64, 0 <= sh <= 62 (fixed_kernels.h's scores). */
+static inline int32_t score_round(int64_t s, int sh) { return sat_s32(rdbpot64(s, sh)); }
+
+/* score[2jp], score[2jp + 1] for one query q (hd/4 groups) against the packed key pairs. */
+static void qk_row(int32_t *score, const int16_t *q, const uint32_t *kp, int NP, int G, int sh)
+{
+    for (int jp = 0; jp < NP; jp++) {
+        int64_t sa = 0, sb = 0;
+        const int16_t *qp = q;
+        const int16_t *qend = q + 4 * G;
+        uint32_t q01, q23;
+        __asm__ volatile("1:\n\t"
+                         "ldrd   %[q01], %[q23], [%[qp]], #8\n\t"
+                         "ldm    %[kp]!, {r4, r5, r6, r8}\n\t"
+                         "smlald %Q[sa], %R[sa], %[q01], r4\n\t"
+                         "smlald %Q[sa], %R[sa], %[q23], r5\n\t"
+                         "smlald %Q[sb], %R[sb], %[q01], r6\n\t"
+                         "smlald %Q[sb], %R[sb], %[q23], r8\n\t"
+                         "cmp    %[qp], %[qend]\n\t"
+                         "bne    1b\n\t"
+                         : [sa] "+r"(sa), [sb] "+r"(sb), [qp] "+r"(qp), [kp] "+r"(kp), [q01] "=&r"(q01),
+                           [q23] "=&r"(q23)
+                         : [qend] "r"(qend)
+                         : "r4", "r5", "r6", "r8", "cc", "memory");
+        score[2 * jp] = score_round(sa, sh);
+        score[2 * jp + 1] = score_round(sb, sh);
+    }
+}
+
+/* acc[d] = sum_j prob[j] v[j, 4g + d], d < 4, over the NP packed key pairs of group g. */
+static void pv_group(int32_t acc[4], const int16_t *prob, const uint32_t *vp, int NP)
+{
+    int32_t a0 = 0, a1 = 0, a2 = 0, a3 = 0;
+    const int16_t *pend = prob + 2 * NP;
+    uint32_t pw;
+    __asm__ volatile("1:\n\t"
+                     "ldr    %[pw], [%[pp]], #4\n\t"
+                     "ldm    %[vp]!, {r4, r5, r6, r8}\n\t"
+                     "smlad  %[a0], r4, %[pw], %[a0]\n\t"
+                     "smlad  %[a1], r5, %[pw], %[a1]\n\t"
+                     "smlad  %[a2], r6, %[pw], %[a2]\n\t"
+                     "smlad  %[a3], r8, %[pw], %[a3]\n\t"
+                     "cmp    %[pp], %[pend]\n\t"
+                     "bne    1b\n\t"
+                     : [a0] "+r"(a0), [a1] "+r"(a1), [a2] "+r"(a2), [a3] "+r"(a3), [pp] "+r"(prob), [vp] "+r"(vp),
+                       [pw] "=&r"(pw)
+                     : [pend] "r"(pend)
+                     : "r4", "r5", "r6", "r8", "cc", "memory");
+    acc[0] = a0, acc[1] = a1, acc[2] = a2, acc[3] = a3;
+}
+
+void softmax_q15_dsp(int16_t *out, const int32_t *inp, int rows, int n, int32_t mult, int32_t shift);
+static void softmax_row_dsp(int16_t *out, int32_t *ex, const int32_t *x, int n, int32_t mult, int32_t shift);
+
 void attention_s16_dsp(int16_t *out, int16_t *qkv, const fx_attention_params *p, int N, int D, void *scratch)
 {
-    attention_s16_c(out, qkv, p, N, D, scratch);
+    const int hd = D / p->heads;
+    if (hd % 4 != 0) {
+        attention_s16_c(out, qkv, p, N, D, scratch);
+        return;
+    }
+    const int NP = (N + 1) / 2, G = hd / 4;
+    const size_t row = (size_t)3 * D;
+    attn_bufs b;
+    attn_carve(&b, scratch, N, hd);
+    rotary_s16(qkv, 3 * D, p->cos_t, p->sin_t, N, p->heads, hd, p->R);     // q
+    rotary_s16(qkv + D, 3 * D, p->cos_t, p->sin_t, N, p->heads, hd, p->R); // k
+    req_c c;
+    const int fast = req_init(&c, p->av_m, p->av_e);
+    b.prob[2 * NP - 1] = 0; /* the missing key of an odd N: P = 0 (overwritten when N is even) */
+    for (int h = 0; h < p->heads; h++) {
+        pack_kv(&b, qkv, N, D, hd, h);
+        for (int i = 0; i < N; i++) {
+            qk_row(b.score, qkv + (size_t)i * row + (size_t)h * hd, b.kp, NP, G, p->score_shift);
+            softmax_row_dsp(b.prob, b.ex, b.score, N, p->sm_m, p->sm_e);
+            int16_t *y = out + (size_t)i * D + (size_t)h * hd; // (hd)
+            for (int g = 0; g < G; g++) {
+                int32_t acc[4];
+                pv_group(acc, b.prob, b.vp + (size_t)g * NP * 4, NP);
+                for (int d = 0; d < 4; d++)
+                    y[4 * g + d] = fast ? (int16_t)__ssat(req_fast(acc[d], &c), 16)
+                                        : sat_s16(mbqm64(acc[d], p->av_m, (int)p->av_e));
+            }
+        }
+    }
+}
+
+/* ======================================================================
+ * softmax_q15
+ * ====================================================================== */
+
+/* fx_exp2_neg_q30(f) of kernels_math.c in 32 bits: a - RDBPOT((a - b) r, 10) with
+ * 0 <= a - b < 2^24 and r < 2^10; the product (< 2^34) split at bit 10 of a - b. */
+static inline int32_t exp2_neg_q30(int32_t f)
+{
+    const int32_t j = (f >> 10) & 63, r = f & 1023;
+    const int32_t a = fx_exp2_table[j], d = a - fx_exp2_table[j + 1];
+    return a - ((d >> 10) * r + (((d & 1023) * r + 512) >> 10));
+}
+
+/* One row of softmax_q15 (fixed_kernels.h), the exponentials kept in ex (n) between the
+ * two passes; t_j >= 0, so its RDBPOTs are (v + 2^(k-1)) >> k. */
+static void softmax_row_dsp(int16_t *out, int32_t *ex, const int32_t *x, int n, int32_t mult, int32_t shift)
+{
+    int32_t mx = x[0];
+    for (int j = 1; j < n; j++)
+        if (x[j] > mx) mx = x[j];
+    req_c c;
+    const int fast = req_init(&c, mult, shift);
+    uint64_t sum = 0;
+    for (int j = 0; j < n; j++) {
+        const int32_t d = __qsub(mx, x[j]); /* sat32(mx - x_j) >= 0 */
+        int32_t t = mbqm_c(d, &c, fast, mult, shift);
+        if (t < 0) t = 0;
+        uint32_t e = 0;
+        if (t < (31 << 16)) {
+            const int k = t >> 16;
+            const uint32_t v = (uint32_t)exp2_neg_q30(t & 0xffff); /* (2^29, 2^30] */
+            e = (v + ((1u << k) >> 1)) >> k;
+        }
+        ex[j] = (int32_t)e;
+        sum += e;
+    }
+    const uint64_t recip = ((uint64_t)1 << 62) / sum; /* <= 2^32 */
+    const uint32_t rlo = (uint32_t)recip, rhi = (uint32_t)(recip >> 32);
+    for (int j = 0; j < n; j++) {
+        const uint32_t e = (uint32_t)ex[j];
+        const uint64_t m = (uint64_t)e * rlo + ((uint64_t)(e * rhi) << 32) + ((uint64_t)1 << 46);
+        const uint32_t pr = (uint32_t)(m >> 47);
+        out[j] = (int16_t)(pr > 32767u ? 32767u : pr);
+    }
 }
 
 #else
