@@ -16,7 +16,7 @@
 #include "fixed_kernels.h"
 
 #ifndef FUZZ_CASES
-#define FUZZ_CASES 60
+#define FUZZ_CASES 150
 #endif
 
 static uint32_t lcg = 0x2545F491u;

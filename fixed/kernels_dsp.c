@@ -30,41 +30,54 @@
  * requantisation
  * ====================================================================== */
 
-/* requant.h's rdbpot(srdhm(x, q), e) for q > 2^30 and 1 <= e <= 30 in one multiply-add:
+/* requant.h's mbqm(x, q, shift) = rdbpot(srdhm(sat_shl(x, max(shift, 0)), q), max(-shift, 0))
+ * in one 32 x 32 -> 64 multiply-add, in two forms:
+ * RIGHT, q > 2^30 and shift = -e with 1 <= e <= 30:
  *   srdhm(x, q) = r = floor((x q + 2^30) / 2^31)  (the nudge 1 - 2^30 and the division
  *                    toward zero of a negative product give the same floor);
  *   rdbpot(r, e) = floor((r + 2^(e-1) - [r < 0]) / 2^e)           (ties away from zero)
  *                = floor((x q + 2^30 + (2^(e-1) - [r < 0]) 2^31) / 2^(31 + e)),
- * and [r < 0] = [x < 0] because |x q| >= q > 2^30 for x != 0.  31 + e >= 32, so the
- * result is the high word of the 64-bit sum shifted right by e - 1.  k = 2^30 + 2^(e+30). */
+ *   and [r < 0] = [x < 0] because |x q| >= q > 2^30 for x != 0.  31 + e >= 32, so the
+ *   result is the high word of the 64-bit sum shifted right by e - 1; k = 2^30 + 2^(e+30).
+ * LEFT, 0 <= shift <= 30, q >= 0, and |x| <= xmax with xmax 2^shift <= INT32_MAX (the caller's
+ *   bound: sat_shl does nothing): floor((x 2^shift q + 2^30) / 2^31), rdbpot by 0 is nothing.
+ * Other (q, shift): requant.h's mbqm. */
+enum { REQ_REF = 0, REQ_RIGHT = 1, REQ_LEFT = 2 };
 typedef struct {
-    int32_t q;
-    int e1;    /* e - 1 */
-    int64_t k; /* 2^30 + 2^(e+30) */
+    int32_t q, shift;
+    int kind;
+    int sh;    /* RIGHT: e - 1; LEFT: shift */
+    int64_t k; /* RIGHT: 2^30 + 2^(e+30) */
 } req_c;
 
-/* Whether (q, shift) has the fast form; fills c. */
-static inline int req_init(req_c *c, int32_t q, int32_t shift)
+static inline int req_init(req_c *c, int32_t q, int32_t shift, uint32_t xmax)
 {
     const int e = -(int)shift;
-    c->q = 0, c->e1 = 0, c->k = 0;
-    if (q <= (1 << 30) || e < 1 || e > 30) return 0;
-    c->q = q;
-    c->e1 = e - 1;
-    c->k = ((int64_t)1 << 30) + ((int64_t)1 << (e + 30));
-    return 1;
+    c->q = q, c->shift = shift, c->kind = REQ_REF, c->sh = 0, c->k = 0;
+    if (q > (1 << 30) && e >= 1 && e <= 30) {
+        c->kind = REQ_RIGHT;
+        c->sh = e - 1;
+        c->k = ((int64_t)1 << 30) + ((int64_t)1 << (e + 30));
+    } else if (q >= 0 && shift >= 0 && shift <= 30 && (shift == 0 || xmax <= ((uint32_t)INT32_MAX >> shift))) {
+        c->kind = REQ_LEFT;
+        c->sh = (int)shift;
+    }
+    return c->kind;
 }
 
+/* kind RIGHT or LEFT */
 static inline int32_t req_fast(int32_t x, const req_c *c)
 {
+    if (c->kind == REQ_LEFT)
+        return (int32_t)floor_shr_s64((int64_t)(int32_t)((uint32_t)x << c->sh) * c->q + (1 << 30), 31);
     const int64_t v = c->k + (int64_t)x * c->q - (x < 0 ? (int64_t)1 << 31 : 0);
-    return floor_shr_s32((int32_t)floor_shr_s64(v, 32), c->e1);
+    return floor_shr_s32((int32_t)floor_shr_s64(v, 32), c->sh);
 }
 
-/* mbqm(x, q, shift) of requant.h through req_fast when (q, shift) allow it. */
-static inline int32_t mbqm_c(int32_t x, const req_c *c, int fast, int32_t q, int32_t shift)
+/* mbqm(x, q, shift) for |x| <= the xmax of req_init. */
+static inline int32_t mbqm_c(int32_t x, const req_c *c)
 {
-    return fast ? req_fast(x, c) : mbqm(x, q, (int)shift);
+    return c->kind ? req_fast(x, c) : mbqm(x, c->q, (int)c->shift);
 }
 
 /* ======================================================================
@@ -165,18 +178,17 @@ typedef struct {
     int32_t leaky_m, leaky_e;
 } out_spec;
 
-static inline int32_t act_one(int32_t v, const out_spec *o, const req_c *lk, int lk_fast)
+static inline int32_t act_one(int32_t v, const out_spec *o, const req_c *lk)
 {
     if (v >= 0 || o->act == FX_ACT_NONE) return v;
-    return o->act == FX_ACT_LEAKY ? mbqm_c(v, lk, lk_fast, o->leaky_m, o->leaky_e) : 0;
+    return o->act == FX_ACT_LEAKY ? mbqm_c(v, lk) : 0;
 }
 
-static void out_tile(const out_spec *o, int row, const int32_t *a, const int64_t *s, int nt, const req_c *lk,
-                     int lk_fast)
+static void out_tile(const out_spec *o, int row, const int32_t *a, const int64_t *s, int nt, const req_c *lk)
 {
     const int64_t b = o->bias ? o->bias[row] : 0;
     req_c c;
-    if (a && o->y16 && b > -(1 << 30) && b < (1 << 30) && req_init(&c, o->mult[row], o->shift[row])) {
+    if (a && o->y16 && b > -(1 << 30) && b < (1 << 30) && req_init(&c, o->mult[row], o->shift[row], 0x80000000u)) {
         const int32_t b32 = (int32_t)b;
         int16_t *y = o->y16;
         if (o->act_min == -32768 && o->act_max == 32767 && o->act == FX_ACT_NONE) {
@@ -185,14 +197,14 @@ static void out_tile(const out_spec *o, int row, const int32_t *a, const int64_t
         }
         for (int t = 0; t < nt; t++) {
             const int32_t v = clamp_s32(req_fast(a[t] + b32, &c), o->act_min, o->act_max);
-            y[(size_t)t * o->ys] = (int16_t)act_one(v, o, lk, lk_fast);
+            y[(size_t)t * o->ys] = (int16_t)act_one(v, o, lk);
         }
         return;
     }
     for (int t = 0; t < nt; t++) {
         const int64_t acc = a ? (int64_t)a[t] : s[t];
         const int32_t v = fx_requant_out(acc, o->bias, o->mult, o->shift, o->act_min, o->act_max, row);
-        if (o->y16) o->y16[(size_t)t * o->ys] = (int16_t)act_one(v, o, lk, lk_fast);
+        if (o->y16) o->y16[(size_t)t * o->ys] = (int16_t)act_one(v, o, lk);
         else o->y32[(size_t)t * o->ys] = v;
     }
 }
@@ -202,19 +214,19 @@ static void rows_tile(const out_spec *o0, size_t os, const uint32_t *xs, const i
                       int nt, const int8_t *w, int n, int Dout)
 {
     out_spec o = *o0;
-    req_c lk;
-    const int lk_fast = o.act == FX_ACT_LEAKY && req_init(&lk, o.leaky_m, o.leaky_e);
+    req_c lk; /* the LeakyReLU slope on an s16 value */
+    req_init(&lk, o.leaky_m, o.leaky_e, 32768u);
     const int one_chunk = n % 4 == 0 && n <= FX_ACC_CHUNK;
     for (int r = 0; r < Dout; r++) {
         const int8_t *wr = w + (size_t)r * n; // (n)
         if (one_chunk) {
             int32_t a[TILE];
             mac_tile(a, xs, wr, n / 4);
-            out_tile(&o, r, a, NULL, nt, &lk, lk_fast);
+            out_tile(&o, r, a, NULL, nt, &lk);
         } else {
             int64_t s[TILE];
             mac_tile64(s, xs, rows, stride, nt, wr, n);
-            out_tile(&o, r, NULL, s, nt, &lk, lk_fast);
+            out_tile(&o, r, NULL, s, nt, &lk);
         }
         if (o.y16) o.y16 += os;
         else o.y32 += os;
@@ -438,8 +450,8 @@ void attention_s16_dsp(int16_t *out, int16_t *qkv, const fx_attention_params *p,
     attn_carve(&b, scratch, N, hd);
     rotary_s16(qkv, 3 * D, p->cos_t, p->sin_t, N, p->heads, hd, p->R);     // q
     rotary_s16(qkv + D, 3 * D, p->cos_t, p->sin_t, N, p->heads, hd, p->R); // k
-    req_c c;
-    const int fast = req_init(&c, p->av_m, p->av_e);
+    req_c c; /* |sum_j P_j v_jd| < 2^31 */
+    const int fast = req_init(&c, p->av_m, p->av_e, 0x80000000u);
     b.prob[2 * NP - 1] = 0; /* the missing key of an odd N: P = 0 (overwritten when N is even) */
     for (int h = 0; h < p->heads; h++) {
         pack_kv(&b, qkv, N, D, hd, h);
@@ -475,15 +487,17 @@ static inline int32_t exp2_neg_q30(int32_t f)
  * two passes; t_j >= 0, so its RDBPOTs are (v + 2^(k-1)) >> k. */
 static void softmax_row_dsp(int16_t *out, int32_t *ex, const int32_t *x, int n, int32_t mult, int32_t shift)
 {
-    int32_t mx = x[0];
-    for (int j = 1; j < n; j++)
+    int32_t mx = x[0], mn = x[0];
+    for (int j = 1; j < n; j++) {
         if (x[j] > mx) mx = x[j];
-    req_c c;
-    const int fast = req_init(&c, mult, shift);
+        if (x[j] < mn) mn = x[j];
+    }
+    req_c c; /* 0 <= sat32(mx - x_j) <= sat32(mx - mn) */
+    req_init(&c, mult, shift, (uint32_t)__qsub(mx, mn));
     uint64_t sum = 0;
     for (int j = 0; j < n; j++) {
         const int32_t d = __qsub(mx, x[j]); /* sat32(mx - x_j) >= 0 */
-        int32_t t = mbqm_c(d, &c, fast, mult, shift);
+        int32_t t = mbqm_c(d, &c);
         if (t < 0) t = 0;
         uint32_t e = 0;
         if (t < (31 << 16)) {
@@ -501,6 +515,160 @@ static void softmax_row_dsp(int16_t *out, int32_t *ex, const int32_t *x, int n, 
         const uint64_t m = (uint64_t)e * rlo + ((uint64_t)(e * rhi) << 32) + ((uint64_t)1 << 46);
         const uint32_t pr = (uint32_t)(m >> 47);
         out[j] = (int16_t)(pr > 32767u ? 32767u : pr);
+    }
+}
+
+void softmax_q15_dsp(int16_t *out, const int32_t *inp, int rows, int n, int32_t mult, int32_t shift)
+{
+    for (int r = 0; r < rows; r++) {
+        int32_t ex[64];
+        if (n > 64) { /* the exponentials need a buffer: the plain row beyond 64 */
+            softmax_q15_ref(out + (size_t)r * n, inp + (size_t)r * n, 1, n, mult, shift);
+            continue;
+        }
+        softmax_row_dsp(out + (size_t)r * n, ex, inp + (size_t)r * n, n, mult, shift);
+    }
+}
+
+/* ======================================================================
+ * rotary_s16: SMUSD a c - b s and SMUADX b c + a s on the pair (a, b) and (c, s).
+ * SMUSD cannot overflow; SMUADX can only for c = s = a = b = -32768, so a table with a
+ * -32768 (never from fx_sin_q15, whose range is [-32767, 32767]) takes the plain loop.
+ * The sums are < 2^31 - 2^15, so RDBPOT by 15 is (x + 2^14 - [x < 0]) >> 15 in int32.
+ * ====================================================================== */
+
+static inline int16_t rot_round(int32_t x) { return (int16_t)__ssat(floor_shr_s32(x + (1 << 14) - (x < 0), 15), 16); }
+
+void rotary_s16_dsp(int16_t *x, int stride, const int16_t *cos_t, const int16_t *sin_t, int N, int heads,
+                    int head_dim, int R)
+{
+    const int h = R / 2;
+    for (int i = 0; i < N * h; i++)
+        if (cos_t[i] == -32768 || sin_t[i] == -32768) {
+            rotary_s16_ref(x, stride, cos_t, sin_t, N, heads, head_dim, R);
+            return;
+        }
+    for (int p = 0; p < N; p++) {
+        const int16_t *c = cos_t + (size_t)p * h, *s = sin_t + (size_t)p * h; // (R/2) Q15
+        for (int i = 0; i < h; i++) {
+            const uint32_t cs = (uint16_t)c[i] | ((uint32_t)(uint16_t)s[i] << 16);
+            for (int hd = 0; hd < heads; hd++) {
+                int16_t *v = x + (size_t)p * stride + (size_t)hd * head_dim; // (head_dim)
+                const uint32_t ab = (uint16_t)v[i] | ((uint32_t)(uint16_t)v[i + h] << 16);
+                v[i] = rot_round(__smusd((int32_t)ab, (int32_t)cs));
+                v[i + h] = rot_round(__smuadx((int32_t)ab, (int32_t)cs));
+            }
+        }
+    }
+}
+
+/* ======================================================================
+ * elementwise: layer norm, residual add, SwiGLU (fixed_kernels.h), with req_fast where
+ * the operand fits int32 and the multiplier has its form, the definitions otherwise
+ * ====================================================================== */
+
+/* sat16(mbqm64(y, q, shift)) */
+static inline int16_t out16_64(int64_t y, const req_c *c)
+{
+    if (c->kind && y == (int32_t)y) return (int16_t)__ssat(req_fast((int32_t)y, c), 16);
+    return sat_s16(mbqm64(y, c->q, (int)c->shift));
+}
+
+void layernorm_s16_dsp(int16_t *out, const int16_t *inp, const fx_layernorm_params *p, int N, int D)
+{
+    req_c co; /* out16_64 passes int32 values only */
+    req_init(&co, p->mult, p->shift, 0x80000000u);
+    /* |z gamma| < 2^47 (z Q12 below sqrt(4096) 2^12): with every |beta| < 2^62 the int64 sum
+     * cannot saturate and sat_add_s64 is a plain add */
+    int beta_small = p->beta != NULL;
+    for (int i = 0; p->beta && i < D; i++)
+        if (p->beta[i] >= ((int64_t)1 << 62) || p->beta[i] <= -((int64_t)1 << 62)) beta_small = 0;
+    for (int n = 0; n < N; n++) {
+        const int16_t *x = inp + (size_t)n * D; // (D)
+        int16_t *y = out + (size_t)n * D;       // (D)
+        /* S1 (|.| <= 2^27) by SMLAD against (1, 1), S2 (< 2^42) by SMLALD, two values a step */
+        int32_t s1 = 0;
+        int64_t s2 = 0;
+        int i = 0;
+        for (; i + 1 < D; i += 2) {
+            uint32_t w;
+            memcpy(&w, x + i, 4);
+            s1 = __smlad((int32_t)w, 0x00010001, s1);
+            s2 = __smlald((int32_t)w, (int32_t)w, s2);
+        }
+        if (i < D) s1 += x[i], s2 += (int32_t)x[i] * (int32_t)x[i];
+        /* layernorm_s16_ref's row statistics */
+        const int64_t V = (int64_t)D * s2 - (int64_t)s1 * s1 + (int64_t)D * D * p->eps_q;
+        int32_t m_inv = 0;
+        int e_inv = 0;
+        if (V > 0) {
+            e_inv = 43 - fx_inv_sqrt_q31((uint64_t)V, &m_inv);
+        }
+        req_c cz;
+        req_init(&cz, m_inv, e_inv, 1u << 28);
+        if (!m_inv) { /* z = 0 */
+            for (i = 0; i < D; i++) y[i] = out16_64(p->beta ? p->beta[i] : 0, &co);
+            continue;
+        }
+        for (i = 0; i < D; i++) {
+            const int32_t d = D * (int32_t)x[i] - s1;      // |d| <= 2^28
+            const int32_t z = mbqm_c(d, &cz);               // Q12
+            int64_t v = (int64_t)z * p->gamma[i];
+            if (beta_small) v += p->beta[i];
+            else if (p->beta) v = sat_add_s64(v, p->beta[i]);
+            y[i] = out16_64(v, &co);
+        }
+    }
+}
+
+void add_s16_dsp(int16_t *out, const int16_t *a, const int16_t *b, size_t n, const fx_add_params *p)
+{
+    req_c ca, cb, co;
+    const int ls = (int)p->left_shift;
+    /* s16 << ls is exact in int32 for ls <= 16 (sat_shl_s32 does nothing): |a << ls| <= 2^(15+ls) */
+    const uint32_t xmax = ls <= 16 ? 32768u << ls : 0u;
+    if (ls > 16 || !req_init(&ca, p->a_m, p->a_e, xmax) || !req_init(&cb, p->b_m, p->b_e, xmax) ||
+        !req_init(&co, p->out_m, p->out_e, 0x80000000u)) {
+        add_s16_ref(out, a, b, n, p);
+        return;
+    }
+    const int full = p->act_min == -32768 && p->act_max == 32767;
+    for (size_t i = 0; i < n; i++) {
+        const int32_t va = req_fast((int32_t)((uint32_t)(int32_t)a[i] << ls), &ca);
+        const int32_t vb = req_fast((int32_t)((uint32_t)(int32_t)b[i] << ls), &cb);
+        const int32_t v = req_fast(__qadd(va, vb), &co);
+        out[i] = (int16_t)(full ? __ssat(v, 16) : clamp_s32(v, p->act_min, p->act_max));
+    }
+}
+
+/* fx_exp2_q16(t) of kernels_math.c in 32 bits: v = 2^(frac) in Q30 is in [2^30, 2^31), so its
+ * RDBPOT by s = 14 - floor(t / 2^16) <= 31 is (v + 2^(s-1)) >> s in uint32, and 0 beyond. */
+static inline uint32_t exp2_q16(int32_t t)
+{
+    const int32_t n = floor_shr_s32(t, 16), f = t & 0xffff;
+    const uint32_t v = f == 0 ? (1u << 30) : 2u * (uint32_t)exp2_neg_q30(65536 - f);
+    if (n >= 15) return (uint32_t)INT32_MAX;
+    if (n == 14) return v;
+    const int s = 14 - n;
+    return s > 31 ? 0u : (v + (1u << (s - 1))) >> s;
+}
+
+void swiglu_s16_dsp(int16_t *out, const int16_t *inp, int N, int H, const fx_silu_params *p)
+{
+    req_c ct, cy; /* -g in [-32767, 32768]; out16_64 passes int32 values only */
+    req_init(&ct, p->t_m, p->t_e, 32768u);
+    req_init(&cy, p->y_m, p->y_e, 0x80000000u);
+    for (int n = 0; n < N; n++) {
+        const int16_t *a = inp + (size_t)n * 2 * H, *g = a + H; // (H) value, (H) gate
+        int16_t *y = out + (size_t)n * H;
+        for (int i = 0; i < H; i++) {
+            const int32_t t = mbqm_c(-(int32_t)g[i], &ct);
+            const uint32_t den = 65536u + exp2_q16(t);                 // < 2^32
+            const int32_t sg = (int32_t)((0x80000000u + den / 2u) / den); // fx_sigmoid_q15
+            const int64_t ag = (int64_t)((int32_t)a[i] * (int32_t)g[i]) * sg;  // |.| <= 2^45
+            const int32_t r = (int32_t)floor_shr_s64(ag + (1 << 14) - (ag < 0), 15); // RDBPOT 15, |r| <= 2^30
+            y[i] = out16_64(r, &cy);
+        }
     }
 }
 

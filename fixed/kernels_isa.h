@@ -95,6 +95,16 @@ void FX_ISA_FN(attention_s16)(int16_t *out, int16_t *qkv, const fx_attention_par
                               void *scratch);
 #endif
 
+/* ---- kernels_dsp.c's variants of the row and elementwise kernels (FX_HAVE_DSP: also on M55) ---- */
+#if defined(FX_HAVE_DSP)
+void softmax_q15_dsp(int16_t *out, const int32_t *inp, int rows, int n, int32_t mult, int32_t shift);
+void rotary_s16_dsp(int16_t *x, int stride, const int16_t *cos_t, const int16_t *sin_t, int N, int heads,
+                    int head_dim, int R);
+void layernorm_s16_dsp(int16_t *out, const int16_t *inp, const fx_layernorm_params *p, int N, int D);
+void add_s16_dsp(int16_t *out, const int16_t *a, const int16_t *b, size_t n, const fx_add_params *p);
+void swiglu_s16_dsp(int16_t *out, const int16_t *inp, int N, int H, const fx_silu_params *p);
+#endif
+
 #if defined(FX_ISA_X86)
 /* 0 = C, 1 = AVX2, 2 = AVX-512 VNNI, clamped to what the CPU has; returns the level set
  * (the CLI calls it when MOLA_X86_LEVEL is set). */
