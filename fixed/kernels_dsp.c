@@ -131,12 +131,14 @@ static void pack_tile(uint32_t *xs, const int16_t *rows, size_t stride, int nt, 
         [wo] "=&r"(wo)
 
 /* a[t] = sum over G groups (1 <= G <= CHUNK_G) of row t of the packed tile times the weight
- * row w (4 G int8): at most FX_ACC_CHUNK products of |.| <= 2^22, exact in int32. */
-static void mac_tile(int32_t a[TILE], const uint32_t *xs, const int8_t *w, int G)
+ * row w (4 G int8): at most FX_ACC_CHUNK products of |.| <= 2^22, exact in int32.
+ * *wp advances past the row. */
+static inline __attribute__((always_inline)) void mac4(int32_t *r0, int32_t *r1, int32_t *r2, int32_t *r3,
+                                                       const uint32_t *xs, const int8_t **wp, int G)
 {
     int32_t a0 = 0, a1 = 0, a2 = 0, a3 = 0;
     uint32_t we, wo;
-    const int8_t *wend = w + 4 * G;
+    const int8_t *w = *wp, *wend = w + 4 * G;
     for (int g = 0; g < (G & 3); g++) __asm__ volatile(GROUP : MAC_OUT : : "r4", "r5", "r6", "r8", "cc", "memory");
     if (G >= 4)
         __asm__ volatile("1:\n\t" GROUP GROUP GROUP GROUP "cmp %[w], %[wend]\n\t"
@@ -144,7 +146,13 @@ static void mac_tile(int32_t a[TILE], const uint32_t *xs, const int8_t *w, int G
                          : MAC_OUT
                          : [wend] "r"(wend)
                          : "r4", "r5", "r6", "r8", "cc", "memory");
-    a[0] = a0, a[1] = a1, a[2] = a2, a[3] = a3;
+    *r0 = a0, *r1 = a1, *r2 = a2, *r3 = a3;
+    *wp = w;
+}
+
+static void mac_tile(int32_t a[TILE], const uint32_t *xs, const int8_t *w, int G)
+{
+    mac4(&a[0], &a[1], &a[2], &a[3], xs, &w, G);
 }
 
 /* The exact int64 sums s[t] = sum_i rows[t, i] w[i] (i < n) for a tile packed by pack_tile
@@ -209,6 +217,86 @@ static void out_tile(const out_spec *o, int row, const int32_t *a, const int64_t
     }
 }
 
+/* The common case of rows_tile: one int32 partial sum a row, an s16 output, and rows of
+ * req_fast's RIGHT form with |bias| < 2^30 (out_tile's fast path, written out so the sums
+ * stay in registers); other rows through out_tile.  RELU folds into the clamp
+ * (relu(clamp(v, lo, hi)) = clamp(v, max(lo, 0), max(hi, 0))): SSAT 16 or USAT 15 for the
+ * whole range. */
+enum { OUT_CLAMP = 0, OUT_SSAT16 = 1, OUT_USAT15 = 2 };
+static inline __attribute__((always_inline)) void rows_fast16_m(const out_spec *o, size_t os, const uint32_t *xs,
+                                                                int nt, const int8_t *w, int G, int Dout,
+                                                                const req_c *lk, int32_t lo, int32_t hi, const int mode)
+{
+    const size_t ys = o->ys;
+    int16_t *y = o->y16;
+    const int64_t *bias = o->bias;
+    const int32_t *mult = o->mult, *shift = o->shift;
+    for (int r = 0; r < Dout; r++, y += os) {
+        int32_t a[TILE];
+        mac4(&a[0], &a[1], &a[2], &a[3], xs, &w, G);
+        const int64_t b = bias ? bias[r] : 0;
+        const int32_t q = mult[r];
+        const int e = -(int)shift[r];
+        if (q <= (1 << 30) || (unsigned)(e - 1) > 29u || (uint64_t)(b + (1 << 30) - 1) > (uint64_t)(1u << 31) - 2u) {
+            out_spec o1 = *o;
+            o1.y16 = y;
+            out_tile(&o1, r, a, NULL, nt, lk);
+            continue;
+        }
+        const int32_t b32 = (int32_t)b;
+        if (mode == OUT_SSAT16 && nt == TILE && e >= 2) {
+            /* req_fast's RIGHT form on the four sums, k = 2^30 + 2^(e+30) = (2^(e-2), 2^30) */
+            const uint32_t khi = 1u << (e - 2);
+            const int e1 = e - 1;
+            const size_t ys2 = 2 * ys;
+            uint32_t tlo, thi;
+#define REQ_SSAT(A, STORE)                                                                                         \
+    "add    " A ", " A ", %[b]\n\t"                                                                                \
+    "mov    %[lo], #0x40000000\n\t"                                                                                \
+    "mov    %[hi], %[khi]\n\t"                                                                                     \
+    "smlal  %[lo], %[hi], " A ", %[q]\n\t"                                                                         \
+    "lsrs   " A ", " A ", #31\n\t"                                                                                 \
+    "subs   %[lo], %[lo], " A ", lsl #31\n\t"                                                                      \
+    "sbc    %[hi], %[hi], #0\n\t"                                                                                  \
+    "asr    %[hi], %[hi], %[e1]\n\t"                                                                               \
+    "ssat   %[hi], #16, %[hi]\n\t" STORE "\n\t"
+            __asm__ volatile(REQ_SSAT("%[a0]", "strh %[hi], [%[y]]") REQ_SSAT("%[a1]", "strh %[hi], [%[y], %[ys2]]")
+                                 REQ_SSAT("%[a2]", "strh %[hi], [%[y], %[ys2], lsl #1]")
+                                     REQ_SSAT("%[a3]", "add %[a0], %[y], %[ys2], lsl #1\n\tstrh %[hi], [%[a0], %[ys2]]")
+                             : [a0] "+&r"(a[0]), [a1] "+&r"(a[1]), [a2] "+&r"(a[2]), [a3] "+&r"(a[3]), [lo] "=&r"(tlo),
+                               [hi] "=&r"(thi)
+                             : [b] "r"(b32), [q] "r"(q), [khi] "r"(khi), [e1] "r"(e1), [y] "r"(y), [ys2] "r"(ys2)
+                             : "cc", "memory");
+#undef REQ_SSAT
+            continue;
+        }
+        /* k = 2^30 + 2^(e+30) */
+        const int64_t k = e >= 2 ? (int64_t)(((uint64_t)1 << (e - 2)) << 32 | (1u << 30)) : (int64_t)0xC0000000u;
+        for (int t = 0; t < nt; t++) {
+            const int32_t x = a[t] + b32;
+            const int64_t v = k + (int64_t)x * q - (x < 0 ? (int64_t)1 << 31 : 0);
+            int32_t u = floor_shr_s32((int32_t)floor_shr_s64(v, 32), e - 1);
+            if (mode == OUT_SSAT16) u = __ssat(u, 16);
+            else if (mode == OUT_USAT15) u = __usat(u, 15);
+            else u = act_one(clamp_s32(u, lo, hi), o, lk);
+            y[(size_t)t * ys] = (int16_t)u;
+        }
+    }
+}
+
+static void rows_fast16(const out_spec *o, size_t os, const uint32_t *xs, int nt, const int8_t *w, int G, int Dout,
+                        const req_c *lk)
+{
+    int32_t lo = o->act_min, hi = o->act_max;
+    if (o->act == FX_ACT_RELU) lo = lo > 0 ? lo : 0, hi = hi > 0 ? hi : 0;
+    if (o->act == FX_ACT_NONE && lo == -32768 && hi == 32767)
+        rows_fast16_m(o, os, xs, nt, w, G, Dout, lk, lo, hi, OUT_SSAT16);
+    else if (o->act == FX_ACT_RELU && lo == 0 && hi == 32767)
+        rows_fast16_m(o, os, xs, nt, w, G, Dout, lk, lo, hi, OUT_USAT15);
+    else
+        rows_fast16_m(o, os, xs, nt, w, G, Dout, lk, lo, hi, OUT_CLAMP);
+}
+
 /* All Dout weight rows against one packed tile: out of row o at o * os (+ t * ys). */
 static void rows_tile(const out_spec *o0, size_t os, const uint32_t *xs, const int16_t *rows, size_t stride,
                       int nt, const int8_t *w, int n, int Dout)
@@ -217,6 +305,10 @@ static void rows_tile(const out_spec *o0, size_t os, const uint32_t *xs, const i
     req_c lk; /* the LeakyReLU slope on an s16 value */
     req_init(&lk, o.leaky_m, o.leaky_e, 32768u);
     const int one_chunk = n % 4 == 0 && n <= FX_ACC_CHUNK;
+    if (one_chunk && o.y16 && n >= 4) {
+        rows_fast16(&o, os, xs, nt, w, n / 4, Dout, &lk);
+        return;
+    }
     for (int r = 0; r < Dout; r++) {
         const int8_t *wr = w + (size_t)r * n; // (n)
         if (one_chunk) {
