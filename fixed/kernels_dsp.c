@@ -65,13 +65,24 @@ static inline int req_init(req_c *c, int32_t q, int32_t shift, uint32_t xmax)
     return c->kind;
 }
 
+static inline int32_t req_right(int32_t x, const req_c *c)
+{
+    const int64_t v = c->k + (int64_t)x * c->q - (x < 0 ? (int64_t)1 << 31 : 0);
+    return floor_shr_s32((int32_t)floor_shr_s64(v, 32), c->sh);
+}
+static inline int32_t req_left(int32_t x, const req_c *c)
+{
+    return (int32_t)floor_shr_s64((int64_t)(int32_t)((uint32_t)x << c->sh) * c->q + (1 << 30), 31);
+}
 /* kind RIGHT or LEFT */
 static inline int32_t req_fast(int32_t x, const req_c *c)
 {
-    if (c->kind == REQ_LEFT)
-        return (int32_t)floor_shr_s64((int64_t)(int32_t)((uint32_t)x << c->sh) * c->q + (1 << 30), 31);
-    const int64_t v = c->k + (int64_t)x * c->q - (x < 0 ? (int64_t)1 << 31 : 0);
-    return floor_shr_s32((int32_t)floor_shr_s64(v, 32), c->sh);
+    return c->kind == REQ_LEFT ? req_left(x, c) : req_right(x, c);
+}
+/* kind known at compile time (the loops below are specialised on it) */
+static inline __attribute__((always_inline)) int32_t req_k(int32_t x, const req_c *c, const int kind)
+{
+    return kind == REQ_RIGHT ? req_right(x, c) : kind == REQ_LEFT ? req_left(x, c) : mbqm(x, c->q, (int)c->shift);
 }
 
 /* mbqm(x, q, shift) for |x| <= the xmax of req_init. */
@@ -666,6 +677,22 @@ static inline int16_t out16_64(int64_t y, const req_c *c)
     return sat_s16(mbqm64(y, c->q, (int)c->shift));
 }
 
+/* y (D) of one row from d_i = D x_i - S1, the kinds of the two requantisations fixed */
+static inline __attribute__((always_inline)) void ln_row(int16_t *y, const int16_t *x, int D, int32_t s1,
+                                                         const int16_t *gamma, const int64_t *beta, int beta_small,
+                                                         const req_c *cz, const req_c *co, const int kz, const int ko)
+{
+    const req_c z_c = *cz, o_c = *co;
+    for (int i = 0; i < D; i++) {
+        const int32_t z = req_k(D * (int32_t)x[i] - s1, &z_c, kz); // Q12; |d| <= 2^28
+        int64_t v = (int64_t)z * gamma[i];
+        if (beta_small) v += beta[i];
+        else if (beta) v = sat_add_s64(v, beta[i]);
+        if (ko != REQ_REF && v == (int32_t)v) y[i] = (int16_t)__ssat(req_k((int32_t)v, &o_c, ko), 16);
+        else y[i] = sat_s16(mbqm64(v, o_c.q, (int)o_c.shift));
+    }
+}
+
 void layernorm_s16_dsp(int16_t *out, const int16_t *inp, const fx_layernorm_params *p, int N, int D)
 {
     req_c co; /* out16_64 passes int32 values only */
@@ -693,23 +720,34 @@ void layernorm_s16_dsp(int16_t *out, const int16_t *inp, const fx_layernorm_para
         const int64_t V = (int64_t)D * s2 - (int64_t)s1 * s1 + (int64_t)D * D * p->eps_q;
         int32_t m_inv = 0;
         int e_inv = 0;
-        if (V > 0) {
-            e_inv = 43 - fx_inv_sqrt_q31((uint64_t)V, &m_inv);
-        }
-        req_c cz;
-        req_init(&cz, m_inv, e_inv, 1u << 28);
+        if (V > 0) e_inv = 43 - fx_inv_sqrt_q31((uint64_t)V, &m_inv);
         if (!m_inv) { /* z = 0 */
             for (i = 0; i < D; i++) y[i] = out16_64(p->beta ? p->beta[i] : 0, &co);
             continue;
         }
-        for (i = 0; i < D; i++) {
-            const int32_t d = D * (int32_t)x[i] - s1;      // |d| <= 2^28
-            const int32_t z = mbqm_c(d, &cz);               // Q12
-            int64_t v = (int64_t)z * p->gamma[i];
-            if (beta_small) v += p->beta[i];
-            else if (p->beta) v = sat_add_s64(v, p->beta[i]);
-            y[i] = out16_64(v, &co);
-        }
+        req_c cz;
+        req_init(&cz, m_inv, e_inv, 1u << 28);
+        if (cz.kind == REQ_RIGHT && co.kind == REQ_RIGHT)
+            ln_row(y, x, D, s1, p->gamma, p->beta, beta_small, &cz, &co, REQ_RIGHT, REQ_RIGHT);
+        else
+            ln_row(y, x, D, s1, p->gamma, p->beta, beta_small, &cz, &co, REQ_REF, REQ_REF);
+    }
+}
+
+/* the kinds of the input requantisations fixed, the output's RIGHT or LEFT; REQ_REF: any */
+static inline __attribute__((always_inline)) void add_loop(int16_t *out, const int16_t *a, const int16_t *b, size_t n,
+                                                           int ls, const req_c *ca, const req_c *cb, const req_c *co,
+                                                           int32_t lo, int32_t hi, const int ka, const int kb,
+                                                           const int full)
+{
+    const req_c a_c = *ca, b_c = *cb, o_c = *co;
+    for (size_t i = 0; i < n; i++) {
+        const int32_t va = ka == REQ_REF ? req_fast((int32_t)((uint32_t)(int32_t)a[i] << ls), &a_c)
+                                         : req_k((int32_t)((uint32_t)(int32_t)a[i] << ls), &a_c, ka);
+        const int32_t vb = kb == REQ_REF ? req_fast((int32_t)((uint32_t)(int32_t)b[i] << ls), &b_c)
+                                         : req_k((int32_t)((uint32_t)(int32_t)b[i] << ls), &b_c, kb);
+        const int32_t v = full ? req_k(__qadd(va, vb), &o_c, REQ_RIGHT) : req_fast(__qadd(va, vb), &o_c);
+        out[i] = (int16_t)(full ? __ssat(v, 16) : clamp_s32(v, lo, hi));
     }
 }
 
@@ -725,12 +763,12 @@ void add_s16_dsp(int16_t *out, const int16_t *a, const int16_t *b, size_t n, con
         return;
     }
     const int full = p->act_min == -32768 && p->act_max == 32767;
-    for (size_t i = 0; i < n; i++) {
-        const int32_t va = req_fast((int32_t)((uint32_t)(int32_t)a[i] << ls), &ca);
-        const int32_t vb = req_fast((int32_t)((uint32_t)(int32_t)b[i] << ls), &cb);
-        const int32_t v = req_fast(__qadd(va, vb), &co);
-        out[i] = (int16_t)(full ? __ssat(v, 16) : clamp_s32(v, p->act_min, p->act_max));
-    }
+    if (full && ca.kind == REQ_LEFT && cb.kind == REQ_RIGHT && co.kind == REQ_RIGHT)
+        add_loop(out, a, b, n, ls, &ca, &cb, &co, p->act_min, p->act_max, REQ_LEFT, REQ_RIGHT, 1);
+    else if (full && ca.kind == REQ_RIGHT && cb.kind == REQ_RIGHT && co.kind == REQ_RIGHT)
+        add_loop(out, a, b, n, ls, &ca, &cb, &co, p->act_min, p->act_max, REQ_RIGHT, REQ_RIGHT, 1);
+    else
+        add_loop(out, a, b, n, ls, &ca, &cb, &co, p->act_min, p->act_max, REQ_REF, REQ_REF, 0);
 }
 
 /* fx_exp2_q16(t) of kernels_math.c in 32 bits: v = 2^(frac) in Q30 is in [2^30, 2^31), so its
@@ -745,22 +783,32 @@ static inline uint32_t exp2_q16(int32_t t)
     return s > 31 ? 0u : (v + (1u << (s - 1))) >> s;
 }
 
+static inline __attribute__((always_inline)) void swiglu_row(int16_t *y, const int16_t *a, int H, const req_c *ct,
+                                                             const req_c *cy, const int kt, const int ky)
+{
+    const int16_t *g = a + H; // (H) value, (H) gate
+    const req_c t_c = *ct, y_c = *cy;
+    for (int i = 0; i < H; i++) {
+        const int32_t t = req_k(-(int32_t)g[i], &t_c, kt);
+        const uint32_t den = 65536u + exp2_q16(t);                           // < 2^32
+        const int32_t sg = (int32_t)((0x80000000u + den / 2u) / den);         // fx_sigmoid_q15
+        const int64_t ag = (int64_t)((int32_t)a[i] * (int32_t)g[i]) * sg;    // |.| <= 2^45
+        const int32_t r = (int32_t)floor_shr_s64(ag + (1 << 14) - (ag < 0), 15); // RDBPOT 15, |r| <= 2^30
+        y[i] = (int16_t)(ky != REQ_REF ? __ssat(req_k(r, &y_c, ky), 16) : sat_s16(mbqm64(r, y_c.q, (int)y_c.shift)));
+    }
+}
+
 void swiglu_s16_dsp(int16_t *out, const int16_t *inp, int N, int H, const fx_silu_params *p)
 {
-    req_c ct, cy; /* -g in [-32767, 32768]; out16_64 passes int32 values only */
+    req_c ct, cy; /* -g in [-32767, 32768]; r in int32 */
     req_init(&ct, p->t_m, p->t_e, 32768u);
     req_init(&cy, p->y_m, p->y_e, 0x80000000u);
     for (int n = 0; n < N; n++) {
-        const int16_t *a = inp + (size_t)n * 2 * H, *g = a + H; // (H) value, (H) gate
+        const int16_t *a = inp + (size_t)n * 2 * H;
         int16_t *y = out + (size_t)n * H;
-        for (int i = 0; i < H; i++) {
-            const int32_t t = mbqm_c(-(int32_t)g[i], &ct);
-            const uint32_t den = 65536u + exp2_q16(t);                 // < 2^32
-            const int32_t sg = (int32_t)((0x80000000u + den / 2u) / den); // fx_sigmoid_q15
-            const int64_t ag = (int64_t)((int32_t)a[i] * (int32_t)g[i]) * sg;  // |.| <= 2^45
-            const int32_t r = (int32_t)floor_shr_s64(ag + (1 << 14) - (ag < 0), 15); // RDBPOT 15, |r| <= 2^30
-            y[i] = out16_64(r, &cy);
-        }
+        if (ct.kind == REQ_LEFT && cy.kind == REQ_RIGHT) swiglu_row(y, a, H, &ct, &cy, REQ_LEFT, REQ_RIGHT);
+        else if (ct.kind == REQ_RIGHT && cy.kind == REQ_RIGHT) swiglu_row(y, a, H, &ct, &cy, REQ_RIGHT, REQ_RIGHT);
+        else swiglu_row(y, a, H, &ct, &cy, REQ_REF, REQ_REF);
     }
 }
 
