@@ -55,19 +55,61 @@ static const char *u64s(char *buf, uint64_t v)
     return buf;
 }
 
-/* ---- instruction counts: the CMSDK APB timer 0 of the mps2 boards ----------
+/* ---- instruction counts ----------------------------------------------------
  * Under qemu -icount shift=0 each guest instruction advances virtual time by
- * 1 ns and the timer (clocked from the board's system clock) follows virtual
+ * 1 ns and the timers (clocked from the board's system clock) follow virtual
  * time, so ticks x (instructions per tick) is the instruction count: a
  * deterministic count of executed instructions, not cycles of real silicon.
- * Instructions per tick are calibrated on a loop of known length. */
+ * Instructions per tick are calibrated on a loop of known length.  The timer:
+ * the CMSDK APB timer 0 of the mps2 boards (a 32-bit down counter); on the
+ * Armv8-M boards (mps2-an505 M33, mps3-an547 M55, where that address is not the
+ * timer) SysTick, made 64-bit by counting its wraps in SysTick_Handler. */
 #if defined(__arm__)
+#define SCB_CCR (*(volatile uint32_t *)0xE000ED14u)
+#if defined(__ARM_ARCH_8M_MAIN__)
+#define SYST_CSR (*(volatile uint32_t *)0xE000E010u)
+#define SYST_RVR (*(volatile uint32_t *)0xE000E014u)
+#define SYST_CVR (*(volatile uint32_t *)0xE000E018u)
+#define SCB_ICSR (*(volatile uint32_t *)0xE000ED04u)
+static volatile uint32_t wraps;
+void SysTick_Handler(void);
+void SysTick_Handler(void) { wraps = wraps + 1u; }
+static uint64_t now(void) /* ticks since timer_start, counting up */
+{
+    __asm__ volatile("cpsid i" ::: "memory");
+    uint32_t hi = wraps, v = SYST_CVR;
+    if (SCB_ICSR & (1u << 26)) { /* wrapped, not yet counted */
+        v = SYST_CVR;
+        hi++;
+    }
+    __asm__ volatile("cpsie i" ::: "memory");
+    return ((uint64_t)hi << 24) + ((0x1000000u - (v & 0xFFFFFFu)) & 0xFFFFFFu);
+}
+static void timer_enable(void)
+{
+    SYST_CSR = 0;
+    SYST_RVR = 0xFFFFFFu;
+    SYST_CVR = 0;
+    SYST_CSR = 7u; /* enable, wrap interrupt, processor clock */
+    while (SYST_CVR == 0) {
+    }
+    SCB_ICSR = 1u << 25; /* PENDSTCLR */
+    wraps = 0;
+}
+#else
 #define TIMER_CTRL (*(volatile uint32_t *)0x40000000u)
 #define TIMER_VALUE (*(volatile uint32_t *)0x40000004u)
 #define TIMER_RELOAD (*(volatile uint32_t *)0x40000008u)
-#define SCB_CCR (*(volatile uint32_t *)0xE000ED14u)
+static uint64_t now(void) { return 0xFFFFFFFFu - TIMER_VALUE; } /* counts down from 2^32 - 1 */
+static void timer_enable(void)
+{
+    TIMER_CTRL = 0;
+    TIMER_RELOAD = 0xFFFFFFFFu;
+    TIMER_VALUE = 0xFFFFFFFFu;
+    TIMER_CTRL = 1u; /* enable, no interrupt */
+}
+#endif
 static uint32_t ipt_x1000; /* instructions per tick x 1000 */
-static uint32_t now(void) { return TIMER_VALUE; } /* counts down */
 static void spin(uint32_t n)
 {
 #if defined(__ARM_ARCH_6M__)
@@ -78,18 +120,15 @@ static void spin(uint32_t n)
 }
 static int timer_start(void)
 {
-    TIMER_CTRL = 0;
-    TIMER_RELOAD = 0xFFFFFFFFu;
-    TIMER_VALUE = 0xFFFFFFFFu;
-    TIMER_CTRL = 1u; /* enable, no interrupt */
-    const uint32_t t0 = now();
+    timer_enable();
+    const uint64_t t0 = now();
     spin(4000000u); /* 8 000 000 instructions (+ a few) */
-    const uint32_t ticks = t0 - now();
+    const uint64_t ticks = now() - t0;
     if (ticks == 0) return -1;
     ipt_x1000 = (uint32_t)((8000000ull * 1000u + ticks / 2u) / ticks);
     return 0;
 }
-static uint64_t instructions(uint32_t t0) { return (uint64_t)(t0 - now()) * ipt_x1000 / 1000u; }
+static uint64_t instructions(uint64_t t0) { return (now() - t0) * ipt_x1000 / 1000u; }
 
 /* Stack high-water mark: paint STACK_PAINT bytes below the current stack pointer
  * before the generation, find the deepest overwritten word after it. */
@@ -188,7 +227,7 @@ int main(void)
 #endif
     const int timed = timer_start() == 0;
     stack_paint();
-    const uint32_t t0 = now();
+    const uint64_t t0 = now();
 #endif
     if (fxq_generate(&m, motion, latent, gen_text_q16, L, gen_steps, gen_cfg_q16, gen_seed, NULL, arena,
                      arena_bytes)) {
@@ -221,7 +260,7 @@ int main(void)
         mola_ddim_timesteps(gen_steps, ts);
         int32_t *eps = (int32_t *)arena; /* (Z, L) at the arena's start: the call's arena follows */
         const size_t off = latent_bytes;
-        uint32_t t1 = now();
+        uint64_t t1 = now();
         const int e1 = fxq_dit_forward(&m, eps, latent, ts[0], gen_text_q16, L, (uint8_t *)arena + off,
                                        arena_bytes - off);
         const uint64_t n_dit = instructions(t1);
