@@ -537,8 +537,6 @@ static void pv_group(int32_t acc[4], const int16_t *prob, const uint32_t *vp, in
     acc[0] = a0, acc[1] = a1, acc[2] = a2, acc[3] = a3;
 }
 
-void softmax_q15_dsp(int16_t *out, const int32_t *inp, int rows, int n, int32_t mult, int32_t shift);
-static void softmax_row_dsp(int16_t *out, int32_t *ex, const int32_t *x, int n, int32_t mult, int32_t shift);
 
 void attention_s16_dsp(int16_t *out, int16_t *qkv, const fx_attention_params *p, int N, int D, void *scratch)
 {
@@ -560,7 +558,7 @@ void attention_s16_dsp(int16_t *out, int16_t *qkv, const fx_attention_params *p,
         pack_kv(&b, qkv, N, D, hd, h);
         for (int i = 0; i < N; i++) {
             qk_row(b.score, qkv + (size_t)i * row + (size_t)h * hd, b.kp, NP, G, p->score_shift);
-            softmax_row_dsp(b.prob, b.ex, b.score, N, p->sm_m, p->sm_e);
+            fx_softmax_row_dsp(b.prob, b.ex, b.score, N, p->sm_m, p->sm_e);
             int16_t *y = out + (size_t)i * D + (size_t)h * hd; // (hd)
             for (int g = 0; g < G; g++) {
                 int32_t acc[4];
@@ -588,7 +586,7 @@ static inline int32_t exp2_neg_q30(int32_t f)
 
 /* One row of softmax_q15 (fixed_kernels.h), the exponentials kept in ex (n) between the
  * two passes; t_j >= 0, so its RDBPOTs are (v + 2^(k-1)) >> k. */
-static void softmax_row_dsp(int16_t *out, int32_t *ex, const int32_t *x, int n, int32_t mult, int32_t shift)
+void fx_softmax_row_dsp(int16_t *out, int32_t *ex, const int32_t *x, int n, int32_t mult, int32_t shift)
 {
     int32_t mx = x[0], mn = x[0];
     for (int j = 1; j < n; j++) {
@@ -629,7 +627,7 @@ void softmax_q15_dsp(int16_t *out, const int32_t *inp, int rows, int n, int32_t 
             softmax_q15_ref(out + (size_t)r * n, inp + (size_t)r * n, 1, n, mult, shift);
             continue;
         }
-        softmax_row_dsp(out + (size_t)r * n, ex, inp + (size_t)r * n, n, mult, shift);
+        fx_softmax_row_dsp(out + (size_t)r * n, ex, inp + (size_t)r * n, n, mult, shift);
     }
 }
 

@@ -25,9 +25,12 @@
  * #define FX_HAVE_KERNELS_DSP 1
  * #define FX_HAVE_KERNELS_X86 1 */
 #define FX_HAVE_KERNELS_DSP 1
+#define FX_HAVE_KERNELS_MVE 1
 
 #if !defined(MOLA_KERNELS_REF)
-#if defined(FX_HAVE_KERNELS_MVE) && defined(__ARM_FEATURE_MVE) && (__ARM_FEATURE_MVE & 1)
+/* MVE: the compiler has it (fixed/kernels_mve.c's vector flags) or the build says the core has
+ * it (FX_TARGET_MVE: the rest of fixed/ is built -mgeneral-regs-only, which hides the macro). */
+#if defined(FX_HAVE_KERNELS_MVE) && ((defined(__ARM_FEATURE_MVE) && (__ARM_FEATURE_MVE & 1)) || defined(FX_TARGET_MVE))
 #define FX_ISA_MVE 1
 #elif defined(FX_HAVE_KERNELS_DSP) && defined(__ARM_FEATURE_DSP)
 #define FX_ISA_DSP 1
@@ -97,6 +100,20 @@ void FX_ISA_FN(attention_s16)(int16_t *out, int16_t *qkv, const fx_attention_par
 
 /* ---- kernels_dsp.c's variants of the row and elementwise kernels (FX_HAVE_DSP: also on M55) ---- */
 #if defined(FX_HAVE_DSP)
+size_t linear_s16_buffer_size_dsp(int N, int Din, int Dout);
+void linear_s16_dsp(int16_t *out, const int16_t *inp, const fx_linear_params *p, int N, int Din, int Dout,
+                    void *scratch);
+void linear_s16_s32_dsp(int32_t *out, const int16_t *inp, const fx_linear_params *p, int N, int Din, int Dout,
+                        void *scratch);
+size_t conv1d_s16_buffer_size_dsp(int Cin, int T, int Cout, const fx_conv1d_params *p);
+void conv1d_s16_dsp(int16_t *out, const int16_t *inp, const fx_conv1d_params *p, int Cin, int T, int Cout,
+                    void *scratch);
+void conv1d_s16_s32_dsp(int32_t *out, const int16_t *inp, const fx_conv1d_params *p, int Cin, int T, int Cout,
+                        void *scratch);
+size_t attention_s16_buffer_size_dsp(int N, int D, int heads);
+void attention_s16_dsp(int16_t *out, int16_t *qkv, const fx_attention_params *p, int N, int D, void *scratch);
+/* one softmax_q15 row, the exponentials in ex (n) (the attention of kernels_mve.c shares it) */
+void fx_softmax_row_dsp(int16_t *out, int32_t *ex, const int32_t *x, int n, int32_t mult, int32_t shift);
 void softmax_q15_dsp(int16_t *out, const int32_t *inp, int rows, int n, int32_t mult, int32_t shift);
 void rotary_s16_dsp(int16_t *x, int stride, const int16_t *cos_t, const int16_t *sin_t, int N, int heads,
                     int head_dim, int R);

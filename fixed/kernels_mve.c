@@ -1,0 +1,323 @@
+/* kernels_mve.c — linear_s16, conv1d_s16 and attention_s16 of fixed_kernels.h for the
+ * Cortex-M55's integer Helium (MVE, arm_mve.h).  The row and elementwise kernels of the M55
+ * build are kernels_dsp.c's (the M55 has the DSP extension too).
+ *
+ * Built without -mgeneral-regs-only (the vector registers are the FPU's) but with
+ * -mcpu=cortex-m55+nofp: integer MVE only, no floating-point instruction can be emitted;
+ * no float type appears here, and tests/cli_kernels_float.sh checks the object with objdump.
+ * Every function computes exactly the integers of its _ref twin (the kernel vectors, the
+ * on-target fuzz cortexm/fuzz_main.c and the whole-generation checksum prove it):
+ *   - the multiply-accumulates: VLDRB.S16 widens 8 int8 weights, VMLADAVA.S16 sums 8 s16 x s16
+ *     products into a 32-bit scalar, 4 tokens (im2col columns) x 2 weight rows a step,
+ *     partial sums over at most FX_ACC_CHUNK products widened to int64 (fixed_kernels.h);
+ *     VMLALDAVA.S16 into int64 for attention's scores (two s16 x s16 products can exceed 2^31);
+ *   - the requantisation of 4 outputs of one channel at once: mbqm64 of an int32 value with
+ *     shift <= 0 is rdbpot(srdhm(v, q), e); VQRDMULH is srdhm exactly (round half up, the
+ *     INT32_MIN^2 saturation), and rdbpot's ties away from zero are VRSHL's ties up after
+ *     adding -1 to the negative lanes (VQADD v, v >> 31: saturating, which changes nothing
+ *     for e >= 1).  Other cases take the scalar definition.
+ * C99 + arm_mve.h; an empty unit unless the file is compiled for integer MVE.
+ */
+#include "kernels_impl.h"
+#include "kernels_isa.h"
+
+#if defined(FX_ISA_MVE)
+#if !(defined(__ARM_FEATURE_MVE) && (__ARM_FEATURE_MVE & 1))
+#error "fixed/kernels_mve.c: build it with integer MVE (cortexm/Makefile VEC_m55: -mcpu=cortex-m55+nofp)"
+#endif
+#include <arm_mve.h>
+#include <string.h>
+
+/* ======================================================================
+ * requantisation of 4 lanes
+ * ====================================================================== */
+
+/* rdbpot(srdhm(v, q), e) on 4 int32 lanes (requant.h), 0 <= e <= 31. */
+static inline int32x4_t mbqm_v(int32x4_t v, int32_t q, int e)
+{
+    int32x4_t r = vqrdmulhq_n_s32(v, q);
+    if (e > 0) r = vrshlq_n_s32(vqaddq_s32(r, vshrq_n_s32(r, 31)), -e);
+    return r;
+}
+
+/* ======================================================================
+ * the multiply-accumulate core: 4 rows of s16 (tokens, im2col columns) x 2 w8 rows
+ * ====================================================================== */
+
+#define TILE 4
+
+/* xs (G, TILE, 8) s16, G = ceil(n / 8): row t of the tile, inputs 8g..8g+7 at xs + (g TILE + t) 8;
+ * zero beyond n and for the rows nt..TILE-1.  rows (nt, n) at row stride `stride`. */
+static void pack_tile(int16_t *xs, const int16_t *rows, size_t stride, int nt, int n)
+{
+    const int G = (n + 7) / 8;
+    for (int t = 0; t < TILE; t++) {
+        const int16_t *x = rows + (size_t)t * stride;
+        for (int g = 0; g < G; g++) {
+            int16_t *d = xs + ((size_t)g * TILE + t) * 8;
+            if (t >= nt) {
+                vstrhq_s16(d, vdupq_n_s16(0));
+                continue;
+            }
+            const int m = n - 8 * g;
+            vstrhq_s16(d, vldrhq_z_s16(x + 8 * g, vctp16q((uint32_t)(m < 8 ? m : 8))));
+        }
+    }
+}
+
+/* s[r][t] = sum_{i < n} rows[t, i] w_r[i] for the packed tile and two weight rows (w1 may be w0),
+ * n <= FX_ACC_CHUNK: |s| <= 2^30, exact in int32.  The last n % 8 weights by a predicated
+ * load (no read past the row). */
+static void mac_4x2(int32_t s[2][TILE], const int16_t *xs, const int8_t *w0, const int8_t *w1, int n)
+{
+    int32_t a00 = 0, a01 = 0, a02 = 0, a03 = 0, a10 = 0, a11 = 0, a12 = 0, a13 = 0;
+    int i = 0;
+    for (; i + 8 <= n; i += 8, xs += 32) {
+        const int16x8_t v0 = vldrbq_s16(w0 + i), v1 = vldrbq_s16(w1 + i);
+        const int16x8_t x0 = vldrhq_s16(xs), x1 = vldrhq_s16(xs + 8), x2 = vldrhq_s16(xs + 16),
+                        x3 = vldrhq_s16(xs + 24);
+        a00 = vmladavaq_s16(a00, x0, v0), a10 = vmladavaq_s16(a10, x0, v1);
+        a01 = vmladavaq_s16(a01, x1, v0), a11 = vmladavaq_s16(a11, x1, v1);
+        a02 = vmladavaq_s16(a02, x2, v0), a12 = vmladavaq_s16(a12, x2, v1);
+        a03 = vmladavaq_s16(a03, x3, v0), a13 = vmladavaq_s16(a13, x3, v1);
+    }
+    if (i < n) {
+        const mve_pred16_t p = vctp16q((uint32_t)(n - i));
+        const int16x8_t v0 = vldrbq_z_s16(w0 + i, p), v1 = vldrbq_z_s16(w1 + i, p);
+        const int16x8_t x0 = vldrhq_s16(xs), x1 = vldrhq_s16(xs + 8), x2 = vldrhq_s16(xs + 16),
+                        x3 = vldrhq_s16(xs + 24);
+        a00 = vmladavaq_s16(a00, x0, v0), a10 = vmladavaq_s16(a10, x0, v1);
+        a01 = vmladavaq_s16(a01, x1, v0), a11 = vmladavaq_s16(a11, x1, v1);
+        a02 = vmladavaq_s16(a02, x2, v0), a12 = vmladavaq_s16(a12, x2, v1);
+        a03 = vmladavaq_s16(a03, x3, v0), a13 = vmladavaq_s16(a13, x3, v1);
+    }
+    s[0][0] = a00, s[0][1] = a01, s[0][2] = a02, s[0][3] = a03;
+    s[1][0] = a10, s[1][1] = a11, s[1][2] = a12, s[1][3] = a13;
+}
+
+typedef struct {
+    int16_t *y16;
+    int32_t *y32;
+    size_t ys; /* stride between the tile's rows in the output */
+    const int64_t *bias;
+    const int32_t *mult, *shift;
+    int32_t act_min, act_max;
+    int act;
+    int32_t leaky_m, leaky_e;
+} out_spec;
+
+/* The outputs of one weight row r for the tile's nt rows (y[t * ys], t < nt) from the exact
+ * sums s (int64) or, when a is not NULL, the one-chunk int32 sums a. */
+static void out_row(const out_spec *o, int16_t *y16, int32_t *y32, int r, const int32_t *a, const int64_t *s, int nt)
+{
+    const int64_t b = o->bias ? o->bias[r] : 0;
+    const int e = -(int)o->shift[r];
+    if (a && y16 && nt == TILE && b > -(1 << 30) && b < (1 << 30) && e >= 0 && e <= 31 && o->act != FX_ACT_LEAKY) {
+        /* |a + b| < 2^31: sat_add_s64, sat_shl_s64 and sat_s32 do nothing, srdhm64 is srdhm */
+        int32x4_t v = mbqm_v(vaddq_n_s32(vldrwq_s32(a), (int32_t)b), o->mult[r], e);
+        int32_t lo = o->act_min, hi = o->act_max;
+        if (o->act == FX_ACT_RELU) lo = lo > 0 ? lo : 0, hi = hi > 0 ? hi : 0; /* relu(clamp) = clamp(max 0) */
+        v = vminq_s32(vmaxq_s32(v, vdupq_n_s32(lo)), vdupq_n_s32(hi));
+        const uint32x4_t off = vmulq_n_u32(vidupq_n_u32(0, 1), (uint32_t)o->ys);
+        vstrhq_scatter_shifted_offset_s32(y16, off, v);
+        return;
+    }
+    for (int t = 0; t < nt; t++) {
+        const int64_t acc = a ? (int64_t)a[t] : s[t];
+        const int32_t v = fx_requant_out(acc, o->bias, o->mult, o->shift, o->act_min, o->act_max, r);
+        if (y16) y16[(size_t)t * o->ys] = (int16_t)fx_act(v, o->act, o->leaky_m, o->leaky_e);
+        else y32[(size_t)t * o->ys] = v;
+    }
+}
+
+/* All Dout weight rows (w (Dout, n)) against one packed tile; row r's outputs at r * os. */
+static void rows_tile(const out_spec *o, size_t os, const int16_t *xs, int nt, const int8_t *w, int n, int Dout)
+{
+    for (int r = 0; r < Dout; r += 2) {
+        const int two = r + 1 < Dout;
+        const int8_t *w0 = w + (size_t)r * n, *w1 = two ? w0 + n : w0; // (n) each
+        int32_t a[2][TILE];
+        int64_t s[2][TILE];
+        const int one_chunk = n <= FX_ACC_CHUNK;
+        if (one_chunk) {
+            mac_4x2(a, xs, w0, w1, n);
+        } else {
+            for (int t = 0; t < TILE; t++) s[0][t] = s[1][t] = 0;
+            for (int i0 = 0; i0 < n; i0 += FX_ACC_CHUNK) {
+                const int m = n - i0 < FX_ACC_CHUNK ? n - i0 : FX_ACC_CHUNK;
+                mac_4x2(a, xs + (size_t)(i0 / 8) * TILE * 8, w0 + i0, w1 + i0, m);
+                for (int t = 0; t < TILE; t++) s[0][t] += a[0][t], s[1][t] += a[1][t];
+            }
+        }
+        for (int k = 0; k <= two; k++) {
+            const size_t at = (size_t)(r + k) * os;
+            out_row(o, o->y16 ? o->y16 + at : NULL, o->y32 ? o->y32 + at : NULL, r + k, one_chunk ? a[k] : NULL,
+                    s[k], nt);
+        }
+    }
+}
+
+/* ======================================================================
+ * linear_s16, conv1d_s16
+ * ====================================================================== */
+
+size_t linear_s16_buffer_size_mve(int N, int Din, int Dout)
+{
+    return (size_t)TILE * (size_t)((Din + 7) / 8) * 8u * sizeof(int16_t);
+}
+
+static void linear_mve(int16_t *out16, int32_t *out32, const int16_t *inp, const fx_linear_params *p, int N, int Din,
+                       int Dout, void *scratch)
+{
+    int16_t *xs = (int16_t *)scratch; // (ceil(Din / 8), TILE, 8)
+    out_spec o = { NULL, NULL, (size_t)Dout, p->bias, p->mult, p->shift, p->act_min, p->act_max, FX_ACT_NONE, 0, 0 };
+    for (int n0 = 0; n0 < N; n0 += TILE) {
+        const int nt = N - n0 < TILE ? N - n0 : TILE;
+        pack_tile(xs, inp + (size_t)n0 * Din, (size_t)Din, nt, Din);
+        o.y16 = out16 ? out16 + (size_t)n0 * Dout : NULL;
+        o.y32 = out32 ? out32 + (size_t)n0 * Dout : NULL;
+        rows_tile(&o, 1, xs, nt, p->w, Din, Dout);
+    }
+}
+
+void linear_s16_mve(int16_t *out, const int16_t *inp, const fx_linear_params *p, int N, int Din, int Dout,
+                    void *scratch)
+{
+    linear_mve(out, NULL, inp, p, N, Din, Dout, scratch);
+}
+
+void linear_s16_s32_mve(int32_t *out, const int16_t *inp, const fx_linear_params *p, int N, int Din, int Dout,
+                        void *scratch)
+{
+    linear_mve(NULL, out, inp, p, N, Din, Dout, scratch);
+}
+
+size_t conv1d_s16_buffer_size_mve(int Cin, int T, int Cout, const fx_conv1d_params *p)
+{
+    const size_t ck = (size_t)Cin * (size_t)p->K;
+    return (size_t)TILE * ck * sizeof(int16_t) + (size_t)TILE * ((ck + 7) / 8) * 8u * sizeof(int16_t);
+}
+
+static void conv_mve(int16_t *out16, int32_t *out32, const int16_t *inp, const fx_conv1d_params *p, int Cin, int T,
+                     int Cout, void *scratch)
+{
+    const int CK = Cin * p->K, Tout = fx_conv1d_out_len(T, p->K, p->stride, p->pad, p->dilation);
+    size_t cs, ts;
+    fx_conv_strides(p, Tout, &cs, &ts);
+    int16_t *cols = (int16_t *)scratch;          // (TILE, CK)
+    int16_t *xs = cols + (size_t)TILE * CK;      // (ceil(CK / 8), TILE, 8)
+    out_spec o = { NULL, NULL, ts, p->bias, p->mult, p->shift, p->act_min, p->act_max, out16 ? p->act : FX_ACT_NONE,
+                   p->leaky_m, p->leaky_e };
+    for (int t0 = 0; t0 < Tout; t0 += TILE) {
+        const int nt = Tout - t0 < TILE ? Tout - t0 : TILE;
+        for (int t = 0; t < nt; t++) fx_im2col_s16(cols + (size_t)t * CK, inp, Cin, T, p, t0 + t);
+        pack_tile(xs, cols, (size_t)CK, nt, CK);
+        o.y16 = out16 ? out16 + (size_t)t0 * ts : NULL;
+        o.y32 = out32 ? out32 + (size_t)t0 * ts : NULL;
+        rows_tile(&o, cs, xs, nt, p->w, CK, Cout);
+    }
+}
+
+void conv1d_s16_mve(int16_t *out, const int16_t *inp, const fx_conv1d_params *p, int Cin, int T, int Cout,
+                    void *scratch)
+{
+    conv_mve(out, NULL, inp, p, Cin, T, Cout, scratch);
+}
+
+void conv1d_s16_s32_mve(int32_t *out, const int16_t *inp, const fx_conv1d_params *p, int Cin, int T, int Cout,
+                        void *scratch)
+{
+    conv_mve(NULL, out, inp, p, Cin, T, Cout, scratch);
+}
+
+/* ======================================================================
+ * attention_s16
+ * ====================================================================== */
+
+/* Per head, in scratch (NP = N rounded up to 8):
+ *   vt (hd, NP) s16: the head's values transposed, zero beyond N, so P V is VMLADAVA of
+ *      P (NP, zero beyond N) against a row of vt (int32 exact: fixed_kernels.h);
+ *   score (NP) int32, ex (NP) int32 (softmax's exponentials), prob (NP) Q15. */
+static size_t attn_carve(int16_t **vt, int32_t **score, int32_t **ex, int16_t **prob, void *scratch, int N, int hd)
+{
+    const size_t NP = ((size_t)N + 7) / 8 * 8;
+    uint8_t *p = (uint8_t *)scratch;
+    if (vt) {
+        *vt = (int16_t *)(void *)p;
+        *score = (int32_t *)(void *)(p + (size_t)hd * NP * 2u);
+        *ex = *score + NP;
+        *prob = (int16_t *)(void *)(*ex + NP);
+    }
+    return (size_t)hd * NP * 2u + NP * (4u + 4u + 2u);
+}
+
+size_t attention_s16_buffer_size_mve(int N, int D, int heads)
+{
+    const int hd = D / (heads > 0 ? heads : 1);
+    const size_t s = hd % 8 == 0 ? attn_carve(NULL, NULL, NULL, NULL, NULL, N, hd) : 0;
+    const size_t d = attention_s16_buffer_size_dsp(N, D, heads);
+    return s > d ? s : d;
+}
+
+/* sat32(RDBPOT(s, sh)), 0 <= sh <= 62 */
+static inline int32_t score_round(int64_t s, int sh) { return sat_s32(rdbpot64(s, sh)); }
+
+void attention_s16_mve(int16_t *out, int16_t *qkv, const fx_attention_params *p, int N, int D, void *scratch)
+{
+    const int hd = D / p->heads;
+    if (hd % 8 != 0 || hd > 64) { /* the query in at most 8 vector registers */
+        attention_s16_dsp(out, qkv, p, N, D, scratch);
+        return;
+    }
+    const size_t row = (size_t)3 * D;
+    const int NP = (N + 7) / 8 * 8, G = hd / 8;
+    int16_t *vt, *prob;
+    int32_t *score, *ex;
+    attn_carve(&vt, &score, &ex, &prob, scratch, N, hd);
+    rotary_s16(qkv, 3 * D, p->cos_t, p->sin_t, N, p->heads, hd, p->R);     // q
+    rotary_s16(qkv + D, 3 * D, p->cos_t, p->sin_t, N, p->heads, hd, p->R); // k
+    const int e = -(int)p->av_e;
+    const int vec_out = e >= 0 && e <= 31; /* sum_j P v < 2^31: mbqm64 of an int32, shift <= 0 */
+    for (int j = N; j < NP; j++) prob[j] = 0;
+    for (int h = 0; h < p->heads; h++) {
+        for (int d = 0; d < hd; d++) {
+            int16_t *r = vt + (size_t)d * NP; // (NP)
+            for (int j = 0; j < N; j++) r[j] = qkv[(size_t)j * row + 2 * D + (size_t)h * hd + d];
+            for (int j = N; j < NP; j++) r[j] = 0;
+        }
+        for (int i = 0; i < N; i++) {
+            const int16_t *q = qkv + (size_t)i * row + (size_t)h * hd; // (hd)
+            int16x8_t qv[8];
+            for (int g = 0; g < G; g++) qv[g] = vldrhq_s16(q + 8 * g);
+            for (int j = 0; j < N; j++) {
+                const int16_t *k = qkv + (size_t)j * row + D + (size_t)h * hd; // (hd)
+                int64_t s = 0;
+                for (int g = 0; g < G; g++) s = vmlaldavaq_s16(s, qv[g], vldrhq_s16(k + 8 * g));
+                score[j] = score_round(s, p->score_shift);
+            }
+            fx_softmax_row_dsp(prob, ex, score, N, p->sm_m, p->sm_e);
+            int16_t *y = out + (size_t)i * D + (size_t)h * hd; // (hd)
+            for (int d0 = 0; d0 < hd; d0 += 4) {
+                int32_t acc[4] = { 0, 0, 0, 0 };
+                const int16_t *r0 = vt + (size_t)d0 * NP;
+                for (int j = 0; j < NP; j += 8) {
+                    const int16x8_t pv = vldrhq_s16(prob + j);
+                    acc[0] = vmladavaq_s16(acc[0], pv, vldrhq_s16(r0 + j));
+                    acc[1] = vmladavaq_s16(acc[1], pv, vldrhq_s16(r0 + NP + j));
+                    acc[2] = vmladavaq_s16(acc[2], pv, vldrhq_s16(r0 + 2 * NP + j));
+                    acc[3] = vmladavaq_s16(acc[3], pv, vldrhq_s16(r0 + 3 * NP + j));
+                }
+                if (vec_out) {
+                    const int32x4_t v = mbqm_v(vldrwq_s32(acc), p->av_m, e);
+                    vstrhq_s32(y + d0, vminq_s32(vmaxq_s32(v, vdupq_n_s32(-32768)), vdupq_n_s32(32767)));
+                } else {
+                    for (int k = 0; k < 4; k++) y[d0 + k] = sat_s16(mbqm64(acc[k], p->av_m, (int)p->av_e));
+                }
+            }
+        }
+    }
+}
+
+#else
+typedef int fx_kernels_mve_unused; /* ISO C: a translation unit has at least one declaration */
+#endif
