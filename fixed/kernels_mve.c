@@ -41,10 +41,11 @@ static inline int32x4_t mbqm_v(int32x4_t v, int32_t q, int e)
 }
 
 /* ======================================================================
- * the multiply-accumulate core: 4 rows of s16 (tokens, im2col columns) x 2 w8 rows
+ * the multiply-accumulate core: 3 rows of s16 (tokens, im2col columns) x 2 w8 rows
  * ====================================================================== */
 
-#define TILE 4
+/* VMLADAVA accumulates in an even-numbered register: 6 sums (3 x 2) stay in registers, 8 do not */
+#define TILE 3
 
 /* xs (G, TILE, 8) s16, G = ceil(n / 8): row t of the tile, inputs 8g..8g+7 at xs + (g TILE + t) 8;
  * zero beyond n and for the rows nt..TILE-1.  rows (nt, n) at row stride `stride`. */
@@ -68,31 +69,28 @@ static void pack_tile(int16_t *xs, const int16_t *rows, size_t stride, int nt, i
 /* s[r][t] = sum_{i < n} rows[t, i] w_r[i] for the packed tile and two weight rows (w1 may be w0),
  * n <= FX_ACC_CHUNK: |s| <= 2^30, exact in int32.  The last n % 8 weights by a predicated
  * load (no read past the row). */
-static void mac_4x2(int32_t s[2][TILE], const int16_t *xs, const int8_t *w0, const int8_t *w1, int n)
+static inline __attribute__((always_inline)) void mac_3x2(int32_t s[2][TILE + 1], const int16_t *xs, const int8_t *w0,
+                                                          const int8_t *w1, int n)
 {
-    int32_t a00 = 0, a01 = 0, a02 = 0, a03 = 0, a10 = 0, a11 = 0, a12 = 0, a13 = 0;
+    int32_t a00 = 0, a01 = 0, a02 = 0, a10 = 0, a11 = 0, a12 = 0;
     int i = 0;
-    for (; i + 8 <= n; i += 8, xs += 32) {
+    for (; i + 8 <= n; i += 8, xs += 8 * TILE) {
         const int16x8_t v0 = vldrbq_s16(w0 + i), v1 = vldrbq_s16(w1 + i);
-        const int16x8_t x0 = vldrhq_s16(xs), x1 = vldrhq_s16(xs + 8), x2 = vldrhq_s16(xs + 16),
-                        x3 = vldrhq_s16(xs + 24);
+        const int16x8_t x0 = vldrhq_s16(xs), x1 = vldrhq_s16(xs + 8), x2 = vldrhq_s16(xs + 16);
         a00 = vmladavaq_s16(a00, x0, v0), a10 = vmladavaq_s16(a10, x0, v1);
         a01 = vmladavaq_s16(a01, x1, v0), a11 = vmladavaq_s16(a11, x1, v1);
         a02 = vmladavaq_s16(a02, x2, v0), a12 = vmladavaq_s16(a12, x2, v1);
-        a03 = vmladavaq_s16(a03, x3, v0), a13 = vmladavaq_s16(a13, x3, v1);
     }
     if (i < n) {
         const mve_pred16_t p = vctp16q((uint32_t)(n - i));
         const int16x8_t v0 = vldrbq_z_s16(w0 + i, p), v1 = vldrbq_z_s16(w1 + i, p);
-        const int16x8_t x0 = vldrhq_s16(xs), x1 = vldrhq_s16(xs + 8), x2 = vldrhq_s16(xs + 16),
-                        x3 = vldrhq_s16(xs + 24);
+        const int16x8_t x0 = vldrhq_s16(xs), x1 = vldrhq_s16(xs + 8), x2 = vldrhq_s16(xs + 16);
         a00 = vmladavaq_s16(a00, x0, v0), a10 = vmladavaq_s16(a10, x0, v1);
         a01 = vmladavaq_s16(a01, x1, v0), a11 = vmladavaq_s16(a11, x1, v1);
         a02 = vmladavaq_s16(a02, x2, v0), a12 = vmladavaq_s16(a12, x2, v1);
-        a03 = vmladavaq_s16(a03, x3, v0), a13 = vmladavaq_s16(a13, x3, v1);
     }
-    s[0][0] = a00, s[0][1] = a01, s[0][2] = a02, s[0][3] = a03;
-    s[1][0] = a10, s[1][1] = a11, s[1][2] = a12, s[1][3] = a13;
+    s[0][0] = a00, s[0][1] = a01, s[0][2] = a02;
+    s[1][0] = a10, s[1][1] = a11, s[1][2] = a12;
 }
 
 typedef struct {
@@ -112,14 +110,16 @@ static void out_row(const out_spec *o, int16_t *y16, int32_t *y32, int r, const 
 {
     const int64_t b = o->bias ? o->bias[r] : 0;
     const int e = -(int)o->shift[r];
-    if (a && y16 && nt == TILE && b > -(1 << 30) && b < (1 << 30) && e >= 0 && e <= 31 && o->act != FX_ACT_LEAKY) {
-        /* |a + b| < 2^31: sat_add_s64, sat_shl_s64 and sat_s32 do nothing, srdhm64 is srdhm */
-        int32x4_t v = mbqm_v(vaddq_n_s32(vldrwq_s32(a), (int32_t)b), o->mult[r], e);
+    if (a && y16 && b > -(1 << 30) && b < (1 << 30) && e >= 0 && e <= 31 && o->act != FX_ACT_LEAKY) {
+        /* |a + b| < 2^31: sat_add_s64, sat_shl_s64 and sat_s32 do nothing, srdhm64 is srdhm;
+         * the tile's nt sums in the first lanes (a has TILE + 1 entries) */
+        const mve_pred16_t pn = vctp32q((uint32_t)nt);
+        int32x4_t v = mbqm_v(vaddq_n_s32(vldrwq_z_s32(a, pn), (int32_t)b), o->mult[r], e);
         int32_t lo = o->act_min, hi = o->act_max;
         if (o->act == FX_ACT_RELU) lo = lo > 0 ? lo : 0, hi = hi > 0 ? hi : 0; /* relu(clamp) = clamp(max 0) */
         v = vminq_s32(vmaxq_s32(v, vdupq_n_s32(lo)), vdupq_n_s32(hi));
         const uint32x4_t off = vmulq_n_u32(vidupq_n_u32(0, 1), (uint32_t)o->ys);
-        vstrhq_scatter_shifted_offset_s32(y16, off, v);
+        vstrhq_scatter_shifted_offset_p_s32(y16, off, v, pn);
         return;
     }
     for (int t = 0; t < nt; t++) {
@@ -130,22 +130,58 @@ static void out_row(const out_spec *o, int16_t *y16, int32_t *y32, int r, const 
     }
 }
 
+/* The common case of rows_tile: one int32 partial sum a row (n <= FX_ACC_CHUNK), an s16 output
+ * without LeakyReLU, |bias| < 2^30 and shift <= 0 (out_row's vector path, written out for two
+ * rows at a time); other rows through out_row. */
+static void rows_fast16(const out_spec *o, size_t os, const int16_t *xs, int nt, const int8_t *w, int n, int Dout)
+{
+    int32_t lo = o->act_min, hi = o->act_max;
+    if (o->act == FX_ACT_RELU) lo = lo > 0 ? lo : 0, hi = hi > 0 ? hi : 0; /* relu(clamp) = clamp(max 0) */
+    const int32x4_t vlo = vdupq_n_s32(lo), vhi = vdupq_n_s32(hi);
+    const mve_pred16_t pn = vctp32q((uint32_t)nt);
+    const uint32x4_t off = vmulq_n_u32(vidupq_n_u32(0, 1), (uint32_t)o->ys);
+    const int64_t *bias = o->bias;
+    const int32_t *mult = o->mult, *shift = o->shift;
+    int16_t *y = o->y16;
+    for (int r = 0; r < Dout; r += 2, w += 2 * (size_t)n, y += 2 * os) {
+        const int two = r + 1 < Dout;
+        int32_t a[2][TILE + 1];
+        mac_3x2(a, xs, w, two ? w + n : w, n);
+        for (int k = 0; k <= two; k++) {
+            const int64_t b = bias ? bias[r + k] : 0;
+            const int e = -(int)shift[r + k];
+            int16_t *yk = y + (size_t)k * os;
+            if (b <= -(1 << 30) || b >= (1 << 30) || e < 0 || e > 31) {
+                out_row(o, yk, NULL, r + k, a[k], NULL, nt);
+                continue;
+            }
+            int32x4_t v = mbqm_v(vaddq_n_s32(vldrwq_z_s32(a[k], pn), (int32_t)b), mult[r + k], e);
+            v = vminq_s32(vmaxq_s32(v, vlo), vhi);
+            vstrhq_scatter_shifted_offset_p_s32(yk, off, v, pn);
+        }
+    }
+}
+
 /* All Dout weight rows (w (Dout, n)) against one packed tile; row r's outputs at r * os. */
 static void rows_tile(const out_spec *o, size_t os, const int16_t *xs, int nt, const int8_t *w, int n, int Dout)
 {
+    if (o->y16 && n <= FX_ACC_CHUNK && o->act != FX_ACT_LEAKY) {
+        rows_fast16(o, os, xs, nt, w, n, Dout);
+        return;
+    }
     for (int r = 0; r < Dout; r += 2) {
         const int two = r + 1 < Dout;
         const int8_t *w0 = w + (size_t)r * n, *w1 = two ? w0 + n : w0; // (n) each
-        int32_t a[2][TILE];
+        int32_t a[2][TILE + 1]; /* + 1: out_row's 4-lane load (predicated to nt lanes) */
         int64_t s[2][TILE];
         const int one_chunk = n <= FX_ACC_CHUNK;
         if (one_chunk) {
-            mac_4x2(a, xs, w0, w1, n);
+            mac_3x2(a, xs, w0, w1, n);
         } else {
             for (int t = 0; t < TILE; t++) s[0][t] = s[1][t] = 0;
             for (int i0 = 0; i0 < n; i0 += FX_ACC_CHUNK) {
                 const int m = n - i0 < FX_ACC_CHUNK ? n - i0 : FX_ACC_CHUNK;
-                mac_4x2(a, xs + (size_t)(i0 / 8) * TILE * 8, w0 + i0, w1 + i0, m);
+                mac_3x2(a, xs + (size_t)(i0 / 8) * TILE * 8, w0 + i0, w1 + i0, m);
                 for (int t = 0; t < TILE; t++) s[0][t] += a[0][t], s[1][t] += a[1][t];
             }
         }
