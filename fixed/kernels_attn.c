@@ -38,7 +38,9 @@ void softmax_q15_ref(int16_t *out, const int32_t *inp, int rows, int n, int32_t 
 
 void softmax_q15(int16_t *out, const int32_t *inp, int rows, int n, int32_t mult, int32_t shift)
 {
-#if defined(FX_HAVE_DSP)
+#if defined(FX_ISA_MVE)
+    softmax_q15_mve(out, inp, rows, n, mult, shift);
+#elif defined(FX_HAVE_DSP)
     softmax_q15_dsp(out, inp, rows, n, mult, shift);
 #else
     softmax_q15_ref(out, inp, rows, n, mult, shift);

@@ -44,7 +44,9 @@ void add_s16_ref(int16_t *out, const int16_t *a, const int16_t *b, size_t n, con
 
 void add_s16(int16_t *out, const int16_t *a, const int16_t *b, size_t n, const fx_add_params *p)
 {
-#if defined(FX_HAVE_DSP)
+#if defined(FX_ISA_MVE)
+    add_s16_mve(out, a, b, n, p);
+#elif defined(FX_HAVE_DSP)
     add_s16_dsp(out, a, b, n, p);
 #else
     add_s16_ref(out, a, b, n, p);

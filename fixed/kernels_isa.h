@@ -122,6 +122,12 @@ void add_s16_dsp(int16_t *out, const int16_t *a, const int16_t *b, size_t n, con
 void swiglu_s16_dsp(int16_t *out, const int16_t *inp, int N, int H, const fx_silu_params *p);
 #endif
 
+/* ---- kernels_mve.c's variants of the row and elementwise kernels ---- */
+#if defined(FX_ISA_MVE)
+void softmax_q15_mve(int16_t *out, const int32_t *inp, int rows, int n, int32_t mult, int32_t shift);
+void add_s16_mve(int16_t *out, const int16_t *a, const int16_t *b, size_t n, const fx_add_params *p);
+#endif
+
 #if defined(FX_ISA_X86)
 /* 0 = C, 1 = AVX2, 2 = AVX-512 VNNI, clamped to what the CPU has; returns the level set
  * (the CLI calls it when MOLA_X86_LEVEL is set). */

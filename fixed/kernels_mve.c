@@ -40,6 +40,26 @@ static inline int32x4_t mbqm_v(int32x4_t v, int32_t q, int e)
     return r;
 }
 
+/* requant.h's mbqm(x, q, shift) on 4 lanes, any (q, shift): sat_shl is VQSHL, srdhm VQRDMULH,
+ * rdbpot mbqm_v's. */
+static inline int32x4_t mbqm_any(int32x4_t x, int32_t q, int shift)
+{
+    if (shift > 0) x = vqshlq_r_s32(x, shift);
+    return mbqm_v(x, q, shift < 0 ? -shift : 0);
+}
+
+/* fx_exp2_neg_q30(f) of kernels_math.c on 4 lanes, f in [0, 2^16): a - RDBPOT((a - b) r, 10) with
+ * the product (< 2^34) split at bit 10 of a - b (kernels_dsp.c's exp2_neg_q30). */
+static inline int32x4_t exp2_neg_q30_v(int32x4_t f)
+{
+    const uint32x4_t j = vreinterpretq_u32_s32(vandq_s32(vshrq_n_s32(f, 10), vdupq_n_s32(63)));
+    const int32x4_t r = vandq_s32(f, vdupq_n_s32(1023));
+    const int32x4_t a = vldrwq_gather_shifted_offset_s32(fx_exp2_table, j);
+    const int32x4_t d = vsubq_s32(a, vldrwq_gather_shifted_offset_s32(fx_exp2_table + 1, j));
+    const int32x4_t lo = vshrq_n_s32(vaddq_n_s32(vmulq_s32(vandq_s32(d, vdupq_n_s32(1023)), r), 512), 10);
+    return vsubq_s32(a, vaddq_s32(vmulq_s32(vshrq_n_s32(d, 10), r), lo));
+}
+
 /* ======================================================================
  * the multiply-accumulate core: 3 rows of s16 (tokens, im2col columns) x 2 w8 rows
  * ====================================================================== */
@@ -295,8 +315,116 @@ size_t attention_s16_buffer_size_mve(int N, int D, int heads)
     return s > d ? s : d;
 }
 
-/* sat32(RDBPOT(s, sh)), 0 <= sh <= 62 */
-static inline int32_t score_round(int64_t s, int sh) { return sat_s32(rdbpot64(s, sh)); }
+/* sat32(RDBPOT(s, sh)), 0 <= sh <= 62: (s + 2^(sh-1) - [s < 0]) >> sh in int64 for 1 <= sh <= 62
+ * (|s| < 2^62 here: hd * 2^30 products), then the saturation. */
+static inline int32_t score_round(int64_t s, int sh)
+{
+    if (sh == 0) return sat_s32(s);
+    return sat_s32(floor_shr_s64(s + ((int64_t)1 << (sh - 1)) - (s < 0), sh));
+}
+
+/* One row of softmax_q15 (fixed_kernels.h) on 4 lanes; ex (n) keeps the exponentials. */
+static void softmax_row_mve(int16_t *out, int32_t *ex, const int32_t *x, int n, int32_t mult, int32_t shift)
+{
+    int32_t mx = INT32_MIN;
+    for (int j = 0; j < n; j += 4) {
+        const mve_pred16_t p = vctp32q((uint32_t)(n - j));
+        mx = vmaxvq_p_s32(mx, vldrwq_z_s32(x + j, p), p);
+    }
+    uint64_t sum = 0;
+    const int32x4_t vmx = vdupq_n_s32(mx);
+    for (int j = 0; j < n; j += 4) {
+        const mve_pred16_t p = vctp32q((uint32_t)(n - j));
+        const int32x4_t d = vqsubq_s32(vmx, vldrwq_z_s32(x + j, p)); /* sat32(mx - x_j) >= 0 */
+        const int32x4_t t = vmaxq_s32(mbqm_any(d, mult, (int)shift), vdupq_n_s32(0));
+        const mve_pred16_t big = vcmpgeq_n_s32(t, 31 << 16);
+        const int32x4_t v = exp2_neg_q30_v(vandq_s32(t, vdupq_n_s32(0xffff)));
+        /* RDBPOT by t >> 16 of a positive value: VRSHL's rounding right shift */
+        int32x4_t e = vrshlq_s32(v, vnegq_s32(vshrq_n_s32(t, 16)));
+        e = vpselq_s32(vdupq_n_s32(0), e, big);
+        vstrwq_p_s32(ex + j, e, p);
+        sum = (uint64_t)vaddlvaq_p_s32((int64_t)sum, e, p);
+    }
+    /* sum >= 2^30; p_j = (e recip + 2^46) >> 47 = (mulhi(e, recip mod 2^32) + e [recip >= 2^32] + 2^14) >> 15 */
+    const uint64_t recip = ((uint64_t)1 << 62) / sum; /* <= 2^32 */
+    const uint32_t rlo = (uint32_t)recip, rhi = (uint32_t)(recip >> 32);
+    for (int j = 0; j < n; j += 4) {
+        const mve_pred16_t p = vctp32q((uint32_t)(n - j));
+        const uint32x4_t e = vreinterpretq_u32_s32(vldrwq_z_s32(ex + j, p));
+        uint32x4_t h = vmulhq_u32(e, vdupq_n_u32(rlo));
+        if (rhi) h = vaddq_u32(h, e);
+        const uint32x4_t pr = vminq_u32(vshrq_n_u32(vaddq_n_u32(h, 1u << 14), 15), vdupq_n_u32(32767));
+        vstrhq_p_s32(out + j, vreinterpretq_s32_u32(pr), p);
+    }
+}
+
+void softmax_q15_mve(int16_t *out, const int32_t *inp, int rows, int n, int32_t mult, int32_t shift)
+{
+    for (int r = 0; r < rows; r++) {
+        int32_t ex[64];
+        if (n > 64) {
+            softmax_q15_dsp(out + (size_t)r * n, inp + (size_t)r * n, 1, n, mult, shift);
+            continue;
+        }
+        softmax_row_mve(out + (size_t)r * n, ex, inp + (size_t)r * n, n, mult, shift);
+    }
+}
+
+/* ======================================================================
+ * residual add on 4 lanes: a' = mbqm(sat_shl(a, ls), a_m, a_e) etc. (all VQSHL / VQRDMULH /
+ * VRSHL, VQADD for sat_add_s32); the clamp in int32 lanes, a truncating halfword store
+ * ====================================================================== */
+
+void add_s16_mve(int16_t *out, const int16_t *a, const int16_t *b, size_t n, const fx_add_params *p)
+{
+    const int ls = (int)p->left_shift;
+    const int32x4_t lo = vdupq_n_s32(p->act_min), hi = vdupq_n_s32(p->act_max);
+    for (size_t i = 0; i < n; i += 4) {
+        const mve_pred16_t pr = vctp32q((uint32_t)(n - i < 4 ? n - i : 4));
+        const int32x4_t va = mbqm_any(vqshlq_r_s32(vldrhq_z_s32(a + i, pr), ls), p->a_m, (int)p->a_e);
+        const int32x4_t vb = mbqm_any(vqshlq_r_s32(vldrhq_z_s32(b + i, pr), ls), p->b_m, (int)p->b_e);
+        const int32x4_t v = mbqm_any(vqaddq_s32(va, vb), p->out_m, (int)p->out_e);
+        vstrhq_p_s32(out + i, vminq_s32(vmaxq_s32(v, lo), hi), pr);
+    }
+}
+
+/* score[j] = sat32(RDBPOT(q . k_j, sh)) for the N keys (k_j at k + j row, hd = 8 G): the query in
+ * vector registers, VMLALDAVA.S16 into int64.  qk_row4: hd = 32, the model's head size. */
+static void qk_row4(int32_t *score, const int16_t *q, const int16_t *k, size_t row, int N, int sh)
+{
+    const int16x8_t q0 = vldrhq_s16(q), q1 = vldrhq_s16(q + 8), q2 = vldrhq_s16(q + 16), q3 = vldrhq_s16(q + 24);
+    for (int j = 0; j < N; j++, k += row) {
+        int64_t s = vmlaldavq_s16(q0, vldrhq_s16(k));
+        s = vmlaldavaq_s16(s, q1, vldrhq_s16(k + 8));
+        s = vmlaldavaq_s16(s, q2, vldrhq_s16(k + 16));
+        s = vmlaldavaq_s16(s, q3, vldrhq_s16(k + 24));
+        score[j] = score_round(s, sh);
+    }
+}
+
+static void qk_row(int32_t *score, const int16_t *q, const int16_t *k, size_t row, int N, int G, int sh)
+{
+    for (int j = 0; j < N; j++, k += row) {
+        int64_t s = 0;
+        for (int g = 0; g < G; g++) s = vmlaldavaq_s16(s, vldrhq_s16(q + 8 * g), vldrhq_s16(k + 8 * g));
+        score[j] = score_round(s, sh);
+    }
+}
+
+/* acc[d] = sum_j prob[j] vt[d NP + j], d < 4 (NP a multiple of 8, prob zero beyond N) */
+static void pv4(int32_t acc[4], const int16_t *prob, const int16_t *vt, int NP)
+{
+    int32_t a0 = 0, a1 = 0, a2 = 0, a3 = 0;
+    const int16_t *r0 = vt, *r1 = vt + NP, *r2 = vt + 2 * NP, *r3 = vt + 3 * NP;
+    for (int j = 0; j < NP; j += 8) {
+        const int16x8_t pv = vldrhq_s16(prob + j);
+        a0 = vmladavaq_s16(a0, pv, vldrhq_s16(r0 + j));
+        a1 = vmladavaq_s16(a1, pv, vldrhq_s16(r1 + j));
+        a2 = vmladavaq_s16(a2, pv, vldrhq_s16(r2 + j));
+        a3 = vmladavaq_s16(a3, pv, vldrhq_s16(r3 + j));
+    }
+    acc[0] = a0, acc[1] = a1, acc[2] = a2, acc[3] = a3;
+}
 
 void attention_s16_mve(int16_t *out, int16_t *qkv, const fx_attention_params *p, int N, int D, void *scratch)
 {
@@ -323,26 +451,13 @@ void attention_s16_mve(int16_t *out, int16_t *qkv, const fx_attention_params *p,
         }
         for (int i = 0; i < N; i++) {
             const int16_t *q = qkv + (size_t)i * row + (size_t)h * hd; // (hd)
-            int16x8_t qv[8];
-            for (int g = 0; g < G; g++) qv[g] = vldrhq_s16(q + 8 * g);
-            for (int j = 0; j < N; j++) {
-                const int16_t *k = qkv + (size_t)j * row + D + (size_t)h * hd; // (hd)
-                int64_t s = 0;
-                for (int g = 0; g < G; g++) s = vmlaldavaq_s16(s, qv[g], vldrhq_s16(k + 8 * g));
-                score[j] = score_round(s, p->score_shift);
-            }
-            fx_softmax_row_dsp(prob, ex, score, N, p->sm_m, p->sm_e);
+            if (G == 4) qk_row4(score, q, qkv + D + (size_t)h * hd, row, N, p->score_shift);
+            else qk_row(score, q, qkv + D + (size_t)h * hd, row, N, G, p->score_shift);
+            softmax_row_mve(prob, ex, score, N, p->sm_m, p->sm_e);
             int16_t *y = out + (size_t)i * D + (size_t)h * hd; // (hd)
             for (int d0 = 0; d0 < hd; d0 += 4) {
-                int32_t acc[4] = { 0, 0, 0, 0 };
-                const int16_t *r0 = vt + (size_t)d0 * NP;
-                for (int j = 0; j < NP; j += 8) {
-                    const int16x8_t pv = vldrhq_s16(prob + j);
-                    acc[0] = vmladavaq_s16(acc[0], pv, vldrhq_s16(r0 + j));
-                    acc[1] = vmladavaq_s16(acc[1], pv, vldrhq_s16(r0 + NP + j));
-                    acc[2] = vmladavaq_s16(acc[2], pv, vldrhq_s16(r0 + 2 * NP + j));
-                    acc[3] = vmladavaq_s16(acc[3], pv, vldrhq_s16(r0 + 3 * NP + j));
-                }
+                int32_t acc[4];
+                pv4(acc, prob, vt + (size_t)d0 * NP, NP);
                 if (vec_out) {
                     const int32x4_t v = mbqm_v(vldrwq_s32(acc), p->av_m, e);
                     vstrhq_s32(y + d0, vminq_s32(vmaxq_s32(v, vdupq_n_s32(-32768)), vdupq_n_s32(32767)));
