@@ -111,7 +111,9 @@ void layernorm_s16_ref(int16_t *out, const int16_t *inp, const fx_layernorm_para
 
 void layernorm_s16(int16_t *out, const int16_t *inp, const fx_layernorm_params *p, int N, int D)
 {
-#if defined(FX_HAVE_DSP)
+#if defined(FX_ISA_MVE)
+    layernorm_s16_mve(out, inp, p, N, D);
+#elif defined(FX_HAVE_DSP)
     layernorm_s16_dsp(out, inp, p, N, D);
 #else
     layernorm_s16_ref(out, inp, p, N, D);
@@ -189,6 +191,8 @@ void swiglu_s16(int16_t *out, const int16_t *inp, int N, int H, const fx_silu_pa
 {
 #if defined(MOLA_KERNELS_REF)
     swiglu_s16_ref(out, inp, N, H, p);
+#elif defined(FX_ISA_MVE)
+    swiglu_s16_mve(out, inp, N, H, p);
 #elif defined(FX_HAVE_DSP)
     swiglu_s16_dsp(out, inp, N, H, p);
 #else

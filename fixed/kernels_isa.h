@@ -126,6 +126,8 @@ void swiglu_s16_dsp(int16_t *out, const int16_t *inp, int N, int H, const fx_sil
 #if defined(FX_ISA_MVE)
 void softmax_q15_mve(int16_t *out, const int32_t *inp, int rows, int n, int32_t mult, int32_t shift);
 void add_s16_mve(int16_t *out, const int16_t *a, const int16_t *b, size_t n, const fx_add_params *p);
+void layernorm_s16_mve(int16_t *out, const int16_t *inp, const fx_layernorm_params *p, int N, int D);
+void swiglu_s16_mve(int16_t *out, const int16_t *inp, int N, int H, const fx_silu_params *p);
 #endif
 
 #if defined(FX_ISA_X86)

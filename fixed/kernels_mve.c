@@ -371,6 +371,126 @@ void softmax_q15_mve(int16_t *out, const int32_t *inp, int rows, int n, int32_t 
 }
 
 /* ======================================================================
+ * layer norm and SwiGLU on 4 lanes (fixed_kernels.h's definitions; kernels_dsp.c's for the
+ * parameters the vector forms do not cover)
+ * ====================================================================== */
+
+/* One output of layernorm_s16_ref from d = D x - S1 (the lanes a vector cannot take). */
+static int16_t ln_one(int32_t d, int32_t m_inv, int e_inv, int32_t g, const int64_t *beta, int i,
+                      const fx_layernorm_params *p)
+{
+    int64_t y = (int64_t)mbqm(d, m_inv, e_inv) * g;
+    if (beta) y = sat_add_s64(y, beta[i]);
+    return sat_s16(mbqm64(y, p->mult, (int)p->shift));
+}
+
+void layernorm_s16_mve(int16_t *out, const int16_t *inp, const fx_layernorm_params *p, int N, int D)
+{
+    /* the vector form: y = z gamma + beta in int32 (checked per lane) with |beta| < 2^30, whose
+     * low word is then its value, and mbqm64 of an int32 with shift <= 0 */
+    int ok = p->shift <= 0;
+    for (int i = 0; ok && p->beta && i < D; i++) ok = p->beta[i] > -(1 << 30) && p->beta[i] < (1 << 30);
+    if (!ok) {
+        layernorm_s16_dsp(out, inp, p, N, D);
+        return;
+    }
+    const int eo = -(int)p->shift;
+    const uint32x4_t boff = vmulq_n_u32(vidupq_n_u32(0, 1), 2u); /* the low words of 4 int64 */
+    for (int n = 0; n < N; n++) {
+        const int16_t *x = inp + (size_t)n * D; // (D)
+        int16_t *y = out + (size_t)n * D;       // (D)
+        int32_t s1 = 0;                         // |.| <= 2^27
+        int64_t s2 = 0;                         // < 2^42
+        for (int i = 0; i < D; i += 8) {
+            const mve_pred16_t pr = vctp16q((uint32_t)(D - i));
+            const int16x8_t v = vldrhq_z_s16(x + i, pr);
+            s1 = vaddvaq_p_s16(s1, v, pr);
+            s2 = vmlaldavaq_p_s16(s2, v, v, pr);
+        }
+        const int64_t V = (int64_t)D * s2 - (int64_t)s1 * s1 + (int64_t)D * D * p->eps_q;
+        int32_t m_inv = 0;
+        int e_inv = 0;
+        if (V > 0) e_inv = 43 - fx_inv_sqrt_q31((uint64_t)V, &m_inv);
+        if (!m_inv) { /* z = 0: layernorm_s16_dsp's row */
+            layernorm_s16_dsp(y, x, p, 1, D);
+            continue;
+        }
+        const int32x4_t vs1 = vdupq_n_s32(s1);
+        for (int i = 0; i < D; i += 4) {
+            const mve_pred16_t pr = vctp32q((uint32_t)(D - i));
+            const int32x4_t d = vsubq_s32(vmulq_n_s32(vldrhq_z_s32(x + i, pr), D), vs1); // |d| <= 2^28
+            const int32x4_t z = mbqm_any(d, m_inv, e_inv);                                // Q12
+            const int32x4_t g = vldrhq_z_s32(p->gamma + i, pr);
+            int32x4_t v = vmulq_s32(z, g);
+            mve_pred16_t bad = vcmpneq_s32(vmulhq_s32(z, g), vshrq_n_s32(v, 31)); /* z g beyond int32 */
+            if (p->beta) {
+                const int32x4_t b = vldrwq_gather_shifted_offset_z_s32((const int32_t *)(const void *)(p->beta + i), boff, pr);
+                const int32x4_t w = vqaddq_s32(v, b);
+                bad |= vcmpneq_s32(w, vaddq_s32(v, b)); /* the sum beyond int32 */
+                v = w;
+            }
+            if (bad & pr) {
+                for (int k = 0; k < 4 && i + k < D; k++)
+                    y[i + k] = ln_one(D * (int32_t)x[i + k] - s1, m_inv, e_inv, p->gamma[i + k], p->beta, i + k, p);
+                continue;
+            }
+            const int32x4_t o = mbqm_v(v, p->mult, eo);
+            vstrhq_p_s32(y + i, vminq_s32(vmaxq_s32(o, vdupq_n_s32(-32768)), vdupq_n_s32(32767)), pr);
+        }
+    }
+}
+
+/* fx_exp2_q16(t) of kernels_math.c on 4 lanes: v = 2^frac in Q30 (2^30 for frac 0, else
+ * 2 exp2_neg_q30(2^16 - frac)), INT32_MAX for floor(t / 2^16) >= 15, else RDBPOT(v, 14 - floor)
+ * (VRSHL; v < 2^31, so a shift of 32 or more gives 0 like the definition's). */
+static inline int32x4_t exp2_q16_v(int32x4_t t)
+{
+    const int32x4_t n = vshrq_n_s32(t, 16), f = vandq_s32(t, vdupq_n_s32(0xffff));
+    const mve_pred16_t f0 = vcmpeqq_s32(f, vdupq_n_s32(0)); /* (vcmpeqq_n_s32 with 0: an ICE of GCC 12's combine) */
+    const int32x4_t g = vpselq_s32(vdupq_n_s32(0), vsubq_s32(vdupq_n_s32(65536), f), f0); /* in [0, 2^16) */
+    const int32x4_t v = vpselq_s32(vdupq_n_s32(1 << 30), vshlq_n_s32(exp2_neg_q30_v(g), 1), f0);
+    const int32x4_t sh = vminq_s32(vsubq_s32(n, vdupq_n_s32(14)), vdupq_n_s32(0)); /* -(14 - n) <= 0 */
+    const int32x4_t r = vrshlq_s32(v, vmaxq_s32(sh, vdupq_n_s32(-32)));
+    return vpselq_s32(vdupq_n_s32(INT32_MAX), r, vcmpgeq_n_s32(n, 15));
+}
+
+void swiglu_s16_mve(int16_t *out, const int16_t *inp, int N, int H, const fx_silu_params *p)
+{
+    if (p->y_e > 0) {
+        swiglu_s16_dsp(out, inp, N, H, p);
+        return;
+    }
+    const int ey = -(int)p->y_e;
+    for (int n = 0; n < N; n++) {
+        const int16_t *a = inp + (size_t)n * 2 * H, *g = a + H; // (H) value, (H) gate
+        int16_t *y = out + (size_t)n * H;
+        for (int i = 0; i < H; i += 4) {
+            const mve_pred16_t pr = vctp32q((uint32_t)(H - i));
+            const int32x4_t gv = vldrhq_z_s32(g + i, pr), av = vldrhq_z_s32(a + i, pr);
+            const int32x4_t t = mbqm_any(vnegq_s32(gv), p->t_m, (int)p->t_e);
+            /* fx_sigmoid_q15: (2^31 + den / 2) / den, den = 2^16 + e < 2^32: no vector division */
+            uint32_t ex[4], sg[4];
+            vstrwq_u32(ex, vreinterpretq_u32_s32(exp2_q16_v(t)));
+            for (int k = 0; k < 4; k++) {
+                const uint32_t den = 65536u + ex[k];
+                sg[k] = (0x80000000u + den / 2u) / den;
+            }
+            const int32x4_t sv = vreinterpretq_s32_u32(vldrwq_u32(sg));
+            /* RDBPOT(a g sigmoid, 15) of the 64-bit product (hi, lo): + 2^14 - [< 0], then >> 15 */
+            const int32x4_t ag = vmulq_s32(av, gv); // |.| <= 2^30
+            const int32x4_t hi = vmulhq_s32(ag, sv);
+            const uint32x4_t lo = vreinterpretq_u32_s32(vmulq_s32(ag, sv));
+            const uint32x4_t lo2 = vaddq_u32(lo, vreinterpretq_u32_s32(vaddq_n_s32(vshrq_n_s32(hi, 31), 1 << 14)));
+            const int32x4_t carry = vpselq_s32(vdupq_n_s32(1), vdupq_n_s32(0), vcmphiq_u32(lo, lo2));
+            const int32x4_t hi2 = vaddq_s32(hi, carry);
+            const int32x4_t r = vorrq_s32(vshlq_n_s32(hi2, 17), vreinterpretq_s32_u32(vshrq_n_u32(lo2, 15)));
+            const int32x4_t o = mbqm_v(r, p->y_m, ey);
+            vstrhq_p_s32(y + i, vminq_s32(vmaxq_s32(o, vdupq_n_s32(-32768)), vdupq_n_s32(32767)), pr);
+        }
+    }
+}
+
+/* ======================================================================
  * residual add on 4 lanes: a' = mbqm(sat_shl(a, ls), a_m, a_e) etc. (all VQSHL / VQRDMULH /
  * VRSHL, VQADD for sat_add_s32); the clamp in int32 lanes, a truncating halfword store
  * ====================================================================== */
