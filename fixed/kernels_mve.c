@@ -150,9 +150,21 @@ static void out_row(const out_spec *o, int16_t *y16, int32_t *y32, int r, const 
     }
 }
 
+/* The two rows' sums of mac_3x2 as vectors (lane 3 zero). */
+static inline __attribute__((always_inline)) void mac_3x2_v(int32x4_t *v0, int32x4_t *v1, const int16_t *xs,
+                                                            const int8_t *w0, const int8_t *w1, int n)
+{
+    int32_t s[2][TILE + 1];
+    mac_3x2(s, xs, w0, w1, n);
+    int32x4_t a = vdupq_n_s32(0), c = vdupq_n_s32(0);
+    a = vsetq_lane_s32(s[0][0], a, 0), a = vsetq_lane_s32(s[0][1], a, 1), a = vsetq_lane_s32(s[0][2], a, 2);
+    c = vsetq_lane_s32(s[1][0], c, 0), c = vsetq_lane_s32(s[1][1], c, 1), c = vsetq_lane_s32(s[1][2], c, 2);
+    *v0 = a, *v1 = c;
+}
+
 /* The common case of rows_tile: one int32 partial sum a row (n <= FX_ACC_CHUNK), an s16 output
- * without LeakyReLU, |bias| < 2^30 and shift <= 0 (out_row's vector path, written out for two
- * rows at a time); other rows through out_row. */
+ * without LeakyReLU; rows with |bias| < 2^30 and shift <= 0 requantised as one vector of the
+ * tile's sums (out_row's vector path), others through out_row. */
 static void rows_fast16(const out_spec *o, size_t os, const int16_t *xs, int nt, const int8_t *w, int n, int Dout)
 {
     int32_t lo = o->act_min, hi = o->act_max;
@@ -165,19 +177,20 @@ static void rows_fast16(const out_spec *o, size_t os, const int16_t *xs, int nt,
     int16_t *y = o->y16;
     for (int r = 0; r < Dout; r += 2, w += 2 * (size_t)n, y += 2 * os) {
         const int two = r + 1 < Dout;
-        int32_t a[2][TILE + 1];
-        mac_3x2(a, xs, w, two ? w + n : w, n);
+        int32x4_t v[2];
+        mac_3x2_v(&v[0], &v[1], xs, w, two ? w + n : w, n);
         for (int k = 0; k <= two; k++) {
             const int64_t b = bias ? bias[r + k] : 0;
             const int e = -(int)shift[r + k];
             int16_t *yk = y + (size_t)k * os;
             if (b <= -(1 << 30) || b >= (1 << 30) || e < 0 || e > 31) {
-                out_row(o, yk, NULL, r + k, a[k], NULL, nt);
+                int32_t a[TILE + 1];
+                vstrwq_s32(a, v[k]);
+                out_row(o, yk, NULL, r + k, a, NULL, nt);
                 continue;
             }
-            int32x4_t v = mbqm_v(vaddq_n_s32(vldrwq_z_s32(a[k], pn), (int32_t)b), mult[r + k], e);
-            v = vminq_s32(vmaxq_s32(v, vlo), vhi);
-            vstrhq_scatter_shifted_offset_p_s32(yk, off, v, pn);
+            const int32x4_t u = mbqm_v(vaddq_n_s32(v[k], (int32_t)b), mult[r + k], e);
+            vstrhq_scatter_shifted_offset_p_s32(yk, off, vminq_s32(vmaxq_s32(u, vlo), vhi), pn);
         }
     }
 }
