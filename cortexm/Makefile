@@ -29,13 +29,16 @@ VEC_m55    := -mcpu=cortex-m55+nofp
 GENLD_m33  := cortexm/link_gen_an505.ld
 GENLD_m55  := cortexm/link_gen_an547.ld
 GENLD      := $(or $(GENLD_$(CORE)),cortexm/link_gen.ld)
+# The kernel-vector programs: link.ld's small map on the three v6-M / v7-M boards, the
+# generation's map on the Armv8-M ones (their memory is elsewhere).
+KLD        := $(or $(GENLD_$(CORE)),cortexm/link.ld)
 OPT        ?= -O2
 # MOLA_KERNELS=ref (make cortexm MOLA_KERNELS=ref passes it down): the _ref kernels everywhere
 KDEF       := $(if $(filter ref,$(MOLA_KERNELS)),-DMOLA_KERNELS_REF,)
 CFLAGS_LIB := -std=c99 $(OPT) -Wall -Wextra -Wno-unused-parameter -Wshadow -pedantic -ffunction-sections \
               -fdata-sections -mgeneral-regs-only $(CPU) $(KDEF)
 CFLAGS_APP := -std=c99 $(OPT) -Wall -Wextra -ffunction-sections -fdata-sections $(CPU)
-LDFLAGS    := $(CPU) -T cortexm/link.ld --specs=nano.specs --specs=rdimon.specs \
+LDFLAGS    := $(CPU) -T $(KLD) --specs=nano.specs --specs=rdimon.specs \
               -Wl,--gc-sections -Wl,-Map=$(OUT)/test.map
 # rdimon.specs links rdimon-crt0 (_start); link.ld puts our vector table first.
 
@@ -74,14 +77,14 @@ $(OUT)/app/fx_vectors_data.o: $(BUILD)/fx_vectors_data.c fixed/fx_vectors.h
 	$(CC) $(CFLAGS_APP) -Ifixed -c $< -o $@
 
 $(OUT)/test.elf: $(OUT)/app/startup.o $(OUT)/app/test_main.o $(OUT)/app/fx_vectors_data.o $(OUT)/libmola_fixed.a \
-                 $(OUT)/libmola_arch.a cortexm/link.ld
+                 $(OUT)/libmola_arch.a $(KLD)
 	$(CC) $(LDFLAGS) $(OUT)/app/startup.o $(OUT)/app/test_main.o $(OUT)/app/fx_vectors_data.o \
 	      $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a -o $@
 
 # `make conform-cortexm` (tests/cli_conform.sh, cortexm/conform.sh): the golden suite's fixed
 # vectors with the report format of `mola conform` (cortexm/conform_main.c).
 $(OUT)/conform.elf: $(OUT)/app/startup.o $(OUT)/app/conform_main.o $(OUT)/app/fx_vectors_data.o \
-                    $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a cortexm/link.ld
+                    $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a $(KLD)
 	$(CC) $(LDFLAGS) $(OUT)/app/startup.o $(OUT)/app/conform_main.o $(OUT)/app/fx_vectors_data.o \
 	      $(OUT)/libmola_fixed.a $(OUT)/libmola_arch.a -o $@
 
