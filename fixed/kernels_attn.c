@@ -70,7 +70,9 @@ void rotary_s16_ref(int16_t *x, int stride, const int16_t *cos_t, const int16_t 
 void rotary_s16(int16_t *x, int stride, const int16_t *cos_t, const int16_t *sin_t, int N, int heads, int head_dim,
                 int R)
 {
-#if defined(FX_HAVE_DSP)
+#if defined(FX_ISA_MVE)
+    rotary_s16_mve(x, stride, cos_t, sin_t, N, heads, head_dim, R);
+#elif defined(FX_HAVE_DSP)
     rotary_s16_dsp(x, stride, cos_t, sin_t, N, heads, head_dim, R);
 #else
     rotary_s16_ref(x, stride, cos_t, sin_t, N, heads, head_dim, R);

@@ -128,6 +128,8 @@ void softmax_q15_mve(int16_t *out, const int32_t *inp, int rows, int n, int32_t 
 void add_s16_mve(int16_t *out, const int16_t *a, const int16_t *b, size_t n, const fx_add_params *p);
 void layernorm_s16_mve(int16_t *out, const int16_t *inp, const fx_layernorm_params *p, int N, int D);
 void swiglu_s16_mve(int16_t *out, const int16_t *inp, int N, int H, const fx_silu_params *p);
+void rotary_s16_mve(int16_t *x, int stride, const int16_t *cos_t, const int16_t *sin_t, int N, int heads,
+                    int head_dim, int R);
 #endif
 
 #if defined(FX_ISA_X86)

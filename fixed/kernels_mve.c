@@ -397,6 +397,38 @@ static int16_t ln_one(int32_t d, int32_t m_inv, int e_inv, int32_t g, const int6
     return sat_s16(mbqm64(y, p->mult, (int)p->shift));
 }
 
+/* One row of layernorm_s16_mve from S1 and (m_inv, e_inv); left: e_inv > 0 (a saturating left
+ * shift first), else a rounding right shift by -e_inv. */
+static inline __attribute__((always_inline)) void ln_row_v(int16_t *y, const int16_t *x, int D, int32_t s1,
+                                                           int32_t m_inv, int e_inv, const fx_layernorm_params *p,
+                                                           const int left)
+{
+    const int32x4_t vs1 = vdupq_n_s32(s1), lo = vdupq_n_s32(-32768), hi = vdupq_n_s32(32767);
+    const uint32x4_t boff = vmulq_n_u32(vidupq_n_u32(0, 1), 2u); /* the low words of 4 int64 */
+    const int ez = left ? 0 : -e_inv, eo = -(int)p->shift;
+    for (int i = 0; i < D; i += 4) {
+        const mve_pred16_t pr = vctp32q((uint32_t)(D - i));
+        int32x4_t d = vsubq_s32(vmulq_n_s32(vldrhq_z_s32(x + i, pr), D), vs1); // |d| <= 2^28
+        if (left) d = vqshlq_r_s32(d, e_inv);
+        const int32x4_t z = mbqm_v(d, m_inv, ez); // Q12
+        const int32x4_t g = vldrhq_z_s32(p->gamma + i, pr);
+        int32x4_t v = vmulq_s32(z, g);
+        mve_pred16_t bad = vcmpneq_s32(vmulhq_s32(z, g), vshrq_n_s32(v, 31)); /* z g beyond int32 */
+        if (p->beta) {
+            const int32x4_t b = vldrwq_gather_shifted_offset_z_s32((const int32_t *)(const void *)(p->beta + i), boff, pr);
+            const int32x4_t w = vqaddq_s32(v, b);
+            bad |= vcmpneq_s32(w, vaddq_s32(v, b)); /* the sum beyond int32 */
+            v = w;
+        }
+        if (bad & pr) {
+            for (int k = 0; k < 4 && i + k < D; k++)
+                y[i + k] = ln_one(D * (int32_t)x[i + k] - s1, m_inv, e_inv, p->gamma[i + k], p->beta, i + k, p);
+            continue;
+        }
+        vstrhq_p_s32(y + i, vminq_s32(vmaxq_s32(mbqm_v(v, p->mult, eo), lo), hi), pr);
+    }
+}
+
 void layernorm_s16_mve(int16_t *out, const int16_t *inp, const fx_layernorm_params *p, int N, int D)
 {
     /* the vector form: y = z gamma + beta in int32 (checked per lane) with |beta| < 2^30, whose
@@ -407,8 +439,6 @@ void layernorm_s16_mve(int16_t *out, const int16_t *inp, const fx_layernorm_para
         layernorm_s16_dsp(out, inp, p, N, D);
         return;
     }
-    const int eo = -(int)p->shift;
-    const uint32x4_t boff = vmulq_n_u32(vidupq_n_u32(0, 1), 2u); /* the low words of 4 int64 */
     for (int n = 0; n < N; n++) {
         const int16_t *x = inp + (size_t)n * D; // (D)
         int16_t *y = out + (size_t)n * D;       // (D)
@@ -428,28 +458,8 @@ void layernorm_s16_mve(int16_t *out, const int16_t *inp, const fx_layernorm_para
             layernorm_s16_dsp(y, x, p, 1, D);
             continue;
         }
-        const int32x4_t vs1 = vdupq_n_s32(s1);
-        for (int i = 0; i < D; i += 4) {
-            const mve_pred16_t pr = vctp32q((uint32_t)(D - i));
-            const int32x4_t d = vsubq_s32(vmulq_n_s32(vldrhq_z_s32(x + i, pr), D), vs1); // |d| <= 2^28
-            const int32x4_t z = mbqm_any(d, m_inv, e_inv);                                // Q12
-            const int32x4_t g = vldrhq_z_s32(p->gamma + i, pr);
-            int32x4_t v = vmulq_s32(z, g);
-            mve_pred16_t bad = vcmpneq_s32(vmulhq_s32(z, g), vshrq_n_s32(v, 31)); /* z g beyond int32 */
-            if (p->beta) {
-                const int32x4_t b = vldrwq_gather_shifted_offset_z_s32((const int32_t *)(const void *)(p->beta + i), boff, pr);
-                const int32x4_t w = vqaddq_s32(v, b);
-                bad |= vcmpneq_s32(w, vaddq_s32(v, b)); /* the sum beyond int32 */
-                v = w;
-            }
-            if (bad & pr) {
-                for (int k = 0; k < 4 && i + k < D; k++)
-                    y[i + k] = ln_one(D * (int32_t)x[i + k] - s1, m_inv, e_inv, p->gamma[i + k], p->beta, i + k, p);
-                continue;
-            }
-            const int32x4_t o = mbqm_v(v, p->mult, eo);
-            vstrhq_p_s32(y + i, vminq_s32(vmaxq_s32(o, vdupq_n_s32(-32768)), vdupq_n_s32(32767)), pr);
-        }
+        if (e_inv > 0) ln_row_v(y, x, D, s1, m_inv, e_inv, p, 1);
+        else ln_row_v(y, x, D, s1, m_inv, e_inv, p, 0);
     }
 }
 
@@ -499,6 +509,40 @@ void swiglu_s16_mve(int16_t *out, const int16_t *inp, int N, int H, const fx_sil
             const int32x4_t r = vorrq_s32(vshlq_n_s32(hi2, 17), vreinterpretq_s32_u32(vshrq_n_u32(lo2, 15)));
             const int32x4_t o = mbqm_v(r, p->y_m, ey);
             vstrhq_p_s32(y + i, vminq_s32(vmaxq_s32(o, vdupq_n_s32(-32768)), vdupq_n_s32(32767)), pr);
+        }
+    }
+}
+
+/* ======================================================================
+ * rotary on 4 lanes: a c - b s and b c + a s in int32 (exact: |.| < 2^31 unless c = s = a = b
+ * = -32768, so a table with -32768 takes kernels_dsp.c's), RDBPOT by 15 as mbqm_v's
+ * ====================================================================== */
+
+void rotary_s16_mve(int16_t *x, int stride, const int16_t *cos_t, const int16_t *sin_t, int N, int heads,
+                    int head_dim, int R)
+{
+    const int h = R / 2;
+    for (int i = 0; i < N * h; i++)
+        if (cos_t[i] == -32768 || sin_t[i] == -32768) {
+            rotary_s16_dsp(x, stride, cos_t, sin_t, N, heads, head_dim, R);
+            return;
+        }
+    const int32x4_t lo = vdupq_n_s32(-32768), hi = vdupq_n_s32(32767);
+    for (int p = 0; p < N; p++) {
+        const int16_t *c = cos_t + (size_t)p * h, *s = sin_t + (size_t)p * h; // (R/2) Q15
+        for (int i = 0; i < h; i += 4) {
+            const mve_pred16_t pr = vctp32q((uint32_t)(h - i));
+            const int32x4_t cv = vldrhq_z_s32(c + i, pr), sv = vldrhq_z_s32(s + i, pr);
+            for (int hd = 0; hd < heads; hd++) {
+                int16_t *v = x + (size_t)p * stride + (size_t)hd * head_dim; // (head_dim)
+                const int32x4_t a = vldrhq_z_s32(v + i, pr), b = vldrhq_z_s32(v + h + i, pr);
+                const int32x4_t x1 = vsubq_s32(vmulq_s32(a, cv), vmulq_s32(b, sv));
+                const int32x4_t x2 = vaddq_s32(vmulq_s32(b, cv), vmulq_s32(a, sv));
+                const int32x4_t r1 = vrshlq_n_s32(vqaddq_s32(x1, vshrq_n_s32(x1, 31)), -15);
+                const int32x4_t r2 = vrshlq_n_s32(vqaddq_s32(x2, vshrq_n_s32(x2, 31)), -15);
+                vstrhq_p_s32(v + i, vminq_s32(vmaxq_s32(r1, lo), hi), pr);
+                vstrhq_p_s32(v + h + i, vminq_s32(vmaxq_s32(r2, lo), hi), pr);
+            }
         }
     }
 }
@@ -571,8 +615,8 @@ void attention_s16_mve(int16_t *out, int16_t *qkv, const fx_attention_params *p,
     int16_t *vt, *prob;
     int32_t *score, *ex;
     attn_carve(&vt, &score, &ex, &prob, scratch, N, hd);
-    rotary_s16(qkv, 3 * D, p->cos_t, p->sin_t, N, p->heads, hd, p->R);     // q
-    rotary_s16(qkv + D, 3 * D, p->cos_t, p->sin_t, N, p->heads, hd, p->R); // k
+    rotary_s16_mve(qkv, 3 * D, p->cos_t, p->sin_t, N, p->heads, hd, p->R);     // q
+    rotary_s16_mve(qkv + D, 3 * D, p->cos_t, p->sin_t, N, p->heads, hd, p->R); // k
     const int e = -(int)p->av_e;
     const int vec_out = e >= 0 && e <= 31; /* sum_j P v < 2^31: mbqm64 of an int32, shift <= 0 */
     for (int j = N; j < NP; j++) prob[j] = 0;
