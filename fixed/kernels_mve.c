@@ -122,7 +122,18 @@ typedef struct {
     int32_t act_min, act_max;
     int act;
     int32_t leaky_m, leaky_e;
+    int all_fast; /* every row has |bias| < 2^30 and shift in [-31, 0] (rows_all_fast) */
 } out_spec;
+
+/* Whether every one of the Dout rows takes out_row's vector path (checked once a call). */
+static int rows_all_fast(const out_spec *o, int Dout)
+{
+    for (int r = 0; r < Dout; r++) {
+        const int64_t b = o->bias ? o->bias[r] : 0;
+        if (b <= -(1 << 30) || b >= (1 << 30) || o->shift[r] > 0 || o->shift[r] < -31) return 0;
+    }
+    return 1;
+}
 
 /* The outputs of one weight row r for the tile's nt rows (y[t * ys], t < nt) from the exact
  * sums s (int64) or, when a is not NULL, the one-chunk int32 sums a. */
@@ -175,6 +186,19 @@ static void rows_fast16(const out_spec *o, size_t os, const int16_t *xs, int nt,
     const int64_t *bias = o->bias;
     const int32_t *mult = o->mult, *shift = o->shift;
     int16_t *y = o->y16;
+    if (o->all_fast) {
+        for (int r = 0; r < Dout; r += 2, w += 2 * (size_t)n, y += 2 * os) {
+            const int two = r + 1 < Dout;
+            int32x4_t v[2];
+            mac_3x2_v(&v[0], &v[1], xs, w, two ? w + n : w, n);
+            for (int k = 0; k <= two; k++) {
+                const int32_t b = bias ? (int32_t)bias[r + k] : 0; /* |bias| < 2^30 */
+                const int32x4_t u = mbqm_v(vaddq_n_s32(v[k], b), mult[r + k], -(int)shift[r + k]);
+                vstrhq_scatter_shifted_offset_p_s32(y + (size_t)k * os, off, vminq_s32(vmaxq_s32(u, vlo), vhi), pn);
+            }
+        }
+        return;
+    }
     for (int r = 0; r < Dout; r += 2, w += 2 * (size_t)n, y += 2 * os) {
         const int two = r + 1 < Dout;
         int32x4_t v[2];
@@ -239,7 +263,8 @@ static void linear_mve(int16_t *out16, int32_t *out32, const int16_t *inp, const
                        int Dout, void *scratch)
 {
     int16_t *xs = (int16_t *)scratch; // (ceil(Din / 8), TILE, 8)
-    out_spec o = { NULL, NULL, (size_t)Dout, p->bias, p->mult, p->shift, p->act_min, p->act_max, FX_ACT_NONE, 0, 0 };
+    out_spec o = { NULL, NULL, (size_t)Dout, p->bias, p->mult, p->shift, p->act_min, p->act_max, FX_ACT_NONE, 0, 0, 0 };
+    o.all_fast = rows_all_fast(&o, Dout);
     for (int n0 = 0; n0 < N; n0 += TILE) {
         const int nt = N - n0 < TILE ? N - n0 : TILE;
         pack_tile(xs, inp + (size_t)n0 * Din, (size_t)Din, nt, Din);
@@ -276,7 +301,8 @@ static void conv_mve(int16_t *out16, int32_t *out32, const int16_t *inp, const f
     int16_t *cols = (int16_t *)scratch;          // (TILE, CK)
     int16_t *xs = cols + (size_t)TILE * CK;      // (ceil(CK / 8), TILE, 8)
     out_spec o = { NULL, NULL, ts, p->bias, p->mult, p->shift, p->act_min, p->act_max, out16 ? p->act : FX_ACT_NONE,
-                   p->leaky_m, p->leaky_e };
+                   p->leaky_m, p->leaky_e, 0 };
+    o.all_fast = rows_all_fast(&o, Cout);
     for (int t0 = 0; t0 < Tout; t0 += TILE) {
         const int nt = Tout - t0 < TILE ? Tout - t0 : TILE;
         for (int t = 0; t < nt; t++) fx_im2col_s16(cols + (size_t)t * CK, inp, Cin, T, p, t0 + t);
