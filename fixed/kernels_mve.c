@@ -49,15 +49,29 @@ static inline int32x4_t mbqm_any(int32x4_t x, int32_t q, int shift)
 }
 
 /* fx_exp2_neg_q30(f) of kernels_math.c on 4 lanes, f in [0, 2^16): a - RDBPOT((a - b) r, 10) with
- * the product (< 2^34) split at bit 10 of a - b (kernels_dsp.c's exp2_neg_q30). */
+ * the product (< 2^34) split at bit 10 of a - b (kernels_dsp.c's exp2_neg_q30).  Masks by shift
+ * pairs rather than vector constants (8 vector registers: constants would be reloaded). */
 static inline int32x4_t exp2_neg_q30_v(int32x4_t f)
 {
-    const uint32x4_t j = vreinterpretq_u32_s32(vandq_s32(vshrq_n_s32(f, 10), vdupq_n_s32(63)));
-    const int32x4_t r = vandq_s32(f, vdupq_n_s32(1023));
+    const uint32x4_t j = vreinterpretq_u32_s32(vshrq_n_s32(f, 10)); /* < 64 for f < 2^16 */
+    const int32x4_t r = vreinterpretq_s32_u32(vshrq_n_u32(vshlq_n_u32(vreinterpretq_u32_s32(f), 22), 22));
     const int32x4_t a = vldrwq_gather_shifted_offset_s32(fx_exp2_table, j);
     const int32x4_t d = vsubq_s32(a, vldrwq_gather_shifted_offset_s32(fx_exp2_table + 1, j));
-    const int32x4_t lo = vshrq_n_s32(vaddq_n_s32(vmulq_s32(vandq_s32(d, vdupq_n_s32(1023)), r), 512), 10);
+    const int32x4_t dl = vreinterpretq_s32_u32(vshrq_n_u32(vshlq_n_u32(vreinterpretq_u32_s32(d), 22), 22));
+    const int32x4_t lo = vshrq_n_s32(vaddq_n_s32(vmulq_s32(dl, r), 512), 10);
     return vsubq_s32(a, vaddq_s32(vmulq_s32(vshrq_n_s32(d, 10), r), lo));
+}
+
+/* the low 16 bits of 4 lanes */
+static inline int32x4_t low16(int32x4_t t)
+{
+    return vreinterpretq_s32_u32(vshrq_n_u32(vshlq_n_u32(vreinterpretq_u32_s32(t), 16), 16));
+}
+
+/* sat16 of 4 int32 lanes, in the low halfword of each lane (VQMOVNB; for vstrhq_*_s32) */
+static inline int32x4_t sat16_v(int32x4_t v)
+{
+    return vreinterpretq_s32_s16(vqmovnbq_s32(vreinterpretq_s16_s32(v), v));
 }
 
 /* ======================================================================
@@ -187,12 +201,15 @@ static void rows_fast16(const out_spec *o, size_t os, const int16_t *xs, int nt,
     const int32_t *mult = o->mult, *shift = o->shift;
     int16_t *y = o->y16;
     if (o->all_fast) {
+        /* |bias| < 2^30: the int64's low word is its value (read alone: fewer registers) */
+        const int32_t *b32 = (const int32_t *)(const void *)bias;
+        const int lw = __BYTE_ORDER__ == __ORDER_BIG_ENDIAN__;
         for (int r = 0; r < Dout; r += 2, w += 2 * (size_t)n, y += 2 * os) {
             const int two = r + 1 < Dout;
             int32x4_t v[2];
             mac_3x2_v(&v[0], &v[1], xs, w, two ? w + n : w, n);
             for (int k = 0; k <= two; k++) {
-                const int32_t b = bias ? (int32_t)bias[r + k] : 0; /* |bias| < 2^30 */
+                const int32_t b = b32 ? b32[2 * (r + k) + lw] : 0;
                 const int32x4_t u = mbqm_v(vaddq_n_s32(v[k], b), mult[r + k], -(int)shift[r + k]);
                 vstrhq_scatter_shifted_offset_p_s32(y + (size_t)k * os, off, vminq_s32(vmaxq_s32(u, vlo), vhi), pn);
             }
@@ -377,7 +394,7 @@ static void softmax_row_mve(int16_t *out, int32_t *ex, const int32_t *x, int n, 
         const int32x4_t d = vqsubq_s32(vmx, vldrwq_z_s32(x + j, p)); /* sat32(mx - x_j) >= 0 */
         const int32x4_t t = vmaxq_s32(mbqm_any(d, mult, (int)shift), vdupq_n_s32(0));
         const mve_pred16_t big = vcmpgeq_n_s32(t, 31 << 16);
-        const int32x4_t v = exp2_neg_q30_v(vandq_s32(t, vdupq_n_s32(0xffff)));
+        const int32x4_t v = exp2_neg_q30_v(low16(t));
         /* RDBPOT by t >> 16 of a positive value: VRSHL's rounding right shift */
         int32x4_t e = vrshlq_s32(v, vnegq_s32(vshrq_n_s32(t, 16)));
         e = vpselq_s32(vdupq_n_s32(0), e, big);
@@ -429,7 +446,7 @@ static inline __attribute__((always_inline)) void ln_row_v(int16_t *y, const int
                                                            int32_t m_inv, int e_inv, const fx_layernorm_params *p,
                                                            const int left)
 {
-    const int32x4_t vs1 = vdupq_n_s32(s1), lo = vdupq_n_s32(-32768), hi = vdupq_n_s32(32767);
+    const int32x4_t vs1 = vdupq_n_s32(s1);
     const uint32x4_t boff = vmulq_n_u32(vidupq_n_u32(0, 1), 2u); /* the low words of 4 int64 */
     const int ez = left ? 0 : -e_inv, eo = -(int)p->shift;
     for (int i = 0; i < D; i += 4) {
@@ -451,7 +468,7 @@ static inline __attribute__((always_inline)) void ln_row_v(int16_t *y, const int
                 y[i + k] = ln_one(D * (int32_t)x[i + k] - s1, m_inv, e_inv, p->gamma[i + k], p->beta, i + k, p);
             continue;
         }
-        vstrhq_p_s32(y + i, vminq_s32(vmaxq_s32(mbqm_v(v, p->mult, eo), lo), hi), pr);
+        vstrhq_p_s32(y + i, sat16_v(mbqm_v(v, p->mult, eo)), pr);
     }
 }
 
@@ -494,13 +511,14 @@ void layernorm_s16_mve(int16_t *out, const int16_t *inp, const fx_layernorm_para
  * (VRSHL; v < 2^31, so a shift of 32 or more gives 0 like the definition's). */
 static inline int32x4_t exp2_q16_v(int32x4_t t)
 {
-    const int32x4_t n = vshrq_n_s32(t, 16), f = vandq_s32(t, vdupq_n_s32(0xffff));
+    const int32x4_t n = vshrq_n_s32(t, 16), f = low16(t);
     const mve_pred16_t f0 = vcmpeqq_s32(f, vdupq_n_s32(0)); /* (vcmpeqq_n_s32 with 0: an ICE of GCC 12's combine) */
-    const int32x4_t g = vpselq_s32(vdupq_n_s32(0), vsubq_s32(vdupq_n_s32(65536), f), f0); /* in [0, 2^16) */
-    const int32x4_t v = vpselq_s32(vdupq_n_s32(1 << 30), vshlq_n_s32(exp2_neg_q30_v(g), 1), f0);
-    const int32x4_t sh = vminq_s32(vsubq_s32(n, vdupq_n_s32(14)), vdupq_n_s32(0)); /* -(14 - n) <= 0 */
-    const int32x4_t r = vrshlq_s32(v, vmaxq_s32(sh, vdupq_n_s32(-32)));
-    return vpselq_s32(vdupq_n_s32(INT32_MAX), r, vcmpgeq_n_s32(n, 15));
+    const int32x4_t g = vdupq_m_n_s32(vnegq_s32(vsubq_n_s32(f, 65536)), 0, f0); /* 2^16 - f, in [0, 2^16) */
+    const int32x4_t v = vdupq_m_n_s32(vshlq_n_s32(exp2_neg_q30_v(g), 1), 1 << 30, f0);
+    int32x4_t sh = vsubq_n_s32(n, 14);
+    sh = vandq_s32(sh, vshrq_n_s32(sh, 31));                /* min(n - 14, 0) = -(14 - n) */
+    sh = vdupq_m_n_s32(sh, -32, vcmpltq_n_s32(sh, -32));   /* VRSHL reads the shift's low byte */
+    return vdupq_m_n_s32(vrshlq_s32(v, sh), INT32_MAX, vcmpgeq_n_s32(n, 15));
 }
 
 void swiglu_s16_mve(int16_t *out, const int16_t *inp, int N, int H, const fx_silu_params *p)
@@ -530,11 +548,9 @@ void swiglu_s16_mve(int16_t *out, const int16_t *inp, int N, int H, const fx_sil
             const int32x4_t hi = vmulhq_s32(ag, sv);
             const uint32x4_t lo = vreinterpretq_u32_s32(vmulq_s32(ag, sv));
             const uint32x4_t lo2 = vaddq_u32(lo, vreinterpretq_u32_s32(vaddq_n_s32(vshrq_n_s32(hi, 31), 1 << 14)));
-            const int32x4_t carry = vpselq_s32(vdupq_n_s32(1), vdupq_n_s32(0), vcmphiq_u32(lo, lo2));
-            const int32x4_t hi2 = vaddq_s32(hi, carry);
+            const int32x4_t hi2 = vaddq_s32(hi, vdupq_m_n_s32(vdupq_n_s32(0), 1, vcmphiq_u32(lo, lo2))); /* the carry */
             const int32x4_t r = vorrq_s32(vshlq_n_s32(hi2, 17), vreinterpretq_s32_u32(vshrq_n_u32(lo2, 15)));
-            const int32x4_t o = mbqm_v(r, p->y_m, ey);
-            vstrhq_p_s32(y + i, vminq_s32(vmaxq_s32(o, vdupq_n_s32(-32768)), vdupq_n_s32(32767)), pr);
+            vstrhq_p_s32(y + i, sat16_v(mbqm_v(r, p->y_m, ey)), pr);
         }
     }
 }
@@ -553,7 +569,6 @@ void rotary_s16_mve(int16_t *x, int stride, const int16_t *cos_t, const int16_t 
             rotary_s16_dsp(x, stride, cos_t, sin_t, N, heads, head_dim, R);
             return;
         }
-    const int32x4_t lo = vdupq_n_s32(-32768), hi = vdupq_n_s32(32767);
     for (int p = 0; p < N; p++) {
         const int16_t *c = cos_t + (size_t)p * h, *s = sin_t + (size_t)p * h; // (R/2) Q15
         for (int i = 0; i < h; i += 4) {
@@ -566,8 +581,8 @@ void rotary_s16_mve(int16_t *x, int stride, const int16_t *cos_t, const int16_t 
                 const int32x4_t x2 = vaddq_s32(vmulq_s32(b, cv), vmulq_s32(a, sv));
                 const int32x4_t r1 = vrshlq_n_s32(vqaddq_s32(x1, vshrq_n_s32(x1, 31)), -15);
                 const int32x4_t r2 = vrshlq_n_s32(vqaddq_s32(x2, vshrq_n_s32(x2, 31)), -15);
-                vstrhq_p_s32(v + i, vminq_s32(vmaxq_s32(r1, lo), hi), pr);
-                vstrhq_p_s32(v + h + i, vminq_s32(vmaxq_s32(r2, lo), hi), pr);
+                vstrhq_p_s32(v + i, sat16_v(r1), pr);
+                vstrhq_p_s32(v + h + i, sat16_v(r2), pr);
             }
         }
     }
@@ -663,7 +678,7 @@ void attention_s16_mve(int16_t *out, int16_t *qkv, const fx_attention_params *p,
                 pv4(acc, prob, vt + (size_t)d0 * NP, NP);
                 if (vec_out) {
                     const int32x4_t v = mbqm_v(vldrwq_s32(acc), p->av_m, e);
-                    vstrhq_s32(y + d0, vminq_s32(vmaxq_s32(v, vdupq_n_s32(-32768)), vdupq_n_s32(32767)));
+                    vstrhq_s32(y + d0, sat16_v(v));
                 } else {
                     for (int k = 0; k < 4; k++) y[d0 + k] = sat_s16(mbqm64(acc[k], p->av_m, (int)p->av_e));
                 }
