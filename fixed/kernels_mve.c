@@ -347,8 +347,9 @@ void conv1d_s16_s32_mve(int32_t *out, const int16_t *inp, const fx_conv1d_params
  * ====================================================================== */
 
 /* Per head, in scratch (NP = N rounded up to 8):
- *   vt (hd, NP) s16: the head's values transposed, zero beyond N, so P V is VMLADAVA of
- *      P (NP, zero beyond N) against a row of vt (int32 exact: fixed_kernels.h);
+ *   vt (hd/4, NP/8, 4, 8) s16: the head's values transposed in blocks of 4 dims x 8 keys, zero
+ *      beyond N, so P V is VMLADAVA of P (NP, zero beyond N) against the 4 dims' vectors at one
+ *      pointer (int32 exact: fixed_kernels.h);
  *   score (NP) int32, ex (NP) int32 (softmax's exponentials), prob (NP) Q15. */
 static size_t attn_carve(int16_t **vt, int32_t **score, int32_t **ex, int16_t **prob, void *scratch, int N, int hd)
 {
@@ -372,11 +373,13 @@ size_t attention_s16_buffer_size_mve(int N, int D, int heads)
 }
 
 /* sat32(RDBPOT(s, sh)), 0 <= sh <= 62: (s + 2^(sh-1) - [s < 0]) >> sh in int64 for 1 <= sh <= 62
- * (|s| < 2^62 here: hd * 2^30 products), then the saturation. */
-static inline int32_t score_round(int64_t s, int sh)
+ * (|s| < 2^62 here: hd * 2^30 products), then the saturation; without it (nosat) when
+ * hd 2^30 / 2^sh + 1 < 2^31 makes it a no-op. */
+static inline int32_t score_round(int64_t s, int sh, const int nosat)
 {
     if (sh == 0) return sat_s32(s);
-    return sat_s32(floor_shr_s64(s + ((int64_t)1 << (sh - 1)) - (s < 0), sh));
+    const int64_t r = floor_shr_s64(s + ((int64_t)1 << (sh - 1)) - (s < 0), sh);
+    return nosat ? (int32_t)r : sat_s32(r);
 }
 
 /* One row of softmax_q15 (fixed_kernels.h) on 4 lanes; ex (n) keeps the exponentials. */
@@ -610,13 +613,24 @@ void add_s16_mve(int16_t *out, const int16_t *a, const int16_t *b, size_t n, con
  * vector registers, VMLALDAVA.S16 into int64.  qk_row4: hd = 32, the model's head size. */
 static void qk_row4(int32_t *score, const int16_t *q, const int16_t *k, size_t row, int N, int sh)
 {
+    if (sh >= 5 && sh <= 62) { /* |s| <= 32 2^30 = 2^35: RDBPOT by 5 or more is below 2^31 */
+        const int16x8_t q0 = vldrhq_s16(q), q1 = vldrhq_s16(q + 8), q2 = vldrhq_s16(q + 16), q3 = vldrhq_s16(q + 24);
+        for (int j = 0; j < N; j++, k += row) {
+            int64_t s = vmlaldavq_s16(q0, vldrhq_s16(k));
+            s = vmlaldavaq_s16(s, q1, vldrhq_s16(k + 8));
+            s = vmlaldavaq_s16(s, q2, vldrhq_s16(k + 16));
+            s = vmlaldavaq_s16(s, q3, vldrhq_s16(k + 24));
+            score[j] = score_round(s, sh, 1);
+        }
+        return;
+    }
     const int16x8_t q0 = vldrhq_s16(q), q1 = vldrhq_s16(q + 8), q2 = vldrhq_s16(q + 16), q3 = vldrhq_s16(q + 24);
     for (int j = 0; j < N; j++, k += row) {
         int64_t s = vmlaldavq_s16(q0, vldrhq_s16(k));
         s = vmlaldavaq_s16(s, q1, vldrhq_s16(k + 8));
         s = vmlaldavaq_s16(s, q2, vldrhq_s16(k + 16));
         s = vmlaldavaq_s16(s, q3, vldrhq_s16(k + 24));
-        score[j] = score_round(s, sh);
+        score[j] = score_round(s, sh, 0);
     }
 }
 
@@ -625,21 +639,20 @@ static void qk_row(int32_t *score, const int16_t *q, const int16_t *k, size_t ro
     for (int j = 0; j < N; j++, k += row) {
         int64_t s = 0;
         for (int g = 0; g < G; g++) s = vmlaldavaq_s16(s, vldrhq_s16(q + 8 * g), vldrhq_s16(k + 8 * g));
-        score[j] = score_round(s, sh);
+        score[j] = score_round(s, sh, 0);
     }
 }
 
-/* acc[d] = sum_j prob[j] vt[d NP + j], d < 4 (NP a multiple of 8, prob zero beyond N) */
+/* acc[d] = sum_j prob[j] v[j, d], d < 4, over one block row of vt (NP/8 blocks of 4 x 8) */
 static void pv4(int32_t acc[4], const int16_t *prob, const int16_t *vt, int NP)
 {
     int32_t a0 = 0, a1 = 0, a2 = 0, a3 = 0;
-    const int16_t *r0 = vt, *r1 = vt + NP, *r2 = vt + 2 * NP, *r3 = vt + 3 * NP;
-    for (int j = 0; j < NP; j += 8) {
+    for (int j = 0; j < NP; j += 8, vt += 32) {
         const int16x8_t pv = vldrhq_s16(prob + j);
-        a0 = vmladavaq_s16(a0, pv, vldrhq_s16(r0 + j));
-        a1 = vmladavaq_s16(a1, pv, vldrhq_s16(r1 + j));
-        a2 = vmladavaq_s16(a2, pv, vldrhq_s16(r2 + j));
-        a3 = vmladavaq_s16(a3, pv, vldrhq_s16(r3 + j));
+        a0 = vmladavaq_s16(a0, pv, vldrhq_s16(vt));
+        a1 = vmladavaq_s16(a1, pv, vldrhq_s16(vt + 8));
+        a2 = vmladavaq_s16(a2, pv, vldrhq_s16(vt + 16));
+        a3 = vmladavaq_s16(a3, pv, vldrhq_s16(vt + 24));
     }
     acc[0] = a0, acc[1] = a1, acc[2] = a2, acc[3] = a3;
 }
@@ -663,9 +676,9 @@ void attention_s16_mve(int16_t *out, int16_t *qkv, const fx_attention_params *p,
     for (int j = N; j < NP; j++) prob[j] = 0;
     for (int h = 0; h < p->heads; h++) {
         for (int d = 0; d < hd; d++) {
-            int16_t *r = vt + (size_t)d * NP; // (NP)
-            for (int j = 0; j < N; j++) r[j] = qkv[(size_t)j * row + 2 * D + (size_t)h * hd + d];
-            for (int j = N; j < NP; j++) r[j] = 0;
+            int16_t *r = vt + (size_t)(d / 4) * NP * 4 + (size_t)(d % 4) * 8; // block (d/4, j/8), row d % 4
+            const int16_t *v = qkv + 2 * D + (size_t)h * hd + d;
+            for (int j = 0; j < NP; j++) r[(size_t)(j / 8) * 32 + j % 8] = j < N ? v[(size_t)j * row] : 0;
         }
         for (int i = 0; i < N; i++) {
             const int16_t *q = qkv + (size_t)i * row + (size_t)h * hd; // (hd)
@@ -675,7 +688,7 @@ void attention_s16_mve(int16_t *out, int16_t *qkv, const fx_attention_params *p,
             int16_t *y = out + (size_t)i * D + (size_t)h * hd; // (hd)
             for (int d0 = 0; d0 < hd; d0 += 4) {
                 int32_t acc[4];
-                pv4(acc, prob, vt + (size_t)d0 * NP, NP);
+                pv4(acc, prob, vt + (size_t)d0 * NP, NP); /* block row d0 / 4: NP * 4 values */
                 if (vec_out) {
                     const int32x4_t v = mbqm_v(vldrwq_s32(acc), p->av_m, e);
                     vstrhq_s32(y + d0, sat16_v(v));
