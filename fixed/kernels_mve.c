@@ -106,18 +106,44 @@ static void pack_tile(int16_t *xs, const int16_t *rows, size_t stride, int nt, i
 static inline __attribute__((always_inline)) void mac_3x2(int32_t s[2][TILE + 1], const int16_t *xs, const int8_t *w0,
                                                           const int8_t *w1, int n)
 {
-    int32_t a00 = 0, a01 = 0, a02 = 0, a10 = 0, a11 = 0, a12 = 0;
-    int i = 0;
-    for (; i + 8 <= n; i += 8, xs += 8 * TILE) {
-        const int16x8_t v0 = vldrbq_s16(w0 + i), v1 = vldrbq_s16(w1 + i);
+    /* VMLADAVA's accumulator is an even register: the six sums in r0 .. r10 (asm operands);
+     * VLDRB.S16 takes a low base register ("l") */
+    register int32_t a00 __asm__("r0") = 0, a01 __asm__("r2") = 0, a02 __asm__("r4") = 0;
+    register int32_t a10 __asm__("r6") = 0, a11 __asm__("r8") = 0, a12 __asm__("r10") = 0;
+    const int m = n / 8; /* whole groups of 8 inputs, two a loop step (GCC 12 spends an add and
+                          * a second pointer on the tile's three loads otherwise) */
+    if (m & 1) {
+        const int16x8_t v0 = vldrbq_s16(w0), v1 = vldrbq_s16(w1);
         const int16x8_t x0 = vldrhq_s16(xs), x1 = vldrhq_s16(xs + 8), x2 = vldrhq_s16(xs + 16);
         a00 = vmladavaq_s16(a00, x0, v0), a10 = vmladavaq_s16(a10, x0, v1);
         a01 = vmladavaq_s16(a01, x1, v0), a11 = vmladavaq_s16(a11, x1, v1);
         a02 = vmladavaq_s16(a02, x2, v0), a12 = vmladavaq_s16(a12, x2, v1);
+        w0 += 8, w1 += 8, xs += 8 * TILE;
     }
-    if (i < n) {
-        const mve_pred16_t p = vctp16q((uint32_t)(n - i));
-        const int16x8_t v0 = vldrbq_z_s16(w0 + i, p), v1 = vldrbq_z_s16(w1 + i, p);
+    if (m >= 2) {
+#define MAC_GROUP                                                                                                  \
+    "vldrb.s16    q0, [%[w0]], #8\n\t"                                                                             \
+    "vldrb.s16    q1, [%[w1]], #8\n\t"                                                                             \
+    "vldrh.16     q2, [%[x]], #16\n\t"                                                                             \
+    "vmladava.s16 %[a00], q2, q0\n\t"                                                                              \
+    "vmladava.s16 %[a10], q2, q1\n\t"                                                                              \
+    "vldrh.16     q2, [%[x]], #16\n\t"                                                                             \
+    "vmladava.s16 %[a01], q2, q0\n\t"                                                                              \
+    "vmladava.s16 %[a11], q2, q1\n\t"                                                                              \
+    "vldrh.16     q2, [%[x]], #16\n\t"                                                                             \
+    "vmladava.s16 %[a02], q2, q0\n\t"                                                                              \
+    "vmladava.s16 %[a12], q2, q1\n\t"
+        __asm__ volatile("dls    lr, %[k]\n"
+                         "1:\n\t" MAC_GROUP MAC_GROUP "le     lr, 1b\n\t"
+                         : [a00] "+r"(a00), [a01] "+r"(a01), [a02] "+r"(a02), [a10] "+r"(a10), [a11] "+r"(a11),
+                           [a12] "+r"(a12), [x] "+r"(xs), [w0] "+l"(w0), [w1] "+l"(w1)
+                         : [k] "r"(m / 2)
+                         : "q0", "q1", "q2", "lr", "memory");
+#undef MAC_GROUP
+    }
+    if (n % 8) {
+        const mve_pred16_t p = vctp16q((uint32_t)(n % 8));
+        const int16x8_t v0 = vldrbq_z_s16(w0, p), v1 = vldrbq_z_s16(w1, p);
         const int16x8_t x0 = vldrhq_s16(xs), x1 = vldrhq_s16(xs + 8), x2 = vldrhq_s16(xs + 16);
         a00 = vmladavaq_s16(a00, x0, v0), a10 = vmladavaq_s16(a10, x0, v1);
         a01 = vmladavaq_s16(a01, x1, v0), a11 = vmladavaq_s16(a11, x1, v1);
