@@ -10,7 +10,8 @@ AR      := $(CROSS)ar
 BUILD   ?= build-cortexm
 CORE    ?= m0plus
 OUT     := $(BUILD)/$(CORE)
-PYTHON  ?= /usr/bin/python3
+# (an empty PYTHON in the environment counts as unset)
+PYTHON  := $(or $(PYTHON),/usr/bin/python3)
 
 CPU_m0plus := -mcpu=cortex-m0plus -mthumb -mfloat-abi=soft
 CPU_m4f    := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16

@@ -8,7 +8,11 @@
  * beyond int32, multipliers at and below 2^30 and shifts of either sign (the fast
  * requantisation's edges), and both output types.  One line per kernel:
  *   fuzz KERNEL: N cases ok        or   FAIL fuzz KERNEL case K (sizes): element I is X, want Y
- * then "fuzz: N cases, M failed".  Exit status 0 when none failed.  C99. */
+ * then "fuzz: N cases, M failed", then, under qemu -icount shift=0, the cost of each kernel at
+ * the bundled model's shapes, the build's variant against the _ref (tools/kernel_cost.sh
+ * tabulates these lines for doc/fixed-point.md):
+ *   bench KERNEL (shape): fast F, ref R instructions/UNIT
+ * Exit status 0 when none failed.  C99. */
 #include <stdint.h>
 #include <stdio.h>
 #include <string.h>
@@ -87,7 +91,7 @@ static int64_t bias_of(void)
 
 #define MAXN 24
 #define MAXD 600
-#define MAXW (MAXD * 40)
+#define MAXW (128 * 384) /* the benches' largest weight matrix */
 static int16_t X[MAXN * MAXD * 3], X2[MAXN * MAXD * 3], A[MAXN * MAXD], B[MAXN * MAXD];
 static int16_t Y1[MAXN * MAXD * 2], Y2[MAXN * MAXD * 2];
 static int32_t Z1[MAXN * MAXD], Z2[MAXN * MAXD];
@@ -282,6 +286,122 @@ static int fuzz_rotary(int cs)
     return cmp16("rotary_s16", cs, X, X2, (size_t)N * stride, shape);
 }
 
+/* ---- cost: instructions per MAC / element (qemu -icount shift=0) ------------------------
+ * SysTick (processor clock, 24 bits, no interrupt) follows virtual time, 1 ns an instruction;
+ * the tick length in instructions is calibrated on a loop of known length (test_main.c's). */
+#define SYST_CSR (*(volatile uint32_t *)0xE000E010u)
+#define SYST_RVR (*(volatile uint32_t *)0xE000E014u)
+#define SYST_CVR (*(volatile uint32_t *)0xE000E018u)
+static uint32_t ipt_x1000;
+static uint32_t ticks_since(uint32_t start) { return (start - SYST_CVR) & 0xFFFFFFu; }
+static void spin(uint32_t n)
+{
+#if defined(__ARM_ARCH_6M__)
+    __asm__ volatile("1: sub %0, #1\n bne 1b\n" : "+l"(n) : : "cc");
+#else
+    __asm__ volatile("1: subs %0, %0, #1\n bne 1b\n" : "+l"(n) : : "cc");
+#endif
+}
+static int bench_start(void)
+{
+    SYST_RVR = 0xFFFFFFu;
+    SYST_CVR = 0;
+    SYST_CSR = 5u; /* enable, processor clock, no interrupt */
+    const uint32_t t0 = SYST_CVR;
+    spin(2000000u);
+    const uint32_t cal = ticks_since(t0);
+    if (cal == 0) return -1;
+    ipt_x1000 = (uint32_t)((4000000ull * 1000u + cal / 2u) / cal);
+    return 0;
+}
+/* instructions x 100 per unit */
+static uint32_t per_unit_x100(uint32_t ticks, uint32_t units)
+{
+    return (uint32_t)(((uint64_t)ticks * ipt_x1000 / 10u + units / 2u) / units);
+}
+static void bench_line(const char *name, uint32_t tf, uint32_t tr, uint32_t units, const char *unit)
+{
+    const uint32_t f = per_unit_x100(tf, units), r = per_unit_x100(tr, units);
+    printf("bench %s: fast %lu.%02lu, ref %lu.%02lu instructions/%s\n", name, (unsigned long)(f / 100u),
+           (unsigned long)(f % 100u), (unsigned long)(r / 100u), (unsigned long)(r % 100u), unit);
+}
+#define TIMED(t, call)                                                                                             \
+    do {                                                                                                           \
+        const uint32_t t0_ = SYST_CVR;                                                                             \
+        call;                                                                                                      \
+        t = ticks_since(t0_);                                                                                      \
+    } while (0)
+
+/* the bundled model's shapes (models/configs/bundled.json: D 128, 4 heads, FF 256, width 64,
+ * L 50: 51 tokens), moderate data, multipliers of the quantiser's form */
+static void bench(void)
+{
+    if (bench_start()) {
+        printf("bench: SysTick does not count here (run qemu with -icount shift=0)\n");
+        return;
+    }
+    uint32_t tf, tr;
+    for (size_t i = 0; i < sizeof X / sizeof X[0]; i++) X[i] = (int16_t)((int32_t)(int16_t)rnd() >> 3);
+    for (size_t i = 0; i < sizeof W; i++) W[i] = (int8_t)rnd();
+    for (int i = 0; i < MAXD; i++) {
+        BIAS[i] = (int64_t)(int32_t)rnd() >> 10;
+        MULT[i] = (int32_t)((1u << 30) | (rnd() >> 2));
+        SHIFT[i] = -12 - (int32_t)(rnd() % 4);
+        GAMMA[i] = (int16_t)((int16_t)rnd() >> 2);
+    }
+    {
+        static const int sh[2][3] = { { 51, 128, 384 }, { 51, 256, 128 } };
+        for (int k = 0; k < 2; k++) {
+            const int N = sh[k][0], Din = sh[k][1], Dout = sh[k][2];
+            const fx_linear_params p = { W, BIAS, MULT, SHIFT, -32768, 32767 };
+            char name[48];
+            TIMED(tf, linear_s16(Y1, X, &p, N, Din, Dout, scratch));
+            TIMED(tr, linear_s16_ref(Y2, X, &p, N, Din, Dout));
+            snprintf(name, sizeof name, "linear_s16 (%d x %d -> %d)", N, Din, Dout);
+            bench_line(name, tf, tr, (uint32_t)(N * Din * Dout), "MAC");
+        }
+    }
+    {
+        fx_conv1d_params p;
+        memset(&p, 0, sizeof p);
+        p.w = W, p.bias = BIAS, p.mult = MULT, p.shift = SHIFT, p.act_min = -32768, p.act_max = 32767;
+        p.K = 3, p.stride = 1, p.pad = 3, p.dilation = 3, p.act = FX_ACT_LEAKY, p.leaky_m = 1374389535, p.leaky_e = -6;
+        TIMED(tf, conv1d_s16(Y1, X, &p, 64, 50, 64, scratch));
+        TIMED(tr, conv1d_s16_ref(Y2, X, &p, 64, 50, 64));
+        bench_line("conv1d_s16 (64 x 50, k3 dil3, LeakyReLU -> 64)", tf, tr, 64u * 3u * 50u * 64u, "MAC");
+    }
+    {
+        const int N = 51, D = 128, R = 16;
+        for (int i = 0; i < N * R / 2; i++) COS[i] = (int16_t)uni(-32767, 32767), SIN[i] = (int16_t)uni(-32767, 32767);
+        const fx_attention_params p = { COS, SIN, 4, R, 8, 1500000000, -8, 1400000000, -16 };
+        memcpy(X2, X, sizeof(int16_t) * (size_t)N * 3 * D);
+        TIMED(tf, attention_s16(Y1, X, &p, N, D, scratch));
+        TIMED(tr, attention_s16_ref(Y2, X2, &p, N, D, scratch));
+        bench_line("attention_s16 (51 tokens, D 128, 4 heads, rotary 16)", tf, tr, 2u * N * N * D, "MAC");
+        TIMED(tf, rotary_s16(X, 3 * D, COS, SIN, N, 4, D / 4, R));
+        TIMED(tr, rotary_s16_ref(X2, 3 * D, COS, SIN, N, 4, D / 4, R));
+        bench_line("rotary_s16 (51 tokens, 4 heads of 32, rotary 16)", tf, tr, (uint32_t)(N * 4 * R), "element");
+        for (int i = 0; i < N * N; i++) S32[i] = (int32_t)rnd() >> 14;
+        TIMED(tf, softmax_q15(Y1, S32, N, N, 1500000000, -10));
+        TIMED(tr, softmax_q15_ref(Y2, S32, N, N, 1500000000, -10));
+        bench_line("softmax_q15 (51 rows of 51)", tf, tr, (uint32_t)(N * N), "element");
+    }
+    {
+        const fx_layernorm_params p = { GAMMA, BIAS, 20, 1500000000, -15 };
+        TIMED(tf, layernorm_s16(Y1, X, &p, 51, 128));
+        TIMED(tr, layernorm_s16_ref(Y2, X, &p, 51, 128));
+        bench_line("layernorm_s16 (51 x 128)", tf, tr, 51u * 128u, "element");
+        const fx_add_params a = { 1 << 30, 0, 1500000000, -2, 15, 1300000000, -13, -32768, 32767 };
+        TIMED(tf, add_s16(Y1, X, X + 51 * 128, 51 * 128, &a));
+        TIMED(tr, add_s16_ref(Y2, X, X + 51 * 128, 51 * 128, &a));
+        bench_line("add_s16 (51 x 128)", tf, tr, 51u * 128u, "element");
+        const fx_silu_params sw = { 1500000000, 6, 1400000000, -12 };
+        TIMED(tf, swiglu_s16(Y1, X, 51, 256, &sw));
+        TIMED(tr, swiglu_s16_ref(Y2, X, 51, 256, &sw));
+        bench_line("swiglu_s16 (51 x 256)", tf, tr, 51u * 256u, "element");
+    }
+}
+
 typedef struct {
     const char *name;
     int (*run)(int);
@@ -302,5 +422,6 @@ int main(void)
         if (!bad) printf("fuzz %s: %d cases ok\n", ks[k].name, FUZZ_CASES);
     }
     printf("fuzz: %d cases, %d failed\n", n_cases, n_fail);
+    bench();
     return n_fail ? 1 : 0;
 }
