@@ -27,7 +27,7 @@ for tool in arm-none-eabi-gcc arm-none-eabi-nm qemu-system-arm; do
   command -v $tool >/dev/null 2>&1 || { echo "FAIL cortexm: $tool missing (sh tools/deps.sh cortexm)"; echo "0 passed, 1 failed"; exit 1; }
 done
 
-cores="m0plus m4f m7 m33 m55"
+cores=${CORES:-m0plus m4f m7 m33 m55} # CORES: a subset (e.g. CORES=m4f GEN_STEPS=50)
 mkdir -p "$build"
 for core in $cores; do
   if make -s -f cortexm/Makefile CORE=$core BUILD="$build" >"$build/$core.build.log" 2>&1; then

@@ -175,13 +175,19 @@ static int rows_all_fast(const out_spec *o, int Dout)
     return 1;
 }
 
+/* LeakyReLU on 4 lanes: the negative ones mbqm(v, leaky_m, leaky_e) (fx_act) */
+static inline int32x4_t leaky_v(int32x4_t v, const out_spec *o)
+{
+    return vpselq_s32(mbqm_any(v, o->leaky_m, (int)o->leaky_e), v, vcmpltq_n_s32(v, 0));
+}
+
 /* The outputs of one weight row r for the tile's nt rows (y[t * ys], t < nt) from the exact
  * sums s (int64) or, when a is not NULL, the one-chunk int32 sums a. */
 static void out_row(const out_spec *o, int16_t *y16, int32_t *y32, int r, const int32_t *a, const int64_t *s, int nt)
 {
     const int64_t b = o->bias ? o->bias[r] : 0;
     const int e = -(int)o->shift[r];
-    if (a && y16 && b > -(1 << 30) && b < (1 << 30) && e >= 0 && e <= 31 && o->act != FX_ACT_LEAKY) {
+    if (a && y16 && b > -(1 << 30) && b < (1 << 30) && e >= 0 && e <= 31) {
         /* |a + b| < 2^31: sat_add_s64, sat_shl_s64 and sat_s32 do nothing, srdhm64 is srdhm;
          * the tile's nt sums in the first lanes (a has TILE + 1 entries) */
         const mve_pred16_t pn = vctp32q((uint32_t)nt);
@@ -189,6 +195,7 @@ static void out_row(const out_spec *o, int16_t *y16, int32_t *y32, int r, const 
         int32_t lo = o->act_min, hi = o->act_max;
         if (o->act == FX_ACT_RELU) lo = lo > 0 ? lo : 0, hi = hi > 0 ? hi : 0; /* relu(clamp) = clamp(max 0) */
         v = vminq_s32(vmaxq_s32(v, vdupq_n_s32(lo)), vdupq_n_s32(hi));
+        if (o->act == FX_ACT_LEAKY) v = leaky_v(v, o);
         const uint32x4_t off = vmulq_n_u32(vidupq_n_u32(0, 1), (uint32_t)o->ys);
         vstrhq_scatter_shifted_offset_p_s32(y16, off, v, pn);
         return;
@@ -214,7 +221,7 @@ static inline __attribute__((always_inline)) void mac_3x2_v(int32x4_t *v0, int32
 }
 
 /* The common case of rows_tile: one int32 partial sum a row (n <= FX_ACC_CHUNK), an s16 output
- * without LeakyReLU; rows with |bias| < 2^30 and shift <= 0 requantised as one vector of the
+ * (the activation on the clamped lanes); rows with |bias| < 2^30 and shift <= 0 requantised as one vector of the
  * tile's sums (out_row's vector path), others through out_row. */
 static void rows_fast16(const out_spec *o, size_t os, const int16_t *xs, int nt, const int8_t *w, int n, int Dout)
 {
@@ -223,6 +230,7 @@ static void rows_fast16(const out_spec *o, size_t os, const int16_t *xs, int nt,
     const int32x4_t vlo = vdupq_n_s32(lo), vhi = vdupq_n_s32(hi);
     const mve_pred16_t pn = vctp32q((uint32_t)nt);
     const uint32x4_t off = vmulq_n_u32(vidupq_n_u32(0, 1), (uint32_t)o->ys);
+    const int leaky = o->act == FX_ACT_LEAKY;
     const int64_t *bias = o->bias;
     const int32_t *mult = o->mult, *shift = o->shift;
     int16_t *y = o->y16;
@@ -236,8 +244,9 @@ static void rows_fast16(const out_spec *o, size_t os, const int16_t *xs, int nt,
             mac_3x2_v(&v[0], &v[1], xs, w, two ? w + n : w, n);
             for (int k = 0; k <= two; k++) {
                 const int32_t b = b32 ? b32[2 * (r + k) + lw] : 0;
-                const int32x4_t u = mbqm_v(vaddq_n_s32(v[k], b), mult[r + k], -(int)shift[r + k]);
-                vstrhq_scatter_shifted_offset_p_s32(y + (size_t)k * os, off, vminq_s32(vmaxq_s32(u, vlo), vhi), pn);
+                int32x4_t u = vminq_s32(vmaxq_s32(mbqm_v(vaddq_n_s32(v[k], b), mult[r + k], -(int)shift[r + k]), vlo), vhi);
+                if (leaky) u = leaky_v(u, o);
+                vstrhq_scatter_shifted_offset_p_s32(y + (size_t)k * os, off, u, pn);
             }
         }
         return;
@@ -256,8 +265,9 @@ static void rows_fast16(const out_spec *o, size_t os, const int16_t *xs, int nt,
                 out_row(o, yk, NULL, r + k, a, NULL, nt);
                 continue;
             }
-            const int32x4_t u = mbqm_v(vaddq_n_s32(v[k], (int32_t)b), mult[r + k], e);
-            vstrhq_scatter_shifted_offset_p_s32(yk, off, vminq_s32(vmaxq_s32(u, vlo), vhi), pn);
+            int32x4_t u = vminq_s32(vmaxq_s32(mbqm_v(vaddq_n_s32(v[k], (int32_t)b), mult[r + k], e), vlo), vhi);
+            if (leaky) u = leaky_v(u, o);
+            vstrhq_scatter_shifted_offset_p_s32(yk, off, u, pn);
         }
     }
 }
@@ -265,7 +275,7 @@ static void rows_fast16(const out_spec *o, size_t os, const int16_t *xs, int nt,
 /* All Dout weight rows (w (Dout, n)) against one packed tile; row r's outputs at r * os. */
 static void rows_tile(const out_spec *o, size_t os, const int16_t *xs, int nt, const int8_t *w, int n, int Dout)
 {
-    if (o->y16 && n <= FX_ACC_CHUNK && o->act != FX_ACT_LEAKY) {
+    if (o->y16 && n <= FX_ACC_CHUNK) {
         rows_fast16(o, os, xs, nt, w, n, Dout);
         return;
     }

@@ -22,7 +22,7 @@ echo "$head"; echo "$rule"
 sed -n 's/^bench \(.*\): fast .*instructions\/\(.*\)$/\1|\2/p' "$cm/m4f/fuzz.txt" | while IFS='|' read -r k unit; do
   line="| \`${k%% (*}\` (${k#* (} per $unit |"
   for c in $cores; do
-    r=$(grep -F "bench $k: " "$cm/$c/fuzz.txt" 2>/dev/null | sed -n 's/.*: fast \([0-9.]*\), ref \([0-9.]*\) .*/\2 \/ \1/p')
+    r=$( (grep -F "bench $k: " "$cm/$c/fuzz.txt" 2>/dev/null || true) | sed -n 's/.*: fast \([0-9.]*\), ref \([0-9.]*\) .*/\2 \/ \1/p')
     line="$line ${r:-—} |"
   done
   echo "$line"
@@ -34,16 +34,16 @@ echo "$head"; echo "$rule"
 for what in "denoiser call" "decoder"; do
   line="| $what |"
   for c in $cores; do
-    f=$(sed -n "s/^gen instructions: $what [0-9]*, [0-9]* MACs, \([0-9.]*\) instructions\/MAC$/\1/p" "$cm/$c/gen.txt" 2>/dev/null)
-    r=$(sed -n "s/^gen instructions: $what [0-9]*, [0-9]* MACs, \([0-9.]*\) instructions\/MAC$/\1/p" "$ref/$c/gen.txt" 2>/dev/null)
+    f=$(sed -n "s/^gen instructions: $what [0-9]*, [0-9]* MACs, \([0-9.]*\) instructions\/MAC$/\1/p" "$cm/$c/gen.txt" 2>/dev/null || true)
+    r=$(sed -n "s/^gen instructions: $what [0-9]*, [0-9]* MACs, \([0-9.]*\) instructions\/MAC$/\1/p" "$ref/$c/gen.txt" 2>/dev/null || true)
     line="$line ${r:-—} / ${f:-—} |"
   done
   echo "$line"
 done
 line="| 10-step guided generation, G instructions |"
 for c in $cores; do
-  f=$(sed -n 's/^gen instructions: generation \([0-9]*\) .*/\1/p' "$cm/$c/gen.txt" 2>/dev/null | awk '{printf "%.3f", $1 / 1e9}')
-  r=$(sed -n 's/^gen instructions: generation \([0-9]*\) .*/\1/p' "$ref/$c/gen.txt" 2>/dev/null | awk '{printf "%.3f", $1 / 1e9}')
+  f=$( (sed -n 's/^gen instructions: generation \([0-9]*\) .*/\1/p' "$cm/$c/gen.txt" 2>/dev/null || true) | awk '{printf "%.3f", $1 / 1e9}')
+  r=$( (sed -n 's/^gen instructions: generation \([0-9]*\) .*/\1/p' "$ref/$c/gen.txt" 2>/dev/null || true) | awk '{printf "%.3f", $1 / 1e9}')
   line="$line ${r:-—} / ${f:-—} |"
 done
 echo "$line"
