@@ -37,6 +37,7 @@ for core in $cores; do
   fi
 done
 
+case " $cores " in *" m0plus "*)
 # No floating point in fixed/ or arch/: the soft-float M0+ objects reference no
 # __aeabi_f* / __aeabi_d* / *2f / *2d helper (nor libgcc's __addsf3-style names).
 libs="$build/m0plus/libmola_fixed.a $build/m0plus/libmola_arch.a"
@@ -48,7 +49,9 @@ if [ -n "$und" ] && [ -z "$flt" ]; then
 else
   bad "cortexm-nofloat: $flt"
 fi
+;; esac
 
+case " $cores " in *" m55 "*)
 # fixed/kernels_mve.c is built without -mgeneral-regs-only (Helium uses the FPU's registers) but
 # with -mcpu=cortex-m55+nofp: no float type in its source (comments stripped by the
 # preprocessor), no floating-point instruction in its object: no vector instruction with an
@@ -71,6 +74,7 @@ elif [ -n "$src_fl" ] || [ -n "$(fp_insns "$mve_obj")" ]; then
 else
   ok "cortexm-nofloat-mve (fixed/kernels_mve.c for m55: $(arm-none-eabi-objdump -d -m armv8.1-m.main "$mve_obj" | grep -cE '\sv[a-z]') vector instructions, no float type, no floating-point instruction; the check flags $(fp_insns "$probe.o" | head -1 | cut -f1))"
 fi
+;; esac
 
 # qemu's output is read with its stderr: on mps3-an547 newlib's semihosted stdout arrives there.
 board_m0plus="-M lm3s6965evb -cpu cortex-m0"
