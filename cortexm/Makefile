@@ -24,7 +24,7 @@ CPU_m55    := -mcpu=cortex-m55+nomve.fp -mthumb -mfloat-abi=hard -DFX_TARGET_MVE
 CPU        := $(CPU_$(CORE))
 # fixed/kernels_mve.c uses the vector registers, which -mgeneral-regs-only forbids: it is built
 # with integer MVE and no FPU at all instead (+nofp: no floating-point instruction can be
-# emitted; tests/cli_kernels_float.sh proves it with objdump).  On the other cores it is empty.
+# emitted; cortexm/run.sh, cortexm-nofloat-mve, proves it with objdump).  On the other cores it is empty.
 VEC_m55    := -mcpu=cortex-m55+nofp
 # The memory map of the generation / fuzz programs (the mps2 one otherwise).
 GENLD_m33  := cortexm/link_gen_an505.ld

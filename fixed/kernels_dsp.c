@@ -16,7 +16,7 @@
  *   - softmax, SwiGLU, LayerNorm and the residual add with the same 32-bit paths.
  * The inner loops are GCC inline assembly: GCC 12 splits LDM / LDRD into single loads and
  * leaves ROR as a separate instruction before SXTB16 (its arm_acle.h has no __ror), which
- * would cost half again as many instructions (doc/fixed-point.md "The kernels", the
+ * would cost half again as many instructions (doc/fixed-point.md "The Cortex-M kernels", the
  * instruction counts per core).  C99 + GCC extensions, Arm only: an empty unit elsewhere.
  */
 #include "kernels_impl.h"

@@ -4,7 +4,8 @@
  *
  * Built without -mgeneral-regs-only (the vector registers are the FPU's) but with
  * -mcpu=cortex-m55+nofp: integer MVE only, no floating-point instruction can be emitted;
- * no float type appears here, and tests/cli_kernels_float.sh checks the object with objdump.
+ * no float type appears here, and `make cortexm` (cortexm/run.sh, cortexm-nofloat-mve) checks the
+ * source and the object (objdump).
  * Every function computes exactly the integers of its _ref twin (the kernel vectors, the
  * on-target fuzz cortexm/fuzz_main.c and the whole-generation checksum prove it):
  *   - the multiply-accumulates: VLDRB.S16 widens 8 int8 weights, VMLADAVA.S16 sums 8 s16 x s16

@@ -3,8 +3,8 @@
 # as the markdown tables of doc/fixed-point.md "Cost".
 #  1. Instructions per multiply-accumulate on the Cortex-M cores: from the reports of the
 #     whole-generation program (CMBUILD/CORE/gen.txt, written by `make cortexm` /
-#     cortexm/run.sh; qemu -icount shift=0, instructions counted with the mps2 APB timer,
-#     cortexm/gen_main.c): one conditional denoiser call (L = 50, the first DDIM timestep)
+#     cortexm/run.sh; qemu -icount shift=0, instructions counted with the mps2 APB timer or,
+#     on the Armv8-M boards, SysTick; cortexm/gen_main.c), M0+, M4F, M7, M33, M55: one conditional denoiser call (L = 50, the first DDIM timestep)
 #     and one decoder pass, each divided by its MAC count from the model's sizes, and the
 #     whole 10-step guided generation.
 #  2. Host wall time of integer against float generation: `mola generate` of the bundled
@@ -17,14 +17,15 @@ cm=${1:-build-cortexm}
 mola=${2:-build/mola}
 reps=${3:-5}
 model=models/mola-small.safetensors
-for core in m0plus m4f m7; do
+for core in m0plus m4f m7 m33 m55; do
   [ -f "$cm/$core/gen.txt" ] || { echo "no $cm/$core/gen.txt: run make cortexm (cortexm/run.sh $cm $mola) first" >&2; exit 2; }
 done
 [ -f "$cm/gen/mola-small.q8" ] || { echo "no $cm/gen/mola-small.q8 (cortexm/gen_data.sh)" >&2; exit 2; }
 echo "| core (qemu board) | denoiser call: instructions / MACs | instructions per MAC | decoder: instructions / MACs | instructions per MAC | 10-step guided generation, instructions |"
 echo "|---|---|---:|---|---:|---:|"
-for core in m0plus m4f m7; do
-  case $core in m0plus) b="M0+ (v6-M build, mps2-an385)";; m4f) b="M4F (mps2-an386)";; m7) b="M7 (mps2-an500)";; esac
+for core in m0plus m4f m7 m33 m55; do
+  case $core in m0plus) b="M0+ (v6-M build, mps2-an385)";; m4f) b="M4F (mps2-an386)";; m7) b="M7 (mps2-an500)";;
+    m33) b="M33 (mps2-an505)";; m55) b="M55 (mps3-an547)";; esac
   r="$cm/$core/gen.txt"
   d=$(sed -n 's/^gen instructions: denoiser call \([0-9]*\), \([0-9]*\) MACs, \([0-9.]*\) instructions\/MAC$/\1 \/ \2|\3/p' "$r")
   v=$(sed -n 's/^gen instructions: decoder \([0-9]*\), \([0-9]*\) MACs, \([0-9.]*\) instructions\/MAC$/\1 \/ \2|\3/p' "$r")
