@@ -69,6 +69,12 @@ $(BUILD)/arch/%.o: arch/%.c arch/*.h | $(BUILD)/.deps
 $(BUILD)/fixed/%.o: fixed/%.c fixed/*.h $(wildcard fixed/*.inc) arch/*.h | $(BUILD)/.deps
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_FIXED) $(FIXED_NOFP) -Iarch -c $< -o $@
+# The x86 SIMD kernels use vector registers, so not -mgeneral-regs-only: their functions
+# carry target attributes (baseline x86-64 elsewhere), and tests/cli_x86.sh proves the
+# object free of floating point with objdump instead.
+$(BUILD)/fixed/kernels_x86.o: fixed/kernels_x86.c fixed/*.h arch/*.h | $(BUILD)/.deps
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_FIXED) -Iarch -c $< -o $@
 $(BUILD)/ref/%.o: ref/%.c ref/*.h arch/*.h | $(BUILD)/.deps
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_REF) -Iarch -c $< -o $@

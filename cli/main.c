@@ -1,7 +1,9 @@
 /* main.c — `mola`, the command-line tool of both engines. */
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
+#include "../fixed/fixed_kernels.h"
 #include "../ref/util.h"
 #include "cli.h"
 
@@ -57,6 +59,17 @@ int main(int argc, char **argv)
     }
     argc = n;
     argv[argc] = NULL;
+    /* MOLA_X86_LEVEL: the SIMD level of the integer kernels on x86-64 (0 C, 1 AVX2,
+     * 2 AVX-512 VNNI; lowered to what the CPU has), so that tests can prove every level
+     * gives the same integers (doc/fixed-point.md "Host SIMD"). */
+    const char *lv = getenv("MOLA_X86_LEVEL");
+    if (lv && *lv) {
+        if (lv[0] < '0' || lv[0] > '2' || lv[1] != 0) {
+            fprintf(stderr, "mola: MOLA_X86_LEVEL=%s: expected 0, 1 or 2\n", lv);
+            return 2;
+        }
+        fx_x86_set_level(lv[0] - '0');
+    }
     for (size_t i = 0; i < sizeof commands / sizeof commands[0]; i++) {
         if (strcmp(argv[1], commands[i].name) != 0) continue;
         mola_clear_error();

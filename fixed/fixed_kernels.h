@@ -350,4 +350,14 @@ void ddim_step_q16(int32_t *z0, int32_t *z_prev, const int32_t *z_t, const int32
 #define FX_LOG2E_HALF_Q30 774541002
 void vae_sample_q16(int32_t *z, const int32_t *mu, const int32_t *logvar, const int32_t *noise, size_t n);
 
+/* ======================================================================
+ * kernels_x86.c — the x86-64 host's SIMD level (doc/fixed-point.md "Host SIMD")
+ * ====================================================================== */
+/* The level the x86 kernels run at: 0 = portable C, 1 = AVX2, 2 = AVX-512 VNNI, the
+ * highest the CPU has unless lowered by fx_x86_set_level (clamped to [0, 2] and to
+ * the CPU; returns the level now in use).  The CLI and the tests call it for
+ * MOLA_X86_LEVEL.  Not x86-64, or make MOLA_KERNELS=ref: both return 0. */
+int fx_x86_level(void);
+int fx_x86_set_level(int level);
+
 #endif

@@ -24,6 +24,7 @@
  * #define FX_HAVE_KERNELS_MVE 1
  * #define FX_HAVE_KERNELS_DSP 1
  * #define FX_HAVE_KERNELS_X86 1 */
+#define FX_HAVE_KERNELS_X86 1
 
 #if !defined(MOLA_KERNELS_REF)
 #if defined(FX_HAVE_KERNELS_MVE) && defined(__ARM_FEATURE_MVE) && (__ARM_FEATURE_MVE & 1)
