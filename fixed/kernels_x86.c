@@ -110,12 +110,12 @@ static int rq_ok(const int64_t *bias, const int32_t *mult, const int32_t *shift,
  * srdhm64(y, q) = floor((y q + 2^30) / 2^31) for q >= 0 (both of its roundings: ties
  * toward +inf), from y = yh 2^32 + yl: 2 yh q + floor((yl q + 2^30) / 2^31), exact for
  * every int64 y; rdbpot64(z, e) = floor(z / 2^e) + ((z & mask) > mask/2 + (z < 0)). */
-X86_AVX512 INL __m256i rq8_512(__m512i x, const rq_panel *c, int l, int has_left)
+X86_AVX512 INL __m256i rq8v_512(__m512i x, __m512i bias, __m512i q, __m512i left, __m512i e, __m512i mask,
+                                __m512i half, int has_left)
 {
-    const __m512i q = _mm512_loadu_si512(c->q + l);
-    x = _mm512_add_epi64(x, _mm512_loadu_si512(c->bias + l));
+    x = _mm512_add_epi64(x, bias);
     if (has_left) { /* sat_shl_s64: where the shift overflows, INT64_MIN / INT64_MAX */
-        const __m512i left = _mm512_loadu_si512(c->left + l), y = _mm512_sllv_epi64(x, left);
+        const __m512i y = _mm512_sllv_epi64(x, left);
         const __mmask8 ok = _mm512_cmpeq_epi64_mask(_mm512_srav_epi64(y, left), x);
         const __m512i sat = _mm512_xor_si512(_mm512_srai_epi64(x, 63), _mm512_set1_epi64(INT64_MAX));
         x = _mm512_mask_blend_epi64(ok, sat, y);
@@ -123,11 +123,36 @@ X86_AVX512 INL __m256i rq8_512(__m512i x, const rq_panel *c, int l, int has_left
     const __m512i hi = _mm512_mul_epi32(_mm512_srai_epi64(x, 32), q);
     const __m512i lo = _mm512_add_epi64(_mm512_mul_epu32(x, q), _mm512_set1_epi64((int64_t)1 << 30));
     const __m512i z = _mm512_add_epi64(_mm512_add_epi64(hi, hi), _mm512_srli_epi64(lo, 31));
-    const __m512i rem = _mm512_and_si512(z, _mm512_loadu_si512(c->mask + l));
-    const __m512i thr = _mm512_sub_epi64(_mm512_loadu_si512(c->half + l), _mm512_srai_epi64(z, 63));
-    const __m512i fl = _mm512_srav_epi64(z, _mm512_loadu_si512(c->e + l));
+    const __m512i rem = _mm512_and_si512(z, mask);
+    const __m512i thr = _mm512_sub_epi64(half, _mm512_srai_epi64(z, 63));
+    const __m512i fl = _mm512_srav_epi64(z, e);
     const __m512i r = _mm512_mask_sub_epi64(fl, _mm512_cmpgt_epu64_mask(rem, thr), fl, _mm512_set1_epi64(-1));
     return _mm512_cvtsepi64_epi32(r);
+}
+
+X86_AVX512 INL __m256i rq8_512(__m512i x, const rq_panel *c, int l, int has_left)
+{
+    return rq8v_512(x, _mm512_loadu_si512(c->bias + l), _mm512_loadu_si512(c->q + l), _mm512_loadu_si512(c->left + l),
+                    _mm512_loadu_si512(c->e + l), _mm512_loadu_si512(c->mask + l), _mm512_loadu_si512(c->half + l),
+                    has_left);
+}
+
+/* requant.h's 32-bit mbqm(x, m, shift) on 16 int32 lanes, one multiplier: sat_shl_s32
+ * in 32 bits, then the int64 form above (equal for m in [0, 2^31): no INT32_MIN^2). */
+X86_AVX512 INL __m512i mbqm16_512(__m512i x, int32_t m, int shift)
+{
+    const int left = shift > 0 ? shift : 0, e = shift < 0 ? -shift : 0;
+    if (left) {
+        const __m512i l = _mm512_set1_epi32(left), y = _mm512_sllv_epi32(x, l);
+        const __mmask16 ok = _mm512_cmpeq_epi32_mask(_mm512_srav_epi32(y, l), x);
+        const __m512i sat = _mm512_xor_si512(_mm512_srai_epi32(x, 31), _mm512_set1_epi32(INT32_MAX));
+        x = _mm512_mask_blend_epi32(ok, sat, y);
+    }
+    const __m512i z = _mm512_setzero_si512(), q = _mm512_set1_epi64(m), ev = _mm512_set1_epi64(e);
+    const __m512i mask = _mm512_set1_epi64((int64_t)(((uint64_t)1 << e) - 1u)), half = _mm512_srli_epi64(mask, 1);
+    const __m256i a = rq8v_512(_mm512_cvtepi32_epi64(_mm512_castsi512_si256(x)), z, q, z, ev, mask, half, 0);
+    const __m256i b = rq8v_512(_mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(x, 1)), z, q, z, ev, mask, half, 0);
+    return _mm512_inserti64x4(_mm512_castsi256_si512(a), b, 1);
 }
 
 /* 16 sums (lanes l .. l+15 of the panel), int32 (acc) or int64 (acc64 != NULL), ->
@@ -198,73 +223,73 @@ X86_AVX512 static void pack_w_512(int16_t *pk, const int8_t *w, int Din, int Dou
 }
 
 /* The micro-kernel of every GEMM-like kernel here: for r < R, v < V,
- *   acc[r][v] += sum_{pa <= p < pb} pair(b + r ldb, p) . pk[p][16 v .. 16 v + 15]
- * (pair(x, p) = x[2p], x[2p+1] broadcast as one int32; pk (P, 16 V, 2)).
- * The R x V accumulators stay in registers (R V <= 24). */
-X86_AVX512 INL void mac_512(const int R, const int V, __m512i acc[6][4], const int16_t *b, size_t ldb,
-                            const int16_t *pk, int pa, int pb)
+ *   acc[r][v] = sum_{pa <= p < pb} pair(b + r ldb, p) . pk[p][16 v .. 16 v + 15]
+ * (pair(x, p) = x[2p], x[2p+1] broadcast as one int32; pk (P, lpk) int16, each line 16 V
+ * pairs (and maybe more)); with odd set,
+ * the one-input pair x[2 pa], 0 instead (the last input of an odd-length row).
+ * R x V <= 24 accumulators in named registers, stored once at the end. */
+#define MAC_ROW(r)                                                                                                 \
+    if (R > r) {                                                                                                   \
+        const __m512i x = _mm512_set1_epi32(odd ? (int32_t)(uint16_t)b[r * ldb + 2 * p] : ld_pair(b + r * ldb + 2 * p)); \
+        a##r##0 = _mm512_dpwssd_epi32(a##r##0, x, w0);                                                             \
+        if (V > 1) a##r##1 = _mm512_dpwssd_epi32(a##r##1, x, w1);                                                  \
+        if (V > 2) a##r##2 = _mm512_dpwssd_epi32(a##r##2, x, w2);                                                  \
+        if (V > 3) a##r##3 = _mm512_dpwssd_epi32(a##r##3, x, w3);                                                  \
+    }
+#define MAC_DECL(r) __m512i a##r##0 = z, a##r##1 = z, a##r##2 = z, a##r##3 = z;
+#define MAC_STORE(r)                                                                                               \
+    if (R > r) {                                                                                                   \
+        acc[r * V] = a##r##0;                                                                                      \
+        if (V > 1) acc[r * V + 1] = a##r##1;                                                                       \
+        if (V > 2) acc[r * V + 2] = a##r##2;                                                                       \
+        if (V > 3) acc[r * V + 3] = a##r##3;                                                                       \
+    }
+X86_AVX512 INL void mac_512(const int R, const int V, __m512i *acc, const int16_t *b, size_t ldb, const int16_t *pk,
+                            size_t lpk, int pa, int pb, const int odd)
 {
+    const __m512i z = _mm512_setzero_si512();
+    MAC_DECL(0) MAC_DECL(1) MAC_DECL(2) MAC_DECL(3) MAC_DECL(4) MAC_DECL(5)
     for (int p = pa; p < pb; p++) {
-        __m512i w[4];
-#pragma GCC unroll 4
-        for (int v = 0; v < V; v++) w[v] = _mm512_loadu_si512(pk + ((size_t)p * 16 * V + 16 * v) * 2);
-#pragma GCC unroll 6
-        for (int r = 0; r < R; r++) {
-            const __m512i x = _mm512_set1_epi32(ld_pair(b + r * ldb + 2 * p));
-#pragma GCC unroll 4
-            for (int v = 0; v < V; v++) acc[r][v] = _mm512_dpwssd_epi32(acc[r][v], x, w[v]);
-        }
+        const int16_t *wp = pk + (size_t)p * lpk;
+        const __m512i w0 = _mm512_loadu_si512(wp);
+        const __m512i w1 = V > 1 ? _mm512_loadu_si512(wp + 32) : z;
+        const __m512i w2 = V > 2 ? _mm512_loadu_si512(wp + 64) : z;
+        const __m512i w3 = V > 3 ? _mm512_loadu_si512(wp + 96) : z;
+        MAC_ROW(0) MAC_ROW(1) MAC_ROW(2) MAC_ROW(3) MAC_ROW(4) MAC_ROW(5)
     }
+    MAC_STORE(0) MAC_STORE(1) MAC_STORE(2) MAC_STORE(3) MAC_STORE(4) MAC_STORE(5)
 }
 
-/* The last input of an odd-length row (its pair partner is 0 in pk). */
-X86_AVX512 INL void mac_512_odd(const int R, const int V, __m512i acc[6][4], const int16_t *b, size_t ldb,
-                                const int16_t *pk, int p)
-{
-    __m512i w[4];
-#pragma GCC unroll 4
-    for (int v = 0; v < V; v++) w[v] = _mm512_loadu_si512(pk + ((size_t)p * 16 * V + 16 * v) * 2);
-#pragma GCC unroll 6
-    for (int r = 0; r < R; r++) {
-        const __m512i x = _mm512_set1_epi32((uint16_t)b[r * ldb + 2 * p]);
-#pragma GCC unroll 4
-        for (int v = 0; v < V; v++) acc[r][v] = _mm512_dpwssd_epi32(acc[r][v], x, w[v]);
-    }
-}
-
-/* R x V blocks of sums over rows of length n: int32 in acc when n <= FX_ACC_CHUNK
- * (returns 0), else int32 chunks of FX_ACC_CHUNK products per lane (2 per pair)
- * widened into acc64 (returns 1). */
+/* The R x V blocks of sums over rows of length n: int32 in acc (returns 0) when
+ * n <= FX_ACC_CHUNK, else chunks of FX_ACC_CHUNK products per lane (2 per pair) widened
+ * and summed into acc64[r][16 v + lane] (returns 1). */
 #define PAIR_CHUNK (FX_ACC_CHUNK / 2)
-X86_AVX512 INL int sums_512(const int R, const int V, __m512i acc[6][4], int64_t acc64[6][64], const int16_t *b,
-                            size_t ldb, const int16_t *pk, int n)
+X86_AVX512 INL int sums_512(const int R, const int V, __m512i *acc, int64_t acc64[6][64], const int16_t *b,
+                            size_t ldb, const int16_t *pk, size_t lpk, int n)
 {
     const int Pe = n / 2;
-#pragma GCC unroll 6
-    for (int r = 0; r < R; r++)
-#pragma GCC unroll 4
-        for (int v = 0; v < V; v++) acc[r][v] = _mm512_setzero_si512();
     if (n <= FX_ACC_CHUNK) {
-        mac_512(R, V, acc, b, ldb, pk, 0, Pe);
-        if (n & 1) mac_512_odd(R, V, acc, b, ldb, pk, Pe);
+        mac_512(R, V, acc, b, ldb, pk, lpk, 0, Pe, 0);
+        if (n & 1) {
+            __m512i t[24];
+            mac_512(R, V, t, b, ldb, pk, lpk, Pe, Pe + 1, 1);
+            for (int i = 0; i < R * V; i++) acc[i] = _mm512_add_epi32(acc[i], t[i]);
+        }
         return 0;
     }
     for (int r = 0; r < R; r++) memset(acc64[r], 0, sizeof(int64_t) * 16 * (size_t)V);
     const int nch = (Pe + PAIR_CHUNK - 1) / PAIR_CHUNK + (n & 1);
     for (int ch = 0; ch < nch; ch++) {
         const int pa = ch * PAIR_CHUNK;
-        if (pa < Pe) mac_512(R, V, acc, b, ldb, pk, pa, imin(pa + PAIR_CHUNK, Pe));
-        else mac_512_odd(R, V, acc, b, ldb, pk, Pe); /* the odd last input: a chunk of its own */
-#pragma GCC unroll 6
+        if (pa < Pe) mac_512(R, V, acc, b, ldb, pk, lpk, pa, imin(pa + PAIR_CHUNK, Pe), 0);
+        else mac_512(R, V, acc, b, ldb, pk, lpk, Pe, Pe + 1, 1); /* the odd last input: a chunk of its own */
         for (int r = 0; r < R; r++)
-#pragma GCC unroll 4
             for (int v = 0; v < V; v++) {
                 int64_t *a = acc64[r] + 16 * v;
-                const __m512i s0 = _mm512_cvtepi32_epi64(_mm512_castsi512_si256(acc[r][v]));
-                const __m512i s1 = _mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(acc[r][v], 1));
+                const __m512i s0 = _mm512_cvtepi32_epi64(_mm512_castsi512_si256(acc[r * V + v]));
+                const __m512i s1 = _mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(acc[r * V + v], 1));
                 _mm512_storeu_si512(a, _mm512_add_epi64(_mm512_loadu_si512(a), s0));
                 _mm512_storeu_si512(a + 8, _mm512_add_epi64(_mm512_loadu_si512(a + 8), s1));
-                acc[r][v] = _mm512_setzero_si512();
             }
     }
     return 1;
@@ -277,18 +302,16 @@ X86_AVX512 INL void linear_blk_512(const int R, int16_t *o16, int32_t *o32, cons
                                    const int16_t *pk, const rq_panel *c, int has_left, int n0, int o0, int32_t amin,
                                    int32_t amax)
 {
-    __m512i acc[6][4];
+    __m512i acc[24];
     int64_t acc64[6][64];
-    const int wide = sums_512(R, 4, acc, acc64, x + (size_t)n0 * Din, (size_t)Din, pk, Din);
+    const int wide = sums_512(R, 4, acc, acc64, x + (size_t)n0 * Din, (size_t)Din, pk, 128, Din);
     const __m512i lo = _mm512_set1_epi32(amin), hi = _mm512_set1_epi32(amax);
-#pragma GCC unroll 6
     for (int r = 0; r < R; r++)
-#pragma GCC unroll 4
         for (int v = 0; v < 4; v++) {
             const int o = o0 + 16 * v;
             if (o >= Dout) break;
             const __mmask16 m = Dout - o >= 16 ? 0xffff : (__mmask16)((1u << (Dout - o)) - 1u);
-            const __m512i y = rq16_512(acc[r][v], wide ? acc64[r] + 16 * v : NULL, c, 16 * v, has_left, lo, hi);
+            const __m512i y = rq16_512(acc[r * 4 + v], wide ? acc64[r] + 16 * v : NULL, c, 16 * v, has_left, lo, hi);
             const size_t at = (size_t)(n0 + r) * Dout + (size_t)o;
             if (o16) _mm256_mask_storeu_epi16(o16 + at, m, _mm512_cvtsepi32_epi16(y));
             else _mm512_mask_storeu_epi32(o32 + at, m, y);
@@ -362,6 +385,225 @@ X86_AVX512 static void linear_512(int16_t *o16, int32_t *o32, const int16_t *inp
     }
 }
 
+/* ---- conv1d ------------------------------------------------------------------------------ */
+
+/* The conv as a GEMM over (output channel, output time): out(o, t) = sum_j W[o][j] col[t][j],
+ * j = i K + k, col[t][j] = x[i][t stride - pad + k dil] (0 outside).  The columns of 64
+ * output times are packed as pk (P, 64, 2) (pair j = 2p, 2p+1 of 64 times per line) from
+ * a zero-padded copy of the input, the weight rows widened to int16 pairs are broadcast:
+ * the same micro-kernel as the linear, with output channels as rows and times as lanes,
+ * so an output row is 16 contiguous times (the dense (Cout, Tout) layout). */
+typedef struct {
+    int Cin, T, Cout, K, stride, pad, dil, Tout, CK, P, Tp;
+    int16_t *xp;  /* (Cin, Tp) the input, x[i][u - pad] at u, zero outside [pad, pad + T) */
+    int16_t *pk;  /* (P, 64, 2) the packed columns of one tile */
+    int16_t *w16; /* (6, 2P) the widened weight rows of one block of output channels */
+    int32_t *tmp; /* (6, 64) one block's outputs when the output is not dense */
+} conv_geo;
+
+#define CONV_TILE 64
+
+static int conv_geometry(conv_geo *g, int Cin, int T, int Cout, const fx_conv1d_params *p)
+{
+    g->Cin = Cin;
+    g->T = T;
+    g->Cout = Cout;
+    g->K = p->K;
+    g->stride = p->stride;
+    g->pad = p->pad;
+    g->dil = p->dilation;
+    g->Tout = fx_conv1d_out_len(T, p->K, p->stride, p->pad, p->dilation);
+    g->CK = Cin * p->K;
+    g->P = (g->CK + 1) / 2;
+    const long Tr = ((long)g->Tout + CONV_TILE - 1) / CONV_TILE * CONV_TILE;
+    const long Tp = Tr * p->stride + (long)(p->K - 1) * p->dilation + 2 * CONV_TILE;
+    if (Tp > (1L << 24)) return 0;
+    g->Tp = (int)((Tp + 31) / 32 * 32);
+    return 1;
+}
+
+/* bytes: xp + pk + w16 + tmp, each 64-byte aligned */
+static size_t conv_bytes(const conv_geo *g)
+{
+    const size_t a = 64;
+    return a + ((size_t)g->Cin * g->Tp * 2 + a) + ((size_t)g->P * CONV_TILE * 4 + a) + ((size_t)24 * g->P + a) +
+           (6 * CONV_TILE * 4 + a);
+}
+
+static void conv_carve(conv_geo *g, void *scratch)
+{
+    uint8_t *q = (uint8_t *)align64(scratch);
+    g->xp = (int16_t *)(void *)q;
+    q = (uint8_t *)align64(q + (size_t)g->Cin * g->Tp * 2);
+    g->pk = (int16_t *)(void *)q;
+    q = (uint8_t *)align64(q + (size_t)g->P * CONV_TILE * 4);
+    g->w16 = (int16_t *)(void *)q;
+    q = (uint8_t *)align64(q + (size_t)24 * g->P);
+    g->tmp = (int32_t *)(void *)q;
+}
+
+static void conv_pad_input(const conv_geo *g, const int16_t *inp)
+{
+    const int n = imin(g->T, g->Tp - g->pad);
+    for (int i = 0; i < g->Cin; i++) {
+        int16_t *xp = g->xp + (size_t)i * g->Tp;
+        if (n <= 0) {
+            memset(xp, 0, sizeof(int16_t) * (size_t)g->Tp);
+            continue;
+        }
+        memset(xp, 0, sizeof(int16_t) * (size_t)g->pad);
+        memcpy(xp + g->pad, inp + (size_t)i * g->T, sizeof(int16_t) * (size_t)n);
+        memset(xp + g->pad + n, 0, sizeof(int16_t) * (size_t)(g->Tp - g->pad - n));
+    }
+}
+
+/* Any stride: pk[p][t][s] = col[t0 + t][2p + s]. */
+static void conv_pack_scalar(const conv_geo *g, int t0)
+{
+    for (int p = 0; p < g->P; p++)
+        for (int s = 0; s < 2; s++) {
+            const int j = 2 * p + s;
+            int16_t *d = g->pk + (size_t)p * CONV_TILE * 2 + s;
+            if (j >= g->CK) {
+                for (int t = 0; t < CONV_TILE; t++) d[2 * t] = 0;
+                continue;
+            }
+            const int16_t *x = g->xp + (size_t)(j / g->K) * g->Tp + (size_t)(j % g->K) * g->dil;
+            for (int t = 0; t < CONV_TILE; t++) d[2 * t] = x[(size_t)(t0 + t) * g->stride];
+        }
+}
+
+/* 32 times of tap j from u0 = t0 stride + k dil: contiguous (stride 1) or every other
+ * value of 64 (stride 2, vpermt2w on the even lanes). */
+X86_AVX512 INL __m512i conv_tap32_512(const conv_geo *g, int j, int t0)
+{
+    if (j >= g->CK) return _mm512_setzero_si512();
+    const int16_t *x = g->xp + (size_t)(j / g->K) * g->Tp + (size_t)(j % g->K) * g->dil + (size_t)t0 * g->stride;
+    if (g->stride == 1) return _mm512_loadu_si512(x);
+    const __m512i even = _mm512_set_epi16(62, 60, 58, 56, 54, 52, 50, 48, 46, 44, 42, 40, 38, 36, 34, 32, 30, 28, 26,
+                                          24, 22, 20, 18, 16, 14, 12, 10, 8, 6, 4, 2, 0);
+    return _mm512_permutex2var_epi16(_mm512_loadu_si512(x), even, _mm512_loadu_si512(x + 32));
+}
+
+/* Strides 1 and 2: the two taps of a pair interleaved by vpermt2w. */
+X86_AVX512 static void conv_pack_512(const conv_geo *g, int t0)
+{
+    if (g->stride > 2) {
+        conv_pack_scalar(g, t0);
+        return;
+    }
+    const __m512i lo = _mm512_set_epi16(47, 15, 46, 14, 45, 13, 44, 12, 43, 11, 42, 10, 41, 9, 40, 8, 39, 7, 38, 6, 37,
+                                        5, 36, 4, 35, 3, 34, 2, 33, 1, 32, 0);
+    const __m512i hi = _mm512_add_epi16(lo, _mm512_set1_epi16(16));
+    for (int p = 0; p < g->P; p++) {
+        int16_t *d = g->pk + (size_t)p * CONV_TILE * 2;
+        for (int h = 0; h < CONV_TILE; h += 32) {
+            const __m512i a = conv_tap32_512(g, 2 * p, t0 + h), b = conv_tap32_512(g, 2 * p + 1, t0 + h);
+            _mm512_storeu_si512(d + 2 * h, _mm512_permutex2var_epi16(a, lo, b));
+            _mm512_storeu_si512(d + 2 * h + 32, _mm512_permutex2var_epi16(a, hi, b));
+        }
+    }
+}
+
+/* w16 (R, 2P) = the rows o0 .. o0+R-1 of w (Cout, CK) as int16, 0 at CK when it is odd. */
+X86_AVX512 static void conv_widen_512(const conv_geo *g, const int8_t *w, int o0, int R)
+{
+    for (int r = 0; r < R; r++) {
+        const int8_t *src = w + (size_t)(o0 + r) * g->CK;
+        int16_t *d = g->w16 + (size_t)r * 2 * g->P;
+        for (int j = 0; j < 2 * g->P; j += 32) {
+            const int n = imin(g->CK - j, 32);
+            const __mmask32 m = n >= 32 ? 0xffffffffu : n <= 0 ? 0u : ((1u << n) - 1u);
+            const __mmask32 ms = 2 * g->P - j >= 32 ? 0xffffffffu : ((1u << (2 * g->P - j)) - 1u);
+            _mm512_mask_storeu_epi16(d + j, ms, _mm512_cvtepi8_epi16(_mm256_maskz_loadu_epi8(m, src + j)));
+        }
+    }
+}
+
+/* Channels o0 .. o0+R-1 at times t0 .. t0 + 16 V - 1. */
+X86_AVX512 INL void conv_blk_512(const int R, const int V, const conv_geo *g, int16_t *o16, int32_t *o32,
+                                 const fx_conv1d_params *p, int o0, int t0, size_t cs, size_t ts, int has_left)
+{
+    __m512i acc[24];
+    int64_t acc64[6][64];
+    const int wide = sums_512(R, V, acc, acc64, g->w16, (size_t)2 * g->P, g->pk, 2 * CONV_TILE, 2 * g->P);
+    const __m512i amin = _mm512_set1_epi32(p->act_min), amax = _mm512_set1_epi32(p->act_max);
+    const int dense = ts == 1;
+    for (int r = 0; r < R; r++) {
+        const int o = o0 + r, e = p->shift[o] < 0 ? -p->shift[o] : 0;
+        const __m512i bias = _mm512_set1_epi64(p->bias ? p->bias[o] : 0), q = _mm512_set1_epi64(p->mult[o]);
+        const __m512i left = _mm512_set1_epi64(p->shift[o] > 0 ? p->shift[o] : 0), ev = _mm512_set1_epi64(e);
+        const __m512i mask = _mm512_set1_epi64((int64_t)(((uint64_t)1 << e) - 1u)), half = _mm512_srli_epi64(mask, 1);
+        for (int v = 0; v < V; v++) {
+            const int t = t0 + 16 * v;
+            if (t >= g->Tout) break;
+            const __m512i x0 = wide ? _mm512_loadu_si512(acc64[r] + 16 * v)
+                                    : _mm512_cvtepi32_epi64(_mm512_castsi512_si256(acc[r * V + v]));
+            const __m512i x1 = wide ? _mm512_loadu_si512(acc64[r] + 16 * v + 8)
+                                    : _mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(acc[r * V + v], 1));
+            const __m256i a = rq8v_512(x0, bias, q, left, ev, mask, half, has_left);
+            const __m256i b = rq8v_512(x1, bias, q, left, ev, mask, half, has_left);
+            __m512i y = _mm512_inserti64x4(_mm512_castsi256_si512(a), b, 1);
+            y = _mm512_min_epi32(_mm512_max_epi32(y, amin), amax);
+            if (p->act == FX_ACT_RELU) {
+                y = _mm512_max_epi32(y, _mm512_setzero_si512());
+            } else if (p->act == FX_ACT_LEAKY) {
+                const __mmask16 neg = _mm512_cmplt_epi32_mask(y, _mm512_setzero_si512());
+                y = _mm512_mask_blend_epi32(neg, y, mbqm16_512(y, p->leaky_m, (int)p->leaky_e));
+            }
+            const int n = imin(16, g->Tout - t);
+            const __mmask16 m = n >= 16 ? 0xffff : (__mmask16)((1u << n) - 1u);
+            if (dense && o16) _mm256_mask_storeu_epi16(o16 + (size_t)o * cs + (size_t)t, m, _mm512_cvtsepi32_epi16(y));
+            else if (dense) _mm512_mask_storeu_epi32(o32 + (size_t)o * cs + (size_t)t, m, y);
+            else {
+                _mm512_storeu_si512(g->tmp, y);
+                for (int l = 0; l < n; l++) {
+                    const size_t at = (size_t)o * cs + (size_t)(t + l) * ts;
+                    if (o16) o16[at] = (int16_t)g->tmp[l];
+                    else o32[at] = g->tmp[l];
+                }
+            }
+        }
+    }
+}
+
+#define CONV_CALL(R_, V_) conv_blk_512(R_, V_, &g, o16, o32, p, o0, t0, cs, ts, has_left)
+#define CONV_CASES_V(R_)                                                                                           \
+    do {                                                                                                           \
+        if (V == 4) CONV_CALL(R_, 4);                                                                              \
+        else if (V == 2) CONV_CALL(R_, 2);                                                                         \
+        else CONV_CALL(R_, 1);                                                                                     \
+    } while (0)
+
+X86_AVX512 static void conv_512(int16_t *o16, int32_t *o32, const int16_t *inp, const fx_conv1d_params *p, int Cin,
+                                int T, int Cout, void *scratch)
+{
+    conv_geo g;
+    conv_geometry(&g, Cin, T, Cout, p);
+    conv_carve(&g, scratch);
+    size_t cs, ts;
+    fx_conv_strides(p, g.Tout, &cs, &ts);
+    int has_left = 0;
+    for (int o = 0; o < Cout; o++) has_left |= p->shift[o] > 0;
+    conv_pad_input(&g, inp);
+    for (int t0 = 0; t0 < g.Tout; t0 += CONV_TILE) {
+        const int rem = g.Tout - t0, V = rem > 32 ? 4 : rem > 16 ? 2 : 1;
+        conv_pack_512(&g, t0);
+        for (int o0 = 0; o0 < Cout; o0 += 6) {
+            const int R = imin(6, Cout - o0);
+            conv_widen_512(&g, p->w, o0, R);
+            switch (R) {
+            case 6: CONV_CASES_V(6); break;
+            case 5: CONV_CASES_V(5); break;
+            case 4: CONV_CASES_V(4); break;
+            case 3: CONV_CASES_V(3); break;
+            case 2: CONV_CASES_V(2); break;
+            default: CONV_CASES_V(1); break;
+            }
+        }
+    }
+}
+
 /* ======================================================================================
  * the entry points (kernels_isa.h)
  * ====================================================================================== */
@@ -393,18 +635,42 @@ void linear_s16_s32_x86(int32_t *out, const int16_t *inp, const fx_linear_params
     linear_x86(NULL, out, inp, p, N, Din, Dout, scratch);
 }
 
-size_t conv1d_s16_buffer_size_x86(int Cin, int T, int Cout, const fx_conv1d_params *p) { return 0; }
+/* The vector conv: Cin K <= 65536 (the contract), a padded input below 2^24 values a
+ * row, the documented multiplier ranges. */
+static int conv_vec_ok(const fx_conv1d_params *p, int Cin, int T, int Cout, conv_geo *g)
+{
+    if (!conv_geometry(g, Cin, T, Cout, p) || g->Tout < 1) return 0;
+    if (p->act == FX_ACT_LEAKY && (p->leaky_m < 0 || p->leaky_e < -31 || p->leaky_e > 30)) return 0;
+    return rq_ok(p->bias, p->mult, p->shift, Cout);
+}
+
+size_t conv1d_s16_buffer_size_x86(int Cin, int T, int Cout, const fx_conv1d_params *p)
+{
+    conv_geo g;
+    if (!conv_geometry(&g, Cin, T, Cout, p) || g.Tout < 1) return 0;
+    return conv_bytes(&g);
+}
+
+static void conv_x86(int16_t *o16, int32_t *o32, const int16_t *inp, const fx_conv1d_params *p, int Cin, int T,
+                     int Cout, void *scratch)
+{
+    const int level = fx_x86_level();
+    conv_geo g;
+    if (level >= 2 && conv_vec_ok(p, Cin, T, Cout, &g)) conv_512(o16, o32, inp, p, Cin, T, Cout, scratch);
+    else if (o16) conv1d_s16_c(o16, inp, p, Cin, T, Cout, scratch);
+    else conv1d_s16_s32_c(o32, inp, p, Cin, T, Cout, scratch);
+}
 
 void conv1d_s16_x86(int16_t *out, const int16_t *inp, const fx_conv1d_params *p, int Cin, int T, int Cout,
                     void *scratch)
 {
-    conv1d_s16_c(out, inp, p, Cin, T, Cout, scratch);
+    conv_x86(out, NULL, inp, p, Cin, T, Cout, scratch);
 }
 
 void conv1d_s16_s32_x86(int32_t *out, const int16_t *inp, const fx_conv1d_params *p, int Cin, int T, int Cout,
                         void *scratch)
 {
-    conv1d_s16_s32_c(out, inp, p, Cin, T, Cout, scratch);
+    conv_x86(NULL, out, inp, p, Cin, T, Cout, scratch);
 }
 
 size_t attention_s16_buffer_size_x86(int N, int D, int heads) { return 0; }
