@@ -604,6 +604,203 @@ X86_AVX512 static void conv_512(int16_t *o16, int32_t *o32, const int16_t *inp, 
     }
 }
 
+/* ---- attention --------------------------------------------------------------------------- */
+
+/* Per head: the scores s_ij = q_i . k_j as GEMM rows of 6 queries x 64 keys, exact by the
+ * split k = 256 kh + kl (|q kh| <= 2^22, 0 <= kl <= 255: int32 sums for hd <= 254),
+ * s = 256 S_h + S_l in int64, then RDBPOT and sat32; softmax_q15 per row; the
+ * outputs sum_j P_ij v_jd as GEMM rows of 6 queries x 16 V dims (P in [0, 32767] and
+ * sum_j P_ij <= 2^15 + N/2, so every partial sum is below 2^31 for N <= 4096). */
+typedef struct {
+    int N, D, hd, heads, Pq, Nr, Pn, hdr;
+    int16_t *kh, *kl; /* (Nr / 64) panels of (Pq, 64, 2): the keys' high and low parts */
+    int16_t *pv;      /* (ceil(hdr / 64)) panels of (Pn, 16 V, 2): value pairs of two keys */
+    int32_t *score;   /* (6, Nr) */
+    int16_t *prob;    /* (6, 2 Pn) */
+} attn_geo;
+
+static void attn_geometry(attn_geo *g, int N, int D, int heads)
+{
+    g->N = N;
+    g->D = D;
+    g->heads = heads;
+    g->hd = D / heads;
+    g->Pq = (g->hd + 1) / 2;
+    g->Nr = (N + 63) / 64 * 64;
+    g->Pn = (N + 1) / 2;
+    g->hdr = (g->hd + 15) / 16 * 16;
+}
+
+static size_t attn_bytes(const attn_geo *g)
+{
+    const size_t a = 64;
+    return a + 2 * ((size_t)g->Pq * g->Nr * 4 + a) + ((size_t)g->Pn * g->hdr * 4 + a) + ((size_t)6 * g->Nr * 4 + a) +
+           ((size_t)6 * 2 * g->Pn * 2 + a);
+}
+
+static void attn_carve(attn_geo *g, void *scratch)
+{
+    uint8_t *q = (uint8_t *)align64(scratch);
+    g->kh = (int16_t *)(void *)q;
+    q = (uint8_t *)align64(q + (size_t)g->Pq * g->Nr * 4);
+    g->kl = (int16_t *)(void *)q;
+    q = (uint8_t *)align64(q + (size_t)g->Pq * g->Nr * 4);
+    g->pv = (int16_t *)(void *)q;
+    q = (uint8_t *)align64(q + (size_t)g->Pn * g->hdr * 4);
+    g->score = (int32_t *)(void *)q;
+    q = (uint8_t *)align64(q + (size_t)6 * g->Nr * 4);
+    g->prob = (int16_t *)(void *)q;
+}
+
+/* The keys of head h: kh/kl[panel][p][l][s] = hi/lo(k[64 panel + l][2p + s]) (0 past N, hd). */
+X86_AVX512 static void attn_pack_k_512(const attn_geo *g, const int16_t *qkv, int h)
+{
+    const size_t row = (size_t)3 * g->D;
+    for (int j0 = 0; j0 < g->Nr; j0 += 16) {
+        const size_t panel = (size_t)(j0 / 64) * g->Pq * 128, lane = (size_t)(j0 % 64);
+        for (int p0 = 0; p0 < g->Pq; p0 += 16) {
+            const int n = imin(g->hd - 2 * p0, 32);
+            const __mmask32 m = n >= 32 ? 0xffffffffu : ((1u << n) - 1u);
+            __m512i rh[16], rl[16];
+#pragma GCC unroll 16
+            for (int l = 0; l < 16; l++) {
+                const int j = j0 + l;
+                const __m512i k = j < g->N ? _mm512_maskz_loadu_epi16(m, qkv + (size_t)j * row + g->D +
+                                                                             (size_t)h * g->hd + 2 * p0)
+                                           : _mm512_setzero_si512();
+                rh[l] = _mm512_srai_epi16(k, 8);
+                rl[l] = _mm512_and_si512(k, _mm512_set1_epi16(0xff));
+            }
+            transpose16_512(rh);
+            transpose16_512(rl);
+            for (int pp = 0; pp < 16 && p0 + pp < g->Pq; pp++) {
+                const size_t at = panel + (size_t)(p0 + pp) * 128 + lane * 2;
+                _mm512_storeu_si512(g->kh + at, rh[pp]);
+                _mm512_storeu_si512(g->kl + at, rl[pp]);
+            }
+        }
+    }
+}
+
+/* The values of head h: pv[panel][jp][l][s] = v[2 jp + s][64 panel + l] (0 past N, hd). */
+X86_AVX512 static void attn_pack_v_512(const attn_geo *g, const int16_t *qkv, int h)
+{
+    const size_t row = (size_t)3 * g->D;
+    const __m512i lo = _mm512_set_epi16(47, 15, 46, 14, 45, 13, 44, 12, 43, 11, 42, 10, 41, 9, 40, 8, 39, 7, 38, 6, 37,
+                                        5, 36, 4, 35, 3, 34, 2, 33, 1, 32, 0);
+    const __m512i hi = _mm512_add_epi16(lo, _mm512_set1_epi16(16));
+    for (int d0 = 0; d0 < g->hdr; d0 += 64) {
+        const int V = imin(4, (g->hdr - d0) / 16);
+        int16_t *panel = g->pv + (size_t)d0 * 2 * g->Pn;
+        for (int c = 0; c < 16 * V; c += 32) {
+            const int n = imin(g->hd - d0 - c, 32);
+            const __mmask32 m = n >= 32 ? 0xffffffffu : n <= 0 ? 0u : ((1u << n) - 1u);
+            for (int jp = 0; jp < g->Pn; jp++) {
+                const int16_t *v0 = qkv + (size_t)(2 * jp) * row + 2 * g->D + (size_t)h * g->hd + d0 + c;
+                const __m512i a = _mm512_maskz_loadu_epi16(m, v0);
+                const __m512i b = 2 * jp + 1 < g->N ? _mm512_maskz_loadu_epi16(m, v0 + row) : _mm512_setzero_si512();
+                int16_t *d = panel + (size_t)jp * 32 * V + 2 * c;
+                _mm512_storeu_si512(d, _mm512_permutex2var_epi16(a, lo, b));
+                if (c + 16 < 16 * V) _mm512_storeu_si512(d + 32, _mm512_permutex2var_epi16(a, hi, b));
+            }
+        }
+    }
+}
+
+/* score[r][j] = sat32(RDBPOT(256 S_h + S_l, shift)) for 6 (R) queries and the keys of one panel. */
+X86_AVX512 INL void attn_scores_512(const int R, const attn_geo *g, const int16_t *q, size_t row, int j0, int shift)
+{
+    __m512i sh[24], sl[24];
+    const size_t panel = (size_t)(j0 / 64) * g->Pq * 128;
+    mac_512(R, 4, sh, q, row, g->kh + panel, 128, 0, g->Pq, 0);
+    mac_512(R, 4, sl, q, row, g->kl + panel, 128, 0, g->Pq, 0);
+    const __m512i e = _mm512_set1_epi64(shift), mask = _mm512_set1_epi64((int64_t)(((uint64_t)1 << shift) - 1u));
+    const __m512i half = _mm512_srli_epi64(mask, 1);
+    for (int r = 0; r < R; r++)
+        for (int v = 0; v < 4; v++) {
+            __m256i out[2];
+            for (int k = 0; k < 2; k++) {
+                const __m256i h8 = k ? _mm512_extracti64x4_epi64(sh[r * 4 + v], 1) : _mm512_castsi512_si256(sh[r * 4 + v]);
+                const __m256i l8 = k ? _mm512_extracti64x4_epi64(sl[r * 4 + v], 1) : _mm512_castsi512_si256(sl[r * 4 + v]);
+                const __m512i s64 = _mm512_add_epi64(_mm512_slli_epi64(_mm512_cvtepi32_epi64(h8), 8), _mm512_cvtepi32_epi64(l8));
+                const __m512i rem = _mm512_and_si512(s64, mask);
+                const __m512i thr = _mm512_sub_epi64(half, _mm512_srai_epi64(s64, 63));
+                const __m512i fl = _mm512_srav_epi64(s64, e);
+                out[k] = _mm512_cvtsepi64_epi32(
+                    _mm512_mask_sub_epi64(fl, _mm512_cmpgt_epu64_mask(rem, thr), fl, _mm512_set1_epi64(-1)));
+            }
+            _mm512_storeu_si512(g->score + (size_t)r * g->Nr + j0 + 16 * v,
+                                _mm512_inserti64x4(_mm512_castsi256_si512(out[0]), out[1], 1));
+        }
+}
+
+/* out[i][h hd + d] = sat16(mbqm64(sum_j P_ij v_jd, av_m, av_e)) for R queries, one dim panel. */
+X86_AVX512 INL void attn_out_512(const int R, const int V, const attn_geo *g, int16_t *out, int i0, int h, int d0,
+                                 const fx_attention_params *p)
+{
+    __m512i acc[24];
+    mac_512(R, V, acc, g->prob, (size_t)2 * g->Pn, g->pv + (size_t)d0 * 2 * g->Pn, (size_t)32 * V, 0, g->Pn, 0);
+    const int e = p->av_e < 0 ? -p->av_e : 0;
+    const __m512i z = _mm512_setzero_si512(), q = _mm512_set1_epi64(p->av_m);
+    const __m512i left = _mm512_set1_epi64(p->av_e > 0 ? p->av_e : 0), ev = _mm512_set1_epi64(e);
+    const __m512i mask = _mm512_set1_epi64((int64_t)(((uint64_t)1 << e) - 1u)), half = _mm512_srli_epi64(mask, 1);
+    for (int r = 0; r < R; r++)
+        for (int v = 0; v < V; v++) {
+            const int d = d0 + 16 * v, n = imin(16, g->hd - d);
+            if (n <= 0) break;
+            const __m512i a = acc[r * V + v];
+            const __m256i y0 = rq8v_512(_mm512_cvtepi32_epi64(_mm512_castsi512_si256(a)), z, q, left, ev, mask, half, p->av_e > 0);
+            const __m256i y1 = rq8v_512(_mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(a, 1)), z, q, left, ev, mask, half, p->av_e > 0);
+            const __m512i y = _mm512_inserti64x4(_mm512_castsi256_si512(y0), y1, 1);
+            const __mmask16 m = n >= 16 ? 0xffff : (__mmask16)((1u << n) - 1u);
+            _mm256_mask_storeu_epi16(out + (size_t)(i0 + r) * g->D + (size_t)h * g->hd + d, m, _mm512_cvtsepi32_epi16(y));
+        }
+}
+
+#define ATT_OUT_V(R_)                                                                                              \
+    do {                                                                                                           \
+        if (V == 4) attn_out_512(R_, 4, &g, out, i0, h, d0, p);                                                    \
+        else if (V == 3) attn_out_512(R_, 3, &g, out, i0, h, d0, p);                                               \
+        else if (V == 2) attn_out_512(R_, 2, &g, out, i0, h, d0, p);                                               \
+        else attn_out_512(R_, 1, &g, out, i0, h, d0, p);                                                           \
+    } while (0)
+
+X86_AVX512 static void attention_512(int16_t *out, int16_t *qkv, const fx_attention_params *p, int N, int D,
+                                     void *scratch)
+{
+    attn_geo g;
+    attn_geometry(&g, N, D, p->heads);
+    attn_carve(&g, scratch);
+    const size_t row = (size_t)3 * D;
+    rotary_s16(qkv, 3 * D, p->cos_t, p->sin_t, N, p->heads, g.hd, p->R);     // q
+    rotary_s16(qkv + D, 3 * D, p->cos_t, p->sin_t, N, p->heads, g.hd, p->R); // k
+    for (int h = 0; h < p->heads; h++) {
+        attn_pack_k_512(&g, qkv, h);
+        attn_pack_v_512(&g, qkv, h);
+        for (int i0 = 0; i0 < N; i0 += 6) {
+            const int R = imin(6, N - i0);
+            const int16_t *q = qkv + (size_t)i0 * row + (size_t)h * g.hd;
+            for (int j0 = 0; j0 < g.Nr; j0 += 64) BLK_CASES(attn_scores_512, &g, q, row, j0, p->score_shift)
+            for (int r = 0; r < R; r++) {
+                int16_t *pr = g.prob + (size_t)r * 2 * g.Pn;
+                softmax_q15(pr, g.score + (size_t)r * g.Nr, 1, N, p->sm_m, p->sm_e);
+                if (N & 1) pr[N] = 0;
+            }
+            for (int d0 = 0; d0 < g.hdr; d0 += 64) {
+                const int V = imin(4, (g.hdr - d0) / 16);
+                switch (R) {
+                case 6: ATT_OUT_V(6); break;
+                case 5: ATT_OUT_V(5); break;
+                case 4: ATT_OUT_V(4); break;
+                case 3: ATT_OUT_V(3); break;
+                case 2: ATT_OUT_V(2); break;
+                default: ATT_OUT_V(1); break;
+                }
+            }
+        }
+    }
+}
+
 /* ======================================================================================
  * the entry points (kernels_isa.h)
  * ====================================================================================== */
@@ -673,11 +870,26 @@ void conv1d_s16_s32_x86(int32_t *out, const int16_t *inp, const fx_conv1d_params
     conv_x86(NULL, out, inp, p, Cin, T, Cout, scratch);
 }
 
-size_t attention_s16_buffer_size_x86(int N, int D, int heads) { return 0; }
+/* The vector attention: head_dim <= 254 (the int32 bound of the score split), N <= 4096
+ * (the P V bound), score_shift <= 62, av_m in [0, 2^31). */
+static int attn_vec_ok(const fx_attention_params *p, int N, int D)
+{
+    if (p->heads < 1 || D % p->heads || D / p->heads > 254 || N < 1 || N > 4096) return 0;
+    return p->score_shift >= 0 && p->score_shift <= 62 && p->av_m >= 0 && p->av_e >= -31 && p->av_e <= 30;
+}
+
+size_t attention_s16_buffer_size_x86(int N, int D, int heads)
+{
+    if (heads < 1 || N < 1) return 0;
+    attn_geo g;
+    attn_geometry(&g, N, D, heads);
+    return attn_bytes(&g);
+}
 
 void attention_s16_x86(int16_t *out, int16_t *qkv, const fx_attention_params *p, int N, int D, void *scratch)
 {
-    attention_s16_c(out, qkv, p, N, D, scratch);
+    if (fx_x86_level() >= 2 && attn_vec_ok(p, N, D)) attention_512(out, qkv, p, N, D, scratch);
+    else attention_s16_c(out, qkv, p, N, D, scratch);
 }
 
 #else /* not x86-64 (or make MOLA_KERNELS=ref): the level calls exist everywhere, as no-ops */
