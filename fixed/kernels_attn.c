@@ -38,7 +38,11 @@ void softmax_q15_ref(int16_t *out, const int32_t *inp, int rows, int n, int32_t 
 
 void softmax_q15(int16_t *out, const int32_t *inp, int rows, int n, int32_t mult, int32_t shift)
 {
+#if defined(FX_ISA_X86)
+    softmax_q15_x86(out, inp, rows, n, mult, shift);
+#else
     softmax_q15_ref(out, inp, rows, n, mult, shift);
+#endif
 }
 
 /* ---- rotary ---------------------------------------------------------------------------- */
@@ -64,7 +68,11 @@ void rotary_s16_ref(int16_t *x, int stride, const int16_t *cos_t, const int16_t 
 void rotary_s16(int16_t *x, int stride, const int16_t *cos_t, const int16_t *sin_t, int N, int heads, int head_dim,
                 int R)
 {
+#if defined(FX_ISA_X86)
+    rotary_s16_x86(x, stride, cos_t, sin_t, N, heads, head_dim, R);
+#else
     rotary_s16_ref(x, stride, cos_t, sin_t, N, heads, head_dim, R);
+#endif
 }
 
 /* ---- attention --------------------------------------------------------------------------- */

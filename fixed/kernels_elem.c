@@ -44,7 +44,11 @@ void add_s16_ref(int16_t *out, const int16_t *a, const int16_t *b, size_t n, con
 
 void add_s16(int16_t *out, const int16_t *a, const int16_t *b, size_t n, const fx_add_params *p)
 {
+#if defined(FX_ISA_X86)
+    add_s16_x86(out, a, b, n, p);
+#else
     add_s16_ref(out, a, b, n, p);
+#endif
 }
 
 void requantize_s16_ref(int16_t *out, const int32_t *inp, size_t n, int32_t mult, int32_t shift, int32_t act_min,
@@ -105,7 +109,11 @@ void layernorm_s16_ref(int16_t *out, const int16_t *inp, const fx_layernorm_para
 
 void layernorm_s16(int16_t *out, const int16_t *inp, const fx_layernorm_params *p, int N, int D)
 {
+#if defined(FX_ISA_X86)
+    layernorm_s16_x86(out, inp, p, N, D);
+#else
     layernorm_s16_ref(out, inp, p, N, D);
+#endif
 }
 
 /* ---- SiLU, SwiGLU ---------------------------------------------------------------------- */
@@ -170,6 +178,8 @@ void silu_s16(int16_t *out, const int16_t *inp, size_t n, const fx_silu_params *
 {
 #if defined(MOLA_KERNELS_REF)
     silu_s16_ref(out, inp, n, p);
+#elif defined(FX_ISA_X86)
+    silu_s16_x86(out, inp, n, p);
 #else
     silu_s16_c(out, inp, n, p);
 #endif
@@ -179,6 +189,8 @@ void swiglu_s16(int16_t *out, const int16_t *inp, int N, int H, const fx_silu_pa
 {
 #if defined(MOLA_KERNELS_REF)
     swiglu_s16_ref(out, inp, N, H, p);
+#elif defined(FX_ISA_X86)
+    swiglu_s16_x86(out, inp, N, H, p);
 #else
     swiglu_s16_c(out, inp, N, H, p);
 #endif

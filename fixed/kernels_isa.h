@@ -93,6 +93,15 @@ void FX_ISA_FN(attention_s16)(int16_t *out, int16_t *qkv, const fx_attention_par
 /* 0 = C, 1 = AVX2, 2 = AVX-512 VNNI, clamped to what the CPU has; returns the level set
  * (the CLI calls it when MOLA_X86_LEVEL is set). */
 int fx_x86_set_level(int level);
+/* The elementwise and row kernels of kernels_elem.c / kernels_attn.c on x86-64 (AVX2 at
+ * levels 1 and 2; the _ref / _c below that): same signatures as the public ones. */
+void add_s16_x86(int16_t *out, const int16_t *a, const int16_t *b, size_t n, const fx_add_params *p);
+void layernorm_s16_x86(int16_t *out, const int16_t *inp, const fx_layernorm_params *p, int N, int D);
+void silu_s16_x86(int16_t *out, const int16_t *inp, size_t n, const fx_silu_params *p);
+void swiglu_s16_x86(int16_t *out, const int16_t *inp, int N, int H, const fx_silu_params *p);
+void softmax_q15_x86(int16_t *out, const int32_t *inp, int rows, int n, int32_t mult, int32_t shift);
+void rotary_s16_x86(int16_t *x, int stride, const int16_t *cos_t, const int16_t *sin_t, int N, int heads, int head_dim,
+                    int R);
 #endif
 
 #endif

@@ -802,6 +802,852 @@ X86_AVX512 static void attention_512(int16_t *out, int16_t *qkv, const fx_attent
 }
 
 /* ======================================================================================
+ * AVX2: the same packed layouts, GEMMs and epilogues on 8 int32 / 4 int64 lanes
+ * ====================================================================================== */
+
+/* rq8v_512 on 4 int64 lanes, clamped to [amin, amax] (int64 lanes; within int32, so the
+ * clamp also is requant.h's sat_s32): AVX2 has no 64-bit arithmetic shift, unsigned
+ * compare or narrowing, so floor(z / 2^e) = ~(~z >> e) for z < 0 and the compare of
+ * rem and thr (both in [0, 2^63)) is signed. */
+X86_AVX2 INL __m256i rq4v_256(__m256i x, __m256i bias, __m256i q, __m256i left, __m256i e, __m256i mask,
+                              __m256i half, __m256i amin, __m256i amax, int has_left)
+{
+    const __m256i zero = _mm256_setzero_si256();
+    x = _mm256_add_epi64(x, bias);
+    if (has_left) {
+        const __m256i y = _mm256_sllv_epi64(x, left), sy = _mm256_cmpgt_epi64(zero, y);
+        const __m256i back = _mm256_xor_si256(_mm256_srlv_epi64(_mm256_xor_si256(y, sy), left), sy);
+        const __m256i sat = _mm256_xor_si256(_mm256_cmpgt_epi64(zero, x), _mm256_set1_epi64x(INT64_MAX));
+        x = _mm256_blendv_epi8(sat, y, _mm256_cmpeq_epi64(back, x));
+    }
+    const __m256i hi = _mm256_mul_epi32(_mm256_srli_epi64(x, 32), q);
+    const __m256i lo = _mm256_add_epi64(_mm256_mul_epu32(x, q), _mm256_set1_epi64x((int64_t)1 << 30));
+    const __m256i z = _mm256_add_epi64(_mm256_add_epi64(hi, hi), _mm256_srli_epi64(lo, 31));
+    const __m256i sz = _mm256_cmpgt_epi64(zero, z);
+    const __m256i fl = _mm256_xor_si256(_mm256_srlv_epi64(_mm256_xor_si256(z, sz), e), sz);
+    const __m256i rem = _mm256_and_si256(z, mask), thr = _mm256_sub_epi64(half, sz);
+    __m256i r = _mm256_sub_epi64(fl, _mm256_cmpgt_epi64(rem, thr));
+    r = _mm256_blendv_epi8(r, amin, _mm256_cmpgt_epi64(amin, r));
+    return _mm256_blendv_epi8(r, amax, _mm256_cmpgt_epi64(r, amax));
+}
+
+/* Two vectors of 4 int64 (values within int32) -> 8 int32 in order. */
+X86_AVX2 INL __m256i narrow8_256(__m256i a, __m256i b)
+{
+    const __m256i idx = _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7);
+    return _mm256_permute2x128_si256(_mm256_permutevar8x32_epi32(a, idx), _mm256_permutevar8x32_epi32(b, idx), 0x20);
+}
+
+/* 8 int32 sums (acc) or int64 sums (acc64 != NULL) of panel lanes l .. l+7 -> clamped int32. */
+X86_AVX2 INL __m256i rq8_256(__m256i acc, const int64_t *acc64, const rq_panel *c, int l, int has_left, __m256i amin,
+                             __m256i amax)
+{
+    __m256i y[2];
+    for (int k = 0; k < 2; k++) {
+        const __m256i x = acc64 ? _mm256_loadu_si256((const void *)(acc64 + 4 * k))
+                                : _mm256_cvtepi32_epi64(k ? _mm256_extracti128_si256(acc, 1) : _mm256_castsi256_si128(acc));
+        const int m = l + 4 * k;
+        y[k] = rq4v_256(x, _mm256_loadu_si256((const void *)(c->bias + m)), _mm256_loadu_si256((const void *)(c->q + m)),
+                        _mm256_loadu_si256((const void *)(c->left + m)), _mm256_loadu_si256((const void *)(c->e + m)),
+                        _mm256_loadu_si256((const void *)(c->mask + m)), _mm256_loadu_si256((const void *)(c->half + m)),
+                        amin, amax, has_left);
+    }
+    return narrow8_256(y[0], y[1]);
+}
+
+/* The 8 int32 of s16 / int8 memory with n < 16 valid (the rest 0), without reading past n. */
+X86_AVX2 INL __m256i load16_s16_256(const int16_t *p, int n)
+{
+    if (n >= 16) return _mm256_loadu_si256((const void *)p);
+    int16_t t[16] = {0};
+    if (n > 0) memcpy(t, p, sizeof(int16_t) * (size_t)n);
+    return _mm256_loadu_si256((const void *)t);
+}
+
+X86_AVX2 INL __m256i load16_s8_256(const int8_t *p, int n) /* sign-extended to 16 int16 */
+{
+    if (n >= 16) return _mm256_cvtepi8_epi16(_mm_loadu_si128((const void *)p));
+    int8_t t[16] = {0};
+    if (n > 0) memcpy(t, p, (size_t)n);
+    return _mm256_cvtepi8_epi16(_mm_loadu_si128((const void *)t));
+}
+
+X86_AVX2 INL void transpose8_256(__m256i r[8])
+{
+    __m256i t[8], u[8];
+    for (int i = 0; i < 8; i += 2) {
+        t[i] = _mm256_unpacklo_epi32(r[i], r[i + 1]);
+        t[i + 1] = _mm256_unpackhi_epi32(r[i], r[i + 1]);
+    }
+    for (int i = 0; i < 8; i += 4) {
+        u[i] = _mm256_unpacklo_epi64(t[i], t[i + 2]);
+        u[i + 1] = _mm256_unpackhi_epi64(t[i], t[i + 2]);
+        u[i + 2] = _mm256_unpacklo_epi64(t[i + 1], t[i + 3]);
+        u[i + 3] = _mm256_unpackhi_epi64(t[i + 1], t[i + 3]);
+    }
+    for (int i = 0; i < 4; i++) {
+        r[i] = _mm256_permute2x128_si256(u[i], u[i + 4], 0x20);
+        r[i + 4] = _mm256_permute2x128_si256(u[i], u[i + 4], 0x31);
+    }
+}
+
+/* pack_w_512's panel with 8 x 8 transposes. */
+X86_AVX2 static void pack_w_256(int16_t *pk, const int8_t *w, int Din, int Dout, int o0)
+{
+    const int P = (Din + 1) / 2;
+    for (int p0 = 0; p0 < P; p0 += 8) {
+        const int i0 = 2 * p0;
+        for (int g = 0; g < 8; g++) {
+            __m256i r[8];
+            for (int l = 0; l < 8; l++) {
+                const int o = o0 + 8 * g + l;
+                r[l] = o < Dout ? load16_s8_256(w + (size_t)o * Din + i0, Din - i0) : _mm256_setzero_si256();
+            }
+            transpose8_256(r);
+            for (int pp = 0; pp < 8 && p0 + pp < P; pp++)
+                _mm256_storeu_si256((void *)(pk + ((size_t)(p0 + pp) * 64 + 8 * g) * 2), r[pp]);
+        }
+    }
+}
+
+/* mac_512 on ymm: acc[r][v] (8 lanes) = sum_p pair(b_r, p) . pk[p][8 v .. 8 v + 7] for r < R <= 4,
+ * v < V <= 2 (16 lanes of the packed line); vpmaddwd then vpaddd (no operand pair is
+ * -32768 x -32768: one side is a w8 weight, a key part or a softmax probability). */
+#define MAC2_ROW(r)                                                                                                \
+    if (R > r) {                                                                                                   \
+        const __m256i x = _mm256_set1_epi32(odd ? (int32_t)(uint16_t)b[r * ldb + 2 * p] : ld_pair(b + r * ldb + 2 * p)); \
+        a##r##0 = _mm256_add_epi32(a##r##0, _mm256_madd_epi16(x, w0));                                            \
+        if (V > 1) a##r##1 = _mm256_add_epi32(a##r##1, _mm256_madd_epi16(x, w1));                                 \
+    }
+#define MAC2_DECL(r) __m256i a##r##0 = z, a##r##1 = z;
+#define MAC2_STORE(r)                                                                                              \
+    if (R > r) {                                                                                                   \
+        acc[r * V] = a##r##0;                                                                                      \
+        if (V > 1) acc[r * V + 1] = a##r##1;                                                                       \
+    }
+X86_AVX2 INL void mac_256(const int R, const int V, __m256i *acc, const int16_t *b, size_t ldb, const int16_t *pk,
+                          size_t lpk, int pa, int pb, const int odd)
+{
+    const __m256i z = _mm256_setzero_si256();
+    MAC2_DECL(0) MAC2_DECL(1) MAC2_DECL(2) MAC2_DECL(3)
+    for (int p = pa; p < pb; p++) {
+        const int16_t *wp = pk + (size_t)p * lpk;
+        const __m256i w0 = _mm256_loadu_si256((const void *)wp);
+        const __m256i w1 = V > 1 ? _mm256_loadu_si256((const void *)(wp + 16)) : z;
+        MAC2_ROW(0) MAC2_ROW(1) MAC2_ROW(2) MAC2_ROW(3)
+    }
+    MAC2_STORE(0) MAC2_STORE(1) MAC2_STORE(2) MAC2_STORE(3)
+}
+
+/* sums_512 on ymm (acc64[r][8 v + lane]). */
+X86_AVX2 INL int sums_256(const int R, const int V, __m256i *acc, int64_t acc64[4][16], const int16_t *b, size_t ldb,
+                          const int16_t *pk, size_t lpk, int n)
+{
+    const int Pe = n / 2;
+    if (n <= FX_ACC_CHUNK) {
+        mac_256(R, V, acc, b, ldb, pk, lpk, 0, Pe, 0);
+        if (n & 1) {
+            __m256i t[8];
+            mac_256(R, V, t, b, ldb, pk, lpk, Pe, Pe + 1, 1);
+            for (int i = 0; i < R * V; i++) acc[i] = _mm256_add_epi32(acc[i], t[i]);
+        }
+        return 0;
+    }
+    for (int r = 0; r < R; r++) memset(acc64[r], 0, sizeof(int64_t) * 8 * (size_t)V);
+    const int nch = (Pe + PAIR_CHUNK - 1) / PAIR_CHUNK + (n & 1);
+    for (int ch = 0; ch < nch; ch++) {
+        const int pa = ch * PAIR_CHUNK;
+        if (pa < Pe) mac_256(R, V, acc, b, ldb, pk, lpk, pa, imin(pa + PAIR_CHUNK, Pe), 0);
+        else mac_256(R, V, acc, b, ldb, pk, lpk, Pe, Pe + 1, 1);
+        for (int r = 0; r < R; r++)
+            for (int v = 0; v < V; v++)
+                for (int k = 0; k < 2; k++) {
+                    int64_t *a = acc64[r] + 8 * v + 4 * k;
+                    const __m128i h = k ? _mm256_extracti128_si256(acc[r * V + v], 1) : _mm256_castsi256_si128(acc[r * V + v]);
+                    _mm256_storeu_si256((void *)a, _mm256_add_epi64(_mm256_loadu_si256((const void *)a), _mm256_cvtepi32_epi64(h)));
+                }
+    }
+    return 1;
+}
+
+/* ---- linear (AVX2) ---- */
+
+X86_AVX2 INL void linear_blk_256(const int R, int16_t *o16, int32_t *o32, const int16_t *x, int Din, int Dout,
+                                 const int16_t *pk, const rq_panel *c, int has_left, int n0, int o0, int sp,
+                                 int32_t amin, int32_t amax)
+{
+    __m256i acc[8];
+    int64_t acc64[4][16];
+    const int wide = sums_256(R, 2, acc, acc64, x + (size_t)n0 * Din, (size_t)Din, pk + 32 * sp, 128, Din);
+    const __m256i lo = _mm256_set1_epi64x(amin), hi = _mm256_set1_epi64x(amax);
+    for (int r = 0; r < R; r++)
+        for (int v = 0; v < 2; v++) {
+            const int l = 16 * sp + 8 * v, o = o0 + l;
+            if (o >= Dout) break;
+            const __m256i y = rq8_256(acc[r * 2 + v], wide ? acc64[r] + 8 * v : NULL, c, l, has_left, lo, hi);
+            const size_t at = (size_t)(n0 + r) * Dout + (size_t)o;
+            const int n = imin(8, Dout - o);
+            if (o16) {
+                const __m128i y16 = _mm_packs_epi32(_mm256_castsi256_si128(y), _mm256_extracti128_si256(y, 1));
+                if (n == 8) _mm_storeu_si128((void *)(o16 + at), y16);
+                else {
+                    int16_t t[8];
+                    _mm_storeu_si128((void *)t, y16);
+                    memcpy(o16 + at, t, sizeof(int16_t) * (size_t)n);
+                }
+            } else if (n == 8) {
+                _mm256_storeu_si256((void *)(o32 + at), y);
+            } else {
+                int32_t t[8];
+                _mm256_storeu_si256((void *)t, y);
+                memcpy(o32 + at, t, sizeof(int32_t) * (size_t)n);
+            }
+        }
+}
+
+X86_AVX2 static void linear_dot_256(int16_t *o16, int32_t *o32, const int16_t *inp, const fx_linear_params *p,
+                                    int N, int Din, int Dout)
+{
+    for (int n = 0; n < N; n++) {
+        const int16_t *x = inp + (size_t)n * Din; // (Din)
+        for (int o = 0; o < Dout; o++) {
+            const int8_t *w = p->w + (size_t)o * Din; // (Din)
+            int64_t acc = 0;
+            int i = 0;
+            for (int i0 = 0; i0 + 16 <= Din; i0 = i) { /* chunks of 2048 inputs: 256 products per lane */
+                const int i1 = imin(Din, i0 + 8 * FX_ACC_CHUNK);
+                __m256i s = _mm256_setzero_si256();
+                for (i = i0; i + 16 <= i1; i += 16)
+                    s = _mm256_add_epi32(s, _mm256_madd_epi16(_mm256_loadu_si256((const void *)(x + i)),
+                                                              _mm256_cvtepi8_epi16(_mm_loadu_si128((const void *)(w + i)))));
+                const __m256i s64 = _mm256_add_epi64(_mm256_cvtepi32_epi64(_mm256_castsi256_si128(s)),
+                                                     _mm256_cvtepi32_epi64(_mm256_extracti128_si256(s, 1)));
+                int64_t t[4];
+                _mm256_storeu_si256((void *)t, s64);
+                acc += t[0] + t[1] + t[2] + t[3];
+            }
+            for (; i < Din; i++) acc += (int32_t)x[i] * (int32_t)w[i];
+            const int32_t v = fx_linear_out(acc, p, o);
+            if (o16) o16[(size_t)n * Dout + o] = (int16_t)v;
+            else o32[(size_t)n * Dout + o] = v;
+        }
+    }
+}
+
+#define BLK4_CASES(F, ...)                                                                                         \
+    switch (R) {                                                                                                   \
+    case 4: F(4, __VA_ARGS__); break;                                                                              \
+    case 3: F(3, __VA_ARGS__); break;                                                                              \
+    case 2: F(2, __VA_ARGS__); break;                                                                              \
+    default: F(1, __VA_ARGS__); break;                                                                             \
+    }
+
+X86_AVX2 static void linear_256(int16_t *o16, int32_t *o32, const int16_t *inp, const fx_linear_params *p, int N,
+                                int Din, int Dout, void *scratch)
+{
+    if (N < LIN_MIN_N || Din > LIN_PACK_MAX_DIN) {
+        linear_dot_256(o16, o32, inp, p, N, Din, Dout);
+        return;
+    }
+    int16_t *pk = (int16_t *)align64(scratch); // (P, 64, 2)
+    rq_panel c;
+    int has_left = 0;
+    for (int o = 0; o < Dout; o++) has_left |= p->shift[o] > 0;
+    for (int o0 = 0; o0 < Dout; o0 += 64) {
+        pack_w_256(pk, p->w, Din, Dout, o0);
+        for (int l = 0; l < 64; l++) {
+            const int o = o0 + l < Dout ? o0 + l : o0;
+            rq_set(&c, l, p->bias ? p->bias[o] : 0, p->mult[o], p->shift[o]);
+        }
+        for (int sp = 0; sp < 4 && o0 + 16 * sp < Dout; sp++)
+            for (int n0 = 0; n0 < N; n0 += 4) {
+                const int R = imin(4, N - n0);
+                BLK4_CASES(linear_blk_256, o16, o32, inp, Din, Dout, pk, &c, has_left, n0, o0, sp, p->act_min,
+                           p->act_max)
+            }
+    }
+}
+
+/* ---- conv1d (AVX2) ---- */
+
+/* Stride 1: the two taps of a pair interleaved 16 times at a time; other strides scalar. */
+X86_AVX2 static void conv_pack_256(const conv_geo *g, int t0)
+{
+    if (g->stride != 1) {
+        conv_pack_scalar(g, t0);
+        return;
+    }
+    for (int p = 0; p < g->P; p++) {
+        int16_t *d = g->pk + (size_t)p * CONV_TILE * 2;
+        const int j0 = 2 * p, j1 = 2 * p + 1;
+        const int16_t *x0 = g->xp + (size_t)(j0 / g->K) * g->Tp + (size_t)(j0 % g->K) * g->dil + t0;
+        const int16_t *x1 = j1 < g->CK ? g->xp + (size_t)(j1 / g->K) * g->Tp + (size_t)(j1 % g->K) * g->dil + t0 : NULL;
+        for (int h = 0; h < CONV_TILE; h += 16) {
+            const __m256i a = _mm256_loadu_si256((const void *)(x0 + h));
+            const __m256i b = x1 ? _mm256_loadu_si256((const void *)(x1 + h)) : _mm256_setzero_si256();
+            const __m256i lo = _mm256_unpacklo_epi16(a, b), hi = _mm256_unpackhi_epi16(a, b);
+            _mm256_storeu_si256((void *)(d + 2 * h), _mm256_permute2x128_si256(lo, hi, 0x20));
+            _mm256_storeu_si256((void *)(d + 2 * h + 16), _mm256_permute2x128_si256(lo, hi, 0x31));
+        }
+    }
+}
+
+X86_AVX2 static void conv_widen_256(const conv_geo *g, const int8_t *w, int o0, int R)
+{
+    for (int r = 0; r < R; r++) {
+        const int8_t *src = w + (size_t)(o0 + r) * g->CK;
+        int16_t *d = g->w16 + (size_t)r * 2 * g->P;
+        int j = 0;
+        for (; j + 16 <= g->CK; j += 16) _mm256_storeu_si256((void *)(d + j), _mm256_cvtepi8_epi16(_mm_loadu_si128((const void *)(src + j))));
+        for (; j < g->CK; j++) d[j] = src[j];
+        if (g->CK & 1) d[g->CK] = 0;
+    }
+}
+
+/* Channels o0 .. o0+R-1 at times t0 + 16 sp .. + 15. */
+X86_AVX2 INL void conv_blk_256(const int R, const conv_geo *g, int16_t *o16, int32_t *o32, const fx_conv1d_params *p,
+                               int o0, int t0, int sp, size_t cs, size_t ts, int has_left)
+{
+    __m256i acc[8];
+    int64_t acc64[4][16];
+    const int wide = sums_256(R, 2, acc, acc64, g->w16, (size_t)2 * g->P, g->pk + 32 * sp, 2 * CONV_TILE, 2 * g->P);
+    const __m256i amin = _mm256_set1_epi64x(p->act_min), amax = _mm256_set1_epi64x(p->act_max);
+    for (int r = 0; r < R; r++) {
+        const int o = o0 + r, e = p->shift[o] < 0 ? -p->shift[o] : 0;
+        const __m256i bias = _mm256_set1_epi64x(p->bias ? p->bias[o] : 0), q = _mm256_set1_epi64x(p->mult[o]);
+        const __m256i left = _mm256_set1_epi64x(p->shift[o] > 0 ? p->shift[o] : 0), ev = _mm256_set1_epi64x(e);
+        const __m256i mask = _mm256_set1_epi64x((int64_t)(((uint64_t)1 << e) - 1u)), half = _mm256_srli_epi64(mask, 1);
+        for (int v = 0; v < 2; v++) {
+            const int t = t0 + 16 * sp + 8 * v;
+            if (t >= g->Tout) break;
+            __m256i y4[2];
+            for (int k = 0; k < 2; k++) {
+                const __m256i x = wide ? _mm256_loadu_si256((const void *)(acc64[r] + 8 * v + 4 * k))
+                                       : _mm256_cvtepi32_epi64(k ? _mm256_extracti128_si256(acc[r * 2 + v], 1)
+                                                                 : _mm256_castsi256_si128(acc[r * 2 + v]));
+                y4[k] = rq4v_256(x, bias, q, left, ev, mask, half, amin, amax, has_left);
+            }
+            int32_t y[8];
+            _mm256_storeu_si256((void *)y, narrow8_256(y4[0], y4[1]));
+            const int n = imin(8, g->Tout - t);
+            for (int l = 0; l < n; l++) {
+                const int32_t a = fx_act(y[l], p->act, p->leaky_m, p->leaky_e);
+                const size_t at = (size_t)o * cs + (size_t)(t + l) * ts;
+                if (o16) o16[at] = (int16_t)a;
+                else o32[at] = a;
+            }
+        }
+    }
+}
+
+X86_AVX2 static void conv_256(int16_t *o16, int32_t *o32, const int16_t *inp, const fx_conv1d_params *p, int Cin,
+                              int T, int Cout, void *scratch)
+{
+    conv_geo g;
+    conv_geometry(&g, Cin, T, Cout, p);
+    conv_carve(&g, scratch);
+    size_t cs, ts;
+    fx_conv_strides(p, g.Tout, &cs, &ts);
+    int has_left = 0;
+    for (int o = 0; o < Cout; o++) has_left |= p->shift[o] > 0;
+    conv_pad_input(&g, inp);
+    for (int t0 = 0; t0 < g.Tout; t0 += CONV_TILE) {
+        conv_pack_256(&g, t0);
+        for (int o0 = 0; o0 < Cout; o0 += 4) {
+            const int R = imin(4, Cout - o0);
+            conv_widen_256(&g, p->w, o0, R);
+            for (int sp = 0; sp < 4 && t0 + 16 * sp < g.Tout; sp++)
+                BLK4_CASES(conv_blk_256, &g, o16, o32, p, o0, t0, sp, cs, ts, has_left)
+        }
+    }
+}
+
+/* ---- attention (AVX2) ---- */
+
+X86_AVX2 static void attn_pack_k_256(const attn_geo *g, const int16_t *qkv, int h)
+{
+    const size_t row = (size_t)3 * g->D;
+    for (int j0 = 0; j0 < g->Nr; j0 += 8) {
+        const size_t panel = (size_t)(j0 / 64) * g->Pq * 128, lane = (size_t)(j0 % 64);
+        for (int p0 = 0; p0 < g->Pq; p0 += 8) {
+            __m256i rh[8], rl[8];
+            for (int l = 0; l < 8; l++) {
+                const int j = j0 + l;
+                const __m256i k = j < g->N ? load16_s16_256(qkv + (size_t)j * row + g->D + (size_t)h * g->hd + 2 * p0,
+                                                            g->hd - 2 * p0)
+                                           : _mm256_setzero_si256();
+                rh[l] = _mm256_srai_epi16(k, 8);
+                rl[l] = _mm256_and_si256(k, _mm256_set1_epi16(0xff));
+            }
+            transpose8_256(rh);
+            transpose8_256(rl);
+            for (int pp = 0; pp < 8 && p0 + pp < g->Pq; pp++) {
+                const size_t at = panel + (size_t)(p0 + pp) * 128 + lane * 2;
+                _mm256_storeu_si256((void *)(g->kh + at), rh[pp]);
+                _mm256_storeu_si256((void *)(g->kl + at), rl[pp]);
+            }
+        }
+    }
+}
+
+X86_AVX2 static void attn_pack_v_256(const attn_geo *g, const int16_t *qkv, int h)
+{
+    const size_t row = (size_t)3 * g->D;
+    for (int d0 = 0; d0 < g->hdr; d0 += 64) {
+        const int V = imin(4, (g->hdr - d0) / 16);
+        int16_t *panel = g->pv + (size_t)d0 * 2 * g->Pn;
+        for (int c = 0; c < 16 * V; c += 16) {
+            const int n = g->hd - d0 - c;
+            for (int jp = 0; jp < g->Pn; jp++) {
+                const int16_t *v0 = qkv + (size_t)(2 * jp) * row + 2 * g->D + (size_t)h * g->hd + d0 + c;
+                const __m256i a = load16_s16_256(v0, n);
+                const __m256i b = 2 * jp + 1 < g->N ? load16_s16_256(v0 + row, n) : _mm256_setzero_si256();
+                const __m256i lo = _mm256_unpacklo_epi16(a, b), hi = _mm256_unpackhi_epi16(a, b);
+                int16_t *d = panel + (size_t)jp * 32 * V + 2 * c;
+                _mm256_storeu_si256((void *)d, _mm256_permute2x128_si256(lo, hi, 0x20));
+                _mm256_storeu_si256((void *)(d + 16), _mm256_permute2x128_si256(lo, hi, 0x31));
+            }
+        }
+    }
+}
+
+/* Scores of R queries against the 16 keys j0 .. j0+15. */
+X86_AVX2 INL void attn_scores_256(const int R, const attn_geo *g, const int16_t *q, size_t row, int j0, int shift)
+{
+    __m256i sh[8], sl[8];
+    const size_t off = (size_t)(j0 / 64) * g->Pq * 128 + (size_t)(j0 % 64) * 2;
+    mac_256(R, 2, sh, q, row, g->kh + off, 128, 0, g->Pq, 0);
+    mac_256(R, 2, sl, q, row, g->kl + off, 128, 0, g->Pq, 0);
+    const __m256i zero = _mm256_setzero_si256(), e = _mm256_set1_epi64x(shift);
+    const __m256i mask = _mm256_set1_epi64x((int64_t)(((uint64_t)1 << shift) - 1u)), half = _mm256_srli_epi64(mask, 1);
+    const __m256i lo = _mm256_set1_epi64x(INT32_MIN), hi = _mm256_set1_epi64x(INT32_MAX);
+    for (int r = 0; r < R; r++)
+        for (int v = 0; v < 2; v++) {
+            __m256i y[2];
+            for (int k = 0; k < 2; k++) {
+                const __m128i h8 = k ? _mm256_extracti128_si256(sh[r * 2 + v], 1) : _mm256_castsi256_si128(sh[r * 2 + v]);
+                const __m128i l8 = k ? _mm256_extracti128_si256(sl[r * 2 + v], 1) : _mm256_castsi256_si128(sl[r * 2 + v]);
+                const __m256i s64 = _mm256_add_epi64(_mm256_slli_epi64(_mm256_cvtepi32_epi64(h8), 8), _mm256_cvtepi32_epi64(l8));
+                const __m256i sz = _mm256_cmpgt_epi64(zero, s64);
+                const __m256i fl = _mm256_xor_si256(_mm256_srlv_epi64(_mm256_xor_si256(s64, sz), e), sz);
+                const __m256i rem = _mm256_and_si256(s64, mask), thr = _mm256_sub_epi64(half, sz);
+                __m256i t = _mm256_sub_epi64(fl, _mm256_cmpgt_epi64(rem, thr));
+                t = _mm256_blendv_epi8(t, lo, _mm256_cmpgt_epi64(lo, t));
+                y[k] = _mm256_blendv_epi8(t, hi, _mm256_cmpgt_epi64(t, hi));
+            }
+            _mm256_storeu_si256((void *)(g->score + (size_t)r * g->Nr + j0 + 8 * v), narrow8_256(y[0], y[1]));
+        }
+}
+
+/* Outputs of R queries, dims d0 + 16 sp .. + 15 of a panel of V vectors. */
+X86_AVX2 INL void attn_out_256(const int R, const attn_geo *g, int16_t *out, int i0, int h, int d0, int V, int sp,
+                               const fx_attention_params *p)
+{
+    __m256i acc[8];
+    mac_256(R, 2, acc, g->prob, (size_t)2 * g->Pn, g->pv + (size_t)d0 * 2 * g->Pn + 32 * sp, (size_t)32 * V, 0, g->Pn, 0);
+    const int e = p->av_e < 0 ? -p->av_e : 0;
+    const __m256i z = _mm256_setzero_si256(), q = _mm256_set1_epi64x(p->av_m);
+    const __m256i left = _mm256_set1_epi64x(p->av_e > 0 ? p->av_e : 0), ev = _mm256_set1_epi64x(e);
+    const __m256i mask = _mm256_set1_epi64x((int64_t)(((uint64_t)1 << e) - 1u)), half = _mm256_srli_epi64(mask, 1);
+    const __m256i lo = _mm256_set1_epi64x(-32768), hi = _mm256_set1_epi64x(32767);
+    for (int r = 0; r < R; r++)
+        for (int v = 0; v < 2; v++) {
+            const int d = d0 + 16 * sp + 8 * v, n = imin(8, g->hd - d);
+            if (n <= 0) break;
+            __m256i y4[2];
+            for (int k = 0; k < 2; k++) {
+                const __m128i a = k ? _mm256_extracti128_si256(acc[r * 2 + v], 1) : _mm256_castsi256_si128(acc[r * 2 + v]);
+                y4[k] = rq4v_256(_mm256_cvtepi32_epi64(a), z, q, left, ev, mask, half, lo, hi, p->av_e > 0);
+            }
+            const __m256i y = narrow8_256(y4[0], y4[1]);
+            int16_t t[8];
+            _mm_storeu_si128((void *)t, _mm_packs_epi32(_mm256_castsi256_si128(y), _mm256_extracti128_si256(y, 1)));
+            memcpy(out + (size_t)(i0 + r) * g->D + (size_t)h * g->hd + d, t, sizeof(int16_t) * (size_t)n);
+        }
+}
+
+X86_AVX2 static void attention_256(int16_t *out, int16_t *qkv, const fx_attention_params *p, int N, int D,
+                                   void *scratch)
+{
+    attn_geo g;
+    attn_geometry(&g, N, D, p->heads);
+    attn_carve(&g, scratch);
+    const size_t row = (size_t)3 * D;
+    rotary_s16(qkv, 3 * D, p->cos_t, p->sin_t, N, p->heads, g.hd, p->R);     // q
+    rotary_s16(qkv + D, 3 * D, p->cos_t, p->sin_t, N, p->heads, g.hd, p->R); // k
+    for (int h = 0; h < p->heads; h++) {
+        attn_pack_k_256(&g, qkv, h);
+        attn_pack_v_256(&g, qkv, h);
+        for (int i0 = 0; i0 < N; i0 += 4) {
+            const int R = imin(4, N - i0);
+            const int16_t *q = qkv + (size_t)i0 * row + (size_t)h * g.hd;
+            for (int j0 = 0; j0 < N; j0 += 16) BLK4_CASES(attn_scores_256, &g, q, row, j0, p->score_shift)
+            for (int r = 0; r < R; r++) {
+                int16_t *pr = g.prob + (size_t)r * 2 * g.Pn;
+                softmax_q15(pr, g.score + (size_t)r * g.Nr, 1, N, p->sm_m, p->sm_e);
+                if (N & 1) pr[N] = 0;
+            }
+            for (int d0 = 0; d0 < g.hdr; d0 += 64) {
+                const int V = imin(4, (g.hdr - d0) / 16);
+                for (int sp = 0; sp < V; sp++) BLK4_CASES(attn_out_256, &g, out, i0, h, d0, V, sp, p)
+            }
+        }
+    }
+}
+
+/* ---- elementwise and row kernels (AVX2, levels 1 and 2) ---------------------------------- */
+
+/* requant.h's mbqm(x, m, shift) on 8 int32 lanes, one multiplier m in [0, 2^31):
+ * sat_shl_s32, then srdhm = floor((x m + 2^30) / 2^31) on the even and the odd lanes
+ * (vpmuldq), then rdbpot with the mask / threshold test. */
+typedef struct {
+    __m256i q, left, e, mask, half;
+    int has_left;
+} mq8;
+
+X86_AVX2 INL mq8 mq8_set(int32_t m, int32_t shift)
+{
+    mq8 c;
+    const int e = shift < 0 ? -(int)shift : 0;
+    c.q = _mm256_set1_epi32(m);
+    c.has_left = shift > 0;
+    c.left = _mm256_set1_epi32(shift > 0 ? shift : 0);
+    c.e = _mm256_set1_epi32(e);
+    c.mask = _mm256_set1_epi32((int32_t)(((uint32_t)1 << e) - 1u)); /* e <= 31 */
+    c.half = _mm256_srli_epi32(c.mask, 1);
+    return c;
+}
+
+X86_AVX2 INL __m256i sat_shl8_256(__m256i x, __m256i left)
+{
+    const __m256i y = _mm256_sllv_epi32(x, left);
+    const __m256i sat = _mm256_xor_si256(_mm256_srai_epi32(x, 31), _mm256_set1_epi32(INT32_MAX));
+    return _mm256_blendv_epi8(sat, y, _mm256_cmpeq_epi32(_mm256_srav_epi32(y, left), x));
+}
+
+X86_AVX2 INL __m256i rdbpot8_256(__m256i z, __m256i e, __m256i mask, __m256i half)
+{
+    const __m256i rem = _mm256_and_si256(z, mask), thr = _mm256_sub_epi32(half, _mm256_srai_epi32(z, 31));
+    return _mm256_sub_epi32(_mm256_srav_epi32(z, e), _mm256_cmpgt_epi32(rem, thr));
+}
+
+X86_AVX2 INL __m256i mbqm8_256(__m256i x, const mq8 *c)
+{
+    if (c->has_left) x = sat_shl8_256(x, c->left);
+    const __m256i r30 = _mm256_set1_epi64x((int64_t)1 << 30);
+    const __m256i pe = _mm256_add_epi64(_mm256_mul_epi32(x, c->q), r30);
+    const __m256i po = _mm256_add_epi64(_mm256_mul_epi32(_mm256_srli_epi64(x, 32), c->q), r30);
+    const __m256i z = _mm256_blend_epi32(_mm256_srli_epi64(pe, 31), _mm256_slli_epi64(po, 1), 0xAA);
+    return rdbpot8_256(z, c->e, c->mask, c->half);
+}
+
+/* sat_add_s32 on 8 lanes: where the sum overflowed (the operands agree in sign, the sum
+ * does not), INT32_MIN / INT32_MAX by the sign of a. */
+X86_AVX2 INL __m256i sat_add8_256(__m256i a, __m256i b)
+{
+    const __m256i s = _mm256_add_epi32(a, b);
+    const __m256i ovf = _mm256_and_si256(_mm256_xor_si256(a, s), _mm256_xor_si256(b, s));
+    const __m256i sat = _mm256_xor_si256(_mm256_srai_epi32(a, 31), _mm256_set1_epi32(INT32_MAX));
+    return _mm256_blendv_epi8(s, sat, _mm256_srai_epi32(ovf, 31));
+}
+
+/* 16 int32 (two vectors) -> 16 saturated int16 in order. */
+X86_AVX2 INL __m256i packs16_256(__m256i a, __m256i b)
+{
+    return _mm256_permute4x64_epi64(_mm256_packs_epi32(a, b), 0xd8);
+}
+
+X86_AVX2 INL void store_s16_256(int16_t *out, __m256i v, int n) /* n < 16: the first n */
+{
+    if (n >= 16) {
+        _mm256_storeu_si256((void *)out, v);
+        return;
+    }
+    int16_t t[16];
+    _mm256_storeu_si256((void *)t, v);
+    memcpy(out, t, sizeof(int16_t) * (size_t)n);
+}
+
+X86_AVX2 INL __m256i lo8_256(__m256i v) { return _mm256_cvtepi16_epi32(_mm256_castsi256_si128(v)); }
+X86_AVX2 INL __m256i hi8_256(__m256i v) { return _mm256_cvtepi16_epi32(_mm256_extracti128_si256(v, 1)); }
+
+/* add_s16 (fixed_kernels.h), 16 values at a time. */
+X86_AVX2 static void add_s16_256(int16_t *out, const int16_t *a, const int16_t *b, size_t n, const fx_add_params *p)
+{
+    const mq8 ca = mq8_set(p->a_m, p->a_e), cb = mq8_set(p->b_m, p->b_e), co = mq8_set(p->out_m, p->out_e);
+    const __m256i ls = _mm256_set1_epi32(p->left_shift), lo = _mm256_set1_epi32(p->act_min), hi = _mm256_set1_epi32(p->act_max);
+    for (size_t i = 0; i < n; i += 16) {
+        const int m = n - i >= 16 ? 16 : (int)(n - i);
+        const __m256i va = load16_s16_256(a + i, m), vb = load16_s16_256(b + i, m);
+        __m256i y[2];
+        for (int k = 0; k < 2; k++) {
+            const __m256i xa = sat_shl8_256(k ? hi8_256(va) : lo8_256(va), ls);
+            const __m256i xb = sat_shl8_256(k ? hi8_256(vb) : lo8_256(vb), ls);
+            const __m256i sum = sat_add8_256(mbqm8_256(xa, &ca), mbqm8_256(xb, &cb));
+            y[k] = _mm256_min_epi32(_mm256_max_epi32(mbqm8_256(sum, &co), lo), hi);
+        }
+        store_s16_256(out + i, packs16_256(y[0], y[1]), m);
+    }
+}
+
+/* mbqm64 of int64 lanes with one multiplier (fx: rq4v_256 without a bias), -> 8 int32. */
+X86_AVX2 INL __m256i mbqm64x8_256(__m256i x0, __m256i x1, int32_t m, int32_t shift, __m256i lo, __m256i hi)
+{
+    const int e = shift < 0 ? -(int)shift : 0;
+    const __m256i z = _mm256_setzero_si256(), q = _mm256_set1_epi64x(m), ev = _mm256_set1_epi64x(e);
+    const __m256i left = _mm256_set1_epi64x(shift > 0 ? shift : 0);
+    const __m256i mask = _mm256_set1_epi64x((int64_t)(((uint64_t)1 << e) - 1u)), half = _mm256_srli_epi64(mask, 1);
+    return narrow8_256(rq4v_256(x0, z, q, left, ev, mask, half, lo, hi, shift > 0),
+                       rq4v_256(x1, z, q, left, ev, mask, half, lo, hi, shift > 0));
+}
+
+/* layernorm_s16: the row sums S1, S2 in vectors (x^2 pairs as unsigned 32-bit: at most
+ * 2^31), the inverse square root as kernels_elem.c's layernorm_row, then per value
+ * z = mbqm(D x - S1, m_inv, e_inv), y = z gamma (+ beta) in int64, sat16(mbqm64(y, mult, shift)). */
+X86_AVX2 static void layernorm_s16_256(int16_t *out, const int16_t *inp, const fx_layernorm_params *p, int N, int D)
+{
+    const __m256i lo64 = _mm256_set1_epi64x(-32768), hi64 = _mm256_set1_epi64x(32767), one = _mm256_set1_epi16(1);
+    for (int n = 0; n < N; n++) {
+        const int16_t *x = inp + (size_t)n * D; // (D)
+        __m256i s1v = _mm256_setzero_si256(), s2v = _mm256_setzero_si256();
+        for (int i = 0; i < D; i += 16) {
+            const __m256i v = load16_s16_256(x + i, D - i), sq = _mm256_madd_epi16(v, v);
+            s1v = _mm256_add_epi32(s1v, _mm256_madd_epi16(v, one));
+            s2v = _mm256_add_epi64(s2v, _mm256_add_epi64(_mm256_cvtepu32_epi64(_mm256_castsi256_si128(sq)),
+                                                         _mm256_cvtepu32_epi64(_mm256_extracti128_si256(sq, 1))));
+        }
+        int32_t t1[8];
+        int64_t t2[4];
+        _mm256_storeu_si256((void *)t1, s1v);
+        _mm256_storeu_si256((void *)t2, s2v);
+        const int32_t s1 = t1[0] + t1[1] + t1[2] + t1[3] + t1[4] + t1[5] + t1[6] + t1[7];
+        const int64_t s2 = t2[0] + t2[1] + t2[2] + t2[3];
+        const int64_t V = (int64_t)D * s2 - (int64_t)s1 * s1 + (int64_t)D * D * p->eps_q;
+        int32_t m_inv = 0;
+        int e_inv = 0;
+        if (V > 0) e_inv = 43 - fx_inv_sqrt_q31((uint64_t)V, &m_inv);
+        const mq8 cz = mq8_set(m_inv, e_inv);
+        const __m256i Dv = _mm256_set1_epi32(D), s1b = _mm256_set1_epi32(s1);
+        for (int i = 0; i < D; i += 16) {
+            const int m = imin(16, D - i);
+            const __m256i v = load16_s16_256(x + i, m), g = load16_s16_256(p->gamma + i, m);
+            __m256i y[2];
+            for (int k = 0; k < 2; k++) {
+                const __m256i d = _mm256_sub_epi32(_mm256_mullo_epi32(Dv, k ? hi8_256(v) : lo8_256(v)), s1b);
+                const __m256i z = m_inv ? mbqm8_256(d, &cz) : _mm256_setzero_si256();
+                const __m256i gk = k ? hi8_256(g) : lo8_256(g);
+                /* z gamma in int64: even lanes, odd lanes, then back in order */
+                const __m256i pe = _mm256_mul_epi32(z, gk);
+                const __m256i po = _mm256_mul_epi32(_mm256_srli_epi64(z, 32), _mm256_srli_epi64(gk, 32));
+                __m256i y0 = _mm256_unpacklo_epi64(pe, po), y1 = _mm256_unpackhi_epi64(pe, po);
+                /* y0 = lanes 0 1 4 5, y1 = 2 3 6 7: reorder to 0 1 2 3 / 4 5 6 7 */
+                const __m256i a0 = _mm256_permute2x128_si256(y0, y1, 0x20), a1 = _mm256_permute2x128_si256(y0, y1, 0x31);
+                y0 = a0;
+                y1 = a1;
+                if (p->beta) {
+                    const int at = i + 8 * k, c = imin(8, D - at);
+                    int64_t bt[8] = {0};
+                    if (c > 0) memcpy(bt, p->beta + at, sizeof(int64_t) * (size_t)c);
+                    y0 = _mm256_add_epi64(y0, _mm256_loadu_si256((const void *)bt));
+                    y1 = _mm256_add_epi64(y1, _mm256_loadu_si256((const void *)(bt + 4)));
+                }
+                y[k] = mbqm64x8_256(y0, y1, p->mult, p->shift, lo64, hi64);
+            }
+            store_s16_256(out + (size_t)n * D + i, packs16_256(y[0], y[1]), m);
+        }
+    }
+}
+
+/* fx_exp2_neg_q30(f) on 8 lanes, f in [0, 2^16): the table by vpgatherdd, the
+ * interpolation RDBPOT((a - b) r, 10) of a nonnegative product as
+ * (d >> 10) r + (((d & 1023) r + 512) >> 10) (d = a - b < 2^24: 32-bit exact). */
+X86_AVX2 INL __m256i exp2_neg8_256(__m256i f)
+{
+    const __m256i j = _mm256_and_si256(_mm256_srli_epi32(f, 10), _mm256_set1_epi32(63));
+    const __m256i r = _mm256_and_si256(f, _mm256_set1_epi32(1023));
+    const __m256i a = _mm256_i32gather_epi32(fx_exp2_table, j, 4), b = _mm256_i32gather_epi32(fx_exp2_table + 1, j, 4);
+    const __m256i d = _mm256_sub_epi32(a, b);
+    const __m256i lo = _mm256_srli_epi32(_mm256_add_epi32(_mm256_mullo_epi32(_mm256_and_si256(d, _mm256_set1_epi32(1023)), r),
+                                                          _mm256_set1_epi32(512)), 10);
+    return _mm256_sub_epi32(a, _mm256_add_epi32(_mm256_mullo_epi32(_mm256_srli_epi32(d, 10), r), lo));
+}
+
+/* (v + 2^(s-1)) >> s for v in [0, 2^31) and s >= 0 per lane (unsigned: RDBPOT of a
+ * nonnegative v; vpsllvd / vpsrlvd give 0 for counts >= 32, so s = 0 gives v and
+ * s >= 32 gives 0, the values of rdbpot64 there). */
+X86_AVX2 INL __m256i rshr_round8_256(__m256i v, __m256i s)
+{
+    const __m256i h = _mm256_sllv_epi32(_mm256_set1_epi32(1), _mm256_sub_epi32(s, _mm256_set1_epi32(1)));
+    return _mm256_srlv_epi32(_mm256_add_epi32(v, h), s);
+}
+
+/* fx_sigmoid_q15 of 8 int32 lanes (fixed_kernels.h): t = mbqm(-x, t_m, t_e), e = fx_exp2_q16(t),
+ * den = 2^16 + e, sigmoid = (2^31 + den / 2) / den; the 32-bit division per lane in
+ * scalar code (exact; x86 has no vector integer division). */
+X86_AVX2 INL __m256i sigmoid8_256(__m256i x, const mq8 *ct)
+{
+    const __m256i t = mbqm8_256(_mm256_sub_epi32(_mm256_setzero_si256(), x), ct);
+    /* fx_exp2_q16(t): n = floor(t / 2^16), f = t mod 2^16 */
+    const __m256i n = _mm256_srai_epi32(t, 16), f = _mm256_and_si256(t, _mm256_set1_epi32(0xffff));
+    const __m256i f0 = _mm256_cmpeq_epi32(f, _mm256_setzero_si256());
+    const __m256i g = _mm256_and_si256(_mm256_sub_epi32(_mm256_set1_epi32(65536), f), _mm256_set1_epi32(0xffff));
+    const __m256i v = _mm256_blendv_epi8(_mm256_slli_epi32(exp2_neg8_256(g), 1), _mm256_set1_epi32(1 << 30), f0);
+    __m256i e = rshr_round8_256(v, _mm256_max_epi32(_mm256_sub_epi32(_mm256_set1_epi32(14), n), _mm256_setzero_si256()));
+    e = _mm256_blendv_epi8(e, _mm256_set1_epi32(INT32_MAX), _mm256_cmpgt_epi32(n, _mm256_set1_epi32(14)));
+    const __m256i den = _mm256_add_epi32(e, _mm256_set1_epi32(65536));
+    const __m256i num = _mm256_add_epi32(_mm256_srli_epi32(den, 1), _mm256_set1_epi32(INT32_MIN)); /* 2^31 + den/2 */
+    uint32_t dn[8], nm[8], q[8];
+    _mm256_storeu_si256((void *)dn, den);
+    _mm256_storeu_si256((void *)nm, num);
+    for (int l = 0; l < 8; l++) q[l] = nm[l] / dn[l];
+    return _mm256_loadu_si256((const void *)q);
+}
+
+/* swiglu_s16: a g in int32 (|a g| <= 2^30), RDBPOT(a g sigmoid, 15) without the 2^45
+ * product: with A = a g = Ah 2^15 + Al (Al in [0, 2^15)),
+ * RDBPOT(A s, 15) = Ah s + ((Al s + 2^14 - (A s < 0)) >> 15); then mbqm64 of that int32,
+ * which is the 32-bit mbqm for y_e <= 0 (no left shift), the int64 one otherwise. */
+X86_AVX2 static void swiglu_s16_256(int16_t *out, const int16_t *inp, int N, int H, const fx_silu_params *p)
+{
+    const mq8 ct = mq8_set(p->t_m, p->t_e), cy = mq8_set(p->y_m, p->y_e);
+    const __m256i lo64 = _mm256_set1_epi64x(INT32_MIN), hi64 = _mm256_set1_epi64x(INT32_MAX);
+    for (int n = 0; n < N; n++) {
+        const int16_t *a = inp + (size_t)n * 2 * H, *g = a + H; // (H), (H)
+        for (int i = 0; i < H; i += 16) {
+            const int m = imin(16, H - i);
+            const __m256i va = load16_s16_256(a + i, m), vg = load16_s16_256(g + i, m);
+            __m256i y[2];
+            for (int k = 0; k < 2; k++) {
+                const __m256i gk = k ? hi8_256(vg) : lo8_256(vg), ak = k ? hi8_256(va) : lo8_256(va);
+                const __m256i sg = sigmoid8_256(gk, &ct), A = _mm256_mullo_epi32(ak, gk);
+                const __m256i neg = _mm256_andnot_si256(_mm256_cmpeq_epi32(sg, _mm256_setzero_si256()),
+                                                        _mm256_srai_epi32(A, 31)); /* -1 where A s < 0 */
+                const __m256i al = _mm256_and_si256(A, _mm256_set1_epi32(32767));
+                const __m256i r = _mm256_srli_epi32(_mm256_add_epi32(_mm256_add_epi32(_mm256_mullo_epi32(al, sg),
+                                                                                      _mm256_set1_epi32(1 << 14)), neg), 15);
+                const __m256i v = _mm256_add_epi32(_mm256_mullo_epi32(_mm256_srai_epi32(A, 15), sg), r);
+                if (p->y_e <= 0) y[k] = mbqm8_256(v, &cy);
+                else y[k] = mbqm64x8_256(_mm256_cvtepi32_epi64(_mm256_castsi256_si128(v)),
+                                         _mm256_cvtepi32_epi64(_mm256_extracti128_si256(v, 1)), p->y_m, p->y_e, lo64, hi64);
+            }
+            store_s16_256(out + (size_t)n * H + i, packs16_256(y[0], y[1]), m);
+        }
+    }
+}
+
+/* silu_s16: x sigmoid(x) (|.| <= 2^30), sat16(mbqm(., y_m, y_e)); out may alias inp. */
+X86_AVX2 static void silu_s16_256(int16_t *out, const int16_t *inp, size_t n, const fx_silu_params *p)
+{
+    const mq8 ct = mq8_set(p->t_m, p->t_e), cy = mq8_set(p->y_m, p->y_e);
+    for (size_t i = 0; i < n; i += 16) {
+        const int m = n - i >= 16 ? 16 : (int)(n - i);
+        const __m256i v = load16_s16_256(inp + i, m);
+        __m256i y[2];
+        for (int k = 0; k < 2; k++) {
+            const __m256i x = k ? hi8_256(v) : lo8_256(v);
+            y[k] = mbqm8_256(_mm256_mullo_epi32(x, sigmoid8_256(x, &ct)), &cy);
+        }
+        store_s16_256(out + i, packs16_256(y[0], y[1]), m);
+    }
+}
+
+/* softmax_q15, one row: t = mbqm(sat32(max - x), mult, shift) (clamped at 0),
+ * e = RDBPOT(fx_exp2_neg_q30(t & 0xffff), t >> 16) or 0 from t >= 31 * 2^16, the sum in
+ * int64 lanes, one scalar reciprocal, p = min((e recip + 2^46) >> 47, 32767) with
+ * recip = 2^32 (sum = 2^30) as min((e + 2^14) >> 15, 32767). */
+X86_AVX2 INL __m256i softmax_e8_256(__m256i x, __m256i mx, const mq8 *c, __m256i valid)
+{
+    __m256i d = _mm256_sub_epi32(mx, x); /* max - x >= 0: a negative result wrapped */
+    d = _mm256_blendv_epi8(d, _mm256_set1_epi32(INT32_MAX), _mm256_srai_epi32(d, 31));
+    const __m256i t = _mm256_max_epi32(mbqm8_256(d, c), _mm256_setzero_si256());
+    const __m256i v = exp2_neg8_256(_mm256_and_si256(t, _mm256_set1_epi32(0xffff)));
+    const __m256i e = rshr_round8_256(v, _mm256_srai_epi32(t, 16));
+    const __m256i keep = _mm256_and_si256(valid, _mm256_cmpgt_epi32(_mm256_set1_epi32(31 << 16), t));
+    return _mm256_and_si256(e, keep);
+}
+
+X86_AVX2 static void softmax_row_256(int16_t *out, const int32_t *x, int n, int32_t mult, int32_t shift)
+{
+    const mq8 c = mq8_set(mult, shift);
+    const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    __m256i mxv = _mm256_set1_epi32(INT32_MIN);
+    for (int j = 0; j < n; j += 8) {
+        const __m256i valid = _mm256_cmpgt_epi32(_mm256_set1_epi32(n - j), lane);
+        const __m256i v = _mm256_maskload_epi32(x + j, valid);
+        mxv = _mm256_max_epi32(mxv, _mm256_blendv_epi8(_mm256_set1_epi32(INT32_MIN), v, valid));
+    }
+    int32_t t8[8];
+    _mm256_storeu_si256((void *)t8, mxv);
+    int32_t mx = t8[0];
+    for (int l = 1; l < 8; l++) mx = t8[l] > mx ? t8[l] : mx;
+    const __m256i mxb = _mm256_set1_epi32(mx);
+    __m256i sv = _mm256_setzero_si256();
+    for (int j = 0; j < n; j += 8) {
+        const __m256i valid = _mm256_cmpgt_epi32(_mm256_set1_epi32(n - j), lane);
+        const __m256i e = softmax_e8_256(_mm256_maskload_epi32(x + j, valid), mxb, &c, valid);
+        sv = _mm256_add_epi64(sv, _mm256_add_epi64(_mm256_cvtepu32_epi64(_mm256_castsi256_si128(e)),
+                                                   _mm256_cvtepu32_epi64(_mm256_extracti128_si256(e, 1))));
+    }
+    int64_t s4[4];
+    _mm256_storeu_si256((void *)s4, sv);
+    const uint64_t sum = (uint64_t)(s4[0] + s4[1] + s4[2] + s4[3]);
+    const uint64_t recip = ((uint64_t)1 << 62) / sum; /* sum >= 2^30: recip <= 2^32 */
+    const __m256i rv = _mm256_set1_epi64x((int64_t)recip), r46 = _mm256_set1_epi64x((int64_t)1 << 46);
+    for (int j = 0; j < n; j += 16) {
+        __m256i pv[2];
+        for (int k = 0; k < 2; k++) {
+            const int jj = j + 8 * k;
+            const __m256i valid = _mm256_cmpgt_epi32(_mm256_set1_epi32(n - jj), lane);
+            const __m256i e = softmax_e8_256(_mm256_maskload_epi32(x + jj, valid), mxb, &c, valid);
+            __m256i pr;
+            if (recip >> 32) {
+                pr = _mm256_srli_epi32(_mm256_add_epi32(e, _mm256_set1_epi32(1 << 14)), 15);
+            } else {
+                const __m256i pe = _mm256_srli_epi64(_mm256_add_epi64(_mm256_mul_epu32(e, rv), r46), 47);
+                const __m256i po = _mm256_srli_epi64(_mm256_add_epi64(_mm256_mul_epu32(_mm256_srli_epi64(e, 32), rv), r46), 47);
+                pr = _mm256_blend_epi32(pe, _mm256_slli_epi64(po, 32), 0xAA);
+            }
+            pv[k] = _mm256_min_epi32(pr, _mm256_set1_epi32(32767));
+        }
+        store_s16_256(out + j, packs16_256(pv[0], pv[1]), imin(16, n - j));
+    }
+}
+
+/* rotary_s16: 8 pairs at a time; a c - b s and b c + a s in int32 (|.| < 2^31), RDBPOT by
+ * (v + 2^14 - (v < 0)) >> 15, saturated to int16 by vpackssdw. */
+X86_AVX2 static void rotary_s16_256(int16_t *x, int stride, const int16_t *cos_t, const int16_t *sin_t, int N, int heads,
+                                    int head_dim, int R)
+{
+    const int h = R / 2;
+    const __m256i r14 = _mm256_set1_epi32(1 << 14);
+    for (int p = 0; p < N; p++) {
+        const int16_t *c = cos_t + (size_t)p * h, *s = sin_t + (size_t)p * h; // (R/2) Q15
+        for (int hd = 0; hd < heads; hd++) {
+            int16_t *v = x + (size_t)p * stride + (size_t)hd * head_dim; // (head_dim)
+            int i = 0;
+            for (; i + 8 <= h; i += 8) {
+                const __m256i a = _mm256_cvtepi16_epi32(_mm_loadu_si128((const void *)(v + i)));
+                const __m256i b = _mm256_cvtepi16_epi32(_mm_loadu_si128((const void *)(v + i + h)));
+                const __m256i cv = _mm256_cvtepi16_epi32(_mm_loadu_si128((const void *)(c + i)));
+                const __m256i sv = _mm256_cvtepi16_epi32(_mm_loadu_si128((const void *)(s + i)));
+                __m256i u = _mm256_sub_epi32(_mm256_mullo_epi32(a, cv), _mm256_mullo_epi32(b, sv));
+                __m256i w = _mm256_add_epi32(_mm256_mullo_epi32(b, cv), _mm256_mullo_epi32(a, sv));
+                u = _mm256_srai_epi32(_mm256_add_epi32(_mm256_add_epi32(u, r14), _mm256_srai_epi32(u, 31)), 15);
+                w = _mm256_srai_epi32(_mm256_add_epi32(_mm256_add_epi32(w, r14), _mm256_srai_epi32(w, 31)), 15);
+                const __m256i pk = _mm256_permute4x64_epi64(_mm256_packs_epi32(u, w), 0xd8); /* u0..7 | w0..7 */
+                _mm_storeu_si128((void *)(v + i), _mm256_castsi256_si128(pk));
+                _mm_storeu_si128((void *)(v + i + h), _mm256_extracti128_si256(pk, 1));
+            }
+            for (; i < h; i++) {
+                const int64_t a = v[i], b = v[i + h];
+                v[i] = sat_s16((int32_t)rdbpot64(a * c[i] - b * s[i], 15));
+                v[i + h] = sat_s16((int32_t)rdbpot64(b * c[i] + a * s[i], 15));
+            }
+        }
+    }
+}
+
+/* ======================================================================================
  * the entry points (kernels_isa.h)
  * ====================================================================================== */
 
@@ -815,7 +1661,9 @@ static void linear_x86(int16_t *o16, int32_t *o32, const int16_t *inp, const fx_
                        int Dout, void *scratch)
 {
     const int level = fx_x86_level();
-    if (level >= 2 && rq_ok(p->bias, p->mult, p->shift, Dout)) linear_512(o16, o32, inp, p, N, Din, Dout, scratch);
+    const int ok = level >= 1 && rq_ok(p->bias, p->mult, p->shift, Dout);
+    if (ok && level >= 2) linear_512(o16, o32, inp, p, N, Din, Dout, scratch);
+    else if (ok) linear_256(o16, o32, inp, p, N, Din, Dout, scratch);
     else if (o16) linear_s16_c(o16, inp, p, N, Din, Dout, scratch);
     else linear_s16_s32_c(o32, inp, p, N, Din, Dout, scratch);
 }
@@ -853,7 +1701,9 @@ static void conv_x86(int16_t *o16, int32_t *o32, const int16_t *inp, const fx_co
 {
     const int level = fx_x86_level();
     conv_geo g;
-    if (level >= 2 && conv_vec_ok(p, Cin, T, Cout, &g)) conv_512(o16, o32, inp, p, Cin, T, Cout, scratch);
+    const int ok = level >= 1 && conv_vec_ok(p, Cin, T, Cout, &g);
+    if (ok && level >= 2) conv_512(o16, o32, inp, p, Cin, T, Cout, scratch);
+    else if (ok) conv_256(o16, o32, inp, p, Cin, T, Cout, scratch);
     else if (o16) conv1d_s16_c(o16, inp, p, Cin, T, Cout, scratch);
     else conv1d_s16_s32_c(o32, inp, p, Cin, T, Cout, scratch);
 }
@@ -888,8 +1738,60 @@ size_t attention_s16_buffer_size_x86(int N, int D, int heads)
 
 void attention_s16_x86(int16_t *out, int16_t *qkv, const fx_attention_params *p, int N, int D, void *scratch)
 {
-    if (fx_x86_level() >= 2 && attn_vec_ok(p, N, D)) attention_512(out, qkv, p, N, D, scratch);
+    const int level = fx_x86_level(), ok = level >= 1 && attn_vec_ok(p, N, D);
+    if (ok && level >= 2) attention_512(out, qkv, p, N, D, scratch);
+    else if (ok) attention_256(out, qkv, p, N, D, scratch);
     else attention_s16_c(out, qkv, p, N, D, scratch);
+}
+
+/* The elementwise and row kernels (kernels_elem.c and kernels_attn.c dispatch here): AVX2 at
+ * levels 1 and 2 for the documented multiplier ranges, else the portable code. */
+static int mq_ok(int32_t m, int32_t e) { return m >= 0 && e >= -31 && e <= 30; }
+
+void add_s16_x86(int16_t *out, const int16_t *a, const int16_t *b, size_t n, const fx_add_params *p)
+{
+    if (fx_x86_level() >= 1 && mq_ok(p->a_m, p->a_e) && mq_ok(p->b_m, p->b_e) && mq_ok(p->out_m, p->out_e) &&
+        p->left_shift >= 0 && p->left_shift <= 31)
+        add_s16_256(out, a, b, n, p);
+    else
+        add_s16_ref(out, a, b, n, p);
+}
+
+void layernorm_s16_x86(int16_t *out, const int16_t *inp, const fx_layernorm_params *p, int N, int D)
+{
+    int ok = fx_x86_level() >= 1 && mq_ok(p->mult, p->shift) && D >= 1 && D <= 4096;
+    const int64_t lim = (int64_t)1 << 62; /* z gamma < 2^34: the sum with beta cannot saturate */
+    for (int i = 0; ok && p->beta && i < D; i++) ok = p->beta[i] <= lim && p->beta[i] >= -lim;
+    if (ok) layernorm_s16_256(out, inp, p, N, D);
+    else layernorm_s16_ref(out, inp, p, N, D);
+}
+
+void silu_s16_x86(int16_t *out, const int16_t *inp, size_t n, const fx_silu_params *p)
+{
+    if (fx_x86_level() >= 1 && mq_ok(p->t_m, p->t_e) && mq_ok(p->y_m, p->y_e)) silu_s16_256(out, inp, n, p);
+    else silu_s16_c(out, inp, n, p);
+}
+
+void swiglu_s16_x86(int16_t *out, const int16_t *inp, int N, int H, const fx_silu_params *p)
+{
+    if (fx_x86_level() >= 1 && mq_ok(p->t_m, p->t_e) && mq_ok(p->y_m, p->y_e)) swiglu_s16_256(out, inp, N, H, p);
+    else swiglu_s16_c(out, inp, N, H, p);
+}
+
+void softmax_q15_x86(int16_t *out, const int32_t *inp, int rows, int n, int32_t mult, int32_t shift)
+{
+    if (fx_x86_level() >= 1 && mq_ok(mult, shift) && n >= 1) {
+        for (int r = 0; r < rows; r++) softmax_row_256(out + (size_t)r * n, inp + (size_t)r * n, n, mult, shift);
+    } else {
+        softmax_q15_ref(out, inp, rows, n, mult, shift);
+    }
+}
+
+void rotary_s16_x86(int16_t *x, int stride, const int16_t *cos_t, const int16_t *sin_t, int N, int heads, int head_dim,
+                    int R)
+{
+    if (fx_x86_level() >= 1) rotary_s16_256(x, stride, cos_t, sin_t, N, heads, head_dim, R);
+    else rotary_s16_ref(x, stride, cos_t, sin_t, N, heads, head_dim, R);
 }
 
 #else /* not x86-64 (or make MOLA_KERNELS=ref): the level calls exist everywhere, as no-ops */
