@@ -77,6 +77,7 @@ static int32_t ld_pair(const int16_t *p) /* two adjacent int16 as one int32 lane
  * requant.h with shift = left - e. */
 typedef struct {
     int64_t bias[64], q[64], left[64], e[64], mask[64], half[64];
+    int32_t bias32[64], q32[64], e32[64], mask32[64], half32[64]; /* the same in int32 lanes (AVX2) */
 } rq_panel;
 
 static void rq_set(rq_panel *c, int l, int64_t bias, int32_t mult, int32_t shift)
@@ -88,6 +89,23 @@ static void rq_set(rq_panel *c, int l, int64_t bias, int32_t mult, int32_t shift
     c->e[l] = e;
     c->mask[l] = (int64_t)(((uint64_t)1 << e) - 1u);
     c->half[l] = c->mask[l] >> 1;
+    c->bias32[l] = (int32_t)(bias > INT32_MAX ? INT32_MAX : bias < INT32_MIN ? INT32_MIN : bias);
+    c->q32[l] = mult;
+    c->e32[l] = e;
+    c->mask32[l] = (int32_t)(((uint32_t)1 << e) - 1u);
+    c->half32[l] = c->mask32[l] >> 1;
+}
+
+/* The int32 epilogue is exact when the sum and the bias fit it with room: one chunk
+ * (|acc| <= 2^30), |bias| <= 2^30, no left shift (mbqm64 of an int32 is then mbqm). */
+static int rq_narrow(const int64_t *bias, const int32_t *shift, int n, int len)
+{
+    if (len > FX_ACC_CHUNK) return 0;
+    for (int o = 0; o < n; o++) {
+        if (shift[o] > 0) return 0;
+        if (bias && (bias[o] > (1 << 30) || bias[o] < -(1 << 30))) return 0;
+    }
+    return 1;
 }
 
 /* The vector epilogue needs q in [0, 2^31), shift in [-31, 30] and a bias that cannot
@@ -831,6 +849,56 @@ X86_AVX2 INL __m256i rq4v_256(__m256i x, __m256i bias, __m256i q, __m256i left, 
     return _mm256_blendv_epi8(r, amax, _mm256_cmpgt_epi64(r, amax));
 }
 
+/* requant.h's mbqm(x, m, shift) on 8 int32 lanes, one multiplier m in [0, 2^31):
+ * sat_shl_s32, then srdhm = floor((x m + 2^30) / 2^31) on the even and the odd lanes
+ * (vpmuldq), then rdbpot with the mask / threshold test. */
+typedef struct {
+    __m256i q, left, e, mask, half;
+    int has_left;
+} mq8;
+
+X86_AVX2 INL mq8 mq8_set(int32_t m, int32_t shift)
+{
+    mq8 c;
+    const int e = shift < 0 ? -(int)shift : 0;
+    c.q = _mm256_set1_epi32(m);
+    c.has_left = shift > 0;
+    c.left = _mm256_set1_epi32(shift > 0 ? shift : 0);
+    c.e = _mm256_set1_epi32(e);
+    c.mask = _mm256_set1_epi32((int32_t)(((uint32_t)1 << e) - 1u)); /* e <= 31 */
+    c.half = _mm256_srli_epi32(c.mask, 1);
+    return c;
+}
+
+X86_AVX2 INL __m256i sat_shl8_256(__m256i x, __m256i left)
+{
+    const __m256i y = _mm256_sllv_epi32(x, left);
+    const __m256i sat = _mm256_xor_si256(_mm256_srai_epi32(x, 31), _mm256_set1_epi32(INT32_MAX));
+    return _mm256_blendv_epi8(sat, y, _mm256_cmpeq_epi32(_mm256_srav_epi32(y, left), x));
+}
+
+X86_AVX2 INL __m256i rdbpot8_256(__m256i z, __m256i e, __m256i mask, __m256i half)
+{
+    const __m256i rem = _mm256_and_si256(z, mask), thr = _mm256_sub_epi32(half, _mm256_srai_epi32(z, 31));
+    return _mm256_sub_epi32(_mm256_srav_epi32(z, e), _mm256_cmpgt_epi32(rem, thr));
+}
+
+/* after the left shift: q per lane (qo = q >> 32 per 64-bit lane: the odd lanes' q) */
+X86_AVX2 INL __m256i mbqm8v_256(__m256i x, __m256i q, __m256i qo, __m256i e, __m256i mask, __m256i half)
+{
+    const __m256i r30 = _mm256_set1_epi64x((int64_t)1 << 30);
+    const __m256i pe = _mm256_add_epi64(_mm256_mul_epi32(x, q), r30);
+    const __m256i po = _mm256_add_epi64(_mm256_mul_epi32(_mm256_srli_epi64(x, 32), qo), r30);
+    const __m256i z = _mm256_blend_epi32(_mm256_srli_epi64(pe, 31), _mm256_slli_epi64(po, 1), 0xAA);
+    return rdbpot8_256(z, e, mask, half);
+}
+
+X86_AVX2 INL __m256i mbqm8_256(__m256i x, const mq8 *c)
+{
+    if (c->has_left) x = sat_shl8_256(x, c->left);
+    return mbqm8v_256(x, c->q, c->q, c->e, c->mask, c->half);
+}
+
 /* Two vectors of 4 int64 (values within int32) -> 8 int32 in order. */
 X86_AVX2 INL __m256i narrow8_256(__m256i a, __m256i b)
 {
@@ -973,8 +1041,8 @@ X86_AVX2 INL int sums_256(const int R, const int V, __m256i *acc, int64_t acc64[
 /* ---- linear (AVX2) ---- */
 
 X86_AVX2 INL void linear_blk_256(const int R, int16_t *o16, int32_t *o32, const int16_t *x, int Din, int Dout,
-                                 const int16_t *pk, const rq_panel *c, int has_left, int n0, int o0, int sp,
-                                 int32_t amin, int32_t amax)
+                                 const int16_t *pk, const rq_panel *c, int has_left, int narrow, int n0, int o0,
+                                 int sp, int32_t amin, int32_t amax)
 {
     __m256i acc[8];
     int64_t acc64[4][16];
@@ -984,7 +1052,16 @@ X86_AVX2 INL void linear_blk_256(const int R, int16_t *o16, int32_t *o32, const 
         for (int v = 0; v < 2; v++) {
             const int l = 16 * sp + 8 * v, o = o0 + l;
             if (o >= Dout) break;
-            const __m256i y = rq8_256(acc[r * 2 + v], wide ? acc64[r] + 8 * v : NULL, c, l, has_left, lo, hi);
+            __m256i y;
+            if (narrow) {
+                const __m256i q = _mm256_loadu_si256((const void *)(c->q32 + l));
+                const __m256i xv = _mm256_add_epi32(acc[r * 2 + v], _mm256_loadu_si256((const void *)(c->bias32 + l)));
+                y = mbqm8v_256(xv, q, _mm256_srli_epi64(q, 32), _mm256_loadu_si256((const void *)(c->e32 + l)),
+                               _mm256_loadu_si256((const void *)(c->mask32 + l)), _mm256_loadu_si256((const void *)(c->half32 + l)));
+                y = _mm256_min_epi32(_mm256_max_epi32(y, _mm256_set1_epi32(amin)), _mm256_set1_epi32(amax));
+            } else {
+                y = rq8_256(acc[r * 2 + v], wide ? acc64[r] + 8 * v : NULL, c, l, has_left, lo, hi);
+            }
             const size_t at = (size_t)(n0 + r) * Dout + (size_t)o;
             const int n = imin(8, Dout - o);
             if (o16) {
@@ -1053,6 +1130,7 @@ X86_AVX2 static void linear_256(int16_t *o16, int32_t *o32, const int16_t *inp, 
     rq_panel c;
     int has_left = 0;
     for (int o = 0; o < Dout; o++) has_left |= p->shift[o] > 0;
+    const int narrow = rq_narrow(p->bias, p->shift, Dout, Din);
     for (int o0 = 0; o0 < Dout; o0 += 64) {
         pack_w_256(pk, p->w, Din, Dout, o0);
         for (int l = 0; l < 64; l++) {
@@ -1062,8 +1140,8 @@ X86_AVX2 static void linear_256(int16_t *o16, int32_t *o32, const int16_t *inp, 
         for (int sp = 0; sp < 4 && o0 + 16 * sp < Dout; sp++)
             for (int n0 = 0; n0 < N; n0 += 4) {
                 const int R = imin(4, N - n0);
-                BLK4_CASES(linear_blk_256, o16, o32, inp, Din, Dout, pk, &c, has_left, n0, o0, sp, p->act_min,
-                           p->act_max)
+                BLK4_CASES(linear_blk_256, o16, o32, inp, Din, Dout, pk, &c, has_left, narrow, n0, o0, sp,
+                           p->act_min, p->act_max)
             }
     }
 }
@@ -1106,35 +1184,54 @@ X86_AVX2 static void conv_widen_256(const conv_geo *g, const int8_t *w, int o0, 
 
 /* Channels o0 .. o0+R-1 at times t0 + 16 sp .. + 15. */
 X86_AVX2 INL void conv_blk_256(const int R, const conv_geo *g, int16_t *o16, int32_t *o32, const fx_conv1d_params *p,
-                               int o0, int t0, int sp, size_t cs, size_t ts, int has_left)
+                               int o0, int t0, int sp, size_t cs, size_t ts, int has_left, int narrow)
 {
     __m256i acc[8];
     int64_t acc64[4][16];
     const int wide = sums_256(R, 2, acc, acc64, g->w16, (size_t)2 * g->P, g->pk + 32 * sp, 2 * CONV_TILE, 2 * g->P);
     const __m256i amin = _mm256_set1_epi64x(p->act_min), amax = _mm256_set1_epi64x(p->act_max);
+    const __m256i amin32 = _mm256_set1_epi32(p->act_min), amax32 = _mm256_set1_epi32(p->act_max);
+    const mq8 cl = mq8_set(p->act == FX_ACT_LEAKY ? p->leaky_m : 0, p->act == FX_ACT_LEAKY ? p->leaky_e : 0);
     for (int r = 0; r < R; r++) {
         const int o = o0 + r, e = p->shift[o] < 0 ? -p->shift[o] : 0;
-        const __m256i bias = _mm256_set1_epi64x(p->bias ? p->bias[o] : 0), q = _mm256_set1_epi64x(p->mult[o]);
+        const int64_t b64 = p->bias ? p->bias[o] : 0;
+        const mq8 cq = mq8_set(p->mult[o], p->shift[o] < 0 ? p->shift[o] : 0);
+        const __m256i bias = _mm256_set1_epi64x(b64), q = _mm256_set1_epi64x(p->mult[o]);
         const __m256i left = _mm256_set1_epi64x(p->shift[o] > 0 ? p->shift[o] : 0), ev = _mm256_set1_epi64x(e);
         const __m256i mask = _mm256_set1_epi64x((int64_t)(((uint64_t)1 << e) - 1u)), half = _mm256_srli_epi64(mask, 1);
         for (int v = 0; v < 2; v++) {
             const int t = t0 + 16 * sp + 8 * v;
             if (t >= g->Tout) break;
-            __m256i y4[2];
-            for (int k = 0; k < 2; k++) {
-                const __m256i x = wide ? _mm256_loadu_si256((const void *)(acc64[r] + 8 * v + 4 * k))
-                                       : _mm256_cvtepi32_epi64(k ? _mm256_extracti128_si256(acc[r * 2 + v], 1)
-                                                                 : _mm256_castsi256_si128(acc[r * 2 + v]));
-                y4[k] = rq4v_256(x, bias, q, left, ev, mask, half, amin, amax, has_left);
+            __m256i y;
+            if (narrow) {
+                y = mbqm8_256(_mm256_add_epi32(acc[r * 2 + v], _mm256_set1_epi32((int32_t)b64)), &cq);
+                y = _mm256_min_epi32(_mm256_max_epi32(y, amin32), amax32);
+            } else {
+                __m256i y4[2];
+                for (int k = 0; k < 2; k++) {
+                    const __m256i x = wide ? _mm256_loadu_si256((const void *)(acc64[r] + 8 * v + 4 * k))
+                                           : _mm256_cvtepi32_epi64(k ? _mm256_extracti128_si256(acc[r * 2 + v], 1)
+                                                                     : _mm256_castsi256_si128(acc[r * 2 + v]));
+                    y4[k] = rq4v_256(x, bias, q, left, ev, mask, half, amin, amax, has_left);
+                }
+                y = narrow8_256(y4[0], y4[1]);
             }
-            int32_t y[8];
-            _mm256_storeu_si256((void *)y, narrow8_256(y4[0], y4[1]));
+            if (p->act == FX_ACT_RELU) y = _mm256_max_epi32(y, _mm256_setzero_si256());
+            else if (p->act == FX_ACT_LEAKY)
+                y = _mm256_blendv_epi8(y, mbqm8_256(y, &cl), _mm256_cmpgt_epi32(_mm256_setzero_si256(), y));
             const int n = imin(8, g->Tout - t);
+            if (ts == 1 && n == 8) {
+                const size_t at = (size_t)o * cs + (size_t)t;
+                if (o16) _mm_storeu_si128((void *)(o16 + at), _mm_packs_epi32(_mm256_castsi256_si128(y), _mm256_extracti128_si256(y, 1)));
+                else _mm256_storeu_si256((void *)(o32 + at), y);
+                continue;
+            }
+            int32_t yv[8];
+            _mm256_storeu_si256((void *)yv, y);
             for (int l = 0; l < n; l++) {
-                const int32_t a = fx_act(y[l], p->act, p->leaky_m, p->leaky_e);
                 const size_t at = (size_t)o * cs + (size_t)(t + l) * ts;
-                if (o16) o16[at] = (int16_t)a;
-                else o32[at] = a;
+                if (o16) o16[at] = (int16_t)yv[l];
+                else o32[at] = yv[l];
             }
         }
     }
@@ -1150,6 +1247,7 @@ X86_AVX2 static void conv_256(int16_t *o16, int32_t *o32, const int16_t *inp, co
     fx_conv_strides(p, g.Tout, &cs, &ts);
     int has_left = 0;
     for (int o = 0; o < Cout; o++) has_left |= p->shift[o] > 0;
+    const int narrow = rq_narrow(p->bias, p->shift, Cout, 2 * g.P);
     conv_pad_input(&g, inp);
     for (int t0 = 0; t0 < g.Tout; t0 += CONV_TILE) {
         conv_pack_256(&g, t0);
@@ -1157,7 +1255,7 @@ X86_AVX2 static void conv_256(int16_t *o16, int32_t *o32, const int16_t *inp, co
             const int R = imin(4, Cout - o0);
             conv_widen_256(&g, p->w, o0, R);
             for (int sp = 0; sp < 4 && t0 + 16 * sp < g.Tout; sp++)
-                BLK4_CASES(conv_blk_256, &g, o16, o32, p, o0, t0, sp, cs, ts, has_left)
+                BLK4_CASES(conv_blk_256, &g, o16, o32, p, o0, t0, sp, cs, ts, has_left, narrow)
         }
     }
 }
@@ -1296,50 +1394,6 @@ X86_AVX2 static void attention_256(int16_t *out, int16_t *qkv, const fx_attentio
 }
 
 /* ---- elementwise and row kernels (AVX2, levels 1 and 2) ---------------------------------- */
-
-/* requant.h's mbqm(x, m, shift) on 8 int32 lanes, one multiplier m in [0, 2^31):
- * sat_shl_s32, then srdhm = floor((x m + 2^30) / 2^31) on the even and the odd lanes
- * (vpmuldq), then rdbpot with the mask / threshold test. */
-typedef struct {
-    __m256i q, left, e, mask, half;
-    int has_left;
-} mq8;
-
-X86_AVX2 INL mq8 mq8_set(int32_t m, int32_t shift)
-{
-    mq8 c;
-    const int e = shift < 0 ? -(int)shift : 0;
-    c.q = _mm256_set1_epi32(m);
-    c.has_left = shift > 0;
-    c.left = _mm256_set1_epi32(shift > 0 ? shift : 0);
-    c.e = _mm256_set1_epi32(e);
-    c.mask = _mm256_set1_epi32((int32_t)(((uint32_t)1 << e) - 1u)); /* e <= 31 */
-    c.half = _mm256_srli_epi32(c.mask, 1);
-    return c;
-}
-
-X86_AVX2 INL __m256i sat_shl8_256(__m256i x, __m256i left)
-{
-    const __m256i y = _mm256_sllv_epi32(x, left);
-    const __m256i sat = _mm256_xor_si256(_mm256_srai_epi32(x, 31), _mm256_set1_epi32(INT32_MAX));
-    return _mm256_blendv_epi8(sat, y, _mm256_cmpeq_epi32(_mm256_srav_epi32(y, left), x));
-}
-
-X86_AVX2 INL __m256i rdbpot8_256(__m256i z, __m256i e, __m256i mask, __m256i half)
-{
-    const __m256i rem = _mm256_and_si256(z, mask), thr = _mm256_sub_epi32(half, _mm256_srai_epi32(z, 31));
-    return _mm256_sub_epi32(_mm256_srav_epi32(z, e), _mm256_cmpgt_epi32(rem, thr));
-}
-
-X86_AVX2 INL __m256i mbqm8_256(__m256i x, const mq8 *c)
-{
-    if (c->has_left) x = sat_shl8_256(x, c->left);
-    const __m256i r30 = _mm256_set1_epi64x((int64_t)1 << 30);
-    const __m256i pe = _mm256_add_epi64(_mm256_mul_epi32(x, c->q), r30);
-    const __m256i po = _mm256_add_epi64(_mm256_mul_epi32(_mm256_srli_epi64(x, 32), c->q), r30);
-    const __m256i z = _mm256_blend_epi32(_mm256_srli_epi64(pe, 31), _mm256_slli_epi64(po, 1), 0xAA);
-    return rdbpot8_256(z, c->e, c->mask, c->half);
-}
 
 /* sat_add_s32 on 8 lanes: where the sum overflowed (the operands agree in sign, the sum
  * does not), INT32_MIN / INT32_MAX by the sign of a. */
@@ -1566,6 +1620,7 @@ X86_AVX2 INL __m256i softmax_e8_256(__m256i x, __m256i mx, const mq8 *c, __m256i
     return _mm256_and_si256(e, keep);
 }
 
+#define SOFTMAX_KEEP 1024
 X86_AVX2 static void softmax_row_256(int16_t *out, const int32_t *x, int n, int32_t mult, int32_t shift)
 {
     const mq8 c = mq8_set(mult, shift);
@@ -1582,9 +1637,12 @@ X86_AVX2 static void softmax_row_256(int16_t *out, const int32_t *x, int n, int3
     for (int l = 1; l < 8; l++) mx = t8[l] > mx ? t8[l] : mx;
     const __m256i mxb = _mm256_set1_epi32(mx);
     __m256i sv = _mm256_setzero_si256();
+    int32_t ebuf[SOFTMAX_KEEP + 16]; /* the exponentials, when the row is short enough to keep them */
+    const int keep = n <= SOFTMAX_KEEP;
     for (int j = 0; j < n; j += 8) {
         const __m256i valid = _mm256_cmpgt_epi32(_mm256_set1_epi32(n - j), lane);
         const __m256i e = softmax_e8_256(_mm256_maskload_epi32(x + j, valid), mxb, &c, valid);
+        if (keep) _mm256_storeu_si256((void *)(ebuf + j), e);
         sv = _mm256_add_epi64(sv, _mm256_add_epi64(_mm256_cvtepu32_epi64(_mm256_castsi256_si128(e)),
                                                    _mm256_cvtepu32_epi64(_mm256_extracti128_si256(e, 1))));
     }
@@ -1598,7 +1656,8 @@ X86_AVX2 static void softmax_row_256(int16_t *out, const int32_t *x, int n, int3
         for (int k = 0; k < 2; k++) {
             const int jj = j + 8 * k;
             const __m256i valid = _mm256_cmpgt_epi32(_mm256_set1_epi32(n - jj), lane);
-            const __m256i e = softmax_e8_256(_mm256_maskload_epi32(x + jj, valid), mxb, &c, valid);
+            const __m256i e = keep ? _mm256_and_si256(_mm256_loadu_si256((const void *)(ebuf + jj)), valid)
+                                   : softmax_e8_256(_mm256_maskload_epi32(x + jj, valid), mxb, &c, valid);
             __m256i pr;
             if (recip >> 32) {
                 pr = _mm256_srli_epi32(_mm256_add_epi32(e, _mm256_set1_epi32(1 << 14)), 15);
