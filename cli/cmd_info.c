@@ -6,6 +6,7 @@
 #include "../ref/model.h"
 #include "../ref/quantize.h"
 #include "../ref/util.h"
+#include "../fixed/fixed_kernels.h"
 #include "cli.h"
 
 /* A .q8 model (issue 7): config, flash bytes (the split by part, and the
@@ -72,6 +73,10 @@ static int info_q8(const char *path)
     } else {
         printf("arena editing: n/a (no integer denoiser in this file)\n");
     }
+    /* the host's SIMD level of the integer kernels (fixed/kernels_x86.c; -1: not built in) */
+    static const char *const level_name[3] = {"portable C", "AVX2", "AVX-512 VNNI"};
+    const int lv = fx_x86_level();
+    if (lv >= 0 && lv <= 2) printf("integer kernels: x86-64 level %d (%s; MOLA_X86_LEVEL=0..2 lowers it)\n", lv, level_name[lv]);
     free(buf);
     return 0;
 }

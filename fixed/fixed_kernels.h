@@ -356,7 +356,8 @@ void vae_sample_q16(int32_t *z, const int32_t *mu, const int32_t *logvar, const 
 /* The level the x86 kernels run at: 0 = portable C, 1 = AVX2, 2 = AVX-512 VNNI, the
  * highest the CPU has unless lowered by fx_x86_set_level (clamped to [0, 2] and to
  * the CPU; returns the level now in use).  The CLI and the tests call it for
- * MOLA_X86_LEVEL.  Not x86-64, or make MOLA_KERNELS=ref: both return 0. */
+ * MOLA_X86_LEVEL.  Not x86-64, or make MOLA_KERNELS=ref (no x86 kernels built in): both
+ * return -1. */
 int fx_x86_level(void);
 int fx_x86_set_level(int level);
 

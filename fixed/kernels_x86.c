@@ -32,6 +32,31 @@
 #if defined(FX_ISA_X86) && (defined(__GNUC__) || defined(__clang__))
 #include <immintrin.h>
 
+/* The tamper switches of tests/cli_kernels.sh (as in kernels_s16.c): the linear's or the conv's
+ * sums start at 64 instead of 0, so exactly that kernel's vectors must fail.  Never set in a build. */
+#ifdef FX_TAMPER_LINEAR
+#define LIN_ACC0 64
+#else
+#define LIN_ACC0 0
+#endif
+#ifdef FX_TAMPER_CONV
+#define CONV_ACC0 64
+#else
+#define CONV_ACC0 0
+#endif
+
+/* Add c to R V sums (acc, or acc64 when wide). */
+#define TAMPER_SUMS(c, wide, acc, acc64, R, V, L, SET1, ADD)                                                      \
+    if (c) {                                                                                                       \
+        for (int r_ = 0; r_ < (R); r_++)                                                                           \
+            for (int v_ = 0; v_ < (V); v_++) {                                                                     \
+                if (wide)                                                                                          \
+                    for (int l_ = 0; l_ < (L); l_++) (acc64)[r_][(L) * v_ + l_] += (c);                            \
+                else                                                                                               \
+                    (acc)[r_ * (V) + v_] = ADD((acc)[r_ * (V) + v_], SET1(c));                                     \
+            }                                                                                                      \
+    }
+
 #define X86_AVX2 __attribute__((target("avx2")))
 #define X86_AVX512 __attribute__((target("avx2,avx512f,avx512bw,avx512vl,avx512vnni")))
 #define INL static inline __attribute__((always_inline))
@@ -323,6 +348,7 @@ X86_AVX512 INL void linear_blk_512(const int R, int16_t *o16, int32_t *o32, cons
     __m512i acc[24];
     int64_t acc64[6][64];
     const int wide = sums_512(R, 4, acc, acc64, x + (size_t)n0 * Din, (size_t)Din, pk, 128, Din);
+    TAMPER_SUMS(LIN_ACC0, wide, acc, acc64, R, 4, 16, _mm512_set1_epi32, _mm512_add_epi32)
     const __m512i lo = _mm512_set1_epi32(amin), hi = _mm512_set1_epi32(amax);
     for (int r = 0; r < R; r++)
         for (int v = 0; v < 4; v++) {
@@ -359,7 +385,7 @@ X86_AVX512 static void linear_dot_512(int16_t *o16, int32_t *o32, const int16_t 
                                                      _mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(s, 1)));
                 acc += _mm512_reduce_add_epi64(s64);
             }
-            const int32_t v = fx_linear_out(acc, p, o);
+            const int32_t v = fx_linear_out(acc + LIN_ACC0, p, o);
             if (o16) o16[(size_t)n * Dout + o] = (int16_t)v;
             else o32[(size_t)n * Dout + o] = v;
         }
@@ -545,6 +571,7 @@ X86_AVX512 INL void conv_blk_512(const int R, const int V, const conv_geo *g, in
     __m512i acc[24];
     int64_t acc64[6][64];
     const int wide = sums_512(R, V, acc, acc64, g->w16, (size_t)2 * g->P, g->pk, 2 * CONV_TILE, 2 * g->P);
+    TAMPER_SUMS(CONV_ACC0, wide, acc, acc64, R, V, 16, _mm512_set1_epi32, _mm512_add_epi32)
     const __m512i amin = _mm512_set1_epi32(p->act_min), amax = _mm512_set1_epi32(p->act_max);
     const int dense = ts == 1;
     for (int r = 0; r < R; r++) {
@@ -1047,6 +1074,7 @@ X86_AVX2 INL void linear_blk_256(const int R, int16_t *o16, int32_t *o32, const 
     __m256i acc[8];
     int64_t acc64[4][16];
     const int wide = sums_256(R, 2, acc, acc64, x + (size_t)n0 * Din, (size_t)Din, pk + 32 * sp, 128, Din);
+    TAMPER_SUMS(LIN_ACC0, wide, acc, acc64, R, 2, 8, _mm256_set1_epi32, _mm256_add_epi32)
     const __m256i lo = _mm256_set1_epi64x(amin), hi = _mm256_set1_epi64x(amax);
     for (int r = 0; r < R; r++)
         for (int v = 0; v < 2; v++) {
@@ -1104,7 +1132,7 @@ X86_AVX2 static void linear_dot_256(int16_t *o16, int32_t *o32, const int16_t *i
                 acc += t[0] + t[1] + t[2] + t[3];
             }
             for (; i < Din; i++) acc += (int32_t)x[i] * (int32_t)w[i];
-            const int32_t v = fx_linear_out(acc, p, o);
+            const int32_t v = fx_linear_out(acc + LIN_ACC0, p, o);
             if (o16) o16[(size_t)n * Dout + o] = (int16_t)v;
             else o32[(size_t)n * Dout + o] = v;
         }
@@ -1189,6 +1217,7 @@ X86_AVX2 INL void conv_blk_256(const int R, const conv_geo *g, int16_t *o16, int
     __m256i acc[8];
     int64_t acc64[4][16];
     const int wide = sums_256(R, 2, acc, acc64, g->w16, (size_t)2 * g->P, g->pk + 32 * sp, 2 * CONV_TILE, 2 * g->P);
+    TAMPER_SUMS(CONV_ACC0, wide, acc, acc64, R, 2, 8, _mm256_set1_epi32, _mm256_add_epi32)
     const __m256i amin = _mm256_set1_epi64x(p->act_min), amax = _mm256_set1_epi64x(p->act_max);
     const __m256i amin32 = _mm256_set1_epi32(p->act_min), amax32 = _mm256_set1_epi32(p->act_max);
     const mq8 cl = mq8_set(p->act == FX_ACT_LEAKY ? p->leaky_m : 0, p->act == FX_ACT_LEAKY ? p->leaky_e : 0);
@@ -1855,11 +1884,11 @@ void rotary_s16_x86(int16_t *x, int stride, const int16_t *cos_t, const int16_t 
 
 #else /* not x86-64 (or make MOLA_KERNELS=ref): the level calls exist everywhere, as no-ops */
 
-int fx_x86_level(void) { return 0; }
+int fx_x86_level(void) { return -1; }
 int fx_x86_set_level(int level)
 {
     (void)level;
-    return 0;
+    return -1;
 }
 
 #endif

@@ -362,5 +362,15 @@ int main(void)
         cmocka_unit_test(fuzz_attention),   cmocka_unit_test(fuzz_elementwise),
         cmocka_unit_test(sigmoid_division_in_32_bits), cmocka_unit_test(fuzz_bf),
     };
-    return cmocka_run_group_tests_name("fixed_fuzz", tests, NULL, NULL);
+    /* every SIMD level of the x86-64 kernels the CPU has, highest first (fixed/kernels_x86.c:
+     * 2 AVX-512 VNNI, 1 AVX2, 0 the portable C; elsewhere fx_x86_set_level is 0: one run) */
+    int rc = 0;
+    const int top = fx_x86_set_level(2); /* -1: no x86 kernels in this build */
+    for (int lv = top > 0 ? top : 0; lv >= 0; lv--) {
+        char name[48];
+        snprintf(name, sizeof name, "fixed_fuzz x86 level %d", top >= 0 ? fx_x86_set_level(lv) : -1);
+        rc |= cmocka_run_group_tests_name(name, tests, NULL, NULL);
+    }
+    fx_x86_set_level(2);
+    return rc;
 }
