@@ -119,6 +119,13 @@ bench: all $(BUILD)/bench_c
 	@sh bench/run.sh $(BUILD)
 $(BUILD)/bench_c: bench/bench_c.c $(LIBS)
 	$(CC) $(CFLAGS_REF) -Iarch -Iref bench/bench_c.c $(LIBS) $(LDLIBS) -o $@
+# Instruction counts of the integer engine at each x86 SIMD level (bench/x86_icount.sh):
+# callgrind at levels 0 and 1, a ptrace single-step counter at level 2 (no AVX-512 in valgrind).
+.PHONY: bench-x86-icount
+bench-x86-icount: all $(BUILD)/bench_x86_icount
+	@sh bench/x86_icount.sh $(BUILD)
+$(BUILD)/bench_x86_icount: bench/x86_icount.c $(LIBS)
+	$(CC) $(CFLAGS_REF) -Iarch -Iref bench/x86_icount.c $(LIBS) $(LDLIBS) -o $@
 
 # libFuzzer targets tests/fuzz/fuzz_*.c (clang), each for FUZZ_SECONDS (tools/fuzz.sh).
 FUZZ_SECONDS ?= 60

@@ -1735,6 +1735,252 @@ X86_AVX2 static void rotary_s16_256(int16_t *x, int stride, const int16_t *cos_t
     }
 }
 
+/* ---- elementwise and row kernels on AVX-512 (level 2): the AVX2 forms above on 16 lanes ---- */
+
+typedef struct {
+    __m512i q, left, e, mask, half;
+    int has_left;
+} mq16;
+
+X86_AVX512 INL mq16 mq16_set(int32_t m, int32_t shift)
+{
+    mq16 c;
+    const int e = shift < 0 ? -(int)shift : 0;
+    c.q = _mm512_set1_epi32(m);
+    c.has_left = shift > 0;
+    c.left = _mm512_set1_epi32(shift > 0 ? shift : 0);
+    c.e = _mm512_set1_epi32(e);
+    c.mask = _mm512_set1_epi32((int32_t)(((uint32_t)1 << e) - 1u));
+    c.half = _mm512_srli_epi32(c.mask, 1);
+    return c;
+}
+
+X86_AVX512 INL __m512i sat_shl16_512(__m512i x, __m512i left)
+{
+    const __m512i y = _mm512_sllv_epi32(x, left);
+    const __m512i sat = _mm512_xor_si512(_mm512_srai_epi32(x, 31), _mm512_set1_epi32(INT32_MAX));
+    return _mm512_mask_blend_epi32(_mm512_cmpeq_epi32_mask(_mm512_srav_epi32(y, left), x), sat, y);
+}
+
+/* mbqm on 16 int32 lanes (mbqm8_256's steps) */
+X86_AVX512 INL __m512i mbqm16c_512(__m512i x, const mq16 *c)
+{
+    if (c->has_left) x = sat_shl16_512(x, c->left);
+    const __m512i r30 = _mm512_set1_epi64((int64_t)1 << 30);
+    const __m512i pe = _mm512_add_epi64(_mm512_mul_epi32(x, c->q), r30);
+    const __m512i po = _mm512_add_epi64(_mm512_mul_epi32(_mm512_srli_epi64(x, 32), c->q), r30);
+    const __m512i z = _mm512_mask_blend_epi32(0xAAAA, _mm512_srli_epi64(pe, 31), _mm512_slli_epi64(po, 1));
+    const __m512i rem = _mm512_and_si512(z, c->mask), thr = _mm512_sub_epi32(c->half, _mm512_srai_epi32(z, 31));
+    const __m512i fl = _mm512_srav_epi32(z, c->e);
+    return _mm512_mask_add_epi32(fl, _mm512_cmpgt_epi32_mask(rem, thr), fl, _mm512_set1_epi32(1));
+}
+
+X86_AVX512 INL __m512i sat_add16_512(__m512i a, __m512i b)
+{
+    const __m512i s = _mm512_add_epi32(a, b);
+    const __m512i ovf = _mm512_and_si512(_mm512_xor_si512(a, s), _mm512_xor_si512(b, s));
+    const __m512i sat = _mm512_xor_si512(_mm512_srai_epi32(a, 31), _mm512_set1_epi32(INT32_MAX));
+    return _mm512_mask_blend_epi32(_mm512_cmplt_epi32_mask(ovf, _mm512_setzero_si512()), s, sat);
+}
+
+X86_AVX512 INL __mmask16 m16(int n) { return n >= 16 ? (__mmask16)0xffff : (__mmask16)((1u << n) - 1u); }
+X86_AVX512 INL __m512i ld16_512(const int16_t *p, int n) /* 16 s16 (n valid) -> int32 */
+{
+    return _mm512_cvtepi16_epi32(_mm256_maskz_loadu_epi16(m16(n), p));
+}
+X86_AVX512 INL void st16_512(int16_t *p, __m512i v, int n) /* saturated to int16 */
+{
+    _mm256_mask_storeu_epi16(p, m16(n), _mm512_cvtsepi32_epi16(v));
+}
+
+X86_AVX512 static void add_s16_512(int16_t *out, const int16_t *a, const int16_t *b, size_t n, const fx_add_params *p)
+{
+    const mq16 ca = mq16_set(p->a_m, p->a_e), cb = mq16_set(p->b_m, p->b_e), co = mq16_set(p->out_m, p->out_e);
+    const __m512i ls = _mm512_set1_epi32(p->left_shift), lo = _mm512_set1_epi32(p->act_min), hi = _mm512_set1_epi32(p->act_max);
+    for (size_t i = 0; i < n; i += 16) {
+        const int m = n - i >= 16 ? 16 : (int)(n - i);
+        const __m512i xa = sat_shl16_512(ld16_512(a + i, m), ls), xb = sat_shl16_512(ld16_512(b + i, m), ls);
+        const __m512i sum = sat_add16_512(mbqm16c_512(xa, &ca), mbqm16c_512(xb, &cb));
+        st16_512(out + i, _mm512_min_epi32(_mm512_max_epi32(mbqm16c_512(sum, &co), lo), hi), m);
+    }
+}
+
+X86_AVX512 static void layernorm_s16_512(int16_t *out, const int16_t *inp, const fx_layernorm_params *p, int N, int D)
+{
+    const int e = p->shift < 0 ? -(int)p->shift : 0;
+    const __m512i z64 = _mm512_setzero_si512(), q = _mm512_set1_epi64(p->mult), ev = _mm512_set1_epi64(e);
+    const __m512i left = _mm512_set1_epi64(p->shift > 0 ? p->shift : 0);
+    const __m512i mask = _mm512_set1_epi64((int64_t)(((uint64_t)1 << e) - 1u)), half = _mm512_srli_epi64(mask, 1);
+    const __m512i lo = _mm512_set1_epi32(-32768), hi = _mm512_set1_epi32(32767);
+    for (int n = 0; n < N; n++) {
+        const int16_t *x = inp + (size_t)n * D; // (D)
+        __m512i s1v = _mm512_setzero_si512(), s2v = _mm512_setzero_si512();
+        for (int i = 0; i < D; i += 32) {
+            const __m512i v = _mm512_maskz_loadu_epi16(D - i >= 32 ? 0xffffffffu : ((1u << (D - i)) - 1u), x + i);
+            const __m512i sq = _mm512_madd_epi16(v, v); /* pairs of squares: <= 2^31, unsigned */
+            s1v = _mm512_add_epi32(s1v, _mm512_madd_epi16(v, _mm512_set1_epi16(1)));
+            s2v = _mm512_add_epi64(s2v, _mm512_add_epi64(_mm512_cvtepu32_epi64(_mm512_castsi512_si256(sq)),
+                                                         _mm512_cvtepu32_epi64(_mm512_extracti64x4_epi64(sq, 1))));
+        }
+        const int32_t s1 = _mm512_reduce_add_epi32(s1v); /* |s1| <= 2^27 */
+        const int64_t s2 = _mm512_reduce_add_epi64(s2v);
+        const int64_t V = (int64_t)D * s2 - (int64_t)s1 * s1 + (int64_t)D * D * p->eps_q;
+        int32_t m_inv = 0;
+        int e_inv = 0;
+        if (V > 0) e_inv = 43 - fx_inv_sqrt_q31((uint64_t)V, &m_inv);
+        const mq16 cz = mq16_set(m_inv, e_inv);
+        const __m512i Dv = _mm512_set1_epi32(D), s1b = _mm512_set1_epi32(s1);
+        for (int i = 0; i < D; i += 16) {
+            const int m = imin(16, D - i);
+            const __m512i d = _mm512_sub_epi32(_mm512_mullo_epi32(Dv, ld16_512(x + i, m)), s1b);
+            const __m512i z = m_inv ? mbqm16c_512(d, &cz) : _mm512_setzero_si512();
+            const __m512i g = ld16_512(p->gamma + i, m);
+            __m256i y8[2];
+            for (int k = 0; k < 2; k++) {
+                const __m256i zk = k ? _mm512_extracti64x4_epi64(z, 1) : _mm512_castsi512_si256(z);
+                const __m256i gk = k ? _mm512_extracti64x4_epi64(g, 1) : _mm512_castsi512_si256(g);
+                __m512i y = _mm512_mul_epi32(_mm512_cvtepi32_epi64(zk), _mm512_cvtepi32_epi64(gk));
+                if (p->beta) {
+                    const int c = m - 8 * k;
+                    const __mmask8 bm = c >= 8 ? 0xff : c <= 0 ? 0 : (__mmask8)((1u << c) - 1u);
+                    y = _mm512_add_epi64(y, _mm512_maskz_loadu_epi64(bm, p->beta + i + 8 * k));
+                }
+                y8[k] = rq8v_512(y, z64, q, left, ev, mask, half, p->shift > 0);
+            }
+            const __m512i y = _mm512_inserti64x4(_mm512_castsi256_si512(y8[0]), y8[1], 1);
+            st16_512(out + (size_t)n * D + i, _mm512_min_epi32(_mm512_max_epi32(y, lo), hi), m);
+        }
+    }
+}
+
+X86_AVX512 INL __m512i exp2_neg16_512(__m512i f)
+{
+    const __m512i j = _mm512_and_si512(_mm512_srli_epi32(f, 10), _mm512_set1_epi32(63));
+    const __m512i r = _mm512_and_si512(f, _mm512_set1_epi32(1023));
+    const __m512i a = _mm512_i32gather_epi32(j, fx_exp2_table, 4), b = _mm512_i32gather_epi32(j, fx_exp2_table + 1, 4);
+    const __m512i d = _mm512_sub_epi32(a, b);
+    const __m512i lo = _mm512_srli_epi32(_mm512_add_epi32(_mm512_mullo_epi32(_mm512_and_si512(d, _mm512_set1_epi32(1023)), r),
+                                                          _mm512_set1_epi32(512)), 10);
+    return _mm512_sub_epi32(a, _mm512_add_epi32(_mm512_mullo_epi32(_mm512_srli_epi32(d, 10), r), lo));
+}
+
+X86_AVX512 INL __m512i rshr_round16_512(__m512i v, __m512i s)
+{
+    const __m512i h = _mm512_sllv_epi32(_mm512_set1_epi32(1), _mm512_sub_epi32(s, _mm512_set1_epi32(1)));
+    return _mm512_srlv_epi32(_mm512_add_epi32(v, h), s);
+}
+
+/* fx_sigmoid_q15 on 16 lanes; the division (2^31 + den/2) / den, quotient < 2^16, by 16 steps
+ * of restoring division in unsigned 32 bits: bit b where (R >> b) >= den, then R -= den << b. */
+X86_AVX512 INL __m512i sigmoid16_512(__m512i x, const mq16 *ct)
+{
+    const __m512i t = mbqm16c_512(_mm512_sub_epi32(_mm512_setzero_si512(), x), ct);
+    const __m512i n = _mm512_srai_epi32(t, 16), f = _mm512_and_si512(t, _mm512_set1_epi32(0xffff));
+    const __mmask16 f0 = _mm512_cmpeq_epi32_mask(f, _mm512_setzero_si512());
+    const __m512i g = _mm512_and_si512(_mm512_sub_epi32(_mm512_set1_epi32(65536), f), _mm512_set1_epi32(0xffff));
+    const __m512i v = _mm512_mask_blend_epi32(f0, _mm512_slli_epi32(exp2_neg16_512(g), 1), _mm512_set1_epi32(1 << 30));
+    __m512i e = rshr_round16_512(v, _mm512_max_epi32(_mm512_sub_epi32(_mm512_set1_epi32(14), n), _mm512_setzero_si512()));
+    e = _mm512_mask_blend_epi32(_mm512_cmpgt_epi32_mask(n, _mm512_set1_epi32(14)), e, _mm512_set1_epi32(INT32_MAX));
+    const __m512i den = _mm512_add_epi32(e, _mm512_set1_epi32(65536));
+    __m512i rem = _mm512_add_epi32(_mm512_srli_epi32(den, 1), _mm512_set1_epi32(INT32_MIN)); /* 2^31 + den/2 */
+    __m512i quo = _mm512_setzero_si512();
+#pragma GCC unroll 16
+    for (int b = 15; b >= 0; b--) {
+        const __mmask16 k = _mm512_cmpge_epu32_mask(_mm512_srli_epi32(rem, (unsigned)b), den);
+        rem = _mm512_mask_sub_epi32(rem, k, rem, _mm512_slli_epi32(den, (unsigned)b));
+        quo = _mm512_mask_or_epi32(quo, k, quo, _mm512_set1_epi32(1 << b));
+    }
+    return quo;
+}
+
+X86_AVX512 static void swiglu_s16_512(int16_t *out, const int16_t *inp, int N, int H, const fx_silu_params *p)
+{
+    const mq16 ct = mq16_set(p->t_m, p->t_e), cy = mq16_set(p->y_m, p->y_e);
+    const int e = p->y_e < 0 ? -(int)p->y_e : 0;
+    const __m512i z64 = _mm512_setzero_si512(), q = _mm512_set1_epi64(p->y_m), ev = _mm512_set1_epi64(e);
+    const __m512i left = _mm512_set1_epi64(p->y_e > 0 ? p->y_e : 0);
+    const __m512i mask = _mm512_set1_epi64((int64_t)(((uint64_t)1 << e) - 1u)), half = _mm512_srli_epi64(mask, 1);
+    for (int n = 0; n < N; n++) {
+        const int16_t *a = inp + (size_t)n * 2 * H, *g = a + H; // (H), (H)
+        for (int i = 0; i < H; i += 16) {
+            const int m = imin(16, H - i);
+            const __m512i va = ld16_512(a + i, m), vg = ld16_512(g + i, m);
+            const __m512i sg = sigmoid16_512(vg, &ct), A = _mm512_mullo_epi32(va, vg);
+            /* RDBPOT(A sg, 15) = Ah sg + ((Al sg + 2^14 - (A sg < 0)) >> 15), A = Ah 2^15 + Al */
+            const __mmask16 neg = _mm512_mask_cmplt_epi32_mask(_mm512_cmpneq_epi32_mask(sg, _mm512_setzero_si512()), A,
+                                                               _mm512_setzero_si512());
+            const __m512i al = _mm512_and_si512(A, _mm512_set1_epi32(32767));
+            __m512i r = _mm512_add_epi32(_mm512_mullo_epi32(al, sg), _mm512_set1_epi32(1 << 14));
+            r = _mm512_srli_epi32(_mm512_mask_sub_epi32(r, neg, r, _mm512_set1_epi32(1)), 15);
+            const __m512i v = _mm512_add_epi32(_mm512_mullo_epi32(_mm512_srai_epi32(A, 15), sg), r);
+            __m512i y;
+            if (p->y_e <= 0) {
+                y = mbqm16c_512(v, &cy);
+            } else { /* mbqm64 with its int64 left shift */
+                const __m256i y0 = rq8v_512(_mm512_cvtepi32_epi64(_mm512_castsi512_si256(v)), z64, q, left, ev, mask, half, 1);
+                const __m256i y1 = rq8v_512(_mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(v, 1)), z64, q, left, ev, mask, half, 1);
+                y = _mm512_inserti64x4(_mm512_castsi256_si512(y0), y1, 1);
+            }
+            st16_512(out + (size_t)n * H + i, y, m);
+        }
+    }
+}
+
+X86_AVX512 static void silu_s16_512(int16_t *out, const int16_t *inp, size_t n, const fx_silu_params *p)
+{
+    const mq16 ct = mq16_set(p->t_m, p->t_e), cy = mq16_set(p->y_m, p->y_e);
+    for (size_t i = 0; i < n; i += 16) {
+        const int m = n - i >= 16 ? 16 : (int)(n - i);
+        const __m512i x = ld16_512(inp + i, m);
+        st16_512(out + i, mbqm16c_512(_mm512_mullo_epi32(x, sigmoid16_512(x, &ct)), &cy), m);
+    }
+}
+
+X86_AVX512 INL __m512i softmax_e16_512(__m512i x, __m512i mx, const mq16 *c)
+{
+    __m512i d = _mm512_sub_epi32(mx, x); /* max - x >= 0: a negative result wrapped */
+    d = _mm512_mask_blend_epi32(_mm512_cmplt_epi32_mask(d, _mm512_setzero_si512()), d, _mm512_set1_epi32(INT32_MAX));
+    const __m512i t = _mm512_max_epi32(mbqm16c_512(d, c), _mm512_setzero_si512());
+    const __m512i v = exp2_neg16_512(_mm512_and_si512(t, _mm512_set1_epi32(0xffff)));
+    const __m512i e = rshr_round16_512(v, _mm512_srai_epi32(t, 16));
+    return _mm512_maskz_mov_epi32(_mm512_cmpgt_epi32_mask(_mm512_set1_epi32(31 << 16), t), e);
+}
+
+X86_AVX512 static void softmax_row_512(int16_t *out, const int32_t *x, int n, int32_t mult, int32_t shift)
+{
+    const mq16 c = mq16_set(mult, shift);
+    __m512i mxv = _mm512_set1_epi32(INT32_MIN);
+    for (int j = 0; j < n; j += 16) mxv = _mm512_mask_max_epi32(mxv, m16(n - j), mxv, _mm512_maskz_loadu_epi32(m16(n - j), x + j));
+    const __m512i mxb = _mm512_set1_epi32(_mm512_reduce_max_epi32(mxv));
+    int32_t ebuf[SOFTMAX_KEEP + 16];
+    const int keep = n <= SOFTMAX_KEEP;
+    __m512i sv = _mm512_setzero_si512();
+    for (int j = 0; j < n; j += 16) {
+        const __mmask16 v = m16(n - j);
+        const __m512i e = _mm512_maskz_mov_epi32(v, softmax_e16_512(_mm512_maskz_loadu_epi32(v, x + j), mxb, &c));
+        if (keep) _mm512_storeu_si512(ebuf + j, e);
+        sv = _mm512_add_epi64(sv, _mm512_add_epi64(_mm512_cvtepu32_epi64(_mm512_castsi512_si256(e)),
+                                                   _mm512_cvtepu32_epi64(_mm512_extracti64x4_epi64(e, 1))));
+    }
+    const uint64_t sum = (uint64_t)_mm512_reduce_add_epi64(sv);
+    const uint64_t recip = ((uint64_t)1 << 62) / sum; /* sum >= 2^30: recip <= 2^32 */
+    const __m512i rv = _mm512_set1_epi64((int64_t)recip), r46 = _mm512_set1_epi64((int64_t)1 << 46);
+    for (int j = 0; j < n; j += 16) {
+        const __mmask16 v = m16(n - j);
+        const __m512i e = keep ? _mm512_loadu_si512(ebuf + j)
+                               : softmax_e16_512(_mm512_maskz_loadu_epi32(v, x + j), mxb, &c);
+        __m512i pr;
+        if (recip >> 32) {
+            pr = _mm512_srli_epi32(_mm512_add_epi32(e, _mm512_set1_epi32(1 << 14)), 15);
+        } else {
+            const __m512i pe = _mm512_srli_epi64(_mm512_add_epi64(_mm512_mul_epu32(e, rv), r46), 47);
+            const __m512i po = _mm512_srli_epi64(_mm512_add_epi64(_mm512_mul_epu32(_mm512_srli_epi64(e, 32), rv), r46), 47);
+            pr = _mm512_mask_blend_epi32(0xAAAA, pe, _mm512_slli_epi64(po, 32));
+        }
+        st16_512(out + j, _mm512_min_epi32(pr, _mm512_set1_epi32(32767)), n - j);
+    }
+}
+
 /* ======================================================================================
  * the entry points (kernels_isa.h)
  * ====================================================================================== */
@@ -1839,10 +2085,12 @@ static int mq_ok(int32_t m, int32_t e) { return m >= 0 && e >= -31 && e <= 30; }
 void add_s16_x86(int16_t *out, const int16_t *a, const int16_t *b, size_t n, const fx_add_params *p)
 {
     if (fx_x86_level() >= 1 && mq_ok(p->a_m, p->a_e) && mq_ok(p->b_m, p->b_e) && mq_ok(p->out_m, p->out_e) &&
-        p->left_shift >= 0 && p->left_shift <= 31)
-        add_s16_256(out, a, b, n, p);
-    else
+        p->left_shift >= 0 && p->left_shift <= 31) {
+        if (fx_x86_level() >= 2) add_s16_512(out, a, b, n, p);
+        else add_s16_256(out, a, b, n, p);
+    } else {
         add_s16_ref(out, a, b, n, p);
+    }
 }
 
 void layernorm_s16_x86(int16_t *out, const int16_t *inp, const fx_layernorm_params *p, int N, int D)
@@ -1850,26 +2098,35 @@ void layernorm_s16_x86(int16_t *out, const int16_t *inp, const fx_layernorm_para
     int ok = fx_x86_level() >= 1 && mq_ok(p->mult, p->shift) && D >= 1 && D <= 4096;
     const int64_t lim = (int64_t)1 << 62; /* z gamma < 2^34: the sum with beta cannot saturate */
     for (int i = 0; ok && p->beta && i < D; i++) ok = p->beta[i] <= lim && p->beta[i] >= -lim;
-    if (ok) layernorm_s16_256(out, inp, p, N, D);
+    if (ok && fx_x86_level() >= 2) layernorm_s16_512(out, inp, p, N, D);
+    else if (ok) layernorm_s16_256(out, inp, p, N, D);
     else layernorm_s16_ref(out, inp, p, N, D);
 }
 
 void silu_s16_x86(int16_t *out, const int16_t *inp, size_t n, const fx_silu_params *p)
 {
-    if (fx_x86_level() >= 1 && mq_ok(p->t_m, p->t_e) && mq_ok(p->y_m, p->y_e)) silu_s16_256(out, inp, n, p);
+    const int ok = fx_x86_level() >= 1 && mq_ok(p->t_m, p->t_e) && mq_ok(p->y_m, p->y_e);
+    if (ok && fx_x86_level() >= 2) silu_s16_512(out, inp, n, p);
+    else if (ok) silu_s16_256(out, inp, n, p);
     else silu_s16_c(out, inp, n, p);
 }
 
 void swiglu_s16_x86(int16_t *out, const int16_t *inp, int N, int H, const fx_silu_params *p)
 {
-    if (fx_x86_level() >= 1 && mq_ok(p->t_m, p->t_e) && mq_ok(p->y_m, p->y_e)) swiglu_s16_256(out, inp, N, H, p);
+    const int ok = fx_x86_level() >= 1 && mq_ok(p->t_m, p->t_e) && mq_ok(p->y_m, p->y_e);
+    if (ok && fx_x86_level() >= 2) swiglu_s16_512(out, inp, N, H, p);
+    else if (ok) swiglu_s16_256(out, inp, N, H, p);
     else swiglu_s16_c(out, inp, N, H, p);
 }
 
 void softmax_q15_x86(int16_t *out, const int32_t *inp, int rows, int n, int32_t mult, int32_t shift)
 {
     if (fx_x86_level() >= 1 && mq_ok(mult, shift) && n >= 1) {
-        for (int r = 0; r < rows; r++) softmax_row_256(out + (size_t)r * n, inp + (size_t)r * n, n, mult, shift);
+        const int l2 = fx_x86_level() >= 2;
+        for (int r = 0; r < rows; r++) {
+            if (l2) softmax_row_512(out + (size_t)r * n, inp + (size_t)r * n, n, mult, shift);
+            else softmax_row_256(out + (size_t)r * n, inp + (size_t)r * n, n, mult, shift);
+        }
     } else {
         softmax_q15_ref(out, inp, rows, n, mult, shift);
     }
