@@ -87,9 +87,10 @@ out.append("- OpenBLAS threads: each row is timed with 1 and with 2 threads (ope
 print("\n".join(out))
 PY
 mkdir -p doc
-# keep the training tables (bench/train_bench*.py write them between markers)
+# keep the training tables (bench/train_bench*.py write them between markers) and the integer
+# engine's section (q8-bench: bench/q8_vs_float.sh, bench/x86_icount.sh)
 if [ -f doc/performance.md ]; then
-    sed -n '/^<!-- train-bench/,/^<!-- train-bench[a-z-]*:end -->/p' doc/performance.md >"$work/train.md"
+    sed -n '/^<!-- [a-z0-9]*-bench/,/^<!-- [a-z0-9]*-bench[a-z-]*:end -->/p' doc/performance.md >"$work/train.md"
     if [ -s "$work/train.md" ]; then
         echo >>"$work/performance.md"
         cat "$work/train.md" >>"$work/performance.md"
