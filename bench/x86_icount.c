@@ -13,13 +13,18 @@
  * machine, so --trace counts by single-stepping: the program forks, the child runs the
  * regions between raise(SIGSTOP) markers, the parent (ptrace) steps it through each region
  * named (all by default; the others run at full speed) and prints "region NAME instructions N".  A rep-prefixed string instruction counts once
- * per iteration there (as it does under callgrind).  Linux x86-64 only. */
+ * per iteration there (as it does under callgrind).  With X86_ICOUNT_HIST=FILE the stepped
+ * instruction addresses go to FILE, one "ADDRESS COUNT" line each, for a profile at level 2
+ * (addr2line -f -e BINARY maps them to functions; the binary is not position independent
+ * then only if built so: the addresses are printed relative to the program's load address,
+ * PIE or not, as "0x..."; see bench/x86_icount.sh).  Linux x86-64 only. */
 #define _GNU_SOURCE
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/ptrace.h>
+#include <sys/user.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -78,12 +83,27 @@ static int run(ctx *c)
     return rc || rd;
 }
 
+/* The optional address histogram: open addressing on the instruction address. */
+#define HIST_SIZE (1u << 20)
+static unsigned long long *hist_addr, *hist_count;
+static void hist_add(unsigned long long a)
+{
+    unsigned h = (unsigned)((a * 0x9E3779B97F4A7C15ull) >> 44) & (HIST_SIZE - 1u);
+    while (hist_addr[h] && hist_addr[h] != a) h = (h + 1u) & (HIST_SIZE - 1u);
+    hist_addr[h] = a;
+    hist_count[h]++;
+}
+
 /* Step the child from one SIGSTOP to the next; the number of steps. */
 static long long step_region(pid_t pid)
 {
     long long n = 0;
     int st;
     for (;;) {
+        if (hist_addr) {
+            struct user_regs_struct regs;
+            if (ptrace(PTRACE_GETREGS, pid, 0, &regs) == 0) hist_add(regs.rip);
+        }
         if (ptrace(PTRACE_SINGLESTEP, pid, 0, 0) != 0) return -1;
         if (waitpid(pid, &st, 0) != pid || !WIFSTOPPED(st)) return -1;
         if (WSTOPSIG(st) == SIGSTOP) return n;
@@ -93,6 +113,10 @@ static long long step_region(pid_t pid)
 
 static int trace(ctx *c, const char *which)
 {
+    if (getenv("X86_ICOUNT_HIST")) {
+        hist_addr = calloc(HIST_SIZE, sizeof *hist_addr);
+        hist_count = calloc(HIST_SIZE, sizeof *hist_count);
+    }
     const pid_t pid = fork();
     if (pid < 0) return 1;
     if (pid == 0) {
@@ -121,6 +145,23 @@ static int trace(ctx *c, const char *which)
         }
         printf("region %s instructions %lld\n", names[r], n);
         fflush(stdout);
+    }
+    const char *hf = getenv("X86_ICOUNT_HIST");
+    if (hist_addr && hf) { /* addresses relative to the child's main executable mapping */
+        char maps[64], line[512];
+        unsigned long long base = 0;
+        snprintf(maps, sizeof maps, "/proc/%d/maps", (int)pid);
+        FILE *m = fopen(maps, "r");
+        while (m && fgets(line, sizeof line, m))
+            if (strstr(line, "bench_x86_icount") || strstr(line, "x86_icount")) {
+                base = strtoull(line, NULL, 16);
+                break;
+            }
+        if (m) fclose(m);
+        FILE *o = fopen(hf, "w");
+        for (unsigned i = 0; o && i < HIST_SIZE; i++)
+            if (hist_addr[i]) fprintf(o, "0x%llx %llu\n", hist_addr[i] - base, hist_count[i]);
+        if (o) fclose(o);
     }
     ptrace(PTRACE_CONT, pid, 0, 0);
     waitpid(pid, &st, 0);

@@ -149,6 +149,12 @@ static int rq_ok(const int64_t *bias, const int32_t *mult, const int32_t *shift,
  * AVX-512 VNNI
  * ====================================================================================== */
 
+/* The mask of the first n of 16 lanes (n <= 0: none). */
+X86_AVX512 INL __mmask16 m16(int n)
+{
+    return n >= 16 ? (__mmask16)0xffff : n <= 0 ? (__mmask16)0 : (__mmask16)((1u << n) - 1u);
+}
+
 /* requant.h's mbqm64 after the bias, on 8 int64 lanes, saturated to int32:
  * srdhm64(y, q) = floor((y q + 2^30) / 2^31) for q >= 0 (both of its roundings: ties
  * toward +inf), from y = yh 2^32 + yl: 2 yh q + floor((yl q + 2^30) / 2^31), exact for
@@ -341,9 +347,22 @@ X86_AVX512 INL int sums_512(const int R, const int V, __m512i *acc, int64_t acc6
 /* ---- linear ------------------------------------------------------------------------------ */
 
 /* R input rows n0 .. n0+R-1 against the packed panel of outputs o0 .. o0+63. */
+/* mbqm of 16 int32 lanes with a multiplier and right shift per lane, no left shift (the
+ * int32 epilogue, exact where rq_narrow holds): mbqm16c_512's steps. */
+X86_AVX512 INL __m512i mbqm16v_512(__m512i x, __m512i q, __m512i e, __m512i mask, __m512i half)
+{
+    const __m512i r30 = _mm512_set1_epi64((int64_t)1 << 30);
+    const __m512i pe = _mm512_add_epi64(_mm512_mul_epi32(x, q), r30);
+    const __m512i po = _mm512_add_epi64(_mm512_mul_epi32(_mm512_srli_epi64(x, 32), _mm512_srli_epi64(q, 32)), r30);
+    const __m512i z = _mm512_mask_blend_epi32(0xAAAA, _mm512_srli_epi64(pe, 31), _mm512_slli_epi64(po, 1));
+    const __m512i rem = _mm512_and_si512(z, mask), thr = _mm512_sub_epi32(half, _mm512_srai_epi32(z, 31));
+    const __m512i fl = _mm512_srav_epi32(z, e);
+    return _mm512_mask_add_epi32(fl, _mm512_cmpgt_epi32_mask(rem, thr), fl, _mm512_set1_epi32(1));
+}
+
 X86_AVX512 INL void linear_blk_512(const int R, int16_t *o16, int32_t *o32, const int16_t *x, int Din, int Dout,
-                                   const int16_t *pk, const rq_panel *c, int has_left, int n0, int o0, int32_t amin,
-                                   int32_t amax)
+                                   const int16_t *pk, const rq_panel *c, int has_left, int narrow, int n0, int o0,
+                                   int32_t amin, int32_t amax)
 {
     __m512i acc[24];
     int64_t acc64[6][64];
@@ -355,7 +374,16 @@ X86_AVX512 INL void linear_blk_512(const int R, int16_t *o16, int32_t *o32, cons
             const int o = o0 + 16 * v;
             if (o >= Dout) break;
             const __mmask16 m = Dout - o >= 16 ? 0xffff : (__mmask16)((1u << (Dout - o)) - 1u);
-            const __m512i y = rq16_512(acc[r * 4 + v], wide ? acc64[r] + 16 * v : NULL, c, 16 * v, has_left, lo, hi);
+            __m512i y;
+            if (narrow) {
+                const int l = 16 * v;
+                y = mbqm16v_512(_mm512_add_epi32(acc[r * 4 + v], _mm512_loadu_si512(c->bias32 + l)),
+                                _mm512_loadu_si512(c->q32 + l), _mm512_loadu_si512(c->e32 + l),
+                                _mm512_loadu_si512(c->mask32 + l), _mm512_loadu_si512(c->half32 + l));
+                y = _mm512_min_epi32(_mm512_max_epi32(y, lo), hi);
+            } else {
+                y = rq16_512(acc[r * 4 + v], wide ? acc64[r] + 16 * v : NULL, c, 16 * v, has_left, lo, hi);
+            }
             const size_t at = (size_t)(n0 + r) * Dout + (size_t)o;
             if (o16) _mm256_mask_storeu_epi16(o16 + at, m, _mm512_cvtsepi32_epi16(y));
             else _mm512_mask_storeu_epi32(o32 + at, m, y);
@@ -405,6 +433,37 @@ X86_AVX512 static void linear_dot_512(int16_t *o16, int32_t *o32, const int16_t 
     default: F(1, __VA_ARGS__); break;                                                                             \
     }
 
+/* rq_set for the 64 channels o0 .. o0+63 (0 past Dout: unused lanes), 16 at a time. */
+X86_AVX512 static void rq_panel_512(rq_panel *c, const fx_linear_params *p, int o0, int Dout)
+{
+    const __m512i one = _mm512_set1_epi32(1), zero = _mm512_setzero_si512();
+    for (int l = 0; l < 64; l += 16) {
+        const __mmask16 k = m16(Dout - o0 - l);
+        const __m512i m = _mm512_maskz_loadu_epi32(k, p->mult + o0 + l), sh = _mm512_maskz_loadu_epi32(k, p->shift + o0 + l);
+        const __m512i e = _mm512_max_epi32(_mm512_sub_epi32(zero, sh), zero), left = _mm512_max_epi32(sh, zero);
+        const __m512i mask = _mm512_sub_epi32(_mm512_sllv_epi32(one, e), one);
+        _mm512_storeu_si512(c->q32 + l, m);
+        _mm512_storeu_si512(c->e32 + l, e);
+        _mm512_storeu_si512(c->mask32 + l, mask);
+        _mm512_storeu_si512(c->half32 + l, _mm512_srli_epi32(mask, 1));
+        for (int h = 0; h < 2; h++) {
+            const int at = l + 8 * h;
+            const __mmask8 k8 = (__mmask8)(k >> (8 * h));
+            const __m512i e64 = _mm512_cvtepi32_epi64(h ? _mm512_extracti64x4_epi64(e, 1) : _mm512_castsi512_si256(e));
+            const __m512i b64 = p->bias ? _mm512_maskz_loadu_epi64(k8, p->bias + o0 + at) : _mm512_setzero_si512();
+            const __m512i mask64 = _mm512_sub_epi64(_mm512_sllv_epi64(_mm512_set1_epi64(1), e64), _mm512_set1_epi64(1));
+            _mm512_storeu_si512(c->bias + at, b64);
+            _mm256_storeu_si256((void *)(c->bias32 + at), _mm512_cvtsepi64_epi32(b64));
+            _mm512_storeu_si512(c->q + at, _mm512_cvtepi32_epi64(h ? _mm512_extracti64x4_epi64(m, 1) : _mm512_castsi512_si256(m)));
+            _mm512_storeu_si512(c->left + at,
+                                _mm512_cvtepi32_epi64(h ? _mm512_extracti64x4_epi64(left, 1) : _mm512_castsi512_si256(left)));
+            _mm512_storeu_si512(c->e + at, e64);
+            _mm512_storeu_si512(c->mask + at, mask64);
+            _mm512_storeu_si512(c->half + at, _mm512_srli_epi64(mask64, 1));
+        }
+    }
+}
+
 X86_AVX512 static void linear_512(int16_t *o16, int32_t *o32, const int16_t *inp, const fx_linear_params *p, int N,
                                   int Din, int Dout, void *scratch)
 {
@@ -416,15 +475,14 @@ X86_AVX512 static void linear_512(int16_t *o16, int32_t *o32, const int16_t *inp
     rq_panel c;
     int has_left = 0;
     for (int o = 0; o < Dout; o++) has_left |= p->shift[o] > 0;
+    const int narrow = rq_narrow(p->bias, p->shift, Dout, Din);
     for (int o0 = 0; o0 < Dout; o0 += 64) {
         pack_w_512(pk, p->w, Din, Dout, o0);
-        for (int l = 0; l < 64; l++) {
-            const int o = o0 + l < Dout ? o0 + l : o0; /* lanes past Dout: any valid channel */
-            rq_set(&c, l, p->bias ? p->bias[o] : 0, p->mult[o], p->shift[o]);
-        }
+        rq_panel_512(&c, p, o0, Dout);
         for (int n0 = 0; n0 < N; n0 += 6) {
             const int R = imin(6, N - n0);
-            BLK_CASES(linear_blk_512, o16, o32, inp, Din, Dout, pk, &c, has_left, n0, o0, p->act_min, p->act_max)
+            BLK_CASES(linear_blk_512, o16, o32, inp, Din, Dout, pk, &c, has_left, narrow, n0, o0, p->act_min,
+                      p->act_max)
         }
     }
 }
@@ -1783,7 +1841,6 @@ X86_AVX512 INL __m512i sat_add16_512(__m512i a, __m512i b)
     return _mm512_mask_blend_epi32(_mm512_cmplt_epi32_mask(ovf, _mm512_setzero_si512()), s, sat);
 }
 
-X86_AVX512 INL __mmask16 m16(int n) { return n >= 16 ? (__mmask16)0xffff : (__mmask16)((1u << n) - 1u); }
 X86_AVX512 INL __m512i ld16_512(const int16_t *p, int n) /* 16 s16 (n valid) -> int32 */
 {
     return _mm512_cvtepi16_epi32(_mm256_maskz_loadu_epi16(m16(n), p));
