@@ -71,6 +71,12 @@ $(BUILD)/arch/%.o: arch/%.c arch/*.h | $(BUILD)/.deps
 $(BUILD)/fixed/%.o: fixed/%.c fixed/*.h $(wildcard fixed/*.inc) arch/*.h | $(BUILD)/.deps
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_FIXED) $(FIXED_NOFP) -Iarch -c $< -o $@
+# The x86 SIMD kernels use vector registers, so not -mgeneral-regs-only: their functions
+# carry target attributes (baseline x86-64 elsewhere), and tests/cli_x86.sh proves the
+# object free of floating point with objdump instead.
+$(BUILD)/fixed/kernels_x86.o: fixed/kernels_x86.c fixed/*.h arch/*.h | $(BUILD)/.deps
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_FIXED) -Iarch -c $< -o $@
 $(BUILD)/ref/%.o: ref/%.c ref/*.h arch/*.h | $(BUILD)/.deps
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_REF) -Iarch -c $< -o $@
@@ -122,6 +128,13 @@ bench-clip: all $(BUILD)/bench_clip
 	@/usr/bin/python3 bench/clip_bench.py --bench $(BUILD)/bench_clip
 $(BUILD)/bench_clip: bench/bench_clip.c $(LIBS)
 	$(CC) $(CFLAGS_REF) -Iarch -Iref bench/bench_clip.c $(LIBS) $(LDLIBS) -o $@
+# Instruction counts of the integer engine at each x86 SIMD level (bench/x86_icount.sh):
+# callgrind at levels 0 and 1, a ptrace single-step counter at level 2 (no AVX-512 in valgrind).
+.PHONY: bench-x86-icount
+bench-x86-icount: all $(BUILD)/bench_x86_icount
+	@sh bench/x86_icount.sh $(BUILD)
+$(BUILD)/bench_x86_icount: bench/x86_icount.c $(LIBS)
+	$(CC) $(CFLAGS_REF) -Iarch -Iref bench/x86_icount.c $(LIBS) $(LDLIBS) -o $@
 
 # libFuzzer targets tests/fuzz/fuzz_*.c (clang), each for FUZZ_SECONDS (tools/fuzz.sh).
 FUZZ_SECONDS ?= 60

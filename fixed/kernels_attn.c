@@ -42,6 +42,8 @@ void softmax_q15(int16_t *out, const int32_t *inp, int rows, int n, int32_t mult
     softmax_q15_mve(out, inp, rows, n, mult, shift);
 #elif defined(FX_HAVE_DSP)
     softmax_q15_dsp(out, inp, rows, n, mult, shift);
+#elif defined(FX_ISA_X86)
+    softmax_q15_x86(out, inp, rows, n, mult, shift);
 #else
     softmax_q15_ref(out, inp, rows, n, mult, shift);
 #endif
@@ -74,6 +76,8 @@ void rotary_s16(int16_t *x, int stride, const int16_t *cos_t, const int16_t *sin
     rotary_s16_mve(x, stride, cos_t, sin_t, N, heads, head_dim, R);
 #elif defined(FX_HAVE_DSP)
     rotary_s16_dsp(x, stride, cos_t, sin_t, N, heads, head_dim, R);
+#elif defined(FX_ISA_X86)
+    rotary_s16_x86(x, stride, cos_t, sin_t, N, heads, head_dim, R);
 #else
     rotary_s16_ref(x, stride, cos_t, sin_t, N, heads, head_dim, R);
 #endif

@@ -48,6 +48,8 @@ void add_s16(int16_t *out, const int16_t *a, const int16_t *b, size_t n, const f
     add_s16_mve(out, a, b, n, p);
 #elif defined(FX_HAVE_DSP)
     add_s16_dsp(out, a, b, n, p);
+#elif defined(FX_ISA_X86)
+    add_s16_x86(out, a, b, n, p);
 #else
     add_s16_ref(out, a, b, n, p);
 #endif
@@ -115,6 +117,8 @@ void layernorm_s16(int16_t *out, const int16_t *inp, const fx_layernorm_params *
     layernorm_s16_mve(out, inp, p, N, D);
 #elif defined(FX_HAVE_DSP)
     layernorm_s16_dsp(out, inp, p, N, D);
+#elif defined(FX_ISA_X86)
+    layernorm_s16_x86(out, inp, p, N, D);
 #else
     layernorm_s16_ref(out, inp, p, N, D);
 #endif
@@ -182,6 +186,8 @@ void silu_s16(int16_t *out, const int16_t *inp, size_t n, const fx_silu_params *
 {
 #if defined(MOLA_KERNELS_REF)
     silu_s16_ref(out, inp, n, p);
+#elif defined(FX_ISA_X86)
+    silu_s16_x86(out, inp, n, p);
 #else
     silu_s16_c(out, inp, n, p);
 #endif
@@ -195,6 +201,8 @@ void swiglu_s16(int16_t *out, const int16_t *inp, int N, int H, const fx_silu_pa
     swiglu_s16_mve(out, inp, N, H, p);
 #elif defined(FX_HAVE_DSP)
     swiglu_s16_dsp(out, inp, N, H, p);
+#elif defined(FX_ISA_X86)
+    swiglu_s16_x86(out, inp, N, H, p);
 #else
     swiglu_s16_c(out, inp, N, H, p);
 #endif
