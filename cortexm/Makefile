@@ -11,6 +11,9 @@
 #   gen.elf                           a whole generation of the bundled model, memory map gmem
 #                                     (its inputs in GEN, default $(BUILD)/gen: cortexm/gen_data.sh)
 #   gen_board.elf                     the same on the bare-board channel (column board)
+#   fuzz.elf                          the build's s16 kernels against their _ref twins on drawn
+#                                     shapes, and their cost (cortexm/fuzz_main.c; FUZZ_CASES cases
+#                                     a kernel, default 150), memory map gmem
 # Each program links startup + plat_print + the counter + the channel (cortexm/platform.h).
 TABLE   ?= $(or $(TARGETS_TSV),cortexm/targets.tsv)
 CORE    ?= m0plus
@@ -138,6 +141,14 @@ $(OUT)/gen/gen_main.o: cortexm/gen_main.c cortexm/gen_input.h cortexm/platform.h
                        arch/*.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_APP) $(NOFP) -Ifixed -Iarch -Icortexm -I$(GEN) -c $< -o $@
+# the fuzz program, nofp like gen_main.o (int64 through the FPU otherwise); FUZZ_CASES is kept
+# in its own flags file so that changing it rebuilds fuzz_main.o only
+FUZZ_CASES ?= 150
+$(shell echo '$(FUZZ_CASES)' | cmp -s - $(OUT)/fuzz_flags.txt || echo '$(FUZZ_CASES)' > $(OUT)/fuzz_flags.txt)
+$(OUT)/fuzz/fuzz_main.o: cortexm/fuzz_main.c cortexm/platform.h fixed/*.h arch/*.h $(OUT)/flags.txt \
+                         $(OUT)/fuzz_flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) $(NOFP) -DFUZZ_CASES=$(FUZZ_CASES) -Ifixed -Iarch -Icortexm -c $< -o $@
 $(OUT)/gen/mola_q8.o: $(GEN)/mola_q8.c $(GEN)/mola_q8.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_APP) -I$(GEN) -c $< -o $@
@@ -161,4 +172,6 @@ $(OUT)/gen.elf: $(GEN_OBJ) $(SEMI) $(LIBS) $(OUT)/mem_g.ld
 	$(call link,$(GEN_OBJ) $(SEMI) -Wl$(,)--defsym=__stack_min=0x12000,$(OUT)/mem_g.ld)
 $(OUT)/gen_board.elf: $(GEN_OBJ) $(BARE) $(LIBS) $(OUT)/mem_g.ld
 	$(call link,$(GEN_OBJ) $(BARE) -Wl$(,)--defsym=__stack_min=0x12000,$(OUT)/mem_g.ld)
+$(OUT)/fuzz.elf: $(OUT)/fuzz/fuzz_main.o $(SEMI) $(LIBS) $(OUT)/mem_g.ld
+	$(call link,$(OUT)/fuzz/fuzz_main.o $(SEMI),$(OUT)/mem_g.ld)
 , := ,

@@ -1,6 +1,6 @@
 /* fuzz_main.c — the s16 kernels of this build (the ISA variant the dispatchers of
  * fixed_kernels.h call: DSP on M4 / M7 / M33, MVE on M55, portable C on M0+) against their
- * _ref twins on drawn shapes, parameters and data, on the device (qemu, semihosting).
+ * _ref twins on drawn shapes, parameters and data, on the device (qemu; output and counter: cortexm/platform.h).
  * The host's tests/test_fixed_fuzz.c cannot run the Arm variants; this is their fuzz.
  *
  * Each case draws sizes that are not multiples of 2, 4 or 8, length 1, the accumulator
@@ -12,12 +12,14 @@
  * the bundled model's shapes, the build's variant against the _ref (tools/kernel_cost.sh
  * tabulates these lines for doc/fixed-point.md):
  *   bench KERNEL (shape): fast F, ref R instructions/UNIT
- * Exit status 0 when none failed.  C99. */
+ * Exit status 0 when none failed (main returns it to plat_exit: cortexm/startup.c).  FUZZ_CASES
+ * cases a kernel (default 150; cortexm/targets.sh builds it with its own).  C99. */
 #include <stdint.h>
 #include <stdio.h>
 #include <string.h>
 
 #include "fixed_kernels.h"
+#include "platform.h"
 
 #ifndef FUZZ_CASES
 #define FUZZ_CASES 150
@@ -107,7 +109,7 @@ static int cmp16(const char *k, int cs, const int16_t *got, const int16_t *want,
 {
     for (size_t i = 0; i < n; i++)
         if (got[i] != want[i]) {
-            printf("FAIL fuzz %s case %d (%s): element %lu is %d, want %d\n", k, cs, shape, (unsigned long)i, got[i],
+            plat_printf("FAIL fuzz %s case %d (%s): element %lu is %d, want %d\n", k, cs, shape, (unsigned long)i, got[i],
                    want[i]);
             n_fail++;
             return 1;
@@ -118,7 +120,7 @@ static int cmp32(const char *k, int cs, const int32_t *got, const int32_t *want,
 {
     for (size_t i = 0; i < n; i++)
         if (got[i] != want[i]) {
-            printf("FAIL fuzz %s case %d (%s): element %lu is %ld, want %ld\n", k, cs, shape, (unsigned long)i,
+            plat_printf("FAIL fuzz %s case %d (%s): element %lu is %ld, want %ld\n", k, cs, shape, (unsigned long)i,
                    (long)got[i], (long)want[i]);
             n_fail++;
             return 1;
@@ -287,60 +289,35 @@ static int fuzz_rotary(int cs)
 }
 
 /* ---- cost: instructions per MAC / element (qemu -icount shift=0) ------------------------
- * SysTick (processor clock, 24 bits, no interrupt) follows virtual time, 1 ns an instruction;
- * the tick length in instructions is calibrated on a loop of known length (test_main.c's). */
-#define SYST_CSR (*(volatile uint32_t *)0xE000E010u)
-#define SYST_RVR (*(volatile uint32_t *)0xE000E014u)
-#define SYST_CVR (*(volatile uint32_t *)0xE000E018u)
-static uint32_t ipt_x1000;
-static uint32_t ticks_since(uint32_t start) { return (start - SYST_CVR) & 0xFFFFFFu; }
-static void spin(uint32_t n)
-{
-#if defined(__ARM_ARCH_6M__)
-    __asm__ volatile("1: sub %0, #1\n bne 1b\n" : "+l"(n) : : "cc");
-#else
-    __asm__ volatile("1: subs %0, %0, #1\n bne 1b\n" : "+l"(n) : : "cc");
-#endif
-}
-static int bench_start(void)
-{
-    SYST_RVR = 0xFFFFFFu;
-    SYST_CVR = 0;
-    SYST_CSR = 5u; /* enable, processor clock, no interrupt */
-    const uint32_t t0 = SYST_CVR;
-    spin(2000000u);
-    const uint32_t cal = ticks_since(t0);
-    if (cal == 0) return -1;
-    ipt_x1000 = (uint32_t)((4000000ull * 1000u + cal / 2u) / cal);
-    return 0;
-}
+ * The platform counter (cortexm/platform.h: SysTick on Cortex-M, minstret on RISC-V) counts
+ * instructions under -icount shift=0; an interval's count comes from plat_instructions. */
 /* instructions x 100 per unit */
-static uint32_t per_unit_x100(uint32_t ticks, uint32_t units)
+static uint32_t per_unit_x100(uint64_t instr, uint32_t units)
 {
-    return (uint32_t)(((uint64_t)ticks * ipt_x1000 / 10u + units / 2u) / units);
+    return (uint32_t)((instr * 100u + units / 2u) / units);
 }
-static void bench_line(const char *name, uint32_t tf, uint32_t tr, uint32_t units, const char *unit)
+static void bench_line(const char *name, uint64_t tf, uint64_t tr, uint32_t units, const char *unit)
 {
     const uint32_t f = per_unit_x100(tf, units), r = per_unit_x100(tr, units);
-    printf("bench %s: fast %lu.%02lu, ref %lu.%02lu instructions/%s\n", name, (unsigned long)(f / 100u),
-           (unsigned long)(f % 100u), (unsigned long)(r / 100u), (unsigned long)(r % 100u), unit);
+    plat_printf("bench %s: fast %lu.%02lu, ref %lu.%02lu instructions/%s\n", name, (unsigned long)(f / 100u),
+                (unsigned long)(f % 100u), (unsigned long)(r / 100u), (unsigned long)(r % 100u), unit);
 }
 #define TIMED(t, call)                                                                                             \
     do {                                                                                                           \
-        const uint32_t t0_ = SYST_CVR;                                                                             \
+        const uint64_t t0_ = plat_now();                                                                           \
         call;                                                                                                      \
-        t = ticks_since(t0_);                                                                                      \
+        t = plat_instructions(t0_);                                                                                \
     } while (0)
 
 /* the bundled model's shapes (models/configs/bundled.json: D 128, 4 heads, FF 256, width 64,
  * L 50: 51 tokens), moderate data, multipliers of the quantiser's form */
 static void bench(void)
 {
-    if (bench_start()) {
-        printf("bench: SysTick does not count here (run qemu with -icount shift=0)\n");
+    if (plat_counter_start()) {
+        plat_printf("bench: the instruction counter does not count here (run qemu with -icount shift=0)\n");
         return;
     }
-    uint32_t tf, tr;
+    uint64_t tf, tr;
     for (size_t i = 0; i < sizeof X / sizeof X[0]; i++) X[i] = (int16_t)((int32_t)(int16_t)rnd() >> 3);
     for (size_t i = 0; i < sizeof W; i++) W[i] = (int8_t)rnd();
     for (int i = 0; i < MAXD; i++) {
@@ -419,9 +396,9 @@ int main(void)
             bad += ks[k].run(c);
             n_cases++;
         }
-        if (!bad) printf("fuzz %s: %d cases ok\n", ks[k].name, FUZZ_CASES);
+        if (!bad) plat_printf("fuzz %s: %d cases ok\n", ks[k].name, FUZZ_CASES);
     }
-    printf("fuzz: %d cases, %d failed\n", n_cases, n_fail);
+    plat_printf("fuzz: %d cases, %d failed\n", n_cases, n_fail);
     bench();
     return n_fail ? 1 : 0;
 }
