@@ -45,6 +45,9 @@ AR       := $(CROSS)ar
 
 # MOLA_KERNELS=ref (make cortexm MOLA_KERNELS=ref passes it down): the _ref kernels everywhere
 KDEF       := $(if $(filter ref,$(MOLA_KERNELS)),-DMOLA_KERNELS_REF,)
+# FX_DEFS: extra -D of fixed/, for the tamper check only (tests/cli_targets_tamper.sh:
+# FX_DEFS=-DFX_TAMPER_DSP / -DFX_TAMPER_MVE).  Not in flags.txt: that script rebuilds only the
+# tampered kernel file in a copy of the target's build; use a BUILD of its own.
 CFLAGS_LIB := -std=c99 $(OPT) -Wall -Wextra -Wno-unused-parameter -Wshadow -pedantic -ffunction-sections \
               -fdata-sections $(CPU) $(LIBC) $(KDEF)
 CFLAGS_APP := -std=c99 $(OPT) -Wall -Wextra -ffunction-sections -fdata-sections $(CPU) $(LIBC)
@@ -70,10 +73,10 @@ all: $(OUT)/test.elf
 
 $(FIXED_STD_OBJ): $(OUT)/fixed/%.o: fixed/%.c fixed/*.h $(wildcard fixed/*.inc) arch/*.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_LIB) $(NOFP) -Iarch -c $< -o $@
+	$(CC) $(CFLAGS_LIB) $(FX_DEFS) $(NOFP) -Iarch -c $< -o $@
 $(FIXED_VEC_OBJ): $(OUT)/fixed/%.o: fixed/%.c fixed/*.h $(wildcard fixed/*.inc) arch/*.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_LIB) $(VECFLAGS) -Iarch -c $< -o $@
+	$(CC) $(CFLAGS_LIB) $(FX_DEFS) $(VECFLAGS) -Iarch -c $< -o $@
 $(OUT)/arch/%.o: arch/%.c arch/*.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_LIB) $(NOFP) -c $< -o $@

@@ -120,6 +120,30 @@ tgt_gen() {
   return 1
 }
 
+# tgt_fuzz NAME BUILD -> runs BUILD/NAME/fuzz.elf (cortexm/fuzz_main.c: the build's s16 kernels
+# against their _ref twins on drawn shapes, then the "bench" cost lines) on gboard; the report
+# in BUILD/NAME/fuzz.txt (tools/kernel_cost.sh reads it); sets FUZZ ("N cases, 0 failed, B bench
+# lines (T s)" or why it failed) and returns 0 when qemu's status was 0, the summary said 0 failed,
+# no line said FAIL and every kernel printed its bench line
+tgt_fuzz() {
+  _n=$1 _b=$2
+  _out=$_b/$_n/fuzz.txt
+  _t0=$(date +%s)
+  tgt_qemu "$_n" gboard "$(tgt "$_n" channel)" "$_b/$_n/fuzz.elf" "$_out" 600
+  _rc=$?
+  _sum=$(sed -n 's/^fuzz: \(.*\)$/\1/p' "$_out" 2>/dev/null)
+  _nb=$(grep -c '^bench .*: fast [0-9.]*, ref [0-9.]* instructions/' "$_out" 2>/dev/null)
+  FUZZ="${_sum:-no summary}, ${_nb:-0} bench lines ($(($(date +%s) - _t0)) s)"
+  if [ $_rc -eq 0 ] && printf '%s\n' "$_sum" | grep -q ' cases, 0 failed$' && ! grep -q '^FAIL' "$_out" &&
+     [ "${_nb:-0}" -ge 9 ]; then
+    return 0
+  fi
+  FUZZ="(qemu status $_rc): $FUZZ"
+  tgt_show_failure "$_out"
+  grep '^FAIL' "$_out" | head -5 | sed 's/^/# /'
+  return 1
+}
+
 # tgt_nofloat NAME BUILD -> checks the float ban on the built library (libmola_fixed.a,
 # libmola_arch.a): its undefined symbols name no floating-point helper of libgcc (a
 # soft-float build calls them for any float operation: nm -u), and its code has no

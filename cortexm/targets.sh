@@ -10,9 +10,13 @@
 #      model (gen.elf, gboard, gmem; GEN_STEPS DDIM steps, default 10) under qemu -icount
 #      shift=0, and compare them with the host CLI MOLA (default build/mola): the report lines
 #      with `mola conform --engine fixed`, the checksum with `mola generate --raw-out`
-#      (cortexm/gen_data.sh).
+#      (cortexm/gen_data.sh);
+#   4. fuzz the build's s16 kernels against their _ref twins (fuzz.elf, cortexm/fuzz_main.c,
+#      FUZZ_CASES cases a kernel, default 150; gboard, gmem) and keep its report with the
+#      kernels' cost lines in BUILD/NAME/fuzz.txt (tools/kernel_cost.sh BUILD tabulates them).
 # Prints the generation's RAM, stack and instruction lines ("  NAME gen instructions: ..."),
-# then one line per target: "ok target-NAME: ... checksum H = host's" or "FAIL target-NAME: why"
+# then one line per target: "ok target-NAME: ... checksum H = host's" or "FAIL target-NAME: why",
+# and one "ok target-NAME-fuzz: N cases, 0 failed, B bench lines (T s)" or "FAIL target-NAME-fuzz: why"
 # (a failing run's report end and stderr as "# " lines), "# target-NAME skipped: ..." for a
 # target without tools, and "N passed, N failed".  Exit status 0 when nothing failed.
 build=${1:-build-targets}
@@ -20,6 +24,8 @@ mola=${2:-build/mola}
 [ $# -ge 2 ] && shift 2 || shift $#
 names=${*:-$(sh cortexm/target.sh --names)} || exit 2
 pass=0; fail=0
+FUZZ_CASES=${FUZZ_CASES:-150}   # cortexm/fuzz_main.c's cases a kernel (m4f: 1200 cases, 2 s)
+export FUZZ_CASES
 ok()  { echo "ok $1"; pass=$((pass + 1)); }
 bad() { echo "FAIL $1"; fail=$((fail + 1)); }
 . cortexm/lib_targets.sh
@@ -49,7 +55,7 @@ np=$(grep -c . "$build/host_pipeline.txt" 2>/dev/null)
 
 for n in $have; do
   why=""
-  if ! tgt_build "$n" "$build" conform conform_pipeline gen; then
+  if ! tgt_build "$n" "$build" conform conform_pipeline gen fuzz; then
     bad "target-$n: the build failed ($build/$n.build.log)"; continue
   fi
   tgt_nofloat "$n" "$build" || why="$why; float in the library: $NOFLOAT"
@@ -72,6 +78,7 @@ for n in $have; do
   else
     bad "target-$n:${why#;}"
   fi
+  if tgt_fuzz "$n" "$build"; then ok "target-$n-fuzz: $FUZZ"; else bad "target-$n-fuzz: $FUZZ"; fi
 done
 [ "$nk" -gt 0 ] && [ "$np" -gt 0 ] || bad "targets: the host gave no conform lines"
 echo "$pass passed, $fail failed"

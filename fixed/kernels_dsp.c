@@ -234,6 +234,15 @@ static void out_tile(const out_spec *o, int row, const int32_t *a, const int64_t
  * (relu(clamp(v, lo, hi)) = clamp(v, max(lo, 0), max(hi, 0))): SSAT 16 or USAT 15 for the
  * whole range. */
 enum { OUT_CLAMP = 0, OUT_SSAT16 = 1, OUT_USAT15 = 2 };
+/* Tamper switch of the device tests (tests/cli_targets_tamper.sh): -DFX_TAMPER_DSP drops
+ * rdbpot's rounding half 2^(e+30) from k below (floor instead of round-half-away), in the
+ * output stage of the linear (and conv1d) tiles only; their vectors must then fail, by name.
+ * Never set in a build. */
+#ifdef FX_TAMPER_DSP
+#define RDBPOT_HALF 0
+#else
+#define RDBPOT_HALF 1
+#endif
 static inline __attribute__((always_inline)) void rows_fast16_m(const out_spec *o, size_t os, const uint32_t *xs,
                                                                 int nt, const int8_t *w, int G, int Dout,
                                                                 const req_c *lk, int32_t lo, int32_t hi, const int mode)
@@ -257,7 +266,7 @@ static inline __attribute__((always_inline)) void rows_fast16_m(const out_spec *
         const int32_t b32 = (int32_t)b;
         if (mode == OUT_SSAT16 && nt == TILE && e >= 2) {
             /* req_fast's RIGHT form on the four sums, k = 2^30 + 2^(e+30) = (2^(e-2), 2^30) */
-            const uint32_t khi = 1u << (e - 2);
+            const uint32_t khi = (uint32_t)RDBPOT_HALF << (e - 2);
             const int e1 = e - 1;
             const size_t ys2 = 2 * ys;
             uint32_t tlo, thi;
@@ -282,7 +291,8 @@ static inline __attribute__((always_inline)) void rows_fast16_m(const out_spec *
             continue;
         }
         /* k = 2^30 + 2^(e+30) */
-        const int64_t k = e >= 2 ? (int64_t)(((uint64_t)1 << (e - 2)) << 32 | (1u << 30)) : (int64_t)0xC0000000u;
+        const int64_t k = e >= 2 ? (int64_t)(((uint64_t)RDBPOT_HALF << (e - 2)) << 32 | (1u << 30))
+                                 : (int64_t)(RDBPOT_HALF ? 0xC0000000u : 0x40000000u);
         for (int t = 0; t < nt; t++) {
             const int32_t x = a[t] + b32;
             const int64_t v = k + (int64_t)x * q - (x < 0 ? (int64_t)1 << 31 : 0);

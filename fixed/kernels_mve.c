@@ -221,6 +221,21 @@ static inline __attribute__((always_inline)) void mac_3x2_v(int32x4_t *v0, int32
     *v0 = a, *v1 = c;
 }
 
+/* Tamper switch of the device tests (tests/cli_targets_tamper.sh): -DFX_TAMPER_MVE makes
+ * rows_fast16's rdbpot a truncating shift (VSHL: no rounding half 2^(e-1)) instead of VRSHL's
+ * rounding one, in the output stage of the linear (and conv1d) tiles only; their vectors must
+ * then fail, by name.  Never set in a build. */
+#ifdef FX_TAMPER_MVE
+static inline int32x4_t rows_mbqm(int32x4_t v, int32_t q, int e)
+{
+    int32x4_t r = vqrdmulhq_n_s32(v, q);
+    if (e > 0) r = vshlq_s32(r, vdupq_n_s32(-e));
+    return r;
+}
+#else
+#define rows_mbqm mbqm_v
+#endif
+
 /* The common case of rows_tile: one int32 partial sum a row (n <= FX_ACC_CHUNK), an s16 output
  * (the activation on the clamped lanes); rows with |bias| < 2^30 and shift <= 0 requantised as one vector of the
  * tile's sums (out_row's vector path), others through out_row. */
@@ -245,7 +260,7 @@ static void rows_fast16(const out_spec *o, size_t os, const int16_t *xs, int nt,
             mac_3x2_v(&v[0], &v[1], xs, w, two ? w + n : w, n);
             for (int k = 0; k <= two; k++) {
                 const int32_t b = b32 ? b32[2 * (r + k) + lw] : 0;
-                int32x4_t u = vminq_s32(vmaxq_s32(mbqm_v(vaddq_n_s32(v[k], b), mult[r + k], -(int)shift[r + k]), vlo), vhi);
+                int32x4_t u = vminq_s32(vmaxq_s32(rows_mbqm(vaddq_n_s32(v[k], b), mult[r + k], -(int)shift[r + k]), vlo), vhi);
                 if (leaky) u = leaky_v(u, o);
                 vstrhq_scatter_shifted_offset_p_s32(y + (size_t)k * os, off, u, pn);
             }
@@ -266,7 +281,7 @@ static void rows_fast16(const out_spec *o, size_t os, const int16_t *xs, int nt,
                 out_row(o, yk, NULL, r + k, a, NULL, nt);
                 continue;
             }
-            int32x4_t u = vminq_s32(vmaxq_s32(mbqm_v(vaddq_n_s32(v[k], (int32_t)b), mult[r + k], e), vlo), vhi);
+            int32x4_t u = vminq_s32(vmaxq_s32(rows_mbqm(vaddq_n_s32(v[k], (int32_t)b), mult[r + k], e), vlo), vhi);
             if (leaky) u = leaky_v(u, o);
             vstrhq_scatter_shifted_offset_p_s32(yk, off, u, pn);
         }
