@@ -1,19 +1,23 @@
 #!/bin/sh
-# kernel_cost.sh [CMBUILD [CMBUILD_REF]] — the cost tables of doc/fixed-point.md "Cost", per core,
-# the fast kernels against the _ref ones, from the reports `make cortexm` leaves (cortexm/run.sh;
-# qemu -icount shift=0: instruction counts, not cycles of real silicon):
-#  1. each s16 kernel at the bundled model's shapes: CMBUILD/CORE/fuzz.txt, the "bench" lines of
+# kernel_cost.sh [TBUILD [TBUILD_REF]] — the cost tables of doc/fixed-point.md "Cost", per core,
+# the fast kernels against the _ref ones, from the reports `make targets` leaves
+# (cortexm/targets.sh; TBUILD default build/targets; qemu -icount shift=0: instruction counts,
+# not cycles of real silicon).  Reproduce the tables with
+#   make -j2 && make targets && sh tools/kernel_cost.sh
+#   and, for the _ref column of the second table, the targets with the _ref kernels everywhere
+#   (cortexm/Makefile reads MOLA_KERNELS from the environment; the checksums stay the host's):
+#   MOLA_KERNELS=ref sh cortexm/targets.sh build/targets-ref build/mola
+#  1. each s16 kernel at the bundled model's shapes: TBUILD/CORE/fuzz.txt, the "bench" lines of
 #     cortexm/fuzz_main.c ("_ref / fast" instructions per MAC or per element);
 #  2. a conditional denoiser call, a decoder pass (instructions per MAC) and a 10-step guided
-#     generation: CMBUILD/CORE/gen.txt (cortexm/gen_main.c) for the fast kernels and, when it is
-#     there, CMBUILD_REF/CORE/gen.txt (default CMBUILD-ref: `make cortexm MOLA_KERNELS=ref`) for
-#     the _ref ones.
+#     generation: TBUILD/CORE/gen.txt (cortexm/gen_main.c) for the fast kernels and, when it is
+#     there, TBUILD_REF/CORE/gen.txt (default TBUILD-ref) for the _ref ones.
 # A core without a report prints "—".  Cores: M0+ (portable C), M4F, M7, M33 (DSP), M55 (Helium).
 set -eu
-cm=${1:-build-cortexm}
+cm=${1:-build/targets}
 ref=${2:-$cm-ref}
 cores="m0plus m4f m7 m33 m55"
-[ -f "$cm/m4f/fuzz.txt" ] || { echo "kernel_cost.sh: no $cm/m4f/fuzz.txt: run make cortexm first" >&2; exit 2; }
+[ -f "$cm/m4f/fuzz.txt" ] || { echo "kernel_cost.sh: no $cm/m4f/fuzz.txt: run make targets first (cortexm/targets.sh)" >&2; exit 2; }
 name() { case $1 in m0plus) echo "M0+";; m4f) echo "M4F";; m7) echo "M7";; m33) echo "M33";; m55) echo "M55";; esac; }
 
 head="| kernel (shape) |"; rule="|---|"
