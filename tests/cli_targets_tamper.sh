@@ -6,7 +6,7 @@
 # FX_DEFS=...); the tampered build must fail the linear_s16 vectors by name, every failure must
 # be a vector of the tampered tiles' kernels (linear_s16, conv1d_s16) and name the fast kernel;
 # the untampered build of the same target must pass them all (the report tests/cli_targets.sh
-# leaves in BUILD/targets when it is there, else built here).  With BUILD/targets/NAME there
+# leaves in BUILD/targets, or its image, when it is there, else built here).  With BUILD/targets/NAME there
 # (tests/cli_targets.sh runs first), the tampered build is a copy of it with the one tampered
 # file recompiled (FX_DEFS is not in the build's flags.txt), which keeps this script short.  Like tests/cli_targets.sh: only
 # with the plain build and the Arm tools (tools/deps.sh targets), skipped otherwise, saying so.
@@ -54,7 +54,11 @@ check() {
   # the plain build: the report of tests/cli_targets.sh, else this build without the flag
   plain=$build/targets/$n/conform.txt
   if [ ! -f "$plain" ] || ! tail -n 1 "$plain" | grep -q ' passed, 0 failed$'; then
-    if make -s -j2 -f cortexm/Makefile TARGET="$n" BUILD="$tb/p" "$tb/p/$n/conform.elf" >"$tb/$n.p.log" 2>&1; then
+    # its image when it is there (tests/cli_targets.sh removes m4f's report), else built here
+    if [ -f "$build/targets/$n/conform.elf" ]; then
+      mkdir -p "$tb/p/$n" && cp "$build/targets/$n/conform.elf" "$tb/p/$n/" &&
+        tgt_suite "$n" "$tb/p" conform kboard "" 300 >/dev/null
+    elif make -s -j2 -f cortexm/Makefile TARGET="$n" BUILD="$tb/p" "$tb/p/$n/conform.elf" >"$tb/$n.p.log" 2>&1; then
       tgt_suite "$n" "$tb/p" conform kboard "" 300 >/dev/null
     else
       sed 's/^/# /' "$tb/$n.p.log" | tail -20
