@@ -11,6 +11,9 @@
 #   gen.elf                           a whole generation of the bundled model, memory map gmem
 #                                     (its inputs in GEN, default $(BUILD)/gen: cortexm/gen_data.sh)
 #   gen_board.elf                     the same on the bare-board channel (column board)
+#   fuzz.elf                          the build's s16 kernels against their _ref twins on drawn
+#                                     shapes, and their cost (cortexm/fuzz_main.c; FUZZ_CASES cases
+#                                     a kernel, default 150), memory map gmem
 # Each program links startup + plat_print + the counter + the channel (cortexm/platform.h).
 TABLE   ?= $(or $(TARGETS_TSV),cortexm/targets.tsv)
 CORE    ?= m0plus
@@ -42,6 +45,9 @@ AR       := $(CROSS)ar
 
 # MOLA_KERNELS=ref (make cortexm MOLA_KERNELS=ref passes it down): the _ref kernels everywhere
 KDEF       := $(if $(filter ref,$(MOLA_KERNELS)),-DMOLA_KERNELS_REF,)
+# FX_DEFS: extra -D of fixed/, for the tamper check only (tests/cli_targets_tamper.sh:
+# FX_DEFS=-DFX_TAMPER_DSP / -DFX_TAMPER_MVE).  Not in flags.txt: that script rebuilds only the
+# tampered kernel file in a copy of the target's build; use a BUILD of its own.
 CFLAGS_LIB := -std=c99 $(OPT) -Wall -Wextra -Wno-unused-parameter -Wshadow -pedantic -ffunction-sections \
               -fdata-sections $(CPU) $(LIBC) $(KDEF)
 CFLAGS_APP := -std=c99 $(OPT) -Wall -Wextra -ffunction-sections -fdata-sections $(CPU) $(LIBC)
@@ -67,10 +73,10 @@ all: $(OUT)/test.elf
 
 $(FIXED_STD_OBJ): $(OUT)/fixed/%.o: fixed/%.c fixed/*.h $(wildcard fixed/*.inc) arch/*.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_LIB) $(NOFP) -Iarch -c $< -o $@
+	$(CC) $(CFLAGS_LIB) $(FX_DEFS) $(NOFP) -Iarch -c $< -o $@
 $(FIXED_VEC_OBJ): $(OUT)/fixed/%.o: fixed/%.c fixed/*.h $(wildcard fixed/*.inc) arch/*.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_LIB) $(VECFLAGS) -Iarch -c $< -o $@
+	$(CC) $(CFLAGS_LIB) $(FX_DEFS) $(VECFLAGS) -Iarch -c $< -o $@
 $(OUT)/arch/%.o: arch/%.c arch/*.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_LIB) $(NOFP) -c $< -o $@
@@ -138,6 +144,14 @@ $(OUT)/gen/gen_main.o: cortexm/gen_main.c cortexm/gen_input.h cortexm/platform.h
                        arch/*.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_APP) $(NOFP) -Ifixed -Iarch -Icortexm -I$(GEN) -c $< -o $@
+# the fuzz program, nofp like gen_main.o (int64 through the FPU otherwise); FUZZ_CASES is kept
+# in its own flags file so that changing it rebuilds fuzz_main.o only
+FUZZ_CASES ?= 150
+$(shell echo '$(FUZZ_CASES)' | cmp -s - $(OUT)/fuzz_flags.txt || echo '$(FUZZ_CASES)' > $(OUT)/fuzz_flags.txt)
+$(OUT)/fuzz/fuzz_main.o: cortexm/fuzz_main.c cortexm/platform.h fixed/*.h arch/*.h $(OUT)/flags.txt \
+                         $(OUT)/fuzz_flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) $(NOFP) -DFUZZ_CASES=$(FUZZ_CASES) -Ifixed -Iarch -Icortexm -c $< -o $@
 $(OUT)/gen/mola_q8.o: $(GEN)/mola_q8.c $(GEN)/mola_q8.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_APP) -I$(GEN) -c $< -o $@
@@ -161,4 +175,6 @@ $(OUT)/gen.elf: $(GEN_OBJ) $(SEMI) $(LIBS) $(OUT)/mem_g.ld
 	$(call link,$(GEN_OBJ) $(SEMI) -Wl$(,)--defsym=__stack_min=0x12000,$(OUT)/mem_g.ld)
 $(OUT)/gen_board.elf: $(GEN_OBJ) $(BARE) $(LIBS) $(OUT)/mem_g.ld
 	$(call link,$(GEN_OBJ) $(BARE) -Wl$(,)--defsym=__stack_min=0x12000,$(OUT)/mem_g.ld)
+$(OUT)/fuzz.elf: $(OUT)/fuzz/fuzz_main.o $(SEMI) $(LIBS) $(OUT)/mem_g.ld
+	$(call link,$(OUT)/fuzz/fuzz_main.o $(SEMI),$(OUT)/mem_g.ld)
 , := ,
