@@ -81,7 +81,7 @@ typedef struct {
 /* The buffers of one pass, in order, and the bytes they take (eps_u last). */
 static size_t carve(dit_bufs *b, const mola_config *c, int L, uint8_t *p)
 {
-    const size_t N = (size_t)L + 1, D = c->dit_dim, H = c->ff_hidden, Z = c->latent_dim;
+    const size_t N = (size_t)L + 1, D = (size_t)c->dit_dim, H = (size_t)c->ff_hidden, Z = (size_t)c->latent_dim;
     const size_t R2 = (size_t)mola_rotary_dim(c) / 2, s2 = sizeof(int16_t);
     /* qkv also holds project_out's (L, Z) int32 output before its transpose into eps */
     const size_t sz[13] = { N * D * s2, N * D * s2, mx(N * mx(3 * D, H) * s2, (size_t)L * Z * sizeof(int32_t)),
@@ -143,13 +143,13 @@ int fxq_dit_forward(const fxq_model *m, int32_t *eps_q16, const int32_t *z_q16, 
         silu_s16(b.v1, b.v1, (size_t)D, &g_silu);
         lin(b.v2, b.v1, &w->g2, 1, D, D, b.scratch);
     } else {
-        memset(b.v2, 0, sizeof(int16_t) * D);
+        memset(b.v2, 0, sizeof(int16_t) * (size_t)D);
     }
     add(b.x, b.v2, b.temb, (size_t)D, &w->glob_add);
 
     /* 4-5. x[1..L] = project_in (I + preprocess_conv) z: z (Z, L) Q16 -> zs (L, Z) s16 */
     for (int i = 0; i < Z; i++)
-        for (int l = 0; l < L; l++) b.zs[(size_t)l * Z + i] = sat_s16(mbqm(z_q16[(size_t)i * L + l], w->z_m, (int)w->z_e));
+        for (int l = 0; l < L; l++) b.zs[(size_t)l * (size_t)Z + (size_t)i] = sat_s16(mbqm(z_q16[(size_t)i * (size_t)L + (size_t)l], w->z_m, (int)w->z_e));
     lin(b.x + D, b.zs, &w->proj_in, L, Z, D, b.scratch); /* x (N, D) at S_x0 */
 
     /* 6. rotary tables for positions 0..L (the global token is position 0) */
@@ -165,13 +165,13 @@ int fxq_dit_forward(const fxq_model *m, int32_t *eps_q16, const int32_t *z_q16, 
         lin(b.qkv, b.h, &blk->qkv, N, D, 3 * D, b.scratch);  /* qkv (N, 3D) */
         attention_s16(b.h, b.qkv, &ap, N, D, b.scratch);     /* h (N, D) */
         lin(b.ff, b.h, &blk->out, N, D, D, b.scratch);       /* ff (N, D) */
-        add(b.x, b.x, b.ff, (size_t)N * D, &blk->add1);
+        add(b.x, b.x, b.ff, (size_t)N * (size_t)D, &blk->add1);
 
         ln(b.h, b.x, &blk->ln2, N, D);
         lin(b.ff, b.h, &blk->ff_in, N, D, 2 * H, b.scratch); /* ff (N, 2H) = [value | gate] */
         swiglu_s16(b.qkv, b.ff, N, H, &sw);                  /* qkv (N, H) */
         lin(b.h, b.qkv, &blk->ff_out, N, H, D, b.scratch);   /* h (N, D) */
-        add(b.x, b.x, b.h, (size_t)N * D, &blk->add2);
+        add(b.x, b.x, b.h, (size_t)N * (size_t)D, &blk->add2);
     }
 
     /* 8. eps (Z, L) Q16 = (I + postprocess_conv) project_out x, the global token dropped
@@ -181,7 +181,7 @@ int fxq_dit_forward(const fxq_model *m, int32_t *eps_q16, const int32_t *z_q16, 
     int32_t *eo = (int32_t *)(void *)b.qkv; /* (L, Z) */
     linear_s16_s32(eo, b.x + D, &pp, L, D, Z, b.scratch);
     for (int o = 0; o < Z; o++)
-        for (int l = 0; l < L; l++) eps_q16[(size_t)o * L + l] = eo[(size_t)l * Z + o];
+        for (int l = 0; l < L; l++) eps_q16[(size_t)o * (size_t)L + (size_t)l] = eo[(size_t)l * (size_t)Z + (size_t)o];
     return 0;
 }
 
@@ -197,6 +197,6 @@ int fxq_dit_guided(const fxq_model *m, int32_t *eps_q16, const int32_t *z_q16, i
     if (fxq_dit_forward(m, eps_q16, z_q16, t, text_q16, L, arena, arena_bytes)) return -1;
     if (fxq_dit_forward(m, b.eps_u, z_q16, t, NULL, L, arena, arena_bytes)) return -1;
     /* eps = eps_u + s (eps_c - eps_u) (spec Eq. 17, the official order) */
-    cfg_q16(eps_q16, eps_q16, b.eps_u, (size_t)m->cfg.latent_dim * L, cfg_scale_q16);
+    cfg_q16(eps_q16, eps_q16, b.eps_u, (size_t)m->cfg.latent_dim * (size_t)L, cfg_scale_q16);
     return 0;
 }

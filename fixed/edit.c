@@ -107,7 +107,7 @@ typedef struct {
 static size_t mask_bits(const fxq_model *m, int L, size_t *work)
 {
     const mola_config *c = &m->cfg;
-    size_t bits = 0, w = (size_t)c->latent_dim * L;
+    size_t bits = 0, w = (size_t)c->latent_dim * (size_t)L;
     int C = c->latent_dim, T = L;
     for (int i = 0; i < m->n_dec; i++) {
         const mola_op *o = &m->dec[i].op;
@@ -117,14 +117,14 @@ static size_t mask_bits(const fxq_model *m, int L, size_t *work)
         } else if (o->kind == MOLA_OP_UPSAMPLE) {
             T *= 2;
         } else if (o->kind == MOLA_OP_ACT) {
-            bits += (size_t)C * T;
+            bits += (size_t)C * (size_t)T;
         } else if (o->kind == MOLA_OP_RESBLOCK) {
-            bits += 2 * (size_t)C * T;
+            bits += 2 * (size_t)C * (size_t)T;
         }
-        if ((size_t)C * T > w) w = (size_t)C * T;
+        if ((size_t)C * (size_t)T > w) w = (size_t)C * (size_t)T;
     }
     const int NR = 4 + 3 * (c->n_joints - 1);
-    if ((size_t)NR * T > w) w = (size_t)NR * T;
+    if ((size_t)NR * (size_t)T > w) w = (size_t)NR * (size_t)T;
     *work = w;
     return bits;
 }
@@ -184,7 +184,7 @@ size_t fxq_edit_grad_arena_size(const fxq_model *m, int L, int N)
     size_t work;
     const size_t bits = mask_bits(m, L, &work);
     const int NR = 4 + 3 * (m->cfg.n_joints - 1);
-    return up16((bits + 7) / 8) + up16(sizeof(int64_t) * (size_t)N * NR) + 3 * up16(sizeof(int32_t) * (size_t)N) +
+    return up16((bits + 7) / 8) + up16(sizeof(int64_t) * (size_t)N * (size_t)NR) + 3 * up16(sizeof(int32_t) * (size_t)N) +
            3 * up16(sizeof(int32_t) * work) + up16(scratch_bytes(m, L));
 }
 
@@ -201,7 +201,7 @@ static void carve(edit_ws *w, const fxq_model *m, int L, int N, void *arena)
     w->mask = p;
     p += up16((bits + 7) / 8);
     w->mot = (int64_t *)(void *)p;
-    p += up16(sizeof(int64_t) * (size_t)N * w->NR);
+    p += up16(sizeof(int64_t) * (size_t)N * (size_t)w->NR);
     w->ang = (int32_t *)(void *)p;
     p += up16(sizeof(int32_t) * (size_t)N);
     w->rx = (int32_t *)(void *)p;
@@ -233,11 +233,11 @@ static void decoder_forward(edit_ws *w, const int32_t *z0_q16)
     int16_t *cur = (int16_t *)(void *)w->w0, *t1 = (int16_t *)(void *)w->w1, *t2 = (int16_t *)(void *)w->w2;
     int C = m->cfg.latent_dim, T = w->L;
     size_t bit = 0;
-    requantize_s16(cur, z0_q16, (size_t)C * T, m->dec_in_m, m->dec_in_e, -32768, 32767);
+    requantize_s16(cur, z0_q16, (size_t)C * (size_t)T, m->dec_in_m, m->dec_in_e, -32768, 32767);
     for (int i = 0; i < m->n_dec; i++) {
         const fxq_layer *l = &m->dec[i];
         const mola_op *o = &l->op;
-        const size_t nel = (size_t)C * T;
+        const size_t nel = (size_t)C * (size_t)T;
         w->Ts[i] = T;
         switch (o->kind) {
         case MOLA_OP_CONV1D: {
@@ -251,8 +251,8 @@ static void decoder_forward(edit_ws *w, const int32_t *z0_q16)
                 i++;
                 w->Ts[i] = T;
                 w->mo[i] = bit;
-                record_mask(cur, (size_t)C * T, w->mask, bit);
-                bit += (size_t)C * T;
+                record_mask(cur, (size_t)C * (size_t)T, w->mask, bit);
+                bit += (size_t)C * (size_t)T;
             }
             break;
         }
@@ -295,7 +295,7 @@ static void decoder_forward(edit_ws *w, const int32_t *z0_q16)
     const fx_conv1d_params p = fxq_conv_params(&l->conv, o->kernel, 1, o->pad, o->dilation, NULL);
     conv1d_s16(t1, cur, &p, C, T, w->NR, w->scratch);
     for (int t = 0; t < w->N; t++)
-        for (int ch = 0; ch < w->NR; ch++) w->mot[(size_t)t * w->NR + ch] = t1[(size_t)ch * T + t];
+        for (int ch = 0; ch < w->NR; ch++) w->mot[(size_t)t * (size_t)w->NR + (size_t)ch] = t1[(size_t)ch * (size_t)T + (size_t)t];
 }
 
 /* feats row f (NR) Q16 of frame t from the s16 decoder output in mot. */
@@ -303,7 +303,7 @@ static void feats_row(int32_t *f, const edit_ws *w, int t)
 {
     const fxq_model *m = w->m;
     for (int i = 0; i < w->NR; i++) {
-        const int32_t nq = out_q16((int16_t)w->mot[(size_t)t * w->NR + i], m->dec_out.scale_m[i], m->dec_out.scale_e[i]);
+        const int32_t nq = out_q16((int16_t)w->mot[(size_t)t * (size_t)w->NR + (size_t)i], m->dec_out.scale_m[i], m->dec_out.scale_e[i]);
         f[i] = sat_s32(rdbpot64((int64_t)nq * m->std_q16[i], 16) + m->mean_q16[i]);
     }
 }
@@ -379,7 +379,7 @@ static int64_t ric_loss(edit_ws *w, const int32_t *control)
         w->rz[t] = rz;
         joints_row(row, f, a, rx, rz, J);
         for (int j = 0; j < J; j++)
-            loss = sat_add_s64(loss, entry_norm(NULL, row + 3 * j, control + ((size_t)t * J + j) * 3));
+            loss = sat_add_s64(loss, entry_norm(NULL, row + 3 * j, control + ((size_t)t * (size_t)J + (size_t)j) * 3));
         memcpy(fp, f, sizeof f);
     }
     return loss;
@@ -397,7 +397,7 @@ static void ric_backward(edit_ws *w, const int32_t *control)
         feats_row(f, w, t);
         const int32_t a = w->ang[t];
         joints_row(row, f, a, w->rx[t], w->rz[t], J);
-        for (int j = 0; j < J; j++) entry_norm(g + 3 * j, row + 3 * j, control + ((size_t)t * J + j) * 3);
+        for (int j = 0; j < J; j++) entry_norm(g + 3 * j, row + 3 * j, control + ((size_t)t * (size_t)J + (size_t)j) * 3);
         const uint32_t ph = phase_of(a);
         const int64_t c = fx_cos_q15(ph), s = fx_sin_q15(ph);
         const int32_t cs2 = (int32_t)(2 * c * s), ss2 = (int32_t)(2 * s * s); /* Q30, |.| <= 2^31 - 2^17 */
@@ -437,7 +437,7 @@ static void ric_backward(edit_ws *w, const int32_t *control)
             pend2 = sat_add_s64(-mul_shr(grx, cs2, 30), mul_shr(grz, one_m, 30));
         }
         /* dL/dnorm = dL/dfeat * std (Q30) */
-        for (int i = 0; i < NR; i++) w->mot[(size_t)t * NR + i] = mul_shr(d[i], m->std_q16[i], 16);
+        for (int i = 0; i < NR; i++) w->mot[(size_t)t * (size_t)NR + (size_t)i] = mul_shr(d[i], m->std_q16[i], 16);
         gsum = sat_add_s64(gsum, da);
     }
 }
@@ -450,7 +450,7 @@ static void decoder_backward(edit_ws *w, int32_t *grad_q16)
     int32_t *g = w->w0, *f1 = w->w1, *f2 = w->w2;
     /* u (NR, T) = dL/dnorm transposed, zero for frames >= N; int64 Q30 -> block floating */
     uint64_t mx = 0;
-    for (size_t i = 0; i < (size_t)N * NR; i++) {
+    for (size_t i = 0; i < (size_t)N * (size_t)NR; i++) {
         const uint64_t a = abs_u64(w->mot[i]);
         if (a > mx) mx = a;
     }
@@ -458,11 +458,11 @@ static void decoder_backward(edit_ws *w, int32_t *grad_q16)
     int e = -30 + sh;
     for (int ch = 0; ch < NR; ch++)
         for (int t = 0; t < T; t++)
-            f1[(size_t)ch * T + t] = t < N ? (int32_t)shift_s64(w->mot[(size_t)t * NR + ch], -sh) : 0;
+            f1[(size_t)ch * (size_t)T + (size_t)t] = t < N ? (int32_t)shift_s64(w->mot[(size_t)t * (size_t)NR + (size_t)ch], -sh) : 0;
     /* dL/dmotion_q = dL/dnorm S_out[c]; times the last conv's M[c] */
     const fxq_layer *lo = &m->dec_out.l;
     const fx_chmul cm = {m->dec_out.scale_m, m->dec_out.scale_e, lo->conv.mult, lo->conv.shift, 1, 1, 0};
-    bf_renorm_s32(f1, (size_t)NR * T, &e);
+    bf_renorm_s32(f1, (size_t)NR * (size_t)T, &e);
     bf_scale_rows_s32(f1, f1, NR, T, &cm, &e);
     int C = lo->op.in_ch, Tc = T;
     const fx_conv1d_params po = fxq_conv_params(&lo->conv, lo->op.kernel, 1, lo->op.pad, lo->op.dilation, NULL);
@@ -473,7 +473,7 @@ static void decoder_backward(edit_ws *w, int32_t *grad_q16)
         Tc = w->Ts[i];
         switch (o->kind) {
         case MOLA_OP_CONV1D: {
-            const size_t n_out = (size_t)o->out_ch * fx_conv1d_out_len(Tc, o->kernel, 1, o->pad, o->dilation);
+            const size_t n_out = (size_t)o->out_ch * (size_t)(fx_conv1d_out_len(Tc, o->kernel, 1, o->pad, o->dilation));
             const fx_chmul c1 = {l->conv.mult, l->conv.shift, NULL, NULL, 1, 0, 0};
             const fx_conv1d_params p = fxq_conv_params(&l->conv, o->kernel, 1, o->pad, o->dilation, NULL);
             bf_renorm_s32(g, n_out, &e);
@@ -486,7 +486,7 @@ static void decoder_backward(edit_ws *w, int32_t *grad_q16)
             break;
         }
         case MOLA_OP_ACT:
-            bf_act_backward_s32(g, (size_t)C * Tc, fxq_act_kind(&l->act), l->act.m_neg, l->act.e_neg, w->mask, w->mo[i]);
+            bf_act_backward_s32(g, (size_t)C * (size_t)Tc, fxq_act_kind(&l->act), l->act.m_neg, l->act.e_neg, w->mask, w->mo[i]);
             break;
         case MOLA_OP_UPSAMPLE:
             bf_upsample2_backward_s32(f1, g, C, Tc); /* f1 (C, Tc) from g (C, 2 Tc) */
@@ -495,10 +495,10 @@ static void decoder_backward(edit_ws *w, int32_t *grad_q16)
                 g = f1;
                 f1 = tmp;
             }
-            bf_renorm_s32(g, (size_t)C * Tc, &e);
+            bf_renorm_s32(g, (size_t)C * (size_t)Tc, &e);
             break;
         case MOLA_OP_RESBLOCK: {
-            const size_t n = (size_t)C * Tc;
+            const size_t n = (size_t)C * (size_t)Tc;
             /* out_q = Mo (Ma 2^15 a_q + Mb 2^15 b_q): d/da = 2^15 Ma Mo, d/db = 2^15 Mb Mo */
             const int32_t am = l->add.a_m, ae = l->add.a_e, bm = l->add.b_m, be = l->add.b_e;
             const int32_t om = l->add.out_m, oe = l->add.out_e;
@@ -531,7 +531,7 @@ static void decoder_backward(edit_ws *w, int32_t *grad_q16)
     }
     /* x0_q = mbqm(z_q16, M_in): dL/dz = 2^16 M_in dL/dx0_q; grad Q16 = 2^16 dL/dz
      * = g M_in 2^(e + 32) = g m_in 2^(e + 32 + e_in - 31) */
-    const size_t nz = (size_t)m->cfg.latent_dim * w->L;
+    const size_t nz = (size_t)m->cfg.latent_dim * (size_t)w->L;
     for (size_t i = 0; i < nz; i++)
         grad_q16[i] = sat_s32(shift_s64((int64_t)g[i] * m->dec_in_m, e + 1 + (int)m->dec_in_e));
 }

@@ -320,7 +320,7 @@ static int run_rotary_s16(run *x)
     INPUT(1, FX_I16, (int64_t)N * (R / 2));
     INPUT(2, FX_I16, (int64_t)N * (R / 2));
     OUTPUT(int16_t, (int64_t)N * H * hd);
-    memcpy(x->out, x->c->in[0].data, (size_t)N * H * hd * sizeof(int16_t));
+    memcpy(x->out, x->c->in[0].data, (size_t)N * (size_t)H * (size_t)hd * sizeof(int16_t));
     (REF ? rotary_s16_ref : rotary_s16)(OUT(int16_t), H * hd, IN(1, int16_t), IN(2, int16_t), N, H, hd, R);
     return FX_OK;
 }
@@ -340,9 +340,9 @@ static int run_attention_s16(run *x)
     OUTPUT(int16_t, (int64_t)N * D);
     int16_t *qkv;
     void *scr;
-    SCRATCH(qkv, (size_t)N * 3 * D * sizeof(int16_t));
+    SCRATCH(qkv, (size_t)N * 3 * (size_t)D * sizeof(int16_t));
     SCRATCH(scr, attention_s16_buffer_size(N, D, H));
-    memcpy(qkv, x->c->in[0].data, (size_t)N * 3 * D * sizeof(int16_t));
+    memcpy(qkv, x->c->in[0].data, (size_t)N * 3 * (size_t)D * sizeof(int16_t));
     const fx_attention_params p = {IN(1, int16_t), IN(2, int16_t), H, R, Q[4], Q[5], Q[6], Q[7], Q[8]};
     (REF ? attention_s16_ref : attention_s16)(OUT(int16_t), qkv, &p, N, D, scr);
     return FX_OK;
@@ -387,7 +387,7 @@ static int run_bf_scale_rows_s32(run *x)
     const fx_chmul cm = {IN(1, int32_t), IN(2, int32_t), OPT(3, int32_t), OPT(4, int32_t), Q[3], Q[4], Q[5]};
     int e = Q[2];
     (REF ? bf_scale_rows_s32_ref : bf_scale_rows_s32)(OUT(int32_t), IN(0, int32_t), C, T, &cm, &e);
-    OUT(int32_t)[(size_t)C * T] = e;
+    OUT(int32_t)[(size_t)C * (size_t)T] = e;
     return FX_OK;
 }
 
@@ -414,7 +414,7 @@ static int run_bf_conv1d_backward_s32(run *x)
     int e = Q[6];
     (REF ? bf_conv1d_backward_s32_ref : bf_conv1d_backward_s32)(OUT(int32_t), IN(0, int32_t), &p, Cin, T, Cout, &e,
                                                                 scr);
-    OUT(int32_t)[(size_t)Cin * T] = e;
+    OUT(int32_t)[(size_t)Cin * (size_t)T] = e;
     return FX_OK;
 }
 

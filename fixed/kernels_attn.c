@@ -33,7 +33,7 @@ static void softmax_row_q15(int16_t *out, const int32_t *x, int n, int32_t mult,
 
 void softmax_q15_ref(int16_t *out, const int32_t *inp, int rows, int n, int32_t mult, int32_t shift)
 {
-    for (int r = 0; r < rows; r++) softmax_row_q15(out + (size_t)r * n, inp + (size_t)r * n, n, mult, shift);
+    for (int r = 0; r < rows; r++) softmax_row_q15(out + (size_t)r * (size_t)n, inp + (size_t)r * (size_t)n, n, mult, shift);
 }
 
 void softmax_q15(int16_t *out, const int32_t *inp, int rows, int n, int32_t mult, int32_t shift)
@@ -54,9 +54,9 @@ void rotary_s16_ref(int16_t *x, int stride, const int16_t *cos_t, const int16_t 
 {
     const int h = R / 2;
     for (int p = 0; p < N; p++) {
-        const int16_t *c = cos_t + (size_t)p * h, *s = sin_t + (size_t)p * h; // (R/2) Q15
+        const int16_t *c = cos_t + (size_t)p * (size_t)h, *s = sin_t + (size_t)p * (size_t)h; // (R/2) Q15
         for (int hd = 0; hd < heads; hd++) {
-            int16_t *v = x + (size_t)p * stride + (size_t)hd * head_dim; // (head_dim)
+            int16_t *v = x + (size_t)p * (size_t)stride + (size_t)hd * (size_t)head_dim; // (head_dim)
             for (int i = 0; i < h; i++) {
                 // rotate_half(a, b) = (-b, a) (spec step 6); |a c - b s| <= 2^31: int64
                 const int64_t a = v[i], b = v[i + h];
@@ -86,16 +86,16 @@ void rotary_s16(int16_t *x, int stride, const int16_t *cos_t, const int16_t *sin
 void attention_s16_ref(int16_t *out, int16_t *qkv, const fx_attention_params *p, int N, int D, void *scratch)
 {
     const int hd = D / p->heads;
-    const size_t row = (size_t)3 * D;
+    const size_t row = (size_t)3 * (size_t)D;
     int32_t *score = (int32_t *)scratch;    // (N)
     int16_t *prob = (int16_t *)(score + N); // (N) Q15
     rotary_s16_ref(qkv, 3 * D, p->cos_t, p->sin_t, N, p->heads, hd, p->R);     // q
     rotary_s16_ref(qkv + D, 3 * D, p->cos_t, p->sin_t, N, p->heads, hd, p->R); // k
     for (int h = 0; h < p->heads; h++) {
         for (int i = 0; i < N; i++) {
-            const int16_t *q = qkv + (size_t)i * row + (size_t)h * hd; // (hd)
+            const int16_t *q = qkv + (size_t)i * row + (size_t)h * (size_t)hd; // (hd)
             for (int j = 0; j < N; j++) {
-                const int16_t *k = qkv + (size_t)j * row + D + (size_t)h * hd; // (hd)
+                const int16_t *k = qkv + (size_t)j * row + D + (size_t)h * (size_t)hd; // (hd)
                 int64_t s = 0; // each product |.| <= 2^30
                 for (int d = 0; d < hd; d++) s += (int32_t)q[d] * (int32_t)k[d];
                 score[j] = sat_s32(rdbpot64(s, p->score_shift));
@@ -104,8 +104,8 @@ void attention_s16_ref(int16_t *out, int16_t *qkv, const fx_attention_params *p,
             for (int d = 0; d < hd; d++) {
                 int64_t acc = 0;
                 for (int j = 0; j < N; j++)
-                    acc += (int32_t)prob[j] * (int32_t)qkv[(size_t)j * row + 2 * D + (size_t)h * hd + d];
-                out[(size_t)i * D + (size_t)h * hd + d] = sat_s16(mbqm64(acc, p->av_m, (int)p->av_e));
+                    acc += (int32_t)prob[j] * (int32_t)qkv[(size_t)j * row + (size_t)(2 * D) + (size_t)h * (size_t)hd + (size_t)d];
+                out[(size_t)i * (size_t)D + (size_t)h * (size_t)hd + (size_t)d] = sat_s16(mbqm64(acc, p->av_m, (int)p->av_e));
             }
         }
     }
@@ -123,7 +123,7 @@ size_t attention_s16_c_buffer_size(int N, int D, int heads)
 void attention_s16_c(int16_t *out, int16_t *qkv, const fx_attention_params *p, int N, int D, void *scratch)
 {
     const int hd = D / p->heads;
-    const size_t row = (size_t)3 * D;
+    const size_t row = (size_t)3 * (size_t)D;
     int32_t *score = (int32_t *)scratch;                                             // (N)
     int16_t *prob = (int16_t *)(score + N);                                          // (N) Q15
     int32_t *acc = (int32_t *)(void *)((uint8_t *)scratch + (((size_t)N * 6u + 7u) & ~(size_t)7u)); // (hd)
@@ -131,9 +131,9 @@ void attention_s16_c(int16_t *out, int16_t *qkv, const fx_attention_params *p, i
     rotary_s16(qkv + D, 3 * D, p->cos_t, p->sin_t, N, p->heads, hd, p->R); // k
     for (int h = 0; h < p->heads; h++) {
         for (int i = 0; i < N; i++) {
-            const int16_t *q = qkv + (size_t)i * row + (size_t)h * hd; // (hd)
+            const int16_t *q = qkv + (size_t)i * row + (size_t)h * (size_t)hd; // (hd)
             for (int j = 0; j < N; j++) {
-                const int16_t *k = qkv + (size_t)j * row + D + (size_t)h * hd; // (hd)
+                const int16_t *k = qkv + (size_t)j * row + D + (size_t)h * (size_t)hd; // (hd)
                 int64_t s = 0;
                 int d = 0;
                 for (; d + 1 < hd; d += 2)
@@ -145,11 +145,11 @@ void attention_s16_c(int16_t *out, int16_t *qkv, const fx_attention_params *p, i
             for (int d = 0; d < hd; d++) acc[d] = 0;
             for (int j = 0; j < N; j++) {
                 const int32_t pj = prob[j];
-                const int16_t *v = qkv + (size_t)j * row + 2 * D + (size_t)h * hd; // (hd)
+                const int16_t *v = qkv + (size_t)j * row + 2 * D + (size_t)h * (size_t)hd; // (hd)
                 if (pj == 0) continue;
                 for (int d = 0; d < hd; d++) acc[d] += pj * (int32_t)v[d];
             }
-            for (int d = 0; d < hd; d++) out[(size_t)i * D + (size_t)h * hd + d] = sat_s16(mbqm64(acc[d], p->av_m, (int)p->av_e));
+            for (int d = 0; d < hd; d++) out[(size_t)i * (size_t)D + (size_t)h * (size_t)hd + (size_t)d] = sat_s16(mbqm64(acc[d], p->av_m, (int)p->av_e));
         }
     }
 }

@@ -47,7 +47,7 @@ void bf_scale_rows_s32_ref(int32_t *out, const int32_t *g, int C, int T, const f
         if (m && (!any || x > X)) X = x, any = 1;
     }
     if (!any) { /* all multipliers zero */
-        memset(out, 0, sizeof(int32_t) * (size_t)C * T);
+        memset(out, 0, sizeof(int32_t) * (size_t)C * (size_t)T);
         return;
     }
     for (int o = 0; o < C; o++) {
@@ -56,7 +56,7 @@ void bf_scale_rows_s32_ref(int32_t *out, const int32_t *g, int C, int T, const f
         fx_chmul_get(cm, o, &m, &x);
         const int sh = 31 + X - x; /* >= 31 for m != 0 */
         for (int t = 0; t < T; t++) {
-            const size_t i = (size_t)o * T + t;
+            const size_t i = (size_t)o * (size_t)T + (size_t)t;
             out[i] = (int32_t)(m == 0 || sh >= 63 ? 0 : rdbpot64((int64_t)g[i] * m, sh));
         }
     }
@@ -79,14 +79,14 @@ void bf_conv1d_backward_s32_ref(int32_t *dx, const int32_t *u, const fx_conv1d_p
     const int Tout = fx_conv1d_out_len(T, K, 1, pad, dil);
     int64_t *acc = (int64_t *)scratch; // (T)
     uint64_t umax = 0, wmax = 0;
-    for (size_t i = 0; i < (size_t)Cout * Tout; i++) {
+    for (size_t i = 0; i < (size_t)Cout * (size_t)Tout; i++) {
         const uint64_t a = abs_u64(u[i]);
         if (a > umax) umax = a;
     }
     for (int i = 0; i < Cin; i++) {
         uint64_t s = 0;
         for (int o = 0; o < Cout; o++)
-            for (int k = 0; k < K; k++) s += abs_u64(p->w[((size_t)o * Cin + i) * K + k]);
+            for (int k = 0; k < K; k++) s += abs_u64(p->w[((size_t)o * (size_t)Cin + (size_t)i) * (size_t)K + (size_t)k]);
         if (s > wmax) wmax = s;
     }
     int sh = bitlen_u64(umax * wmax) - FX_BF_BITS; /* umax <= 2^31, wmax < 2^31: no wrap */
@@ -94,8 +94,8 @@ void bf_conv1d_backward_s32_ref(int32_t *dx, const int32_t *u, const fx_conv1d_p
     for (int i = 0; i < Cin; i++) {
         memset(acc, 0, sizeof(int64_t) * (size_t)T);
         for (int o = 0; o < Cout; o++) {
-            const int8_t *w = p->w + ((size_t)o * Cin + i) * K; // (K)
-            const int32_t *uo = u + (size_t)o * Tout;          // (Tout)
+            const int8_t *w = p->w + ((size_t)o * (size_t)Cin + (size_t)i) * (size_t)K; // (K)
+            const int32_t *uo = u + (size_t)o * (size_t)Tout;          // (Tout)
             for (int k = 0; k < K; k++) {
                 const int64_t wk = w[k];
                 const int off = pad - k * dil; /* x[i, ti] fed output frame ti + off at tap k */
@@ -106,7 +106,7 @@ void bf_conv1d_backward_s32_ref(int32_t *dx, const int32_t *u, const fx_conv1d_p
                 for (int ti = lo; ti < hi; ti++) acc[ti] += wk * uo[ti + off];
             }
         }
-        for (int ti = 0; ti < T; ti++) dx[(size_t)i * T + ti] = (int32_t)rdbpot64(acc[ti], sh);
+        for (int ti = 0; ti < T; ti++) dx[(size_t)i * (size_t)T + (size_t)ti] = (int32_t)rdbpot64(acc[ti], sh);
     }
     *e += sh;
 }
@@ -150,7 +150,7 @@ void bf_upsample2_backward_s32_ref(int32_t *dx, const int32_t *g, int C, int T)
 {
     for (int c = 0; c < C; c++)
         for (int t = 0; t < T; t++)
-            dx[(size_t)c * T + t] = sat_add_s32(g[(size_t)c * 2 * T + 2 * t], g[(size_t)c * 2 * T + 2 * t + 1]);
+            dx[(size_t)c * (size_t)T + (size_t)t] = sat_add_s32(g[(size_t)c * 2 * (size_t)T + (size_t)(2 * t)], g[(size_t)c * 2 * (size_t)T + (size_t)(2 * t) + 1]);
 }
 
 void bf_upsample2_backward_s32(int32_t *dx, const int32_t *g, int C, int T)

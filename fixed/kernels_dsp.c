@@ -26,6 +26,18 @@
 #include <arm_acle.h>
 #include <string.h>
 
+/* ACLE's __ssat / __usat (SSAT, USAT).  GCC's __builtin_arm_ssat returns the bits of the
+ * result as an unsigned int and its arm_acle.h stores that in an int32_t (a sign conversion
+ * inside the macro, implementation-defined for a negative result, C99 6.3.1.3p3); clang's
+ * returns an int.  SSAT goes through s32_from_u32 (requant.h): the same integer, no
+ * instruction.  USAT's result is in [0, 2^n - 1] with n <= 15: in range of int32_t. */
+#if defined(__clang__)
+#define SSAT(x, n) ((int32_t)__builtin_arm_ssat((x), (n)))
+#else
+#define SSAT(x, n) s32_from_u32((uint32_t)__builtin_arm_ssat((x), (n)))
+#endif
+#define USAT(x, n) ((int32_t)__usat((x), (n)))
+
 /* ======================================================================
  * requantisation
  * ====================================================================== */
@@ -179,7 +191,7 @@ static void mac_tile64(int64_t s[TILE], const uint32_t *xs, const int16_t *rows,
         for (int t = 0; t < TILE; t++) s[t] += a[t];
     }
     for (int t = 0; t < nt; t++)
-        for (int i = 4 * G; i < n; i++) s[t] += (int32_t)rows[(size_t)t * stride + i] * (int32_t)w[i];
+        for (int i = 4 * G; i < n; i++) s[t] += (int32_t)rows[(size_t)t * stride + (size_t)i] * (int32_t)w[i];
 }
 
 /* The output of one weight row for the tile's nt rows: y[t * ys] for t < nt.
@@ -211,7 +223,7 @@ static void out_tile(const out_spec *o, int row, const int32_t *a, const int64_t
         const int32_t b32 = (int32_t)b;
         int16_t *y = o->y16;
         if (o->act_min == -32768 && o->act_max == 32767 && o->act == FX_ACT_NONE) {
-            for (int t = 0; t < nt; t++) y[(size_t)t * o->ys] = (int16_t)__ssat(req_fast(a[t] + b32, &c), 16);
+            for (int t = 0; t < nt; t++) y[(size_t)t * o->ys] = (int16_t)SSAT(req_fast(a[t] + b32, &c), 16);
             return;
         }
         for (int t = 0; t < nt; t++) {
@@ -287,8 +299,8 @@ static inline __attribute__((always_inline)) void rows_fast16_m(const out_spec *
             const int32_t x = a[t] + b32;
             const int64_t v = k + (int64_t)x * q - (x < 0 ? (int64_t)1 << 31 : 0);
             int32_t u = floor_shr_s32((int32_t)floor_shr_s64(v, 32), e - 1);
-            if (mode == OUT_SSAT16) u = __ssat(u, 16);
-            else if (mode == OUT_USAT15) u = __usat(u, 15);
+            if (mode == OUT_SSAT16) u = SSAT(u, 16);
+            else if (mode == OUT_USAT15) u = USAT(u, 15);
             else u = act_one(clamp_s32(u, lo, hi), o, lk);
             y[(size_t)t * ys] = (int16_t)u;
         }
@@ -321,7 +333,7 @@ static void rows_tile(const out_spec *o0, size_t os, const uint32_t *xs, const i
         return;
     }
     for (int r = 0; r < Dout; r++) {
-        const int8_t *wr = w + (size_t)r * n; // (n)
+        const int8_t *wr = w + (size_t)r * (size_t)n; // (n)
         if (one_chunk) {
             int32_t a[TILE];
             mac_tile(a, xs, wr, n / 4);
@@ -342,6 +354,7 @@ static void rows_tile(const out_spec *o0, size_t os, const uint32_t *xs, const i
 
 size_t linear_s16_buffer_size_dsp(int N, int Din, int Dout)
 {
+    (void)N, (void)Dout;
     return (size_t)TILE * (size_t)(Din / 4) * 8u; /* the packed tile */
 }
 
@@ -352,10 +365,10 @@ static void linear_dsp(int16_t *out16, int32_t *out32, const int16_t *inp, const
     out_spec o = { NULL, NULL, (size_t)Dout, p->bias, p->mult, p->shift, p->act_min, p->act_max, FX_ACT_NONE, 0, 0 };
     for (int n0 = 0; n0 < N; n0 += TILE) {
         const int nt = N - n0 < TILE ? N - n0 : TILE;
-        const int16_t *x = inp + (size_t)n0 * Din; // (nt, Din)
+        const int16_t *x = inp + (size_t)n0 * (size_t)Din; // (nt, Din)
         pack_tile(xs, x, (size_t)Din, nt, Din / 4);
-        if (out16) o.y16 = out16 + (size_t)n0 * Dout;
-        else o.y32 = out32 + (size_t)n0 * Dout;
+        if (out16) o.y16 = out16 + (size_t)n0 * (size_t)Dout;
+        else o.y32 = out32 + (size_t)n0 * (size_t)Dout;
         rows_tile(&o, 1, xs, x, (size_t)Din, nt, p->w, Din, Dout);
     }
 }
@@ -376,6 +389,7 @@ void linear_s16_s32_dsp(int32_t *out, const int16_t *inp, const fx_linear_params
  * tile; then every weight row (Cin K) against it. */
 size_t conv1d_s16_buffer_size_dsp(int Cin, int T, int Cout, const fx_conv1d_params *p)
 {
+    (void)T, (void)Cout;
     const size_t ck = (size_t)Cin * (size_t)p->K;
     return (size_t)TILE * ck * sizeof(int16_t) + (size_t)TILE * (ck / 4) * 8u;
 }
@@ -387,12 +401,12 @@ static void conv_dsp(int16_t *out16, int32_t *out32, const int16_t *inp, const f
     size_t cs, ts;
     fx_conv_strides(p, Tout, &cs, &ts);
     int16_t *cols = (int16_t *)scratch;                           // (TILE, CK)
-    uint32_t *xs = (uint32_t *)(void *)(cols + (size_t)TILE * CK); // (CK / 4, TILE, 2)
+    uint32_t *xs = (uint32_t *)(void *)(cols + (size_t)TILE * (size_t)CK); // (CK / 4, TILE, 2)
     out_spec o = { NULL, NULL, ts, p->bias, p->mult, p->shift, p->act_min, p->act_max, out16 ? p->act : FX_ACT_NONE,
                    p->leaky_m, p->leaky_e };
     for (int t0 = 0; t0 < Tout; t0 += TILE) {
         const int nt = Tout - t0 < TILE ? Tout - t0 : TILE;
-        for (int t = 0; t < nt; t++) fx_im2col_s16(cols + (size_t)t * CK, inp, Cin, T, p, t0 + t);
+        for (int t = 0; t < nt; t++) fx_im2col_s16(cols + (size_t)t * (size_t)CK, inp, Cin, T, p, t0 + t);
         pack_tile(xs, cols, (size_t)CK, nt, CK / 4);
         if (out16) o.y16 = out16 + (size_t)t0 * ts;
         else o.y32 = out32 + (size_t)t0 * ts;
@@ -452,13 +466,13 @@ size_t attention_s16_buffer_size_dsp(int N, int D, int heads)
 
 static void pack_kv(const attn_bufs *b, const int16_t *qkv, int N, int D, int hd, int h)
 {
-    const size_t row = (size_t)3 * D;
+    const size_t row = (size_t)3 * (size_t)D;
     const int NP = (N + 1) / 2, G = hd / 4;
     for (int jp = 0; jp < NP; jp++) {
-        const int16_t *ka = qkv + (size_t)(2 * jp) * row + D + (size_t)h * hd; // (hd)
+        const int16_t *ka = qkv + (size_t)(2 * jp) * row + D + (size_t)h * (size_t)hd; // (hd)
         const int16_t *kb = ka + row;
         const int has_b = 2 * jp + 1 < N;
-        uint32_t *k = b->kp + (size_t)jp * G * 4;
+        uint32_t *k = b->kp + (size_t)jp * (size_t)G * 4;
         for (int g = 0; g < G; g++) {
             uint32_t a01, a23, b01 = 0, b23 = 0;
             memcpy(&a01, ka + 4 * g, 4);
@@ -477,7 +491,7 @@ static void pack_kv(const attn_bufs *b, const int16_t *qkv, int N, int D, int hd
                 memcpy(&b01, vb + 4 * g, 4);
                 memcpy(&b23, vb + 4 * g + 2, 4);
             }
-            uint32_t *v = b->vp + ((size_t)g * NP + jp) * 4;
+            uint32_t *v = b->vp + ((size_t)g * (size_t)NP + (size_t)jp) * 4;
             v[0] = (a01 & 0xffffu) | (b01 << 16);
             v[1] = (b01 & 0xffff0000u) | (a01 >> 16);
             v[2] = (a23 & 0xffffu) | (b23 << 16);
@@ -546,7 +560,7 @@ void attention_s16_dsp(int16_t *out, int16_t *qkv, const fx_attention_params *p,
         return;
     }
     const int NP = (N + 1) / 2, G = hd / 4;
-    const size_t row = (size_t)3 * D;
+    const size_t row = (size_t)3 * (size_t)D;
     attn_bufs b;
     attn_carve(&b, scratch, N, hd);
     rotary_s16(qkv, 3 * D, p->cos_t, p->sin_t, N, p->heads, hd, p->R);     // q
@@ -557,14 +571,14 @@ void attention_s16_dsp(int16_t *out, int16_t *qkv, const fx_attention_params *p,
     for (int h = 0; h < p->heads; h++) {
         pack_kv(&b, qkv, N, D, hd, h);
         for (int i = 0; i < N; i++) {
-            qk_row(b.score, qkv + (size_t)i * row + (size_t)h * hd, b.kp, NP, G, p->score_shift);
+            qk_row(b.score, qkv + (size_t)i * row + (size_t)h * (size_t)hd, b.kp, NP, G, p->score_shift);
             fx_softmax_row_dsp(b.prob, b.ex, b.score, N, p->sm_m, p->sm_e);
-            int16_t *y = out + (size_t)i * D + (size_t)h * hd; // (hd)
+            int16_t *y = out + (size_t)i * (size_t)D + (size_t)h * (size_t)hd; // (hd)
             for (int g = 0; g < G; g++) {
                 int32_t acc[4];
-                pv_group(acc, b.prob, b.vp + (size_t)g * NP * 4, NP);
+                pv_group(acc, b.prob, b.vp + (size_t)g * (size_t)NP * 4, NP);
                 for (int d = 0; d < 4; d++)
-                    y[4 * g + d] = fast ? (int16_t)__ssat(req_fast(acc[d], &c), 16)
+                    y[4 * g + d] = fast ? (int16_t)SSAT(req_fast(acc[d], &c), 16)
                                         : sat_s16(mbqm64(acc[d], p->av_m, (int)p->av_e));
             }
         }
@@ -624,10 +638,10 @@ void softmax_q15_dsp(int16_t *out, const int32_t *inp, int rows, int n, int32_t 
     for (int r = 0; r < rows; r++) {
         int32_t ex[64];
         if (n > 64) { /* the exponentials need a buffer: the plain row beyond 64 */
-            softmax_q15_ref(out + (size_t)r * n, inp + (size_t)r * n, 1, n, mult, shift);
+            softmax_q15_ref(out + (size_t)r * (size_t)n, inp + (size_t)r * (size_t)n, 1, n, mult, shift);
             continue;
         }
-        fx_softmax_row_dsp(out + (size_t)r * n, ex, inp + (size_t)r * n, n, mult, shift);
+        fx_softmax_row_dsp(out + (size_t)r * (size_t)n, ex, inp + (size_t)r * (size_t)n, n, mult, shift);
     }
 }
 
@@ -638,7 +652,7 @@ void softmax_q15_dsp(int16_t *out, const int32_t *inp, int rows, int n, int32_t 
  * The sums are < 2^31 - 2^15, so RDBPOT by 15 is (x + 2^14 - [x < 0]) >> 15 in int32.
  * ====================================================================== */
 
-static inline int16_t rot_round(int32_t x) { return (int16_t)__ssat(floor_shr_s32(x + (1 << 14) - (x < 0), 15), 16); }
+static inline int16_t rot_round(int32_t x) { return (int16_t)SSAT(floor_shr_s32(x + (1 << 14) - (x < 0), 15), 16); }
 
 void rotary_s16_dsp(int16_t *x, int stride, const int16_t *cos_t, const int16_t *sin_t, int N, int heads,
                     int head_dim, int R)
@@ -650,11 +664,11 @@ void rotary_s16_dsp(int16_t *x, int stride, const int16_t *cos_t, const int16_t 
             return;
         }
     for (int p = 0; p < N; p++) {
-        const int16_t *c = cos_t + (size_t)p * h, *s = sin_t + (size_t)p * h; // (R/2) Q15
+        const int16_t *c = cos_t + (size_t)p * (size_t)h, *s = sin_t + (size_t)p * (size_t)h; // (R/2) Q15
         for (int i = 0; i < h; i++) {
             const uint32_t cs = (uint16_t)c[i] | ((uint32_t)(uint16_t)s[i] << 16);
             for (int hd = 0; hd < heads; hd++) {
-                int16_t *v = x + (size_t)p * stride + (size_t)hd * head_dim; // (head_dim)
+                int16_t *v = x + (size_t)p * (size_t)stride + (size_t)hd * (size_t)head_dim; // (head_dim)
                 const uint32_t ab = (uint16_t)v[i] | ((uint32_t)(uint16_t)v[i + h] << 16);
                 v[i] = rot_round(__smusd((int32_t)ab, (int32_t)cs));
                 v[i + h] = rot_round(__smuadx((int32_t)ab, (int32_t)cs));
@@ -671,7 +685,7 @@ void rotary_s16_dsp(int16_t *x, int stride, const int16_t *cos_t, const int16_t 
 /* sat16(mbqm64(y, q, shift)) */
 static inline int16_t out16_64(int64_t y, const req_c *c)
 {
-    if (c->kind && y == (int32_t)y) return (int16_t)__ssat(req_fast((int32_t)y, c), 16);
+    if (c->kind && y == (int32_t)y) return (int16_t)SSAT(req_fast((int32_t)y, c), 16);
     return sat_s16(mbqm64(y, c->q, (int)c->shift));
 }
 
@@ -686,7 +700,7 @@ static inline __attribute__((always_inline)) void ln_row(int16_t *y, const int16
         int64_t v = (int64_t)z * gamma[i];
         if (beta_small) v += beta[i];
         else if (beta) v = sat_add_s64(v, beta[i]);
-        if (ko != REQ_REF && v == (int32_t)v) y[i] = (int16_t)__ssat(req_k((int32_t)v, &o_c, ko), 16);
+        if (ko != REQ_REF && v == (int32_t)v) y[i] = (int16_t)SSAT(req_k((int32_t)v, &o_c, ko), 16);
         else y[i] = sat_s16(mbqm64(v, o_c.q, (int)o_c.shift));
     }
 }
@@ -701,8 +715,8 @@ void layernorm_s16_dsp(int16_t *out, const int16_t *inp, const fx_layernorm_para
     for (int i = 0; p->beta && i < D; i++)
         if (p->beta[i] >= ((int64_t)1 << 62) || p->beta[i] <= -((int64_t)1 << 62)) beta_small = 0;
     for (int n = 0; n < N; n++) {
-        const int16_t *x = inp + (size_t)n * D; // (D)
-        int16_t *y = out + (size_t)n * D;       // (D)
+        const int16_t *x = inp + (size_t)n * (size_t)D; // (D)
+        int16_t *y = out + (size_t)n * (size_t)D;       // (D)
         /* S1 (|.| <= 2^27) by SMLAD against (1, 1), S2 (< 2^42) by SMLALD, two values a step */
         int32_t s1 = 0;
         int64_t s2 = 0;
@@ -745,7 +759,7 @@ static inline __attribute__((always_inline)) void add_loop(int16_t *out, const i
         const int32_t vb = kb == REQ_REF ? req_fast((int32_t)((uint32_t)(int32_t)b[i] << ls), &b_c)
                                          : req_k((int32_t)((uint32_t)(int32_t)b[i] << ls), &b_c, kb);
         const int32_t v = full ? req_k(__qadd(va, vb), &o_c, REQ_RIGHT) : req_fast(__qadd(va, vb), &o_c);
-        out[i] = (int16_t)(full ? __ssat(v, 16) : clamp_s32(v, lo, hi));
+        out[i] = (int16_t)(full ? SSAT(v, 16) : clamp_s32(v, lo, hi));
     }
 }
 
@@ -792,7 +806,7 @@ static inline __attribute__((always_inline)) void swiglu_row(int16_t *y, const i
         const int32_t sg = (int32_t)((0x80000000u + den / 2u) / den);         // fx_sigmoid_q15
         const int64_t ag = (int64_t)((int32_t)a[i] * (int32_t)g[i]) * sg;    // |.| <= 2^45
         const int32_t r = (int32_t)floor_shr_s64(ag + (1 << 14) - (ag < 0), 15); // RDBPOT 15, |r| <= 2^30
-        y[i] = (int16_t)(ky != REQ_REF ? __ssat(req_k(r, &y_c, ky), 16) : sat_s16(mbqm64(r, y_c.q, (int)y_c.shift)));
+        y[i] = (int16_t)(ky != REQ_REF ? SSAT(req_k(r, &y_c, ky), 16) : sat_s16(mbqm64(r, y_c.q, (int)y_c.shift)));
     }
 }
 
@@ -802,8 +816,8 @@ void swiglu_s16_dsp(int16_t *out, const int16_t *inp, int N, int H, const fx_sil
     req_init(&ct, p->t_m, p->t_e, 32768u);
     req_init(&cy, p->y_m, p->y_e, 0x80000000u);
     for (int n = 0; n < N; n++) {
-        const int16_t *a = inp + (size_t)n * 2 * H;
-        int16_t *y = out + (size_t)n * H;
+        const int16_t *a = inp + (size_t)n * 2 * (size_t)H;
+        int16_t *y = out + (size_t)n * (size_t)H;
         if (ct.kind == REQ_LEFT && cy.kind == REQ_RIGHT) swiglu_row(y, a, H, &ct, &cy, REQ_LEFT, REQ_RIGHT);
         else if (ct.kind == REQ_RIGHT && cy.kind == REQ_RIGHT) swiglu_row(y, a, H, &ct, &cy, REQ_RIGHT, REQ_RIGHT);
         else swiglu_row(y, a, H, &ct, &cy, REQ_REF, REQ_REF);

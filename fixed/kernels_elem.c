@@ -22,9 +22,9 @@ void upsample2_s16_ref(int16_t *out, const int16_t *inp, int C, int T)
 {
     for (int c = 0; c < C; c++)
         for (int t = 0; t < T; t++) {
-            const int16_t v = inp[(size_t)c * T + t];
-            out[(size_t)c * 2 * T + 2 * t] = v;
-            out[(size_t)c * 2 * T + 2 * t + 1] = v;
+            const int16_t v = inp[(size_t)c * (size_t)T + (size_t)t];
+            out[(size_t)c * 2 * (size_t)T + (size_t)(2 * t)] = v;
+            out[(size_t)c * 2 * (size_t)T + (size_t)(2 * t) + 1] = v;
         }
 }
 
@@ -95,7 +95,7 @@ static void layernorm_row(const int16_t *x, int D, int32_t eps_q, int32_t *m_inv
 void layernorm_s16_ref(int16_t *out, const int16_t *inp, const fx_layernorm_params *p, int N, int D)
 {
     for (int n = 0; n < N; n++) {
-        const int16_t *x = inp + (size_t)n * D; // (D)
+        const int16_t *x = inp + (size_t)n * (size_t)D; // (D)
         int32_t m_inv, s1;
         int e_inv;
         layernorm_row(x, D, p->eps_q, &m_inv, &e_inv, &s1);
@@ -104,7 +104,7 @@ void layernorm_s16_ref(int16_t *out, const int16_t *inp, const fx_layernorm_para
             const int32_t z = m_inv ? mbqm(d, m_inv, e_inv) : 0;  // Q12, |z| <= sqrt(D) * 2^12
             int64_t y = (int64_t)z * p->gamma[i];
             if (p->beta) y = sat_add_s64(y, p->beta[i]);
-            out[(size_t)n * D + i] = sat_s16(mbqm64(y, p->mult, (int)p->shift));
+            out[(size_t)n * (size_t)D + (size_t)i] = sat_s16(mbqm64(y, p->mult, (int)p->shift));
         }
     }
 }
@@ -159,10 +159,10 @@ void silu_s16_c(int16_t *out, const int16_t *inp, size_t n, const fx_silu_params
 void swiglu_s16_ref(int16_t *out, const int16_t *inp, int N, int H, const fx_silu_params *p)
 {
     for (int n = 0; n < N; n++) {
-        const int16_t *a = inp + (size_t)n * 2 * H, *g = a + H; // (H) value, (H) gate
+        const int16_t *a = inp + (size_t)n * 2 * (size_t)H, *g = a + H; // (H) value, (H) gate
         for (int i = 0; i < H; i++) {
             const int64_t ag = (int64_t)((int32_t)a[i] * (int32_t)g[i]) * sigmoid_q15_ref(g[i], p->t_m, p->t_e);
-            out[(size_t)n * H + i] = sat_s16(mbqm64(rdbpot64(ag, 15), p->y_m, (int)p->y_e));
+            out[(size_t)n * (size_t)H + (size_t)i] = sat_s16(mbqm64(rdbpot64(ag, 15), p->y_m, (int)p->y_e));
         }
     }
 }
@@ -170,10 +170,10 @@ void swiglu_s16_ref(int16_t *out, const int16_t *inp, int N, int H, const fx_sil
 void swiglu_s16_c(int16_t *out, const int16_t *inp, int N, int H, const fx_silu_params *p)
 {
     for (int n = 0; n < N; n++) {
-        const int16_t *a = inp + (size_t)n * 2 * H, *g = a + H;
+        const int16_t *a = inp + (size_t)n * 2 * (size_t)H, *g = a + H;
         for (int i = 0; i < H; i++) {
             const int64_t ag = (int64_t)((int32_t)a[i] * (int32_t)g[i]) * fx_sigmoid_q15(g[i], p->t_m, p->t_e);
-            out[(size_t)n * H + i] = sat_s16(mbqm64(rdbpot64(ag, 15), p->y_m, (int)p->y_e));
+            out[(size_t)n * (size_t)H + (size_t)i] = sat_s16(mbqm64(rdbpot64(ag, 15), p->y_m, (int)p->y_e));
         }
     }
 }

@@ -76,8 +76,8 @@ static inline void fx_im2col_s16(int16_t *col, const int16_t *inp, int Cin, int 
     while (klo < K && t0 + (long)klo * dil < 0) klo++;
     while (khi > klo && t0 + (long)(khi - 1) * dil >= T) khi--;
     for (int i = 0; i < Cin; i++) {
-        const int16_t *x = inp + (size_t)i * T;
-        int16_t *c = col + (size_t)i * K;
+        const int16_t *x = inp + (size_t)i * (size_t)T;
+        int16_t *c = col + (size_t)i * (size_t)K;
         int k = 0;
         for (; k < klo; k++) c[k] = 0;
         for (; k < khi; k++) c[k] = x[t0 + (long)k * dil];

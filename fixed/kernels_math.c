@@ -121,7 +121,7 @@ void rotary_tables_q15(int16_t *cos_t, int16_t *sin_t, const uint32_t *inc, int 
     for (int p = 0; p < N; p++)
         for (int i = 0; i < h; i++) {
             const uint32_t phase = (uint32_t)p * inc[i];
-            cos_t[(size_t)p * h + i] = fx_cos_q15(phase);
-            sin_t[(size_t)p * h + i] = fx_sin_q15(phase);
+            cos_t[(size_t)p * (size_t)h + (size_t)i] = fx_cos_q15(phase);
+            sin_t[(size_t)p * (size_t)h + (size_t)i] = fx_sin_q15(phase);
         }
 }

@@ -32,14 +32,14 @@ static void linear_ref(int16_t *out16, int32_t *out32, const int16_t *inp, const
                        int Dout)
 {
     for (int n = 0; n < N; n++) {
-        const int16_t *x = inp + (size_t)n * Din; // (Din)
+        const int16_t *x = inp + (size_t)n * (size_t)Din; // (Din)
         for (int o = 0; o < Dout; o++) {
-            const int8_t *w = p->w + (size_t)o * Din; // (Din)
+            const int8_t *w = p->w + (size_t)o * (size_t)Din; // (Din)
             int64_t acc = 0; // each product |.| <= 2^22: exact below Din = 2^41
             for (int i = 0; i < Din; i++) acc += (int32_t)x[i] * (int32_t)w[i];
             const int32_t v = fx_linear_out(acc, p, o);
-            if (out16) out16[(size_t)n * Dout + o] = (int16_t)v;
-            else out32[(size_t)n * Dout + o] = v;
+            if (out16) out16[(size_t)n * (size_t)Dout + (size_t)o] = (int16_t)v;
+            else out32[(size_t)n * (size_t)Dout + (size_t)o] = v;
         }
     }
 }
@@ -67,12 +67,12 @@ static void conv_ref(int16_t *out16, int32_t *out32, const int16_t *inp, const f
                 for (int k = 0; k < K; k++) {
                     const long ti = (long)t * p->stride - p->pad + (long)k * p->dilation;
                     if (ti < 0 || ti >= T) continue; // zero padding
-                    acc += (int32_t)inp[(size_t)i * T + ti] * (int32_t)p->w[((size_t)o * Cin + i) * K + k];
+                    acc += (int32_t)inp[(size_t)i * (size_t)T + (size_t)ti] * (int32_t)p->w[((size_t)o * (size_t)Cin + (size_t)i) * (size_t)K + (size_t)k];
                 }
             }
             const int32_t v = fx_conv_out(acc, p, o);
-            if (out16) out16[o * cs + t * ts] = (int16_t)v;
-            else out32[o * cs + t * ts] = v;
+            if (out16) out16[(size_t)o * cs + (size_t)t * ts] = (int16_t)v;
+            else out32[(size_t)o * cs + (size_t)t * ts] = v;
         }
     }
 }
@@ -124,16 +124,16 @@ static void linear_c(int16_t *out16, int32_t *out32, const int16_t *inp, const f
 {
     for (int n = 0; n < N; n += 2) {
         const int nr = N - n < 2 ? 1 : 2;
-        const int16_t *x0 = inp + (size_t)n * Din, *x1 = x0 + (size_t)(nr - 1) * Din; // (Din)
+        const int16_t *x0 = inp + (size_t)n * (size_t)Din, *x1 = x0 + (size_t)(nr - 1) * (size_t)Din; // (Din)
         for (int o = 0; o < Dout; o += 2) {
             const int nc = Dout - o < 2 ? 1 : 2;
-            const int8_t *w0 = p->w + (size_t)o * Din, *w1 = w0 + (size_t)(nc - 1) * Din; // (Din)
+            const int8_t *w0 = p->w + (size_t)o * (size_t)Din, *w1 = w0 + (size_t)(nc - 1) * (size_t)Din; // (Din)
             int64_t a[4];
             mac_2x2(a, x0, x1, w0, w1, Din, LINEAR_ACC0);
             for (int r = 0; r < nr; r++)
                 for (int c = 0; c < nc; c++) {
                     const int32_t v = fx_linear_out(a[2 * r + c], p, o + c);
-                    const size_t at = (size_t)(n + r) * Dout + (size_t)(o + c);
+                    const size_t at = (size_t)(n + r) * (size_t)Dout + (size_t)(o + c);
                     if (out16) out16[at] = (int16_t)v;
                     else out32[at] = v;
                 }
@@ -141,17 +141,23 @@ static void linear_c(int16_t *out16, int32_t *out32, const int16_t *inp, const f
     }
 }
 
-size_t linear_s16_c_buffer_size(int N, int Din, int Dout) { return 0; }
+size_t linear_s16_c_buffer_size(int N, int Din, int Dout)
+{
+    (void)N, (void)Din, (void)Dout;
+    return 0;
+}
 
 void linear_s16_c(int16_t *out, const int16_t *inp, const fx_linear_params *p, int N, int Din, int Dout,
                   void *scratch)
 {
+    (void)scratch;
     linear_c(out, NULL, inp, p, N, Din, Dout);
 }
 
 void linear_s16_s32_c(int32_t *out, const int16_t *inp, const fx_linear_params *p, int N, int Din, int Dout,
                       void *scratch)
 {
+    (void)scratch;
     linear_c(NULL, out, inp, p, N, Din, Dout);
 }
 
@@ -160,6 +166,7 @@ void linear_s16_s32_c(int32_t *out, const int16_t *inp, const fx_linear_params *
  * product of a column with a contiguous weight row (Cin*K). */
 size_t conv1d_s16_c_buffer_size(int Cin, int T, int Cout, const fx_conv1d_params *p)
 {
+    (void)T, (void)Cout;
     return 2u * (size_t)Cin * (size_t)p->K * sizeof(int16_t);
 }
 
@@ -177,7 +184,7 @@ static void conv_c(int16_t *out16, int32_t *out32, const int16_t *inp, const fx_
         const int16_t *c1 = nr == 2 ? col1 : col0;
         for (int o = 0; o < Cout; o += 2) {
             const int nc = Cout - o < 2 ? 1 : 2;
-            const int8_t *w0 = p->w + (size_t)o * CK, *w1 = w0 + (size_t)(nc - 1) * CK; // (Cin, K)
+            const int8_t *w0 = p->w + (size_t)o * (size_t)CK, *w1 = w0 + (size_t)(nc - 1) * (size_t)CK; // (Cin, K)
             int64_t a[4];
             mac_2x2(a, col0, c1, w0, w1, CK, CONV_ACC0);
             for (int r = 0; r < nr; r++)

@@ -94,7 +94,7 @@ static size_t head_scratch(const fxq_head *h, int C, int T)
 
 static size_t dec_act(const fxq_model *m, int L, size_t *scr)
 {
-    size_t act = (size_t)m->cfg.latent_dim * L;
+    size_t act = (size_t)m->cfg.latent_dim * (size_t)L;
     int C = m->cfg.latent_dim, T = L;
     *scr = 0;
     walk(m->dec, m->n_dec, &C, &T, &act, scr);
@@ -104,7 +104,7 @@ static size_t dec_act(const fxq_model *m, int L, size_t *scr)
 
 static size_t enc_act(const fxq_model *m, int T, size_t *scr)
 {
-    size_t act = (size_t)mola_enc_in_channels(&m->cfg) * T;
+    size_t act = (size_t)mola_enc_in_channels(&m->cfg) * (size_t)T;
     int C = mola_enc_in_channels(&m->cfg);
     *scr = 0;
     walk(m->enc, m->n_enc, &C, &T, &act, scr);
@@ -215,7 +215,7 @@ int fxq_vae_decode(const fxq_model *m, int16_t *motion, const int32_t *latent_q1
     carve(&b, arena, dec_act(m, L, &scr));
     /* latent Q16 -> s16 at the decoder's input scale: cur (Z, L) */
     int C = c->latent_dim, T = L;
-    requantize_s16(b.cur, latent_q16, (size_t)C * L, m->dec_in_m, m->dec_in_e, -32768, 32767);
+    requantize_s16(b.cur, latent_q16, (size_t)C * (size_t)L, m->dec_in_m, m->dec_in_e, -32768, 32767);
     run_layers(m->dec, m->n_dec, &b, &C, &T);
     /* the last conv, per-channel output scales: its (C_out, 4L) output, which can exceed the
      * inner tensors, goes straight into motion (4L, C_out) through the output strides */
@@ -243,7 +243,7 @@ int fxq_vae_encode(const fxq_model *m, int32_t *mu_q16, int32_t *logvar_q16, con
     int Cin = mola_enc_in_channels(c), Cm = mola_motion_channels(c);
     for (int i = 0; i < Cin; i++) {
         int ch = mola_enc_channel(c, i);
-        for (int t = 0; t < T; t++) b.cur[(size_t)i * T + t] = motion[(size_t)t * Cm + ch];
+        for (int t = 0; t < T; t++) b.cur[(size_t)i * (size_t)T + (size_t)t] = motion[(size_t)t * (size_t)Cm + (size_t)ch];
     }
     int C = Cin, Tc = T;
     run_layers(m->enc, m->n_enc, &b, &C, &Tc); /* cur (width, T/4) */
@@ -266,7 +266,7 @@ int fxq_flag_length(const fxq_model *m, const int16_t *motion, int T)
     /* forward_decoder_clip: the first frame whose flag is not above the threshold
      * (flag_end_q: the quantiser turned the config's sigmoid threshold into a raw q) */
     for (int t = 0; t < T; t++)
-        if (motion[(size_t)t * C + C - 1] <= m->flag_end_q) {
+        if (motion[(size_t)t * (size_t)C + (size_t)C - 1] <= m->flag_end_q) {
             idx = t;
             break;
         }

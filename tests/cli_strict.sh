@@ -8,7 +8,10 @@
 # size_t conversion must warn under the same flags: the flags are in effect.
 # Prints "ok NAME" / "FAIL NAME" lines.
 build=${1:-build}
-CLEAN="arch/mola_arch.c fixed/model.c fixed/sampler.c fixed/motion.c fixed/edit_sample.c"
+CLEAN="arch/mola_arch.c fixed/model.c fixed/sampler.c fixed/motion.c fixed/edit_sample.c fixed/vae.c fixed/dit.c fixed/edit.c
+  fixed/fx_vectors.c fixed/kernels_attn.c fixed/kernels_bf.c fixed/kernels_elem.c fixed/kernels_math.c fixed/kernels_s16.c
+  fixed/kernels_sched.c fixed/kernels_dsp.c"
+CLEAN=$(echo $CLEAN) # one space between names, for the case match below
 STRICT="-std=c99 -pedantic -Wall -Wextra -Wconversion -Wsign-conversion -O2 -fsyntax-only -Iarch -Ifixed"
 tmp=$(mktemp -d /tmp/mola_cli_strict.XXXXXX)
 trap 'rm -rf "$tmp"' EXIT INT TERM
@@ -22,7 +25,7 @@ compile() { # compile COMPILER FILE -> warnings on stdout
     arm-gcc)   arm-none-eabi-gcc $STRICT -mcpu=cortex-m4 -mthumb "$2" 2>&1 ;;
     arm-clang) clang --target=thumbv7em-none-eabi -mcpu=cortex-m4 $STRICT -isystem /usr/lib/arm-none-eabi/include "$2" 2>&1 ;;
     host-cc)   ${CC:-cc} $STRICT "$2" 2>&1 ;;
-  esac | grep 'warning:'
+  esac | grep 'warning:\|error:'
 }
 printf '#include <stddef.h>\nsize_t f(int n, size_t m) { return m * n; }\n' >"$tmp/bad.c"
 for c in $ccs; do
