@@ -90,7 +90,7 @@ static void pack_tile(int16_t *xs, const int16_t *rows, size_t stride, int nt, i
     for (int t = 0; t < TILE; t++) {
         const int16_t *x = rows + (size_t)t * stride;
         for (int g = 0; g < G; g++) {
-            int16_t *d = xs + ((size_t)g * TILE + t) * 8;
+            int16_t *d = xs + ((size_t)g * TILE + (size_t)t) * 8;
             if (t >= nt) {
                 vstrhq_s16(d, vdupq_n_s16(0));
                 continue;
@@ -282,7 +282,7 @@ static void rows_tile(const out_spec *o, size_t os, const int16_t *xs, int nt, c
     }
     for (int r = 0; r < Dout; r += 2) {
         const int two = r + 1 < Dout;
-        const int8_t *w0 = w + (size_t)r * n, *w1 = two ? w0 + n : w0; // (n) each
+        const int8_t *w0 = w + (size_t)r * (size_t)n, *w1 = two ? w0 + n : w0; // (n) each
         int32_t a[2][TILE + 1]; /* + 1: out_row's 4-lane load (predicated to nt lanes) */
         int64_t s[2][TILE];
         const int one_chunk = n <= FX_ACC_CHUNK;
@@ -310,6 +310,7 @@ static void rows_tile(const out_spec *o, size_t os, const int16_t *xs, int nt, c
 
 size_t linear_s16_buffer_size_mve(int N, int Din, int Dout)
 {
+    (void)N, (void)Dout;
     return (size_t)TILE * (size_t)((Din + 7) / 8) * 8u * sizeof(int16_t);
 }
 
@@ -321,9 +322,9 @@ static void linear_mve(int16_t *out16, int32_t *out32, const int16_t *inp, const
     o.all_fast = rows_all_fast(&o, Dout);
     for (int n0 = 0; n0 < N; n0 += TILE) {
         const int nt = N - n0 < TILE ? N - n0 : TILE;
-        pack_tile(xs, inp + (size_t)n0 * Din, (size_t)Din, nt, Din);
-        o.y16 = out16 ? out16 + (size_t)n0 * Dout : NULL;
-        o.y32 = out32 ? out32 + (size_t)n0 * Dout : NULL;
+        pack_tile(xs, inp + (size_t)n0 * (size_t)Din, (size_t)Din, nt, Din);
+        o.y16 = out16 ? out16 + (size_t)n0 * (size_t)Dout : NULL;
+        o.y32 = out32 ? out32 + (size_t)n0 * (size_t)Dout : NULL;
         rows_tile(&o, 1, xs, nt, p->w, Din, Dout);
     }
 }
@@ -342,6 +343,7 @@ void linear_s16_s32_mve(int32_t *out, const int16_t *inp, const fx_linear_params
 
 size_t conv1d_s16_buffer_size_mve(int Cin, int T, int Cout, const fx_conv1d_params *p)
 {
+    (void)T, (void)Cout;
     const size_t ck = (size_t)Cin * (size_t)p->K;
     return (size_t)TILE * ck * sizeof(int16_t) + (size_t)TILE * ((ck + 7) / 8) * 8u * sizeof(int16_t);
 }
@@ -353,13 +355,13 @@ static void conv_mve(int16_t *out16, int32_t *out32, const int16_t *inp, const f
     size_t cs, ts;
     fx_conv_strides(p, Tout, &cs, &ts);
     int16_t *cols = (int16_t *)scratch;          // (TILE, CK)
-    int16_t *xs = cols + (size_t)TILE * CK;      // (ceil(CK / 8), TILE, 8)
+    int16_t *xs = cols + (size_t)TILE * (size_t)CK;      // (ceil(CK / 8), TILE, 8)
     out_spec o = { NULL, NULL, ts, p->bias, p->mult, p->shift, p->act_min, p->act_max, out16 ? p->act : FX_ACT_NONE,
                    p->leaky_m, p->leaky_e, 0 };
     o.all_fast = rows_all_fast(&o, Cout);
     for (int t0 = 0; t0 < Tout; t0 += TILE) {
         const int nt = Tout - t0 < TILE ? Tout - t0 : TILE;
-        for (int t = 0; t < nt; t++) fx_im2col_s16(cols + (size_t)t * CK, inp, Cin, T, p, t0 + t);
+        for (int t = 0; t < nt; t++) fx_im2col_s16(cols + (size_t)t * (size_t)CK, inp, Cin, T, p, t0 + t);
         pack_tile(xs, cols, (size_t)CK, nt, CK);
         o.y16 = out16 ? out16 + (size_t)t0 * ts : NULL;
         o.y32 = out32 ? out32 + (size_t)t0 * ts : NULL;
@@ -459,10 +461,10 @@ void softmax_q15_mve(int16_t *out, const int32_t *inp, int rows, int n, int32_t 
     for (int r = 0; r < rows; r++) {
         int32_t ex[64];
         if (n > 64) {
-            softmax_q15_dsp(out + (size_t)r * n, inp + (size_t)r * n, 1, n, mult, shift);
+            softmax_q15_dsp(out + (size_t)r * (size_t)n, inp + (size_t)r * (size_t)n, 1, n, mult, shift);
             continue;
         }
-        softmax_row_mve(out + (size_t)r * n, ex, inp + (size_t)r * n, n, mult, shift);
+        softmax_row_mve(out + (size_t)r * (size_t)n, ex, inp + (size_t)r * (size_t)n, n, mult, shift);
     }
 }
 
@@ -523,8 +525,8 @@ void layernorm_s16_mve(int16_t *out, const int16_t *inp, const fx_layernorm_para
         return;
     }
     for (int n = 0; n < N; n++) {
-        const int16_t *x = inp + (size_t)n * D; // (D)
-        int16_t *y = out + (size_t)n * D;       // (D)
+        const int16_t *x = inp + (size_t)n * (size_t)D; // (D)
+        int16_t *y = out + (size_t)n * (size_t)D;       // (D)
         int32_t s1 = 0;                         // |.| <= 2^27
         int64_t s2 = 0;                         // < 2^42
         for (int i = 0; i < D; i += 8) {
@@ -569,8 +571,8 @@ void swiglu_s16_mve(int16_t *out, const int16_t *inp, int N, int H, const fx_sil
     }
     const int ey = -(int)p->y_e;
     for (int n = 0; n < N; n++) {
-        const int16_t *a = inp + (size_t)n * 2 * H, *g = a + H; // (H) value, (H) gate
-        int16_t *y = out + (size_t)n * H;
+        const int16_t *a = inp + (size_t)n * 2 * (size_t)H, *g = a + H; // (H) value, (H) gate
+        int16_t *y = out + (size_t)n * (size_t)H;
         for (int i = 0; i < H; i += 4) {
             const mve_pred16_t pr = vctp32q((uint32_t)(H - i));
             const int32x4_t gv = vldrhq_z_s32(g + i, pr), av = vldrhq_z_s32(a + i, pr);
@@ -610,12 +612,12 @@ void rotary_s16_mve(int16_t *x, int stride, const int16_t *cos_t, const int16_t 
             return;
         }
     for (int p = 0; p < N; p++) {
-        const int16_t *c = cos_t + (size_t)p * h, *s = sin_t + (size_t)p * h; // (R/2) Q15
+        const int16_t *c = cos_t + (size_t)p * (size_t)h, *s = sin_t + (size_t)p * (size_t)h; // (R/2) Q15
         for (int i = 0; i < h; i += 4) {
             const mve_pred16_t pr = vctp32q((uint32_t)(h - i));
             const int32x4_t cv = vldrhq_z_s32(c + i, pr), sv = vldrhq_z_s32(s + i, pr);
             for (int hd = 0; hd < heads; hd++) {
-                int16_t *v = x + (size_t)p * stride + (size_t)hd * head_dim; // (head_dim)
+                int16_t *v = x + (size_t)p * (size_t)stride + (size_t)hd * (size_t)head_dim; // (head_dim)
                 const int32x4_t a = vldrhq_z_s32(v + i, pr), b = vldrhq_z_s32(v + h + i, pr);
                 const int32x4_t x1 = vsubq_s32(vmulq_s32(a, cv), vmulq_s32(b, sv));
                 const int32x4_t x2 = vaddq_s32(vmulq_s32(b, cv), vmulq_s32(a, sv));
@@ -701,7 +703,7 @@ void attention_s16_mve(int16_t *out, int16_t *qkv, const fx_attention_params *p,
         attention_s16_dsp(out, qkv, p, N, D, scratch);
         return;
     }
-    const size_t row = (size_t)3 * D;
+    const size_t row = (size_t)3 * (size_t)D;
     const int NP = (N + 7) / 8 * 8, G = hd / 8;
     int16_t *vt, *prob;
     int32_t *score, *ex;
@@ -713,19 +715,19 @@ void attention_s16_mve(int16_t *out, int16_t *qkv, const fx_attention_params *p,
     for (int j = N; j < NP; j++) prob[j] = 0;
     for (int h = 0; h < p->heads; h++) {
         for (int d = 0; d < hd; d++) {
-            int16_t *r = vt + (size_t)(d / 4) * NP * 4 + (size_t)(d % 4) * 8; // block (d/4, j/8), row d % 4
-            const int16_t *v = qkv + 2 * D + (size_t)h * hd + d;
-            for (int j = 0; j < NP; j++) r[(size_t)(j / 8) * 32 + j % 8] = j < N ? v[(size_t)j * row] : 0;
+            int16_t *r = vt + (size_t)(d / 4) * (size_t)NP * 4 + (size_t)(d % 4) * 8; // block (d/4, j/8), row d % 4
+            const int16_t *v = qkv + 2 * D + (size_t)h * (size_t)hd + d;
+            for (int j = 0; j < NP; j++) r[(size_t)(j / 8) * 32 + (size_t)(j % 8)] = j < N ? v[(size_t)j * row] : 0;
         }
         for (int i = 0; i < N; i++) {
-            const int16_t *q = qkv + (size_t)i * row + (size_t)h * hd; // (hd)
-            if (G == 4) qk_row4(score, q, qkv + D + (size_t)h * hd, row, N, p->score_shift);
-            else qk_row(score, q, qkv + D + (size_t)h * hd, row, N, G, p->score_shift);
+            const int16_t *q = qkv + (size_t)i * row + (size_t)h * (size_t)hd; // (hd)
+            if (G == 4) qk_row4(score, q, qkv + D + (size_t)h * (size_t)hd, row, N, p->score_shift);
+            else qk_row(score, q, qkv + D + (size_t)h * (size_t)hd, row, N, G, p->score_shift);
             softmax_row_mve(prob, ex, score, N, p->sm_m, p->sm_e);
-            int16_t *y = out + (size_t)i * D + (size_t)h * hd; // (hd)
+            int16_t *y = out + (size_t)i * (size_t)D + (size_t)h * (size_t)hd; // (hd)
             for (int d0 = 0; d0 < hd; d0 += 4) {
                 int32_t acc[4];
-                pv4(acc, prob, vt + (size_t)d0 * NP, NP); /* block row d0 / 4: NP * 4 values */
+                pv4(acc, prob, vt + (size_t)d0 * (size_t)NP, NP); /* block row d0 / 4: NP * 4 values */
                 if (vec_out) {
                     const int32x4_t v = mbqm_v(vldrwq_s32(acc), p->av_m, e);
                     vstrhq_s32(y + d0, sat16_v(v));
