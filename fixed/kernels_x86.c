@@ -261,12 +261,12 @@ X86_AVX512 static void pack_w_512(int16_t *pk, const int8_t *w, int Din, int Dou
 #pragma GCC unroll 16
             for (int l = 0; l < 16; l++) {
                 const int o = o0 + 16 * g + l;
-                r[l] = o < Dout ? _mm512_cvtepi8_epi16(_mm256_maskz_loadu_epi8(m, w + (size_t)o * Din + i0))
+                r[l] = o < Dout ? _mm512_cvtepi8_epi16(_mm256_maskz_loadu_epi8(m, w + (size_t)o * (size_t)Din + i0))
                                 : _mm512_setzero_si512();
             }
             transpose16_512(r);
             for (int pp = 0; pp < 16 && p0 + pp < P; pp++)
-                _mm512_storeu_si512(pk + ((size_t)(p0 + pp) * 64 + 16 * g) * 2, r[pp]);
+                _mm512_storeu_si512(pk + ((size_t)(p0 + pp) * 64 + (size_t)(16 * g)) * 2, r[pp]);
         }
     }
 }
@@ -279,7 +279,7 @@ X86_AVX512 static void pack_w_512(int16_t *pk, const int8_t *w, int Din, int Dou
  * R x V <= 24 accumulators in named registers, stored once at the end. */
 #define MAC_ROW(r)                                                                                                 \
     if (R > r) {                                                                                                   \
-        const __m512i x = _mm512_set1_epi32(odd ? (int32_t)(uint16_t)b[r * ldb + 2 * p] : ld_pair(b + r * ldb + 2 * p)); \
+        const __m512i x = _mm512_set1_epi32(odd ? (int32_t)(uint16_t)b[r * ldb + (size_t)(2 * p)] : ld_pair(b + r * ldb + 2 * p)); \
         a##r##0 = _mm512_dpwssd_epi32(a##r##0, x, w0);                                                             \
         if (V > 1) a##r##1 = _mm512_dpwssd_epi32(a##r##1, x, w1);                                                  \
         if (V > 2) a##r##2 = _mm512_dpwssd_epi32(a##r##2, x, w2);                                                  \
@@ -366,7 +366,7 @@ X86_AVX512 INL void linear_blk_512(const int R, int16_t *o16, int32_t *o32, cons
 {
     __m512i acc[24];
     int64_t acc64[6][64];
-    const int wide = sums_512(R, 4, acc, acc64, x + (size_t)n0 * Din, (size_t)Din, pk, 128, Din);
+    const int wide = sums_512(R, 4, acc, acc64, x + (size_t)n0 * (size_t)Din, (size_t)Din, pk, 128, Din);
     TAMPER_SUMS(LIN_ACC0, wide, acc, acc64, R, 4, 16, _mm512_set1_epi32, _mm512_add_epi32)
     const __m512i lo = _mm512_set1_epi32(amin), hi = _mm512_set1_epi32(amax);
     for (int r = 0; r < R; r++)
@@ -384,7 +384,7 @@ X86_AVX512 INL void linear_blk_512(const int R, int16_t *o16, int32_t *o32, cons
             } else {
                 y = rq16_512(acc[r * 4 + v], wide ? acc64[r] + 16 * v : NULL, c, 16 * v, has_left, lo, hi);
             }
-            const size_t at = (size_t)(n0 + r) * Dout + (size_t)o;
+            const size_t at = (size_t)(n0 + r) * (size_t)Dout + (size_t)o;
             if (o16) _mm256_mask_storeu_epi16(o16 + at, m, _mm512_cvtsepi32_epi16(y));
             else _mm512_mask_storeu_epi32(o32 + at, m, y);
         }
@@ -396,9 +396,9 @@ X86_AVX512 static void linear_dot_512(int16_t *o16, int32_t *o32, const int16_t 
                                       int N, int Din, int Dout)
 {
     for (int n = 0; n < N; n++) {
-        const int16_t *x = inp + (size_t)n * Din; // (Din)
+        const int16_t *x = inp + (size_t)n * (size_t)Din; // (Din)
         for (int o = 0; o < Dout; o++) {
-            const int8_t *w = p->w + (size_t)o * Din; // (Din)
+            const int8_t *w = p->w + (size_t)o * (size_t)Din; // (Din)
             int64_t acc = 0;
             for (int i0 = 0; i0 < Din; i0 += 8 * FX_ACC_CHUNK) { /* 2048 inputs: 128 products per lane */
                 const int i1 = imin(Din, i0 + 8 * FX_ACC_CHUNK);
@@ -414,8 +414,8 @@ X86_AVX512 static void linear_dot_512(int16_t *o16, int32_t *o32, const int16_t 
                 acc += _mm512_reduce_add_epi64(s64);
             }
             const int32_t v = fx_linear_out(acc + LIN_ACC0, p, o);
-            if (o16) o16[(size_t)n * Dout + o] = (int16_t)v;
-            else o32[(size_t)n * Dout + o] = v;
+            if (o16) o16[(size_t)n * (size_t)Dout + (size_t)o] = (int16_t)v;
+            else o32[(size_t)n * (size_t)Dout + (size_t)o] = v;
         }
     }
 }
@@ -528,7 +528,7 @@ static int conv_geometry(conv_geo *g, int Cin, int T, int Cout, const fx_conv1d_
 static size_t conv_bytes(const conv_geo *g)
 {
     const size_t a = 64;
-    return a + ((size_t)g->Cin * g->Tp * 2 + a) + ((size_t)g->P * CONV_TILE * 4 + a) + ((size_t)24 * g->P + a) +
+    return a + ((size_t)g->Cin * (size_t)g->Tp * 2 + a) + ((size_t)g->P * CONV_TILE * 4 + a) + ((size_t)24 * (size_t)g->P + a) +
            (6 * CONV_TILE * 4 + a);
 }
 
@@ -536,11 +536,11 @@ static void conv_carve(conv_geo *g, void *scratch)
 {
     uint8_t *q = (uint8_t *)align64(scratch);
     g->xp = (int16_t *)(void *)q;
-    q = (uint8_t *)align64(q + (size_t)g->Cin * g->Tp * 2);
+    q = (uint8_t *)align64(q + (size_t)g->Cin * (size_t)g->Tp * 2);
     g->pk = (int16_t *)(void *)q;
     q = (uint8_t *)align64(q + (size_t)g->P * CONV_TILE * 4);
     g->w16 = (int16_t *)(void *)q;
-    q = (uint8_t *)align64(q + (size_t)24 * g->P);
+    q = (uint8_t *)align64(q + (size_t)24 * (size_t)g->P);
     g->tmp = (int32_t *)(void *)q;
 }
 
@@ -548,13 +548,13 @@ static void conv_pad_input(const conv_geo *g, const int16_t *inp)
 {
     const int n = imin(g->T, g->Tp - g->pad);
     for (int i = 0; i < g->Cin; i++) {
-        int16_t *xp = g->xp + (size_t)i * g->Tp;
+        int16_t *xp = g->xp + (size_t)i * (size_t)g->Tp;
         if (n <= 0) {
             memset(xp, 0, sizeof(int16_t) * (size_t)g->Tp);
             continue;
         }
         memset(xp, 0, sizeof(int16_t) * (size_t)g->pad);
-        memcpy(xp + g->pad, inp + (size_t)i * g->T, sizeof(int16_t) * (size_t)n);
+        memcpy(xp + g->pad, inp + (size_t)i * (size_t)g->T, sizeof(int16_t) * (size_t)n);
         memset(xp + g->pad + n, 0, sizeof(int16_t) * (size_t)(g->Tp - g->pad - n));
     }
 }
@@ -570,8 +570,8 @@ static void conv_pack_scalar(const conv_geo *g, int t0)
                 for (int t = 0; t < CONV_TILE; t++) d[2 * t] = 0;
                 continue;
             }
-            const int16_t *x = g->xp + (size_t)(j / g->K) * g->Tp + (size_t)(j % g->K) * g->dil;
-            for (int t = 0; t < CONV_TILE; t++) d[2 * t] = x[(size_t)(t0 + t) * g->stride];
+            const int16_t *x = g->xp + (size_t)(j / g->K) * (size_t)g->Tp + (size_t)(j % g->K) * (size_t)g->dil;
+            for (int t = 0; t < CONV_TILE; t++) d[2 * t] = x[(size_t)(t0 + t) * (size_t)g->stride];
         }
 }
 
@@ -580,7 +580,7 @@ static void conv_pack_scalar(const conv_geo *g, int t0)
 X86_AVX512 INL __m512i conv_tap32_512(const conv_geo *g, int j, int t0)
 {
     if (j >= g->CK) return _mm512_setzero_si512();
-    const int16_t *x = g->xp + (size_t)(j / g->K) * g->Tp + (size_t)(j % g->K) * g->dil + (size_t)t0 * g->stride;
+    const int16_t *x = g->xp + (size_t)(j / g->K) * (size_t)g->Tp + (size_t)(j % g->K) * (size_t)g->dil + (size_t)t0 * (size_t)g->stride;
     if (g->stride == 1) return _mm512_loadu_si512(x);
     const __m512i even = _mm512_set_epi16(62, 60, 58, 56, 54, 52, 50, 48, 46, 44, 42, 40, 38, 36, 34, 32, 30, 28, 26,
                                           24, 22, 20, 18, 16, 14, 12, 10, 8, 6, 4, 2, 0);
@@ -611,8 +611,8 @@ X86_AVX512 static void conv_pack_512(const conv_geo *g, int t0)
 X86_AVX512 static void conv_widen_512(const conv_geo *g, const int8_t *w, int o0, int R)
 {
     for (int r = 0; r < R; r++) {
-        const int8_t *src = w + (size_t)(o0 + r) * g->CK;
-        int16_t *d = g->w16 + (size_t)r * 2 * g->P;
+        const int8_t *src = w + (size_t)(o0 + r) * (size_t)g->CK;
+        int16_t *d = g->w16 + (size_t)r * 2 * (size_t)g->P;
         for (int j = 0; j < 2 * g->P; j += 32) {
             const int n = imin(g->CK - j, 32);
             const __mmask32 m = n >= 32 ? 0xffffffffu : n <= 0 ? 0u : ((1u << n) - 1u);
@@ -628,7 +628,7 @@ X86_AVX512 INL void conv_blk_512(const int R, const int V, const conv_geo *g, in
 {
     __m512i acc[24];
     int64_t acc64[6][64];
-    const int wide = sums_512(R, V, acc, acc64, g->w16, (size_t)2 * g->P, g->pk, 2 * CONV_TILE, 2 * g->P);
+    const int wide = sums_512(R, V, acc, acc64, g->w16, (size_t)2 * (size_t)g->P, g->pk, 2 * CONV_TILE, 2 * g->P);
     TAMPER_SUMS(CONV_ACC0, wide, acc, acc64, R, V, 16, _mm512_set1_epi32, _mm512_add_epi32)
     const __m512i amin = _mm512_set1_epi32(p->act_min), amax = _mm512_set1_epi32(p->act_max);
     const int dense = ts == 1;
@@ -737,30 +737,30 @@ static void attn_geometry(attn_geo *g, int N, int D, int heads)
 static size_t attn_bytes(const attn_geo *g)
 {
     const size_t a = 64;
-    return a + 2 * ((size_t)g->Pq * g->Nr * 4 + a) + ((size_t)g->Pn * g->hdr * 4 + a) + ((size_t)6 * g->Nr * 4 + a) +
-           ((size_t)6 * 2 * g->Pn * 2 + a);
+    return a + 2 * ((size_t)g->Pq * (size_t)g->Nr * 4 + a) + ((size_t)g->Pn * (size_t)g->hdr * 4 + a) + ((size_t)6 * (size_t)g->Nr * 4 + a) +
+           ((size_t)6 * 2 * (size_t)g->Pn * 2 + a);
 }
 
 static void attn_carve(attn_geo *g, void *scratch)
 {
     uint8_t *q = (uint8_t *)align64(scratch);
     g->kh = (int16_t *)(void *)q;
-    q = (uint8_t *)align64(q + (size_t)g->Pq * g->Nr * 4);
+    q = (uint8_t *)align64(q + (size_t)g->Pq * (size_t)g->Nr * 4);
     g->kl = (int16_t *)(void *)q;
-    q = (uint8_t *)align64(q + (size_t)g->Pq * g->Nr * 4);
+    q = (uint8_t *)align64(q + (size_t)g->Pq * (size_t)g->Nr * 4);
     g->pv = (int16_t *)(void *)q;
-    q = (uint8_t *)align64(q + (size_t)g->Pn * g->hdr * 4);
+    q = (uint8_t *)align64(q + (size_t)g->Pn * (size_t)g->hdr * 4);
     g->score = (int32_t *)(void *)q;
-    q = (uint8_t *)align64(q + (size_t)6 * g->Nr * 4);
+    q = (uint8_t *)align64(q + (size_t)6 * (size_t)g->Nr * 4);
     g->prob = (int16_t *)(void *)q;
 }
 
 /* The keys of head h: kh/kl[panel][p][l][s] = hi/lo(k[64 panel + l][2p + s]) (0 past N, hd). */
 X86_AVX512 static void attn_pack_k_512(const attn_geo *g, const int16_t *qkv, int h)
 {
-    const size_t row = (size_t)3 * g->D;
+    const size_t row = (size_t)3 * (size_t)g->D;
     for (int j0 = 0; j0 < g->Nr; j0 += 16) {
-        const size_t panel = (size_t)(j0 / 64) * g->Pq * 128, lane = (size_t)(j0 % 64);
+        const size_t panel = (size_t)(j0 / 64) * (size_t)g->Pq * 128, lane = (size_t)(j0 % 64);
         for (int p0 = 0; p0 < g->Pq; p0 += 16) {
             const int n = imin(g->hd - 2 * p0, 32);
             const __mmask32 m = n >= 32 ? 0xffffffffu : ((1u << n) - 1u);
@@ -769,7 +769,7 @@ X86_AVX512 static void attn_pack_k_512(const attn_geo *g, const int16_t *qkv, in
             for (int l = 0; l < 16; l++) {
                 const int j = j0 + l;
                 const __m512i k = j < g->N ? _mm512_maskz_loadu_epi16(m, qkv + (size_t)j * row + g->D +
-                                                                             (size_t)h * g->hd + 2 * p0)
+                                                                             (size_t)h * (size_t)g->hd + 2 * p0)
                                            : _mm512_setzero_si512();
                 rh[l] = _mm512_srai_epi16(k, 8);
                 rl[l] = _mm512_and_si512(k, _mm512_set1_epi16(0xff));
@@ -788,21 +788,21 @@ X86_AVX512 static void attn_pack_k_512(const attn_geo *g, const int16_t *qkv, in
 /* The values of head h: pv[panel][jp][l][s] = v[2 jp + s][64 panel + l] (0 past N, hd). */
 X86_AVX512 static void attn_pack_v_512(const attn_geo *g, const int16_t *qkv, int h)
 {
-    const size_t row = (size_t)3 * g->D;
+    const size_t row = (size_t)3 * (size_t)g->D;
     const __m512i lo = _mm512_set_epi16(47, 15, 46, 14, 45, 13, 44, 12, 43, 11, 42, 10, 41, 9, 40, 8, 39, 7, 38, 6, 37,
                                         5, 36, 4, 35, 3, 34, 2, 33, 1, 32, 0);
     const __m512i hi = _mm512_add_epi16(lo, _mm512_set1_epi16(16));
     for (int d0 = 0; d0 < g->hdr; d0 += 64) {
         const int V = imin(4, (g->hdr - d0) / 16);
-        int16_t *panel = g->pv + (size_t)d0 * 2 * g->Pn;
+        int16_t *panel = g->pv + (size_t)d0 * 2 * (size_t)g->Pn;
         for (int c = 0; c < 16 * V; c += 32) {
             const int n = imin(g->hd - d0 - c, 32);
             const __mmask32 m = n >= 32 ? 0xffffffffu : n <= 0 ? 0u : ((1u << n) - 1u);
             for (int jp = 0; jp < g->Pn; jp++) {
-                const int16_t *v0 = qkv + (size_t)(2 * jp) * row + 2 * g->D + (size_t)h * g->hd + d0 + c;
+                const int16_t *v0 = qkv + (size_t)(2 * jp) * row + 2 * g->D + (size_t)h * (size_t)g->hd + d0 + c;
                 const __m512i a = _mm512_maskz_loadu_epi16(m, v0);
                 const __m512i b = 2 * jp + 1 < g->N ? _mm512_maskz_loadu_epi16(m, v0 + row) : _mm512_setzero_si512();
-                int16_t *d = panel + (size_t)jp * 32 * V + 2 * c;
+                int16_t *d = panel + (size_t)jp * 32 * (size_t)V + 2 * c;
                 _mm512_storeu_si512(d, _mm512_permutex2var_epi16(a, lo, b));
                 if (c + 16 < 16 * V) _mm512_storeu_si512(d + 32, _mm512_permutex2var_epi16(a, hi, b));
             }
@@ -814,7 +814,7 @@ X86_AVX512 static void attn_pack_v_512(const attn_geo *g, const int16_t *qkv, in
 X86_AVX512 INL void attn_scores_512(const int R, const attn_geo *g, const int16_t *q, size_t row, int j0, int shift)
 {
     __m512i sh[24], sl[24];
-    const size_t panel = (size_t)(j0 / 64) * g->Pq * 128;
+    const size_t panel = (size_t)(j0 / 64) * (size_t)g->Pq * 128;
     mac_512(R, 4, sh, q, row, g->kh + panel, 128, 0, g->Pq, 0);
     mac_512(R, 4, sl, q, row, g->kl + panel, 128, 0, g->Pq, 0);
     const __m512i e = _mm512_set1_epi64(shift), mask = _mm512_set1_epi64((int64_t)(((uint64_t)1 << shift) - 1u));
@@ -832,7 +832,7 @@ X86_AVX512 INL void attn_scores_512(const int R, const attn_geo *g, const int16_
                 out[k] = _mm512_cvtsepi64_epi32(
                     _mm512_mask_sub_epi64(fl, _mm512_cmpgt_epu64_mask(rem, thr), fl, _mm512_set1_epi64(-1)));
             }
-            _mm512_storeu_si512(g->score + (size_t)r * g->Nr + j0 + 16 * v,
+            _mm512_storeu_si512(g->score + (size_t)r * (size_t)g->Nr + j0 + 16 * v,
                                 _mm512_inserti64x4(_mm512_castsi256_si512(out[0]), out[1], 1));
         }
 }
@@ -842,7 +842,7 @@ X86_AVX512 INL void attn_out_512(const int R, const int V, const attn_geo *g, in
                                  const fx_attention_params *p)
 {
     __m512i acc[24];
-    mac_512(R, V, acc, g->prob, (size_t)2 * g->Pn, g->pv + (size_t)d0 * 2 * g->Pn, (size_t)32 * V, 0, g->Pn, 0);
+    mac_512(R, V, acc, g->prob, (size_t)2 * (size_t)g->Pn, g->pv + (size_t)d0 * 2 * (size_t)g->Pn, (size_t)32 * (size_t)V, 0, g->Pn, 0);
     const int e = p->av_e < 0 ? -p->av_e : 0;
     const __m512i z = _mm512_setzero_si512(), q = _mm512_set1_epi64(p->av_m);
     const __m512i left = _mm512_set1_epi64(p->av_e > 0 ? p->av_e : 0), ev = _mm512_set1_epi64(e);
@@ -856,7 +856,7 @@ X86_AVX512 INL void attn_out_512(const int R, const int V, const attn_geo *g, in
             const __m256i y1 = rq8v_512(_mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(a, 1)), z, q, left, ev, mask, half, p->av_e > 0);
             const __m512i y = _mm512_inserti64x4(_mm512_castsi256_si512(y0), y1, 1);
             const __mmask16 m = n >= 16 ? 0xffff : (__mmask16)((1u << n) - 1u);
-            _mm256_mask_storeu_epi16(out + (size_t)(i0 + r) * g->D + (size_t)h * g->hd + d, m, _mm512_cvtsepi32_epi16(y));
+            _mm256_mask_storeu_epi16(out + (size_t)(i0 + r) * (size_t)g->D + (size_t)h * (size_t)g->hd + d, m, _mm512_cvtsepi32_epi16(y));
         }
 }
 
@@ -874,7 +874,7 @@ X86_AVX512 static void attention_512(int16_t *out, int16_t *qkv, const fx_attent
     attn_geo g;
     attn_geometry(&g, N, D, p->heads);
     attn_carve(&g, scratch);
-    const size_t row = (size_t)3 * D;
+    const size_t row = (size_t)3 * (size_t)D;
     rotary_s16(qkv, 3 * D, p->cos_t, p->sin_t, N, p->heads, g.hd, p->R);     // q
     rotary_s16(qkv + D, 3 * D, p->cos_t, p->sin_t, N, p->heads, g.hd, p->R); // k
     for (int h = 0; h < p->heads; h++) {
@@ -882,11 +882,11 @@ X86_AVX512 static void attention_512(int16_t *out, int16_t *qkv, const fx_attent
         attn_pack_v_512(&g, qkv, h);
         for (int i0 = 0; i0 < N; i0 += 6) {
             const int R = imin(6, N - i0);
-            const int16_t *q = qkv + (size_t)i0 * row + (size_t)h * g.hd;
+            const int16_t *q = qkv + (size_t)i0 * row + (size_t)h * (size_t)g.hd;
             for (int j0 = 0; j0 < g.Nr; j0 += 64) BLK_CASES(attn_scores_512, &g, q, row, j0, p->score_shift)
             for (int r = 0; r < R; r++) {
-                int16_t *pr = g.prob + (size_t)r * 2 * g.Pn;
-                softmax_q15(pr, g.score + (size_t)r * g.Nr, 1, N, p->sm_m, p->sm_e);
+                int16_t *pr = g.prob + (size_t)r * 2 * (size_t)g.Pn;
+                softmax_q15(pr, g.score + (size_t)r * (size_t)g.Nr, 1, N, p->sm_m, p->sm_e);
                 if (N & 1) pr[N] = 0;
             }
             for (int d0 = 0; d0 < g.hdr; d0 += 64) {
@@ -1054,11 +1054,11 @@ X86_AVX2 static void pack_w_256(int16_t *pk, const int8_t *w, int Din, int Dout,
             __m256i r[8];
             for (int l = 0; l < 8; l++) {
                 const int o = o0 + 8 * g + l;
-                r[l] = o < Dout ? load16_s8_256(w + (size_t)o * Din + i0, Din - i0) : _mm256_setzero_si256();
+                r[l] = o < Dout ? load16_s8_256(w + (size_t)o * (size_t)Din + i0, Din - i0) : _mm256_setzero_si256();
             }
             transpose8_256(r);
             for (int pp = 0; pp < 8 && p0 + pp < P; pp++)
-                _mm256_storeu_si256((void *)(pk + ((size_t)(p0 + pp) * 64 + 8 * g) * 2), r[pp]);
+                _mm256_storeu_si256((void *)(pk + ((size_t)(p0 + pp) * 64 + (size_t)(8 * g)) * 2), r[pp]);
         }
     }
 }
@@ -1068,7 +1068,7 @@ X86_AVX2 static void pack_w_256(int16_t *pk, const int8_t *w, int Din, int Dout,
  * -32768 x -32768: one side is a w8 weight, a key part or a softmax probability). */
 #define MAC2_ROW(r)                                                                                                \
     if (R > r) {                                                                                                   \
-        const __m256i x = _mm256_set1_epi32(odd ? (int32_t)(uint16_t)b[r * ldb + 2 * p] : ld_pair(b + r * ldb + 2 * p)); \
+        const __m256i x = _mm256_set1_epi32(odd ? (int32_t)(uint16_t)b[r * ldb + (size_t)(2 * p)] : ld_pair(b + r * ldb + 2 * p)); \
         a##r##0 = _mm256_add_epi32(a##r##0, _mm256_madd_epi16(x, w0));                                            \
         if (V > 1) a##r##1 = _mm256_add_epi32(a##r##1, _mm256_madd_epi16(x, w1));                                 \
     }
@@ -1131,7 +1131,7 @@ X86_AVX2 INL void linear_blk_256(const int R, int16_t *o16, int32_t *o32, const 
 {
     __m256i acc[8];
     int64_t acc64[4][16];
-    const int wide = sums_256(R, 2, acc, acc64, x + (size_t)n0 * Din, (size_t)Din, pk + 32 * sp, 128, Din);
+    const int wide = sums_256(R, 2, acc, acc64, x + (size_t)n0 * (size_t)Din, (size_t)Din, pk + 32 * sp, 128, Din);
     TAMPER_SUMS(LIN_ACC0, wide, acc, acc64, R, 2, 8, _mm256_set1_epi32, _mm256_add_epi32)
     const __m256i lo = _mm256_set1_epi64x(amin), hi = _mm256_set1_epi64x(amax);
     for (int r = 0; r < R; r++)
@@ -1148,7 +1148,7 @@ X86_AVX2 INL void linear_blk_256(const int R, int16_t *o16, int32_t *o32, const 
             } else {
                 y = rq8_256(acc[r * 2 + v], wide ? acc64[r] + 8 * v : NULL, c, l, has_left, lo, hi);
             }
-            const size_t at = (size_t)(n0 + r) * Dout + (size_t)o;
+            const size_t at = (size_t)(n0 + r) * (size_t)Dout + (size_t)o;
             const int n = imin(8, Dout - o);
             if (o16) {
                 const __m128i y16 = _mm_packs_epi32(_mm256_castsi256_si128(y), _mm256_extracti128_si256(y, 1));
@@ -1172,9 +1172,9 @@ X86_AVX2 static void linear_dot_256(int16_t *o16, int32_t *o32, const int16_t *i
                                     int N, int Din, int Dout)
 {
     for (int n = 0; n < N; n++) {
-        const int16_t *x = inp + (size_t)n * Din; // (Din)
+        const int16_t *x = inp + (size_t)n * (size_t)Din; // (Din)
         for (int o = 0; o < Dout; o++) {
-            const int8_t *w = p->w + (size_t)o * Din; // (Din)
+            const int8_t *w = p->w + (size_t)o * (size_t)Din; // (Din)
             int64_t acc = 0;
             int i = 0;
             for (int i0 = 0; i0 + 16 <= Din; i0 = i) { /* chunks of 2048 inputs: 256 products per lane */
@@ -1191,8 +1191,8 @@ X86_AVX2 static void linear_dot_256(int16_t *o16, int32_t *o32, const int16_t *i
             }
             for (; i < Din; i++) acc += (int32_t)x[i] * (int32_t)w[i];
             const int32_t v = fx_linear_out(acc + LIN_ACC0, p, o);
-            if (o16) o16[(size_t)n * Dout + o] = (int16_t)v;
-            else o32[(size_t)n * Dout + o] = v;
+            if (o16) o16[(size_t)n * (size_t)Dout + (size_t)o] = (int16_t)v;
+            else o32[(size_t)n * (size_t)Dout + (size_t)o] = v;
         }
     }
 }
@@ -1244,8 +1244,8 @@ X86_AVX2 static void conv_pack_256(const conv_geo *g, int t0)
     for (int p = 0; p < g->P; p++) {
         int16_t *d = g->pk + (size_t)p * CONV_TILE * 2;
         const int j0 = 2 * p, j1 = 2 * p + 1;
-        const int16_t *x0 = g->xp + (size_t)(j0 / g->K) * g->Tp + (size_t)(j0 % g->K) * g->dil + t0;
-        const int16_t *x1 = j1 < g->CK ? g->xp + (size_t)(j1 / g->K) * g->Tp + (size_t)(j1 % g->K) * g->dil + t0 : NULL;
+        const int16_t *x0 = g->xp + (size_t)(j0 / g->K) * (size_t)g->Tp + (size_t)(j0 % g->K) * (size_t)g->dil + t0;
+        const int16_t *x1 = j1 < g->CK ? g->xp + (size_t)(j1 / g->K) * (size_t)g->Tp + (size_t)(j1 % g->K) * (size_t)g->dil + t0 : NULL;
         for (int h = 0; h < CONV_TILE; h += 16) {
             const __m256i a = _mm256_loadu_si256((const void *)(x0 + h));
             const __m256i b = x1 ? _mm256_loadu_si256((const void *)(x1 + h)) : _mm256_setzero_si256();
@@ -1259,8 +1259,8 @@ X86_AVX2 static void conv_pack_256(const conv_geo *g, int t0)
 X86_AVX2 static void conv_widen_256(const conv_geo *g, const int8_t *w, int o0, int R)
 {
     for (int r = 0; r < R; r++) {
-        const int8_t *src = w + (size_t)(o0 + r) * g->CK;
-        int16_t *d = g->w16 + (size_t)r * 2 * g->P;
+        const int8_t *src = w + (size_t)(o0 + r) * (size_t)g->CK;
+        int16_t *d = g->w16 + (size_t)r * 2 * (size_t)g->P;
         int j = 0;
         for (; j + 16 <= g->CK; j += 16) _mm256_storeu_si256((void *)(d + j), _mm256_cvtepi8_epi16(_mm_loadu_si128((const void *)(src + j))));
         for (; j < g->CK; j++) d[j] = src[j];
@@ -1274,7 +1274,7 @@ X86_AVX2 INL void conv_blk_256(const int R, const conv_geo *g, int16_t *o16, int
 {
     __m256i acc[8];
     int64_t acc64[4][16];
-    const int wide = sums_256(R, 2, acc, acc64, g->w16, (size_t)2 * g->P, g->pk + 32 * sp, 2 * CONV_TILE, 2 * g->P);
+    const int wide = sums_256(R, 2, acc, acc64, g->w16, (size_t)2 * (size_t)g->P, g->pk + 32 * sp, 2 * CONV_TILE, 2 * g->P);
     TAMPER_SUMS(CONV_ACC0, wide, acc, acc64, R, 2, 8, _mm256_set1_epi32, _mm256_add_epi32)
     const __m256i amin = _mm256_set1_epi64x(p->act_min), amax = _mm256_set1_epi64x(p->act_max);
     const __m256i amin32 = _mm256_set1_epi32(p->act_min), amax32 = _mm256_set1_epi32(p->act_max);
@@ -1351,14 +1351,14 @@ X86_AVX2 static void conv_256(int16_t *o16, int32_t *o32, const int16_t *inp, co
 
 X86_AVX2 static void attn_pack_k_256(const attn_geo *g, const int16_t *qkv, int h)
 {
-    const size_t row = (size_t)3 * g->D;
+    const size_t row = (size_t)3 * (size_t)g->D;
     for (int j0 = 0; j0 < g->Nr; j0 += 8) {
-        const size_t panel = (size_t)(j0 / 64) * g->Pq * 128, lane = (size_t)(j0 % 64);
+        const size_t panel = (size_t)(j0 / 64) * (size_t)g->Pq * 128, lane = (size_t)(j0 % 64);
         for (int p0 = 0; p0 < g->Pq; p0 += 8) {
             __m256i rh[8], rl[8];
             for (int l = 0; l < 8; l++) {
                 const int j = j0 + l;
-                const __m256i k = j < g->N ? load16_s16_256(qkv + (size_t)j * row + g->D + (size_t)h * g->hd + 2 * p0,
+                const __m256i k = j < g->N ? load16_s16_256(qkv + (size_t)j * row + g->D + (size_t)h * (size_t)g->hd + 2 * p0,
                                                             g->hd - 2 * p0)
                                            : _mm256_setzero_si256();
                 rh[l] = _mm256_srai_epi16(k, 8);
@@ -1377,18 +1377,18 @@ X86_AVX2 static void attn_pack_k_256(const attn_geo *g, const int16_t *qkv, int 
 
 X86_AVX2 static void attn_pack_v_256(const attn_geo *g, const int16_t *qkv, int h)
 {
-    const size_t row = (size_t)3 * g->D;
+    const size_t row = (size_t)3 * (size_t)g->D;
     for (int d0 = 0; d0 < g->hdr; d0 += 64) {
         const int V = imin(4, (g->hdr - d0) / 16);
-        int16_t *panel = g->pv + (size_t)d0 * 2 * g->Pn;
+        int16_t *panel = g->pv + (size_t)d0 * 2 * (size_t)g->Pn;
         for (int c = 0; c < 16 * V; c += 16) {
             const int n = g->hd - d0 - c;
             for (int jp = 0; jp < g->Pn; jp++) {
-                const int16_t *v0 = qkv + (size_t)(2 * jp) * row + 2 * g->D + (size_t)h * g->hd + d0 + c;
+                const int16_t *v0 = qkv + (size_t)(2 * jp) * row + 2 * g->D + (size_t)h * (size_t)g->hd + d0 + c;
                 const __m256i a = load16_s16_256(v0, n);
                 const __m256i b = 2 * jp + 1 < g->N ? load16_s16_256(v0 + row, n) : _mm256_setzero_si256();
                 const __m256i lo = _mm256_unpacklo_epi16(a, b), hi = _mm256_unpackhi_epi16(a, b);
-                int16_t *d = panel + (size_t)jp * 32 * V + 2 * c;
+                int16_t *d = panel + (size_t)jp * 32 * (size_t)V + 2 * c;
                 _mm256_storeu_si256((void *)d, _mm256_permute2x128_si256(lo, hi, 0x20));
                 _mm256_storeu_si256((void *)(d + 16), _mm256_permute2x128_si256(lo, hi, 0x31));
             }
@@ -1400,7 +1400,7 @@ X86_AVX2 static void attn_pack_v_256(const attn_geo *g, const int16_t *qkv, int 
 X86_AVX2 INL void attn_scores_256(const int R, const attn_geo *g, const int16_t *q, size_t row, int j0, int shift)
 {
     __m256i sh[8], sl[8];
-    const size_t off = (size_t)(j0 / 64) * g->Pq * 128 + (size_t)(j0 % 64) * 2;
+    const size_t off = (size_t)(j0 / 64) * (size_t)g->Pq * 128 + (size_t)(j0 % 64) * 2;
     mac_256(R, 2, sh, q, row, g->kh + off, 128, 0, g->Pq, 0);
     mac_256(R, 2, sl, q, row, g->kl + off, 128, 0, g->Pq, 0);
     const __m256i zero = _mm256_setzero_si256(), e = _mm256_set1_epi64x(shift);
@@ -1420,7 +1420,7 @@ X86_AVX2 INL void attn_scores_256(const int R, const attn_geo *g, const int16_t 
                 t = _mm256_blendv_epi8(t, lo, _mm256_cmpgt_epi64(lo, t));
                 y[k] = _mm256_blendv_epi8(t, hi, _mm256_cmpgt_epi64(t, hi));
             }
-            _mm256_storeu_si256((void *)(g->score + (size_t)r * g->Nr + j0 + 8 * v), narrow8_256(y[0], y[1]));
+            _mm256_storeu_si256((void *)(g->score + (size_t)r * (size_t)g->Nr + j0 + 8 * v), narrow8_256(y[0], y[1]));
         }
 }
 
@@ -1429,7 +1429,7 @@ X86_AVX2 INL void attn_out_256(const int R, const attn_geo *g, int16_t *out, int
                                const fx_attention_params *p)
 {
     __m256i acc[8];
-    mac_256(R, 2, acc, g->prob, (size_t)2 * g->Pn, g->pv + (size_t)d0 * 2 * g->Pn + 32 * sp, (size_t)32 * V, 0, g->Pn, 0);
+    mac_256(R, 2, acc, g->prob, (size_t)2 * (size_t)g->Pn, g->pv + (size_t)d0 * 2 * (size_t)g->Pn + 32 * sp, (size_t)32 * (size_t)V, 0, g->Pn, 0);
     const int e = p->av_e < 0 ? -p->av_e : 0;
     const __m256i z = _mm256_setzero_si256(), q = _mm256_set1_epi64x(p->av_m);
     const __m256i left = _mm256_set1_epi64x(p->av_e > 0 ? p->av_e : 0), ev = _mm256_set1_epi64x(e);
@@ -1447,7 +1447,7 @@ X86_AVX2 INL void attn_out_256(const int R, const attn_geo *g, int16_t *out, int
             const __m256i y = narrow8_256(y4[0], y4[1]);
             int16_t t[8];
             _mm_storeu_si128((void *)t, _mm_packs_epi32(_mm256_castsi256_si128(y), _mm256_extracti128_si256(y, 1)));
-            memcpy(out + (size_t)(i0 + r) * g->D + (size_t)h * g->hd + d, t, sizeof(int16_t) * (size_t)n);
+            memcpy(out + (size_t)(i0 + r) * (size_t)g->D + (size_t)h * (size_t)g->hd + d, t, sizeof(int16_t) * (size_t)n);
         }
 }
 
@@ -1457,7 +1457,7 @@ X86_AVX2 static void attention_256(int16_t *out, int16_t *qkv, const fx_attentio
     attn_geo g;
     attn_geometry(&g, N, D, p->heads);
     attn_carve(&g, scratch);
-    const size_t row = (size_t)3 * D;
+    const size_t row = (size_t)3 * (size_t)D;
     rotary_s16(qkv, 3 * D, p->cos_t, p->sin_t, N, p->heads, g.hd, p->R);     // q
     rotary_s16(qkv + D, 3 * D, p->cos_t, p->sin_t, N, p->heads, g.hd, p->R); // k
     for (int h = 0; h < p->heads; h++) {
@@ -1465,11 +1465,11 @@ X86_AVX2 static void attention_256(int16_t *out, int16_t *qkv, const fx_attentio
         attn_pack_v_256(&g, qkv, h);
         for (int i0 = 0; i0 < N; i0 += 4) {
             const int R = imin(4, N - i0);
-            const int16_t *q = qkv + (size_t)i0 * row + (size_t)h * g.hd;
+            const int16_t *q = qkv + (size_t)i0 * row + (size_t)h * (size_t)g.hd;
             for (int j0 = 0; j0 < N; j0 += 16) BLK4_CASES(attn_scores_256, &g, q, row, j0, p->score_shift)
             for (int r = 0; r < R; r++) {
-                int16_t *pr = g.prob + (size_t)r * 2 * g.Pn;
-                softmax_q15(pr, g.score + (size_t)r * g.Nr, 1, N, p->sm_m, p->sm_e);
+                int16_t *pr = g.prob + (size_t)r * 2 * (size_t)g.Pn;
+                softmax_q15(pr, g.score + (size_t)r * (size_t)g.Nr, 1, N, p->sm_m, p->sm_e);
                 if (N & 1) pr[N] = 0;
             }
             for (int d0 = 0; d0 < g.hdr; d0 += 64) {
@@ -1549,7 +1549,7 @@ X86_AVX2 static void layernorm_s16_256(int16_t *out, const int16_t *inp, const f
 {
     const __m256i lo64 = _mm256_set1_epi64x(-32768), hi64 = _mm256_set1_epi64x(32767), one = _mm256_set1_epi16(1);
     for (int n = 0; n < N; n++) {
-        const int16_t *x = inp + (size_t)n * D; // (D)
+        const int16_t *x = inp + (size_t)n * (size_t)D; // (D)
         __m256i s1v = _mm256_setzero_si256(), s2v = _mm256_setzero_si256();
         for (int i = 0; i < D; i += 16) {
             const __m256i v = load16_s16_256(x + i, D - i), sq = _mm256_madd_epi16(v, v);
@@ -1594,7 +1594,7 @@ X86_AVX2 static void layernorm_s16_256(int16_t *out, const int16_t *inp, const f
                 }
                 y[k] = mbqm64x8_256(y0, y1, p->mult, p->shift, lo64, hi64);
             }
-            store_s16_256(out + (size_t)n * D + i, packs16_256(y[0], y[1]), m);
+            store_s16_256(out + (size_t)n * (size_t)D + i, packs16_256(y[0], y[1]), m);
         }
     }
 }
@@ -1653,7 +1653,7 @@ X86_AVX2 static void swiglu_s16_256(int16_t *out, const int16_t *inp, int N, int
     const mq8 ct = mq8_set(p->t_m, p->t_e), cy = mq8_set(p->y_m, p->y_e);
     const __m256i lo64 = _mm256_set1_epi64x(INT32_MIN), hi64 = _mm256_set1_epi64x(INT32_MAX);
     for (int n = 0; n < N; n++) {
-        const int16_t *a = inp + (size_t)n * 2 * H, *g = a + H; // (H), (H)
+        const int16_t *a = inp + (size_t)n * 2 * (size_t)H, *g = a + H; // (H), (H)
         for (int i = 0; i < H; i += 16) {
             const int m = imin(16, H - i);
             const __m256i va = load16_s16_256(a + i, m), vg = load16_s16_256(g + i, m);
@@ -1671,7 +1671,7 @@ X86_AVX2 static void swiglu_s16_256(int16_t *out, const int16_t *inp, int N, int
                 else y[k] = mbqm64x8_256(_mm256_cvtepi32_epi64(_mm256_castsi256_si128(v)),
                                          _mm256_cvtepi32_epi64(_mm256_extracti128_si256(v, 1)), p->y_m, p->y_e, lo64, hi64);
             }
-            store_s16_256(out + (size_t)n * H + i, packs16_256(y[0], y[1]), m);
+            store_s16_256(out + (size_t)n * (size_t)H + i, packs16_256(y[0], y[1]), m);
         }
     }
 }
@@ -1767,9 +1767,9 @@ X86_AVX2 static void rotary_s16_256(int16_t *x, int stride, const int16_t *cos_t
     const int h = R / 2;
     const __m256i r14 = _mm256_set1_epi32(1 << 14);
     for (int p = 0; p < N; p++) {
-        const int16_t *c = cos_t + (size_t)p * h, *s = sin_t + (size_t)p * h; // (R/2) Q15
+        const int16_t *c = cos_t + (size_t)p * (size_t)h, *s = sin_t + (size_t)p * (size_t)h; // (R/2) Q15
         for (int hd = 0; hd < heads; hd++) {
-            int16_t *v = x + (size_t)p * stride + (size_t)hd * head_dim; // (head_dim)
+            int16_t *v = x + (size_t)p * (size_t)stride + (size_t)hd * (size_t)head_dim; // (head_dim)
             int i = 0;
             for (; i + 8 <= h; i += 8) {
                 const __m256i a = _mm256_cvtepi16_epi32(_mm_loadu_si128((const void *)(v + i)));
@@ -1870,7 +1870,7 @@ X86_AVX512 static void layernorm_s16_512(int16_t *out, const int16_t *inp, const
     const __m512i mask = _mm512_set1_epi64((int64_t)(((uint64_t)1 << e) - 1u)), half = _mm512_srli_epi64(mask, 1);
     const __m512i lo = _mm512_set1_epi32(-32768), hi = _mm512_set1_epi32(32767);
     for (int n = 0; n < N; n++) {
-        const int16_t *x = inp + (size_t)n * D; // (D)
+        const int16_t *x = inp + (size_t)n * (size_t)D; // (D)
         __m512i s1v = _mm512_setzero_si512(), s2v = _mm512_setzero_si512();
         for (int i = 0; i < D; i += 32) {
             const __m512i v = _mm512_maskz_loadu_epi16(D - i >= 32 ? 0xffffffffu : ((1u << (D - i)) - 1u), x + i);
@@ -1905,7 +1905,7 @@ X86_AVX512 static void layernorm_s16_512(int16_t *out, const int16_t *inp, const
                 y8[k] = rq8v_512(y, z64, q, left, ev, mask, half, p->shift > 0);
             }
             const __m512i y = _mm512_inserti64x4(_mm512_castsi256_si512(y8[0]), y8[1], 1);
-            st16_512(out + (size_t)n * D + i, _mm512_min_epi32(_mm512_max_epi32(y, lo), hi), m);
+            st16_512(out + (size_t)n * (size_t)D + i, _mm512_min_epi32(_mm512_max_epi32(y, lo), hi), m);
         }
     }
 }
@@ -1958,7 +1958,7 @@ X86_AVX512 static void swiglu_s16_512(int16_t *out, const int16_t *inp, int N, i
     const __m512i left = _mm512_set1_epi64(p->y_e > 0 ? p->y_e : 0);
     const __m512i mask = _mm512_set1_epi64((int64_t)(((uint64_t)1 << e) - 1u)), half = _mm512_srli_epi64(mask, 1);
     for (int n = 0; n < N; n++) {
-        const int16_t *a = inp + (size_t)n * 2 * H, *g = a + H; // (H), (H)
+        const int16_t *a = inp + (size_t)n * 2 * (size_t)H, *g = a + H; // (H), (H)
         for (int i = 0; i < H; i += 16) {
             const int m = imin(16, H - i);
             const __m512i va = ld16_512(a + i, m), vg = ld16_512(g + i, m);
@@ -1978,7 +1978,7 @@ X86_AVX512 static void swiglu_s16_512(int16_t *out, const int16_t *inp, int N, i
                 const __m256i y1 = rq8v_512(_mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(v, 1)), z64, q, left, ev, mask, half, 1);
                 y = _mm512_inserti64x4(_mm512_castsi256_si512(y0), y1, 1);
             }
-            st16_512(out + (size_t)n * H + i, y, m);
+            st16_512(out + (size_t)n * (size_t)H + i, y, m);
         }
     }
 }
@@ -2044,6 +2044,7 @@ X86_AVX512 static void softmax_row_512(int16_t *out, const int32_t *x, int n, in
 
 size_t linear_s16_buffer_size_x86(int N, int Din, int Dout)
 {
+    (void)Dout; // the packed panel below is sized by Din alone; Dout stays for the common buffer_size signature
     if (N < LIN_MIN_N || Din > LIN_PACK_MAX_DIN || Din < 1) return 0;
     return 64u + (size_t)((Din + 1) / 2) * 64u * 2u * sizeof(int16_t);
 }
@@ -2181,8 +2182,8 @@ void softmax_q15_x86(int16_t *out, const int32_t *inp, int rows, int n, int32_t 
     if (fx_x86_level() >= 1 && mq_ok(mult, shift) && n >= 1) {
         const int l2 = fx_x86_level() >= 2;
         for (int r = 0; r < rows; r++) {
-            if (l2) softmax_row_512(out + (size_t)r * n, inp + (size_t)r * n, n, mult, shift);
-            else softmax_row_256(out + (size_t)r * n, inp + (size_t)r * n, n, mult, shift);
+            if (l2) softmax_row_512(out + (size_t)r * (size_t)n, inp + (size_t)r * (size_t)n, n, mult, shift);
+            else softmax_row_256(out + (size_t)r * (size_t)n, inp + (size_t)r * (size_t)n, n, mult, shift);
         }
     } else {
         softmax_q15_ref(out, inp, rows, n, mult, shift);
