@@ -166,7 +166,9 @@ perturb_fixed() {
       { cat "$tmp/cc.err"; bad "conform-perturbed-$1: could not build the patched copy"; return; }
   done
   perturbed "$tmp"/fobj/*.o || { cat "$tmp/cc.err"; bad "conform-perturbed-$1: could not link"; return; }
-  "$tmp/mola-p" conform --engine fixed $V >"$tmp/pp.out" 2>&1; rc=$?
+  # MOLA_X86_LEVEL=0: the portable kernels, the ones the patch changes (the x86 SIMD variants
+  # compute the same integers with their own code, proven by the same vectors unpatched)
+  MOLA_X86_LEVEL=0 "$tmp/mola-p" conform --engine fixed $V >"$tmp/pp.out" 2>&1; rc=$?
   stages=$(sed -n 's/^FAIL fixed\.kernel\.[^ ]* *\([^ ]*\) .*/\1/p' "$tmp/pp.out" | sort -u | tr '\n' ' ' | sed 's/ $//')
   nf=$(grep -c '^FAIL fixed\.kernel\.' "$tmp/pp.out")
   pipe=$(sed -n 's/^FAIL fixed\.pipeline\.\([^ ]*\) .*/\1/p' "$tmp/pp.out" | tr '\n' ' ' | sed 's/ $//')

@@ -118,7 +118,8 @@ g=$tb/gen
 if [ -f "$g/gen_input.c" ]; then
   CC=${CC:-cc}
   hostgen() { # hostgen NAME INPUT.c MODEL.c -> runs it, status in $rc, output in $tmp/NAME.out
-    $CC -std=c99 -O1 -Iarch -Ifixed -Icortexm -I"$g" cortexm/gen_main.c cortexm/plat_host.c cortexm/plat_print.c \
+    # a pool of 512 KiB: the host x86 SIMD kernels take more scratch than the device budget of 256 KiB
+    $CC -std=c99 -O1 -DGEN_POOL_BYTES=524288u -Iarch -Ifixed -Icortexm -I"$g" cortexm/gen_main.c cortexm/plat_host.c cortexm/plat_print.c \
       "$2" "$3" fixed/*.c arch/*.c -o "$tmp/$1" 2>"$tmp/$1.cc" || { cat "$tmp/$1.cc"; rc=99; return; }
     "$tmp/$1" >"$tmp/$1.out" 2>&1; rc=$?
   }

@@ -201,6 +201,11 @@ static void fits_device(vec *v, void *vctx)
 }
 static void vectors_fit_the_device_work_buffer(void **state)
 {
+#if defined(__x86_64__)
+    /* the host's x86 SIMD variants take more scratch than any device build; the bound is the
+     * devices' (their suites run every vector in this buffer: make targets) */
+    skip();
+#endif
     void *work = malloc(DEVICE_WORK_BYTES);
     assert_non_null(work);
     for_each_vector(fits_device, work);
