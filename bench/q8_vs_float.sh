@@ -14,7 +14,7 @@
 # (exit 3), or with BENCH_FORCE=1 runs and marks the table INVALID.  OpenBLAS threads:
 # BENCH_THREADS (default 1; the integer engine is single-threaded).  MOLA_X86_LEVEL is passed
 # through (unset: the CPU's highest level).  Prints a markdown table on stdout; nothing is
-# written to the tree (the table is not committed).
+# written to the tree (doc/performance.md carries the table of a quiet run, pasted).
 set -eu
 build=${1:-build}
 mola=$build/mola
@@ -72,9 +72,9 @@ cpu=$(lscpu 2>/dev/null | sed -n 's/^Model name: *//p' | head -1)
 
 echo "# Integer engine (.q8) against the float reference: mola generate, 50 guided steps"
 echo
-echo "Written by \`bench/q8_vs_float.sh\` ($(date -u +%Y-%m-%d)); not committed."
+echo "Written by \`bench/q8_vs_float.sh\` ($(date -u +%Y-%m-%d)); the committed copy is in doc/performance.md."
 echo
-echo "- Machine: ${cpu:-unknown}, $(nproc) cores; load average (1 min) $load0 at the start, $load1 at the end"
+echo "- Machine: ${cpu:-unknown}, $(getconf _NPROCESSORS_ONLN) cores; load average (1 min) $load0 at the start, $load1 at the end"
 [ "$valid" = yes ] || echo "- **INVALID**: the start load $load0 was >= 1.5 (BENCH_FORCE=1); do not use these figures"
 echo "- Integer kernels: ${level:-not the x86 kernels}${MOLA_X86_LEVEL:+ (MOLA_X86_LEVEL=$MOLA_X86_LEVEL)}; OpenBLAS threads $threads"
 echo "- Generation: \"$cap\", seed 7, 196 frames, 50 steps, the model's guidance; both engines from the same text embedding"
@@ -84,4 +84,4 @@ echo "| pair | float (s) | integer (s) | integer / float |"
 echo "|---:|---:|---:|---:|"
 printf '%s' "$rows"
 echo
-echo "Median of the per-pair ratios: **${median}x** (issue 15 asks <= 1.5x)."
+echo "Median of the per-pair ratios: **${median}x** (the target: <= 1.5x)."
