@@ -29,22 +29,34 @@ CFLAGS_REF   = -std=c11 $(OPT) $(WARN) $(PKG_CFLAGS) -D_POSIX_C_SOURCE=200809L -
 CFLAGS_FIXED = -std=c99 $(OPT) $(WARN) -pedantic
 FIXED_NOFP   := $(shell $(CC) -mgeneral-regs-only -x c -c /dev/null -o /dev/null 2>/dev/null && echo -mgeneral-regs-only)
 
-ARCH_SRC  := $(wildcard arch/*.c)
-REF_SRC   := $(wildcard ref/*.c)
-FIXED_SRC := $(wildcard fixed/*.c)
-CLI_SRC   := $(wildcard cli/*.c)
-TEST_SRC  := $(wildcard tests/test_*.c)
+# ---- rooms (README "Layout", doc/layout.svg) ----
+# ref/<room>/ the float library (includes "room/x.h" from -Iref, never fixed/);
+# quant/ and conform/ the two bridges that include both engines (libmola_quant.a, libmola_conform.a).
+ARCH_SRC    := $(wildcard arch/*.c)
+REF_SRC     := $(wildcard ref/*/*.c)
+QUANT_SRC   := $(wildcard quant/*.c)
+CONFORM_SRC := $(wildcard conform/*.c)
+FIXED_SRC   := $(wildcard fixed/*.c)
+CLI_SRC     := $(wildcard cli/*.c)
+TEST_SRC    := $(wildcard tests/test_*.c)
 
-ARCH_OBJ  := $(ARCH_SRC:%.c=$(BUILD)/%.o)
-REF_OBJ   := $(REF_SRC:%.c=$(BUILD)/%.o)
-FIXED_OBJ := $(FIXED_SRC:%.c=$(BUILD)/%.o)
-CLI_OBJ   := $(CLI_SRC:%.c=$(BUILD)/%.o)
-TEST_BIN  := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
+ARCH_OBJ    := $(ARCH_SRC:%.c=$(BUILD)/%.o)
+REF_OBJ     := $(REF_SRC:%.c=$(BUILD)/%.o)
+QUANT_OBJ   := $(QUANT_SRC:%.c=$(BUILD)/%.o)
+CONFORM_OBJ := $(CONFORM_SRC:%.c=$(BUILD)/%.o)
+FIXED_OBJ   := $(FIXED_SRC:%.c=$(BUILD)/%.o)
+CLI_OBJ     := $(CLI_SRC:%.c=$(BUILD)/%.o)
+TEST_BIN    := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
 
-LIB_REF   := $(BUILD)/libmola_ref.a
-LIB_FIXED := $(BUILD)/libmola_fixed.a
-LIB_ARCH  := $(BUILD)/libmola_arch.a
-LIBS      := $(LIB_REF) $(LIB_FIXED) $(LIB_ARCH)
+LIB_REF     := $(BUILD)/libmola_ref.a
+LIB_QUANT   := $(BUILD)/libmola_quant.a
+LIB_CONFORM := $(BUILD)/libmola_conform.a
+LIB_FIXED   := $(BUILD)/libmola_fixed.a
+LIB_ARCH    := $(BUILD)/libmola_arch.a
+# link order: a library before the ones it uses
+LIBS        := $(LIB_CONFORM) $(LIB_QUANT) $(LIB_REF) $(LIB_FIXED) $(LIB_ARCH)
+REF_INC     := -Iref -Iarch
+# ---- end rooms ----
 LDLIBS    := $(PKG_LIBS) -lm -lpthread
 
 .PHONY: all deps test demo clean vectors
@@ -64,14 +76,26 @@ $(BUILD)/arch/%.o: arch/%.c arch/*.h | $(BUILD)/.deps
 $(BUILD)/fixed/%.o: fixed/%.c fixed/*.h $(wildcard fixed/*.inc) arch/*.h | $(BUILD)/.deps
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_FIXED) $(FIXED_NOFP) -Iarch -c $< -o $@
-$(BUILD)/ref/%.o: ref/%.c ref/*.h arch/*.h | $(BUILD)/.deps
+$(BUILD)/ref/%.o: ref/%.c ref/*/*.h arch/*.h | $(BUILD)/.deps
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_REF) -Iarch -c $< -o $@
-$(BUILD)/cli/%.o: cli/%.c cli/*.h ref/*.h arch/*.h $(wildcard fixed/*.h) | $(BUILD)/.deps
+	$(CC) $(CFLAGS_REF) $(REF_INC) -c $< -o $@
+$(BUILD)/quant/%.o: quant/%.c quant/*.h ref/*/*.h arch/*.h $(wildcard fixed/*.h) | $(BUILD)/.deps
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_REF) -Iarch -Iref -c $< -o $@
+	$(CC) $(CFLAGS_REF) $(REF_INC) -c $< -o $@
+$(BUILD)/conform/%.o: conform/%.c conform/*.h quant/*.h ref/*/*.h arch/*.h $(wildcard fixed/*.h) | $(BUILD)/.deps
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_REF) $(REF_INC) -c $< -o $@
+$(BUILD)/cli/%.o: cli/%.c cli/*.h conform/*.h quant/*.h ref/*/*.h arch/*.h $(wildcard fixed/*.h) | $(BUILD)/.deps
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_REF) $(REF_INC) -c $< -o $@
 
 $(LIB_REF): $(REF_OBJ)
+	@rm -f $@
+	ar rcs $@ $^
+$(LIB_QUANT): $(QUANT_OBJ)
+	@rm -f $@
+	ar rcs $@ $^
+$(LIB_CONFORM): $(CONFORM_OBJ)
 	@rm -f $@
 	ar rcs $@ $^
 $(LIB_FIXED): $(FIXED_OBJ)
@@ -86,7 +110,7 @@ $(BUILD)/mola: $(CLI_OBJ) $(LIBS)
 
 $(BUILD)/tests/%: tests/%.c tests/*.h $(LIBS) | $(BUILD)/.deps
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_REF) -Iarch -Iref -Ifixed -Itests $< $(LIBS) $(LDSAN) $(LDLIBS) -lcmocka -o $@
+	$(CC) $(CFLAGS_REF) $(REF_INC) -Ifixed -Itests $< $(LIBS) $(LDSAN) $(LDLIBS) -lcmocka -o $@
 
 # make test also installs the Cortex-M toolchain and qemu (when it can), so the
 # golden suite runs on M0+/M4F/M7 too (tests/cli_conform.sh skips it, saying so, without them).
@@ -107,7 +131,7 @@ vectors: all
 bench: all $(BUILD)/bench_c
 	@sh bench/run.sh $(BUILD)
 $(BUILD)/bench_c: bench/bench_c.c $(LIBS)
-	$(CC) $(CFLAGS_REF) -Iarch -Iref bench/bench_c.c $(LIBS) $(LDLIBS) -o $@
+	$(CC) $(CFLAGS_REF) $(REF_INC) bench/bench_c.c $(LIBS) $(LDLIBS) -o $@
 
 # libFuzzer targets tests/fuzz/fuzz_*.c (clang), each for FUZZ_SECONDS (tools/fuzz.sh).
 FUZZ_SECONDS ?= 60

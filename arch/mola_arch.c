@@ -110,6 +110,24 @@ static mola_op act(int a, int ch)
     return o;
 }
 
+static mola_op upsample(int ch)
+{
+    mola_op o;
+    memset(&o, 0, sizeof o);
+    o.kind = MOLA_OP_UPSAMPLE;
+    o.in_ch = o.out_ch = ch;
+    return o;
+}
+
+/* the SAN discriminator's last layer: a conv's sizes and tensor prefix (its
+ * weights are normalised per output channel and scaled; mola_arch.h) */
+static mola_op sanconv(const char *name, int in, int out, int k, int s, int p, int d)
+{
+    mola_op o = conv(name, in, out, k, s, p, d);
+    o.kind = MOLA_OP_SANCONV;
+    return o;
+}
+
 static mola_op resblock(const char *name, int ch, int dil, int a)
 {
     mola_op o = conv(name, ch, ch, 3, 1, dil, dil);
@@ -164,9 +182,7 @@ int mola_arch_vae_decoder(const mola_config *c, mola_op *ops)
     for (int i = 0; i < c->down_t; i++) {
         snprintf(name, sizeof name, "vae.decoder.model.%d.0", 2 + i);
         n = resnet(ops, n, name, c, c->depth, c->vae_act, c->dilation_growth);
-        ops[n] = act(0, w);
-        ops[n].kind = MOLA_OP_UPSAMPLE;
-        n++;
+        ops[n++] = upsample(w);
         snprintf(name, sizeof name, "vae.decoder.model.%d.2", 2 + i);
         ops[n++] = conv(name, w, w, 3, 1, 1, 1);
     }
@@ -191,10 +207,38 @@ int mola_arch_discriminator(const mola_config *c, mola_op *ops)
         /* three blocks whatever the VAE's depth, all dilation 1 (models/vaesan.py) */
         n = resnet(ops, n, name, c, MOLA_DISC_DEPTH, MOLA_ACT_LEAKY, 1);
     }
-    ops[n] = conv("discriminator.last_layer", w, w, 3, 1, 1, 1);
-    ops[n].kind = MOLA_OP_SANCONV;
-    n++;
+    ops[n++] = sanconv("discriminator.last_layer", w, w, 3, 1, 1, 1);
     return n;
+}
+
+/* ---- shapes through a layer list --------------------------------------- */
+
+int mola_conv1d_out_len(int T, int K, int stride, int pad, int dilation)
+{
+    /* torch.nn.Conv1d: floor((T + 2 pad - dilation (K - 1) - 1) / stride) + 1.
+     * The numerator is >= 0 for every valid configuration (checked by the
+     * caller), so C's truncating division is the floor. */
+    return (T + 2 * pad - dilation * (K - 1) - 1) / stride + 1;
+}
+
+int mola_op_out_shape(const mola_op *o, int *C, int *T)
+{
+    if (*C != o->in_ch) return -1;
+    switch (o->kind) {
+    case MOLA_OP_CONV1D:
+    case MOLA_OP_SANCONV:
+        if (*T + 2 * o->pad - o->dilation * (o->kernel - 1) - 1 < 0) return -1;
+        *T = mola_conv1d_out_len(*T, o->kernel, o->stride, o->pad, o->dilation);
+        *C = o->out_ch;
+        break;
+    case MOLA_OP_UPSAMPLE:
+        *T *= 2;
+        break;
+    case MOLA_OP_ACT:
+    case MOLA_OP_RESBLOCK:
+        break;
+    }
+    return *T >= 1 ? 0 : -1;
 }
 
 /* ---- tensor table ------------------------------------------------------ */
@@ -316,11 +360,11 @@ int64_t mola_arch_param_count(const mola_config *c, int parts)
 int mola_ddim_timesteps(int steps, int *ts)
 {
     if (steps < 1 || steps > MOLA_T_TRAIN) return 0;
-    /* round(1000 - i * 1000/steps) - 1, computed exactly in integers:
-     * round(a/b) for a = 1000*(steps - i), b = steps, halves away from zero
-     * (numpy rounds halves to even; 1000*(steps-i)/steps has a .5 fraction
-     * only when 2*1000*(steps-i) is an odd multiple of steps... handled by
-     * round-half-to-even below to match numpy exactly). */
+    /* round(1000 - i * 1000/steps) - 1 in exact integer arithmetic, rounded
+     * as numpy's np.round (diffusers' "trailing" spacing uses it): with
+     * 1000 (steps - i) = q steps + r, round up when the fraction r / steps is
+     * above one half, and on an exact half (2 r == steps) to the even one of
+     * q and q + 1. */
     for (int i = 0; i < steps; i++) {
         long num = (long)MOLA_T_TRAIN * (steps - i);
         long q = num / steps, r = num % steps;
@@ -331,6 +375,12 @@ int mola_ddim_timesteps(int steps, int *ts)
 }
 
 int mola_ddim_prev(int t, int steps) { return t - MOLA_T_TRAIN / steps; }
+
+int mola_ddim_prev_index(int t, int steps)
+{
+    int prev = mola_ddim_prev(t, steps);
+    return prev >= 0 ? prev : 0; /* the last step lands on alpha_bar_0 (set_alpha_to_one = False) */
+}
 
 /* ---- noise ------------------------------------------------------------- */
 

@@ -102,6 +102,15 @@ void mola_arch_vae_heads(const mola_config *c, mola_op *mu, mola_op *logvar);
 int mola_arch_vae_decoder(const mola_config *c, mola_op *ops);
 int mola_arch_discriminator(const mola_config *c, mola_op *ops);
 
+/* ---- Shapes through a layer list (the walker both engines size with) --- */
+
+/* Output length of a conv1d (torch.nn.Conv1d):
+ * (T + 2 pad - dilation (K - 1) - 1) / stride + 1. */
+int mola_conv1d_out_len(int T, int K, int stride, int pad, int dilation);
+/* The shape (C, T) of op o's output for an input (C, T), in place.  Returns 0,
+ * or -1 when C is not o's in_ch or the output would have no frame. */
+int mola_op_out_shape(const mola_op *o, int *C, int *T);
+
 /* ---- Tensor table: every tensor of a model file ------------------------ */
 
 typedef struct {
@@ -127,22 +136,37 @@ void mola_arch_dit_block_name(char *out, int block, const char *which);
 /* ---- Sampler --------------------------------------------------------- */
 
 /* DDIM with trailing spacing (spec: "Noise schedule and sampler"):
- * t_i = round(1000 - i * 1000/steps) - 1, i = 0 .. steps-1, written to
- * ts[0 .. steps-1] (999, 979, ..., 19 for 50 steps).  The previous timestep
- * of ts[i] is ts[i] - 1000/steps in diffusers' integer arithmetic
- * (MOLA_T_TRAIN / steps), < 0 meaning alpha_bar_0.  Returns steps, or 0 when
- * steps is outside 1 .. 1000. */
+ * t_i = round(1000 - i * 1000/steps) - 1, i = 0 .. steps-1 (np.round: an
+ * exact half goes to the even neighbour), written to ts[0 .. steps-1] (999,
+ * 979, ..., 19 for 50 steps).  Returns steps, or 0 when steps is outside
+ * 1 .. 1000. */
 int mola_ddim_timesteps(int steps, int *ts);
+/* The previous timestep of t: t - 1000/steps in diffusers' integer
+ * arithmetic (MOLA_T_TRAIN / steps); < 0 after the last step. */
 int mola_ddim_prev(int t, int steps);
+/* The alpha_bar index a DDIM step from t lands on: mola_ddim_prev(t, steps),
+ * or 0 when that is < 0 — the last step ends at alpha_bar_0 = alpha_bar[0],
+ * not at 1 (the release's scheduler has set_alpha_to_one = False).  Every
+ * sampler of both engines takes its alpha_bar_prev from here. */
+int mola_ddim_prev_index(int t, int steps);
+
+/* ---- Step sizes of guided editing (Algorithm 1) ------------------------ */
+/* How the step size rho_t of the editing gradient follows the timestep;
+ * both engines' samplers take one of these (ref/infer/edit.h, fixed/model.h). */
+enum {
+    MOLA_STEP_QUADRATIC = 0, /* the release: 4 s t (1000 - t) / 1000^2, largest (= s) at t = 500 */
+    MOLA_STEP_CONSTANT = 1   /* rho_t = s (the release's commented-out alternative) */
+};
 
 /* ---- The shared integer noise generator -------------------------------- */
 /* Both engines draw every Gaussian number (initial latent, time-travel
  * noise, the VAE's sampled z) from this generator, so a float and a fixed run
  * with one seed are comparable sample by sample.
  *   state: SplitMix64 (Steele et al. 2014).
- *   mola_randn_q16: Irwin-Hall sum of 12 uniform 16-bit draws minus 6*2^16,
- *   i.e. an approximately N(0,1) value in Q16 (range [-6, 6), variance
- *   exactly 1 - 1/2^32 ... close enough to 1; see doc/differences.md). */
+ *   mola_randn_q16: Irwin-Hall sum of 12 uniform 16-bit draws minus their
+ *   mean 12 * 65535 / 2 = 393210, i.e. an approximately N(0,1) value in Q16
+ *   (range [-6, 6] to within 2^-16, variance exactly 1 - 1/2^32; see
+ *   doc/differences.md). */
 typedef struct { uint64_t s; } mola_rng;
 void mola_rng_seed(mola_rng *r, uint64_t seed);
 uint64_t mola_rng_next(mola_rng *r);

@@ -28,11 +28,11 @@
 
 #include <cblas.h>
 
-#include "io.h"
-#include "kernels.h"
-#include "model.h"
-#include "motion.h"
-#include "util.h"
+#include "io/io.h"
+#include "kernels/kernels.h"
+#include "infer/model.h"
+#include "infer/motion.h"
+#include "io/util.h"
 
 static double uniform(mola_rng *r) { return (double)(mola_rng_next(r) >> 11) / 9007199254740992.0 * 2 - 1; }
 

@@ -76,7 +76,7 @@ for eng, d in (("C", c), ("PyTorch", t)):
         out.append(f"| {eng} | {nt} | " + " | ".join(f"{v[k]:.4f}" for k, _ in rows) + " |")
 out.append("")
 out.append("Notes (bench/run.sh):\n")
-out.append("- SiLU, sigmoid, SwiGLU and the attention softmax use `expf_fast` (ref/kernels.c): branch-free "
+out.append("- SiLU, sigmoid, SwiGLU and the attention softmax use `expf_fast` (ref/kernels/kernels.c): branch-free "
            "float/int code that GCC vectorises at -O2 with SSE2, at most 1 ulp from glibc's expf measured "
            "over every 13th float of its domain (tests/test_kernels_fast.c; stated bound 2 ulp). "
            "It took these loops from about 23 M to 11 M instructions per guided call (callgrind); "

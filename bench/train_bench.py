@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """train_bench.py — stage-1 training throughput (samples/s): `mola train-vae`
-(C, ref/train_vae.c) against the same training step in PyTorch
+(C, ref/train/train_vae.c) against the same training step in PyTorch
 (tools/mola_torch.py modules, autograd, torch.optim.AdamW), at the mola-v2
 size and at the bundled size, on the same machine in one run.
 
@@ -120,7 +120,7 @@ def main():
     lines = ["## Training", "",
              "Written by `bench/train_bench.py` (stage-1 training throughput); do not edit by hand.", "",
              machine_line(load0, load1),
-             f"- C: `{a.build}/mola train-vae` (ref/train_vae.c, batched conv1d as one sgemm per layer), best of "
+             f"- C: `{a.build}/mola train-vae` (ref/train/train_vae.c, batched conv1d as one sgemm per layer), best of "
              "--threads 2 and 1; once with OpenBLAS's kernels as this environment selects them "
              f"(OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', 'unset')}) and once with its AVX-512 "
              "kernels (OPENBLAS_CORETYPE=SkylakeX, as a user may set it on a CPU where it is known to be correct; "

@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """train_bench_dit.py — stage-2 training throughput (samples/s): `mola
-train-diffusion` (C, ref/train_diffusion.c + ref/dit_train.c) against the same
+train-diffusion` (C, ref/train/train_diffusion.c + ref/train/dit_train.c) against the same
 training step in PyTorch (tools/mola_torch.py's DiffusionTransformer,
 autograd, torch.optim.AdamW), at the mola-v2 size and at the bundled size, on
 the same machine in one run.
@@ -112,7 +112,7 @@ def main():
     lines = ["## Training (stage 2)", "",
              "Written by `bench/train_bench_dit.py` (stage-2 training throughput); do not edit by hand.", "",
              machine_line(load0, load1),
-             f"- C: `{a.build}/mola train-diffusion` (ref/dit_train.c: every linear layer one sgemm over the B*51 "
+             f"- C: `{a.build}/mola train-diffusion` (ref/train/dit_train.c: every linear layer one sgemm over the B*51 "
              "tokens, forward and backward), best of --threads 2 and 1; once with OpenBLAS's kernels as this "
              f"environment selects them (OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', 'unset')}) and once "
              "with OPENBLAS_CORETYPE=SkylakeX (the command never changes kernels itself; a user may set "

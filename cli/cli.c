@@ -9,7 +9,7 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "../ref/util.h"
+#include "io/util.h"
 
 static int parse_value(const cli_opt *o, const char *v)
 {

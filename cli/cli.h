@@ -3,8 +3,8 @@
  * Each subcommand lives in its own file cli/cmd_<name>.c and exports
  * `int cmd_<name>(int argc, char **argv)` (argv[0] is the subcommand's name).
  * A command returns 0 on success, or 2 after recording a one-line error with
- * mola_error() (ref/util.h); main() prints it as "mola <cmd>: <message>".
- * Outputs are written atomically (ref/util.h), so an error leaves none.
+ * mola_error() (ref/io/util.h); main() prints it as "mola <cmd>: <message>".
+ * Outputs are written atomically (ref/io/util.h), so an error leaves none.
  */
 #ifndef MOLA_CLI_H
 #define MOLA_CLI_H

@@ -1,7 +1,7 @@
 /* cmd_conform.c — `mola conform [--engine float|fixed] [--filter ID] [--verbose] VECTORS_DIR`
  *
  * Runs the golden vectors of VECTORS_DIR/MANIFEST.tsv (doc/vectors.md)
- * through the float reference or the integer engine (ref/conform.c): checks
+ * through the float reference or the integer engine (conform/conform.c): checks
  * the SHA-256 of every file, prints one line per vector with its worst error
  * against its tolerance, then "N passed, N failed".  Exit status 0 when every
  * selected vector passed, else 2 (a vector failed: "N of M vectors failed";
@@ -9,8 +9,8 @@
  */
 #include <string.h>
 
-#include "../ref/conform.h"
-#include "../ref/util.h"
+#include "../conform/conform.h"
+#include "io/util.h"
 #include "cli.h"
 
 int cmd_conform(int argc, char **argv)

@@ -4,10 +4,10 @@
 #include <math.h>
 #include <stdlib.h>
 
-#include "../ref/io.h"
-#include "../ref/model.h"
-#include "../ref/quantize.h"
-#include "../ref/util.h"
+#include "io/io.h"
+#include "infer/model.h"
+#include "../quant/quantize.h"
+#include "io/util.h"
 #include "cli.h"
 
 /* A .q8 model (issue 7): the integer decoder.  The latent is read as float and

@@ -12,10 +12,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "../ref/io.h"
-#include "../ref/model.h"
-#include "../ref/quantize.h"
-#include "../ref/util.h"
+#include "io/io.h"
+#include "infer/model.h"
+#include "../quant/quantize.h"
+#include "io/util.h"
 #include "cli.h"
 
 /* float -> int32 Q16, rounded half up, saturating (the float boundary of fixed/) */

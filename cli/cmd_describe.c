@@ -1,12 +1,12 @@
 /* cmd_describe.c — `mola describe --joints J.npy [--fps 20] [--json OUT.json]`:
- * what a motion does, in numbers (ref/motion_stats.h): one summary line and
+ * what a motion does, in numbers (ref/eval/motion_stats.h): one summary line and
  * the table of travel, direction, turn, rise, crouch, hands and feet.
  * A check that a generated motion matches its caption without looking. */
 #include <stdio.h>
 
-#include "../ref/io.h"
-#include "../ref/motion_stats.h"
-#include "../ref/util.h"
+#include "io/io.h"
+#include "eval/motion_stats.h"
+#include "io/util.h"
 #include "cli.h"
 
 int cmd_describe(int argc, char **argv)

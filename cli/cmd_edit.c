@@ -4,7 +4,7 @@
  * [--length N] [--dist D] --out DIR` (issue 6, item 4; spec mola-v2.md "Editing").
  *
  * --control is a (N, J, 3) float32 .npy (metres, y up, zeros free: the
- * release's format) or a builder spec of ref/controls.h (path:zigzag,
+ * release's format) or a builder spec of ref/data/controls.h (path:zigzag,
  * path:circle, path:straight, path:FILE.npy, inbetween[:FILE.npy],
  * upper:FILE.npy; --length N frames, default 100 or the file's; --dist D
  * metres travelled, default 2.5).  The motion has N frames, the latent
@@ -36,15 +36,15 @@
 #include <math.h>
 
 #include "../fixed/model.h"
-#include "../ref/controls.h"
-#include "../ref/edit.h"
-#include "../ref/io.h"
-#include "../ref/model.h"
-#include "../ref/motion.h"
-#include "../ref/quantize.h"
-#include "../ref/render.h"
-#include "../ref/synth.h"
-#include "../ref/util.h"
+#include "data/controls.h"
+#include "infer/edit.h"
+#include "io/io.h"
+#include "infer/model.h"
+#include "infer/motion.h"
+#include "../quant/quantize.h"
+#include "draw/render.h"
+#include "data/synth.h"
+#include "io/util.h"
 #include "cli.h"
 
 static int ends_with(const char *s, const char *suf)
@@ -376,7 +376,7 @@ int cmd_edit(int argc, char **argv)
         if (load_control(c, &ea, &control, &N, &ct)) goto done;
     }
     const int L = mola_latent_frames(c, N), T = L * mola_latent_factor(c);
-    if (text) { /* the built-in text encoder (ref/textenc.h), as generate */
+    if (text) { /* the built-in text encoder (ref/text/textenc.h), as generate */
         emb = mola_calloc((size_t)c->dit_dim, sizeof(float));
         if (!emb || mola_text_encode(&m, emb, text)) goto done;
     } else if (mola_read_text_emb(text_path, c, 1, &emb)) {

@@ -10,10 +10,10 @@
 #include <string.h>
 
 #include "../fixed/fixed_kernels.h"
-#include "../ref/io.h"
-#include "../ref/model.h"
-#include "../ref/quantize.h"
-#include "../ref/util.h"
+#include "io/io.h"
+#include "infer/model.h"
+#include "../quant/quantize.h"
+#include "io/util.h"
 #include "cli.h"
 
 /* A .q8 model (issue 7): the integer encoder.  The float motion is quantised

@@ -1,5 +1,5 @@
 /* cmd_eval.c — `mola eval`: the paper's evaluation protocol (issue 5 item 3;
- * ref/eval.h describes the protocol).
+ * ref/eval/eval.h describes the protocol).
  *
  *   mola eval --model M --evaluator E --data DIR [--split test] [--reps 20]
  *       [--seed S] [--cfg S] [--steps 50] [--mm-texts K] [--out-json F]
@@ -7,7 +7,7 @@
  *       [--sweep-reps N] [--max-samples N] [--gen-length flag|real]
  *
  * Length of the generated motions (--gen-length): `flag` (default) as the
- * official evaluation, no target length, the decoded flag decides (ref/eval.h
+ * official evaluation, no target length, the decoded flag decides (ref/eval/eval.h
  * eval_float_ctx); `real` generates each at its real window's length.
  *
  * Prints the Markdown table on stdout (or writes it to --out-md) and the
@@ -24,12 +24,12 @@
 #include <string.h>
 
 #include "../fixed/model.h"
-#include "../ref/eval.h"
-#include "../ref/io.h"
-#include "../ref/motion.h"
-#include "../ref/plot.h"
-#include "../ref/quantize.h"
-#include "../ref/util.h"
+#include "eval/eval.h"
+#include "io/io.h"
+#include "infer/motion.h"
+#include "draw/plot.h"
+#include "../quant/quantize.h"
+#include "io/util.h"
 #include "cli.h"
 
 #define MAX_SWEEP 32

@@ -19,12 +19,12 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "../ref/io.h"
-#include "../ref/model.h"
-#include "../ref/motion.h"
-#include "../ref/plot.h"
-#include "../ref/render.h"
-#include "../ref/util.h"
+#include "io/io.h"
+#include "infer/model.h"
+#include "infer/motion.h"
+#include "draw/plot.h"
+#include "draw/render.h"
+#include "io/util.h"
 #include "cli.h"
 
 static int schedule_figures(const char *dir)
@@ -82,9 +82,9 @@ static int denoising_figures(const mola_model *m, const char *dir, const float *
     /* the steps to show: first, about a fifth, half, four fifths, last */
     int show[5] = { 0, steps / 5, steps / 2, (4 * steps) / 5, steps - 1 };
     for (int i = 0; i < steps; i++) {
-        int t = ts[i], prev = mola_ddim_prev(t, steps);
+        int t = ts[i], prev = mola_ddim_prev_index(t, steps);
         if (mola_dit_guided(m, eps, z, &t, text, s, 1, L, &ws)) goto done;
-        mola_ddim_step(z, z0, eps, alpha_bar[t], alpha_bar[prev >= 0 ? prev : 0], n);
+        mola_ddim_step(z, z0, eps, alpha_bar[t], alpha_bar[prev], n);
         int k;
         for (k = 0; k < 5 && show[k] != i; k++) continue;
         if (k == 5) continue;

@@ -23,11 +23,11 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "../ref/io.h"
-#include "../ref/model.h"
-#include "../ref/motion.h"
-#include "../ref/quantize.h"
-#include "../ref/util.h"
+#include "io/io.h"
+#include "infer/model.h"
+#include "infer/motion.h"
+#include "../quant/quantize.h"
+#include "io/util.h"
 #include "cli.h"
 
 static int generate_q8(const char *model, const char *text_path, long length, long steps, double cfg, long seed,
@@ -256,7 +256,7 @@ int cmd_generate(int argc, char **argv)
     }
     const int batched = Bt > 0 || Bn > 0, nb = Bt > Bn ? (Bt ? Bt : 1) : (Bn ? Bn : 1);
     if (text_path && mola_read_text_emb(text_path, c, nb, &emb)) goto done;
-    if (text) { /* the built-in text encoder (ref/textenc.h), one embedding for every row */
+    if (text) { /* the built-in text encoder (ref/text/textenc.h), one embedding for every row */
         emb = mola_malloc((size_t)nb * c->dit_dim * sizeof(float));
         if (!emb || mola_text_encode(&m, emb, text)) goto done;
         for (int b = 1; b < nb; b++) memcpy(emb + (size_t)b * c->dit_dim, emb, sizeof(float) * c->dit_dim);

@@ -1,16 +1,16 @@
 /* cmd_import.c — `mola import (--asf S.asf --amc M.amc [--fps 120] | --bvh F.bvh
  * [--scale S]) --out X.npy [--joints J.npy]`: real motion capture -> the 22
- * joints (ref/mocap.h) -> 20 frames/s -> HumanML3D raw features (T-1, 263)
- * like new_joint_vecs (ref/motion.h features_from_joints).  --joints also
+ * joints (ref/data/mocap.h) -> 20 frames/s -> HumanML3D raw features (T-1, 263)
+ * like new_joint_vecs (ref/infer/motion.h features_from_joints).  --joints also
  * writes the (T, 22, 3) positions after HumanML3D's floor / origin / +z
  * facing step, the frame the features describe. */
 #include <stdio.h>
 #include <stdlib.h>
 
-#include "../ref/io.h"
-#include "../ref/mocap.h"
-#include "../ref/motion.h"
-#include "../ref/util.h"
+#include "io/io.h"
+#include "data/mocap.h"
+#include "infer/motion.h"
+#include "io/util.h"
 #include "cli.h"
 
 int cmd_import(int argc, char **argv)

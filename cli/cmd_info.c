@@ -3,9 +3,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-#include "../ref/model.h"
-#include "../ref/quantize.h"
-#include "../ref/util.h"
+#include "infer/model.h"
+#include "../quant/quantize.h"
+#include "io/util.h"
 #include "cli.h"
 
 /* A .q8 model (issue 7): config, flash bytes (the split by part, and the

@@ -6,11 +6,11 @@
 #include <math.h>
 #include <stdlib.h>
 
-#include "../ref/io.h"
-#include "../ref/model.h"
-#include "../ref/motion.h"
-#include "../ref/quantize.h"
-#include "../ref/util.h"
+#include "io/io.h"
+#include "infer/model.h"
+#include "infer/motion.h"
+#include "../quant/quantize.h"
+#include "io/util.h"
 #include "cli.h"
 
 /* A .q8 model (issue 7): features rounded to Q16 at the boundary, integer

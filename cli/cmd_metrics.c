@@ -1,5 +1,5 @@
 /* cmd_metrics.c — `mola metrics`: the five metrics of appendix D from
- * evaluator feature files (issue 5; ref/metrics.h).
+ * evaluator feature files (issue 5; ref/eval/metrics.h).
  *
  *   mola metrics --real R.npy --gen G.npy --text T.npy [--mm M.npy] [--seed S] --out METRICS.json
  *
@@ -17,9 +17,9 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "../ref/io.h"
-#include "../ref/metrics.h"
-#include "../ref/util.h"
+#include "io/io.h"
+#include "eval/metrics.h"
+#include "io/util.h"
 #include "cli.h"
 
 static const char usage[] =

@@ -11,9 +11,9 @@
  * byte the same. */
 #include <stdlib.h>
 
-#include "../ref/model.h"
-#include "../ref/quantize.h"
-#include "../ref/util.h"
+#include "infer/model.h"
+#include "../quant/quantize.h"
+#include "io/util.h"
 #include "cli.h"
 
 int cmd_quantize(int argc, char **argv)

@@ -1,12 +1,12 @@
 /* cmd_render.c — `mola render --joints J.npy --out F.svg [--animate]
  * [--every k] [--title "..."] [--control C.npy]`: a filmstrip (or an
- * animated SVG) of a (T, J, 3) joint array (ref/render.h). */
+ * animated SVG) of a (T, J, 3) joint array (ref/draw/render.h). */
 #include <stdint.h>
 #include <stdio.h>
 
-#include "../ref/io.h"
-#include "../ref/render.h"
-#include "../ref/util.h"
+#include "io/io.h"
+#include "draw/render.h"
+#include "io/util.h"
 #include "cli.h"
 
 /* (T, J, 3) or (1, T, J, 3) -> T, J; anything else is an error naming path. */

@@ -1,10 +1,10 @@
 /* cmd_synth.c — `mola synth --out DIR [--count N] [--seed S] [--threads K]`:
- * write a procedural HumanML3D-format corpus (ref/synth.h) and print a
+ * write a procedural HumanML3D-format corpus (ref/data/synth.h) and print a
  * summary: clips per family, foot-skate ratio, time. */
 #include <stdio.h>
 
-#include "../ref/synth.h"
-#include "../ref/util.h"
+#include "data/synth.h"
+#include "io/util.h"
 #include "cli.h"
 
 int cmd_synth(int argc, char **argv)

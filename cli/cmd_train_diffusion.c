@@ -1,6 +1,6 @@
 /* cmd_train_diffusion.c — `mola train-diffusion`: stage-2 training of the
  * diffusion transformer on the latents of a trained VAE (issue 4, items 4
- * and 6; ref/train_diffusion.h).
+ * and 6; ref/train/train_diffusion.h).
  *
  *   mola train-diffusion --data DIR --vae M --out M2 [--iters N] [--batch B]
  *       [--lr LR] [--seed S] [--checkpoint-every N] [--resume]
@@ -19,9 +19,9 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "../ref/train_common.h"
-#include "../ref/train_diffusion.h"
-#include "../ref/util.h"
+#include "train/train_common.h"
+#include "train/train_diffusion.h"
+#include "io/util.h"
 #include "cli.h"
 
 int cmd_train_diffusion(int argc, char **argv)

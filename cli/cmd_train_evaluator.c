@@ -1,5 +1,5 @@
 /* cmd_train_evaluator.c — `mola train-evaluator`: the T2M-style evaluator
- * trained contrastively in C (issue 5 item 2; ref/train_match.h).
+ * trained contrastively in C (issue 5 item 2; ref/train/train_match.h).
  *
  *   mola train-evaluator --data DIR --out EVAL.safetensors [--iters N]
  *       [--seed S] [--resume] [--small] [--batch B] [--lr LR]
@@ -9,15 +9,15 @@
  * Default sizes: the official T2M evaluator (21.7 M parameters, for users
  * with HumanML3D); --small: hidden widths 128 (word vectors 64) for the
  * procedural corpus.  The word vectors are learned (no GloVe here).  Writes
- * EVAL.safetensors (ref/evaluator.h's format, word_vectors + vocab) and
+ * EVAL.safetensors (ref/text/evaluator.h's format, word_vectors + vocab) and
  * EVAL.safetensors.ckpt; then prints the R-Precision of real pairs on the
  * test split (--eval-split).
  */
 #include <stdio.h>
 #include <string.h>
 
-#include "../ref/train_match.h"
-#include "../ref/util.h"
+#include "train/train_match.h"
+#include "io/util.h"
 #include "cli.h"
 
 int cmd_train_evaluator(int argc, char **argv)

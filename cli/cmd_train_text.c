@@ -1,5 +1,5 @@
 /* cmd_train_text.c — `mola train-text`: the built-in text encoder (issue 4
- * item 5; ref/textenc.h, ref/train_match.h, doc/text.md).
+ * item 5; ref/text/textenc.h, ref/train/train_match.h, doc/text.md).
  *
  *   mola train-text --data DIR --model M --out M2 [--iters N] [--batch B]
  *       [--seed S] [--resume] [--lr LR] [--word-dim W] [--hidden H]
@@ -18,10 +18,10 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "../ref/model.h"
-#include "../ref/textenc.h"
-#include "../ref/train_match.h"
-#include "../ref/util.h"
+#include "infer/model.h"
+#include "text/textenc.h"
+#include "train/train_match.h"
+#include "io/util.h"
 #include "cli.h"
 
 /* M2 = M without any text encoder + the text side of ev. */

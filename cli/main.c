@@ -2,7 +2,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "../ref/util.h"
+#include "io/util.h"
 #include "cli.h"
 
 static const cli_command commands[] = {

@@ -5,7 +5,7 @@
 #     vectors/ in a temp dir) fails the vectors that use it, by name, and no other;
 #   - a changed expected value whose manifest SHA-256 is updated too is caught by the
 #     comparison itself (float and fixed);
-#   - one changed constant in a kernel (a perturbed copy of ref/kernels.c and of
+#   - one changed constant in a kernel (a perturbed copy of ref/kernels/kernels.c and of
 #     fixed/requant.h, linked in place of the originals) fails the right vectors;
 #     five more fixed-point constants (exp2 and sin table entries, the softmax
 #     rounding, the cfg and DDIM shifts) each fail exactly their kernels' vectors
@@ -104,14 +104,14 @@ SAN=""
 nm "$MOLA" 2>/dev/null | grep -q __asan_init && SAN="-fsanitize=address,undefined"
 CC=${CC:-cc}
 perturbed() { # perturbed NAME OBJ...  -> $tmp/mola-NAME
-  $CC -O1 $SAN "$@" $build/cli/*.o $build/libmola_ref.a $build/libmola_fixed.a $build/libmola_arch.a \
+  $CC -O1 $SAN "$@" $build/cli/*.o $build/libmola_conform.a $build/libmola_quant.a $build/libmola_ref.a $build/libmola_fixed.a $build/libmola_arch.a \
     $(pkg-config --libs openblas 2>/dev/null || echo -lopenblas) -lm -lpthread -o "$tmp/mola-p" 2>"$tmp/cc.err"
 }
-# float: the sigmoid's 1 becomes 1.0001 (ref/kernels.c, sigmoid() only)
+# float: the sigmoid's 1 becomes 1.0001 (ref/kernels/kernels.c, sigmoid() only)
 mkdir -p "$tmp/ref"
-sed '/^void sigmoid(/,/^}/ s/1\.0f + expf/1.0001f + expf/' ref/kernels.c >"$tmp/ref/kernels.c"
-if ! cmp -s ref/kernels.c "$tmp/ref/kernels.c" &&
-   $CC -std=c11 -O1 $SAN -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -Iref -Iarch -Iref \
+sed '/^void sigmoid(/,/^}/ s/1\.0f + expf/1.0001f + expf/' ref/kernels/kernels.c >"$tmp/ref/kernels.c"
+if ! cmp -s ref/kernels/kernels.c "$tmp/ref/kernels.c" &&
+   $CC -std=c11 -O1 $SAN -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -Iref/kernels -Iref -Iarch \
      $(pkg-config --cflags openblas 2>/dev/null) -c "$tmp/ref/kernels.c" -o "$tmp/kernels.o" 2>"$tmp/cc.err" &&
    perturbed "$tmp/kernels.o"; then
   "$tmp/mola-p" conform --engine float $V >"$tmp/pf.out" 2>&1; rc=$?

@@ -1,7 +1,7 @@
 #!/bin/sh
 # cli_doclinks.sh — the documentation's citations of code must exist.
 # Checks every `path/file.ext` and `path/file.ext:function` mentioned in
-# README.md and doc/*.md (paths under arch/ ref/ fixed/ cli/ tools/ tests/
+# README.md and doc/*.md (paths under arch/ ref/ quant/ conform/ fixed/ cli/ tools/ tests/
 # bench/ vectors/ doc/ models/): the file must exist, and a cited C function
 # must be defined in it (a line starting with its return type and "name(")
 # or, for Python, a "def name(".  Relative Markdown links to local files
@@ -14,7 +14,7 @@ bad=0
 tmp=$(mktemp)
 for md in "$@"; do
   [ -f "$md" ] || continue
-  grep -oE '(arch|ref|fixed|cli|tools|tests|bench|vectors|doc|models|cortexm)/[A-Za-z0-9_./-]+\.(c|h|py|sh|md|npy|tsv|json|svg|png|safetensors|txt)(:[A-Za-z_][A-Za-z0-9_]*)?' "$md" |
+  grep -oE '(arch|ref|quant|conform|fixed|cli|tools|tests|bench|vectors|doc|models|cortexm)/[A-Za-z0-9_./-]+\.(c|h|py|sh|md|npy|tsv|json|svg|png|safetensors|txt)(:[A-Za-z_][A-Za-z0-9_]*)?' "$md" |
     sort -u | while read -r ref; do echo "$md $ref"; done
   # Markdown links [text](path) to local files (not http, not #anchors)
   grep -oE '\]\([^)#:]+(#[^)]*)?\)' "$md" | sed -E 's/^\]\(([^)#]+).*$/\1/' | sort -u |
@@ -54,7 +54,7 @@ check_docs README.md doc/*.md && echo "ok doclinks (every cited file and functio
 rc=$?
 # The checker must be able to fail: a page citing a missing function and file.
 probe=doc/.doclinks-probe.md
-printf 'See `ref/util.c:no_such_function_here` and `ref/no_such_file.c`.\n' > "$probe"
+printf 'See `ref/io/util.c:no_such_function_here` and `ref/no_such_file.c`.\n' > "$probe"
 if check_docs "$probe" >/dev/null; then echo "FAIL doclinks-selftest: a bogus citation passed"; rc=1
 else echo "ok doclinks-selftest (a bogus citation is caught)"; fi
 rm -f "$probe"

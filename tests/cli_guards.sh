@@ -153,7 +153,7 @@ done
 refuse "edit cfg 1000.5 refused" "--cfg" "$T/ecbad/latent.npy" -- "$MOLA" edit $X --length 40 --steps 2 --cfg 1000.5 --out "$T/ecbad"
 # --edit-scale: accepted up to 1e6; 1e3 stays finite; at 1e6 the gradient steps
 # throw the joints beyond 10 km and edit refuses its own result (exit 2, one
-# line, no output file: the render check of positions, ref/render.c)
+# line, no output file: the render check of positions, ref/draw/render.c)
 run edit_scale1000 -- "$MOLA" edit $X --length 40 --steps 2 --edit-scale 1000 --out "$T/ex1000" && finite_gen "edit scale 1000 finite" "$T/ex1000"
 refuse "edit scale 1e6 refused at the end" "not a plausible position" "$T/exbig/latent.npy" -- "$MOLA" edit $X --length 40 --steps 2 --edit-scale 1000000 --out "$T/exbig"
 if [ -d "$T/exbig" ] && [ -n "$(ls -A "$T/exbig")" ]; then bad "edit scale 1e6 leaves no file" "$(ls "$T/exbig")"; else ok "edit scale 1e6 leaves no file"; fi

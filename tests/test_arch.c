@@ -72,6 +72,69 @@ static void ddim_trailing(void **state)
     assert_int_equal(mola_ddim_timesteps(1001, ts), 0);
 }
 
+/* the alpha_bar index of each step: the previous timestep, alpha_bar_0 after the last */
+static void ddim_prev_index(void **state)
+{
+    (void)state;
+    int ts[50];
+    mola_ddim_timesteps(50, ts);
+    for (int i = 0; i < 50; i++) {
+        int p = mola_ddim_prev(ts[i], 50);
+        assert_int_equal(mola_ddim_prev_index(ts[i], 50), p >= 0 ? p : 0);
+    }
+    assert_int_equal(mola_ddim_prev_index(999, 50), 979);
+    assert_int_equal(mola_ddim_prev_index(19, 50), 0);
+    assert_int_equal(mola_ddim_prev_index(999, 1), 0);
+}
+
+/* the shape walker through the official layer lists: (194, 196) -> trunk (512, 49) -> heads (16, 49);
+ * the decoder (16, 49) -> (264, 196); a wrong channel count or a too short input is refused */
+static void layer_shapes(void **state)
+{
+    (void)state;
+    mola_config c;
+    mola_config_official(&c, MOLA_DATASET_T2M);
+    mola_op ops[MOLA_MAX_OPS], mu, lv;
+    int n = mola_arch_vae_encoder(&c, ops), C = mola_enc_in_channels(&c), T = 196;
+    for (int i = 0; i < n; i++) assert_int_equal(mola_op_out_shape(&ops[i], &C, &T), 0);
+    assert_int_equal(C, 512);
+    assert_int_equal(T, 49);
+    mola_arch_vae_heads(&c, &mu, &lv);
+    assert_int_equal(mola_op_out_shape(&mu, &C, &T), 0);
+    assert_int_equal(C, 16);
+    assert_int_equal(T, 49);
+    n = mola_arch_vae_decoder(&c, ops);
+    int ups = 0;
+    for (int i = 0; i < n; i++) {
+        assert_int_equal(mola_op_out_shape(&ops[i], &C, &T), 0);
+        if (ops[i].kind == MOLA_OP_UPSAMPLE) {
+            ups++;
+            assert_int_equal(ops[i].in_ch, 512);
+            assert_int_equal(ops[i].out_ch, 512);
+            assert_int_equal(ops[i].kernel, 0);
+            assert_int_equal(ops[i].name[0], 0);
+        }
+    }
+    assert_int_equal(ups, c.down_t);
+    assert_int_equal(C, 264);
+    assert_int_equal(T, 196);
+    n = mola_arch_discriminator(&c, ops);
+    assert_int_equal(ops[n - 1].kind, MOLA_OP_SANCONV);
+    assert_string_equal(ops[n - 1].name, "discriminator.last_layer");
+    C = 15; T = 49; /* one channel short of the decoder's first conv (latent 16) */
+    mola_arch_vae_decoder(&c, ops);
+    assert_int_equal(mola_op_out_shape(&ops[0], &C, &T), -1);
+    C = 512; T = 1; /* a stride-2 k4 conv needs 2 frames */
+    n = mola_arch_vae_encoder(&c, ops);
+    int k = 0;
+    while (ops[k].stride != 2) k++;
+    assert_int_equal(mola_op_out_shape(&ops[k], &C, &T), -1);
+    T = 2;
+    assert_int_equal(mola_op_out_shape(&ops[k], &C, &T), 0);
+    assert_int_equal(T, 1);
+    assert_int_equal(mola_conv1d_out_len(196, 4, 2, 1, 1), 98);
+}
+
 static void noise_generator(void **state)
 {
     mola_rng r;
@@ -108,7 +171,8 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(official_parameter_counts), cmocka_unit_test(official_names),
-        cmocka_unit_test(ddim_trailing), cmocka_unit_test(noise_generator),
+        cmocka_unit_test(ddim_trailing), cmocka_unit_test(ddim_prev_index), cmocka_unit_test(layer_shapes),
+        cmocka_unit_test(noise_generator),
         cmocka_unit_test(config_rejects),
     };
     return cmocka_run_group_tests_name("arch", tests, NULL, NULL);

@@ -3,7 +3,7 @@
 #include <unistd.h>
 
 #include "testutil.h"
-#include "checkpoint.h"
+#include "train/checkpoint.h"
 
 static void make_set(param_set *s, float *a, float *b)
 {

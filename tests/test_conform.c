@@ -1,12 +1,12 @@
-/* test_conform.c — the golden-suite runner (ref/conform.c): SHA-256 against the FIPS
+/* test_conform.c — the golden-suite runner (conform/conform.c): SHA-256 against the FIPS
  * 180-4 examples, the manifest parser's rejections, and the kernel-perturbation
  * proof: swapping one float kernel of the runner's table for a copy with one
  * changed constant makes exactly that kernel's vectors fail, by name.
  * (tests/cli_conform.sh has the byte-flip proofs and the relinked perturbations.) */
 #include "testutil.h"
 
-#include "conform.h"
-#include "kernels.h"
+#include "../conform/conform.h"
+#include "kernels/kernels.h"
 
 static void hex(char *out, const uint8_t h[32])
 {

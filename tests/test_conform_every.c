@@ -13,14 +13,14 @@
  *    no vector of another kernel.  (The fixed-point kernels are perturbed by
  *    relinking patched copies in tests/cli_conform.sh.)
  *
- * In process through conform_run (ref/conform.h), report into a memory
+ * In process through conform_run (conform/conform.h), report into a memory
  * stream, so the 700 runs take seconds. */
 #include <unistd.h>
 
 #include "testutil.h"
 
-#include "conform.h"
-#include "kernels.h"
+#include "../conform/conform.h"
+#include "kernels/kernels.h"
 
 static char g_copy[256];      /* the copy of vectors/ */
 static conform_manifest g_man; /* the manifest of the copy */

@@ -1,15 +1,15 @@
-/* test_convnet.c — the batched training forward/backward of ref/convnet.c:
+/* test_convnet.c — the batched training forward/backward of ref/infer/convnet.c:
  * batched conv1d against the naive loops and the per-sequence kernels; the
- * inference path against ref/vae.c; every gradient of the encoder (+ heads),
+ * inference path against ref/infer/vae.c; every gradient of the encoder (+ heads),
  * decoder and SAN discriminator against PyTorch autograd
  * (vectors/ref/train/, tools/make_train_vectors.py) to 1e-4; finite
  * differences on a tiny net. */
 #include "testutil.h"
 
-#include "convnet.h"
-#include "kernels.h"
-#include "kernels_backward.h"
-#include "model.h"
+#include "infer/convnet.h"
+#include "kernels/kernels.h"
+#include "grad/kernels_backward.h"
+#include "infer/model.h"
 
 static float frand(mola_rng *r) { return (float)((double)(mola_rng_next(r) >> 40) / (double)(1 << 24) - 0.5); }
 
@@ -269,7 +269,7 @@ static void test_grads_vs_torch(void **state)
     mola_model_free(&m);
 }
 
-/* ---- inference equals ref/vae.c -------------------------------------------------- */
+/* ---- inference equals ref/infer/vae.c -------------------------------------------------- */
 
 static void test_matches_vae(void **state)
 {

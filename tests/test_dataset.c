@@ -1,4 +1,4 @@
-/* test_dataset.c — the HumanML3D / KIT-ML folder reader (ref/dataset.c) on
+/* test_dataset.c — the HumanML3D / KIT-ML folder reader (ref/data/dataset.c) on
  * tiny folders written under a temporary directory: good clips, crops,
  * untagged captions, and every kind of broken file, which must be counted
  * and skipped (or give a clear error), never crash. */
@@ -7,8 +7,8 @@
 #include <unistd.h>
 
 #include "testutil.h"
-#include "dataset.h"
-#include "motion.h"
+#include "data/dataset.h"
+#include "infer/motion.h"
 
 static char root[256];
 

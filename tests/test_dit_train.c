@@ -1,9 +1,9 @@
 /* test_dit_train.c — the training forward and backward of the diffusion
- * transformer (ref/dit_train.c):
+ * transformer (ref/train/dit_train.c):
  *   - output and every gradient (27 parameter tensors, the input latents,
  *     the text embeddings) against PyTorch autograd in float64
  *     (vectors/ref/train_dit/, tools/make_dit_train_vectors.py), 1e-4 relative;
- *   - the training forward equals ref/dit.c's inference forward bit for bit
+ *   - the training forward equals ref/infer/dit.c's inference forward bit for bit
  *     (the same kernels in the same order), at the test config and at the
  *     bundled size with a batch of 5;
  *   - gradients accumulate (two backward calls give twice the gradient);
@@ -12,9 +12,9 @@
  */
 #include "testutil.h"
 
-#include "dit_train.h"
-#include "model.h"
-#include "model_init.h"
+#include "train/dit_train.h"
+#include "infer/model.h"
+#include "train/model_init.h"
 
 static void load_cfg(mola_config *c, const safetensors *st)
 {
@@ -80,7 +80,7 @@ static void test_vs_torch(void **state)
     double e_eps = tu_rel_err(eps, eps_t, n);
     printf("# eps vs torch: %.3g\n", e_eps);
     assert_true(e_eps <= 1e-4);
-    /* the inference forward of ref/dit.c gives the same numbers, bit for bit */
+    /* the inference forward of ref/infer/dit.c gives the same numbers, bit for bit */
     assert_int_equal(mola_dit_forward(&m, eps_inf, z, t, text, B, L, NULL), 0);
     assert_memory_equal(eps, eps_inf, n * 4);
 

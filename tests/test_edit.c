@@ -1,4 +1,4 @@
-/* test_edit.c — motion editing (ref/edit.h, ref/controls.h) against the
+/* test_edit.c — motion editing (ref/infer/edit.h, ref/data/controls.h) against the
  * PyTorch oracle vectors of tools/make_edit_vectors.py (vectors/ref/edit/,
  * model vectors/ref/small/model.safetensors):
  *   - the control loss and its gradient w.r.t. z0 (torch autograd in float64)
@@ -14,10 +14,10 @@
 #include <stdint.h>
 #include <unistd.h>
 
-#include "controls.h"
-#include "edit.h"
-#include "model.h"
-#include "motion.h"
+#include "data/controls.h"
+#include "infer/edit.h"
+#include "infer/model.h"
+#include "infer/motion.h"
 
 #define GRAD_TOL 1e-4
 #define STEPS_TOL 1e-4

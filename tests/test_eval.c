@@ -1,4 +1,4 @@
-/* test_eval.c — the evaluation protocol (ref/eval.c) on a tiny random
+/* test_eval.c — the evaluation protocol (ref/eval/eval.c) on a tiny random
  * evaluator (vectors/ref/evaluator/evaluator.safetensors, made by
  * tools/make_evaluator_vectors.py: dim_pose 12, 40 frames, 8 tokens, words
  * w00..w29) and a small in-memory corpus of random clips.  Properties:
@@ -9,9 +9,9 @@
 
 #include <string.h>
 
-#include "eval.h"
-#include "text.h"
-#include "util.h"
+#include "eval/eval.h"
+#include "text/text.h"
+#include "io/util.h"
 
 #define EVF "vectors/ref/evaluator/evaluator.safetensors"
 #define NCLIP 70

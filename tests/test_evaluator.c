@@ -1,4 +1,4 @@
-/* test_evaluator.c — ref/evaluator.c against a small random evaluator run in
+/* test_evaluator.c — ref/text/evaluator.c against a small random evaluator run in
  * PyTorch (tools/make_evaluator_vectors.py, converted by
  * tools/convert_evaluator.py): outputs to 1e-4, plus invariances (batching,
  * padding, ignored frames/tokens), a save/load round trip and broken files. */
@@ -6,7 +6,7 @@
 
 #include <unistd.h>
 
-#include "evaluator.h"
+#include "text/evaluator.h"
 
 #define DIR "vectors/ref/evaluator/"
 #define MODEL DIR "evaluator.safetensors"

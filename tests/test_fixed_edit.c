@@ -2,7 +2,7 @@
  * issue 7 item 3 "edit") against independent references:
  *   - the PyTorch float64 autograd gradient of vectors/ref/edit/ (made by
  *     tools/make_edit_vectors.py on vectors/ref/small/model.safetensors, not by
- *     this C code), and the float reference ref/edit.c on the same inputs;
+ *     this C code), and the float reference ref/infer/edit.c on the same inputs;
  *   - the integer forward is bit for bit fxq_vae_decode + fxq_denormalize +
  *     fxq_recover_from_ric (the same integer data, another code path);
  *   - bit-exact vectors of the integer loss and gradient
@@ -20,11 +20,11 @@
 #include "../fixed/edit.h"
 #include "../fixed/model.h"
 #include "../fixed/requant.h"
-#include "edit.h"
-#include "model.h"
-#include "motion.h"
-#include "quantize.h"
-#include "synth.h"
+#include "infer/edit.h"
+#include "infer/model.h"
+#include "infer/motion.h"
+#include "../quant/quantize.h"
+#include "data/synth.h"
 #include "testutil.h"
 
 static char g_dir[256];
@@ -80,7 +80,7 @@ static void agree(const double *a, const double *r, size_t n, double *cos, doubl
     *rel = sqrt(ee / (rr + 1e-300));
 }
 
-/* The integer gradient against torch autograd (float64) and ref/edit.c. */
+/* The integer gradient against torch autograd (float64) and ref/infer/edit.c. */
 static void grad_vs_float(void **state)
 {
     (void)state;
@@ -111,7 +111,7 @@ static void grad_vs_float(void **state)
     agree(a, rf, nz, &cos_f, &rel_f);
     agree(rf, r, nz, &cos_rt, &rel_rt);
     const double li = loss_q / 65536.0;
-    print_message("integer edit gradient vs torch autograd: cos %.5f rel %.4f; vs ref/edit.c: cos %.5f rel %.4f "
+    print_message("integer edit gradient vs torch autograd: cos %.5f rel %.4f; vs ref/infer/edit.c: cos %.5f rel %.4f "
                   "(float vs torch: rel %.2g)\n",
                   cos_t, rel_t, cos_f, rel_f, rel_rt);
     print_message("integer loss %.5f m, float %.5f m, torch %.5f m (rel %.4f)\n", li, loss_f, (double)loss_ref[0],
@@ -128,7 +128,7 @@ static void grad_vs_float(void **state)
     assert_true(cos_t >= 0.97);
     assert_true(rel_t <= 0.25);
     assert_true(cos_f >= 0.97);
-    /* Where the difference comes from: the float decoder backward (ref/convnet.c)
+    /* Where the difference comes from: the float decoder backward (ref/infer/convnet.c)
      * run with the integer masks and the integer dL/dnorm reproduces the
      * integer gradient to the int8 weights' precision, so the transposed
      * kernels, the multipliers and the block-floating exponents are right and
@@ -215,7 +215,7 @@ static void self_control_is_zero(void **state)
 }
 
 /* The integer recover_from_ric backward against the float one
- * (ref/motion.c recover_from_ric_backward, double inside) on the very same
+ * (ref/infer/motion.c recover_from_ric_backward, double inside) on the very same
  * integer features and the same unit vectors dL/dJ: dL/dnorm of
  * fxq_edit_trace = dL/dfeat * std to 1e-4 (measured 8e-6: Q15 sin/cos, Q30 products). */
 static void ric_backward_vs_float(void **state)

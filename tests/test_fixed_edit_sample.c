@@ -3,7 +3,7 @@
  *   - edit scale 0 with r = 1 is fxq_sample bit for bit (the invariant);
  *   - 10 guided steps from the PyTorch oracle's initial latent against the
  *     oracle's result (vectors/ref/edit/steps_*, tools/make_edit_vectors.py)
- *     and against ref/edit.c on the same inputs, for the quadratic, constant
+ *     and against ref/infer/edit.c on the same inputs, for the quadratic, constant
  *     and r = 2 schedules;
  *   - the time-travel noise is the shared generator's, in the float's order:
  *     after a run the generator has advanced by exactly (r - 1) Z L draws per
@@ -17,10 +17,10 @@
 
 #include "../fixed/edit.h"
 #include "../fixed/model.h"
-#include "edit.h"
-#include "model.h"
-#include "quantize.h"
-#include "synth.h"
+#include "infer/edit.h"
+#include "infer/model.h"
+#include "../quant/quantize.h"
+#include "data/synth.h"
 #include "testutil.h"
 
 static char g_dir[256];
@@ -143,7 +143,7 @@ static void scale0_is_sample(void **state)
     free_inputs(&in);
 }
 
-/* 10 guided steps against torch and ref/edit.c. */
+/* 10 guided steps against torch and ref/infer/edit.c. */
 static void run_steps(const char *tag, int mode, float s, int r, uint64_t seed, double tol)
 {
     inputs in;
@@ -209,7 +209,7 @@ static void run_steps(const char *tag, int mode, float s, int r, uint64_t seed, 
     mola_edit_loss_grad(&ws, &g_m, NULL, &loss_0, za, cf);
     mola_edit_ws_free(&ws);
     free(za);
-    print_message("integer edit, 10 guided steps (%s, scale %g): latent rel L2 vs torch %.4f, vs ref/edit.c %.4f; "
+    print_message("integer edit, 10 guided steps (%s, scale %g): latent rel L2 vs torch %.4f, vs ref/infer/edit.c %.4f; "
                   "control loss integer %.3f, float %.3f, unguided %.3f m\n",
                   tag, (double)s, e_t, e_f, loss_i, loss_f, loss_0);
     if (tol > 0) {
@@ -252,7 +252,7 @@ static void agree(const double *a, const double *r, size_t n, double *cos, doubl
 /* ---- accuracy report on any model (tools/fixed_edit_accuracy.sh) ----------
  * MOLA_EDIT_MODEL=M.safetensors MOLA_EDIT_Q8=M.q8 [MOLA_EDIT_CONTROL=C.npy]:
  * instead of the unit tests, print the agreement of the integer gradient
- * with ref/edit.c on that model (the q8 made from it) for z0 ~ N(0, I) from
+ * with ref/infer/edit.c on that model (the q8 made from it) for z0 ~ N(0, I) from
  * the shared generator (seeds 1..4) and the control of vectors/ref/edit
  * (37 frames) and, when given, C (N, 22, 3); and the editing arena for
  * L = 50, N = 196.  One "grad ..." line per case, "arena ..." at the end. */

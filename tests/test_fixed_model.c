@@ -10,9 +10,9 @@
 #include <unistd.h>
 
 #include "../fixed/model.h"
-#include "model.h"
-#include "quantize.h"
-#include "synth.h"
+#include "infer/model.h"
+#include "../quant/quantize.h"
+#include "data/synth.h"
 #include "testutil.h"
 
 static char g_dir[256];

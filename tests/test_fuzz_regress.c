@@ -11,10 +11,10 @@
 #include <unistd.h>
 
 #include "testutil.h"
-#include "controls.h"
-#include "dataset.h"
-#include "mocap.h"
-#include "text.h"
+#include "data/controls.h"
+#include "data/dataset.h"
+#include "data/mocap.h"
+#include "text/text.h"
 
 static uint8_t *slurp(const char *path, size_t *n)
 {
@@ -136,10 +136,10 @@ static int replay_vocab(const uint8_t *b, size_t n)
 
 /* the inputs that crashed a target, and the verdict they get now */
 static const struct { const char *file; int rc; } known[] = {
-    { "mocap-dof-twice", -1 },   /* two dof lines in one bone overran dof[3] (ref/mocap.c) */
-    { "caption-end-1e40", -1 },  /* an end of 7.7e40 s became +Inf as float (ref/dataset.c) */
+    { "mocap-dof-twice", -1 },   /* two dof lines in one bone overran dof[3] (ref/data/mocap.c) */
+    { "caption-end-1e40", -1 },  /* an end of 7.7e40 s became +Inf as float (ref/data/dataset.c) */
     { "mocap-bvh-channels-eof", -1 },
-    { "control-inbetween-short", -1 }, /* a 4-frame in-between file: the message did not name it (ref/controls.c) */ /* a CHANNELS list cut by the end of the file: -1 without a message (ref/mocap.c) */
+    { "control-inbetween-short", -1 }, /* a 4-frame in-between file: the message did not name it (ref/data/controls.c) */ /* a CHANNELS list cut by the end of the file: -1 without a message (ref/data/mocap.c) */
 };
 
 static void replay_all(void **state)

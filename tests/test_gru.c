@@ -1,10 +1,10 @@
-/* test_gru.c — ref/gru.c: the bidirectional GRU's forward and backward
+/* test_gru.c — ref/text/gru.c: the bidirectional GRU's forward and backward
  * against torch.nn.GRU autograd (tools/make_gru_vectors.py, bigru.safetensors:
  * lengths 6, 3, 1 with pack_padded_sequence) to 1e-4 relative, and against
  * central finite differences of the C forward itself. */
 #include "testutil.h"
 
-#include "gru.h"
+#include "text/gru.h"
 
 #define FILE_ "vectors/ref/gru/bigru.safetensors"
 

@@ -9,7 +9,7 @@
  */
 #include "testutil.h"
 
-#include "kernels.h"
+#include "kernels/kernels.h"
 
 #define TOL 1e-5
 

@@ -1,4 +1,4 @@
-/* test_kernels_backward.c — the backward passes of ref/kernels_backward.h.
+/* test_kernels_backward.c — the backward passes of ref/grad/kernels_backward.h.
  *
  * (a) Against PyTorch autograd: vectors/ref/kernels/<case>_d<name>.npy are
  *     d/d<name> of sum(out * dout) for the forward of <case>, written by
@@ -9,8 +9,8 @@
  */
 #include "testutil.h"
 
-#include "kernels.h"
-#include "kernels_backward.h"
+#include "kernels/kernels.h"
+#include "grad/kernels_backward.h"
 
 #define TOL 1e-4
 

@@ -1,4 +1,4 @@
-/* test_kernels_fast.c — the vectorised elementwise paths of ref/kernels.c.
+/* test_kernels_fast.c — the vectorised elementwise paths of ref/kernels/kernels.c.
  *
  * expf_fast against glibc's expf over a dense set of inputs (at most 2 ulp,
  * the bound stated in kernels.h), its special values, and silu / sigmoid /
@@ -10,7 +10,7 @@
 
 #include <stdint.h>
 
-#include "kernels.h"
+#include "kernels/kernels.h"
 #include "mola_arch.h"
 
 /* The distance in representable floats between a and b (both finite or

@@ -1,7 +1,7 @@
 /* test_losses.c — every training loss and its gradient against torch autograd
  * (vectors/ref/losses/, made by tools/make_loss_vectors.py). */
 #include "testutil.h"
-#include "losses.h"
+#include "train/losses.h"
 
 enum { ROWS = 40, C = 264 };
 

@@ -1,9 +1,9 @@
-/* test_metrics.c — ref/metrics.c against numpy/scipy values written by
+/* test_metrics.c — ref/eval/metrics.c against numpy/scipy values written by
  * tools/metrics_oracle.py (vectors/ref/metrics/), plus invariants that hold
  * whatever the data: exact ties, identities of FID, error paths. */
 #include "testutil.h"
 
-#include "metrics.h"
+#include "eval/metrics.h"
 
 #define DIR "vectors/ref/metrics/"
 

@@ -1,14 +1,14 @@
-/* test_mocap.c — CMU ASF/AMC and BVH import (ref/mocap.h).
+/* test_mocap.c — CMU ASF/AMC and BVH import (ref/data/mocap.h).
  * Real data: ../shared/data/cmu-mocap (skipped when absent): rigid bones,
  * standing height, walking and running speeds, facing.  Hand-made files:
  * the hostile cases.  BVH: the synth body written as BVH and read back. */
 #include <unistd.h>
 
 #include "testutil.h"
-#include "mocap.h"
+#include "data/mocap.h"
 #include "mola_arch.h"
-#include "motion.h"
-#include "synth.h"
+#include "infer/motion.h"
+#include "data/synth.h"
 
 #define CMU "../shared/data/cmu-mocap"
 

@@ -11,9 +11,9 @@
 #include <stdint.h>
 #include <unistd.h>
 
-#include "model.h"
-#include "kernels.h"
-#include "motion.h"
+#include "infer/model.h"
+#include "kernels/kernels.h"
+#include "infer/motion.h"
 
 #define STAGE_TOL 1e-5
 #define E2E_TOL 1e-4
@@ -312,9 +312,9 @@ static void ddim_case(const mola_model *m, const char *tag, int length)
     mola_ddim_timesteps(steps, ts);
     double worst = 0;
     for (int i = 0; i < steps; i++) {
-        int prev = mola_ddim_prev(ts[i], steps);
+        int prev = mola_ddim_prev_index(ts[i], steps);
         assert_int_equal(mola_dit_guided(m, eps, z, &ts[i], emb, s, 1, L, NULL), 0);
-        mola_ddim_step(z, NULL, eps, ab[ts[i]], ab[prev >= 0 ? prev : 0], n);
+        mola_ddim_step(z, NULL, eps, ab[ts[i]], ab[prev], n);
         double e = tu_rel_err(z, lat_ref + (i + 1) * n, n);
         if (e > worst) worst = e;
     }

@@ -1,8 +1,8 @@
-/* test_motion.c — the motion representation (ref/motion.c) against
+/* test_motion.c — the motion representation (ref/infer/motion.c) against
  * finite differences, invariants and the PyTorch/numpy oracle vectors of
  * tools/make_motion_vectors.py (vectors/ref/motion/). */
 #include "testutil.h"
-#include "motion.h"
+#include "infer/motion.h"
 
 /* Deterministic pseudo-random numbers in [-1, 1). */
 static double urand(unsigned *s)

@@ -1,5 +1,5 @@
-/* test_motion_stats.c — ref/motion_stats.c: the numbers agree with what the
- * procedural families are built to do (ref/synth.c), and they do not change
+/* test_motion_stats.c — ref/eval/motion_stats.c: the numbers agree with what the
+ * procedural families are built to do (ref/data/synth.c), and they do not change
  * when the whole motion is turned about the vertical or moved on the floor. */
 #include <math.h>
 #include <stdlib.h>
@@ -7,8 +7,8 @@
 
 #include "testutil.h"
 
-#include "motion_stats.h"
-#include "synth.h"
+#include "eval/motion_stats.h"
+#include "data/synth.h"
 
 static synth_clip *clip_of(int family, uint64_t seed)
 {

@@ -1,7 +1,7 @@
 /* test_optim.c — AdamW and the LR schedules against torch.optim (vectors/ref/optim/,
  * made by tools/make_optim_vectors.py). */
 #include "testutil.h"
-#include "optim.h"
+#include "train/optim.h"
 
 static void adamw_matches_torch(void **state)
 {

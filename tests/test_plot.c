@@ -3,7 +3,7 @@
 #include <unistd.h>
 
 #include "testutil.h"
-#include "plot.h"
+#include "draw/plot.h"
 
 static int count(const char *hay, const char *needle)
 {

@@ -1,5 +1,5 @@
 /* test_quant_guards.c — numerical guards of the quantiser (issue 10 item 5;
- * doc/reliability.md "Numerical guards"), through ref/quantize.h only.
+ * doc/reliability.md "Numerical guards"), through quant/quantize.h only.
  *
  * The small HumanML3D model of vectors/ref/small is modified in memory and
  * quantised on a synthetic corpus (synth_corpus); the integer VAE of the
@@ -21,9 +21,9 @@
 #include <unistd.h>
 
 #include "../fixed/model.h"
-#include "model.h"
-#include "quantize.h"
-#include "synth.h"
+#include "infer/model.h"
+#include "../quant/quantize.h"
+#include "data/synth.h"
 #include "testutil.h"
 
 static char g_dir[200];
@@ -273,7 +273,7 @@ static double plant_outlier(const char *dst, const mola_model *m, int ch, float 
 }
 
 /* Outliers: the quantiser does not clip.  Each tensor's range is the plain
- * min / max over the calibration (ref/quantize.c), so one clip with a
+ * min / max over the calibration (quant/quantize.c), so one clip with a
  * root-height of 1000 m sets the encoder's input scale to exactly
  * 2 |x| / 32767 of that value (x normalised); ordinary motion then loses
  * resolution, measured here as the encoder's SQNR. */
@@ -322,7 +322,7 @@ static void calib_outlier_not_clipped(void **state)
  * float, so ds_load accepts it): before the fix the ranges became Inf, the
  * degenerate rule turned them into scale 1 and the input scale saturated at
  * 2^30 in (q, e), so the image parsed but encoded everything to 0.  Now:
- * refused, -1 with a message naming the calibration folder (ref/quantize.c:
+ * refused, -1 with a message naming the calibration folder (quant/quantize.c:
  * normalised features beyond 1e4 are not motion). */
 static void calib_overflow_refused(void **state)
 {

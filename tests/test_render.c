@@ -1,11 +1,11 @@
-/* test_render.c — SVG pictures (ref/render.h): well-formed XML, the expected
+/* test_render.c — SVG pictures (ref/draw/render.h): well-formed XML, the expected
  * number of figures and frames, control markers, errors for bad input. */
 #include <ctype.h>
 #include <unistd.h>
 
 #include "testutil.h"
-#include "render.h"
-#include "synth.h"
+#include "draw/render.h"
+#include "data/synth.h"
 
 /* Minimal XML check: every element closed in order, attributes quoted, no
  * stray '<' or '&', one root <svg>.  Returns the number of elements named

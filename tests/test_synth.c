@@ -1,4 +1,4 @@
-/* test_synth.c — the procedural corpus (ref/synth.h): determinism, clip
+/* test_synth.c — the procedural corpus (ref/data/synth.h): determinism, clip
  * lengths, statures, rigid bones, foot skating, captions that match the
  * motion they name, finite statistics, and features -> recover_from_ric
  * reproducing the synthesized joints. */
@@ -6,9 +6,9 @@
 #include <unistd.h>
 
 #include "testutil.h"
-#include "motion.h"
-#include "synth.h"
-#include "text.h"
+#include "infer/motion.h"
+#include "data/synth.h"
+#include "text/text.h"
 
 #define NSEED 6 /* clips per family in the sweeps */
 
@@ -234,7 +234,7 @@ static void align(float *out, const synth_clip *c)
  * frame-0 facing used for the +z alignment, and recover_from_ric assumes
  * they agree, so the recovered motion is turned by that small angle as a
  * whole (HumanML3D's own new_joints carry the same turn).  Clips turning
- * past 180 degrees (circles, turning around) are compared in full: ref/motion.c
+ * past 180 degrees (circles, turning around) are compared in full: ref/infer/motion.c
  * makes the root rotations sign-continuous, where HumanML3D's yaw velocity
  * would take the wrong sign for one frame. */
 static int in_place(int f)

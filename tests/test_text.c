@@ -1,10 +1,10 @@
-/* test_text.c — caption tokens (ref/text.c): tokenizer, lexicon tags,
+/* test_text.c — caption tokens (ref/text/text.c): tokenizer, lexicon tags,
  * lemmas, the word/TAG format, POS classes of the T2M WordVectorizer, the
  * vocabulary file and the evaluator's token sequence. */
 #include <unistd.h>
 
 #include "testutil.h"
-#include "text.h"
+#include "text/text.h"
 
 static void expect_tokens(const char *caption, const char *expected)
 {

@@ -1,4 +1,4 @@
-/* test_textenc.c — ref/textenc.c and its model-file integration: a text
+/* test_textenc.c — ref/text/textenc.c and its model-file integration: a text
  * encoder added to a model file loads with mola_model_load, encodes a
  * caption exactly as the evaluator's text forward over the expected token
  * ids, reads unknown words as unk (a warning, not a failure), survives
@@ -8,10 +8,10 @@
 
 #include <unistd.h>
 
-#include "model.h"
-#include "model_init.h"
-#include "textenc.h"
-#include "train_match.h"
+#include "infer/model.h"
+#include "train/model_init.h"
+#include "text/textenc.h"
+#include "train/train_match.h"
 
 #define BASE "vectors/ref/small/model.safetensors"
 

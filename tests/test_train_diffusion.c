@@ -1,4 +1,4 @@
-/* test_train_diffusion.c — stage-2 training (ref/train_diffusion.c):
+/* test_train_diffusion.c — stage-2 training (ref/train/train_diffusion.c):
  *   - a short run of the small config on a small corpus lowers the
  *     epsilon-prediction loss clearly (a fresh model predicts zeros: loss ~1);
  *   - the output is one model file with the input's VAE (bit for bit), its
@@ -16,10 +16,10 @@
 
 #include <unistd.h>
 
-#include "model.h"
-#include "model_init.h"
-#include "train_common.h"
-#include "train_diffusion.h"
+#include "infer/model.h"
+#include "train/model_init.h"
+#include "train/train_common.h"
+#include "train/train_diffusion.h"
 
 #define NF 263
 #define SMALL_CONFIG "models/configs/small.json"

@@ -1,4 +1,4 @@
-/* test_train_match.c — ref/train_match.c: the InfoNCE loss and the backward
+/* test_train_match.c — ref/train/train_match.c: the InfoNCE loss and the backward
  * passes of the whole T2M-structured evaluator (movement conv, BiGRU motion
  * and text encoders, word vectors) against PyTorch autograd
  * (tools/make_gru_vectors.py, match.safetensors) to 1e-4 relative; finite
@@ -9,8 +9,8 @@
 
 #include <unistd.h>
 
-#include "synth.h"
-#include "train_match.h"
+#include "data/synth.h"
+#include "train/train_match.h"
 
 #define MATCH "vectors/ref/gru/match.safetensors"
 

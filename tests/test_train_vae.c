@@ -1,5 +1,5 @@
-/* test_train_vae.c — stage-1 training (ref/train_vae.c) and the model
- * creation / writer (ref/model_init.c):
+/* test_train_vae.c — stage-1 training (ref/train/train_vae.c) and the model
+ * creation / writer (ref/train/model_init.c):
  *   - mola_model_init follows the torch default-init rules (bounds, SAN
  *     normalisation, zero layers) and mola_model_save writes a file that
  *     mola_model_load reads back bit for bit;
@@ -17,10 +17,10 @@
 
 #include <unistd.h>
 
-#include "model.h"
-#include "model_init.h"
-#include "train_common.h"
-#include "train_vae.h"
+#include "infer/model.h"
+#include "train/model_init.h"
+#include "train/train_common.h"
+#include "train/train_vae.h"
 
 #define NF 263
 

@@ -13,8 +13,8 @@
 #include <sys/stat.h>
 #include <cmocka.h>
 
-#include "io.h"
-#include "util.h"
+#include "io/io.h"
+#include "io/util.h"
 
 /* Load vectors/<rel> as float32 or fail the test with the loader's message. */
 static inline float *tu_load(const char *rel, tensor *t)

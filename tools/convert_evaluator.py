@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""convert_evaluator.py — the official T2M evaluator checkpoint -> a safetensors file for ref/evaluator.c.
+"""convert_evaluator.py — the official T2M evaluator checkpoint -> a safetensors file for ref/text/evaluator.c.
 
     /usr/bin/python3 tools/convert_evaluator.py --checkpoint checkpoints/t2m/text_mot_match/model/finest.tar \\
         [--glove glove/] --out models/evaluator-t2m.safetensors

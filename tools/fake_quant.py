@@ -4,7 +4,7 @@
 Writes a float model whose PART weights are replaced by their symmetric
 per-output-channel fake-quantised values, round(w / s) * s with
 s = max|w_row| / (2^(BITS-1) - 1) and halves away from zero: exactly the
-integers ref/quantize.c puts in a .q8 (BITS 8), times their scale.  The float
+integers quant/quantize.c puts in a .q8 (BITS 8), times their scale.  The float
 engine run on OUT then shows what the int8 weights alone cost (the error
 budget of tools/fixed_error_budget.sh, doc/fixed-point.md).
 

@@ -79,7 +79,7 @@ if [ "${1:-}" = "--dit" ]; then
     "$PY" - "$TMP" "$i" <<'PYEOF'
 import sys, math, numpy as np
 tmp, n = sys.argv[1], int(sys.argv[2])
-# the scaled-linear alpha_bar of ref/sampler.c (float64 here: it only sets the noise level)
+# the scaled-linear alpha_bar of ref/infer/sampler.c (float64 here: it only sets the noise level)
 ab = np.cumprod(1 - np.linspace(math.sqrt(0.00085), math.sqrt(0.012), 1000) ** 2)
 ts = [round(1000 - k * 1000 / n) - 1 for k in range(n)]
 rng = np.random.default_rng(2)

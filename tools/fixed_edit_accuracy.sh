@@ -8,7 +8,7 @@
 # synthetic calibration corpus (mola synth --count 64 --seed 3), so the script
 # re-runs unchanged on a retrained model.  Then:
 #   1. gradient agreement: BUILD/tests/test_fixed_edit_sample in report mode
-#      (MOLA_EDIT_MODEL): the integer dL/dz0 against ref/edit.c's for
+#      (MOLA_EDIT_MODEL): the integer dL/dz0 against ref/infer/edit.c's for
 #      z0 ~ N(0, I) (shared generator, seeds 1..4), with the 37-frame control
 #      of vectors/ref/edit and the release's zigzag; cosine, relative L2,
 #      the loss and the time of one call of each;
@@ -97,7 +97,7 @@ done
 echo "model: $MODEL ($(printf '%s\n' "$info" | sed -n 's/^  vae: //p' | head -1)); .q8 quantised on mola synth --count 64 --seed 3"
 echo "text: $textnote; steps $STEPS; cfg: the model's; seeds: $SEEDS"
 echo
-echo "Gradient dL/dz0, integer vs ref/edit.c, z0 ~ N(0, I) (seeds 1-4 of the shared generator):"
+echo "Gradient dL/dz0, integer vs ref/infer/edit.c, z0 ~ N(0, I) (seeds 1-4 of the shared generator):"
 echo
 echo "| control | N | cosine (min / mean) | rel. L2 error (mean / max) | loss int8 / float (m, mean) | ms per call int8 / float |"
 echo "|---|---|---|---|---|---|"
@@ -137,7 +137,7 @@ for cc in gcc clang; do
     done
     for t in test_fixed_edit test_fixed_edit_sample; do
       [ $okb -eq 1 ] && $cc -std=c11 $opt -D_DEFAULT_SOURCE -Iarch -Iref -Ifixed -Itests tests/$t.c "$d"/*.o \
-        "$BUILD/libmola_ref.a" -lopenblas -lcmocka -lm -lpthread -o "$d/$t" 2>>"$d/log" || okb=0
+        "$BUILD/libmola_quant.a" "$BUILD/libmola_ref.a" -lopenblas -lcmocka -lm -lpthread -o "$d/$t" 2>>"$d/log" || okb=0
     done
     if [ $okb -eq 1 ]; then
       out=$("$d/test_fixed_edit" 2>&1); rc=$?

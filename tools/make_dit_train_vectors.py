@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """make_dit_train_vectors.py — PyTorch autograd oracle of the stage-2
-training backward pass (ref/dit_train.c): the diffusion transformer of
+training backward pass (ref/train/dit_train.c): the diffusion transformer of
 tools/mola_torch.py (the official state-dict names) at a small config, every
 parameter random and non-zero (both 1x1 convs, every to_out and FF output
 layer included, which the official init leaves at zero), evaluated in

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""make_evaluator_vectors.py — PyTorch oracle data for ref/evaluator.c.
+"""make_evaluator_vectors.py — PyTorch oracle data for ref/text/evaluator.c.
 
     /usr/bin/python3 tools/make_evaluator_vectors.py [OUT_DIR]   (default vectors/ref/evaluator)
 

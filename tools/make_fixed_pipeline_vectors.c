@@ -1,7 +1,7 @@
 /* make_fixed_pipeline_vectors.c — the pipeline-stage vectors of the integer engine
  * (issue 8 item 2, fixed engine): vectors/fixed/<group>/ with its STAGES.tsv, turned into
  * `fixed.<group>.<id>` manifest rows (rule exact) by tools/make_manifest.py and run by
- * `mola conform --engine fixed` (ref/conform.c, the fixed stages).
+ * `mola conform --engine fixed` (conform/conform.c, the fixed stages).
  *
  *   make_fixed_pipeline_vectors MODEL.q8 MODEL_REF TEXT_EMB.npy OUT_DIR MODEL_NAME L
  *
@@ -29,10 +29,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "io.h"
-#include "model.h"
-#include "quantize.h"
-#include "util.h"
+#include "io/io.h"
+#include "infer/model.h"
+#include "../quant/quantize.h"
+#include "io/util.h"
 
 static const char *dir;
 static FILE *stages;

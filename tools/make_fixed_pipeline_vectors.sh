@@ -15,7 +15,7 @@ cc=${CC:-cc}
 out=vectors/fixed/pipeline
 mkdir -p "$out" "$build/tools"
 $cc -std=c11 -O2 -Wall -Wextra -D_POSIX_C_SOURCE=200809L -Iarch -Iref -Ifixed tools/make_fixed_pipeline_vectors.c \
-  "$build/libmola_ref.a" "$build/libmola_fixed.a" "$build/libmola_arch.a" $(pkg-config --libs openblas 2>/dev/null || echo -lopenblas) -lm -lpthread \
+  "$build/libmola_quant.a" "$build/libmola_ref.a" "$build/libmola_fixed.a" "$build/libmola_arch.a" $(pkg-config --libs openblas 2>/dev/null || echo -lopenblas) -lm -lpthread \
   -o "$build/tools/make_fixed_pipeline_vectors"
 rm -f "$out"/*.npy "$out"/STAGES.tsv
 "$build/tools/make_fixed_pipeline_vectors" vectors/fixed/dit/small.q8 /fixed/dit/small.q8 vectors/ref/small/den_text.npy \

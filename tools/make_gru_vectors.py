@@ -1,6 +1,6 @@
 #!/usr/bin/python3
-"""make_gru_vectors.py — PyTorch autograd oracle data for ref/gru.c and the
-contrastive training's backward passes (ref/train_match.c).
+"""make_gru_vectors.py — PyTorch autograd oracle data for ref/text/gru.c and the
+contrastive training's backward passes (ref/train/train_match.c).
 
     /usr/bin/python3 tools/make_gru_vectors.py [OUT_DIR]   (default vectors/ref/gru)
 

@@ -2,8 +2,8 @@
 """make_kernel_vectors.py — PyTorch oracle vectors for the float kernels.
 
 Writes small input / output .npy pairs (float32, C order) for every kernel of
-ref/kernels.h, and PyTorch autograd gradients for every backward pass of
-ref/kernels_backward.h, under vectors/ref/kernels/.  The C tests
+ref/kernels/kernels.h, and PyTorch autograd gradients for every backward pass of
+ref/grad/kernels_backward.h, under vectors/ref/kernels/.  The C tests
 (tests/test_kernels.c, tests/test_kernels_backward.c) read them; they never
 run Python.
 

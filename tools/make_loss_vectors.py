@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""make_loss_vectors.py — oracle values and gradients of ref/losses.c from torch autograd.
+"""make_loss_vectors.py — oracle values and gradients of ref/train/losses.c from torch autograd.
 
 Writes vectors/ref/losses/: a predicted and a target motion batch (rows, 264)
 with a padded tail (flag 0), mu/logvar, SAN maps, and for each loss its value

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""make_motion_vectors.py — oracle vectors for ref/motion.c (tests/test_motion.c).
+"""make_motion_vectors.py — oracle vectors for ref/infer/motion.c (tests/test_motion.c).
 
 An independent numpy/PyTorch implementation of HumanML3D's motion
 representation, written from the facts of spec humanml3d.md and the
@@ -16,7 +16,7 @@ common/quaternion.py):
   vectors/ref/motion/{t2m,kit}_ric_gjoints.npy (T, J, 3) an upstream gradient
   vectors/ref/motion/{t2m,kit}_ric_gfeats.npy (T, F)     its autograd VJP
   vectors/ref/motion/t2m_turn_{joints,feats}.npy       a clip spinning past 180 degrees
-                                              (the root sign fix; see ref/motion.c)
+                                              (the root sign fix; see ref/infer/motion.c)
   vectors/ref/motion/t2m_retarget_in.npy      (T, J, 3)  joints to retarget
   vectors/ref/motion/t2m_retarget_offsets.npy (J, 3)    target bones
   vectors/ref/motion/t2m_retarget_out.npy     (T, J, 3)  uniform_skeleton(joints)
@@ -129,7 +129,7 @@ def inverse_kinematics(P, sk, smooth):
 
 def process_file(joints, sk, fix_root_sign=True):
     """fix_root_sign: make the root quaternions sign-continuous (qfix on joint
-    0) before the yaw velocity, as ref/motion.c does; False is HumanML3D as
+    0) before the yaw velocity, as ref/infer/motion.c does; False is HumanML3D as
     published, whose yaw step has the wrong sign where the facing passes
     through -z."""
     P = joints.astype(np.float64).copy()

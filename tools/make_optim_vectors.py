@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""make_optim_vectors.py — oracle data for ref/optim.c from torch.optim.AdamW.
+"""make_optim_vectors.py — oracle data for ref/train/optim.c from torch.optim.AdamW.
 
 Writes vectors/ref/optim/: a parameter, 5 gradients, and the parameter and
 moments after each of 5 AdamW steps (lr 2e-4, betas 0.9/0.99, eps 1e-8,

@@ -314,7 +314,7 @@ def flag_cases(w, g):
 
 
 def kernel_vectors(w, g):
-    """Input/output pairs of the single kernels (ref/kernels.h), with odd sizes."""
+    """Input/output pairs of the single kernels (ref/kernels/kernels.h), with odd sizes."""
     r = lambda *s: torch.randn(*s, generator=g)  # noqa: E731
     with torch.no_grad():
         for name, (cin, T, cout, k, s, p, d) in {"k_conv_a": (5, 17, 7, 3, 1, 1, 1),

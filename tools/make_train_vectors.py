@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """make_train_vectors.py — PyTorch autograd oracle of the stage-1 training
-backward passes (ref/convnet.c): the VAE encoder (trunk + mu/logvar heads),
+backward passes (ref/infer/convnet.c): the VAE encoder (trunk + mu/logvar heads),
 the decoder and the SAN discriminator with its function/direction split
 (spec mola-v2.md "SAN discriminator"; appendix A, Eq. 12).
 

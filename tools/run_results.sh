@@ -116,7 +116,7 @@ rev=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
   echo "# Results: the evaluation protocol on the corpus"
   echo
   echo "Made by \`tools/run_results.sh\` (commit $rev, $(date -u +%Y-%m-%dT%H:%MZ)); every number below is"
-  echo "copied from \`mola eval\` output by the script.  Protocol (ref/eval.h): one generated motion per"
+  echo "copied from \`mola eval\` output by the script.  Protocol (ref/eval/eval.h): one generated motion per"
   echo "test clip, a caption drawn per clip, the real window cut as the text-to-motion loader cuts it,"
   echo "R-Precision over batches of 32 in a shuffled order, $REPS repetitions, mean ± 1.96σ/√$REPS."
   echo "Each motion is generated as the official evaluation generates it (no target length: the"

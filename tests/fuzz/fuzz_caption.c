@@ -1,19 +1,19 @@
 /* fuzz_caption.c — libFuzzer target for HumanML3D caption lines, ds_parse_caption
- * (ref/dataset.c): "caption#word/TAG word/TAG ...#start#end".  The input is one
+ * (ref/data/dataset.c): "caption#word/TAG word/TAG ...#start#end".  The input is one
  * line (it may hold any bytes, NUL included: the parser gets the bytes up to the
  * first NUL, as it would from a file read line by line).
  * Properties checked beyond "no crash, no leak, no UB" (ASan/UBSan):
  *  - a rejection records a one-line message naming the input;
  *  - an accepted caption has 0 <= start <= end (finite), a caption string and
  *    tokens that are all within bounds.
- * fuzz-sources: ref/util.c ref/dataset.c ref/text.c ref/npy.c ref/motion.c ref/kernels.c arch/mola_arch.c -lopenblas */
+ * fuzz-sources: ref/io/util.c ref/data/dataset.c ref/text/text.c ref/io/npy.c ref/infer/motion.c ref/kernels/kernels.c arch/mola_arch.c -lopenblas */
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "dataset.h"
-#include "util.h"
+#include "data/dataset.h"
+#include "io/util.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)

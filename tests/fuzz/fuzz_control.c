@@ -1,5 +1,5 @@
 /* fuzz_control.c — libFuzzer target for control files as `mola edit` reads
- * them (ref/controls.c): ctrl_read (float32 (N, 22, 3), N within the model's
+ * them (ref/data/controls.c): ctrl_read (float32 (N, 22, 3), N within the model's
  * frame range, finite, not all zeros) and ctrl_build's file specs
  * (path:FILE, inbetween:FILE, upper:FILE).  The first byte picks the reader
  * (byte % 4), the rest is the file, written to a private temporary file
@@ -9,7 +9,7 @@
  *    and returns no data;
  *  - an accepted control has the asked shape, is finite and ctrl_count > 0
  *    (ctrl_read), or N in [1, frames asked] (ctrl_build).
- * fuzz-sources: ref/util.c ref/npy.c ref/controls.c ref/synth.c ref/motion.c ref/kernels.c ref/text.c arch/mola_arch.c -lopenblas */
+ * fuzz-sources: ref/io/util.c ref/io/npy.c ref/data/controls.c ref/data/synth.c ref/infer/motion.c ref/kernels/kernels.c ref/text/text.c arch/mola_arch.c -lopenblas */
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -17,9 +17,9 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "controls.h"
-#include "io.h"
-#include "util.h"
+#include "data/controls.h"
+#include "io/io.h"
+#include "io/util.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 

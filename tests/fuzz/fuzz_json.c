@@ -1,15 +1,15 @@
-/* fuzz_json.c — libFuzzer target for json_parse (ref/json.c).
+/* fuzz_json.c — libFuzzer target for json_parse (ref/io/json.c).
  * Properties beyond "no crash, no leak, no UB, no deep recursion":
  *  - a rejection records a message naming the input;
  *  - an accepted document re-emitted with sb_printf / sb_json_string
  *    parses again to the same tree (strings, numbers, key order).
- * fuzz-sources: ref/util.c ref/json.c */
+ * fuzz-sources: ref/io/util.c ref/io/json.c */
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "io.h"
-#include "util.h"
+#include "io/io.h"
+#include "io/util.h"
 
 static void emit(strbuf *b, const json *j)
 {

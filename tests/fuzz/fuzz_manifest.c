@@ -1,11 +1,11 @@
-/* fuzz_manifest.c — libFuzzer target for conform_manifest_parse (ref/conform.c, parser only).
+/* fuzz_manifest.c — libFuzzer target for conform_manifest_parse (conform/conform.c, parser only).
  * Properties checked beyond "no crash, no leak, no UB" (ASan/UBSan):
  *  - a rejection records a message naming the input, and leaves no vectors;
  *  - an accepted manifest has at least one output per vector, relative paths
  *    without "..", finite non-negative tolerances and unique ids.
- * fuzz-sources: ref/util.c */
+ * fuzz-sources: ref/io/util.c */
 #define CONFORM_PARSER_ONLY
-#include "../../ref/conform.c"
+#include "../../conform/conform.c"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)

@@ -1,4 +1,4 @@
-/* fuzz_mocap.c — libFuzzer target for the motion-capture parsers (ref/mocap.c):
+/* fuzz_mocap.c — libFuzzer target for the motion-capture parsers (ref/data/mocap.c):
  * asf_parse, amc_parse and bvh_parse.  The first input byte picks the mode
  * (byte % 5), the rest is the text:
  *   0  ASF alone;
@@ -10,15 +10,15 @@
  *  - a rejection records a one-line message naming the input (error convention)
  *    and returns no joints;
  *  - accepted motion has T >= 1 frames and every joint coordinate is finite.
- * fuzz-sources: ref/util.c ref/mocap.c */
+ * fuzz-sources: ref/io/util.c ref/data/mocap.c */
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "mocap.h"
-#include "util.h"
+#include "data/mocap.h"
+#include "io/util.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 

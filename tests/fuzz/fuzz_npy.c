@@ -1,15 +1,15 @@
-/* fuzz_npy.c — libFuzzer target for npy_parse (ref/npy.c).
+/* fuzz_npy.c — libFuzzer target for npy_parse (ref/io/npy.c).
  * Properties checked beyond "no crash, no leak, no UB" (ASan/UBSan):
  *  - a rejection records a message naming the input (error convention);
  *  - an accepted image re-serialises (npy_serialize) to a file that parses
  *    back to the same dtype, shape and bytes.
- * fuzz-sources: ref/util.c ref/npy.c */
+ * fuzz-sources: ref/io/util.c ref/io/npy.c */
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "io.h"
-#include "util.h"
+#include "io/io.h"
+#include "io/util.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {

@@ -1,17 +1,17 @@
-/* fuzz_safetensors.c — libFuzzer target for st_parse (ref/safetensors.c):
+/* fuzz_safetensors.c — libFuzzer target for st_parse (ref/io/safetensors.c):
  * the u64 header length, the JSON header and the tensor table.
  * Properties beyond "no crash, no leak, no UB":
  *  - a rejection records a message naming the input;
  *  - every accepted tensor lies inside the buffer (each byte is read, so
  *    ASan catches an out-of-range data pointer), nbytes = size * itemsize,
  *    and st_find / st_get_f32 agree with the table.
- * fuzz-sources: ref/util.c ref/npy.c ref/json.c ref/safetensors.c */
+ * fuzz-sources: ref/io/util.c ref/io/npy.c ref/io/json.c ref/io/safetensors.c */
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "io.h"
-#include "util.h"
+#include "io/io.h"
+#include "io/util.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {

@@ -1,4 +1,4 @@
-/* fuzz_vocab.c — libFuzzer target for vocabulary files, vocab_load (ref/text.c):
+/* fuzz_vocab.c — libFuzzer target for vocabulary files, vocab_load (ref/text/text.c):
  * "word count" a line, unk/sos/eos first.  The input is written to a private
  * temporary file (vocab_load takes a path).
  * Properties checked beyond "no crash, no leak, no UB" (ASan/UBSan):
@@ -6,15 +6,15 @@
  *    empty vocabulary;
  *  - an accepted vocabulary holds the three specials at ids 0..2, finds every
  *    word at its own id, and survives vocab_save + vocab_load unchanged.
- * fuzz-sources: ref/util.c ref/text.c */
+ * fuzz-sources: ref/io/util.c ref/text/text.c */
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
 
-#include "text.h"
-#include "util.h"
+#include "text/text.h"
+#include "io/util.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 

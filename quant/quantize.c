@@ -1,0 +1,1384 @@
+/* quantize.c — float model + calibration motions -> .q8 (doc/fixed-point.md).
+ *
+ * Calibration: every clip of the folder (up to max_clips), cut to at most
+ * max_frames and to a multiple of the latent factor, normalised with the
+ * model's mean/std, flag 1, goes through the float encoder; its mu goes
+ * through the float decoder.  Each activation tensor's range is the plain
+ * min/max over all of them (no percentile: the VAE has no outliers that
+ * cost resolution in our measurements; see doc/fixed-point.md).  The float
+ * forward here walks the same arch lists as ref/infer/vae.c with the same kernels
+ * and only adds the range bookkeeping.
+ */
+#include <cblas.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "../fixed/model.h"
+#include "data/dataset.h"
+#include "kernels/kernels.h"
+#include "quantize.h"
+#include "io/util.h"
+
+void mola_quantize_multiplier(double M, int32_t *q, int32_t *e)
+{
+    *q = 0;
+    *e = 0;
+    if (!(M > 0) || !isfinite(M)) return;
+    int ex;
+    double mant = frexp(M, &ex);
+    double r = floor(mant * 2147483648.0 + 0.5); /* mant > 0: half away from zero */
+    if (r >= 2147483648.0) {
+        r /= 2;
+        ex++;
+    }
+    if (ex < -31) return;
+    if (ex > 30) {
+        *q = INT32_MAX;
+        *e = 30;
+        return;
+    }
+    *q = (int32_t)r;
+    *e = ex;
+}
+
+int32_t mola_q16_of(double x)
+{
+    double v = floor(x * 65536.0 + 0.5);
+    return (int32_t)(v > 2147483647.0 ? 2147483647.0 : v < -2147483648.0 ? -2147483648.0 : v);
+}
+
+double mola_q8_scale(int32_t q, int32_t e) { return ldexp((double)q, e - 31); }
+
+/* ---- range bookkeeping -------------------------------------------------- */
+
+typedef struct {
+    double lo, hi;
+} range;
+
+static void see(range *r, const float *x, size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        if (x[i] < r->lo) r->lo = x[i];
+        if (x[i] > r->hi) r->hi = x[i];
+    }
+}
+
+/* Per-channel means of a conv's or linear's input over the calibration (the E[x]
+ * of bias correction, Nagel et al. 2019 "Data-free quantization through weight
+ * equalization and bias correction", section 4.2): sum over every position of
+ * every clip, n positions.  Inputs wider than MOLA_BC_MAXCH channels are not
+ * recorded (n stays 0: that layer keeps its plain bias). */
+#define MOLA_BC_MAXCH 1024
+typedef struct {
+    double sum[MOLA_BC_MAXCH];
+    double n;
+} chmean;
+
+/* x (C, T) channel-major (the VAE's layout) */
+static void see_mean_ct(chmean *m, const float *x, int C, int T)
+{
+    if (C > MOLA_BC_MAXCH) return;
+    for (int c = 0; c < C; c++) {
+        double s = 0;
+        for (int t = 0; t < T; t++) s += x[(size_t)c * T + t];
+        m->sum[c] += s;
+    }
+    m->n += T;
+}
+
+/* columns [off, off + len) of the rows of x (N, stride) (the denoiser's layout) */
+static void see_mean_rows(chmean *m, const float *x, int N, int stride, int off, int len)
+{
+    if (len > MOLA_BC_MAXCH) return;
+    for (int n = 0; n < N; n++)
+        for (int i = 0; i < len; i++) m->sum[i] += x[(size_t)n * stride + off + i];
+    m->n += N;
+}
+
+/* The second moment E[x x^T] (len, len) of a linear's input over the calibration
+ * (the Hessian of GPTQ's layer-wise objective ||(W - W_q) X||^2): h the upper
+ * triangle's sums in double, n rows seen; allocated on first use (see_hess). */
+typedef struct {
+    double *h, *tmp;
+    int len, tmp_rows;
+    double n;
+} hess;
+
+/* rows of x (N, stride), columns [off, off + len) -> h += X^T X.  An allocation
+ * failure leaves the hessian empty (n = 0: that layer is rounded plainly). */
+static void see_hess(hess *H, const float *x, int N, int stride, int off, int len)
+{
+    if (H->len == 0) {
+        H->h = calloc((size_t)len * len, sizeof(double));
+        H->len = len;
+    }
+    if (!H->h || H->len != len) return;
+    if (H->tmp_rows < N) {
+        free(H->tmp);
+        H->tmp = malloc(sizeof(double) * (size_t)N * len);
+        H->tmp_rows = H->tmp ? N : 0;
+        if (!H->tmp) return;
+    }
+    for (int n = 0; n < N; n++)
+        for (int i = 0; i < len; i++) H->tmp[(size_t)n * len + i] = x[(size_t)n * stride + off + i];
+    cblas_dsyrk(CblasRowMajor, CblasUpper, CblasTrans, len, N, 1.0, H->tmp, len, 1.0, H->h, len);
+    H->n += N;
+}
+
+static void hess_free(hess *H)
+{
+    free(H->h);
+    free(H->tmp);
+    H->h = H->tmp = NULL;
+}
+
+/* Lower Cholesky factor of the SPD (n, n) a in place (upper part ignored);
+ * -1 if a pivot is not positive. */
+static int cholesky_lower(double *a, int n)
+{
+    for (int j = 0; j < n; j++) {
+        double d = a[(size_t)j * n + j];
+        for (int k = 0; k < j; k++) d -= a[(size_t)j * n + k] * a[(size_t)j * n + k];
+        if (!(d > 0)) return -1;
+        d = sqrt(d);
+        a[(size_t)j * n + j] = d;
+        for (int i = j + 1; i < n; i++) {
+            double v = a[(size_t)i * n + j];
+            for (int k = 0; k < j; k++) v -= a[(size_t)i * n + k] * a[(size_t)j * n + k];
+            a[(size_t)i * n + j] = v / d;
+        }
+    }
+    return 0;
+}
+
+/* GPTQ (Frantar et al. 2023, "GPTQ: accurate post-training quantization for
+ * generative pre-trained transformers", Algorithm 1 without lazy batches) with
+ * the per-output-channel scales Sw fixed beforehand (max|w_row| / 127, the .q8's
+ * rule): the columns are rounded one after the other, half away from zero, and
+ * each column's rounding error, weighted by the inverse Hessian's Cholesky
+ * factor U (H^-1 = U^T U, H = E[x x^T] + 1 % damping), is pushed onto the
+ * columns not yet rounded, so that the layer's output error ||(W - W_q) x||
+ * over the calibration inputs shrinks instead of the weight error.  The same
+ * number of int8 weights, no extra bytes.  q (dout, din) int8 out; W (dout, din);
+ * -1 (q untouched) without statistics or on a singular Hessian. */
+static int32_t round_away(double v);
+static int gptq_round(int8_t *q, const double *W, const double *Sw, int dout, int din, const hess *H)
+{
+    if (!H || !H->h || H->len != din || !(H->n > 0)) return -1;
+    const size_t nn = (size_t)din * din;
+    double *A = malloc(sizeof(double) * nn * 2 + 8), *Wc = malloc(sizeof(double) * (size_t)dout * din + 8);
+    if (!A || !Wc) {
+        free(A);
+        free(Wc);
+        return -1;
+    }
+    double *B = A + nn;
+    double mean_diag = 0;
+    for (int i = 0; i < din; i++) mean_diag += H->h[(size_t)i * din + i] / H->n;
+    mean_diag /= din;
+    const double damp = 0.01 * mean_diag + 1e-12;
+    for (int i = 0; i < din; i++)
+        for (int j = 0; j <= i; j++) A[(size_t)i * din + j] = H->h[(size_t)j * din + i] / H->n + (i == j ? damp : 0);
+    int rc = -1;
+    if (cholesky_lower(A, din)) goto out; /* H = L L^T */
+    /* H^-1 = L^-T L^-1: X = L^-1 column by column (forward substitution) into B, then H^-1 = X^T X */
+    for (size_t i = 0; i < nn; i++) B[i] = 0;
+    for (int c = 0; c < din; c++)
+        for (int i = c; i < din; i++) {
+            double v = i == c ? 1.0 : 0.0;
+            for (int k = c; k < i; k++) v -= A[(size_t)i * din + k] * B[(size_t)k * din + c];
+            B[(size_t)i * din + c] = v / A[(size_t)i * din + i];
+        }
+    for (int i = 0; i < din; i++) /* A = H^-1 (lower triangle), B = L^-1 lower */
+        for (int j = 0; j <= i; j++) {
+            double v = 0;
+            for (int k = i; k < din; k++) v += B[(size_t)k * din + i] * B[(size_t)k * din + j];
+            A[(size_t)i * din + j] = v;
+        }
+    if (cholesky_lower(A, din)) goto out; /* H^-1 = C C^T, U = C^T: U[i][j] = A[j][i] */
+    for (size_t i = 0; i < (size_t)dout * din; i++) Wc[i] = W[i];
+    for (int i = 0; i < din; i++) {
+        const double d = A[(size_t)i * din + i];
+        for (int o = 0; o < dout; o++) {
+            double *w = Wc + (size_t)o * din;
+            int32_t v = round_away(w[i] / Sw[o]);
+            v = v < -127 ? -127 : v > 127 ? 127 : v;
+            q[(size_t)o * din + i] = (int8_t)v;
+            const double err = (w[i] - v * Sw[o]) / d;
+            for (int j = i + 1; j < din; j++) w[j] -= err * A[(size_t)j * din + i];
+        }
+    }
+    rc = 0;
+out:
+    free(A);
+    free(Wc);
+    return rc;
+}
+
+typedef struct {
+    range out, a1, c1, a2, c2; /* op output; RESBLOCK: act1, conv1, act2, conv2 */
+    chmean in1, in2;           /* E[x] of the conv's input; RESBLOCK: of conv1's and conv2's */
+    hess h1, h2;               /* E[c c^T] of the same inputs' im2col columns c (Cin K) (GPTQ) */
+} layer_stats;
+
+/* The im2col columns of a conv's input x (C, T): rows (To, C K) in the weights'
+ * (Cin, K) order, zero padding -> see_hess. */
+static void see_hess_conv(hess *H, const float *x, int C, int T, int K, int stride, int pad, int dil)
+{
+    const int To = conv1d_out_len(T, K, stride, pad, dil), CK = C * K;
+    if (To < 1) return;
+    float *col = malloc(sizeof(float) * (size_t)To * CK + 8);
+    if (!col) return;
+    for (int t = 0; t < To; t++)
+        for (int c = 0; c < C; c++)
+            for (int k = 0; k < K; k++) {
+                const int pos = t * stride + k * dil - pad;
+                col[(size_t)t * CK + (size_t)c * K + k] = pos >= 0 && pos < T ? x[(size_t)c * T + pos] : 0.0f;
+            }
+    see_hess(H, col, To, CK, 0, CK);
+    free(col);
+}
+
+/* per-channel |max| of a (C, T) tensor */
+static void see_ch(double *amax, const float *x, int C, int T)
+{
+    for (int c = 0; c < C; c++)
+        for (int t = 0; t < T; t++) {
+            double v = fabs(x[(size_t)c * T + t]);
+            if (v > amax[c]) amax[c] = v;
+        }
+}
+
+typedef struct {
+    float *cur, *t1, *t2, *scratch;
+} fbufs;
+
+static void swapf(float **a, float **b)
+{
+    float *t = *a;
+    *a = *b;
+    *b = t;
+}
+
+static void act_f(float *out, const float *in, size_t n, int act)
+{
+    if (act == MOLA_ACT_LEAKY)
+        leaky_relu(out, in, n, 0.01f);
+    else
+        relu(out, in, n);
+}
+
+/* ref/infer/vae.c run_layers with a range per tensor. */
+static void run_f(const mola_layer *ls, int n, fbufs *b, int *C, int *T, layer_stats *st, int gptq)
+{
+    for (int i = 0; i < n; i++) {
+        const mola_op *o = &ls[i].op;
+        const mola_layer *l = &ls[i];
+        size_t nel = (size_t)*C * *T;
+        switch (o->kind) {
+        case MOLA_OP_CONV1D: {
+            int To = conv1d_out_len(*T, o->kernel, o->stride, o->pad, o->dilation);
+            see_mean_ct(&st[i].in1, b->cur, *C, *T);
+            if (gptq) see_hess_conv(&st[i].h1, b->cur, *C, *T, o->kernel, o->stride, o->pad, o->dilation);
+            conv1d(b->t1, b->cur, l->w, l->b, o->in_ch, *T, o->out_ch, o->kernel, o->stride, o->pad, o->dilation,
+                   b->scratch);
+            swapf(&b->cur, &b->t1);
+            *C = o->out_ch;
+            *T = To;
+            break;
+        }
+        case MOLA_OP_ACT:
+            act_f(b->cur, b->cur, nel, o->act);
+            break;
+        case MOLA_OP_RESBLOCK:
+            act_f(b->t1, b->cur, nel, o->act);
+            see(&st[i].a1, b->t1, nel);
+            see_mean_ct(&st[i].in1, b->t1, *C, *T);
+            if (gptq) see_hess_conv(&st[i].h1, b->t1, *C, *T, 3, 1, o->pad, o->dilation);
+            conv1d(b->t2, b->t1, l->w, l->b, *C, *T, *C, 3, 1, o->pad, o->dilation, b->scratch);
+            see(&st[i].c1, b->t2, nel);
+            act_f(b->t2, b->t2, nel, o->act);
+            see(&st[i].a2, b->t2, nel);
+            see_mean_ct(&st[i].in2, b->t2, *C, *T);
+            if (gptq) see_hess_conv(&st[i].h2, b->t2, *C, *T, 1, 1, 0, 1);
+            conv1d(b->t1, b->t2, l->w2, l->b2, *C, *T, *C, 1, 1, 0, 1, b->scratch);
+            see(&st[i].c2, b->t1, nel);
+            for (size_t k = 0; k < nel; k++) b->cur[k] += b->t1[k];
+            break;
+        case MOLA_OP_UPSAMPLE:
+            upsample2(b->t1, b->cur, *C, *T);
+            swapf(&b->cur, &b->t1);
+            *T *= 2;
+            break;
+        case MOLA_OP_SANCONV:
+            break;
+        }
+        see(&st[i].out, b->cur, (size_t)*C * *T);
+    }
+}
+
+/* ---- quantisation of ranges and weights ------------------------------------ */
+
+typedef struct {
+    double S;
+} aq; /* one s16 activation tensor, symmetric: real = q S */
+
+/* Symmetric s16 for a range [lo, hi]: S = 2 max(|lo|, |hi|) / 32767 (x2 headroom for
+ * inputs beyond the calibration; s16 keeps ~84 dB).  A
+ * degenerate range (all zero) gets S = 1: every value is q = 0, exactly 0. */
+static aq aq_of(range r)
+{
+    double amax = fmax(fabs(r.lo), fabs(r.hi));
+    aq a;
+    a.S = amax > 1e-30 && isfinite(amax) ? 2 * amax / 32767.0 : 1.0; /* x2 headroom: inputs beyond the calibration */
+    return a;
+}
+
+typedef struct {
+    uint8_t *buf;
+    size_t n, cap;
+    uint32_t seq;
+    int oom;
+} writer;
+
+static void put(writer *w, const void *p, size_t n)
+{
+    if (w->oom || n == 0) return;
+    if (w->n + n > w->cap) {
+        size_t cap = w->cap ? w->cap : 65536;
+        while (cap < w->n + n) cap *= 2;
+        uint8_t *nb = realloc(w->buf, cap);
+        if (!nb) {
+            w->oom = 1;
+            return;
+        }
+        w->buf = nb;
+        w->cap = cap;
+    }
+    memcpy(w->buf + w->n, p, n);
+    w->n += n;
+}
+
+static void put32(writer *w, uint32_t v)
+{
+    uint8_t b[4] = { (uint8_t)v, (uint8_t)(v >> 8), (uint8_t)(v >> 16), (uint8_t)(v >> 24) };
+    put(w, b, 4);
+}
+
+/* One record: header {tag, element bytes, count, sequence number}, the
+ * little-endian payload (int8 bytes, int32 or int64 words), zero padding to 16. */
+static void record(writer *w, uint32_t tag, uint32_t esize, uint32_t count, const void *data)
+{
+    put32(w, tag);
+    put32(w, esize);
+    put32(w, count);
+    put32(w, w->seq++);
+    if (esize == 1)
+        put(w, data, count);
+    else if (esize == 2)
+        for (uint32_t i = 0; i < count; i++) {
+            uint16_t v = (uint16_t)((const int16_t *)data)[i];
+            uint8_t b2[2] = { (uint8_t)v, (uint8_t)(v >> 8) };
+            put(w, b2, 2);
+        }
+    else if (esize == 4)
+        for (uint32_t i = 0; i < count; i++) put32(w, (uint32_t)((const int32_t *)data)[i]);
+    else
+        for (uint32_t i = 0; i < count; i++) {
+            uint64_t v = (uint64_t)((const int64_t *)data)[i];
+            put32(w, (uint32_t)v);
+            put32(w, (uint32_t)(v >> 32));
+        }
+    static const uint8_t zero[16] = { 0 };
+    size_t bytes = (size_t)esize * count;
+    put(w, zero, (16 - bytes % 16) % 16);
+}
+
+static int32_t sat32d(double v)
+{
+    v = floor(v + 0.5);
+    return (int32_t)(v < -2147483648.0 ? -2147483648.0 : v > 2147483647.0 ? 2147483647.0 : v);
+}
+
+static int32_t round_away(double v) { return v >= 0 ? sat32d(v) : -sat32d(-v); }
+static int64_t round_away64(double v)
+{
+    double a = floor(fabs(v) + 0.5);
+    if (!(a < 4.6e18)) a = 4.6e18; /* < 2^62: the parser's bias bound (fixed/model.c FXQ_BIAS_MAX) */
+    return v >= 0 ? (int64_t)a : -(int64_t)a;
+}
+
+/* One conv's arrays and its scalars p[0..1] = act_min, act_max.
+ * out_S (Cout): the output scale per channel (all equal for a tensor). */
+/* Bias correction of one output channel: (W - W_q) E[x] summed over the row's
+ * (Cin, K) (or Din with K = 1) weights, E[x] per input channel (the padding of a
+ * conv's edges is ignored: E[x] stands for every tap).  0 without statistics. */
+static double bias_corr(const float *Wrow, const int8_t *qrow, double Sw, int cin, int k, const chmean *xm)
+{
+    if (!xm || !(xm->n > 0) || cin > MOLA_BC_MAXCH) return 0;
+    double corr = 0;
+    for (int c = 0; c < cin; c++) {
+        double dw = 0;
+        for (int j = 0; j < k; j++) dw += (double)Wrow[(size_t)c * k + j] - qrow[(size_t)c * k + j] * Sw;
+        corr += dw * (xm->sum[c] / xm->n);
+    }
+    return corr;
+}
+
+/* xm: E[x] of the input for bias correction (NULL: none; only where the layer has a bias). */
+static void conv_record(writer *w, int32_t *p, const float *W, const float *bias, int cin, int cout, int k, aq in,
+                        const double *out_S, int32_t act_min, int32_t act_max, const chmean *xm, const hess *H)
+{
+    size_t per = (size_t)cin * k;
+    int8_t *q = malloc((size_t)cout * per + 1);
+    int64_t *b = malloc(sizeof(int64_t) * cout + 8);
+    int32_t *ms = malloc(sizeof(int32_t) * 2 * cout + 8);
+    double *Sws = calloc((size_t)cout + 1, sizeof(double)), *Wd = H ? malloc(sizeof(double) * cout * per + 8) : NULL;
+    if (!q || !b || !ms || !Sws || (H && !Wd)) {
+        w->oom = 1;
+        free(q);
+        free(b);
+        free(ms);
+        free(Sws);
+        free(Wd);
+        return;
+    }
+    int32_t *mult = ms, *shift = ms + cout;
+    for (int o = 0; o < cout; o++) {
+        double amax = 0;
+        for (size_t i = 0; i < per; i++) amax = fmax(amax, fabs(W[o * per + i]));
+        Sws[o] = amax > 0 ? amax / 127.0 : 1.0; /* an all-zero channel: q = 0, any scale */
+    }
+    int rounded = 0;
+    if (H) {
+        for (size_t i = 0; i < cout * per; i++) Wd[i] = W[i];
+        rounded = gptq_round(q, Wd, Sws, cout, (int)per, H) == 0;
+    }
+    for (int o = 0; o < cout; o++) {
+        const double Sw = Sws[o];
+        for (size_t i = 0; i < per && !rounded; i++) {
+            int32_t v = round_away(W[o * per + i] / Sw);
+            q[o * per + i] = (int8_t)(v < -127 ? -127 : v > 127 ? 127 : v);
+        }
+        b[o] = bias ? round_away64((bias[o] + bias_corr(W + o * per, q + o * per, Sw, cin, k, xm)) / (in.S * Sw)) : 0;
+        mola_quantize_multiplier(in.S * Sw / out_S[o], &mult[o], &shift[o]);
+    }
+    p[0] = act_min;
+    p[1] = act_max;
+    record(w, 'W', 1, (uint32_t)(cout * per), q);
+    record(w, 'B', 8, (uint32_t)cout, b);
+    record(w, 'M', 4, (uint32_t)cout, mult);
+    record(w, 'S', 4, (uint32_t)cout, shift);
+    free(q);
+    free(b);
+    free(ms);
+    free(Sws);
+    free(Wd);
+}
+
+/* Activation scalars p[0..2] = leaky, (m_neg, e_neg) = 0.01; same scale in and out. */
+static void act_params(int32_t *p, int act)
+{
+    p[0] = act == MOLA_ACT_LEAKY;
+    if (p[0]) mola_quantize_multiplier(0.01, &p[1], &p[2]);
+}
+
+static void fill(double *S, int n, double v)
+{
+    for (int k = 0; k < n; k++) S[k] = v;
+}
+
+/* The records of layer list ls with its stats; cur: the input quantisation;
+ * returns the output quantisation; bc: bias-correct every conv with st's E[x].  The P record precedes the arrays, so the
+ * arrays are staged in a second writer. */
+static aq layers_record(writer *w, const mola_layer *ls, int n, const layer_stats *st, aq cur, int bc)
+{
+    for (int i = 0; i < n; i++) {
+        const mola_op *o = &ls[i].op;
+        const mola_layer *l = &ls[i];
+        int32_t p[MOLA_Q8_PARAMS] = { 0 };
+        p[0] = (int32_t)o->kind;
+        writer arr = { 0 };
+        arr.seq = w->seq + 1;
+        int C = o->out_ch > o->in_ch ? o->out_ch : o->in_ch;
+        double *S = malloc(sizeof(double) * (C > 0 ? C : 1));
+        if (!S) {
+            w->oom = 1;
+            return cur;
+        }
+        switch (o->kind) {
+        case MOLA_OP_CONV1D: {
+            aq out = aq_of(st[i].out);
+            fill(S, o->out_ch, out.S);
+            conv_record(&arr, p + 1, l->w, l->b, o->in_ch, o->out_ch, o->kernel, cur, S, -32768, 32767, bc ? &st[i].in1 : NULL,
+                        &st[i].h1);
+            cur = out;
+            break;
+        }
+        case MOLA_OP_ACT:
+            act_params(p + 5, o->act);
+            break;
+        case MOLA_OP_RESBLOCK: {
+            aq x = cur;
+            act_params(p + 5, o->act);
+            aq c1 = aq_of(st[i].c1);
+            fill(S, o->in_ch, c1.S);
+            conv_record(&arr, p + 1, l->w, l->b, o->in_ch, o->in_ch, 3, x, S, -32768, 32767, bc ? &st[i].in1 : NULL,
+                        &st[i].h1);
+            act_params(p + 15, o->act);
+            aq c2 = aq_of(st[i].c2);
+            fill(S, o->in_ch, c2.S);
+            conv_record(&arr, p + 11, l->w2, l->b2, o->in_ch, o->in_ch, 1, c1, S, -32768, 32767, bc ? &st[i].in2 : NULL,
+                        &st[i].h2);
+            aq y = aq_of(st[i].out);
+            /* TFLM add: S2 = 2 max(Sa, Sb); a/S2, b/S2, S2/(2^15 S_y) */
+            double S2 = 2 * fmax(x.S, c2.S);
+            mola_quantize_multiplier(x.S / S2, &p[21], &p[22]);
+            mola_quantize_multiplier(c2.S / S2, &p[23], &p[24]);
+            mola_quantize_multiplier(S2 / (32768.0 * y.S), &p[25], &p[26]);
+            cur = y;
+            break;
+        }
+        case MOLA_OP_UPSAMPLE:
+        case MOLA_OP_SANCONV:
+            break;
+        }
+        free(S);
+        record(w, 'P', 4, MOLA_Q8_PARAMS, p);
+        put(w, arr.buf, arr.n);
+        if (arr.n) w->seq = arr.seq;
+        if (arr.oom) w->oom = 1;
+        free(arr.buf);
+    }
+    return cur;
+}
+
+/* A head conv with per-channel output scales S[o] (real = q S[o]), clamp lo..hi. */
+static void head_record(writer *w, const mola_layer *l, aq in, const double *S, int32_t lo, int32_t hi,
+                        const chmean *xm, const hess *H)
+{
+    const mola_op *o = &l->op;
+    int C = o->out_ch;
+    int32_t p[MOLA_Q8_PARAMS] = { 0 };
+    p[0] = (int32_t)o->kind;
+    int32_t *h = malloc(sizeof(int32_t) * 2 * C);
+    if (!h) {
+        w->oom = 1;
+        return;
+    }
+    writer arr = { 0 };
+    arr.seq = w->seq + 1;
+    conv_record(&arr, p + 1, l->w, l->b, o->in_ch, C, o->kernel, in, S, lo, hi, xm, H);
+    for (int k = 0; k < C; k++) mola_quantize_multiplier(S[k], &h[k], &h[C + k]);
+    record(w, 'P', 4, MOLA_Q8_PARAMS, p);
+    put(w, arr.buf, arr.n);
+    w->seq = arr.seq;
+    if (arr.oom) w->oom = 1;
+    free(arr.buf);
+    record(w, 'H', 4, (uint32_t)C, h);
+    record(w, 'H', 4, (uint32_t)C, h + C);
+    free(h);
+}
+
+/* ---- the denoiser: calibration and records ------------------------------- */
+
+/* Ranges of every tensor of one transformer block (ref/infer/dit.c step 7). */
+typedef struct {
+    range ln1, q, k, v, att, o, x1, ln2, a, g, sw, f, x2;
+    chmean m_ln2, m_sw; /* E[x] of the FF's two linears' inputs (bias correction) */
+    hess h_ln1, h_att, h_ln2, h_sw; /* E[x x^T] of to_qkv's, to_out's, FF in's, FF out's inputs (GPTQ) */
+} dit_block_stats;
+
+typedef struct {
+    range text, z, t_h, t_s, temb, g_h, g_s, g, x0;
+    int gptq; /* 1: record the second moments (GPTQ rounding) */
+    chmean m_four, m_ts; /* E[x] of the timestep MLP's two linears' inputs */
+    hess h_four, h_ts, h_text, h_gs, h_z, h_x; /* E[x x^T] of the MLPs', project_in's (z), project_out's inputs */
+    dit_block_stats blk[MOLA_Q8_MAX_DIT_DEPTH];
+} dit_stats;
+
+/* columns [off, off + len) of the rows of x (N, stride) */
+static void see_cols(range *r, const float *x, int N, int stride, int off, int len)
+{
+    for (int n = 0; n < N; n++) see(r, x + (size_t)n * stride + off, (size_t)len);
+}
+
+typedef struct {
+    float *x, *h, *qkv, *ff, *ffh, *att, *cos_t, *sin_t, *four, *cond, *glob, *temb, *zt, *zt2, *seq, *conv;
+    float *mem;
+} dit_fws;
+
+static int dit_fws_alloc(dit_fws *w, const mola_config *c, int L)
+{
+    const size_t N = (size_t)L + 1, D = c->dit_dim, H = c->ff_hidden, Z = c->latent_dim;
+    const size_t R2 = (size_t)mola_rotary_dim(c) / 2;
+    size_t sz[16] = { N * D, N * D, N * 3 * D, N * (2 * H > D ? 2 * H : D), N * H,
+                      attention_buffer_size((int)N, (int)D, c->dit_heads), N * R2, N * R2, 2 * (size_t)c->n_fourier,
+                      D, D, D, Z * L, N * Z, N * Z, conv1d_buffer_size((int)Z, L, 1, 1, 0, 1) };
+    size_t tot = 0;
+    for (int i = 0; i < 16; i++) tot += (sz[i] + 15) / 16 * 16;
+    w->mem = mola_calloc(tot, sizeof(float));
+    if (!w->mem) return -1;
+    float **f[16] = { &w->x, &w->h, &w->qkv, &w->ff, &w->ffh, &w->att, &w->cos_t, &w->sin_t, &w->four,
+                      &w->cond, &w->glob, &w->temb, &w->zt, &w->zt2, &w->seq, &w->conv };
+    float *p = w->mem;
+    for (int i = 0; i < 16; i++) {
+        *f[i] = p;
+        p += (sz[i] + 15) / 16 * 16;
+    }
+    return 0;
+}
+
+/* ref/infer/dit.c mola_dit_forward for one sequence (B = 1), op for op with the same
+ * kernels, plus the range of every tensor the integer engine quantises.
+ * text (D): the conditioning (zeros for the unconditional pass, as
+ * mola_dit_guided); eps (Z, L). */
+static void dit_f(const mola_model *m, float *eps, const float *z, int t, const float *text, int L, dit_stats *st,
+                  dit_fws *w)
+{
+    const mola_config *c = &m->cfg;
+    const mola_dit_weights *dw = &m->dit;
+    const int D = c->dit_dim, H = c->ff_hidden, Z = c->latent_dim, F = c->n_fourier, N = L + 1;
+    const int R = mola_rotary_dim(c);
+    see(&st->text, text, (size_t)D);
+    see(&st->z, z, (size_t)Z * L);
+    if (st->gptq) {
+        see_hess(&st->h_text, text, 1, D, 0, D);
+        for (int l = 0; l < L; l++) /* z (Z, L) -> the rows z[:, l] */
+            for (int i = 0; i < Z; i++) w->zt2[(size_t)l * Z + i] = z[(size_t)i * L + l];
+        see_hess(&st->h_z, w->zt2, L, Z, 0, Z);
+    }
+    /* 1. timestep embedding */
+    fourier_features(w->four, (float)t, dw->fourier_w, F);
+    see_mean_rows(&st->m_four, w->four, 1, 2 * F, 0, 2 * F);
+    if (st->gptq) see_hess(&st->h_four, w->four, 1, 2 * F, 0, 2 * F);
+    linear(w->cond, w->four, dw->t_w1, dw->t_b1, 1, 2 * F, D);
+    see(&st->t_h, w->cond, (size_t)D);
+    silu(w->cond, w->cond, (size_t)D);
+    see(&st->t_s, w->cond, (size_t)D);
+    see_mean_rows(&st->m_ts, w->cond, 1, D, 0, D);
+    if (st->gptq) see_hess(&st->h_ts, w->cond, 1, D, 0, D);
+    linear(w->temb, w->cond, dw->t_w2, dw->t_b2, 1, D, D);
+    see(&st->temb, w->temb, (size_t)D);
+    /* 2-3. text MLP, global token */
+    linear(w->cond, text, dw->g_w1, NULL, 1, D, D);
+    see(&st->g_h, w->cond, (size_t)D);
+    silu(w->cond, w->cond, (size_t)D);
+    see(&st->g_s, w->cond, (size_t)D);
+    if (st->gptq) see_hess(&st->h_gs, w->cond, 1, D, 0, D);
+    linear(w->glob, w->cond, dw->g_w2, NULL, 1, D, D);
+    see(&st->g, w->glob, (size_t)D);
+    for (int i = 0; i < D; i++) w->glob[i] += w->temb[i];
+    /* 4-5. x = z + conv1x1(z), project_in */
+    conv1d(w->zt, z, dw->pre_conv_w, NULL, Z, L, Z, 1, 1, 0, 1, w->conv);
+    for (int i = 0; i < Z; i++)
+        for (int l = 0; l < L; l++) w->zt2[(size_t)l * Z + i] = w->zt[(size_t)i * L + l] + z[(size_t)i * L + l];
+    memcpy(w->x, w->glob, sizeof(float) * D);
+    linear(w->x + D, w->zt2, dw->proj_in_w, NULL, L, Z, D);
+    see(&st->x0, w->x, (size_t)N * D);
+    /* 6. rotary tables */
+    rotary_tables(w->cos_t, w->sin_t, dw->inv_freq, N, R);
+    /* 7. blocks */
+    for (int k = 0; k < c->dit_depth; k++) {
+        const mola_dit_block *b = &dw->blocks[k];
+        dit_block_stats *s = &st->blk[k];
+        layernorm(w->h, w->x, b->attn_gamma, b->attn_beta, N, D, 1e-5f);
+        see(&s->ln1, w->h, (size_t)N * D);
+        if (st->gptq) see_hess(&s->h_ln1, w->h, N, D, 0, D);
+        linear(w->qkv, w->h, b->qkv_w, NULL, N, D, 3 * D);
+        see_cols(&s->q, w->qkv, N, 3 * D, 0, D); /* before and after the rotation */
+        see_cols(&s->k, w->qkv, N, 3 * D, D, D);
+        see_cols(&s->v, w->qkv, N, 3 * D, 2 * D, D);
+        attention(w->h, w->qkv, w->cos_t, w->sin_t, N, D, c->dit_heads, R, w->att);
+        see_cols(&s->q, w->qkv, N, 3 * D, 0, D);
+        see_cols(&s->k, w->qkv, N, 3 * D, D, D);
+        see(&s->att, w->h, (size_t)N * D);
+        if (st->gptq) see_hess(&s->h_att, w->h, N, D, 0, D);
+        linear(w->ff, w->h, b->out_w, NULL, N, D, D);
+        see(&s->o, w->ff, (size_t)N * D);
+        for (size_t i = 0; i < (size_t)N * D; i++) w->x[i] += w->ff[i];
+        see(&s->x1, w->x, (size_t)N * D);
+        layernorm(w->h, w->x, b->ff_gamma, b->ff_beta, N, D, 1e-5f);
+        see(&s->ln2, w->h, (size_t)N * D);
+        see_mean_rows(&s->m_ln2, w->h, N, D, 0, D);
+        if (st->gptq) see_hess(&s->h_ln2, w->h, N, D, 0, D);
+        linear(w->ff, w->h, b->ff_in_w, b->ff_in_b, N, D, 2 * H);
+        see_cols(&s->a, w->ff, N, 2 * H, 0, H);
+        see_cols(&s->g, w->ff, N, 2 * H, H, H);
+        swiglu(w->ffh, w->ff, N, H);
+        see(&s->sw, w->ffh, (size_t)N * H);
+        see_mean_rows(&s->m_sw, w->ffh, N, H, 0, H);
+        if (st->gptq) see_hess(&s->h_sw, w->ffh, N, H, 0, H);
+        linear(w->h, w->ffh, b->ff_out_w, b->ff_out_b, N, H, D);
+        see(&s->f, w->h, (size_t)N * D);
+        for (size_t i = 0; i < (size_t)N * D; i++) w->x[i] += w->h[i];
+        see(&s->x2, w->x, (size_t)N * D);
+    }
+    /* 8. project_out, drop the global token, eps = out + conv1x1(out) */
+    if (st->gptq) see_hess(&st->h_x, w->x + D, L, D, 0, D);
+    linear(w->seq, w->x, dw->proj_out_w, NULL, N, D, Z);
+    for (int i = 0; i < Z; i++)
+        for (int l = 0; l < L; l++) w->zt[(size_t)i * L + l] = w->seq[(size_t)(l + 1) * Z + i];
+    conv1d(eps, w->zt, dw->post_conv_w, NULL, Z, L, Z, 1, 1, 0, 1, w->conv);
+    for (size_t i = 0; i < (size_t)Z * L; i++) eps[i] += w->zt[i];
+}
+
+/* Calibration of the denoiser on one clip: its latent mu (Z, L) and its text
+ * embedding text (D).  Two runs over the timesteps of a guided DDIM of
+ * `steps` steps (arch mola_ddim_timesteps), each step with the conditional and
+ * the unconditional pass: (1) the sampler itself from N(0, I) noise of the
+ * shared generator (seed), as generation visits them; (2) the clip's latent
+ * noised to each visited t, z_t = sqrt(ab) mu + sqrt(1 - ab) n (the inputs of
+ * training / editing).  -1 on out of memory. */
+static int dit_calibrate_clip(const mola_model *m, const float *mu, const float *text, int L, int steps, float cfg,
+                              uint64_t seed, dit_stats *st)
+{
+    const mola_config *c = &m->cfg;
+    const size_t n = (size_t)c->latent_dim * L;
+    dit_fws w;
+    if (dit_fws_alloc(&w, c, L)) return -1;
+    float *z = mola_calloc(5 * n + (size_t)c->dit_dim, sizeof(float));
+    int *ts = mola_calloc((size_t)steps, sizeof(int));
+    if (!z || !ts) {
+        free(w.mem);
+        free(z);
+        free(ts);
+        return -1;
+    }
+    float *ec = z + n, *eu = z + 2 * n, *zr = z + 3 * n, *nz = z + 4 * n, *zero = z + 5 * n;
+    float ab[MOLA_T_TRAIN];
+    mola_alpha_bar(ab);
+    mola_ddim_timesteps(steps, ts);
+    mola_rng rng;
+    mola_rng_seed(&rng, seed);
+    mola_randn_fill(z, n, &rng);
+    mola_randn_fill(nz, n, &rng);
+    for (int i = 0; i < steps; i++) {
+        const int t = ts[i], prev = mola_ddim_prev_index(t, steps);
+        dit_f(m, ec, z, t, text, L, st, &w);
+        dit_f(m, eu, z, t, zero, L, st, &w);
+        for (size_t j = 0; j < n; j++) ec[j] = eu[j] + (ec[j] - eu[j]) * cfg;
+        mola_ddim_step(z, NULL, ec, ab[t], ab[prev], n);
+        const float sa = sqrtf(ab[t]), sb = sqrtf(1.0f - ab[t]);
+        for (size_t j = 0; j < n; j++) zr[j] = sa * mu[j] + sb * nz[j];
+        dit_f(m, ec, zr, t, text, L, st, &w);
+        dit_f(m, eu, zr, t, zero, L, st, &w);
+    }
+    free(w.mem);
+    free(z);
+    free(ts);
+    return 0;
+}
+
+/* A linear layer's arrays W [B] M S: w8 per output channel (S_w = max|w| / 127,
+ * an all-zero row gets S_w = 1 and weights 0), bias round(b / (S_in S_w)) int64,
+ * multipliers S_in S_w[o] / S_out[o].  W (Dout, Din) in double (folded layers).
+ * xm: E[x] (Din) for bias correction, b + (W - W_q) E[x] (NULL: none; only with a bias). */
+static void linear_rec(writer *w, const double *W, const float *bias, int din, int dout, double S_in,
+                       const double *S_out, const chmean *xm, const hess *H)
+{
+    int8_t *q = malloc((size_t)dout * din + 1);
+    int64_t *b = malloc(sizeof(int64_t) * dout + 8);
+    int32_t *ms = malloc(sizeof(int32_t) * 2 * dout + 8);
+    double *Sws = calloc((size_t)dout + 1, sizeof(double));
+    if (!q || !b || !ms || !Sws) {
+        w->oom = 1;
+        free(q);
+        free(b);
+        free(ms);
+        free(Sws);
+        return;
+    }
+    for (int o = 0; o < dout; o++) {
+        double amax = 0;
+        for (int i = 0; i < din; i++) amax = fmax(amax, fabs(W[(size_t)o * din + i]));
+        Sws[o] = amax > 0 ? amax / 127.0 : 1.0;
+    }
+    const int rounded = H && gptq_round(q, W, Sws, dout, din, H) == 0;
+    for (int o = 0; o < dout; o++) {
+        const double Sw = Sws[o];
+        for (int i = 0; i < din && !rounded; i++) {
+            int32_t v = round_away(W[(size_t)o * din + i] / Sw);
+            q[(size_t)o * din + i] = (int8_t)(v < -127 ? -127 : v > 127 ? 127 : v);
+        }
+        double corr = 0;
+        if (bias && xm && xm->n > 0 && din <= MOLA_BC_MAXCH)
+            for (int i = 0; i < din; i++)
+                corr += (W[(size_t)o * din + i] - q[(size_t)o * din + i] * Sw) * (xm->sum[i] / xm->n);
+        b[o] = bias ? round_away64((bias[o] + corr) / (S_in * Sw)) : 0;
+        mola_quantize_multiplier(S_in * Sw / S_out[o], &ms[o], &ms[dout + o]);
+    }
+    record(w, 'W', 1, (uint32_t)((size_t)dout * din), q);
+    if (bias) record(w, 'B', 8, (uint32_t)dout, b);
+    record(w, 'M', 4, (uint32_t)dout, ms);
+    record(w, 'S', 4, (uint32_t)dout, ms + dout);
+    free(q);
+    free(b);
+    free(ms);
+    free(Sws);
+}
+
+/* The same from a float (Dout, Din) matrix with one output scale for all rows. */
+static void linear_rec_f(writer *w, const float *W, const float *bias, int din, int dout, double S_in, double S_out,
+                         const chmean *xm, const hess *H)
+{
+    double *Wd = malloc(sizeof(double) * (size_t)dout * din + 8), *So = malloc(sizeof(double) * dout + 8);
+    if (!Wd || !So) {
+        w->oom = 1;
+        free(Wd);
+        free(So);
+        return;
+    }
+    for (size_t i = 0; i < (size_t)dout * din; i++) Wd[i] = W[i];
+    fill(So, dout, S_out);
+    linear_rec(w, Wd, bias, din, dout, S_in, So, xm, H);
+    free(Wd);
+    free(So);
+}
+
+/* LayerNorm: p[0..2] = eps_q, mult, shift; records G gamma (D) int16, B beta (D) int64. */
+static void ln_rec(writer *w, int32_t *p, const float *gamma, const float *beta, int D, double S_in, double S_out)
+{
+    double gmax = 0;
+    for (int i = 0; i < D; i++) gmax = fmax(gmax, fabs(gamma[i]));
+    const double Sg = gmax > 0 ? gmax / 32767.0 : 1.0;
+    int16_t *g = malloc(sizeof(int16_t) * D + 8);
+    int64_t *b = malloc(sizeof(int64_t) * D + 8);
+    if (!g || !b) {
+        w->oom = 1;
+        free(g);
+        free(b);
+        return;
+    }
+    for (int i = 0; i < D; i++) {
+        int32_t v = round_away(gamma[i] / Sg);
+        g[i] = (int16_t)(v < -32767 ? -32767 : v > 32767 ? 32767 : v);
+        b[i] = beta ? round_away64(beta[i] / (Sg / 4096.0)) : 0;
+    }
+    double eq = floor(1e-5 / (S_in * S_in) + 0.5);
+    p[0] = (int32_t)(eq > (1 << 20) ? (1 << 20) : eq);
+    mola_quantize_multiplier(Sg / (4096.0 * S_out), &p[1], &p[2]);
+    record(w, 'G', 2, (uint32_t)D, g);
+    record(w, 'B', 8, (uint32_t)D, b);
+    free(g);
+    free(b);
+}
+
+/* SiLU / SwiGLU gate: p[0..1] = S_x log2(e) 2^16; p[2..3] = y multiplier. */
+static void silu_params(int32_t *p, double S_x, double y_mult)
+{
+    mola_quantize_multiplier(S_x * 1.4426950408889634 * 65536.0, &p[0], &p[1]);
+    mola_quantize_multiplier(y_mult, &p[2], &p[3]);
+}
+
+/* add (TFLM form, left shift 15): p[0..5] */
+static void add_params(int32_t *p, double Sa, double Sb, double Sy)
+{
+    double S2 = 2 * fmax(Sa, Sb);
+    mola_quantize_multiplier(Sa / S2, &p[0], &p[1]);
+    mola_quantize_multiplier(Sb / S2, &p[2], &p[3]);
+    mola_quantize_multiplier(S2 / (32768.0 * Sy), &p[4], &p[5]);
+}
+
+/* The scale of one of the denoiser's non-residual tensors: s16 with 2x headroom
+ * (aq_of), or, for the measurement of doc/fixed-point.md ("why s16"), int8
+ * resolution in the s16 container: S = max|x| / 127, no headroom (act_bits 8). */
+static aq aq_bits(range r, int act_bits)
+{
+    if (act_bits != 8) return aq_of(r);
+    double amax = fmax(fabs(r.lo), fabs(r.hi));
+    aq a;
+    a.S = amax > 1e-30 && isfinite(amax) ? amax / 127.0 : 1.0;
+    return a;
+}
+
+/* The denoiser's records (fixed/model.c parse_dit reads them in this order). */
+static void dit_records(writer *w, const mola_model *m, const dit_stats *st, int act_bits, int bc)
+{
+#define aq_dit(r) aq_bits(r, act_bits)
+    const mola_config *c = &m->cfg;
+    const mola_dit_weights *dw = &m->dit;
+    const int D = c->dit_dim, H = c->ff_hidden, Z = c->latent_dim, F = c->n_fourier, R = mola_rotary_dim(c);
+    const int hd = mola_head_dim(c);
+    range zr = st->z;
+    if (zr.lo > -6) zr.lo = -6; /* the initial noise of mola_randn_q16 is in [-6, 6) */
+    if (zr.hi < 6) zr.hi = 6;
+    const double S_text = aq_dit(st->text).S, S_z = aq_dit(zr).S, S_four = 1.0 / 32768;
+    const double S_th = aq_dit(st->t_h).S, S_ts = aq_dit(st->t_s).S, S_temb = aq_dit(st->temb).S;
+    const double S_gh = aq_dit(st->g_h).S, S_gs = aq_dit(st->g_s).S, S_g = aq_dit(st->g).S;
+    const double S_x0 = aq_of(st->x0).S;
+    int32_t p[MOLA_Q8_PARAMS] = { 0 };
+    p[0] = FXQ_DIT_KIND_GLOBAL;
+    mola_quantize_multiplier(1.0 / (S_text * 65536.0), &p[1], &p[2]);
+    mola_quantize_multiplier(1.0 / (S_z * 65536.0), &p[3], &p[4]);
+    silu_params(p + 5, S_th, S_th / (32768.0 * S_ts));
+    silu_params(p + 9, S_gh, S_gh / (32768.0 * S_gs));
+    add_params(p + 13, S_g, S_temb, S_x0);
+    record(w, 'P', 4, MOLA_Q8_PARAMS, p);
+    /* tables: Fourier frequencies Q26, rotary increments Q32 turns, the schedule */
+    int32_t *tab = malloc(sizeof(int32_t) * (F + R + 3 * MOLA_T_TRAIN) + 16);
+    double *Wd = malloc(sizeof(double) * ((size_t)D * Z + (size_t)Z * D) + 16), *So = malloc(sizeof(double) * D + 16);
+    if (!tab || !Wd || !So) {
+        w->oom = 1;
+        free(tab);
+        free(Wd);
+        free(So);
+        return;
+    }
+    for (int i = 0; i < F; i++) {
+        double v = floor(fabs(dw->fourier_w[i]) * 67108864.0 + 0.5);
+        if (v > 2147483647.0) v = 2147483647.0; /* |w| >= 32: saturates (not in any trained model) */
+        tab[i] = dw->fourier_w[i] < 0 ? -(int32_t)v : (int32_t)v;
+    }
+    record(w, 'T', 4, (uint32_t)F, tab);
+    for (int i = 0; i < R / 2; i++) {
+        double turns = (double)dw->inv_freq[i] / (2 * M_PI);
+        double v = fmod(floor(turns * 4294967296.0 + 0.5), 4294967296.0);
+        ((uint32_t *)tab)[i] = (uint32_t)v;
+    }
+    record(w, 'T', 4, (uint32_t)(R / 2), tab);
+    float ab[MOLA_T_TRAIN];
+    mola_alpha_bar(ab);
+    for (int t = 0; t < MOLA_T_TRAIN; t++) tab[t] = sat32d(sqrt((double)ab[t]) * 1073741824.0);
+    record(w, 'T', 4, MOLA_T_TRAIN, tab);
+    for (int t = 0; t < MOLA_T_TRAIN; t++) tab[t] = sat32d(sqrt(1.0 - (double)ab[t]) * 1073741824.0);
+    record(w, 'T', 4, MOLA_T_TRAIN, tab);
+    for (int t = 0; t < MOLA_T_TRAIN; t++) tab[t] = sat32d(67108864.0 / sqrt((double)ab[t]));
+    record(w, 'T', 4, MOLA_T_TRAIN, tab);
+    free(tab);
+    /* timestep and text MLPs */
+    linear_rec_f(w, dw->t_w1, dw->t_b1, 2 * F, D, S_four, S_th, bc ? &st->m_four : NULL, &st->h_four);
+    linear_rec_f(w, dw->t_w2, dw->t_b2, D, D, S_ts, S_temb, bc ? &st->m_ts : NULL, &st->h_ts);
+    linear_rec_f(w, dw->g_w1, NULL, D, D, S_text, S_gh, NULL, &st->h_text);
+    linear_rec_f(w, dw->g_w2, NULL, D, D, S_gs, S_g, NULL, &st->h_gs);
+    /* project_in folded with preprocess_conv: x = P_in (I + W_pre) z, (D, Z) */
+    for (int o = 0; o < D; o++)
+        for (int j = 0; j < Z; j++) {
+            double acc = dw->proj_in_w[(size_t)o * Z + j];
+            for (int i = 0; i < Z; i++) acc += (double)dw->proj_in_w[(size_t)o * Z + i] * dw->pre_conv_w[(size_t)i * Z + j];
+            Wd[(size_t)o * Z + j] = acc;
+        }
+    fill(So, D, S_x0);
+    linear_rec(w, Wd, NULL, Z, D, S_z, So, NULL, &st->h_z);
+    double S_x = S_x0;
+    for (int k = 0; k < c->dit_depth; k++) {
+        const mola_dit_block *b = &dw->blocks[k];
+        const dit_block_stats *s = &st->blk[k];
+        const double S_h1 = aq_dit(s->ln1).S, S_q = aq_dit(s->q).S, S_k = aq_dit(s->k).S, S_v = aq_dit(s->v).S;
+        const double S_att = aq_dit(s->att).S, S_o = aq_dit(s->o).S, S_x1 = aq_of(s->x1).S;
+        const double S_h2 = aq_dit(s->ln2).S, S_a = aq_dit(s->a).S, S_gg = aq_dit(s->g).S, S_sw = aq_dit(s->sw).S;
+        const double S_f = aq_dit(s->f).S, S_x2 = aq_of(s->x2).S;
+        memset(p, 0, sizeof p);
+        p[0] = FXQ_DIT_KIND_BLOCK;
+        writer arr = { 0 };
+        arr.seq = w->seq + 1;
+        ln_rec(&arr, p + 1, b->attn_gamma, b->attn_beta, D, S_x, S_h1);
+        double *Sq = malloc(sizeof(double) * (3 * D > 2 * H ? 3 * D : 2 * H) + 8);
+        double *Wq = malloc(sizeof(double) * (size_t)3 * D * D + 8);
+        if (!Sq || !Wq) {
+            w->oom = 1;
+            free(Sq);
+            free(Wq);
+            free(arr.buf);
+            break;
+        }
+        for (size_t i = 0; i < (size_t)3 * D * D; i++) Wq[i] = b->qkv_w[i];
+        fill(Sq, D, S_q);
+        fill(Sq + D, D, S_k);
+        fill(Sq + 2 * D, D, S_v);
+        linear_rec(&arr, Wq, NULL, D, 3 * D, S_h1, Sq, NULL, &s->h_ln1);
+        mola_quantize_multiplier(S_q * S_k * (double)(1 << FXQ_SCORE_SHIFT) / sqrt((double)hd) * 1.4426950408889634 *
+                                     65536.0,
+                                 &p[4], &p[5]);
+        mola_quantize_multiplier(S_v / (32768.0 * S_att), &p[6], &p[7]);
+        linear_rec_f(&arr, b->out_w, NULL, D, D, S_att, S_o, NULL, &s->h_att);
+        add_params(p + 8, S_x, S_o, S_x1);
+        ln_rec(&arr, p + 14, b->ff_gamma, b->ff_beta, D, S_x1, S_h2);
+        double *Wf = malloc(sizeof(double) * (size_t)2 * H * D + 8);
+        if (!Wf) {
+            w->oom = 1;
+            free(Sq);
+            free(Wq);
+            free(arr.buf);
+            break;
+        }
+        for (size_t i = 0; i < (size_t)2 * H * D; i++) Wf[i] = b->ff_in_w[i];
+        fill(Sq, H, S_a);
+        fill(Sq + H, H, S_gg);
+        linear_rec(&arr, Wf, b->ff_in_b, D, 2 * H, S_h2, Sq, bc ? &s->m_ln2 : NULL, &s->h_ln2);
+        silu_params(p + 17, S_gg, S_a * S_gg / S_sw);
+        linear_rec_f(&arr, b->ff_out_w, b->ff_out_b, H, D, S_sw, S_f, bc ? &s->m_sw : NULL, &s->h_sw);
+        add_params(p + 21, S_x1, S_f, S_x2);
+        free(Sq);
+        free(Wq);
+        free(Wf);
+        record(w, 'P', 4, MOLA_Q8_PARAMS, p);
+        put(w, arr.buf, arr.n);
+        w->seq = arr.seq;
+        if (arr.oom) w->oom = 1;
+        free(arr.buf);
+        S_x = S_x2;
+    }
+    /* project_out folded with postprocess_conv: eps = (I + W_post) P_out x, (Z, D), Q16 out */
+    for (int o = 0; o < Z; o++)
+        for (int j = 0; j < D; j++) {
+            double acc = dw->proj_out_w[(size_t)o * D + j];
+            for (int i = 0; i < Z; i++) acc += (double)dw->post_conv_w[(size_t)o * Z + i] * dw->proj_out_w[(size_t)i * D + j];
+            Wd[(size_t)o * D + j] = acc;
+        }
+    fill(So, Z, 1.0 / 65536);
+    linear_rec(w, Wd, NULL, D, Z, S_x, So, NULL, &st->h_x);
+    free(Wd);
+    free(So);
+#undef aq_dit
+}
+
+/* ---- the calibration run and the image --------------------------------------- */
+
+int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **img, size_t *nimg)
+{
+    const mola_config *c = &m->cfg;
+    dataset ds;
+    ds_options dopt = { 0 };
+    dopt.root = opt->calib_dir;
+    dopt.split = "all";
+    dopt.normalize = 0;
+    dopt.max_clips = opt->max_clips > 0 ? opt->max_clips : 200;
+    dopt.quiet = 1;
+    dopt.kind = c->dataset == MOLA_DATASET_KIT ? DS_KIT : DS_T2M;
+    if (ds_load(&ds, &dopt)) return -1;
+    if (ds.n_clips < 1 || ds.C != c->n_feats) {
+        mola_error("%s: no usable clip of %d features for calibration", opt->calib_dir, c->n_feats);
+        ds_free(&ds);
+        return -1;
+    }
+    const int f = mola_latent_factor(c), Cm = mola_motion_channels(c), Z = c->latent_dim;
+    const int Tmax = c->max_frames / f * f;
+    int rc = -1;
+    size_t ws = mola_vae_ws_floats(c, Tmax, 0), wd = mola_vae_ws_floats(c, Tmax, 1);
+    size_t wsz = ws + wd + 128; /* >= 3 max(act) + max(scratch) of the two */
+    float *mem = mola_calloc(wsz, sizeof(float));
+    float *motion = mola_calloc((size_t)Tmax * Cm, sizeof(float));
+    float *mu = mola_calloc((size_t)Z * Tmax, sizeof(float));
+    layer_stats *st_enc = mola_calloc(MOLA_MAX_OPS, sizeof(layer_stats));
+    layer_stats *st_dec = mola_calloc(MOLA_MAX_OPS, sizeof(layer_stats));
+    double *amax_mu = mola_calloc((size_t)Z * 3 + Cm, sizeof(double));
+    writer w = { 0 };
+    const int with_dit = (m->parts & MOLA_PART_DENOISER) && !opt->vae_only;
+    const int dit_clips = opt->dit_clips > 0 ? opt->dit_clips : 16, dit_steps = opt->dit_steps > 0 ? opt->dit_steps : 50;
+    int n_dit = 0;
+    dit_stats *dst = mola_calloc(1, sizeof(dit_stats));
+    if (dst) dst->gptq = !opt->no_gptq;
+    chmean *hm = mola_calloc(2, sizeof(chmean)); /* hm[1]: E[x] of the decoder's last conv's input */
+    const int bc = !opt->no_bias_correction, gq = !opt->no_gptq;
+    hess hlast = { 0 }; /* E[c c^T] of the decoder's last conv's input columns */
+    float *text = mola_calloc((size_t)c->dit_dim, sizeof(float));
+    if (!mem || !motion || !mu || !st_enc || !st_dec || !amax_mu || !dst || !text || !hm) goto done;
+    if (opt->no_encoder && opt->vae_only) {
+        mola_error("quantize: --no-encoder and --vae-only: a version-1 file always holds the encoder");
+        goto done;
+    }
+    if (with_dit && c->dit_depth > MOLA_Q8_MAX_DIT_DEPTH) {
+        mola_error("quantize: the denoiser has %d blocks, a .q8 holds at most %d", c->dit_depth, MOLA_Q8_MAX_DIT_DEPTH);
+        goto done;
+    }
+    double *amax_lv = amax_mu + Z, *amax_out = amax_mu + 2 * Z;
+    range r_in = { 0, 0 }, r_lat = { 0, 0 };
+    /* st_enc, st_dec: calloc, every range [0, 0] and every E[x] sum 0 */
+    /* the buffers of the float walker: three activations + scratch (ref/infer/vae.c layout) */
+    size_t a = (wsz - 64) / 3; /* generous: ws = 3 act + scratch */
+    (void)a;
+    for (int k = 0; k < ds.n_clips; k++) {
+        const ds_clip *cl = &ds.clips[k];
+        int T = cl->T < Tmax ? cl->T : Tmax;
+        T = T / f * f;
+        if (T < f) continue;
+        for (int t = 0; t < T; t++) {
+            for (int ch = 0; ch < c->n_feats; ch++)
+                motion[(size_t)t * Cm + ch] =
+                    (cl->motion[(size_t)t * c->n_feats + ch] - m->mean[ch]) / m->std[ch];
+            motion[(size_t)t * Cm + Cm - 1] = 1.0f;
+        }
+        /* A normalised feature beyond 1e4 (a hundred metres per frame, say) is
+         * not motion: the float forward of such a value can overflow and leave
+         * ranges whose scales the (q, e) pairs cannot hold, an image that parses
+         * but encodes everything to 0.  Refuse it (doc/reliability.md
+         * "Quantisation guards"). */
+        for (size_t i = 0; i < (size_t)T * Cm; i++)
+            if (!(fabsf(motion[i]) <= 1e4f)) {
+                mola_error("%s: calibration values out of range (clip %s holds a non-finite or non-physical value, "
+                           "%g standard deviations)",
+                           opt->calib_dir, cl->name, (double)motion[i]);
+                goto done;
+            }
+        /* encoder (float, with ranges) */
+        size_t actn = mola_vae_ws_floats(c, T, 0);
+        fbufs b;
+        size_t per = (actn) / 4 + 16; /* upper bound per buffer; scratch gets the rest */
+        (void)per;
+        /* lay out: three act buffers of the largest activation, then scratch */
+        size_t A = 0;
+        {
+            int C = mola_enc_in_channels(c), Tc = T;
+            mola_op ops[MOLA_MAX_OPS];
+            int n = mola_arch_vae_encoder(c, ops);
+            A = (size_t)C * Tc;
+            for (int i = 0; i < n; i++) {
+                if (ops[i].kind == MOLA_OP_CONV1D) {
+                    Tc = conv1d_out_len(Tc, ops[i].kernel, ops[i].stride, ops[i].pad, ops[i].dilation);
+                    C = ops[i].out_ch;
+                }
+                if ((size_t)C * Tc > A) A = (size_t)C * Tc;
+            }
+            int L = T / f;
+            n = mola_arch_vae_decoder(c, ops);
+            C = Z;
+            Tc = L;
+            for (int i = 0; i < n; i++) {
+                if (ops[i].kind == MOLA_OP_CONV1D) C = ops[i].out_ch;
+                if (ops[i].kind == MOLA_OP_UPSAMPLE) Tc *= 2;
+                if ((size_t)C * Tc > A) A = (size_t)C * Tc;
+            }
+        }
+        A = (A + 15) / 16 * 16;
+        if (3 * A >= wsz) {
+            mola_error("quantize: workspace too small");
+            goto done;
+        }
+        b.cur = mem;
+        b.t1 = mem + A;
+        b.t2 = mem + 2 * A;
+        b.scratch = mem + 3 * A;
+        int Cin = mola_enc_in_channels(c);
+        for (int i = 0; i < Cin; i++) {
+            int ch = mola_enc_channel(c, i);
+            for (int t = 0; t < T; t++) b.cur[(size_t)i * T + t] = motion[(size_t)t * Cm + ch];
+        }
+        see(&r_in, b.cur, (size_t)Cin * T);
+        int C = Cin, Tc = T;
+        run_f(m->enc, m->n_enc, &b, &C, &Tc, st_enc, 0);
+        const mola_op *o = &m->enc_mu.op;
+        conv1d(mu, b.cur, m->enc_mu.w, m->enc_mu.b, C, Tc, o->out_ch, o->kernel, o->stride, o->pad, o->dilation,
+               b.scratch);
+        see_ch(amax_mu, mu, Z, Tc);
+        conv1d(b.t2, b.cur, m->enc_logvar.w, m->enc_logvar.b, C, Tc, Z, o->kernel, o->stride, o->pad, o->dilation,
+               b.scratch);
+        see_ch(amax_lv, b.t2, Z, Tc);
+        /* the denoiser on this clip's latent and caption (the first dit_clips clips) */
+        if (with_dit && n_dit < dit_clips) {
+            if (m->has_text_encoder && cl->n_captions > 0) {
+                if (mola_text_encode(m, text, cl->captions[0].text)) goto done;
+            } else { /* no text encoder: N(0, I) embeddings from the shared generator (documented) */
+                mola_rng tr;
+                mola_rng_seed(&tr, 0x7E47u + (uint64_t)k);
+                mola_randn_fill(text, (size_t)c->dit_dim, &tr);
+            }
+            if (dit_calibrate_clip(m, mu, text, Tc, dit_steps, (float)(c->guidance_x10 / 10.0), 0xD17u + (uint64_t)k,
+                                   dst)) {
+                mola_error("out of memory in the denoiser calibration");
+                goto done;
+            }
+            n_dit++;
+            if (opt->verbose) mola_progress("calibrating the denoiser", n_dit, dit_clips);
+        }
+        /* decoder on mu, and on a prior draw N(0, I) of the same size (the
+         * latents of generation: the diffusion model samples the prior) */
+        int L = Tc;
+        mola_rng rng;
+        mola_rng_seed(&rng, 0x51A7u + (uint64_t)k);
+        for (int pass = 0; pass < 2; pass++) {
+            if (pass == 0)
+                memcpy(b.cur, mu, sizeof(float) * Z * L);
+            else
+                mola_randn_fill(b.cur, (size_t)Z * L, &rng);
+            see(&r_lat, b.cur, (size_t)Z * L);
+            C = Z;
+            Tc = L;
+            run_f(m->dec, m->n_dec - 1, &b, &C, &Tc, st_dec, gq);
+            see_mean_ct(&hm[1], b.cur, C, Tc);
+            const mola_layer *last = &m->dec[m->n_dec - 1];
+            o = &last->op;
+            if (gq) see_hess_conv(&hlast, b.cur, C, Tc, o->kernel, o->stride, o->pad, o->dilation);
+            conv1d(b.t1, b.cur, last->w, last->b, C, Tc, o->out_ch, o->kernel, o->stride, o->pad, o->dilation,
+                   b.scratch);
+            see_ch(amax_out, b.t1, o->out_ch, Tc);
+        }
+    }
+    /* latents seen by the decoder in generation are N(0,1)-like at the start
+     * and up to the prior's range: widen to at least +-4 */
+    if (r_lat.lo > -4) r_lat.lo = -4;
+    if (r_lat.hi < 4) r_lat.hi = 4;
+
+    /* header */
+    uint8_t hdr[MOLA_Q8_HEADER_BYTES] = { 0 };
+    put(&w, hdr, sizeof hdr);
+    /* stats */
+    int32_t *tmp = mola_calloc((size_t)c->n_feats, sizeof(int32_t));
+    if (!tmp) goto done;
+    for (int i = 0; i < c->n_feats; i++) tmp[i] = sat32d(m->mean[i] * 65536.0);
+    record(&w, 'N', 4, (uint32_t)c->n_feats, tmp);
+    for (int i = 0; i < c->n_feats; i++) tmp[i] = sat32d(m->std[i] * 65536.0);
+    record(&w, 'N', 4, (uint32_t)c->n_feats, tmp);
+    free(tmp);
+    /* encoder: input s16 at S_in (the float boundary quantises).  With
+     * no_encoder its records go to a writer that is thrown away: nothing the
+     * decoder and the denoiser records are made of depends on them. */
+    writer enc_discard = { 0 };
+    writer *we = opt->no_encoder ? &enc_discard : &w;
+    aq in = aq_of(r_in);
+    int32_t p[MOLA_Q8_PARAMS] = { 0 };
+    mola_quantize_multiplier(in.S, &p[0], &p[1]);
+    record(we, 'P', 4, MOLA_Q8_PARAMS, p);
+    /* the encoder is not bias-corrected: its E[x] is that of the calibration motions, and on
+     * the small test model (whose statistics do not fit the synthetic corpus) the correction
+     * cost 6 dB against PyTorch's encoder (doc/fixed-point.md "Bias correction and GPTQ") */
+    aq trunk = layers_record(we, m->enc, m->n_enc, st_enc, in, 0);
+    double q16[MOLA_Q8_PARAMS * 4];
+    double *Sh = mola_calloc((size_t)Cm + Z + 1, sizeof(double));
+    if (!Sh) {
+        free(enc_discard.buf);
+        goto done;
+    }
+    (void)q16;
+    fill(Sh, Z, 1.0 / 65536); /* heads write Q16 */
+    head_record(we, &m->enc_mu, trunk, Sh, INT32_MIN, INT32_MAX, NULL, NULL);
+    head_record(we, &m->enc_logvar, trunk, Sh, INT32_MIN, INT32_MAX, NULL, NULL);
+    free(enc_discard.buf);
+    if (enc_discard.oom) w.oom = 1;
+    /* decoder: latent Q16 -> s16 at S_lat */
+    aq lat = aq_of(r_lat);
+    const mola_layer *last = &m->dec[m->n_dec - 1];
+    for (int k = 0; k < Cm; k++) Sh[k] = amax_out[k] > 0 ? 2 * amax_out[k] / 32767.0 : 1.0 / 65536;
+    /* sigmoid(x) <= p <=> x <= logit(p), p the config's length threshold (0.999 by default) */
+    const double pthr = mola_flag_threshold(c);
+    double thr = floor(log(pthr / (1 - pthr)) / Sh[Cm - 1]);
+    memset(p, 0, sizeof p);
+    mola_quantize_multiplier(1.0 / (lat.S * 65536.0), &p[0], &p[1]);
+    p[3] = (int32_t)(thr > 32767 ? 32767 : thr < -32769 ? -32769 : thr);
+    record(&w, 'P', 4, MOLA_Q8_PARAMS, p);
+    aq dcur = layers_record(&w, m->dec, m->n_dec - 1, st_dec, lat, bc);
+    head_record(&w, last, dcur, Sh, -32768, 32767, bc ? &hm[1] : NULL, &hlast);
+    free(Sh);
+    if (with_dit) {
+        if (n_dit == 0) {
+            mola_error("%s: no clip long enough to calibrate the denoiser", opt->calib_dir);
+            goto done;
+        }
+        dit_records(&w, m, dst, opt->dit_act_bits, bc);
+    }
+    if (w.oom) {
+        mola_error("out of memory while writing the .q8 image");
+        goto done;
+    }
+    /* fill the header */
+    memcpy(w.buf, MOLA_Q8_MAGIC, 8);
+    uint32_t hv[5] = { opt->vae_only ? MOLA_Q8_VERSION_VAE_ONLY : MOLA_Q8_VERSION, 1 /* MOLA_FIXED_ROUNDING_ID */,
+                       (uint32_t)w.n,
+                       (opt->no_encoder ? MOLA_Q8_PART_VAE_DECODER : MOLA_PART_VAE) | (with_dit ? MOLA_PART_DENOISER : 0),
+                       w.seq };
+    for (int i = 0; i < 5; i++)
+        for (int j = 0; j < 4; j++) w.buf[8 + 4 * i + j] = (uint8_t)(hv[i] >> (8 * j));
+    const int32_t cf[18] = { c->dataset,    c->n_joints,  c->n_feats,   c->encoder_input, c->latent_dim,
+                             c->width,      c->down_t,    c->depth,     c->dilation_growth, c->vae_act,
+                             c->dit_dim,    c->dit_depth, c->dit_heads, c->ff_hidden,     c->n_fourier,
+                             c->max_frames, c->min_frames, c->guidance_x10 };
+    for (int i = 0; i < 18; i++)
+        for (int j = 0; j < 4; j++) w.buf[32 + 4 * i + j] = (uint8_t)((uint32_t)cf[i] >> (8 * j));
+    /* a 16-byte aligned copy for the caller */
+    *img = aligned_alloc(16, (w.n + 15) / 16 * 16);
+    if (!*img) {
+        mola_error("out of memory");
+        goto done;
+    }
+    memcpy(*img, w.buf, w.n);
+    *nimg = w.n;
+    rc = 0;
+done:
+    free(w.buf);
+    free(mem);
+    free(motion);
+    free(mu);
+    hess_free(&hlast);
+    for (int i = 0; st_enc && st_dec && i < MOLA_MAX_OPS; i++) {
+        hess_free(&st_enc[i].h1);
+        hess_free(&st_enc[i].h2);
+        hess_free(&st_dec[i].h1);
+        hess_free(&st_dec[i].h2);
+    }
+    free(st_enc);
+    free(st_dec);
+    free(amax_mu);
+    if (dst) {
+        hess *hs[6] = { &dst->h_four, &dst->h_ts, &dst->h_text, &dst->h_gs, &dst->h_z, &dst->h_x };
+        for (int i = 0; i < 6; i++) hess_free(hs[i]);
+        for (int k = 0; k < MOLA_Q8_MAX_DIT_DEPTH; k++) {
+            hess_free(&dst->blk[k].h_ln1);
+            hess_free(&dst->blk[k].h_att);
+            hess_free(&dst->blk[k].h_ln2);
+            hess_free(&dst->blk[k].h_sw);
+        }
+    }
+    free(dst);
+    free(hm);
+
+    free(text);
+    ds_free(&ds);
+    return rc;
+}
+
+int mola_q8_emit_c(const uint8_t *img, size_t n, const char *dir)
+{
+    char path[4200];
+    if (mola_mkdir_p(dir)) return -1;
+    if (mola_path_join(path, sizeof path, dir, "mola_q8.h")) return -1;
+    mola_out o;
+    if (mola_out_open(&o, path)) return -1;
+    fprintf(o.fp,
+            "/* mola_q8.h — a .q8 model as const arrays for flash (mola quantize --emit-c). */\n"
+            "#ifndef MOLA_Q8_DATA_H\n#define MOLA_Q8_DATA_H\n#include <stddef.h>\n#include <stdint.h>\n"
+            "extern const uint8_t mola_q8_model[];\nextern const size_t mola_q8_model_size;\n#endif\n");
+    if (mola_out_commit(&o)) return -1;
+    if (mola_path_join(path, sizeof path, dir, "mola_q8.c")) return -1;
+    if (mola_out_open(&o, path)) return -1;
+    fprintf(o.fp, "/* mola_q8.c — generated by mola quantize --emit-c; %zu bytes. */\n#include \"mola_q8.h\"\n", n);
+    fprintf(o.fp, "const size_t mola_q8_model_size = %zu;\n", n);
+    fprintf(o.fp, "__attribute__((aligned(16))) const uint8_t mola_q8_model[%zu] = {\n", n);
+    for (size_t i = 0; i < n; i++) fprintf(o.fp, "%u,%s", img[i], i % 24 == 23 ? "\n" : "");
+    fprintf(o.fp, "\n};\n");
+    return mola_out_commit(&o);
+}
+
+int mola_is_q8(const char *path)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) return 0;
+    char b[8];
+    int ok = fread(b, 1, 8, f) == 8 && memcmp(b, MOLA_Q8_MAGIC, 8) == 0;
+    fclose(f);
+    return ok;
+}
+
+int mola_q8_load(const char *path, fxq_model *q, uint8_t **buf)
+{
+    uint8_t *raw;
+    size_t n;
+    *buf = NULL;
+    if (mola_read_file(path, (size_t)1 << 30, &raw, &n)) return -1;
+    uint8_t *al = aligned_alloc(16, (n + 16) / 16 * 16);
+    if (!al) {
+        free(raw);
+        mola_error("%s: out of memory", path);
+        return -1;
+    }
+    memcpy(al, raw, n);
+    free(raw);
+    const char *err = fxq_model_parse(q, al, n);
+    if (err) {
+        free(al);
+        mola_error("%s: %s", path, err);
+        return -1;
+    }
+    *buf = al;
+    return 0;
+}

@@ -1,0 +1,538 @@
+/* convnet.c — batched training forward / backward of the arch layer lists
+ * (see convnet.h).  Every formula cites spec mola-v2.md "Stage 1" and
+ * "SAN discriminator"; the backward of each op is the transpose of its
+ * forward, written out by hand (no autograd).
+ */
+#include "convnet.h"
+
+#include <cblas.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "kernels/kernels.h"
+#include "grad/kernels_backward.h"
+#include "io/util.h"
+
+/* ---- batched conv1d ------------------------------------------------------- */
+
+void conv1d_bt_naive(float *out, const float *inp, const float *weight, const float *bias, int Cin, int B, int T,
+                     int Cout, int K, int stride, int pad, int dilation)
+{
+    // out (Cout, B, Tout), inp (Cin, B, T), weight (Cout, Cin, K), bias (Cout) or NULL
+    int To = conv1d_out_len(T, K, stride, pad, dilation);
+    for (int o = 0; o < Cout; o++)
+        for (int b = 0; b < B; b++)
+            for (int t = 0; t < To; t++) {
+                float acc = bias ? bias[o] : 0.0f;
+                for (int c = 0; c < Cin; c++) {
+                    const float *w = weight + ((size_t)o * Cin + c) * K;
+                    const float *x = inp + ((size_t)c * B + b) * T;
+                    for (int k = 0; k < K; k++) {
+                        int ti = t * stride - pad + k * dilation; /* each sequence padded on its own */
+                        if (ti >= 0 && ti < T) acc += w[k] * x[ti];
+                    }
+                }
+                out[((size_t)o * B + b) * To + t] = acc;
+            }
+}
+
+size_t conv1d_bt_buffer_size(int Cin, int B, int T, int K, int stride, int pad, int dilation)
+{
+    return (size_t)Cin * K * B * conv1d_out_len(T, K, stride, pad, dilation);
+}
+
+static int is_pointwise(int K, int stride, int pad) { return K == 1 && stride == 1 && pad == 0; }
+
+/* col (Cin*K, B*To): col[c*K + k][b*To + t] = inp[c][b][t*stride - pad + k*dilation], 0 outside [0, T). */
+static void im2col_bt(float *col, const float *inp, int Cin, int B, int T, int K, int stride, int pad, int dilation,
+                      int To)
+{
+    size_t N = (size_t)B * To;
+    for (int c = 0; c < Cin; c++)
+        for (int k = 0; k < K; k++) {
+            float *row = col + ((size_t)c * K + k) * N;
+            int off = k * dilation - pad;
+            for (int b = 0; b < B; b++) {
+                const float *x = inp + ((size_t)c * B + b) * T;
+                float *r = row + (size_t)b * To;
+                for (int t = 0; t < To; t++) {
+                    int ti = t * stride + off;
+                    r[t] = (ti >= 0 && ti < T) ? x[ti] : 0.0f;
+                }
+            }
+        }
+}
+
+/* The transpose of im2col_bt: dinp[c][b][ti] += dcol[c*K + k][b*To + t]. */
+static void col2im_bt(float *dinp, const float *dcol, int Cin, int B, int T, int K, int stride, int pad, int dilation,
+                      int To)
+{
+    size_t N = (size_t)B * To;
+    for (int c = 0; c < Cin; c++)
+        for (int k = 0; k < K; k++) {
+            const float *row = dcol + ((size_t)c * K + k) * N;
+            int off = k * dilation - pad;
+            for (int b = 0; b < B; b++) {
+                float *dx = dinp + ((size_t)c * B + b) * T;
+                const float *r = row + (size_t)b * To;
+                for (int t = 0; t < To; t++) {
+                    int ti = t * stride + off;
+                    if (ti >= 0 && ti < T) dx[ti] += r[t];
+                }
+            }
+        }
+}
+
+void conv1d_bt(float *out, const float *inp, const float *weight, const float *bias, int Cin, int B, int T,
+               int Cout, int K, int stride, int pad, int dilation, float *scratch)
+{
+    // out (Cout, B*To) = weight (Cout, Cin*K) @ col (Cin*K, B*To) + bias
+    int To = conv1d_out_len(T, K, stride, pad, dilation);
+    int N = B * To, CK = Cin * K;
+    const float *col = inp; /* a pointwise conv multiplies the input itself */
+    if (!is_pointwise(K, stride, pad)) {
+        im2col_bt(scratch, inp, Cin, B, T, K, stride, pad, dilation, To);
+        col = scratch;
+    }
+    if (bias)
+        for (int o = 0; o < Cout; o++) {
+            float *y = out + (size_t)o * N;
+            for (int j = 0; j < N; j++) y[j] = bias[o];
+        }
+    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, Cout, N, CK, 1.0f, weight, CK, col, N, bias ? 1.0f : 0.0f,
+                out, N);
+}
+
+void conv1d_bt_backward_naive(float *dinp, float *dweight, float *dbias, const float *dout, const float *inp,
+                              const float *weight, int Cin, int B, int T, int Cout, int K, int stride, int pad,
+                              int dilation)
+{
+    int To = conv1d_out_len(T, K, stride, pad, dilation);
+    for (int o = 0; o < Cout; o++)
+        for (int b = 0; b < B; b++)
+            for (int t = 0; t < To; t++) {
+                float g = dout[((size_t)o * B + b) * To + t];
+                if (dbias) dbias[o] += g;
+                for (int c = 0; c < Cin; c++)
+                    for (int k = 0; k < K; k++) {
+                        int ti = t * stride - pad + k * dilation;
+                        if (ti < 0 || ti >= T) continue;
+                        size_t xi = ((size_t)c * B + b) * T + ti, wi = ((size_t)o * Cin + c) * K + k;
+                        if (dweight) dweight[wi] += g * inp[xi];
+                        if (dinp) dinp[xi] += g * weight[wi];
+                    }
+            }
+}
+
+void conv1d_bt_backward(float *dinp, float *dweight, float *dbias, const float *dout, const float *inp,
+                        const float *weight, int Cin, int B, int T, int Cout, int K, int stride, int pad,
+                        int dilation, float *scratch)
+{
+    int To = conv1d_out_len(T, K, stride, pad, dilation);
+    int N = B * To, CK = Cin * K;
+    int pw = is_pointwise(K, stride, pad);
+    if (dbias)
+        for (int o = 0; o < Cout; o++) {
+            const float *g = dout + (size_t)o * N;
+            float s = 0.0f;
+            for (int j = 0; j < N; j++) s += g[j];
+            dbias[o] += s;
+        }
+    if (dweight) {
+        // dweight (Cout, CK) += dout (Cout, N) @ col^T (N, CK)
+        const float *col = inp;
+        if (!pw) {
+            im2col_bt(scratch, inp, Cin, B, T, K, stride, pad, dilation, To);
+            col = scratch;
+        }
+        cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, Cout, CK, N, 1.0f, dout, N, col, N, 1.0f, dweight, CK);
+    }
+    if (dinp) {
+        // dcol (CK, N) = weight^T (CK, Cout) @ dout (Cout, N), then col2im
+        if (pw) {
+            cblas_sgemm(CblasRowMajor, CblasTrans, CblasNoTrans, CK, N, Cout, 1.0f, weight, CK, dout, N, 1.0f, dinp,
+                        N);
+        } else {
+            cblas_sgemm(CblasRowMajor, CblasTrans, CblasNoTrans, CK, N, Cout, 1.0f, weight, CK, dout, N, 0.0f,
+                        scratch, N);
+            col2im_bt(dinp, scratch, Cin, B, T, K, stride, pad, dilation, To);
+        }
+    }
+}
+
+/* ---- activations ------------------------------------------------------------- */
+
+static void act_fwd(float *out, const float *inp, size_t n, int act)
+{
+    if (act == MOLA_ACT_LEAKY)
+        leaky_relu(out, inp, n, 0.01f);
+    else
+        relu(out, inp, n);
+}
+
+static void act_bwd(float *dinp, const float *dout, const float *inp, size_t n, int act)
+{
+    if (act == MOLA_ACT_LEAKY)
+        leaky_relu_backward(dinp, dout, inp, n, 0.01f);
+    else
+        relu_backward(dinp, dout, inp, n);
+}
+
+/* ---- parameters of an op --------------------------------------------------------- */
+
+static cn_param_desc pdesc(int slot, const char *suffix, int ndim, int a, int b, int c)
+{
+    cn_param_desc d;
+    memset(&d, 0, sizeof d);
+    d.slot = slot;
+    d.suffix = suffix;
+    d.ndim = ndim;
+    d.shape[0] = a;
+    d.shape[1] = b;
+    d.shape[2] = c;
+    d.n = (size_t)a * (ndim > 1 ? b : 1) * (ndim > 2 ? c : 1);
+    return d;
+}
+
+int cn_op_params(const mola_op *o, cn_param_desc *out)
+{
+    switch (o->kind) {
+    case MOLA_OP_CONV1D:
+        out[0] = pdesc(0, ".weight", 3, o->out_ch, o->in_ch, o->kernel);
+        out[1] = pdesc(1, ".bias", 1, o->out_ch, 0, 0);
+        return 2;
+    case MOLA_OP_RESBLOCK:
+        out[0] = pdesc(0, ".conv1.weight", 3, o->out_ch, o->in_ch, 3);
+        out[1] = pdesc(1, ".conv1.bias", 1, o->out_ch, 0, 0);
+        out[2] = pdesc(2, ".conv2.weight", 3, o->out_ch, o->out_ch, 1);
+        out[3] = pdesc(3, ".conv2.bias", 1, o->out_ch, 0, 0);
+        return 4;
+    case MOLA_OP_SANCONV:
+        out[0] = pdesc(0, ".weight", 3, o->out_ch, o->in_ch, o->kernel);
+        out[1] = pdesc(1, ".bias", 1, o->in_ch, 0, 0); /* added to the input */
+        out[2] = pdesc(2, ".scale", 1, o->out_ch, 0, 0);
+        return 3;
+    default:
+        return 0;
+    }
+}
+
+float **cn_param_slot(cn_layer *l, int slot)
+{
+    float **s[4] = { &l->w, &l->b, &l->w2, &l->b2 };
+    return s[slot & 3];
+}
+
+float **cn_grad_slot(cn_layer *l, int slot)
+{
+    float **s[4] = { &l->gw, &l->gb, &l->gw2, &l->gb2 };
+    return s[slot & 3];
+}
+
+/* ---- setup ------------------------------------------------------------------------ */
+
+static size_t up16(size_t n) { return (n + 15) / 16 * 16; }
+
+size_t convnet_floats(const convnet *cn)
+{
+    size_t n = 0;
+    for (int i = 0; i <= cn->n; i++) n += up16((size_t)cn->C[i] * cn->Bmax * cn->T[i]);
+    return n; /* the activations only; an estimate for messages */
+}
+
+/* Shapes through the list at capacity: C[i], T[i]; sizes of the saved tensors. */
+int convnet_init(convnet *cn, const cn_layer *layers, int n, int Cin, int Bmax, int Tmax)
+{
+    memset(cn, 0, sizeof *cn);
+    if (n < 1 || n > MOLA_MAX_OPS || Bmax < 1 || Tmax < 1) {
+        mola_error("convnet: bad size (n %d, batch %d, frames %d)", n, Bmax, Tmax);
+        return -1;
+    }
+    cn->n = n;
+    memcpy(cn->layer, layers, sizeof(cn_layer) * (size_t)n);
+    cn->Cin = Cin;
+    cn->Bmax = Bmax;
+    cn->Tmax = Tmax;
+    int C = Cin, T = Tmax;
+    size_t total = 0, act_max = 0, scratch = 0;
+    cn->C[0] = C;
+    cn->T[0] = T;
+    size_t sz[MOLA_MAX_OPS + 1][4]; /* floats of x, a1, h1, a2 per layer */
+    memset(sz, 0, sizeof sz);
+    size_t san_in = 0, san_out = 0, san_w = 0, san_o = 0;
+    for (int i = 0; i < n; i++) {
+        const mola_op *o = &cn->layer[i].op;
+        sz[i][0] = (size_t)C * Bmax * T;
+        if (o->in_ch != C) {
+            mola_error("convnet: layer %d (%s) expects %d channels, gets %d", i, o->name, o->in_ch, C);
+            return -1;
+        }
+        switch (o->kind) {
+        case MOLA_OP_CONV1D:
+        case MOLA_OP_SANCONV: {
+            size_t s = conv1d_bt_buffer_size(C, Bmax, T, o->kernel, o->stride, o->pad, o->dilation);
+            if (s > scratch) scratch = s;
+            int To = conv1d_out_len(T, o->kernel, o->stride, o->pad, o->dilation);
+            if (To < 1) {
+                mola_error("convnet: layer %d (%s): %d frames are too few", i, o->name, T);
+                return -1;
+            }
+            if (o->kind == MOLA_OP_SANCONV) {
+                san_in = (size_t)C * Bmax * T;
+                san_out = (size_t)o->out_ch * Bmax * To;
+                san_w = (size_t)o->out_ch * C * o->kernel;
+                san_o = (size_t)o->out_ch;
+            }
+            T = To;
+            C = o->out_ch;
+            break;
+        }
+        case MOLA_OP_RESBLOCK: {
+            size_t s = conv1d_bt_buffer_size(C, Bmax, T, 3, 1, o->pad, o->dilation);
+            if (s > scratch) scratch = s;
+            sz[i][1] = sz[i][2] = sz[i][3] = (size_t)C * Bmax * T;
+            break;
+        }
+        case MOLA_OP_UPSAMPLE:
+            T *= 2;
+            break;
+        case MOLA_OP_ACT:
+            break;
+        }
+        cn->C[i + 1] = C;
+        cn->T[i + 1] = T;
+        if (sz[i][0] > act_max) act_max = sz[i][0];
+    }
+    sz[n][0] = (size_t)C * Bmax * T;
+    if (sz[n][0] > act_max) act_max = sz[n][0];
+    for (int i = 0; i <= n; i++)
+        for (int k = 0; k < 4; k++) total += up16(sz[i][k]);
+    total += 2 * up16(san_in) + up16(san_out) + 2 * up16(san_w) + up16(san_o);
+    total += 3 * up16(act_max) + up16(scratch);
+    cn->mem = mola_calloc(total + 16, sizeof(float));
+    if (!cn->mem) return -1;
+    float *p = cn->mem;
+#define TAKE(dst, nfl)                                                                                                 \
+    do {                                                                                                               \
+        (dst) = (nfl) ? p : NULL;                                                                                      \
+        p += up16(nfl);                                                                                                \
+    } while (0)
+    for (int i = 0; i <= n; i++) {
+        TAKE(cn->x[i], sz[i][0]);
+        if (i < n) {
+            TAKE(cn->a1[i], sz[i][1]);
+            TAKE(cn->h1[i], sz[i][2]);
+            TAKE(cn->a2[i], sz[i][3]);
+        }
+    }
+    TAKE(cn->san_xb, san_in);
+    TAKE(cn->san_u, san_out);
+    TAKE(cn->san_wn, san_w);
+    TAKE(cn->san_norm, san_o);
+    TAKE(cn->san_dxb, san_in);
+    TAKE(cn->san_dw, san_w);
+    for (int k = 0; k < 3; k++) TAKE(cn->g[k], act_max);
+    TAKE(cn->scratch, scratch);
+#undef TAKE
+    cn->act_floats = act_max;
+    cn->scratch_floats = scratch;
+    return 0;
+}
+
+void convnet_free(convnet *cn)
+{
+    free(cn->mem);
+    memset(cn, 0, sizeof *cn);
+}
+
+/* ---- forward ----------------------------------------------------------------------- */
+
+const float *convnet_forward(convnet *cn, const float *inp, int B, int T)
+{
+    cn->B = B;
+    cn->T[0] = T;
+    memcpy(cn->x[0], inp, sizeof(float) * (size_t)cn->Cin * B * T); // x[0] (Cin, B, T)
+    for (int i = 0; i < cn->n; i++) {
+        const cn_layer *l = &cn->layer[i];
+        const mola_op *o = &l->op;
+        int C = cn->C[i], Ti = cn->T[i];
+        size_t nel = (size_t)C * B * Ti;
+        const float *x = cn->x[i];
+        float *y = cn->x[i + 1];
+        switch (o->kind) {
+        case MOLA_OP_CONV1D:
+            // y (out, B, To) = conv1d(x (in, B, T))
+            conv1d_bt(y, x, l->w, l->b, C, B, Ti, o->out_ch, o->kernel, o->stride, o->pad, o->dilation, cn->scratch);
+            cn->T[i + 1] = conv1d_out_len(Ti, o->kernel, o->stride, o->pad, o->dilation);
+            break;
+        case MOLA_OP_ACT:
+            act_fwd(y, x, nel, o->act);
+            cn->T[i + 1] = Ti;
+            break;
+        case MOLA_OP_RESBLOCK:
+            /* ResConv1DBlock (spec): y = x + conv2(act(conv1(act(x)))) */
+            act_fwd(cn->a1[i], x, nel, o->act);
+            conv1d_bt(cn->h1[i], cn->a1[i], l->w, l->b, C, B, Ti, C, 3, 1, o->pad, o->dilation, cn->scratch);
+            act_fwd(cn->a2[i], cn->h1[i], nel, o->act);
+            conv1d_bt(y, cn->a2[i], l->w2, l->b2, C, B, Ti, C, 1, 1, 0, 1, cn->scratch);
+            for (size_t k = 0; k < nel; k++) y[k] += x[k];
+            cn->T[i + 1] = Ti;
+            break;
+        case MOLA_OP_UPSAMPLE:
+            upsample2(y, x, C * B, Ti); /* each (c, b) row of Ti frames -> 2 Ti */
+            cn->T[i + 1] = 2 * Ti;
+            break;
+        case MOLA_OP_SANCONV: {
+            /* SANConv1d: xb = x + b (b per INPUT channel); W_hat_o = W_o / max(||W_o||, 1e-12);
+             * u = conv(xb, W_hat); y = u * scale_o */
+            int Co = o->out_ch, K = o->kernel;
+            size_t per = (size_t)B * Ti;
+            for (int c = 0; c < C; c++)
+                for (size_t k = 0; k < per; k++) cn->san_xb[c * per + k] = x[c * per + k] + l->b[c];
+            size_t wlen = (size_t)C * K;
+            for (int oc = 0; oc < Co; oc++) {
+                const float *w = l->w + oc * wlen;
+                double ss = 0;
+                for (size_t k = 0; k < wlen; k++) ss += (double)w[k] * w[k];
+                float nrm = (float)sqrt(ss);
+                if (!(nrm > 1e-12f)) nrm = 1e-12f; /* clamp_min(1e-12) */
+                cn->san_norm[oc] = nrm;
+                for (size_t k = 0; k < wlen; k++) cn->san_wn[oc * wlen + k] = w[k] / nrm;
+            }
+            conv1d_bt(cn->san_u, cn->san_xb, cn->san_wn, NULL, C, B, Ti, Co, K, o->stride, o->pad, o->dilation,
+                      cn->scratch);
+            int To = conv1d_out_len(Ti, K, o->stride, o->pad, o->dilation);
+            size_t po = (size_t)B * To;
+            for (int oc = 0; oc < Co; oc++)
+                for (size_t k = 0; k < po; k++) y[oc * po + k] = cn->san_u[oc * po + k] * l->w2[oc];
+            cn->T[i + 1] = To;
+            break;
+        }
+        }
+    }
+    return cn->x[cn->n];
+}
+
+/* ---- backward ------------------------------------------------------------------------ */
+
+/* SANCONV backward (convnet.h): dfun -> dxb (into dx, accumulating), db, dscale;
+ * ddir -> dW through the normalisation. */
+static void san_backward(convnet *cn, const cn_layer *l, int i, float *dx, const float *dfun, const float *ddir,
+                         int wg)
+{
+    const mola_op *o = &l->op;
+    int B = cn->B, C = cn->C[i], Ti = cn->T[i], Co = o->out_ch, K = o->kernel, To = cn->T[i + 1];
+    size_t po = (size_t)B * To, per = (size_t)B * Ti, wlen = (size_t)C * K;
+    float *gs = cn->g[2]; /* (Co, B, To) the gradient of u */
+    if (dfun) {
+        /* fun = u * scale with u = conv(xb, stopgrad(W_hat)): d scale_o += sum dfun * u; d u = dfun * scale */
+        if (wg && l->gw2)
+            for (int oc = 0; oc < Co; oc++) {
+                float s = 0.0f;
+                for (size_t k = 0; k < po; k++) s += dfun[oc * po + k] * cn->san_u[oc * po + k];
+                l->gw2[oc] += s;
+            }
+        for (int oc = 0; oc < Co; oc++)
+            for (size_t k = 0; k < po; k++) gs[oc * po + k] = dfun[oc * po + k] * l->w2[oc];
+        int want_b = wg && l->gb;
+        if (dx || want_b) {
+            /* d xb = conv^T(d u; W_hat); d x = d xb; d b_c = sum over (B, T) of d xb_c */
+            float *dxb = cn->san_dxb; /* (C, B, Ti) */
+            memset(dxb, 0, sizeof(float) * (size_t)C * per);
+            conv1d_bt_backward(dxb, NULL, NULL, gs, cn->san_xb, cn->san_wn, C, B, Ti, Co, K, o->stride, o->pad,
+                               o->dilation, cn->scratch);
+            if (dx)
+                for (size_t k = 0; k < (size_t)C * per; k++) dx[k] += dxb[k];
+            if (want_b)
+                for (int c = 0; c < C; c++) {
+                    float s = 0.0f;
+                    for (size_t k = 0; k < per; k++) s += dxb[c * per + k];
+                    l->gb[c] += s;
+                }
+        }
+    }
+    if (ddir && wg && l->gw) {
+        /* dir = conv(stopgrad(xb), W_hat) * stopgrad(scale): d W_hat = conv weight gradient of ddir * scale */
+        for (int oc = 0; oc < Co; oc++)
+            for (size_t k = 0; k < po; k++) gs[oc * po + k] = ddir[oc * po + k] * l->w2[oc];
+        float *dwhat = cn->san_dw; /* (Co, C, K) */
+        memset(dwhat, 0, sizeof(float) * Co * wlen);
+        conv1d_bt_backward(NULL, dwhat, NULL, gs, cn->san_xb, cn->san_wn, C, B, Ti, Co, K, o->stride, o->pad,
+                           o->dilation, cn->scratch);
+        /* W_hat = W / n, n = ||W_o||: dW = (dW_hat - W_hat <W_hat, dW_hat>) / n;
+         * when the clamp at 1e-12 is active the norm is a constant: dW = dW_hat / 1e-12 */
+        for (int oc = 0; oc < Co; oc++) {
+            const float *wn = cn->san_wn + oc * wlen;
+            const float *dw = dwhat + oc * wlen;
+            float nrm = cn->san_norm[oc];
+            double dot = 0;
+            for (size_t k = 0; k < wlen; k++) dot += (double)wn[k] * dw[k];
+            int clamped = !(nrm > 1e-12f);
+            for (size_t k = 0; k < wlen; k++)
+                l->gw[oc * wlen + k] += clamped ? dw[k] / nrm : (float)((dw[k] - wn[k] * dot) / nrm);
+        }
+    }
+}
+
+void convnet_backward(convnet *cn, float *dinp, const float *dout, const float *ddir, int wg)
+{
+    int B = cn->B, n = cn->n;
+    float *gcur = cn->g[0], *gnext = cn->g[1];
+    /* gcur (C[n], B, T[n]) = d loss / d x[n] */
+    size_t nout = (size_t)cn->C[n] * B * cn->T[n];
+    int last_san = cn->layer[n - 1].op.kind == MOLA_OP_SANCONV;
+    if (!last_san) memcpy(gcur, dout, sizeof(float) * nout);
+    for (int i = n - 1; i >= 0; i--) {
+        const cn_layer *l = &cn->layer[i];
+        const mola_op *o = &l->op;
+        int C = cn->C[i], Ti = cn->T[i];
+        size_t nel = (size_t)C * B * Ti;
+        /* dst: d loss / d x[i], accumulated; the caller's dinp for the first layer */
+        float *dst;
+        if (i == 0) {
+            dst = dinp;
+        } else {
+            dst = gnext;
+            memset(dst, 0, sizeof(float) * nel);
+        }
+        switch (o->kind) {
+        case MOLA_OP_CONV1D:
+            conv1d_bt_backward(dst, wg ? l->gw : NULL, wg ? l->gb : NULL, gcur, cn->x[i], l->w, C, B, Ti, o->out_ch,
+                               o->kernel, o->stride, o->pad, o->dilation, cn->scratch);
+            break;
+        case MOLA_OP_ACT:
+            if (dst) act_bwd(dst, gcur, cn->x[i], nel, o->act);
+            break;
+        case MOLA_OP_RESBLOCK: {
+            /* y = x + conv2(a2), a2 = act(h1), h1 = conv1(a1), a1 = act(x) */
+            float *t1 = cn->g[2];
+            if (dst)
+                for (size_t k = 0; k < nel; k++) dst[k] += gcur[k]; /* the residual path */
+            /* the last layer's buffers: g[2] holds d a2, then d a1; reuse gcur for d h1 once it is consumed */
+            memset(t1, 0, sizeof(float) * nel);
+            conv1d_bt_backward(t1, wg ? l->gw2 : NULL, wg ? l->gb2 : NULL, gcur, cn->a2[i], l->w2, C, B, Ti, C, 1, 1,
+                               0, 1, cn->scratch); /* t1 = d a2 */
+            memset(gcur, 0, sizeof(float) * nel);
+            act_bwd(gcur, t1, cn->h1[i], nel, o->act); /* gcur = d h1 */
+            int need_in = dst != NULL;
+            memset(t1, 0, sizeof(float) * nel);
+            conv1d_bt_backward(need_in ? t1 : NULL, wg ? l->gw : NULL, wg ? l->gb : NULL, gcur, cn->a1[i], l->w, C, B,
+                               Ti, C, 3, 1, o->pad, o->dilation, cn->scratch); /* t1 = d a1 */
+            if (need_in) act_bwd(dst, t1, cn->x[i], nel, o->act);
+            break;
+        }
+        case MOLA_OP_UPSAMPLE:
+            if (dst) upsample2_backward(dst, gcur, C * B, Ti);
+            break;
+        case MOLA_OP_SANCONV:
+            san_backward(cn, l, i, dst, i == n - 1 ? dout : gcur, i == n - 1 ? ddir : NULL, wg);
+            break;
+        }
+        if (i > 0) {
+            float *t = gcur;
+            gcur = gnext;
+            gnext = t;
+        }
+    }
+}

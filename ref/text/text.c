@@ -1,0 +1,663 @@
+/* text.c — caption tokens, the built-in POS lexicon, the vocabulary (text.h). */
+#include "text.h"
+
+#include <ctype.h>
+#include <errno.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "io/util.h"
+
+/* ---- POS classes and the VIP lists of the T2M WordVectorizer ----------- */
+
+static const char *const POS_NAMES[POS_N_CLASSES] = {
+    "VERB", "NOUN", "DET", "ADP", "NUM", "AUX", "PRON", "ADJ", "ADV",
+    "Loc_VIP", "Body_VIP", "Obj_VIP", "Act_VIP", "Desc_VIP", "OTHER"};
+
+/* spec evaluator.md / the text-to-motion word_vectorizer (checked against it) */
+static const char *const VIP_LISTS[5] = {
+    /* Loc_VIP */
+    "left right clockwise counterclockwise anticlockwise forward back backward up down straight curve",
+    /* Body_VIP */
+    "arm chin foot feet face hand mouth leg waist eye knee shoulder thigh",
+    /* Obj_VIP */
+    "stair dumbbell chair window floor car ball handrail baseball basketball",
+    /* Act_VIP */
+    "walk run swing pick bring kick put squat throw hop dance jump turn stumble dance stop sit lift "
+    "lower raise wash stand kneel stroll rub bend balance flap jog shuffle lean rotate spin spread climb",
+    /* Desc_VIP */
+    "slowly carefully fast careful slow quickly happy angry sad happily angrily sadly"};
+
+const char *text_pos_name(int c) { return c >= 0 && c < POS_N_CLASSES ? POS_NAMES[c] : "OTHER"; }
+
+int text_pos_of_tag(const char *tag)
+{
+    for (int c = 0; c < POS_N_CLASSES; c++)
+        if (!strcmp(tag, POS_NAMES[c])) return c;
+    return POS_OTHER;
+}
+
+/* 1 when word is one of the space-separated words of list */
+static int in_list(const char *list, const char *word)
+{
+    size_t n = strlen(word);
+    if (n == 0) return 0;
+    for (const char *p = list; *p;) {
+        const char *e = strchr(p, ' ');
+        size_t k = e ? (size_t)(e - p) : strlen(p);
+        if (k == n && !memcmp(p, word, n)) return 1;
+        if (!e) break;
+        p = e + 1;
+    }
+    return 0;
+}
+
+int text_vip_list(const char *word)
+{
+    for (int i = 0; i < 5; i++)
+        if (in_list(VIP_LISTS[i], word)) return i;
+    return -1;
+}
+
+int text_pos_class(const char *word, const char *tag)
+{
+    int vip = text_vip_list(word);
+    return vip >= 0 ? POS_LOC_VIP + vip : text_pos_of_tag(tag);
+}
+
+/* ---- the lexicon ------------------------------------------------------- */
+/* Tag masks; a word may have several (NOUN|VERB is resolved by context). */
+enum { L_VERB = 1, L_NOUN = 2, L_DET = 4, L_ADP = 8, L_NUM = 16, L_AUX = 32, L_PRON = 64,
+       L_ADJ = 128, L_ADV = 256, L_CCONJ = 512, L_SCONJ = 1024, L_PART = 2048, L_POSS = 4096 };
+
+static const struct {
+    int mask;
+    const char *words;
+} LEXICON[] = {
+    {L_DET, "a an the this that these those each every some any another all no either neither"},
+    {L_DET | L_PRON, "both"},
+    {L_ADP, "in on at to from with by of over under into onto through across along towards toward "
+            "behind above below beside besides about after before between against like near past "
+            "upon within without during throughout beneath among via per around off out"},
+    {L_NUM, "one two three four five six seven eight nine ten eleven twelve twenty hundred"},
+    {L_AUX, "is are was were be been being am has have had does did can could will would should may "
+            "might must shall"},
+    {L_PRON, "he she it they him them himself herself itself themselves someone something somebody "
+             "anyone anything everything nothing who whom which what i you we me us"},
+    {L_PRON | L_POSS, "his her its their my your our"},
+    {L_CCONJ, "and or but nor"},
+    {L_SCONJ, "while as if because until though although since when whilst"},
+    {L_PART, "not"},
+    {L_ADV, "then again very back forward forwards away slowly quickly carefully fast also still "
+            "together once twice thrice repeatedly briefly sideways backwards upward upwards downward "
+            "downwards quite really just only almost slightly rapidly gently gradually continuously "
+            "constantly finally later soon here there where how now too so even ever never always far "
+            "apart aside ahead overhead outward inward outwards inwards up down clockwise "
+            "counterclockwise anticlockwise happily angrily sadly first afterwards simultaneously "
+            "alternately vigorously energetically steadily casually quietly loudly suddenly"},
+    {L_ADJ, "left right big small large little high low other wide narrow quick slow happy sad angry "
+            "careful long short full half several same entire whole straight front upper next last "
+            "previous few many much more most circular heavy light imaginary invisible deep tall ready "
+            "open closed different single double various high low diagonal"},
+    {L_NOUN, "person man woman guy lady boy girl child kid human figure body arm hand leg foot head "
+             "knee shoulder hip waist chest torso elbow wrist finger toe chin face mouth eye thigh neck "
+             "ankle heel side direction ground floor ball chair stair time motion movement position "
+             "place line way air spot room object box table wall door car window handrail dumbbell "
+             "baseball basketball rope pose posture stance distance degree angle path square pattern "
+             "center centre middle jack pushup situp curve clock weight bar beam"},
+    {L_NOUN | L_VERB,
+     "walk run jog jump hop skip leap turn spin twist wave kick punch squat bow lean stretch reach "
+     "swing shake clap throw catch step march stomp pace dance balance stumble fall trip slip move "
+     "start stop end finish play look face circle point hug roll slide rest lunge flip dodge drink "
+     "salute brush cross touch hit drop toss wipe pass shoot lap pause lift rub climb crawl lower "
+     "kneel sit stand"},
+    {L_VERB, "rotate pivot crouch rise raise bend extend pick put place hold carry bring push pull drag "
+             "stamp tiptoe shuffle stroll stride sway rock bounce go come begin continue keep repeat "
+             "return make take get use perform do grab tilt nod glide swim fly gesture scratch dribble "
+             "lie lay wait stay remain appear seem try want sidestep straighten flap spread wash open "
+             "close stagger limp duck bend"},
+};
+
+/* Lexicon hash: built once (text functions are called from one thread first). */
+#define LEX_CAP 2048
+static struct {
+    char word[24];
+    int mask;
+} lex_table[LEX_CAP];
+static int lex_ready = 0;
+
+static unsigned hash_str(const char *s)
+{
+    unsigned h = 2166136261u;
+    for (; *s; s++) h = (h ^ (unsigned char)*s) * 16777619u;
+    return h;
+}
+
+static void lex_add(const char *w, size_t n, int mask)
+{
+    char buf[24];
+    if (n == 0 || n >= sizeof buf) return;
+    memcpy(buf, w, n);
+    buf[n] = 0;
+    unsigned h = hash_str(buf) & (LEX_CAP - 1);
+    while (lex_table[h].word[0] && strcmp(lex_table[h].word, buf)) h = (h + 1) & (LEX_CAP - 1);
+    if (!lex_table[h].word[0]) memcpy(lex_table[h].word, buf, n + 1);
+    lex_table[h].mask |= mask;
+}
+
+static void lex_add_list(const char *list, int mask)
+{
+    for (const char *p = list; *p;) {
+        const char *e = strchr(p, ' ');
+        size_t k = e ? (size_t)(e - p) : strlen(p);
+        lex_add(p, k, mask);
+        if (!e) break;
+        p = e + 1;
+    }
+}
+
+static void lex_init(void)
+{
+    if (lex_ready) return;
+    for (size_t i = 0; i < sizeof LEXICON / sizeof LEXICON[0]; i++)
+        lex_add_list(LEXICON[i].words, LEXICON[i].mask);
+    /* every VIP word is known: body and object words are nouns, actions
+     * nouns/verbs, descriptions adverbs or adjectives (already listed) */
+    lex_add_list(VIP_LISTS[1], L_NOUN);
+    lex_add_list(VIP_LISTS[2], L_NOUN);
+    lex_add_list(VIP_LISTS[3], L_VERB);
+    lex_ready = 1;
+}
+
+static int lex_mask(const char *w)
+{
+    lex_init();
+    if (strlen(w) >= 24) return 0;
+    unsigned h = hash_str(w) & (LEX_CAP - 1);
+    while (lex_table[h].word[0]) {
+        if (!strcmp(lex_table[h].word, w)) return lex_table[h].mask;
+        h = (h + 1) & (LEX_CAP - 1);
+    }
+    return 0;
+}
+
+/* ---- lemmas ------------------------------------------------------------ */
+
+static const char *const IRREGULAR[][2] = {
+    {"ran", "run"}, {"feet", "foot"}, {"stood", "stand"}, {"sat", "sit"}, {"threw", "throw"},
+    {"thrown", "throw"}, {"brought", "bring"}, {"bent", "bend"}, {"spun", "spin"},
+    {"knelt", "kneel"}, {"took", "take"}, {"taken", "take"}, {"went", "go"}, {"gone", "go"},
+    {"came", "come"}, {"fell", "fall"}, {"fallen", "fall"}, {"held", "hold"}, {"began", "begin"},
+    {"begun", "begin"}, {"swung", "swing"}, {"rose", "rise"}, {"risen", "rise"}, {"lay", "lie"},
+    {"caught", "catch"}, {"made", "make"}, {"got", "get"}, {"kept", "keep"}, {"leapt", "leap"},
+    {"men", "man"}, {"women", "woman"}, {"children", "child"}, {"stepped", "step"},
+    {"stairs", "stair"}, {"lying", "lie"}, {"dove", "dive"}, {"did", "do"}, {"done", "do"},
+    {"does", "do"}, {"goes", "go"}, {"flew", "fly"}, {"hit", "hit"}, {"put", "put"}};
+
+static int known_word(const char *w) { return lex_mask(w) != 0 || text_vip_list(w) >= 0; }
+
+/* Try candidate base + suffix; on success copy it into out and return 1. */
+static int try_base(char *out, const char *w, size_t keep, const char *suffix)
+{
+    char buf[TEXT_MAX_WORD];
+    size_t s = strlen(suffix);
+    if (keep == 0 || keep + s >= sizeof buf) return 0;
+    memcpy(buf, w, keep);
+    memcpy(buf + keep, suffix, s + 1);
+    if (!known_word(buf)) return 0;
+    memcpy(out, buf, keep + s + 1);
+    return 1;
+}
+
+void text_lemma(char *out, const char *word)
+{
+    size_t n = strlen(word);
+    if (n >= TEXT_MAX_WORD) n = TEXT_MAX_WORD - 1;
+    memcpy(out, word, n);
+    out[n] = 0;
+    if (!strcmp(out, "left")) return; /* HumanML3D keeps "left" (not "leave") */
+    for (size_t i = 0; i < sizeof IRREGULAR / sizeof IRREGULAR[0]; i++)
+        if (!strcmp(out, IRREGULAR[i][0])) {
+            snprintf(out, TEXT_MAX_WORD, "%s", IRREGULAR[i][1]);
+            return;
+        }
+    if (known_word(out)) return;
+    char w[TEXT_MAX_WORD];
+    memcpy(w, out, n + 1);
+#define ENDS(suf) (n > strlen(suf) && !strcmp(w + n - strlen(suf), suf))
+    if (ENDS("ies") && try_base(out, w, n - 3, "y")) return;
+    if (ENDS("es") && try_base(out, w, n - 2, "")) return;
+    if (ENDS("s") && !ENDS("ss") && try_base(out, w, n - 1, "")) return;
+    if (ENDS("ing") && n > 4) {
+        if (try_base(out, w, n - 3, "")) return;
+        if (try_base(out, w, n - 3, "e")) return;
+        if (n > 5 && w[n - 4] == w[n - 5] && try_base(out, w, n - 4, "")) return; /* jogging */
+        if (w[n - 4] == 'y' && try_base(out, w, n - 4, "ie")) return;          /* lying */
+    }
+    if (ENDS("ied") && try_base(out, w, n - 3, "y")) return;
+    if (ENDS("ed") && n > 3) {
+        if (try_base(out, w, n - 2, "")) return;
+        if (try_base(out, w, n - 1, "")) return; /* raised */
+        if (n > 4 && w[n - 3] == w[n - 4] && try_base(out, w, n - 3, "")) return; /* stopped */
+    }
+#undef ENDS
+}
+
+/* ---- tokenising -------------------------------------------------------- */
+
+static void set_token(text_token *t, const char *word, const char *tag)
+{
+    snprintf(t->word, sizeof t->word, "%s", word);
+    snprintf(t->tag, sizeof t->tag, "%s", tag);
+    t->pos = text_pos_class(t->word, t->tag);
+}
+
+/* Tag of one word given the previous word's mask (context for NOUN|VERB). */
+static const char *choose_tag(char *lemma, const char *w, int prev_mask)
+{
+    int m = lex_mask(w);
+    char base[TEXT_MAX_WORD];
+    text_lemma(base, w);
+    int inflected = strcmp(base, w) != 0;
+    if (inflected && !m) {
+        /* an inflected form takes the noun/verb readings of its lemma */
+        int mb = lex_mask(base);
+        m = (mb & (L_NOUN | L_VERB)) ? mb & (L_NOUN | L_VERB) : mb;
+    }
+    snprintf(lemma, TEXT_MAX_WORD, "%s", w);
+    if (!m) {
+        size_t n = strlen(w);
+        if (n > 2 && !strcmp(w + n - 2, "ly")) return "ADV";
+        if (n > 4 && (!strcmp(w + n - 3, "ing") || !strcmp(w + n - 2, "ed"))) return "VERB";
+        return "NOUN";
+    }
+    const char *tag;
+    if ((m & L_NOUN) && (m & L_VERB)) {
+        int after_det = prev_mask & (L_DET | L_ADJ | L_NUM | L_POSS | L_ADP);
+        tag = after_det ? "NOUN" : "VERB";
+    } else if (m & L_VERB) tag = "VERB";
+    else if (m & L_NOUN) tag = "NOUN";
+    else if (m & L_AUX) tag = "AUX";
+    else if (m & L_DET) tag = "DET";
+    else if (m & L_PRON) tag = "PRON";
+    else if (m & L_ADP) tag = "ADP";
+    else if (m & L_NUM) tag = "NUM";
+    else if (m & L_ADV) tag = "ADV";
+    else if (m & L_ADJ) tag = "ADJ";
+    else if (m & L_CCONJ) tag = "CCONJ";
+    else if (m & L_SCONJ) tag = "SCONJ";
+    else tag = "PART";
+    /* spaCy lemmatises nouns and verbs only (and HumanML3D keeps "left") */
+    if ((!strcmp(tag, "NOUN") || !strcmp(tag, "VERB")) && inflected) snprintf(lemma, TEXT_MAX_WORD, "%s", base);
+    return tag;
+}
+
+int text_tokenize(text_token *out, int max_tokens, const char *caption)
+{
+    int count = 0, prev_mask = 0;
+    const char *p = caption;
+    while (*p) {
+        /* skip to a letter */
+        while (*p && !isalpha((unsigned char)*p)) p++;
+        if (!*p) break;
+        char w[TEXT_MAX_WORD];
+        size_t n = 0;
+        int cut = 0;
+        for (; *p; p++) {
+            unsigned char c = (unsigned char)*p;
+            if (c == '-') continue; /* HumanML3D removes '-' before tagging */
+            if (c == '\'') {
+                /* "person's" -> "person"; "doesn't" -> "does" (spaCy's split) */
+                if (!cut && n > 1 && w[n - 1] == 'n' && tolower((unsigned char)p[1]) == 't') n--;
+                cut = 1;
+            }
+            else if (!isalpha(c)) break;
+            if (!cut && c != '\'' && n + 1 < sizeof w) w[n++] = (char)tolower(c);
+        }
+        w[n] = 0;
+        if (n == 0) continue;
+        char lemma[TEXT_MAX_WORD];
+        const char *tag = choose_tag(lemma, w, prev_mask);
+        if (count < max_tokens) set_token(&out[count], lemma, tag);
+        /* noun-phrase context for the next word: after a determiner, number,
+         * possessive or a preposition other than "to", kept across adjectives
+         * and adverbs ("a counterclockwise circle") */
+        int m = lex_mask(w);
+        if (m & (L_DET | L_NUM | L_POSS) || ((m & L_ADP) && strcmp(w, "to")))
+            prev_mask = L_DET;
+        else if (!((m & (L_ADJ | L_ADV)) && !(m & (L_NOUN | L_VERB)) && prev_mask == L_DET))
+            prev_mask = m ? m : L_NOUN;
+        count++;
+    }
+    return count < max_tokens ? count : max_tokens;
+}
+
+int text_parse_tokens(text_token *out, int max_tokens, const char *field, const char *name)
+{
+    int count = 0;
+    const char *p = field;
+    for (;;) {
+        while (*p == ' ' || *p == '\t') p++;
+        if (!*p || *p == '\n' || *p == '\r') break;
+        const char *s = p;
+        while (*p && *p != ' ' && *p != '\t' && *p != '\n' && *p != '\r') p++;
+        size_t len = (size_t)(p - s);
+        const char *slash = NULL;
+        for (const char *q = s; q < p; q++)
+            if (*q == '/') slash = q;
+        if (!slash || slash == s || slash == p - 1) {
+            mola_error("%s: token \"%.*s\" is not word/TAG", name, (int)(len > 60 ? 60 : len), s);
+            return -1;
+        }
+        size_t wl = (size_t)(slash - s), tl = (size_t)(p - slash - 1);
+        if (wl >= TEXT_MAX_WORD || tl >= TEXT_MAX_TAG) {
+            mola_error("%s: token \"%.*s\" too long", name, (int)(len > 60 ? 60 : len), s);
+            return -1;
+        }
+        if (count < max_tokens) {
+            text_token *t = &out[count];
+            for (size_t i = 0; i < wl; i++) t->word[i] = (char)tolower((unsigned char)s[i]);
+            t->word[wl] = 0;
+            memcpy(t->tag, slash + 1, tl);
+            t->tag[tl] = 0;
+            t->pos = text_pos_class(t->word, t->tag);
+        }
+        count++;
+    }
+    return count < max_tokens ? count : max_tokens;
+}
+
+size_t text_format_tokens(char *out, size_t n, const text_token *tok, int n_tok)
+{
+    size_t len = 0;
+    if (n == 0) return 0;
+    out[0] = 0;
+    for (int i = 0; i < n_tok; i++) {
+        size_t need = strlen(tok[i].word) + 1 + strlen(tok[i].tag) + (i ? 1 : 0);
+        if (len + need + 1 > n) break;
+        len += (size_t)snprintf(out + len, n - len, "%s%s/%s", i ? " " : "", tok[i].word, tok[i].tag);
+    }
+    return len;
+}
+
+/* ---- vocabulary -------------------------------------------------------- */
+
+static int vocab_rehash(text_vocab *v, int cap)
+{
+    int *t = malloc(sizeof(int) * (size_t)cap);
+    if (!t) {
+        mola_error("vocabulary: out of memory");
+        return -1;
+    }
+    for (int i = 0; i < cap; i++) t[i] = -1;
+    for (int i = 0; i < v->n; i++) {
+        unsigned h = hash_str(v->words[i]) & (unsigned)(cap - 1);
+        while (t[h] >= 0) h = (h + 1) & (unsigned)(cap - 1);
+        t[h] = i;
+    }
+    free(v->table);
+    v->table = t;
+    v->cap = cap;
+    return 0;
+}
+
+int vocab_find(const text_vocab *v, const char *word)
+{
+    if (!v->table) return -1;
+    unsigned h = hash_str(word) & (unsigned)(v->cap - 1);
+    while (v->table[h] >= 0) {
+        if (!strcmp(v->words[v->table[h]], word)) return v->table[h];
+        h = (h + 1) & (unsigned)(v->cap - 1);
+    }
+    return -1;
+}
+
+static int valid_word(const char *w)
+{
+    size_t n = strlen(w);
+    if (n == 0 || n >= TEXT_MAX_WORD) return 0;
+    for (size_t i = 0; i < n; i++)
+        if (isspace((unsigned char)w[i]) || (unsigned char)w[i] < 32) return 0;
+    return 1;
+}
+
+/* Append a word (no duplicate check). */
+static int vocab_append(text_vocab *v, const char *w, long count)
+{
+    int *cap_words = &v->words_cap;
+    if (v->n == *cap_words) {
+        int nc = *cap_words ? *cap_words * 2 : 64;
+        char **nw = realloc(v->words, sizeof(char *) * (size_t)nc);
+        if (!nw) goto oom;
+        v->words = nw;
+        long *ncn = realloc(v->counts, sizeof(long) * (size_t)nc);
+        if (!ncn) goto oom;
+        v->counts = ncn;
+        *cap_words = nc;
+    }
+    v->words[v->n] = strdup(w);
+    if (!v->words[v->n]) goto oom;
+    v->counts[v->n] = count;
+    v->n++;
+    if (v->n * 2 > v->cap && vocab_rehash(v, v->cap ? v->cap * 2 : 128)) return -1;
+    else if (v->cap && v->n * 2 <= v->cap) {
+        /* insert the new word into the table */
+        int i = v->n - 1;
+        unsigned h = hash_str(w) & (unsigned)(v->cap - 1);
+        while (v->table[h] >= 0) h = (h + 1) & (unsigned)(v->cap - 1);
+        v->table[h] = i;
+    }
+    return 0;
+oom:
+    mola_error("vocabulary: out of memory");
+    return -1;
+}
+
+int vocab_init(text_vocab *v)
+{
+    memset(v, 0, sizeof *v);
+    if (vocab_append(v, "unk", 0) || vocab_append(v, "sos", 0) || vocab_append(v, "eos", 0)) {
+        vocab_free(v);
+        return -1;
+    }
+    return 0;
+}
+
+int vocab_count(text_vocab *v, const char *word)
+{
+    if (v->frozen) {
+        mola_error("vocabulary: vocab_count after vocab_finish");
+        return -1;
+    }
+    if (!valid_word(word)) {
+        mola_error("vocabulary: invalid word \"%.40s\"", word);
+        return -1;
+    }
+    int i = vocab_find(v, word);
+    if (i >= 0) {
+        if (i > VOCAB_EOS) v->counts[i]++;
+        return 0;
+    }
+    return vocab_append(v, word, 1);
+}
+
+typedef struct {
+    char *w;
+    long c;
+} ventry;
+
+static int cmp_ventry(const void *a, const void *b)
+{
+    const ventry *x = a, *y = b;
+    if (x->c != y->c) return x->c > y->c ? -1 : 1;
+    return strcmp(x->w, y->w);
+}
+
+int vocab_finish(text_vocab *v, long min_count)
+{
+    int m = v->n - 3;
+    ventry *e = malloc(sizeof(ventry) * (size_t)(m > 0 ? m : 1));
+    if (!e) {
+        mola_error("vocabulary: out of memory");
+        return -1;
+    }
+    int k = 0;
+    for (int i = 3; i < v->n; i++) {
+        if (v->counts[i] >= min_count) {
+            e[k].w = v->words[i];
+            e[k].c = v->counts[i];
+            k++;
+        } else
+            free(v->words[i]);
+    }
+    qsort(e, (size_t)k, sizeof *e, cmp_ventry);
+    for (int i = 0; i < k; i++) {
+        v->words[3 + i] = e[i].w;
+        v->counts[3 + i] = e[i].c;
+    }
+    free(e);
+    v->n = 3 + k;
+    v->frozen = 1;
+    int cap = 128;
+    while (cap < 2 * v->n) cap *= 2;
+    return vocab_rehash(v, cap);
+}
+
+int vocab_id(text_vocab *v, const char *word)
+{
+    int i = vocab_find(v, word);
+    if (i >= 0) return i;
+    /* record the unknown word */
+    for (int k = 0; k < v->n_unknown; k++)
+        if (!strcmp(v->unknown[k], word)) {
+            v->unknown_count[k]++;
+            return VOCAB_UNK;
+        }
+    if (v->n_unknown == v->unknown_cap) {
+        int nc = v->unknown_cap ? v->unknown_cap * 2 : 16;
+        char **nu = realloc(v->unknown, sizeof(char *) * (size_t)nc);
+        if (!nu) return VOCAB_UNK;
+        v->unknown = nu;
+        long *ncn = realloc(v->unknown_count, sizeof(long) * (size_t)nc);
+        if (!ncn) return VOCAB_UNK;
+        v->unknown_count = ncn;
+        v->unknown_cap = nc;
+    }
+    char *d = strdup(word);
+    if (!d) return VOCAB_UNK;
+    v->unknown[v->n_unknown] = d;
+    v->unknown_count[v->n_unknown] = 1;
+    v->n_unknown++;
+    return VOCAB_UNK;
+}
+
+int vocab_report_unknown(const text_vocab *v, FILE *f, const char *name)
+{
+    if (v->n_unknown == 0) return 0;
+    long total = 0;
+    int *order = malloc(sizeof(int) * (size_t)v->n_unknown);
+    for (int i = 0; i < v->n_unknown; i++) total += v->unknown_count[i];
+    fprintf(f, "%s: %d unknown words (%ld occurrences):", name, v->n_unknown, total);
+    if (order) {
+        for (int i = 0; i < v->n_unknown; i++) order[i] = i;
+        /* selection of the 20 most frequent */
+        int shown = v->n_unknown < 20 ? v->n_unknown : 20;
+        for (int i = 0; i < shown; i++) {
+            int best = i;
+            for (int j = i + 1; j < v->n_unknown; j++)
+                if (v->unknown_count[order[j]] > v->unknown_count[order[best]]) best = j;
+            int t = order[i];
+            order[i] = order[best];
+            order[best] = t;
+            fprintf(f, "%s %s (%ld)", i ? "," : "", v->unknown[order[i]], v->unknown_count[order[i]]);
+        }
+        if (v->n_unknown > shown) fprintf(f, ", ...");
+        free(order);
+    }
+    fputc('\n', f);
+    return v->n_unknown;
+}
+
+int vocab_save(const text_vocab *v, const char *path)
+{
+    mola_out o;
+    if (mola_out_open(&o, path)) return -1;
+    for (int i = 0; i < v->n; i++) fprintf(o.fp, "%s %ld\n", v->words[i], v->counts[i]);
+    return mola_out_commit(&o);
+}
+
+int vocab_load(text_vocab *v, const char *path)
+{
+    uint8_t *data;
+    size_t size;
+    memset(v, 0, sizeof *v);
+    if (mola_read_file(path, (size_t)256 << 20, &data, &size)) return -1;
+    int line = 0;
+    char *p = (char *)data, *end = p + size;
+    while (p < end) {
+        char *nl = memchr(p, '\n', (size_t)(end - p));
+        char *e = nl ? nl : end;
+        line++;
+        if (e > p && e[-1] == '\r') e[-1] = 0, e--;
+        *e = 0;
+        char *sp = strchr(p, ' ');
+        char *num_end = NULL;
+        long c = -1;
+        if (sp) {
+            *sp = 0;
+            errno = 0;
+            c = strtol(sp + 1, &num_end, 10);
+            if (errno || num_end == sp + 1 || *num_end) c = -1;
+        }
+        if (!sp || c < 0 || !valid_word(p)) {
+            mola_error("%s:%d: expected \"word count\"", path, line);
+            goto fail;
+        }
+        if (vocab_find(v, p) >= 0) {
+            mola_error("%s:%d: duplicate word \"%.40s\"", path, line, p);
+            goto fail;
+        }
+        static const char *const specials[3] = {"unk", "sos", "eos"};
+        if (line <= 3 && strcmp(p, specials[line - 1])) {
+            mola_error("%s:%d: expected the special word \"%s\" here", path, line, specials[line - 1]);
+            goto fail;
+        }
+        if (vocab_append(v, p, c)) goto fail;
+        p = nl ? nl + 1 : end;
+    }
+    if (v->n < 3) {
+        mola_error("%s: vocabulary without the unk/sos/eos lines", path);
+        goto fail;
+    }
+    free(data);
+    v->frozen = 1;
+    return 0;
+fail:
+    free(data);
+    vocab_free(v);
+    return -1;
+}
+
+void vocab_free(text_vocab *v)
+{
+    for (int i = 0; i < v->n; i++) free(v->words[i]);
+    for (int i = 0; i < v->n_unknown; i++) free(v->unknown[i]);
+    free(v->words), free(v->counts), free(v->table), free(v->unknown), free(v->unknown_count);
+    memset(v, 0, sizeof *v);
+}
+
+int text_t2m_sequence(int *ids, int *pos, text_vocab *v, const text_token *tok, int n_tok,
+                      int max_len)
+{
+    int k = 0;
+    ids[k] = VOCAB_SOS, pos[k] = POS_OTHER, k++;
+    for (int i = 0; i < n_tok && i < max_len; i++, k++) {
+        int id = vocab_id(v, tok[i].word);
+        ids[k] = id;
+        pos[k] = id == VOCAB_UNK ? POS_OTHER : tok[i].pos;
+    }
+    ids[k] = VOCAB_EOS, pos[k] = POS_OTHER, k++;
+    int sent_len = k;
+    for (; k < max_len + 2; k++) ids[k] = VOCAB_UNK, pos[k] = POS_OTHER;
+    return sent_len;
+}

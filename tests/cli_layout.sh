@@ -1,0 +1,89 @@
+#!/bin/sh
+# cli_layout.sh BUILD — the rooms of the source tree and which way they depend
+# (README "Layout", doc/layout.svg), checked on the #include lines:
+#   - fixed/ includes only fixed/ and arch/ (it never sees ref/);
+#   - ref/ includes only ref/ and arch/ (it never sees fixed/, quant/ or conform/);
+#   - a ref/ room includes only itself (a bare "x.h" of its own folder) and the
+#     rooms below it ("room/x.h"), in the order of ROOMS below;
+#   - arch/ includes only arch/ and the C library.
+# quant/ and conform/ (the bridges) and cli/ may include anything.
+# Prints ok/FAIL lines for tests/run.sh; the checker is also run on a probe
+# tree with one wrong include of each kind, which it must reject.
+cd "$(dirname "$0")/.." || exit 1
+
+# ref/ rooms, lowest first: a room may include the rooms of a lower rank.
+# data and draw share a rank (neither includes the other).
+ROOMS="io:0 kernels:1 grad:2 text:3 infer:4 data:5 draw:5 eval:6 train:7"
+
+rank() { # rank ROOM -> its rank, or nothing for an unknown room
+  for r in $ROOMS; do [ "${r%%:*}" = "$1" ] && { echo "${r#*:}"; return; }; done
+}
+
+# includes FILE -> the quoted #include targets, one a line
+includes() { sed -n 's/^[[:space:]]*#[[:space:]]*include[[:space:]]*"\([^"]*\)".*/\1/p' "$1"; }
+
+# check ROOT : prints one FAIL line per bad include under ROOT; returns their count (capped)
+check() {
+  root=$1
+  bad=0
+  for f in $(cd "$root" && find fixed arch ref -name '*.[ch]' -o -name '*.inc' 2>/dev/null | sort); do
+    top=${f%%/*}
+    dir=$(dirname "$f")
+    for i in $(includes "$root/$f"); do
+      why=""
+      case $top in
+        fixed)
+          case $i in */*) why="fixed/ includes its own and arch/'s headers by bare name only" ;; esac
+          [ -n "$why" ] || [ -f "$root/fixed/$i" ] || [ -f "$root/arch/$i" ] || why="fixed/ may include only fixed/ and arch/" ;;
+        arch)
+          case $i in */*) why="arch/ includes its own headers by bare name only" ;; esac
+          [ -n "$why" ] || [ -f "$root/arch/$i" ] || why="arch/ may include only arch/" ;;
+        ref)
+          case $i in
+            ../*|*/../*) why="ref/ may not climb out of ref/ (../)" ;;
+            */*)
+              other=${i%%/*}
+              me=$(echo "$f" | cut -d/ -f2)
+              ro=$(rank "$other"); rm_=$(rank "$me")
+              if [ -z "$ro" ] || [ ! -f "$root/ref/$i" ]; then why="no ref/ room holds $i"
+              elif [ "$ro" -ge "$rm_" ]; then why="room $me includes room $other, which is not below it"; fi ;;
+            *)
+              [ -f "$root/$dir/$i" ] || [ -f "$root/arch/$i" ] || why="$i is neither in $dir/ nor in arch/" ;;
+          esac ;;
+      esac
+      if [ -n "$why" ]; then
+        echo "FAIL layout: $f includes \"$i\": $why"
+        bad=$((bad + 1))
+      fi
+    done
+  done
+  [ $bad -gt 100 ] && bad=100
+  return $bad
+}
+
+rc=0
+if check .; then echo "ok layout (fixed/ and ref/ never include each other; every ref/ room includes only the rooms below it)"
+else rc=1; fi
+
+# every ref/ source sits in a known room, none at the top of ref/
+stray=$(find ref -maxdepth 1 -type f -name '*.[ch]' | tr '\n' ' ')
+unknown=""
+for d in ref/*/; do d=${d%/}; d=${d#ref/}; [ -n "$(rank "$d")" ] || unknown="$unknown $d"; done
+if [ -z "$stray$unknown" ]; then echo "ok layout-rooms (every ref/ file is in one of: $(echo "$ROOMS" | sed 's/:[0-9]//g'))"
+else echo "FAIL layout-rooms: files at the top of ref/: ${stray:-none}; folders not in ROOMS:${unknown:- none}"; rc=1; fi
+
+# the checker must be able to fail: a probe tree with one wrong include of each kind
+probe=$(mktemp -d)
+mkdir -p "$probe/fixed" "$probe/arch" "$probe/ref/io" "$probe/ref/infer"
+printf '#include "../ref/infer/model.h"\n' > "$probe/fixed/a.c"
+printf '#include "x.h"\n' > "$probe/fixed/b.c"
+printf '#include "../fixed/model.h"\n' > "$probe/ref/infer/model.h"
+printf '#include "infer/model.h"\n' > "$probe/ref/io/util.c"
+printf '#include "fixed_kernels.h"\n' > "$probe/ref/io/npy.c"
+printf '#include "model.h"\n#include "mola_arch.h"\n' > "$probe/ref/infer/vae.c"
+touch "$probe/arch/mola_arch.h"
+out=$(check "$probe"); n=$?
+rm -rf "$probe"
+if [ "$n" -eq 5 ]; then echo "ok layout-selftest (5 wrong includes of a probe tree caught, its 2 right ones passed)"
+else printf '%s\n' "$out" | sed 's/^/# /'; echo "FAIL layout-selftest: $n of the probe's 5 wrong includes caught"; rc=1; fi
+exit $rc
