@@ -604,124 +604,89 @@ static void see_cols(range *r, const float *x, int N, int stride, int off, int l
     for (int n = 0; n < N; n++) see(r, x + (size_t)n * stride + off, (size_t)len);
 }
 
+/* The calibration's observer of ref/infer/dit.c mola_dit_run (one sequence,
+ * B = 1): the range of every tensor the integer engine quantises, the E[x]
+ * of the linears whose bias is corrected, and (gptq) the second moments of
+ * every linear's input.  zt (L, Z): scratch for z's rows. */
 typedef struct {
-    float *x, *h, *qkv, *ff, *ffh, *att, *cos_t, *sin_t, *four, *cond, *glob, *temb, *zt, *zt2, *seq, *conv;
-    float *mem;
-} dit_fws;
+    dit_stats *st;
+    float *zt;
+} dit_obs;
 
-static int dit_fws_alloc(dit_fws *w, const mola_config *c, int L)
+static void dit_see(void *ctx, mola_dit_point p, int k, const float *x, int rows, int cols)
 {
-    const size_t N = (size_t)L + 1, D = c->dit_dim, H = c->ff_hidden, Z = c->latent_dim;
-    const size_t R2 = (size_t)mola_rotary_dim(c) / 2;
-    size_t sz[16] = { N * D, N * D, N * 3 * D, N * (2 * H > D ? 2 * H : D), N * H,
-                      attention_buffer_size((int)N, (int)D, c->dit_heads), N * R2, N * R2, 2 * (size_t)c->n_fourier,
-                      D, D, D, Z * L, N * Z, N * Z, conv1d_buffer_size((int)Z, L, 1, 1, 0, 1) };
-    size_t tot = 0;
-    for (int i = 0; i < 16; i++) tot += (sz[i] + 15) / 16 * 16;
-    w->mem = mola_calloc(tot, sizeof(float));
-    if (!w->mem) return -1;
-    float **f[16] = { &w->x, &w->h, &w->qkv, &w->ff, &w->ffh, &w->att, &w->cos_t, &w->sin_t, &w->four,
-                      &w->cond, &w->glob, &w->temb, &w->zt, &w->zt2, &w->seq, &w->conv };
-    float *p = w->mem;
-    for (int i = 0; i < 16; i++) {
-        *f[i] = p;
-        p += (sz[i] + 15) / 16 * 16;
+    dit_obs *o = ctx;
+    dit_stats *st = o->st;
+    dit_block_stats *s = k >= 0 ? &st->blk[k] : NULL;
+    const size_t n = (size_t)rows * cols;
+    switch (p) {
+    case MOLA_DIT_SEE_TEXT:
+        see(&st->text, x, n);
+        if (st->gptq) see_hess(&st->h_text, x, rows, cols, 0, cols);
+        break;
+    case MOLA_DIT_SEE_Z: /* z (Z, L) -> its rows z[:, l] */
+        see(&st->z, x, n);
+        if (st->gptq) {
+            for (int l = 0; l < cols; l++)
+                for (int i = 0; i < rows; i++) o->zt[(size_t)l * rows + i] = x[(size_t)i * cols + l];
+            see_hess(&st->h_z, o->zt, cols, rows, 0, rows);
+        }
+        break;
+    case MOLA_DIT_SEE_FOUR:
+        see_mean_rows(&st->m_four, x, rows, cols, 0, cols);
+        if (st->gptq) see_hess(&st->h_four, x, rows, cols, 0, cols);
+        break;
+    case MOLA_DIT_SEE_T_PRE: see(&st->t_h, x, n); break;
+    case MOLA_DIT_SEE_T_ACT:
+        see(&st->t_s, x, n);
+        see_mean_rows(&st->m_ts, x, rows, cols, 0, cols);
+        if (st->gptq) see_hess(&st->h_ts, x, rows, cols, 0, cols);
+        break;
+    case MOLA_DIT_SEE_TEMB: see(&st->temb, x, n); break;
+    case MOLA_DIT_SEE_G_PRE: see(&st->g_h, x, n); break;
+    case MOLA_DIT_SEE_G_ACT:
+        see(&st->g_s, x, n);
+        if (st->gptq) see_hess(&st->h_gs, x, rows, cols, 0, cols);
+        break;
+    case MOLA_DIT_SEE_G: see(&st->g, x, n); break;
+    case MOLA_DIT_SEE_X0: see(&st->x0, x, n); break;
+    case MOLA_DIT_SEE_LN1:
+        see(&s->ln1, x, n);
+        if (st->gptq) see_hess(&s->h_ln1, x, rows, cols, 0, cols);
+        break;
+    case MOLA_DIT_SEE_QKV: /* q and k before and after the rotation, v once */
+        see_cols(&s->v, x, rows, cols, 2 * cols / 3, cols / 3);
+        /* fall through */
+    case MOLA_DIT_SEE_QKV_ROT:
+        see_cols(&s->q, x, rows, cols, 0, cols / 3);
+        see_cols(&s->k, x, rows, cols, cols / 3, cols / 3);
+        break;
+    case MOLA_DIT_SEE_ATT:
+        see(&s->att, x, n);
+        if (st->gptq) see_hess(&s->h_att, x, rows, cols, 0, cols);
+        break;
+    case MOLA_DIT_SEE_ATT_OUT: see(&s->o, x, n); break;
+    case MOLA_DIT_SEE_X_MID: see(&s->x1, x, n); break;
+    case MOLA_DIT_SEE_LN2:
+        see(&s->ln2, x, n);
+        see_mean_rows(&s->m_ln2, x, rows, cols, 0, cols);
+        if (st->gptq) see_hess(&s->h_ln2, x, rows, cols, 0, cols);
+        break;
+    case MOLA_DIT_SEE_FF_IN: /* [value | gate] */
+        see_cols(&s->a, x, rows, cols, 0, cols / 2);
+        see_cols(&s->g, x, rows, cols, cols / 2, cols / 2);
+        break;
+    case MOLA_DIT_SEE_SWIGLU:
+        see(&s->sw, x, n);
+        see_mean_rows(&s->m_sw, x, rows, cols, 0, cols);
+        if (st->gptq) see_hess(&s->h_sw, x, rows, cols, 0, cols);
+        break;
+    case MOLA_DIT_SEE_FF_OUT: see(&s->f, x, n); break;
+    case MOLA_DIT_SEE_X_OUT: see(&s->x2, x, n); break;
+    case MOLA_DIT_SEE_FINAL: /* project_out's input: the L rows after the global token */
+        if (st->gptq) see_hess(&st->h_x, x + cols, rows - 1, cols, 0, cols);
+        break;
     }
-    return 0;
-}
-
-/* ref/infer/dit.c mola_dit_forward for one sequence (B = 1), op for op with the same
- * kernels, plus the range of every tensor the integer engine quantises.
- * text (D): the conditioning (zeros for the unconditional pass, as
- * mola_dit_guided); eps (Z, L). */
-static void dit_f(const mola_model *m, float *eps, const float *z, int t, const float *text, int L, dit_stats *st,
-                  dit_fws *w)
-{
-    const mola_config *c = &m->cfg;
-    const mola_dit_weights *dw = &m->dit;
-    const int D = c->dit_dim, H = c->ff_hidden, Z = c->latent_dim, F = c->n_fourier, N = L + 1;
-    const int R = mola_rotary_dim(c);
-    see(&st->text, text, (size_t)D);
-    see(&st->z, z, (size_t)Z * L);
-    if (st->gptq) {
-        see_hess(&st->h_text, text, 1, D, 0, D);
-        for (int l = 0; l < L; l++) /* z (Z, L) -> the rows z[:, l] */
-            for (int i = 0; i < Z; i++) w->zt2[(size_t)l * Z + i] = z[(size_t)i * L + l];
-        see_hess(&st->h_z, w->zt2, L, Z, 0, Z);
-    }
-    /* 1. timestep embedding */
-    fourier_features(w->four, (float)t, dw->fourier_w, F);
-    see_mean_rows(&st->m_four, w->four, 1, 2 * F, 0, 2 * F);
-    if (st->gptq) see_hess(&st->h_four, w->four, 1, 2 * F, 0, 2 * F);
-    linear(w->cond, w->four, dw->t_w1, dw->t_b1, 1, 2 * F, D);
-    see(&st->t_h, w->cond, (size_t)D);
-    silu(w->cond, w->cond, (size_t)D);
-    see(&st->t_s, w->cond, (size_t)D);
-    see_mean_rows(&st->m_ts, w->cond, 1, D, 0, D);
-    if (st->gptq) see_hess(&st->h_ts, w->cond, 1, D, 0, D);
-    linear(w->temb, w->cond, dw->t_w2, dw->t_b2, 1, D, D);
-    see(&st->temb, w->temb, (size_t)D);
-    /* 2-3. text MLP, global token */
-    linear(w->cond, text, dw->g_w1, NULL, 1, D, D);
-    see(&st->g_h, w->cond, (size_t)D);
-    silu(w->cond, w->cond, (size_t)D);
-    see(&st->g_s, w->cond, (size_t)D);
-    if (st->gptq) see_hess(&st->h_gs, w->cond, 1, D, 0, D);
-    linear(w->glob, w->cond, dw->g_w2, NULL, 1, D, D);
-    see(&st->g, w->glob, (size_t)D);
-    for (int i = 0; i < D; i++) w->glob[i] += w->temb[i];
-    /* 4-5. x = z + conv1x1(z), project_in */
-    conv1d(w->zt, z, dw->pre_conv_w, NULL, Z, L, Z, 1, 1, 0, 1, w->conv);
-    for (int i = 0; i < Z; i++)
-        for (int l = 0; l < L; l++) w->zt2[(size_t)l * Z + i] = w->zt[(size_t)i * L + l] + z[(size_t)i * L + l];
-    memcpy(w->x, w->glob, sizeof(float) * D);
-    linear(w->x + D, w->zt2, dw->proj_in_w, NULL, L, Z, D);
-    see(&st->x0, w->x, (size_t)N * D);
-    /* 6. rotary tables */
-    rotary_tables(w->cos_t, w->sin_t, dw->inv_freq, N, R);
-    /* 7. blocks */
-    for (int k = 0; k < c->dit_depth; k++) {
-        const mola_dit_block *b = &dw->blocks[k];
-        dit_block_stats *s = &st->blk[k];
-        layernorm(w->h, w->x, b->attn_gamma, b->attn_beta, N, D, 1e-5f);
-        see(&s->ln1, w->h, (size_t)N * D);
-        if (st->gptq) see_hess(&s->h_ln1, w->h, N, D, 0, D);
-        linear(w->qkv, w->h, b->qkv_w, NULL, N, D, 3 * D);
-        see_cols(&s->q, w->qkv, N, 3 * D, 0, D); /* before and after the rotation */
-        see_cols(&s->k, w->qkv, N, 3 * D, D, D);
-        see_cols(&s->v, w->qkv, N, 3 * D, 2 * D, D);
-        attention(w->h, w->qkv, w->cos_t, w->sin_t, N, D, c->dit_heads, R, w->att);
-        see_cols(&s->q, w->qkv, N, 3 * D, 0, D);
-        see_cols(&s->k, w->qkv, N, 3 * D, D, D);
-        see(&s->att, w->h, (size_t)N * D);
-        if (st->gptq) see_hess(&s->h_att, w->h, N, D, 0, D);
-        linear(w->ff, w->h, b->out_w, NULL, N, D, D);
-        see(&s->o, w->ff, (size_t)N * D);
-        for (size_t i = 0; i < (size_t)N * D; i++) w->x[i] += w->ff[i];
-        see(&s->x1, w->x, (size_t)N * D);
-        layernorm(w->h, w->x, b->ff_gamma, b->ff_beta, N, D, 1e-5f);
-        see(&s->ln2, w->h, (size_t)N * D);
-        see_mean_rows(&s->m_ln2, w->h, N, D, 0, D);
-        if (st->gptq) see_hess(&s->h_ln2, w->h, N, D, 0, D);
-        linear(w->ff, w->h, b->ff_in_w, b->ff_in_b, N, D, 2 * H);
-        see_cols(&s->a, w->ff, N, 2 * H, 0, H);
-        see_cols(&s->g, w->ff, N, 2 * H, H, H);
-        swiglu(w->ffh, w->ff, N, H);
-        see(&s->sw, w->ffh, (size_t)N * H);
-        see_mean_rows(&s->m_sw, w->ffh, N, H, 0, H);
-        if (st->gptq) see_hess(&s->h_sw, w->ffh, N, H, 0, H);
-        linear(w->h, w->ffh, b->ff_out_w, b->ff_out_b, N, H, D);
-        see(&s->f, w->h, (size_t)N * D);
-        for (size_t i = 0; i < (size_t)N * D; i++) w->x[i] += w->h[i];
-        see(&s->x2, w->x, (size_t)N * D);
-    }
-    /* 8. project_out, drop the global token, eps = out + conv1x1(out) */
-    if (st->gptq) see_hess(&st->h_x, w->x + D, L, D, 0, D);
-    linear(w->seq, w->x, dw->proj_out_w, NULL, N, D, Z);
-    for (int i = 0; i < Z; i++)
-        for (int l = 0; l < L; l++) w->zt[(size_t)i * L + l] = w->seq[(size_t)(l + 1) * Z + i];
-    conv1d(eps, w->zt, dw->post_conv_w, NULL, Z, L, Z, 1, 1, 0, 1, w->conv);
-    for (size_t i = 0; i < (size_t)Z * L; i++) eps[i] += w->zt[i];
 }
 
 /* Calibration of the denoiser on one clip: its latent mu (Z, L) and its text
@@ -730,23 +695,25 @@ static void dit_f(const mola_model *m, float *eps, const float *z, int t, const 
  * the unconditional pass: (1) the sampler itself from N(0, I) noise of the
  * shared generator (seed), as generation visits them; (2) the clip's latent
  * noised to each visited t, z_t = sqrt(ab) mu + sqrt(1 - ab) n (the inputs of
- * training / editing).  -1 on out of memory. */
+ * training / editing).  -1 after mola_error (out of memory). */
 static int dit_calibrate_clip(const mola_model *m, const float *mu, const float *text, int L, int steps, float cfg,
                               uint64_t seed, dit_stats *st)
 {
     const mola_config *c = &m->cfg;
     const size_t n = (size_t)c->latent_dim * L;
-    dit_fws w;
-    if (dit_fws_alloc(&w, c, L)) return -1;
-    float *z = mola_calloc(5 * n + (size_t)c->dit_dim, sizeof(float));
+    mola_dit_ws ws;
+    if (mola_dit_ws_alloc(&ws, c, 1, L)) return -1;
+    float *z = mola_calloc(6 * n + (size_t)c->dit_dim, sizeof(float));
     int *ts = mola_calloc((size_t)steps, sizeof(int));
     if (!z || !ts) {
-        free(w.mem);
+        mola_dit_ws_free(&ws);
         free(z);
         free(ts);
         return -1;
     }
     float *ec = z + n, *eu = z + 2 * n, *zr = z + 3 * n, *nz = z + 4 * n, *zero = z + 5 * n;
+    dit_obs ob = { st, zero + c->dit_dim }; /* (L, Z) */
+    const mola_dit_observer obs = { dit_see, &ob };
     float ab[MOLA_T_TRAIN];
     mola_alpha_bar(ab);
     mola_ddim_timesteps(steps, ts);
@@ -754,21 +721,22 @@ static int dit_calibrate_clip(const mola_model *m, const float *mu, const float 
     mola_rng_seed(&rng, seed);
     mola_randn_fill(z, n, &rng);
     mola_randn_fill(nz, n, &rng);
-    for (int i = 0; i < steps; i++) {
+    int rc = 0;
+    for (int i = 0; i < steps && !rc; i++) {
         const int t = ts[i], prev = mola_ddim_prev_index(t, steps);
-        dit_f(m, ec, z, t, text, L, st, &w);
-        dit_f(m, eu, z, t, zero, L, st, &w);
+        rc |= mola_dit_run(m, ec, z, &t, text, 1, L, &ws, NULL, &obs);
+        rc |= mola_dit_run(m, eu, z, &t, zero, 1, L, &ws, NULL, &obs);
         for (size_t j = 0; j < n; j++) ec[j] = eu[j] + (ec[j] - eu[j]) * cfg;
         mola_ddim_step(z, NULL, ec, ab[t], ab[prev], n);
         const float sa = sqrtf(ab[t]), sb = sqrtf(1.0f - ab[t]);
         for (size_t j = 0; j < n; j++) zr[j] = sa * mu[j] + sb * nz[j];
-        dit_f(m, ec, zr, t, text, L, st, &w);
-        dit_f(m, eu, zr, t, zero, L, st, &w);
+        rc |= mola_dit_run(m, ec, zr, &t, text, 1, L, &ws, NULL, &obs);
+        rc |= mola_dit_run(m, eu, zr, &t, zero, 1, L, &ws, NULL, &obs);
     }
-    free(w.mem);
+    mola_dit_ws_free(&ws);
     free(z);
     free(ts);
-    return 0;
+    return rc ? -1 : 0;
 }
 
 /* A linear layer's arrays W [B] M S: w8 per output channel (S_w = max|w| / 127,

@@ -99,11 +99,151 @@ static void add_inplace(float *x, const float *y, size_t n)
 
 /* ---- the forward pass --------------------------------------------------------- */
 
-int mola_dit_forward(const mola_model *m, float *eps, const float *z, const int *t, const float *text, int B, int L,
-                     mola_dit_ws *ws)
+/* Where one forward's tensors live: the inference workspace reuses a few
+ * buffers; a tape (training) keeps every tensor the backward needs and brings
+ * its own scratch; an observer is shown the tensors as they are made. */
+typedef struct {
+    const mola_model *m;
+    mola_dit_ws *ws;          /* NULL with a tape */
+    const mola_dit_tape *tp;  /* NULL for inference */
+    const mola_dit_observer *obs;
+    int B, L;
+    float *h, *ffh, *zc, *conv; /* scratch: (N, D), (N, H), (Z, L), the 1x1 conv's */
+} dit_run;
+
+static void see(const dit_run *r, mola_dit_point p, int block, const float *x, int rows, int cols)
+{
+    if (r->obs) r->obs->see(r->obs->ctx, p, block, x, rows, cols);
+}
+
+/* 1-3. timestep embedding [cos 2 pi t W_f, sin 2 pi t W_f] (B, 2F) -> Linear ->
+ *      SiLU -> Linear: temb (B, D); text MLP (no biases); the global token
+ *      g = text part + temb (B, D).  Zero text gives exactly zero in the text
+ *      part; without a text and a tape the MLP is skipped.  Returns g. */
+static const float *dit_embed(const dit_run *r, const int *t, const float *text)
+{
+    const mola_config *c = &r->m->cfg;
+    const mola_dit_weights *w = &r->m->dit;
+    const mola_dit_tape *tp = r->tp;
+    const int B = r->B, D = c->dit_dim, F = c->n_fourier;
+    float *four = tp ? tp->four : r->ws->four;
+    float *t_pre = tp ? tp->t_pre : r->ws->cond, *t_act = tp ? tp->t_act : r->ws->cond;
+    float *temb = tp ? tp->temb : r->ws->temb, *glob = tp ? tp->glob : r->ws->glob;
+    for (int b = 0; b < B; b++) fourier_features(four + (size_t)b * 2 * F, (float)t[b], w->fourier_w, F);
+    see(r, MOLA_DIT_SEE_FOUR, -1, four, B, 2 * F);
+    linear(t_pre, four, w->t_w1, w->t_b1, B, 2 * F, D); /* t_pre (B, D) */
+    see(r, MOLA_DIT_SEE_T_PRE, -1, t_pre, B, D);
+    silu(t_act, t_pre, (size_t)B * D);
+    see(r, MOLA_DIT_SEE_T_ACT, -1, t_act, B, D);
+    linear(temb, t_act, w->t_w2, w->t_b2, B, D, D); /* temb (B, D) */
+    see(r, MOLA_DIT_SEE_TEMB, -1, temb, B, D);
+    if (tp) { /* the tape keeps the text, zeros for a dropped condition */
+        if (text)
+            memcpy(tp->text, text, sizeof(float) * B * D);
+        else
+            memset(tp->text, 0, sizeof(float) * B * D);
+        text = tp->text;
+    }
+    if (!text) {
+        memcpy(glob, temb, sizeof(float) * (size_t)B * D);
+        return glob;
+    }
+    float *g_pre = tp ? tp->g_pre : r->ws->cond, *g_act = tp ? tp->g_act : r->ws->cond;
+    linear(g_pre, text, w->g_w1, NULL, B, D, D); /* g_pre (B, D) */
+    see(r, MOLA_DIT_SEE_G_PRE, -1, g_pre, B, D);
+    silu(g_act, g_pre, (size_t)B * D);
+    see(r, MOLA_DIT_SEE_G_ACT, -1, g_act, B, D);
+    linear(glob, g_act, w->g_w2, NULL, B, D, D); /* glob (B, D) */
+    see(r, MOLA_DIT_SEE_G, -1, glob, B, D);
+    add_inplace(glob, temb, (size_t)B * D);
+    return glob;
+}
+
+/* 4-5. x = z + conv1x1(z), transposed (L, Z), project_in (L, D); the
+ *      sequence of each batch element is [g, x_1 .. x_L]: x (N, D). */
+static void dit_tokens(const dit_run *r, float *x, const float *z, const float *glob)
+{
+    const mola_config *c = &r->m->cfg;
+    const mola_dit_weights *w = &r->m->dit;
+    const int B = r->B, L = r->L, D = c->dit_dim, Z = c->latent_dim, N1 = L + 1;
+    for (int b = 0; b < B; b++) {
+        const float *zb = z + (size_t)b * Z * L;                                   /* (Z, L) */
+        float *zi = r->tp ? r->tp->zin + (size_t)b * L * Z : r->ws->zt2;           /* (L, Z) */
+        conv1d(r->zc, zb, w->pre_conv_w, NULL, Z, L, Z, 1, 1, 0, 1, r->conv); /* zc (Z, L) */
+        for (int i = 0; i < Z; i++)
+            for (int l = 0; l < L; l++) zi[(size_t)l * Z + i] = r->zc[(size_t)i * L + l] + zb[(size_t)i * L + l];
+        float *xb = x + (size_t)b * N1 * D; /* (L+1, D) */
+        memcpy(xb, glob + (size_t)b * D, sizeof(float) * D);
+        linear(xb + D, zi, w->proj_in_w, NULL, L, Z, D);
+    }
+    see(r, MOLA_DIT_SEE_X0, -1, x, B * N1, D);
+}
+
+/* 7. block k: x_mid = x_in + to_out(attn(LN1(x_in))); x_next = x_mid + FF(LN2(x_mid)).
+ *    Inference keeps the stream in place (x_in = x_mid = x_next = ws->x). */
+static void dit_block(const dit_run *r, int k, const float *cos_t, const float *sin_t)
+{
+    const mola_config *c = &r->m->cfg;
+    const mola_dit_block *blk = &r->m->dit.blocks[k];
+    const mola_dit_tape *tp = r->tp;
+    const int D = c->dit_dim, H = c->ff_hidden, N1 = r->L + 1, N = r->B * N1, R = mola_rotary_dim(c);
+    const size_t ND = (size_t)N * D, att_seq = (size_t)c->dit_heads * N1 * N1;
+    float *x_in = tp ? tp->x_in[k] : r->ws->x, *x_mid = tp ? tp->x_mid[k] : r->ws->x;
+    float *x_next = tp ? (k + 1 < c->dit_depth ? tp->x_in[k + 1] : tp->x_out) : r->ws->x;
+    float *h = r->h, *qkv = tp ? tp->qkv[k] : r->ws->qkv, *ao = tp ? tp->ao[k] : r->h;
+    float *br = tp ? r->h : r->ws->ff;   /* a branch's output before its residual add (N, D) */
+    float *ffp = tp ? tp->ffp[k] : r->ws->ff;
+
+    layernorm(h, x_in, blk->attn_gamma, blk->attn_beta, N, D, LN_EPS); /* h (N, D) */
+    see(r, MOLA_DIT_SEE_LN1, k, h, N, D);
+    linear(qkv, h, blk->qkv_w, NULL, N, D, 3 * D); /* qkv (N, 3D) */
+    see(r, MOLA_DIT_SEE_QKV, k, qkv, N, 3 * D);
+    for (int b = 0; b < r->B; b++) /* ao (N, D); q, k rotated in place; the probabilities (heads, N1, N1) */
+        attention(ao + (size_t)b * N1 * D, qkv + (size_t)b * N1 * 3 * D, cos_t, sin_t, N1, D, c->dit_heads, R,
+                  tp ? tp->att[k] + (size_t)b * att_seq : r->ws->att_scratch);
+    see(r, MOLA_DIT_SEE_QKV_ROT, k, qkv, N, 3 * D);
+    see(r, MOLA_DIT_SEE_ATT, k, ao, N, D);
+    linear(br, ao, blk->out_w, NULL, N, D, D); /* br (N, D) */
+    see(r, MOLA_DIT_SEE_ATT_OUT, k, br, N, D);
+    for (size_t i = 0; i < ND; i++) x_mid[i] = x_in[i] + br[i];
+    see(r, MOLA_DIT_SEE_X_MID, k, x_mid, N, D);
+
+    layernorm(h, x_mid, blk->ff_gamma, blk->ff_beta, N, D, LN_EPS);
+    see(r, MOLA_DIT_SEE_LN2, k, h, N, D);
+    linear(ffp, h, blk->ff_in_w, blk->ff_in_b, N, D, 2 * H); /* ffp (N, 2H) = [value | gate] */
+    see(r, MOLA_DIT_SEE_FF_IN, k, ffp, N, 2 * H);
+    swiglu(r->ffh, ffp, N, H); /* ffh (N, H) */
+    see(r, MOLA_DIT_SEE_SWIGLU, k, r->ffh, N, H);
+    linear(h, r->ffh, blk->ff_out_w, blk->ff_out_b, N, H, D); /* h (N, D) */
+    see(r, MOLA_DIT_SEE_FF_OUT, k, h, N, D);
+    for (size_t i = 0; i < ND; i++) x_next[i] = x_mid[i] + h[i];
+    see(r, MOLA_DIT_SEE_X_OUT, k, x_next, N, D);
+}
+
+/* 8. project_out (N, Z), drop the global position, transpose to o (Z, L),
+ *    eps = o + conv1x1(o). */
+static void dit_output(const dit_run *r, float *eps, const float *x)
+{
+    const mola_config *c = &r->m->cfg;
+    const mola_dit_weights *w = &r->m->dit;
+    const int B = r->B, L = r->L, D = c->dit_dim, Z = c->latent_dim, N1 = L + 1;
+    float *seq = r->tp ? r->tp->seq : r->ws->seq_out;
+    see(r, MOLA_DIT_SEE_FINAL, -1, x, B * N1, D);
+    linear(seq, x, w->proj_out_w, NULL, B * N1, D, Z); /* seq (N, Z) */
+    for (int b = 0; b < B; b++) {
+        const float *sb = seq + ((size_t)b * N1 + 1) * Z;             /* (L, Z) */
+        float *ob = r->tp ? r->tp->o + (size_t)b * Z * L : r->zc;     /* (Z, L) */
+        for (int i = 0; i < Z; i++)
+            for (int l = 0; l < L; l++) ob[(size_t)i * L + l] = sb[(size_t)l * Z + i];
+        float *eb = eps + (size_t)b * Z * L;
+        conv1d(eb, ob, w->post_conv_w, NULL, Z, L, Z, 1, 1, 0, 1, r->conv);
+        add_inplace(eb, ob, (size_t)Z * L);
+    }
+}
+
+static int dit_check(const mola_model *m, const int *t, int B, int L)
 {
     const mola_config *c = &m->cfg;
-    const mola_dit_weights *w = &m->dit;
     if (!(m->parts & MOLA_PART_DENOISER)) {
         mola_error("%s: the model has no denoiser (no denoiser.* tensors)", m->path);
         return -1;
@@ -117,81 +257,47 @@ int mola_dit_forward(const mola_model *m, float *eps, const float *z, const int 
             mola_error("timestep %d out of range [0, %d]", t[b], MOLA_T_TRAIN - 1);
             return -1;
         }
+    return 0;
+}
+
+int mola_dit_run(const mola_model *m, float *eps, const float *z, const int *t, const float *text, int B, int L,
+                 mola_dit_ws *ws, const mola_dit_tape *tape, const mola_dit_observer *obs)
+{
+    const mola_config *c = &m->cfg;
+    if (dit_check(m, t, B, L)) return -1;
     mola_dit_ws own;
     int owned = 0;
-    if (!ws || ws->B < B || ws->L < L) {
+    if (!tape && (!ws || ws->B < B || ws->L < L)) {
         if (mola_dit_ws_alloc(&own, c, B, L)) return -1;
         ws = &own;
         owned = 1;
     }
-    const int D = c->dit_dim, H = c->ff_hidden, Z = c->latent_dim, F = c->n_fourier;
-    const int N1 = L + 1, N = B * N1, R = mola_rotary_dim(c);
+    dit_run r = { m, tape ? NULL : ws, tape, obs, B, L, NULL, NULL, NULL, NULL };
+    r.h = tape ? tape->h : ws->h;
+    r.ffh = tape ? tape->ffh : ws->ffh;
+    r.zc = tape ? tape->zc : ws->zt;
+    r.conv = tape ? tape->conv_scratch : ws->conv_scratch;
+    const int D = c->dit_dim, Z = c->latent_dim;
+    if (text) see(&r, MOLA_DIT_SEE_TEXT, -1, text, B, D);
+    see(&r, MOLA_DIT_SEE_Z, -1, z, B * Z, L);
+    if (tape) memcpy(tape->z, z, sizeof(float) * (size_t)B * Z * L);
 
-    /* 1. timestep embedding: [cos 2 pi t W_f, sin 2 pi t W_f] (B, 2F) ->
-     *    Linear -> SiLU -> Linear: temb (B, D) */
-    for (int b = 0; b < B; b++) fourier_features(ws->four + (size_t)b * 2 * F, (float)t[b], w->fourier_w, F);
-    linear(ws->cond, ws->four, w->t_w1, w->t_b1, B, 2 * F, D);
-    silu(ws->cond, ws->cond, (size_t)B * D);
-    linear(ws->temb, ws->cond, w->t_w2, w->t_b2, B, D, D);
-
-    /* 2-3. text MLP (no biases) and the global token g = text + timestep (B, D).
-     *      Zero text (the unconditional pass) gives exactly zero here. */
-    if (text) {
-        linear(ws->cond, text, w->g_w1, NULL, B, D, D);
-        silu(ws->cond, ws->cond, (size_t)B * D);
-        linear(ws->glob, ws->cond, w->g_w2, NULL, B, D, D);
-        add_inplace(ws->glob, ws->temb, (size_t)B * D);
-    } else {
-        memcpy(ws->glob, ws->temb, sizeof(float) * (size_t)B * D);
-    }
-
-    /* 4-5. x = z + conv1x1(z), transposed (L, Z), project_in (L, D); the
-     *      sequence of each batch element is [g, x_1 .. x_L]: x (N, D). */
-    for (int b = 0; b < B; b++) {
-        const float *zb = z + (size_t)b * Z * L;                 /* (Z, L) */
-        conv1d(ws->zt, zb, w->pre_conv_w, NULL, Z, L, Z, 1, 1, 0, 1, ws->conv_scratch); /* zt (Z, L) */
-        for (int i = 0; i < Z; i++)
-            for (int l = 0; l < L; l++)
-                ws->zt2[(size_t)l * Z + i] = ws->zt[(size_t)i * L + l] + zb[(size_t)i * L + l]; /* zt2 (L, Z) */
-        float *xb = ws->x + (size_t)b * N1 * D;                  /* (L+1, D) */
-        memcpy(xb, ws->glob + (size_t)b * D, sizeof(float) * D);
-        linear(xb + D, ws->zt2, w->proj_in_w, NULL, L, Z, D);
-    }
-
+    const float *glob = dit_embed(&r, t, text);
+    float *x0 = tape ? (c->dit_depth > 0 ? tape->x_in[0] : tape->x_out) : ws->x;
+    dit_tokens(&r, x0, z, glob);
     /* 6. rotary tables for positions 0..L (the global token is position 0) */
-    rotary_tables(ws->cos_t, ws->sin_t, w->inv_freq, N1, R);
-
-    /* 7. the blocks: x += to_out(attn(LN1(x))); x += FF(LN2(x)) */
-    for (int k = 0; k < c->dit_depth; k++) {
-        const mola_dit_block *blk = &w->blocks[k];
-        layernorm(ws->h, ws->x, blk->attn_gamma, blk->attn_beta, N, D, LN_EPS); /* h (N, D) */
-        linear(ws->qkv, ws->h, blk->qkv_w, NULL, N, D, 3 * D);                   /* qkv (N, 3D) */
-        for (int b = 0; b < B; b++)                                               /* h (N, D) */
-            attention(ws->h + (size_t)b * N1 * D, ws->qkv + (size_t)b * N1 * 3 * D, ws->cos_t, ws->sin_t, N1, D,
-                      c->dit_heads, R, ws->att_scratch);
-        linear(ws->ff, ws->h, blk->out_w, NULL, N, D, D); /* ff (N, D) */
-        add_inplace(ws->x, ws->ff, (size_t)N * D);
-
-        layernorm(ws->h, ws->x, blk->ff_gamma, blk->ff_beta, N, D, LN_EPS);
-        linear(ws->ff, ws->h, blk->ff_in_w, blk->ff_in_b, N, D, 2 * H); /* ff (N, 2H) = [value | gate] */
-        swiglu(ws->ffh, ws->ff, N, H);                                  /* ffh (N, H) */
-        linear(ws->h, ws->ffh, blk->ff_out_w, blk->ff_out_b, N, H, D);  /* h (N, D) */
-        add_inplace(ws->x, ws->h, (size_t)N * D);
-    }
-
-    /* 8. project_out (N, Z), drop the global position, transpose to (Z, L),
-     *    eps = out + conv1x1(out). */
-    linear(ws->seq_out, ws->x, w->proj_out_w, NULL, N, D, Z);
-    for (int b = 0; b < B; b++) {
-        const float *ob = ws->seq_out + ((size_t)b * N1 + 1) * Z; /* (L, Z) */
-        for (int i = 0; i < Z; i++)
-            for (int l = 0; l < L; l++) ws->zt[(size_t)i * L + l] = ob[(size_t)l * Z + i]; /* zt (Z, L) */
-        float *eb = eps + (size_t)b * Z * L;
-        conv1d(eb, ws->zt, w->post_conv_w, NULL, Z, L, Z, 1, 1, 0, 1, ws->conv_scratch);
-        add_inplace(eb, ws->zt, (size_t)Z * L);
-    }
+    float *cos_t = tape ? tape->cos_t : ws->cos_t, *sin_t = tape ? tape->sin_t : ws->sin_t;
+    rotary_tables(cos_t, sin_t, m->dit.inv_freq, L + 1, mola_rotary_dim(c));
+    for (int k = 0; k < c->dit_depth; k++) dit_block(&r, k, cos_t, sin_t);
+    dit_output(&r, eps, tape ? tape->x_out : ws->x);
     if (owned) mola_dit_ws_free(&own);
     return 0;
+}
+
+int mola_dit_forward(const mola_model *m, float *eps, const float *z, const int *t, const float *text, int B, int L,
+                     mola_dit_ws *ws)
+{
+    return mola_dit_run(m, eps, z, t, text, B, L, ws, NULL, NULL);
 }
 
 int mola_dit_guided(const mola_model *m, float *eps, const float *z, const int *t, const float *text, float s, int B,

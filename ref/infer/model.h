@@ -217,6 +217,75 @@ void mola_dit_ws_free(mola_dit_ws *ws);
 int mola_dit_forward(const mola_model *m, float *eps, const float *z, const int *t, const float *text, int B,
                      int L, mola_dit_ws *ws);
 
+/* What a training forward keeps for its backward (train/dit_train.h owns the
+ * buffers; N = B (L+1) tokens):
+ *   four (B, 2F)         Fourier features of the timesteps
+ *   t_pre, t_act (B, D)  timestep MLP hidden before / after the SiLU; temb (B, D)
+ *   text (B, D)          the text embeddings (zeros for a dropped condition)
+ *   g_pre, g_act (B, D)  text MLP hidden before / after the SiLU; glob (B, D)
+ *   z (B, Z, L)          the input latents
+ *   zin (B, L, Z)        z + conv1x1(z), transposed: the project_in input
+ *   per block k:  x_in (N, D) the stream entering the block (LN1 input),
+ *                 qkv (N, 3D) to_qkv output after the in-place rotary of q, k,
+ *                 att (B, heads, L+1, L+1) attention probabilities,
+ *                 ao (N, D) attention output (to_out input),
+ *                 x_mid (N, D) the stream after the attention branch (LN2 input),
+ *                 ffp (N, 2H) the SwiGLU input [value | gate]
+ *   x_out (N, D)         the stream after the last block (project_out input)
+ *   seq (N, Z)           project_out output
+ *   o (B, Z, L)          project_out without the global position, transposed
+ *   cos_t, sin_t (L+1, R/2) the rotary tables
+ * and the forward's scratch: h (N, D), ffh (N, H), zc (Z, L), conv_scratch
+ * (a (Z, L) 1x1 conv's).  With a tape the forward needs no workspace. */
+typedef struct {
+    float *four, *t_pre, *t_act, *temb, *text, *g_pre, *g_act, *glob;
+    float *z, *zin;
+    float **x_in, **qkv, **att, **ao, **x_mid, **ffp; /* [dit_depth] */
+    float *x_out, *seq, *o, *cos_t, *sin_t;
+    float *h, *ffh, *zc, *conv_scratch;
+} mola_dit_tape;
+
+/* The tensors a forward shows an observer (the quantiser's calibration), in
+ * this order; each is a row-major (rows, cols) matrix of the whole batch.
+ * Block points carry the block index, the others -1. */
+typedef enum {
+    MOLA_DIT_SEE_TEXT,    /* text (B, D) (only when a text is given) */
+    MOLA_DIT_SEE_Z,       /* z (B Z, L) */
+    MOLA_DIT_SEE_FOUR,    /* Fourier features (B, 2F) */
+    MOLA_DIT_SEE_T_PRE,   /* timestep MLP hidden before the SiLU (B, D) */
+    MOLA_DIT_SEE_T_ACT,   /* ... after it (B, D) */
+    MOLA_DIT_SEE_TEMB,    /* timestep embedding (B, D) */
+    MOLA_DIT_SEE_G_PRE,   /* text MLP hidden before the SiLU (B, D) */
+    MOLA_DIT_SEE_G_ACT,   /* ... after it (B, D) */
+    MOLA_DIT_SEE_G,       /* text MLP output, before temb is added (B, D) */
+    MOLA_DIT_SEE_X0,      /* the tokens [g, project_in(...)] (N, D) */
+    MOLA_DIT_SEE_LN1,     /* block: LN1 output (N, D) */
+    MOLA_DIT_SEE_QKV,     /* block: to_qkv output (N, 3D) */
+    MOLA_DIT_SEE_QKV_ROT, /* block: the same after the rotary of q, k (N, 3D) */
+    MOLA_DIT_SEE_ATT,     /* block: attention output (N, D) */
+    MOLA_DIT_SEE_ATT_OUT, /* block: to_out output (N, D) */
+    MOLA_DIT_SEE_X_MID,   /* block: stream after the attention branch (N, D) */
+    MOLA_DIT_SEE_LN2,     /* block: LN2 output (N, D) */
+    MOLA_DIT_SEE_FF_IN,   /* block: SwiGLU input [value | gate] (N, 2H) */
+    MOLA_DIT_SEE_SWIGLU,  /* block: SwiGLU output (N, H) */
+    MOLA_DIT_SEE_FF_OUT,  /* block: FF output (N, D) */
+    MOLA_DIT_SEE_X_OUT,   /* block: stream after the block (N, D) */
+    MOLA_DIT_SEE_FINAL    /* the stream entering project_out (N, D) */
+} mola_dit_point;
+
+typedef struct {
+    void (*see)(void *ctx, mola_dit_point point, int block, const float *x, int rows, int cols);
+    void *ctx;
+} mola_dit_observer;
+
+/* The one DiT forward (ref/infer/dit.c) that mola_dit_forward, the training
+ * forward (tape: keep what the backward needs, then ws is unused and may be
+ * NULL) and the quantiser's calibration (obs: shown every tensor it
+ * quantises) all run; tape and obs may be NULL.  Same arguments and checks as
+ * mola_dit_forward; with a tape, text NULL is stored as zeros. */
+int mola_dit_run(const mola_model *m, float *eps, const float *z, const int *t, const float *text, int B, int L,
+                 mola_dit_ws *ws, const mola_dit_tape *tape, const mola_dit_observer *obs);
+
 /* Classifier-free guidance (spec "Classifier-free guidance"): for each of
  * the B sequences, eps = eps_u + s (eps_c - eps_u), where eps_c uses text and
  * eps_u zeros; both passes run as one batch of 2B (one GEMM per linear).

@@ -164,26 +164,26 @@ int dit_train_init(dit_train *dt, const mola_config *c, int Bmax, int L)
     memset(dt->mem, 0, total * sizeof(float));
     float *p = dt->mem;
 #define TAKE(field, n) dt->field = p, p += up16(n)
-    TAKE(four, B * 2 * F);
-    TAKE(t_pre, B * D);
-    TAKE(t_act, B * D);
-    TAKE(temb, B * D);
-    TAKE(text, B * D);
-    TAKE(g_pre, B * D);
-    TAKE(g_act, B * D);
-    TAKE(glob, B * D);
-    TAKE(z, B * Z * L);
-    TAKE(zin, B * Z * L);
-    TAKE(x_out, N * D);
-    TAKE(seq, N * Z);
-    TAKE(o, B * Z * L);
-    TAKE(cos_t, N1 * (dt->R / 2));
-    TAKE(sin_t, N1 * (dt->R / 2));
-    TAKE(h, N * D);
+    TAKE(tape.four, B * 2 * F);
+    TAKE(tape.t_pre, B * D);
+    TAKE(tape.t_act, B * D);
+    TAKE(tape.temb, B * D);
+    TAKE(tape.text, B * D);
+    TAKE(tape.g_pre, B * D);
+    TAKE(tape.g_act, B * D);
+    TAKE(tape.glob, B * D);
+    TAKE(tape.z, B * Z * L);
+    TAKE(tape.zin, B * Z * L);
+    TAKE(tape.x_out, N * D);
+    TAKE(tape.seq, N * Z);
+    TAKE(tape.o, B * Z * L);
+    TAKE(tape.cos_t, N1 * (dt->R / 2));
+    TAKE(tape.sin_t, N1 * (dt->R / 2));
+    TAKE(tape.h, N * D);
     TAKE(dx, N * D);
     TAKE(dh, N * D);
     TAKE(dao, N * D);
-    TAKE(ffh, N * H);
+    TAKE(tape.ffh, N * H);
     TAKE(dqkv, N * 3 * D);
     TAKE(dffp, N * 2 * H);
     TAKE(dffh, N * H);
@@ -193,19 +193,21 @@ int dit_train_init(dit_train *dt, const mola_config *c, int Bmax, int L)
     TAKE(dvec, 5 * up16(B * D) + B * 2 * F);
     TAKE(att_scratch, attb);
     TAKE(conv_scratch, conv);
-    dt->x_in = lists;
-    dt->qkv = lists + depth;
-    dt->att = lists + 2 * depth;
-    dt->ao = lists + 3 * depth;
-    dt->x_mid = lists + 4 * depth;
-    dt->ffp = lists + 5 * depth;
+    dt->tape.zc = dt->dzt; /* the forward's (Z, L) scratch; the backward's dzt after it */
+    dt->tape.conv_scratch = dt->conv_scratch;
+    dt->tape.x_in = lists;
+    dt->tape.qkv = lists + depth;
+    dt->tape.att = lists + 2 * depth;
+    dt->tape.ao = lists + 3 * depth;
+    dt->tape.x_mid = lists + 4 * depth;
+    dt->tape.ffp = lists + 5 * depth;
     for (size_t k = 0; k < depth; k++) {
-        TAKE(x_in[k], N * D);
-        TAKE(qkv[k], N * 3 * D);
-        TAKE(att[k], B * dt->heads * N1 * N1);
-        TAKE(ao[k], N * D);
-        TAKE(x_mid[k], N * D);
-        TAKE(ffp[k], N * 2 * H);
+        TAKE(tape.x_in[k], N * D);
+        TAKE(tape.qkv[k], N * 3 * D);
+        TAKE(tape.att[k], B * dt->heads * N1 * N1);
+        TAKE(tape.ao[k], N * D);
+        TAKE(tape.x_mid[k], N * D);
+        TAKE(tape.ffp[k], N * 2 * H);
     }
 #undef TAKE
     if ((size_t)(p - dt->mem) > total) { /* a layout bug, not a user error */
@@ -221,7 +223,7 @@ void dit_train_free(dit_train *dt)
 {
     free(dt->mem);
     free(dt->t);
-    free(dt->x_in); /* the one allocation of the six per-block lists */
+    free(dt->tape.x_in); /* the one allocation of the six per-block lists */
     memset(dt, 0, sizeof *dt);
 }
 
@@ -235,81 +237,11 @@ static void add_inplace(float *x, const float *y, size_t n)
 void dit_train_forward(dit_train *dt, const mola_model *m, float *eps, const float *z, const int *t,
                        const float *text, int B)
 {
-    const mola_dit_weights *w = &m->dit;
-    const int D = dt->D, H = dt->H, Z = dt->Z, F = dt->F, L = dt->L, R = dt->R;
-    const int N1 = L + 1, N = B * N1;
     dt->B = B;
     memcpy(dt->t, t, sizeof(int) * B);
-
-    /* 1. timestep embedding: four (B, 2F) -> Linear -> SiLU -> Linear: temb (B, D) */
-    for (int b = 0; b < B; b++) fourier_features(dt->four + (size_t)b * 2 * F, (float)t[b], w->fourier_w, F);
-    linear(dt->t_pre, dt->four, w->t_w1, w->t_b1, B, 2 * F, D);
-    silu(dt->t_act, dt->t_pre, (size_t)B * D);
-    linear(dt->temb, dt->t_act, w->t_w2, w->t_b2, B, D, D);
-
-    /* 2-3. text MLP (no biases), global token g = text part + temb (B, D).
-     * A zero text row (a dropped condition) gives exactly zero here, as in
-     * ref/infer/dit.c's unconditional pass. */
-    if (text)
-        memcpy(dt->text, text, sizeof(float) * B * D);
-    else
-        memset(dt->text, 0, sizeof(float) * B * D);
-    linear(dt->g_pre, dt->text, w->g_w1, NULL, B, D, D);
-    silu(dt->g_act, dt->g_pre, (size_t)B * D);
-    linear(dt->glob, dt->g_act, w->g_w2, NULL, B, D, D);
-    add_inplace(dt->glob, dt->temb, (size_t)B * D);
-
-    /* 4-5. zin = (z + conv1x1(z))^T (L, Z) per sequence; x = [g, project_in(zin)] (N, D) */
-    memcpy(dt->z, z, sizeof(float) * B * Z * L);
-    float *x0 = dt->depth > 0 ? dt->x_in[0] : dt->x_out;
-    for (int b = 0; b < B; b++) {
-        const float *zb = z + (size_t)b * Z * L; /* (Z, L) */
-        float *zc = dt->dzt;                     /* (Z, L) scratch: conv1x1(z) */
-        float *zi = dt->zin + (size_t)b * L * Z; /* (L, Z) */
-        conv1d(zc, zb, w->pre_conv_w, NULL, Z, L, Z, 1, 1, 0, 1, dt->conv_scratch);
-        for (int i = 0; i < Z; i++)
-            for (int l = 0; l < L; l++) zi[(size_t)l * Z + i] = zc[(size_t)i * L + l] + zb[(size_t)i * L + l];
-        float *xb = x0 + (size_t)b * N1 * D; /* (L+1, D) */
-        memcpy(xb, dt->glob + (size_t)b * D, sizeof(float) * D);
-        linear(xb + D, zi, w->proj_in_w, NULL, L, Z, D);
-    }
-
-    /* 6. rotary tables for positions 0..L */
-    rotary_tables(dt->cos_t, dt->sin_t, w->inv_freq, N1, R);
-
-    /* 7. blocks: x_mid = x_in + to_out(attn(LN1(x_in))); x_next = x_mid + FF(LN2(x_mid)) */
-    const size_t ND = (size_t)N * D, att_seq = (size_t)dt->heads * N1 * N1;
-    for (int k = 0; k < dt->depth; k++) {
-        const mola_dit_block *blk = &w->blocks[k];
-        float *xin = dt->x_in[k], *xmid = dt->x_mid[k];
-        float *xnext = k + 1 < dt->depth ? dt->x_in[k + 1] : dt->x_out;
-        layernorm(dt->h, xin, blk->attn_gamma, blk->attn_beta, N, D, LN_EPS); /* h (N, D) */
-        linear(dt->qkv[k], dt->h, blk->qkv_w, NULL, N, D, 3 * D);             /* qkv (N, 3D) */
-        for (int b = 0; b < B; b++) /* ao (N, D); qkv rotated in place; att (heads, N1, N1) per sequence */
-            attention(dt->ao[k] + (size_t)b * N1 * D, dt->qkv[k] + (size_t)b * N1 * 3 * D, dt->cos_t, dt->sin_t, N1,
-                      D, dt->heads, R, dt->att[k] + (size_t)b * att_seq);
-        linear(dt->h, dt->ao[k], blk->out_w, NULL, N, D, D); /* h (N, D) */
-        for (size_t i = 0; i < ND; i++) xmid[i] = xin[i] + dt->h[i];
-
-        layernorm(dt->h, xmid, blk->ff_gamma, blk->ff_beta, N, D, LN_EPS);
-        linear(dt->ffp[k], dt->h, blk->ff_in_w, blk->ff_in_b, N, D, 2 * H); /* ffp (N, 2H) = [value | gate] */
-        swiglu(dt->ffh, dt->ffp[k], N, H);                                  /* ffh (N, H) */
-        linear(dt->h, dt->ffh, blk->ff_out_w, blk->ff_out_b, N, H, D);      /* h (N, D) */
-        for (size_t i = 0; i < ND; i++) xnext[i] = xmid[i] + dt->h[i];
-    }
-
-    /* 8. project_out (N, Z), drop the global position, o (Z, L) per sequence,
-     *    eps = conv1x1(o) + o */
-    linear(dt->seq, dt->x_out, w->proj_out_w, NULL, N, D, Z);
-    for (int b = 0; b < B; b++) {
-        const float *sb = dt->seq + ((size_t)b * N1 + 1) * Z; /* (L, Z) */
-        float *ob = dt->o + (size_t)b * Z * L;                /* (Z, L) */
-        for (int i = 0; i < Z; i++)
-            for (int l = 0; l < L; l++) ob[(size_t)i * L + l] = sb[(size_t)l * Z + i];
-        float *eb = eps + (size_t)b * Z * L;
-        conv1d(eb, ob, w->post_conv_w, NULL, Z, L, Z, 1, 1, 0, 1, dt->conv_scratch);
-        add_inplace(eb, ob, (size_t)Z * L);
-    }
+    /* the inference forward itself, keeping its tensors on the tape; the
+     * arguments were checked by the caller, so it cannot fail */
+    (void)mola_dit_run(m, eps, z, t, text, B, dt->L, NULL, &dt->tape, NULL);
 }
 
 /* ---- backward ------------------------------------------------------------------ */
@@ -331,41 +263,41 @@ void dit_train_backward(dit_train *dt, const mola_model *m, const dit_grads *g, 
         const float *db = deps + (size_t)b * Z * L; /* (Z, L) */
         float *dob = dt->dzt;                       /* (Z, L) d o */
         memcpy(dob, db, sizeof(float) * Z * L);
-        conv1d_backward(dob, g->post_conv_w, NULL, db, dt->o + (size_t)b * Z * L, w->post_conv_w, Z, L, Z, 1, 1, 0, 1,
+        conv1d_backward(dob, g->post_conv_w, NULL, db, dt->tape.o + (size_t)b * Z * L, w->post_conv_w, Z, L, Z, 1, 1, 0, 1,
                         dt->conv_scratch);
         float *ds = dt->dseq + ((size_t)b * N1 + 1) * Z; /* (L, Z); the global row stays zero */
         for (int i = 0; i < Z; i++)
             for (int l = 0; l < L; l++) ds[(size_t)l * Z + i] = dob[(size_t)i * L + l];
     }
     memset(dt->dx, 0, sizeof(float) * ND);
-    linear_backward(dt->dx, g->proj_out_w, NULL, dt->dseq, dt->x_out, w->proj_out_w, N, D, Z); /* dx (N, D) */
+    linear_backward(dt->dx, g->proj_out_w, NULL, dt->dseq, dt->tape.x_out, w->proj_out_w, N, D, Z); /* dx (N, D) */
 
     /* 7. blocks in reverse; dx is d loss / d (the block's output) on entry, d loss / d x_in on exit */
     for (int k = dt->depth - 1; k >= 0; k--) {
         const mola_dit_block *blk = &w->blocks[k];
         const dit_block_grads *gb = &g->blocks[k];
         /* FF branch: x_next = x_mid + ff_out(swiglu(ff_in(LN2(x_mid)))) */
-        swiglu(dt->ffh, dt->ffp[k], N, H); /* recompute the SwiGLU output (N, H) */
+        swiglu(dt->tape.ffh, dt->tape.ffp[k], N, H); /* recompute the SwiGLU output (N, H) */
         memset(dt->dffh, 0, sizeof(float) * N * H);
-        linear_backward(dt->dffh, gb->ff_out_w, gb->ff_out_b, dt->dx, dt->ffh, blk->ff_out_w, N, H, D);
+        linear_backward(dt->dffh, gb->ff_out_w, gb->ff_out_b, dt->dx, dt->tape.ffh, blk->ff_out_w, N, H, D);
         memset(dt->dffp, 0, sizeof(float) * N * 2 * H);
-        swiglu_backward(dt->dffp, dt->dffh, dt->ffp[k], N, H);
-        layernorm(dt->h, dt->x_mid[k], blk->ff_gamma, blk->ff_beta, N, D, LN_EPS); /* recompute LN2 (N, D) */
+        swiglu_backward(dt->dffp, dt->dffh, dt->tape.ffp[k], N, H);
+        layernorm(dt->tape.h, dt->tape.x_mid[k], blk->ff_gamma, blk->ff_beta, N, D, LN_EPS); /* recompute LN2 (N, D) */
         memset(dt->dh, 0, sizeof(float) * ND);
-        linear_backward(dt->dh, gb->ff_in_w, gb->ff_in_b, dt->dffp, dt->h, blk->ff_in_w, N, D, 2 * H);
-        layernorm_backward(dt->dx, gb->ff_gamma, NULL, dt->dh, dt->x_mid[k], blk->ff_gamma, N, D, LN_EPS);
+        linear_backward(dt->dh, gb->ff_in_w, gb->ff_in_b, dt->dffp, dt->tape.h, blk->ff_in_w, N, D, 2 * H);
+        layernorm_backward(dt->dx, gb->ff_gamma, NULL, dt->dh, dt->tape.x_mid[k], blk->ff_gamma, N, D, LN_EPS);
         /* attention branch: x_mid = x_in + to_out(attn(qkv(LN1(x_in)))) */
         memset(dt->dao, 0, sizeof(float) * ND);
-        linear_backward(dt->dao, gb->out_w, NULL, dt->dx, dt->ao[k], blk->out_w, N, D, D);
+        linear_backward(dt->dao, gb->out_w, NULL, dt->dx, dt->tape.ao[k], blk->out_w, N, D, D);
         memset(dt->dqkv, 0, sizeof(float) * N * 3 * D);
         for (int b = 0; b < B; b++)
             attention_backward(dt->dqkv + (size_t)b * N1 * 3 * D, dt->dao + (size_t)b * N1 * D,
-                               dt->qkv[k] + (size_t)b * N1 * 3 * D, dt->att[k] + (size_t)b * att_seq, dt->cos_t,
-                               dt->sin_t, N1, D, dt->heads, R, dt->att_scratch);
-        layernorm(dt->h, dt->x_in[k], blk->attn_gamma, blk->attn_beta, N, D, LN_EPS); /* recompute LN1 */
+                               dt->tape.qkv[k] + (size_t)b * N1 * 3 * D, dt->tape.att[k] + (size_t)b * att_seq, dt->tape.cos_t,
+                               dt->tape.sin_t, N1, D, dt->heads, R, dt->att_scratch);
+        layernorm(dt->tape.h, dt->tape.x_in[k], blk->attn_gamma, blk->attn_beta, N, D, LN_EPS); /* recompute LN1 */
         memset(dt->dh, 0, sizeof(float) * ND);
-        linear_backward(dt->dh, gb->qkv_w, NULL, dt->dqkv, dt->h, blk->qkv_w, N, D, 3 * D);
-        layernorm_backward(dt->dx, gb->attn_gamma, NULL, dt->dh, dt->x_in[k], blk->attn_gamma, N, D, LN_EPS);
+        linear_backward(dt->dh, gb->qkv_w, NULL, dt->dqkv, dt->tape.h, blk->qkv_w, N, D, 3 * D);
+        layernorm_backward(dt->dx, gb->attn_gamma, NULL, dt->dh, dt->tape.x_in[k], blk->attn_gamma, N, D, LN_EPS);
     }
 
     /* 4-5. the global row of each sequence -> dglob; rows 1..L -> project_in -> zin -> preprocess conv */
@@ -373,30 +305,30 @@ void dit_train_backward(dit_train *dt, const mola_model *m, const dit_grads *g, 
         const float *dxb = dt->dx + (size_t)b * N1 * D; /* (L+1, D) */
         memcpy(dglob + (size_t)b * D, dxb, sizeof(float) * D);
         memset(dt->dzin, 0, sizeof(float) * L * Z);
-        linear_backward(dt->dzin, g->proj_in_w, NULL, dxb + D, dt->zin + (size_t)b * L * Z, w->proj_in_w, L, Z, D);
+        linear_backward(dt->dzin, g->proj_in_w, NULL, dxb + D, dt->tape.zin + (size_t)b * L * Z, w->proj_in_w, L, Z, D);
         /* zin^T = z + conv1x1(z): d conv-output = d z-path = dzin^T (Z, L) */
         for (int i = 0; i < Z; i++)
             for (int l = 0; l < L; l++) dt->dzt[(size_t)i * L + l] = dt->dzin[(size_t)l * Z + i];
         float *dzb = dz ? dz + (size_t)b * Z * L : NULL;
         if (dzb) add_inplace(dzb, dt->dzt, (size_t)Z * L);
-        conv1d_backward(dzb, g->pre_conv_w, NULL, dt->dzt, dt->z + (size_t)b * Z * L, w->pre_conv_w, Z, L, Z, 1, 1, 0,
+        conv1d_backward(dzb, g->pre_conv_w, NULL, dt->dzt, dt->tape.z + (size_t)b * Z * L, w->pre_conv_w, Z, L, Z, 1, 1, 0,
                         1, dt->conv_scratch);
     }
 
     /* 2-3. text MLP: glob = g_w2 silu(g_w1 text) + temb */
     memset(dg_act, 0, sizeof(float) * B * D);
-    linear_backward(dg_act, g->g_w2, NULL, dglob, dt->g_act, w->g_w2, B, D, D);
+    linear_backward(dg_act, g->g_w2, NULL, dglob, dt->tape.g_act, w->g_w2, B, D, D);
     memset(dg_pre, 0, sizeof(float) * B * D);
-    silu_backward(dg_pre, dg_act, dt->g_pre, (size_t)B * D);
-    linear_backward(dtext, g->g_w1, NULL, dg_pre, dt->text, w->g_w1, B, D, D);
+    silu_backward(dg_pre, dg_act, dt->tape.g_pre, (size_t)B * D);
+    linear_backward(dtext, g->g_w1, NULL, dg_pre, dt->tape.text, w->g_w1, B, D, D);
 
     /* 1. timestep MLP and the learned Fourier frequencies */
     memset(dt_act, 0, sizeof(float) * B * D);
-    linear_backward(dt_act, g->t_w2, g->t_b2, dglob, dt->t_act, w->t_w2, B, D, D);
+    linear_backward(dt_act, g->t_w2, g->t_b2, dglob, dt->tape.t_act, w->t_w2, B, D, D);
     memset(dt_pre, 0, sizeof(float) * B * D);
-    silu_backward(dt_pre, dt_act, dt->t_pre, (size_t)B * D);
+    silu_backward(dt_pre, dt_act, dt->tape.t_pre, (size_t)B * D);
     memset(dfour, 0, sizeof(float) * B * 2 * F);
-    linear_backward(dfour, g->t_w1, g->t_b1, dt_pre, dt->four, w->t_w1, B, 2 * F, D);
+    linear_backward(dfour, g->t_w1, g->t_b1, dt_pre, dt->tape.four, w->t_w1, B, 2 * F, D);
     for (int b = 0; b < B; b++)
         fourier_features_backward(g->fourier_w, dfour + (size_t)b * 2 * F, (float)dt->t[b], w->fourier_w, F);
 }

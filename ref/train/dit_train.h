@@ -2,28 +2,11 @@
  * backward of the stage-2 diffusion transformer (spec mola-v2.md "Stage 2",
  * items 1-8), batched over B sequences, in the style of llm.c.
  *
- * The forward is ref/infer/dit.c's mola_dit_forward op for op (the same kernels in
- * the same order on the same B*(L+1) token matrix, so its output equals the
- * inference output bit for bit); in addition it keeps what the backward
- * needs:
- *   four (B, 2F)         Fourier features of the timesteps
- *   t_pre, t_act (B, D)  timestep MLP hidden before / after the SiLU
- *   text (B, D)          the text embeddings (zeros for a dropped condition)
- *   g_pre, g_act (B, D)  text MLP hidden before / after the SiLU
- *   z (B, Z, L)          the input latents
- *   zin (B, L, Z)        z + conv1x1(z), transposed: the project_in input
- *   per block k (N = B (L+1) tokens):
- *     x_in (N, D)        the residual stream entering the block (LN1 input)
- *     qkv (N, 3D)        to_qkv output after the in-place rotary of q, k
- *     att (B, heads, L+1, L+1) attention probabilities
- *     ao (N, D)          attention output (to_out input)
- *     x_mid (N, D)       the stream after the attention branch (LN2 input)
- *     ffp (N, 2H)        the SwiGLU input [value | gate]
- *   x_out (N, D)         the stream after the last block (project_out input)
- *   o (B, Z, L)          project_out without the global position, transposed
- *                        (the postprocess_conv input)
- * LayerNorm outputs and the SwiGLU output are recomputed in the backward
- * (cheap, and they would be the largest cached tensors).
+ * The forward is ref/infer/dit.c's mola_dit_run itself, with a tape
+ * (mola_dit_tape, infer/model.h) that keeps what the backward needs; so its
+ * output is the inference output bit for bit.  LayerNorm outputs and the
+ * SwiGLU output are recomputed in the backward (cheap, and they would be the
+ * largest cached tensors).
  *
  * Gradients: every trainable denoiser tensor (all of them except the
  * LayerNorm betas — fixed zero buffers in the official model — and the
@@ -68,21 +51,13 @@ int dit_grads_bind(dit_grads *g, param_set *s, mola_model *m);
 void dit_grads_free(dit_grads *g);
 
 /* The activation cache of a batch of up to Bmax sequences of exactly L
- * latent frames. */
+ * latent frames: the forward's tape plus the backward's gradients of the
+ * activations. */
 typedef struct {
     int Bmax, L, B;                 /* capacity, latent frames, batch of the last forward */
     int D, H, Z, F, heads, R, depth; /* sizes from the config */
     int *t;                         /* (B) the timesteps of the last forward */
-    float *four, *t_pre, *t_act, *temb, *text, *g_pre, *g_act, *glob; /* (B, 2F) / (B, D) */
-    float *z, *zin;                 /* (B, Z, L), (B, L, Z) */
-    float **x_in, **qkv, **att, **ao, **x_mid, **ffp; /* [depth] per-block caches (see above) */
-    float *x_out;                   /* (N, D) */
-    float *seq;                     /* (N, Z) project_out output */
-    float *o;                       /* (B, Z, L) */
-    float *cos_t, *sin_t;           /* (L+1, R/2) */
-    /* scratch of forward and backward */
-    float *h;                       /* (N, D) LayerNorm output / branch output */
-    float *ffh;                     /* (N, H) SwiGLU output */
+    mola_dit_tape tape;             /* what the forward keeps (infer/model.h), and its scratch h, ffh, zc */
     float *dx, *dh, *dao;           /* (N, D) */
     float *dqkv;                    /* (N, 3D) */
     float *dffp;                    /* (N, 2H) */
