@@ -480,11 +480,11 @@ static void st_conv1d(cctx *c)
     REQUIRE(st >= 1 && pad >= 0 && dil >= 1, "conv1d cfg");
     const int To = conv1d_out_len(T, K, st, pad, dil);
     REQUIRE(To >= 1, "conv1d output length");
-    a = fbuf(c, (size_t)Cout * To), s = fbuf(c, conv1d_buffer_size(Cin, T, K, st, pad, dil));
+    a = fbuf(c, (size_t)Cout * To), s = fbuf(c, conv1d_buffer_size(Cin, 1, T, K, st, pad, dil));
     if (c->fail) goto done;
-    conform_kernels.conv1d(a, inp, w, opt_f(c, "bias"), Cin, T, Cout, K, st, pad, dil, s);
+    conform_kernels.conv1d(a, inp, w, opt_f(c, "bias"), Cin, 1, T, Cout, K, st, pad, dil, s);
     emit_f(c, "out", a, (int64_t)Cout * To);
-    conv1d_naive(a, inp, w, opt_f(c, "bias"), Cin, T, Cout, K, st, pad, dil); /* the naive one must agree too */
+    conv1d_naive(a, inp, w, opt_f(c, "bias"), Cin, 1, T, Cout, K, st, pad, dil); /* the naive one must agree too */
     for (int i = 0; i < c->v->n_out; i++) c->done[i] = 0;
     emit_f(c, "out", a, (int64_t)Cout * To);
 done:
@@ -505,11 +505,11 @@ static void st_conv1d_backward(cctx *c)
     const int To = conv1d_out_len(T, K, st, pad, dil);
     REQUIRE(td->size == (int64_t)Cout * To, "conv1d dout");
     di = fbuf(c, (size_t)Cin * T), dw = fbuf(c, (size_t)Cout * Cin * K), db = fbuf(c, (size_t)Cout);
-    s = fbuf(c, conv1d_backward_buffer_size(Cin, T, K, st, pad, dil));
+    s = fbuf(c, conv1d_buffer_size(Cin, 1, T, K, st, pad, dil));
     if (c->fail) goto done;
     memset(di, 0, (size_t)Cin * T * sizeof *di), memset(dw, 0, (size_t)Cout * Cin * K * sizeof *dw);
     memset(db, 0, (size_t)Cout * sizeof *db);
-    conv1d_backward(di, dw, db, dout, inp, w, Cin, T, Cout, K, st, pad, dil, s);
+    conv1d_backward(di, dw, db, dout, inp, w, Cin, 1, T, Cout, K, st, pad, dil, s);
     emit_f(c, "dinp", di, (int64_t)Cin * T);
     emit_f(c, "dweight", dw, (int64_t)Cout * Cin * K);
     emit_f(c, "dbias", db, Cout);

@@ -65,7 +65,7 @@ void conform_manifest_free(conform_manifest *m);
  * table so that a test can swap one for a perturbed copy and prove the
  * suite catches it (tests/test_conform.c).  Defaults: ref/kernels/kernels.h. */
 typedef struct {
-    void (*conv1d)(float *out, const float *inp, const float *weight, const float *bias, int Cin, int T,
+    void (*conv1d)(float *out, const float *inp, const float *weight, const float *bias, int Cin, int B, int T,
                    int Cout, int K, int stride, int pad, int dilation, float *scratch);
     void (*linear)(float *out, const float *inp, const float *weight, const float *bias, int N, int Din,
                    int Dout);

@@ -16,6 +16,7 @@
 
 #include "../fixed/model.h"
 #include "data/dataset.h"
+#include "infer/convnet.h"
 #include "kernels/kernels.h"
 #include "quantize.h"
 #include "io/util.h"
@@ -250,71 +251,39 @@ static void see_ch(double *amax, const float *x, int C, int T)
         }
 }
 
+/* The calibration's observer of the float walker (ref/infer/convnet.h, B =
+ * 1): the range of every tensor the integer engine quantises, per layer,
+ * the E[x] of every conv's input (bias correction) and, with gptq, the second
+ * moments of its im2col columns. */
 typedef struct {
-    float *cur, *t1, *t2, *scratch;
-} fbufs;
+    layer_stats *st; /* [layer] */
+    int gptq;
+} vae_obs;
 
-static void swapf(float **a, float **b)
+static void vae_see(void *ctx, cn_point p, int i, const mola_op *o, const float *x, int C, int B, int T)
 {
-    float *t = *a;
-    *a = *b;
-    *b = t;
-}
-
-static void act_f(float *out, const float *in, size_t n, int act)
-{
-    if (act == MOLA_ACT_LEAKY)
-        leaky_relu(out, in, n, 0.01f);
-    else
-        relu(out, in, n);
-}
-
-/* ref/infer/vae.c run_layers with a range per tensor. */
-static void run_f(const mola_layer *ls, int n, fbufs *b, int *C, int *T, layer_stats *st, int gptq)
-{
-    for (int i = 0; i < n; i++) {
-        const mola_op *o = &ls[i].op;
-        const mola_layer *l = &ls[i];
-        size_t nel = (size_t)*C * *T;
-        switch (o->kind) {
-        case MOLA_OP_CONV1D: {
-            int To = conv1d_out_len(*T, o->kernel, o->stride, o->pad, o->dilation);
-            see_mean_ct(&st[i].in1, b->cur, *C, *T);
-            if (gptq) see_hess_conv(&st[i].h1, b->cur, *C, *T, o->kernel, o->stride, o->pad, o->dilation);
-            conv1d(b->t1, b->cur, l->w, l->b, o->in_ch, *T, o->out_ch, o->kernel, o->stride, o->pad, o->dilation,
-                   b->scratch);
-            swapf(&b->cur, &b->t1);
-            *C = o->out_ch;
-            *T = To;
-            break;
-        }
-        case MOLA_OP_ACT:
-            act_f(b->cur, b->cur, nel, o->act);
-            break;
-        case MOLA_OP_RESBLOCK:
-            act_f(b->t1, b->cur, nel, o->act);
-            see(&st[i].a1, b->t1, nel);
-            see_mean_ct(&st[i].in1, b->t1, *C, *T);
-            if (gptq) see_hess_conv(&st[i].h1, b->t1, *C, *T, 3, 1, o->pad, o->dilation);
-            conv1d(b->t2, b->t1, l->w, l->b, *C, *T, *C, 3, 1, o->pad, o->dilation, b->scratch);
-            see(&st[i].c1, b->t2, nel);
-            act_f(b->t2, b->t2, nel, o->act);
-            see(&st[i].a2, b->t2, nel);
-            see_mean_ct(&st[i].in2, b->t2, *C, *T);
-            if (gptq) see_hess_conv(&st[i].h2, b->t2, *C, *T, 1, 1, 0, 1);
-            conv1d(b->t1, b->t2, l->w2, l->b2, *C, *T, *C, 1, 1, 0, 1, b->scratch);
-            see(&st[i].c2, b->t1, nel);
-            for (size_t k = 0; k < nel; k++) b->cur[k] += b->t1[k];
-            break;
-        case MOLA_OP_UPSAMPLE:
-            upsample2(b->t1, b->cur, *C, *T);
-            swapf(&b->cur, &b->t1);
-            *T *= 2;
-            break;
-        case MOLA_OP_SANCONV:
-            break;
-        }
-        see(&st[i].out, b->cur, (size_t)*C * *T);
+    (void)B;
+    vae_obs *v = ctx;
+    layer_stats *s = &v->st[i];
+    const size_t n = (size_t)C * T;
+    switch (p) {
+    case CN_SEE_CONV_IN:
+        see_mean_ct(&s->in1, x, C, T);
+        if (v->gptq) see_hess_conv(&s->h1, x, C, T, o->kernel, o->stride, o->pad, o->dilation);
+        break;
+    case CN_SEE_RES_A1: /* conv1: k3, dilation d, padding d */
+        see(&s->a1, x, n);
+        see_mean_ct(&s->in1, x, C, T);
+        if (v->gptq) see_hess_conv(&s->h1, x, C, T, 3, 1, o->pad, o->dilation);
+        break;
+    case CN_SEE_RES_C1: see(&s->c1, x, n); break;
+    case CN_SEE_RES_A2: /* conv2: k1 */
+        see(&s->a2, x, n);
+        see_mean_ct(&s->in2, x, C, T);
+        if (v->gptq) see_hess_conv(&s->h2, x, C, T, 1, 1, 0, 1);
+        break;
+    case CN_SEE_RES_C2: see(&s->c2, x, n); break;
+    case CN_SEE_OUT: see(&s->out, x, n); break;
     }
 }
 
@@ -1004,9 +973,358 @@ static void dit_records(writer *w, const mola_model *m, const dit_stats *st, int
 
 /* ---- the calibration run and the image --------------------------------------- */
 
+/* ---- calibration --------------------------------------------------------------- */
+
+/* What the calibration measures, with the float walkers and buffers it runs
+ * them on (made for the longest clip, Tmax frames, Lmax latent frames). */
+typedef struct {
+    range r_in, r_lat;                 /* the encoder's input, the decoder's latent */
+    layer_stats *st_enc, *st_dec;      /* [MOLA_MAX_OPS]: the trunk's, the decoder's but its last conv's */
+    double *amax_mu, *amax_lv, *amax_out; /* per-channel |max| of mu (Z), logvar (Z), the decoder output (Cm) */
+    chmean *m_last;                    /* E[x] of the decoder's last conv's input (bias correction) */
+    hess h_last;                       /* E[c c^T] of its input columns (GPTQ) */
+    dit_stats *dst;                    /* the denoiser's */
+    int n_dit;                         /* clips the denoiser was calibrated on */
+    convnet enc, dec;                  /* the trunk; the decoder without its last conv (forward only) */
+    vae_obs oe, od;
+    cn_observer obs_e, obs_d;
+    float *motion;                     /* (Tmax, Cm) one normalised clip */
+    float *mu, *lv;                    /* (Z, Lmax) the heads' outputs */
+    float *out;                        /* (Cm, Tmax) the decoder's last conv's output */
+    float *scratch;                    /* the heads' and the last conv's im2col */
+    float *text;                       /* (D) the denoiser's conditioning */
+} calib;
+
+static void calib_free(calib *k)
+{
+    convnet_free(&k->enc);
+    convnet_free(&k->dec);
+    hess_free(&k->h_last);
+    for (int i = 0; k->st_enc && k->st_dec && i < MOLA_MAX_OPS; i++) {
+        hess_free(&k->st_enc[i].h1);
+        hess_free(&k->st_enc[i].h2);
+        hess_free(&k->st_dec[i].h1);
+        hess_free(&k->st_dec[i].h2);
+    }
+    if (k->dst) {
+        hess *hs[6] = { &k->dst->h_four, &k->dst->h_ts, &k->dst->h_text, &k->dst->h_gs, &k->dst->h_z, &k->dst->h_x };
+        for (int i = 0; i < 6; i++) hess_free(hs[i]);
+        for (int b = 0; b < MOLA_Q8_MAX_DIT_DEPTH; b++) {
+            hess_free(&k->dst->blk[b].h_ln1);
+            hess_free(&k->dst->blk[b].h_att);
+            hess_free(&k->dst->blk[b].h_ln2);
+            hess_free(&k->dst->blk[b].h_sw);
+        }
+    }
+    free(k->st_enc);
+    free(k->st_dec);
+    free(k->amax_mu);
+    free(k->m_last);
+    free(k->dst);
+    free(k->motion);
+    free(k->mu);
+    free(k->lv);
+    free(k->out);
+    free(k->scratch);
+    free(k->text);
+    memset(k, 0, sizeof *k);
+}
+
+/* Every range [0, 0] and every sum 0 (calloc); the walkers for Tmax frames. */
+static int calib_init(calib *k, const mola_model *m, const mola_quantize_opts *opt, int Tmax)
+{
+    const mola_config *c = &m->cfg;
+    const int Z = c->latent_dim, Cm = mola_motion_channels(c), Lmax = Tmax / mola_latent_factor(c);
+    const mola_op *head = &m->enc_mu.op, *last = &m->dec[m->n_dec - 1].op;
+    memset(k, 0, sizeof *k);
+    size_t sh = conv1d_buffer_size(head->in_ch, 1, Lmax, head->kernel, head->stride, head->pad, head->dilation);
+    size_t sl = conv1d_buffer_size(last->in_ch, 1, Tmax, last->kernel, last->stride, last->pad, last->dilation);
+    k->st_enc = mola_calloc(MOLA_MAX_OPS, sizeof(layer_stats));
+    k->st_dec = mola_calloc(MOLA_MAX_OPS, sizeof(layer_stats));
+    k->amax_mu = mola_calloc((size_t)Z * 2 + Cm, sizeof(double));
+    k->m_last = mola_calloc(1, sizeof(chmean));
+    k->dst = mola_calloc(1, sizeof(dit_stats));
+    k->motion = mola_calloc((size_t)Tmax * Cm, sizeof(float));
+    k->mu = mola_calloc((size_t)Z * Tmax, sizeof(float));
+    k->lv = mola_calloc((size_t)Z * Tmax, sizeof(float));
+    k->out = mola_calloc((size_t)Cm * Tmax, sizeof(float));
+    k->scratch = mola_calloc((sh > sl ? sh : sl) + 16, sizeof(float));
+    k->text = mola_calloc((size_t)c->dit_dim, sizeof(float));
+    if (!k->st_enc || !k->st_dec || !k->amax_mu || !k->m_last || !k->dst || !k->motion || !k->mu || !k->lv ||
+        !k->out || !k->scratch || !k->text)
+        return -1;
+    k->amax_lv = k->amax_mu + Z;
+    k->amax_out = k->amax_mu + 2 * Z;
+    k->dst->gptq = !opt->no_gptq;
+    cn_layer layers[MOLA_MAX_OPS];
+    cn_layers_of(layers, m->enc, m->n_enc);
+    if (convnet_init_forward(&k->enc, layers, m->n_enc, mola_enc_in_channels(c), 1, Tmax)) return -1;
+    cn_layers_of(layers, m->dec, m->n_dec - 1);
+    if (convnet_init_forward(&k->dec, layers, m->n_dec - 1, Z, 1, Lmax)) return -1;
+    /* the encoder is never GPTQ-rounded (its records take no hessian) */
+    k->oe = (vae_obs){ k->st_enc, 0 };
+    k->od = (vae_obs){ k->st_dec, !opt->no_gptq };
+    k->obs_e = (cn_observer){ vae_see, &k->oe };
+    k->obs_d = (cn_observer){ vae_see, &k->od };
+    k->enc.obs = &k->obs_e;
+    k->dec.obs = &k->obs_d;
+    return 0;
+}
+
+/* k->motion (T, Cm) = the clip's first T frames normalised, flag 1.  A
+ * normalised feature beyond 1e4 (a hundred metres per frame, say) is not
+ * motion: the float forward of such a value can overflow and leave ranges
+ * whose scales the (q, e) pairs cannot hold, an image that parses but encodes
+ * everything to 0.  Refuse it (doc/reliability.md "Quantisation guards"). */
+static int clip_motion(calib *k, const mola_model *m, const ds_clip *cl, int T, const char *dir)
+{
+    const mola_config *c = &m->cfg;
+    const int Cm = mola_motion_channels(c);
+    for (int t = 0; t < T; t++) {
+        for (int ch = 0; ch < c->n_feats; ch++)
+            k->motion[(size_t)t * Cm + ch] = (cl->motion[(size_t)t * c->n_feats + ch] - m->mean[ch]) / m->std[ch];
+        k->motion[(size_t)t * Cm + Cm - 1] = 1.0f;
+    }
+    for (size_t i = 0; i < (size_t)T * Cm; i++)
+        if (!(fabsf(k->motion[i]) <= 1e4f)) {
+            mola_error("%s: calibration values out of range (clip %s holds a non-finite or non-physical value, "
+                       "%g standard deviations)",
+                       dir, cl->name, (double)k->motion[i]);
+            return -1;
+        }
+    return 0;
+}
+
+/* The encoder on k->motion (T frames): ranges of every tensor, mu and logvar
+ * (Z, Lz) into k->mu, k->lv.  Returns Lz. */
+static int calib_encoder(calib *k, const mola_model *m, int T)
+{
+    const mola_config *c = &m->cfg;
+    const int Cin = mola_enc_in_channels(c), Cm = mola_motion_channels(c), Z = c->latent_dim;
+    float *x = k->enc.x[0]; /* (Cin, T) */
+    for (int i = 0; i < Cin; i++) {
+        int ch = mola_enc_channel(c, i);
+        for (int t = 0; t < T; t++) x[(size_t)i * T + t] = k->motion[(size_t)t * Cm + ch];
+    }
+    see(&k->r_in, x, (size_t)Cin * T);
+    const float *h = convnet_forward(&k->enc, x, 1, T);
+    const int C = k->enc.C[k->enc.n], Tc = k->enc.T[k->enc.n];
+    const mola_op *o = &m->enc_mu.op;
+    conv1d(k->mu, h, m->enc_mu.w, m->enc_mu.b, C, 1, Tc, o->out_ch, o->kernel, o->stride, o->pad, o->dilation,
+           k->scratch);
+    see_ch(k->amax_mu, k->mu, Z, Tc);
+    conv1d(k->lv, h, m->enc_logvar.w, m->enc_logvar.b, C, 1, Tc, Z, o->kernel, o->stride, o->pad, o->dilation,
+           k->scratch);
+    see_ch(k->amax_lv, k->lv, Z, Tc);
+    return Tc;
+}
+
+/* The decoder on the clip's mu (Z, L) and on a prior draw N(0, I) of the same
+ * size (the latents of generation: the diffusion model samples the prior),
+ * seeded per clip. */
+static void calib_decoder(calib *k, const mola_model *m, int L, uint64_t seed, int gptq)
+{
+    const int Z = m->cfg.latent_dim;
+    const mola_layer *last = &m->dec[m->n_dec - 1];
+    const mola_op *o = &last->op;
+    mola_rng rng;
+    mola_rng_seed(&rng, seed);
+    for (int pass = 0; pass < 2; pass++) {
+        float *x = k->dec.x[0]; /* (Z, L) */
+        if (pass == 0)
+            memcpy(x, k->mu, sizeof(float) * Z * L);
+        else
+            mola_randn_fill(x, (size_t)Z * L, &rng);
+        see(&k->r_lat, x, (size_t)Z * L);
+        const float *y = convnet_forward(&k->dec, x, 1, L);
+        const int C = k->dec.C[k->dec.n], Tc = k->dec.T[k->dec.n];
+        see_mean_ct(k->m_last, y, C, Tc);
+        if (gptq) see_hess_conv(&k->h_last, y, C, Tc, o->kernel, o->stride, o->pad, o->dilation);
+        conv1d(k->out, y, last->w, last->b, C, 1, Tc, o->out_ch, o->kernel, o->stride, o->pad, o->dilation,
+               k->scratch);
+        see_ch(k->amax_out, k->out, o->out_ch, Tc);
+    }
+}
+
+/* The denoiser on clip number `idx` (latent k->mu (Z, L)): conditioned on its
+ * first caption through the built-in text encoder, or without one on N(0, I)
+ * embeddings from the shared generator (documented in doc/fixed-point.md). */
+static int calib_denoiser(calib *k, const mola_model *m, const ds_clip *cl, int idx, int L, int steps)
+{
+    const mola_config *c = &m->cfg;
+    if (m->has_text_encoder && cl->n_captions > 0) {
+        if (mola_text_encode(m, k->text, cl->captions[0].text)) return -1;
+    } else {
+        mola_rng tr;
+        mola_rng_seed(&tr, 0x7E47u + (uint64_t)idx);
+        mola_randn_fill(k->text, (size_t)c->dit_dim, &tr);
+    }
+    if (dit_calibrate_clip(m, k->mu, k->text, L, steps, (float)(c->guidance_x10 / 10.0), 0xD17u + (uint64_t)idx,
+                           k->dst)) {
+        mola_error("out of memory in the denoiser calibration");
+        return -1;
+    }
+    k->n_dit++;
+    return 0;
+}
+
+/* Every clip of the folder (up to opt->max_clips) through the encoder and the
+ * decoder, the first dit_clips also through the denoiser. */
+static int calibrate(calib *k, const mola_model *m, const mola_quantize_opts *opt, const dataset *ds, int Tmax,
+                     int with_dit)
+{
+    const int f = mola_latent_factor(&m->cfg);
+    const int dit_clips = opt->dit_clips > 0 ? opt->dit_clips : 16, dit_steps = opt->dit_steps > 0 ? opt->dit_steps : 50;
+    for (int i = 0; i < ds->n_clips; i++) {
+        const ds_clip *cl = &ds->clips[i];
+        int T = cl->T < Tmax ? cl->T : Tmax;
+        T = T / f * f;
+        if (T < f) continue;
+        if (clip_motion(k, m, cl, T, opt->calib_dir)) return -1;
+        const int L = calib_encoder(k, m, T);
+        if (with_dit && k->n_dit < dit_clips) {
+            if (calib_denoiser(k, m, cl, i, L, dit_steps)) return -1;
+            if (opt->verbose) mola_progress("calibrating the denoiser", k->n_dit, dit_clips);
+        }
+        calib_decoder(k, m, L, 0x51A7u + (uint64_t)i, !opt->no_gptq);
+    }
+    /* latents seen by the decoder in generation are N(0,1)-like at the start
+     * and up to the prior's range: widen to at least +-4 */
+    if (k->r_lat.lo > -4) k->r_lat.lo = -4;
+    if (k->r_lat.hi < 4) k->r_lat.hi = 4;
+    return 0;
+}
+
+/* ---- the image ------------------------------------------------------------------ */
+
+/* The normalisation statistics (Q16): mean, std. */
+static int write_stats(writer *w, const mola_config *c, const mola_model *m)
+{
+    int32_t *tmp = mola_calloc((size_t)c->n_feats, sizeof(int32_t));
+    if (!tmp) return -1;
+    for (int i = 0; i < c->n_feats; i++) tmp[i] = sat32d(m->mean[i] * 65536.0);
+    record(w, 'N', 4, (uint32_t)c->n_feats, tmp);
+    for (int i = 0; i < c->n_feats; i++) tmp[i] = sat32d(m->std[i] * 65536.0);
+    record(w, 'N', 4, (uint32_t)c->n_feats, tmp);
+    free(tmp);
+    return 0;
+}
+
+/* The encoder: input s16 at S_in (the float boundary quantises), the trunk,
+ * the two heads writing Q16.  With no_encoder its records go to a writer that
+ * is thrown away: nothing the decoder and the denoiser records are made of
+ * depends on them. */
+static int write_encoder(writer *w, const mola_model *m, const calib *k, int no_encoder)
+{
+    const int Z = m->cfg.latent_dim;
+    writer discard = { 0 };
+    writer *we = no_encoder ? &discard : w;
+    aq in = aq_of(k->r_in);
+    int32_t p[MOLA_Q8_PARAMS] = { 0 };
+    mola_quantize_multiplier(in.S, &p[0], &p[1]);
+    record(we, 'P', 4, MOLA_Q8_PARAMS, p);
+    /* the encoder is not bias-corrected: its E[x] is that of the calibration motions, and on
+     * the small test model (whose statistics do not fit the synthetic corpus) the correction
+     * cost 6 dB against PyTorch's encoder (doc/fixed-point.md "Bias correction and GPTQ") */
+    aq trunk = layers_record(we, m->enc, m->n_enc, k->st_enc, in, 0);
+    double *Sh = mola_calloc((size_t)Z, sizeof(double));
+    if (!Sh) {
+        free(discard.buf);
+        return -1;
+    }
+    fill(Sh, Z, 1.0 / 65536); /* heads write Q16 */
+    head_record(we, &m->enc_mu, trunk, Sh, INT32_MIN, INT32_MAX, NULL, NULL);
+    head_record(we, &m->enc_logvar, trunk, Sh, INT32_MIN, INT32_MAX, NULL, NULL);
+    free(Sh);
+    free(discard.buf);
+    if (discard.oom) w->oom = 1;
+    return 0;
+}
+
+/* The decoder: latent Q16 -> s16 at S_lat, the length rule's threshold, the
+ * layers, the last conv per output channel. */
+static int write_decoder(writer *w, const mola_model *m, const calib *k, int bc)
+{
+    const mola_config *c = &m->cfg;
+    const int Cm = mola_motion_channels(c);
+    aq lat = aq_of(k->r_lat);
+    const mola_layer *last = &m->dec[m->n_dec - 1];
+    double *Sh = mola_calloc((size_t)Cm, sizeof(double));
+    if (!Sh) return -1;
+    for (int i = 0; i < Cm; i++) Sh[i] = k->amax_out[i] > 0 ? 2 * k->amax_out[i] / 32767.0 : 1.0 / 65536;
+    /* sigmoid(x) <= p <=> x <= logit(p), p the config's length threshold (0.999 by default) */
+    const double pthr = mola_flag_threshold(c);
+    double thr = floor(log(pthr / (1 - pthr)) / Sh[Cm - 1]);
+    int32_t p[MOLA_Q8_PARAMS] = { 0 };
+    mola_quantize_multiplier(1.0 / (lat.S * 65536.0), &p[0], &p[1]);
+    p[3] = (int32_t)(thr > 32767 ? 32767 : thr < -32769 ? -32769 : thr);
+    record(w, 'P', 4, MOLA_Q8_PARAMS, p);
+    aq dcur = layers_record(w, m->dec, m->n_dec - 1, k->st_dec, lat, bc);
+    head_record(w, last, dcur, Sh, -32768, 32767, bc ? k->m_last : NULL, &k->h_last);
+    free(Sh);
+    return 0;
+}
+
+/* The header: magic, version, rounding, size, parts, record count, the config. */
+static void write_header(uint8_t *buf, const writer *w, const mola_config *c, const mola_quantize_opts *opt,
+                         int with_dit)
+{
+    memcpy(buf, MOLA_Q8_MAGIC, 8);
+    uint32_t hv[5] = { opt->vae_only ? MOLA_Q8_VERSION_VAE_ONLY : MOLA_Q8_VERSION, 1 /* MOLA_FIXED_ROUNDING_ID */,
+                       (uint32_t)w->n,
+                       (opt->no_encoder ? MOLA_Q8_PART_VAE_DECODER : MOLA_PART_VAE) | (with_dit ? MOLA_PART_DENOISER : 0),
+                       w->seq };
+    for (int i = 0; i < 5; i++)
+        for (int j = 0; j < 4; j++) buf[8 + 4 * i + j] = (uint8_t)(hv[i] >> (8 * j));
+    const int32_t cf[18] = { c->dataset,    c->n_joints,  c->n_feats,   c->encoder_input, c->latent_dim,
+                             c->width,      c->down_t,    c->depth,     c->dilation_growth, c->vae_act,
+                             c->dit_dim,    c->dit_depth, c->dit_heads, c->ff_hidden,     c->n_fourier,
+                             c->max_frames, c->min_frames, c->guidance_x10 };
+    for (int i = 0; i < 18; i++)
+        for (int j = 0; j < 4; j++) buf[32 + 4 * i + j] = (uint8_t)((uint32_t)cf[i] >> (8 * j));
+}
+
+/* The records of a calibrated model into w (header left blank). */
+static int write_records(writer *w, const mola_model *m, const calib *k, const mola_quantize_opts *opt, int with_dit)
+{
+    const int bc = !opt->no_bias_correction;
+    uint8_t hdr[MOLA_Q8_HEADER_BYTES] = { 0 };
+    put(w, hdr, sizeof hdr);
+    if (write_stats(w, &m->cfg, m) || write_encoder(w, m, k, opt->no_encoder) || write_decoder(w, m, k, bc))
+        return -1;
+    if (with_dit) {
+        if (k->n_dit == 0) {
+            mola_error("%s: no clip long enough to calibrate the denoiser", opt->calib_dir);
+            return -1;
+        }
+        dit_records(w, m, k->dst, opt->dit_act_bits, bc);
+    }
+    if (w->oom) {
+        mola_error("out of memory while writing the .q8 image");
+        return -1;
+    }
+    return 0;
+}
+
+static int check_opts(const mola_model *m, const mola_quantize_opts *opt, int with_dit)
+{
+    if (opt->no_encoder && opt->vae_only) {
+        mola_error("quantize: --no-encoder and --vae-only: a version-1 file always holds the encoder");
+        return -1;
+    }
+    if (with_dit && m->cfg.dit_depth > MOLA_Q8_MAX_DIT_DEPTH) {
+        mola_error("quantize: the denoiser has %d blocks, a .q8 holds at most %d", m->cfg.dit_depth,
+                   MOLA_Q8_MAX_DIT_DEPTH);
+        return -1;
+    }
+    return 0;
+}
+
 int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **img, size_t *nimg)
 {
     const mola_config *c = &m->cfg;
+    const int with_dit = (m->parts & MOLA_PART_DENOISER) && !opt->vae_only;
+    if (check_opts(m, opt, with_dit)) return -1;
     dataset ds;
     ds_options dopt = { 0 };
     dopt.root = opt->calib_dir;
@@ -1021,238 +1339,14 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
         ds_free(&ds);
         return -1;
     }
-    const int f = mola_latent_factor(c), Cm = mola_motion_channels(c), Z = c->latent_dim;
-    const int Tmax = c->max_frames / f * f;
+    const int f = mola_latent_factor(c), Tmax = c->max_frames / f * f;
     int rc = -1;
-    size_t ws = mola_vae_ws_floats(c, Tmax, 0), wd = mola_vae_ws_floats(c, Tmax, 1);
-    size_t wsz = ws + wd + 128; /* >= 3 max(act) + max(scratch) of the two */
-    float *mem = mola_calloc(wsz, sizeof(float));
-    float *motion = mola_calloc((size_t)Tmax * Cm, sizeof(float));
-    float *mu = mola_calloc((size_t)Z * Tmax, sizeof(float));
-    layer_stats *st_enc = mola_calloc(MOLA_MAX_OPS, sizeof(layer_stats));
-    layer_stats *st_dec = mola_calloc(MOLA_MAX_OPS, sizeof(layer_stats));
-    double *amax_mu = mola_calloc((size_t)Z * 3 + Cm, sizeof(double));
+    calib k;
     writer w = { 0 };
-    const int with_dit = (m->parts & MOLA_PART_DENOISER) && !opt->vae_only;
-    const int dit_clips = opt->dit_clips > 0 ? opt->dit_clips : 16, dit_steps = opt->dit_steps > 0 ? opt->dit_steps : 50;
-    int n_dit = 0;
-    dit_stats *dst = mola_calloc(1, sizeof(dit_stats));
-    if (dst) dst->gptq = !opt->no_gptq;
-    chmean *hm = mola_calloc(2, sizeof(chmean)); /* hm[1]: E[x] of the decoder's last conv's input */
-    const int bc = !opt->no_bias_correction, gq = !opt->no_gptq;
-    hess hlast = { 0 }; /* E[c c^T] of the decoder's last conv's input columns */
-    float *text = mola_calloc((size_t)c->dit_dim, sizeof(float));
-    if (!mem || !motion || !mu || !st_enc || !st_dec || !amax_mu || !dst || !text || !hm) goto done;
-    if (opt->no_encoder && opt->vae_only) {
-        mola_error("quantize: --no-encoder and --vae-only: a version-1 file always holds the encoder");
+    if (calib_init(&k, m, opt, Tmax) || calibrate(&k, m, opt, &ds, Tmax, with_dit) ||
+        write_records(&w, m, &k, opt, with_dit))
         goto done;
-    }
-    if (with_dit && c->dit_depth > MOLA_Q8_MAX_DIT_DEPTH) {
-        mola_error("quantize: the denoiser has %d blocks, a .q8 holds at most %d", c->dit_depth, MOLA_Q8_MAX_DIT_DEPTH);
-        goto done;
-    }
-    double *amax_lv = amax_mu + Z, *amax_out = amax_mu + 2 * Z;
-    range r_in = { 0, 0 }, r_lat = { 0, 0 };
-    /* st_enc, st_dec: calloc, every range [0, 0] and every E[x] sum 0 */
-    /* the buffers of the float walker: three activations + scratch (ref/infer/vae.c layout) */
-    size_t a = (wsz - 64) / 3; /* generous: ws = 3 act + scratch */
-    (void)a;
-    for (int k = 0; k < ds.n_clips; k++) {
-        const ds_clip *cl = &ds.clips[k];
-        int T = cl->T < Tmax ? cl->T : Tmax;
-        T = T / f * f;
-        if (T < f) continue;
-        for (int t = 0; t < T; t++) {
-            for (int ch = 0; ch < c->n_feats; ch++)
-                motion[(size_t)t * Cm + ch] =
-                    (cl->motion[(size_t)t * c->n_feats + ch] - m->mean[ch]) / m->std[ch];
-            motion[(size_t)t * Cm + Cm - 1] = 1.0f;
-        }
-        /* A normalised feature beyond 1e4 (a hundred metres per frame, say) is
-         * not motion: the float forward of such a value can overflow and leave
-         * ranges whose scales the (q, e) pairs cannot hold, an image that parses
-         * but encodes everything to 0.  Refuse it (doc/reliability.md
-         * "Quantisation guards"). */
-        for (size_t i = 0; i < (size_t)T * Cm; i++)
-            if (!(fabsf(motion[i]) <= 1e4f)) {
-                mola_error("%s: calibration values out of range (clip %s holds a non-finite or non-physical value, "
-                           "%g standard deviations)",
-                           opt->calib_dir, cl->name, (double)motion[i]);
-                goto done;
-            }
-        /* encoder (float, with ranges) */
-        size_t actn = mola_vae_ws_floats(c, T, 0);
-        fbufs b;
-        size_t per = (actn) / 4 + 16; /* upper bound per buffer; scratch gets the rest */
-        (void)per;
-        /* lay out: three act buffers of the largest activation, then scratch */
-        size_t A = 0;
-        {
-            int C = mola_enc_in_channels(c), Tc = T;
-            mola_op ops[MOLA_MAX_OPS];
-            int n = mola_arch_vae_encoder(c, ops);
-            A = (size_t)C * Tc;
-            for (int i = 0; i < n; i++) {
-                if (ops[i].kind == MOLA_OP_CONV1D) {
-                    Tc = conv1d_out_len(Tc, ops[i].kernel, ops[i].stride, ops[i].pad, ops[i].dilation);
-                    C = ops[i].out_ch;
-                }
-                if ((size_t)C * Tc > A) A = (size_t)C * Tc;
-            }
-            int L = T / f;
-            n = mola_arch_vae_decoder(c, ops);
-            C = Z;
-            Tc = L;
-            for (int i = 0; i < n; i++) {
-                if (ops[i].kind == MOLA_OP_CONV1D) C = ops[i].out_ch;
-                if (ops[i].kind == MOLA_OP_UPSAMPLE) Tc *= 2;
-                if ((size_t)C * Tc > A) A = (size_t)C * Tc;
-            }
-        }
-        A = (A + 15) / 16 * 16;
-        if (3 * A >= wsz) {
-            mola_error("quantize: workspace too small");
-            goto done;
-        }
-        b.cur = mem;
-        b.t1 = mem + A;
-        b.t2 = mem + 2 * A;
-        b.scratch = mem + 3 * A;
-        int Cin = mola_enc_in_channels(c);
-        for (int i = 0; i < Cin; i++) {
-            int ch = mola_enc_channel(c, i);
-            for (int t = 0; t < T; t++) b.cur[(size_t)i * T + t] = motion[(size_t)t * Cm + ch];
-        }
-        see(&r_in, b.cur, (size_t)Cin * T);
-        int C = Cin, Tc = T;
-        run_f(m->enc, m->n_enc, &b, &C, &Tc, st_enc, 0);
-        const mola_op *o = &m->enc_mu.op;
-        conv1d(mu, b.cur, m->enc_mu.w, m->enc_mu.b, C, Tc, o->out_ch, o->kernel, o->stride, o->pad, o->dilation,
-               b.scratch);
-        see_ch(amax_mu, mu, Z, Tc);
-        conv1d(b.t2, b.cur, m->enc_logvar.w, m->enc_logvar.b, C, Tc, Z, o->kernel, o->stride, o->pad, o->dilation,
-               b.scratch);
-        see_ch(amax_lv, b.t2, Z, Tc);
-        /* the denoiser on this clip's latent and caption (the first dit_clips clips) */
-        if (with_dit && n_dit < dit_clips) {
-            if (m->has_text_encoder && cl->n_captions > 0) {
-                if (mola_text_encode(m, text, cl->captions[0].text)) goto done;
-            } else { /* no text encoder: N(0, I) embeddings from the shared generator (documented) */
-                mola_rng tr;
-                mola_rng_seed(&tr, 0x7E47u + (uint64_t)k);
-                mola_randn_fill(text, (size_t)c->dit_dim, &tr);
-            }
-            if (dit_calibrate_clip(m, mu, text, Tc, dit_steps, (float)(c->guidance_x10 / 10.0), 0xD17u + (uint64_t)k,
-                                   dst)) {
-                mola_error("out of memory in the denoiser calibration");
-                goto done;
-            }
-            n_dit++;
-            if (opt->verbose) mola_progress("calibrating the denoiser", n_dit, dit_clips);
-        }
-        /* decoder on mu, and on a prior draw N(0, I) of the same size (the
-         * latents of generation: the diffusion model samples the prior) */
-        int L = Tc;
-        mola_rng rng;
-        mola_rng_seed(&rng, 0x51A7u + (uint64_t)k);
-        for (int pass = 0; pass < 2; pass++) {
-            if (pass == 0)
-                memcpy(b.cur, mu, sizeof(float) * Z * L);
-            else
-                mola_randn_fill(b.cur, (size_t)Z * L, &rng);
-            see(&r_lat, b.cur, (size_t)Z * L);
-            C = Z;
-            Tc = L;
-            run_f(m->dec, m->n_dec - 1, &b, &C, &Tc, st_dec, gq);
-            see_mean_ct(&hm[1], b.cur, C, Tc);
-            const mola_layer *last = &m->dec[m->n_dec - 1];
-            o = &last->op;
-            if (gq) see_hess_conv(&hlast, b.cur, C, Tc, o->kernel, o->stride, o->pad, o->dilation);
-            conv1d(b.t1, b.cur, last->w, last->b, C, Tc, o->out_ch, o->kernel, o->stride, o->pad, o->dilation,
-                   b.scratch);
-            see_ch(amax_out, b.t1, o->out_ch, Tc);
-        }
-    }
-    /* latents seen by the decoder in generation are N(0,1)-like at the start
-     * and up to the prior's range: widen to at least +-4 */
-    if (r_lat.lo > -4) r_lat.lo = -4;
-    if (r_lat.hi < 4) r_lat.hi = 4;
-
-    /* header */
-    uint8_t hdr[MOLA_Q8_HEADER_BYTES] = { 0 };
-    put(&w, hdr, sizeof hdr);
-    /* stats */
-    int32_t *tmp = mola_calloc((size_t)c->n_feats, sizeof(int32_t));
-    if (!tmp) goto done;
-    for (int i = 0; i < c->n_feats; i++) tmp[i] = sat32d(m->mean[i] * 65536.0);
-    record(&w, 'N', 4, (uint32_t)c->n_feats, tmp);
-    for (int i = 0; i < c->n_feats; i++) tmp[i] = sat32d(m->std[i] * 65536.0);
-    record(&w, 'N', 4, (uint32_t)c->n_feats, tmp);
-    free(tmp);
-    /* encoder: input s16 at S_in (the float boundary quantises).  With
-     * no_encoder its records go to a writer that is thrown away: nothing the
-     * decoder and the denoiser records are made of depends on them. */
-    writer enc_discard = { 0 };
-    writer *we = opt->no_encoder ? &enc_discard : &w;
-    aq in = aq_of(r_in);
-    int32_t p[MOLA_Q8_PARAMS] = { 0 };
-    mola_quantize_multiplier(in.S, &p[0], &p[1]);
-    record(we, 'P', 4, MOLA_Q8_PARAMS, p);
-    /* the encoder is not bias-corrected: its E[x] is that of the calibration motions, and on
-     * the small test model (whose statistics do not fit the synthetic corpus) the correction
-     * cost 6 dB against PyTorch's encoder (doc/fixed-point.md "Bias correction and GPTQ") */
-    aq trunk = layers_record(we, m->enc, m->n_enc, st_enc, in, 0);
-    double q16[MOLA_Q8_PARAMS * 4];
-    double *Sh = mola_calloc((size_t)Cm + Z + 1, sizeof(double));
-    if (!Sh) {
-        free(enc_discard.buf);
-        goto done;
-    }
-    (void)q16;
-    fill(Sh, Z, 1.0 / 65536); /* heads write Q16 */
-    head_record(we, &m->enc_mu, trunk, Sh, INT32_MIN, INT32_MAX, NULL, NULL);
-    head_record(we, &m->enc_logvar, trunk, Sh, INT32_MIN, INT32_MAX, NULL, NULL);
-    free(enc_discard.buf);
-    if (enc_discard.oom) w.oom = 1;
-    /* decoder: latent Q16 -> s16 at S_lat */
-    aq lat = aq_of(r_lat);
-    const mola_layer *last = &m->dec[m->n_dec - 1];
-    for (int k = 0; k < Cm; k++) Sh[k] = amax_out[k] > 0 ? 2 * amax_out[k] / 32767.0 : 1.0 / 65536;
-    /* sigmoid(x) <= p <=> x <= logit(p), p the config's length threshold (0.999 by default) */
-    const double pthr = mola_flag_threshold(c);
-    double thr = floor(log(pthr / (1 - pthr)) / Sh[Cm - 1]);
-    memset(p, 0, sizeof p);
-    mola_quantize_multiplier(1.0 / (lat.S * 65536.0), &p[0], &p[1]);
-    p[3] = (int32_t)(thr > 32767 ? 32767 : thr < -32769 ? -32769 : thr);
-    record(&w, 'P', 4, MOLA_Q8_PARAMS, p);
-    aq dcur = layers_record(&w, m->dec, m->n_dec - 1, st_dec, lat, bc);
-    head_record(&w, last, dcur, Sh, -32768, 32767, bc ? &hm[1] : NULL, &hlast);
-    free(Sh);
-    if (with_dit) {
-        if (n_dit == 0) {
-            mola_error("%s: no clip long enough to calibrate the denoiser", opt->calib_dir);
-            goto done;
-        }
-        dit_records(&w, m, dst, opt->dit_act_bits, bc);
-    }
-    if (w.oom) {
-        mola_error("out of memory while writing the .q8 image");
-        goto done;
-    }
-    /* fill the header */
-    memcpy(w.buf, MOLA_Q8_MAGIC, 8);
-    uint32_t hv[5] = { opt->vae_only ? MOLA_Q8_VERSION_VAE_ONLY : MOLA_Q8_VERSION, 1 /* MOLA_FIXED_ROUNDING_ID */,
-                       (uint32_t)w.n,
-                       (opt->no_encoder ? MOLA_Q8_PART_VAE_DECODER : MOLA_PART_VAE) | (with_dit ? MOLA_PART_DENOISER : 0),
-                       w.seq };
-    for (int i = 0; i < 5; i++)
-        for (int j = 0; j < 4; j++) w.buf[8 + 4 * i + j] = (uint8_t)(hv[i] >> (8 * j));
-    const int32_t cf[18] = { c->dataset,    c->n_joints,  c->n_feats,   c->encoder_input, c->latent_dim,
-                             c->width,      c->down_t,    c->depth,     c->dilation_growth, c->vae_act,
-                             c->dit_dim,    c->dit_depth, c->dit_heads, c->ff_hidden,     c->n_fourier,
-                             c->max_frames, c->min_frames, c->guidance_x10 };
-    for (int i = 0; i < 18; i++)
-        for (int j = 0; j < 4; j++) w.buf[32 + 4 * i + j] = (uint8_t)((uint32_t)cf[i] >> (8 * j));
+    write_header(w.buf, &w, c, opt, with_dit);
     /* a 16-byte aligned copy for the caller */
     *img = aligned_alloc(16, (w.n + 15) / 16 * 16);
     if (!*img) {
@@ -1264,33 +1358,7 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
     rc = 0;
 done:
     free(w.buf);
-    free(mem);
-    free(motion);
-    free(mu);
-    hess_free(&hlast);
-    for (int i = 0; st_enc && st_dec && i < MOLA_MAX_OPS; i++) {
-        hess_free(&st_enc[i].h1);
-        hess_free(&st_enc[i].h2);
-        hess_free(&st_dec[i].h1);
-        hess_free(&st_dec[i].h2);
-    }
-    free(st_enc);
-    free(st_dec);
-    free(amax_mu);
-    if (dst) {
-        hess *hs[6] = { &dst->h_four, &dst->h_ts, &dst->h_text, &dst->h_gs, &dst->h_z, &dst->h_x };
-        for (int i = 0; i < 6; i++) hess_free(hs[i]);
-        for (int k = 0; k < MOLA_Q8_MAX_DIT_DEPTH; k++) {
-            hess_free(&dst->blk[k].h_ln1);
-            hess_free(&dst->blk[k].h_att);
-            hess_free(&dst->blk[k].h_ln2);
-            hess_free(&dst->blk[k].h_sw);
-        }
-    }
-    free(dst);
-    free(hm);
-
-    free(text);
+    calib_free(&k);
     ds_free(&ds);
     return rc;
 }

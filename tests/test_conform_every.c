@@ -148,12 +148,12 @@ static void every_file_byte_changed(void **state)
 /* ---- one changed constant per float kernel of the runner's table ---- */
 
 /* conv1d whose accumulation starts from 1.0002 * bias + ... : the output times 1.0002 */
-static void conv1d_p(float *out, const float *inp, const float *weight, const float *bias, int Cin, int T,
+static void conv1d_p(float *out, const float *inp, const float *weight, const float *bias, int Cin, int B, int T,
                      int Cout, int K, int stride, int pad, int dilation, float *scratch)
 {
-    conv1d(out, inp, weight, bias, Cin, T, Cout, K, stride, pad, dilation, scratch);
+    conv1d(out, inp, weight, bias, Cin, B, T, Cout, K, stride, pad, dilation, scratch);
     const int To = conv1d_out_len(T, K, stride, pad, dilation);
-    for (size_t i = 0; i < (size_t)Cout * To; i++) out[i] *= 1.0002f;
+    for (size_t i = 0; i < (size_t)Cout * B * To; i++) out[i] *= 1.0002f;
 }
 static void linear_p(float *out, const float *inp, const float *weight, const float *bias, int N, int Din,
                      int Dout)

@@ -1,6 +1,7 @@
 /* test_convnet.c — the batched training forward/backward of ref/infer/convnet.c:
  * batched conv1d against the naive loops and the per-sequence kernels; the
- * inference path against ref/infer/vae.c; every gradient of the encoder (+ heads),
+ * walker that keeps every activation against ref/infer/vae.c (the same walker
+ * forward-only, its buffers shared in turn); every gradient of the encoder (+ heads),
  * decoder and SAN discriminator against PyTorch autograd
  * (vectors/ref/train/, tools/make_train_vectors.py) to 1e-4; finite
  * differences on a tiny net. */
@@ -26,9 +27,9 @@ static void bct_to_cbt(float *out, const float *in, int B, int C, int T)
             memcpy(out + ((size_t)c * B + b) * T, in + ((size_t)b * C + c) * T, sizeof(float) * T);
 }
 
-/* ---- batched conv1d kernels -------------------------------------------------- */
+/* ---- conv1d on a batch (kernels.h), against each sequence alone -------------------------------------------------- */
 
-static void test_conv1d_bt(void **state)
+static void test_conv1d_batch(void **state)
 {
     (void)state;
     mola_rng r;
@@ -44,20 +45,20 @@ static void test_conv1d_bt(void **state)
         size_t ni = (size_t)Cin * B * T, no = (size_t)Cout * B * To, nw = (size_t)Cout * Cin * K;
         float *x = malloc(ni * 4), *w = malloc(nw * 4), *bias = malloc(Cout * 4), *y1 = malloc(no * 4),
               *y2 = malloc(no * 4), *y3 = malloc(no * 4), *dy = malloc(no * 4);
-        float *scr = malloc(conv1d_bt_buffer_size(Cin, B, T, K, s, p, d) * 4 + 64);
-        float *scr1 = malloc((conv1d_buffer_size(Cin, T, K, s, p, d) + 16) * 4);
+        float *scr = malloc(conv1d_buffer_size(Cin, B, T, K, s, p, d) * 4 + 64);
+        float *scr1 = malloc((conv1d_buffer_size(Cin, 1, T, K, s, p, d) + 16) * 4);
         fill(x, ni, &r, 2);
         fill(w, nw, &r, 1);
         fill(bias, Cout, &r, 1);
         fill(dy, no, &r, 2);
-        conv1d_bt_naive(y1, x, w, bias, Cin, B, T, Cout, K, s, p, d);
-        conv1d_bt(y2, x, w, bias, Cin, B, T, Cout, K, s, p, d, scr);
+        conv1d_naive(y1, x, w, bias, Cin, B, T, Cout, K, s, p, d);
+        conv1d(y2, x, w, bias, Cin, B, T, Cout, K, s, p, d, scr);
         assert_close(y2, y1, no, 1e-6);
         /* each sequence alone through kernels.h's conv1d */
         float *xs = malloc((size_t)Cin * T * 4), *ys = malloc((size_t)Cout * To * 4);
         for (int b = 0; b < B; b++) {
             for (int c = 0; c < Cin; c++) memcpy(xs + (size_t)c * T, x + ((size_t)c * B + b) * T, T * 4);
-            conv1d(ys, xs, w, bias, Cin, T, Cout, K, s, p, d, scr1);
+            conv1d(ys, xs, w, bias, Cin, 1, T, Cout, K, s, p, d, scr1);
             for (int o = 0; o < Cout; o++) memcpy(y3 + ((size_t)o * B + b) * To, ys + (size_t)o * To, To * 4);
         }
         assert_close(y3, y1, no, 1e-6);
@@ -65,20 +66,20 @@ static void test_conv1d_bt(void **state)
         float *dx1 = calloc(ni, 4), *dx2 = calloc(ni, 4), *dw1 = calloc(nw, 4), *dw2 = calloc(nw, 4),
               *db1 = calloc(Cout, 4), *db2 = calloc(Cout, 4);
         for (size_t i = 0; i < ni; i++) dx1[i] = dx2[i] = 0.25f;
-        conv1d_bt_backward_naive(dx1, dw1, db1, dy, x, w, Cin, B, T, Cout, K, s, p, d);
-        conv1d_bt_backward(dx2, dw2, db2, dy, x, w, Cin, B, T, Cout, K, s, p, d, scr);
+        conv1d_backward_naive(dx1, dw1, db1, dy, x, w, Cin, B, T, Cout, K, s, p, d);
+        conv1d_backward(dx2, dw2, db2, dy, x, w, Cin, B, T, Cout, K, s, p, d, scr);
         assert_close(dx2, dx1, ni, 1e-6);
         assert_close(dw2, dw1, nw, 1e-6);
         assert_close(db2, db1, Cout, 1e-6);
         /* and against kernels_backward.h per sequence (weight gradient summed over the batch) */
         float *dw3 = calloc(nw, 4), *db3 = calloc(Cout, 4);
         float *dys = malloc((size_t)Cout * To * 4), *dxs = malloc((size_t)Cin * T * 4);
-        float *scrb = malloc((conv1d_backward_buffer_size(Cin, T, K, s, p, d) + 16) * 4);
+        float *scrb = malloc((conv1d_buffer_size(Cin, 1, T, K, s, p, d) + 16) * 4);
         for (int b = 0; b < B; b++) {
             for (int c = 0; c < Cin; c++) memcpy(xs + (size_t)c * T, x + ((size_t)c * B + b) * T, T * 4);
             for (int o = 0; o < Cout; o++) memcpy(dys + (size_t)o * To, dy + ((size_t)o * B + b) * To, To * 4);
             memset(dxs, 0, (size_t)Cin * T * 4);
-            conv1d_backward(dxs, dw3, db3, dys, xs, w, Cin, T, Cout, K, s, p, d, scrb);
+            conv1d_backward(dxs, dw3, db3, dys, xs, w, Cin, 1, T, Cout, K, s, p, d, scrb);
             for (int c = 0; c < Cin; c++)
                 for (int t = 0; t < T; t++)
                     assert_true(fabsf(dxs[(size_t)c * T + t] + 0.25f - dx1[((size_t)c * B + b) * T + t]) < 1e-4f);
@@ -468,7 +469,7 @@ static void test_finite_differences(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_conv1d_bt),
+        cmocka_unit_test(test_conv1d_batch),
         cmocka_unit_test(test_grads_vs_torch),
         cmocka_unit_test(test_matches_vae),
         cmocka_unit_test(test_finite_differences),

@@ -84,9 +84,9 @@ static void test_conv1d(void **state)
         assert_int_equal(to.shape[1], Tout);
         size_t n = (size_t)Cout * Tout;
         float *a = fsentinel(n), *b = fsentinel(n);
-        float *scratch = fsentinel(conv1d_buffer_size(Cin, T, K, stride, pad, dil));
-        conv1d_naive(a, inp, w, bias, Cin, T, Cout, K, stride, pad, dil);
-        conv1d(b, inp, w, bias, Cin, T, Cout, K, stride, pad, dil, scratch);
+        float *scratch = fsentinel(conv1d_buffer_size(Cin, 1, T, K, stride, pad, dil));
+        conv1d_naive(a, inp, w, bias, Cin, 1, T, Cout, K, stride, pad, dil);
+        conv1d(b, inp, w, bias, Cin, 1, T, Cout, K, stride, pad, dil, scratch);
         check(cas, "naive", a, ref, n, TOL);
         check(cas, "fast", b, ref, n, TOL);
         check(cas, "fast vs naive", b, a, n, TOL);
@@ -117,8 +117,8 @@ static void test_conv1d_delta_shift(void **state)
     int s = 1, p = 2, d = 2;
     int Tout = conv1d_out_len(T, K, s, p, d);
     float scratch[C * K * T];
-    conv1d_naive(out, inp, w, NULL, C, T, C, K, s, p, d);
-    conv1d(out2, inp, w, NULL, C, T, C, K, s, p, d, scratch);
+    conv1d_naive(out, inp, w, NULL, C, 1, T, C, K, s, p, d);
+    conv1d(out2, inp, w, NULL, C, 1, T, C, K, s, p, d, scratch);
     for (int o = 0; o < C; o++)
         for (int t = 0; t < Tout; t++) {
             int ti = t * s - p + 2 * d;
@@ -433,10 +433,10 @@ static void test_official_sizes(void **state)
         int Tout = conv1d_out_len(T, K, s, p, d);
         float *x = fmalloc((size_t)C * T), *w = fmalloc((size_t)C * C * K), *b = fmalloc(C);
         float *a = fsentinel((size_t)C * Tout), *f = fsentinel((size_t)C * Tout);
-        float *scratch = fsentinel(conv1d_buffer_size(C, T, K, s, p, d));
+        float *scratch = fsentinel(conv1d_buffer_size(C, 1, T, K, s, p, d));
         fill_uniform(x, (size_t)C * T, 1.0f), fill_uniform(w, (size_t)C * C * K, 0.05f), fill_uniform(b, C, 0.1f);
-        conv1d_naive(a, x, w, b, C, T, C, K, s, p, d);
-        conv1d(f, x, w, b, C, T, C, K, s, p, d, scratch);
+        conv1d_naive(a, x, w, b, C, 1, T, C, K, s, p, d);
+        conv1d(f, x, w, b, C, 1, T, C, K, s, p, d, scratch);
         check("conv1d 512", "fast vs naive", f, a, (size_t)C * Tout, TOL);
         free(x), free(w), free(b), free(a), free(f), free(scratch);
     }

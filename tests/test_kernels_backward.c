@@ -78,15 +78,15 @@ static void test_conv1d_backward(void **state)
         int Cin = (int)ti.shape[0], T = (int)ti.shape[1], Cout = (int)tw.shape[0], K = (int)tw.shape[2];
         int s = (int)cfg[0], p = (int)cfg[1], d = (int)cfg[2];
         size_t ni = (size_t)ti.size, nw = (size_t)tw.size;
-        float *scratch = fzeros(conv1d_backward_buffer_size(Cin, T, K, s, p, d));
+        float *scratch = fzeros(conv1d_buffer_size(Cin, 1, T, K, s, p, d));
         for (int fast = 0; fast < 2; fast++) {
             const char *what = fast ? "fast" : "naive";
             float *di = fzeros(ni), *dw = fzeros(nw), *db = fzeros(Cout);
             for (int rep = 0; rep < 2; rep++) {
                 if (fast)
-                    conv1d_backward(di, dw, hb ? db : NULL, dout, inp, w, Cin, T, Cout, K, s, p, d, scratch);
+                    conv1d_backward(di, dw, hb ? db : NULL, dout, inp, w, Cin, 1, T, Cout, K, s, p, d, scratch);
                 else
-                    conv1d_backward_naive(di, dw, hb ? db : NULL, dout, inp, w, Cin, T, Cout, K, s, p, d);
+                    conv1d_backward_naive(di, dw, hb ? db : NULL, dout, inp, w, Cin, 1, T, Cout, K, s, p, d);
                 if (rep == 0) {
                     check(cas, what, di, rdi, ni, TOL);
                     check(cas, what, dw, rdw, nw, TOL);
@@ -99,15 +99,15 @@ static void test_conv1d_backward(void **state)
             /* NULL gradients are skipped; the others are unchanged */
             memset(dw, 0, nw * sizeof(float));
             if (fast)
-                conv1d_backward(NULL, dw, NULL, dout, inp, w, Cin, T, Cout, K, s, p, d, scratch);
+                conv1d_backward(NULL, dw, NULL, dout, inp, w, Cin, 1, T, Cout, K, s, p, d, scratch);
             else
-                conv1d_backward_naive(NULL, dw, NULL, dout, inp, w, Cin, T, Cout, K, s, p, d);
+                conv1d_backward_naive(NULL, dw, NULL, dout, inp, w, Cin, 1, T, Cout, K, s, p, d);
             check(cas, "dweight alone", dw, rdw, nw, TOL);
             memset(di, 0, ni * sizeof(float));
             if (fast)
-                conv1d_backward(di, NULL, NULL, dout, inp, w, Cin, T, Cout, K, s, p, d, scratch);
+                conv1d_backward(di, NULL, NULL, dout, inp, w, Cin, 1, T, Cout, K, s, p, d, scratch);
             else
-                conv1d_backward_naive(di, NULL, NULL, dout, inp, w, Cin, T, Cout, K, s, p, d);
+                conv1d_backward_naive(di, NULL, NULL, dout, inp, w, Cin, 1, T, Cout, K, s, p, d);
             check(cas, "dinp alone", di, rdi, ni, TOL);
             free(di), free(dw), free(db);
         }
@@ -428,8 +428,8 @@ static void test_fd_conv1d(void **state)
         c.g = calloc(no, sizeof(double)), c.y = calloc(no, sizeof(double));
         fill(x, c.x, ni, 1), fill(w, c.w, nw, 0.5), fill(b, c.b, c.Cout, 1), fill(g, c.g, no, 1);
         float *dx = fzeros(ni), *dw = fzeros(nw), *db = fzeros(c.Cout);
-        float *scratch = fzeros(conv1d_backward_buffer_size(c.Cin, c.T, c.K, c.s, c.p, c.d));
-        conv1d_backward(dx, dw, db, g, x, w, c.Cin, c.T, c.Cout, c.K, c.s, c.p, c.d, scratch);
+        float *scratch = fzeros(conv1d_buffer_size(c.Cin, 1, c.T, c.K, c.s, c.p, c.d));
+        conv1d_backward(dx, dw, db, g, x, w, c.Cin, 1, c.T, c.Cout, c.K, c.s, c.p, c.d, scratch);
         fd_check("conv1d dinp", conv_loss, &c, c.x, dx, ni, TOL);
         fd_check("conv1d dweight", conv_loss, &c, c.w, dw, nw, TOL);
         fd_check("conv1d dbias", conv_loss, &c, c.b, db, c.Cout, TOL);
@@ -720,9 +720,9 @@ static void test_backward_large(void **state)
         double *tmp = calloc(ni + nw + no, sizeof(double));
         fill(x, tmp, ni, 1), fill(w, tmp, nw, 0.1), fill(g, tmp, no, 1);
         float *dx1 = fzeros(ni), *dw1 = fzeros(nw), *db1 = fzeros(C), *dx2 = fzeros(ni), *dw2 = fzeros(nw),
-              *db2 = fzeros(C), *scratch = fzeros(conv1d_backward_buffer_size(C, T, K, s, p, d));
-        conv1d_backward_naive(dx1, dw1, db1, g, x, w, C, T, C, K, s, p, d);
-        conv1d_backward(dx2, dw2, db2, g, x, w, C, T, C, K, s, p, d, scratch);
+              *db2 = fzeros(C), *scratch = fzeros(conv1d_buffer_size(C, 1, T, K, s, p, d));
+        conv1d_backward_naive(dx1, dw1, db1, g, x, w, C, 1, T, C, K, s, p, d);
+        conv1d_backward(dx2, dw2, db2, g, x, w, C, 1, T, C, K, s, p, d, scratch);
         check("conv1d 128", "dinp fast vs naive", dx2, dx1, ni, 1e-5);
         check("conv1d 128", "dweight fast vs naive", dw2, dw1, nw, 1e-5);
         check("conv1d 128", "dbias fast vs naive", db2, db1, C, 1e-5);

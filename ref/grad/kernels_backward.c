@@ -16,30 +16,33 @@
 /* ---- conv1d ------------------------------------------------------------ */
 
 void conv1d_backward_naive(float *dinp, float *dweight, float *dbias, const float *dout, const float *inp,
-                           const float *weight, int Cin, int T, int Cout, int K, int stride, int pad,
+                           const float *weight, int Cin, int B, int T, int Cout, int K, int stride, int pad,
                            int dilation)
 {
-    // dinp (Cin, T), dweight (Cout, Cin, K), dbias (Cout), dout (Cout, Tout), inp (Cin, T)
+    // dinp (Cin, B, T), dweight (Cout, Cin, K), dbias (Cout), dout (Cout, B, Tout), inp (Cin, B, T)
     int Tout = conv1d_out_len(T, K, stride, pad, dilation);
     for (int o = 0; o < Cout; o++) {
-        const float *g = dout + (size_t)o * Tout;
         if (dbias) {
             float acc = 0.0f;
-            for (int t = 0; t < Tout; t++) acc += g[t];
+            for (int b = 0; b < B; b++)
+                for (int t = 0; t < Tout; t++) acc += dout[((size_t)o * B + b) * Tout + t];
             dbias[o] += acc;
         }
         for (int c = 0; c < Cin; c++) {
             const float *w = weight + ((size_t)o * Cin + c) * K;
             float *dw = dweight ? dweight + ((size_t)o * Cin + c) * K : NULL;
-            const float *x = inp + (size_t)c * T;
-            float *dx = dinp ? dinp + (size_t)c * T : NULL;
             for (int k = 0; k < K; k++) {
                 float acc = 0.0f;
-                for (int t = 0; t < Tout; t++) {
-                    int ti = t * stride - pad + k * dilation; /* padded taps get no gradient */
-                    if (ti < 0 || ti >= T) continue;
-                    acc += g[t] * x[ti];
-                    if (dx) dx[ti] += w[k] * g[t];
+                for (int b = 0; b < B; b++) {
+                    const float *g = dout + ((size_t)o * B + b) * Tout;
+                    const float *x = inp + ((size_t)c * B + b) * T;
+                    float *dx = dinp ? dinp + ((size_t)c * B + b) * T : NULL;
+                    for (int t = 0; t < Tout; t++) {
+                        int ti = t * stride - pad + k * dilation; /* padded taps get no gradient */
+                        if (ti < 0 || ti >= T) continue;
+                        acc += g[t] * x[ti];
+                        if (dx) dx[ti] += w[k] * g[t];
+                    }
                 }
                 if (dw) dw[k] += acc;
             }
@@ -47,68 +50,60 @@ void conv1d_backward_naive(float *dinp, float *dweight, float *dbias, const floa
     }
 }
 
-size_t conv1d_backward_buffer_size(int Cin, int T, int K, int stride, int pad, int dilation)
+/* The transpose of conv1d_im2col: dinp[c][b][ti] += dcol[c*K + k][b*Tout + t]; the
+ * zero-padding entries are dropped. */
+static void col2im(float *dinp, const float *dcol, int Cin, int B, int T, int K, int stride, int pad, int dilation)
 {
-    /* one (Cin*K, Tout) matrix: im2col of inp for dweight, then reused for dcol */
-    return (size_t)Cin * K * conv1d_out_len(T, K, stride, pad, dilation);
+    int Tout = conv1d_out_len(T, K, stride, pad, dilation);
+    size_t N = (size_t)B * Tout;
+    for (int c = 0; c < Cin; c++)
+        for (int k = 0; k < K; k++) {
+            const float *row = dcol + ((size_t)c * K + k) * N;
+            int off = k * dilation - pad;
+            for (int b = 0; b < B; b++) {
+                float *dx = dinp + ((size_t)c * B + b) * T;
+                const float *r = row + (size_t)b * Tout;
+                for (int t = 0; t < Tout; t++) {
+                    int ti = t * stride + off;
+                    if (ti >= 0 && ti < T) dx[ti] += r[t];
+                }
+            }
+        }
 }
 
 void conv1d_backward(float *dinp, float *dweight, float *dbias, const float *dout, const float *inp,
-                     const float *weight, int Cin, int T, int Cout, int K, int stride, int pad, int dilation,
+                     const float *weight, int Cin, int B, int T, int Cout, int K, int stride, int pad, int dilation,
                      float *scratch)
 {
     int Tout = conv1d_out_len(T, K, stride, pad, dilation);
-    int CK = Cin * K;
-    int pointwise = K == 1 && stride == 1 && pad == 0; /* col == inp, dcol == dinp */
-    if (dbias) {
+    int N = B * Tout, CK = Cin * K;
+    int pw = conv1d_is_pointwise(K, stride, pad); /* col == inp, dcol == dinp */
+    if (dbias)
         for (int o = 0; o < Cout; o++) {
-            const float *g = dout + (size_t)o * Tout;
+            const float *g = dout + (size_t)o * N;
             float acc = 0.0f;
-            for (int t = 0; t < Tout; t++) acc += g[t];
+            for (int j = 0; j < N; j++) acc += g[j];
             dbias[o] += acc;
         }
-    }
     if (dweight) {
+        // dweight (Cout, CK) += dout (Cout, N) @ col^T (N, CK)
         const float *col = inp;
-        if (!pointwise) {
-            /* col (CK, Tout): col[c*K + k][t] = inp[c][t*stride - pad + k*dilation], 0 outside */
-            for (int c = 0; c < Cin; c++)
-                for (int k = 0; k < K; k++) {
-                    float *row = scratch + ((size_t)c * K + k) * Tout;
-                    int off = k * dilation - pad;
-                    for (int t = 0; t < Tout; t++) {
-                        int ti = t * stride + off;
-                        row[t] = (ti >= 0 && ti < T) ? inp[(size_t)c * T + ti] : 0.0f;
-                    }
-                }
+        if (!pw) {
+            conv1d_im2col(scratch, inp, Cin, B, T, K, stride, pad, dilation);
             col = scratch;
         }
-        // dweight (Cout, CK) += dout (Cout, Tout) @ col^T (Tout, CK)
-        cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, Cout, CK, Tout, 1.0f, dout, Tout, col, Tout, 1.0f,
-                    dweight, CK);
+        cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, Cout, CK, N, 1.0f, dout, N, col, N, 1.0f, dweight, CK);
     }
     if (dinp) {
-        if (pointwise) {
-            // dinp (Cin, T) += weight^T (Cin, Cout) @ dout (Cout, T)
-            cblas_sgemm(CblasRowMajor, CblasTrans, CblasNoTrans, Cin, T, Cout, 1.0f, weight, CK, dout, Tout, 1.0f,
-                        dinp, T);
+        if (pw) { // dinp (Cin, N) += weight^T (Cin, Cout) @ dout (Cout, N)
+            cblas_sgemm(CblasRowMajor, CblasTrans, CblasNoTrans, CK, N, Cout, 1.0f, weight, CK, dout, N, 1.0f, dinp,
+                        N);
             return;
         }
-        // dcol (CK, Tout) = weight^T (CK, Cout) @ dout (Cout, Tout)
-        cblas_sgemm(CblasRowMajor, CblasTrans, CblasNoTrans, CK, Tout, Cout, 1.0f, weight, CK, dout, Tout, 0.0f,
-                    scratch, Tout);
-        /* col2im: every column entry goes back to the input frame it was
-         * copied from; the zero-padding entries are dropped */
-        for (int c = 0; c < Cin; c++)
-            for (int k = 0; k < K; k++) {
-                const float *row = scratch + ((size_t)c * K + k) * Tout;
-                float *dx = dinp + (size_t)c * T;
-                int off = k * dilation - pad;
-                for (int t = 0; t < Tout; t++) {
-                    int ti = t * stride + off;
-                    if (ti >= 0 && ti < T) dx[ti] += row[t];
-                }
-            }
+        // dcol (CK, N) = weight^T (CK, Cout) @ dout (Cout, N), then col2im
+        cblas_sgemm(CblasRowMajor, CblasTrans, CblasNoTrans, CK, N, Cout, 1.0f, weight, CK, dout, N, 0.0f, scratch,
+                    N);
+        col2im(dinp, scratch, Cin, B, T, K, stride, pad, dilation);
     }
 }
 

@@ -23,17 +23,17 @@
 #include <stddef.h>
 
 /* ---- conv1d ------------------------------------------------------------ */
-/* For out (Cout, Tout) = conv1d(inp (Cin, T); weight (Cout, Cin, K), bias):
- * dinp (Cin, T) += conv1d^T(dout), dweight (Cout, Cin, K) += dout (x) inp,
- * dbias (Cout) += sum_t dout.  dout (Cout, Tout). */
+/* For out (Cout, B, Tout) = conv1d(inp (Cin, B, T); weight (Cout, Cin, K), bias)
+ * of kernels.h: dinp (Cin, B, T) += conv1d^T(dout), dweight (Cout, Cin, K) +=
+ * dout (x) inp, dbias (Cout) += the sum of dout over B and Tout; any of them
+ * may be NULL.  dout (Cout, B, Tout). */
 void conv1d_backward_naive(float *dinp, float *dweight, float *dbias, const float *dout, const float *inp,
-                           const float *weight, int Cin, int T, int Cout, int K, int stride, int pad,
+                           const float *weight, int Cin, int B, int T, int Cout, int K, int stride, int pad,
                            int dilation);
 /* Same through im2col + sgemm (dweight) and sgemm + col2im (dinp);
- * scratch holds conv1d_backward_buffer_size(...) floats (Cin*K*Tout). */
-size_t conv1d_backward_buffer_size(int Cin, int T, int K, int stride, int pad, int dilation);
+ * scratch holds conv1d_buffer_size(...) floats (kernels.h). */
 void conv1d_backward(float *dinp, float *dweight, float *dbias, const float *dout, const float *inp,
-                     const float *weight, int Cin, int T, int Cout, int K, int stride, int pad, int dilation,
+                     const float *weight, int Cin, int B, int T, int Cout, int K, int stride, int pad, int dilation,
                      float *scratch);
 
 /* dinp (C, T) += dout[:, 2t] + dout[:, 2t+1]; dout (C, 2T). */

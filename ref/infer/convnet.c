@@ -5,7 +5,6 @@
  */
 #include "convnet.h"
 
-#include <cblas.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -13,153 +12,6 @@
 #include "kernels/kernels.h"
 #include "grad/kernels_backward.h"
 #include "io/util.h"
-
-/* ---- batched conv1d ------------------------------------------------------- */
-
-void conv1d_bt_naive(float *out, const float *inp, const float *weight, const float *bias, int Cin, int B, int T,
-                     int Cout, int K, int stride, int pad, int dilation)
-{
-    // out (Cout, B, Tout), inp (Cin, B, T), weight (Cout, Cin, K), bias (Cout) or NULL
-    int To = conv1d_out_len(T, K, stride, pad, dilation);
-    for (int o = 0; o < Cout; o++)
-        for (int b = 0; b < B; b++)
-            for (int t = 0; t < To; t++) {
-                float acc = bias ? bias[o] : 0.0f;
-                for (int c = 0; c < Cin; c++) {
-                    const float *w = weight + ((size_t)o * Cin + c) * K;
-                    const float *x = inp + ((size_t)c * B + b) * T;
-                    for (int k = 0; k < K; k++) {
-                        int ti = t * stride - pad + k * dilation; /* each sequence padded on its own */
-                        if (ti >= 0 && ti < T) acc += w[k] * x[ti];
-                    }
-                }
-                out[((size_t)o * B + b) * To + t] = acc;
-            }
-}
-
-size_t conv1d_bt_buffer_size(int Cin, int B, int T, int K, int stride, int pad, int dilation)
-{
-    return (size_t)Cin * K * B * conv1d_out_len(T, K, stride, pad, dilation);
-}
-
-static int is_pointwise(int K, int stride, int pad) { return K == 1 && stride == 1 && pad == 0; }
-
-/* col (Cin*K, B*To): col[c*K + k][b*To + t] = inp[c][b][t*stride - pad + k*dilation], 0 outside [0, T). */
-static void im2col_bt(float *col, const float *inp, int Cin, int B, int T, int K, int stride, int pad, int dilation,
-                      int To)
-{
-    size_t N = (size_t)B * To;
-    for (int c = 0; c < Cin; c++)
-        for (int k = 0; k < K; k++) {
-            float *row = col + ((size_t)c * K + k) * N;
-            int off = k * dilation - pad;
-            for (int b = 0; b < B; b++) {
-                const float *x = inp + ((size_t)c * B + b) * T;
-                float *r = row + (size_t)b * To;
-                for (int t = 0; t < To; t++) {
-                    int ti = t * stride + off;
-                    r[t] = (ti >= 0 && ti < T) ? x[ti] : 0.0f;
-                }
-            }
-        }
-}
-
-/* The transpose of im2col_bt: dinp[c][b][ti] += dcol[c*K + k][b*To + t]. */
-static void col2im_bt(float *dinp, const float *dcol, int Cin, int B, int T, int K, int stride, int pad, int dilation,
-                      int To)
-{
-    size_t N = (size_t)B * To;
-    for (int c = 0; c < Cin; c++)
-        for (int k = 0; k < K; k++) {
-            const float *row = dcol + ((size_t)c * K + k) * N;
-            int off = k * dilation - pad;
-            for (int b = 0; b < B; b++) {
-                float *dx = dinp + ((size_t)c * B + b) * T;
-                const float *r = row + (size_t)b * To;
-                for (int t = 0; t < To; t++) {
-                    int ti = t * stride + off;
-                    if (ti >= 0 && ti < T) dx[ti] += r[t];
-                }
-            }
-        }
-}
-
-void conv1d_bt(float *out, const float *inp, const float *weight, const float *bias, int Cin, int B, int T,
-               int Cout, int K, int stride, int pad, int dilation, float *scratch)
-{
-    // out (Cout, B*To) = weight (Cout, Cin*K) @ col (Cin*K, B*To) + bias
-    int To = conv1d_out_len(T, K, stride, pad, dilation);
-    int N = B * To, CK = Cin * K;
-    const float *col = inp; /* a pointwise conv multiplies the input itself */
-    if (!is_pointwise(K, stride, pad)) {
-        im2col_bt(scratch, inp, Cin, B, T, K, stride, pad, dilation, To);
-        col = scratch;
-    }
-    if (bias)
-        for (int o = 0; o < Cout; o++) {
-            float *y = out + (size_t)o * N;
-            for (int j = 0; j < N; j++) y[j] = bias[o];
-        }
-    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, Cout, N, CK, 1.0f, weight, CK, col, N, bias ? 1.0f : 0.0f,
-                out, N);
-}
-
-void conv1d_bt_backward_naive(float *dinp, float *dweight, float *dbias, const float *dout, const float *inp,
-                              const float *weight, int Cin, int B, int T, int Cout, int K, int stride, int pad,
-                              int dilation)
-{
-    int To = conv1d_out_len(T, K, stride, pad, dilation);
-    for (int o = 0; o < Cout; o++)
-        for (int b = 0; b < B; b++)
-            for (int t = 0; t < To; t++) {
-                float g = dout[((size_t)o * B + b) * To + t];
-                if (dbias) dbias[o] += g;
-                for (int c = 0; c < Cin; c++)
-                    for (int k = 0; k < K; k++) {
-                        int ti = t * stride - pad + k * dilation;
-                        if (ti < 0 || ti >= T) continue;
-                        size_t xi = ((size_t)c * B + b) * T + ti, wi = ((size_t)o * Cin + c) * K + k;
-                        if (dweight) dweight[wi] += g * inp[xi];
-                        if (dinp) dinp[xi] += g * weight[wi];
-                    }
-            }
-}
-
-void conv1d_bt_backward(float *dinp, float *dweight, float *dbias, const float *dout, const float *inp,
-                        const float *weight, int Cin, int B, int T, int Cout, int K, int stride, int pad,
-                        int dilation, float *scratch)
-{
-    int To = conv1d_out_len(T, K, stride, pad, dilation);
-    int N = B * To, CK = Cin * K;
-    int pw = is_pointwise(K, stride, pad);
-    if (dbias)
-        for (int o = 0; o < Cout; o++) {
-            const float *g = dout + (size_t)o * N;
-            float s = 0.0f;
-            for (int j = 0; j < N; j++) s += g[j];
-            dbias[o] += s;
-        }
-    if (dweight) {
-        // dweight (Cout, CK) += dout (Cout, N) @ col^T (N, CK)
-        const float *col = inp;
-        if (!pw) {
-            im2col_bt(scratch, inp, Cin, B, T, K, stride, pad, dilation, To);
-            col = scratch;
-        }
-        cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, Cout, CK, N, 1.0f, dout, N, col, N, 1.0f, dweight, CK);
-    }
-    if (dinp) {
-        // dcol (CK, N) = weight^T (CK, Cout) @ dout (Cout, N), then col2im
-        if (pw) {
-            cblas_sgemm(CblasRowMajor, CblasTrans, CblasNoTrans, CK, N, Cout, 1.0f, weight, CK, dout, N, 1.0f, dinp,
-                        N);
-        } else {
-            cblas_sgemm(CblasRowMajor, CblasTrans, CblasNoTrans, CK, N, Cout, 1.0f, weight, CK, dout, N, 0.0f,
-                        scratch, N);
-            col2im_bt(dinp, scratch, Cin, B, T, K, stride, pad, dilation, To);
-        }
-    }
-}
 
 /* ---- activations ------------------------------------------------------------- */
 
@@ -241,8 +93,92 @@ size_t convnet_floats(const convnet *cn)
     return n; /* the activations only; an estimate for messages */
 }
 
-/* Shapes through the list at capacity: C[i], T[i]; sizes of the saved tensors. */
-int convnet_init(convnet *cn, const cn_layer *layers, int n, int Cin, int Bmax, int Tmax)
+/* Shapes through the list at capacity (C[i], T[i], arch's mola_op_out_shape)
+ * and the floats of every tensor a forward writes: sz[i] = x[i], a1, h1, a2;
+ * san = x + b, u, W_hat, norm of a SANCONV layer; the largest activation and
+ * conv scratch.  -1 after mola_error when the channels do not chain or a
+ * layer leaves no frame. */
+typedef struct {
+    size_t sz[MOLA_MAX_OPS + 1][4];
+    size_t san_in, san_out, san_w, san_o;
+    size_t act_max, scratch;
+} cn_plan;
+
+static int plan(convnet *cn, cn_plan *p)
+{
+    const int n = cn->n, Bmax = cn->Bmax;
+    int C = cn->Cin, T = cn->Tmax;
+    memset(p, 0, sizeof *p);
+    cn->C[0] = C;
+    cn->T[0] = T;
+    for (int i = 0; i < n; i++) {
+        const mola_op *o = &cn->layer[i].op;
+        p->sz[i][0] = (size_t)C * Bmax * T;
+        if (o->in_ch != C) {
+            mola_error("convnet: layer %d (%s) expects %d channels, gets %d", i, o->name, o->in_ch, C);
+            return -1;
+        }
+        size_t s = 0;
+        if (o->kind == MOLA_OP_CONV1D || o->kind == MOLA_OP_SANCONV)
+            s = conv1d_buffer_size(C, Bmax, T, o->kernel, o->stride, o->pad, o->dilation);
+        if (o->kind == MOLA_OP_RESBLOCK) {
+            s = conv1d_buffer_size(C, Bmax, T, 3, 1, o->pad, o->dilation);
+            p->sz[i][1] = p->sz[i][2] = p->sz[i][3] = (size_t)C * Bmax * T;
+        }
+        if (s > p->scratch) p->scratch = s;
+        const int Ci = C, Ti = T;
+        if (mola_op_out_shape(o, &C, &T)) {
+            mola_error("convnet: layer %d (%s): %d frames are too few", i, o->name, Ti);
+            return -1;
+        }
+        if (o->kind == MOLA_OP_SANCONV) {
+            p->san_in = (size_t)Ci * Bmax * Ti;
+            p->san_out = (size_t)C * Bmax * T;
+            p->san_w = (size_t)C * Ci * o->kernel;
+            p->san_o = (size_t)C;
+        }
+        cn->C[i + 1] = C;
+        cn->T[i + 1] = T;
+        if (p->sz[i][0] > p->act_max) p->act_max = p->sz[i][0];
+    }
+    p->sz[n][0] = (size_t)C * Bmax * T;
+    if (p->sz[n][0] > p->act_max) p->act_max = p->sz[n][0];
+    return 0;
+}
+
+#define TAKE(dst, nfl)                                                                                                 \
+    do {                                                                                                               \
+        (dst) = (nfl) ? p : NULL;                                                                                      \
+        p += up16(nfl);                                                                                                \
+    } while (0)
+
+/* The SANCONV tensors, the backward's three gradient buffers (keep) and the scratch. */
+static float *take_rest(convnet *cn, const cn_plan *pl, float *p)
+{
+    TAKE(cn->san_xb, pl->san_in);
+    TAKE(cn->san_u, pl->san_out);
+    TAKE(cn->san_wn, pl->san_w);
+    TAKE(cn->san_norm, pl->san_o);
+    if (cn->keep) {
+        TAKE(cn->san_dxb, pl->san_in);
+        TAKE(cn->san_dw, pl->san_w);
+        for (int k = 0; k < 3; k++) TAKE(cn->g[k], pl->act_max);
+    }
+    TAKE(cn->scratch, pl->scratch);
+    return p;
+}
+
+static size_t rest_floats(const convnet *cn, const cn_plan *pl)
+{
+    size_t t = up16(pl->san_in) + up16(pl->san_out) + up16(pl->san_w) + up16(pl->san_o) + up16(pl->scratch);
+    if (cn->keep) t += up16(pl->san_in) + up16(pl->san_w) + 3 * up16(pl->act_max);
+    return t;
+}
+
+/* keep: every layer's input and a block's inner tensors have their own
+ * buffer; else x[i] alternate between two buffers and a block's a1 and a2
+ * share a third (h1 lives in the output's buffer, overwritten by conv2 last). */
+static int init(convnet *cn, const cn_layer *layers, int n, int Cin, int Bmax, int Tmax, int keep)
 {
     memset(cn, 0, sizeof *cn);
     if (n < 1 || n > MOLA_MAX_OPS || Bmax < 1 || Tmax < 1) {
@@ -250,94 +186,69 @@ int convnet_init(convnet *cn, const cn_layer *layers, int n, int Cin, int Bmax, 
         return -1;
     }
     cn->n = n;
+    cn->keep = keep;
     memcpy(cn->layer, layers, sizeof(cn_layer) * (size_t)n);
     cn->Cin = Cin;
     cn->Bmax = Bmax;
     cn->Tmax = Tmax;
-    int C = Cin, T = Tmax;
-    size_t total = 0, act_max = 0, scratch = 0;
-    cn->C[0] = C;
-    cn->T[0] = T;
-    size_t sz[MOLA_MAX_OPS + 1][4]; /* floats of x, a1, h1, a2 per layer */
-    memset(sz, 0, sizeof sz);
-    size_t san_in = 0, san_out = 0, san_w = 0, san_o = 0;
-    for (int i = 0; i < n; i++) {
-        const mola_op *o = &cn->layer[i].op;
-        sz[i][0] = (size_t)C * Bmax * T;
-        if (o->in_ch != C) {
-            mola_error("convnet: layer %d (%s) expects %d channels, gets %d", i, o->name, o->in_ch, C);
-            return -1;
-        }
-        switch (o->kind) {
-        case MOLA_OP_CONV1D:
-        case MOLA_OP_SANCONV: {
-            size_t s = conv1d_bt_buffer_size(C, Bmax, T, o->kernel, o->stride, o->pad, o->dilation);
-            if (s > scratch) scratch = s;
-            int To = conv1d_out_len(T, o->kernel, o->stride, o->pad, o->dilation);
-            if (To < 1) {
-                mola_error("convnet: layer %d (%s): %d frames are too few", i, o->name, T);
-                return -1;
-            }
-            if (o->kind == MOLA_OP_SANCONV) {
-                san_in = (size_t)C * Bmax * T;
-                san_out = (size_t)o->out_ch * Bmax * To;
-                san_w = (size_t)o->out_ch * C * o->kernel;
-                san_o = (size_t)o->out_ch;
-            }
-            T = To;
-            C = o->out_ch;
-            break;
-        }
-        case MOLA_OP_RESBLOCK: {
-            size_t s = conv1d_bt_buffer_size(C, Bmax, T, 3, 1, o->pad, o->dilation);
-            if (s > scratch) scratch = s;
-            sz[i][1] = sz[i][2] = sz[i][3] = (size_t)C * Bmax * T;
-            break;
-        }
-        case MOLA_OP_UPSAMPLE:
-            T *= 2;
-            break;
-        case MOLA_OP_ACT:
-            break;
-        }
-        cn->C[i + 1] = C;
-        cn->T[i + 1] = T;
-        if (sz[i][0] > act_max) act_max = sz[i][0];
-    }
-    sz[n][0] = (size_t)C * Bmax * T;
-    if (sz[n][0] > act_max) act_max = sz[n][0];
-    for (int i = 0; i <= n; i++)
-        for (int k = 0; k < 4; k++) total += up16(sz[i][k]);
-    total += 2 * up16(san_in) + up16(san_out) + 2 * up16(san_w) + up16(san_o);
-    total += 3 * up16(act_max) + up16(scratch);
+    cn_plan pl;
+    if (plan(cn, &pl)) return -1;
+    size_t total = rest_floats(cn, &pl);
+    if (keep)
+        for (int i = 0; i <= n; i++)
+            for (int k = 0; k < 4; k++) total += up16(pl.sz[i][k]);
+    else
+        total += 3 * up16(pl.act_max);
     cn->mem = mola_calloc(total + 16, sizeof(float));
     if (!cn->mem) return -1;
     float *p = cn->mem;
-#define TAKE(dst, nfl)                                                                                                 \
-    do {                                                                                                               \
-        (dst) = (nfl) ? p : NULL;                                                                                      \
-        p += up16(nfl);                                                                                                \
-    } while (0)
-    for (int i = 0; i <= n; i++) {
-        TAKE(cn->x[i], sz[i][0]);
-        if (i < n) {
-            TAKE(cn->a1[i], sz[i][1]);
-            TAKE(cn->h1[i], sz[i][2]);
-            TAKE(cn->a2[i], sz[i][3]);
+    if (keep) {
+        for (int i = 0; i <= n; i++) {
+            TAKE(cn->x[i], pl.sz[i][0]);
+            if (i < n) {
+                TAKE(cn->a1[i], pl.sz[i][1]);
+                TAKE(cn->h1[i], pl.sz[i][2]);
+                TAKE(cn->a2[i], pl.sz[i][3]);
+            }
+        }
+    } else {
+        float *buf[3];
+        for (int k = 0; k < 3; k++) TAKE(buf[k], pl.act_max);
+        for (int i = 0; i <= n; i++) {
+            cn->x[i] = buf[i & 1];
+            if (i < n) {
+                cn->a1[i] = cn->a2[i] = buf[2];
+                cn->h1[i] = buf[(i + 1) & 1];
+            }
         }
     }
-    TAKE(cn->san_xb, san_in);
-    TAKE(cn->san_u, san_out);
-    TAKE(cn->san_wn, san_w);
-    TAKE(cn->san_norm, san_o);
-    TAKE(cn->san_dxb, san_in);
-    TAKE(cn->san_dw, san_w);
-    for (int k = 0; k < 3; k++) TAKE(cn->g[k], act_max);
-    TAKE(cn->scratch, scratch);
-#undef TAKE
-    cn->act_floats = act_max;
-    cn->scratch_floats = scratch;
+    take_rest(cn, &pl, p);
+    cn->act_floats = pl.act_max;
+    cn->scratch_floats = pl.scratch;
     return 0;
+}
+#undef TAKE
+
+int convnet_init(convnet *cn, const cn_layer *layers, int n, int Cin, int Bmax, int Tmax)
+{
+    return init(cn, layers, n, Cin, Bmax, Tmax, 1);
+}
+
+int convnet_init_forward(convnet *cn, const cn_layer *layers, int n, int Cin, int Bmax, int Tmax)
+{
+    return init(cn, layers, n, Cin, Bmax, Tmax, 0);
+}
+
+void cn_layers_of(cn_layer *out, const mola_layer *in, int n)
+{
+    for (int i = 0; i < n; i++) {
+        memset(&out[i], 0, sizeof out[i]);
+        out[i].op = in[i].op;
+        out[i].w = (float *)in[i].w;
+        out[i].b = (float *)in[i].b;
+        out[i].w2 = (float *)in[i].w2;
+        out[i].b2 = (float *)in[i].b2;
+    }
 }
 
 void convnet_free(convnet *cn)
@@ -348,11 +259,16 @@ void convnet_free(convnet *cn)
 
 /* ---- forward ----------------------------------------------------------------------- */
 
+static void see(const convnet *cn, cn_point p, int i, const float *x, int C, int T)
+{
+    if (cn->obs) cn->obs->see(cn->obs->ctx, p, i, &cn->layer[i].op, x, C, cn->B, T);
+}
+
 const float *convnet_forward(convnet *cn, const float *inp, int B, int T)
 {
     cn->B = B;
     cn->T[0] = T;
-    memcpy(cn->x[0], inp, sizeof(float) * (size_t)cn->Cin * B * T); // x[0] (Cin, B, T)
+    if (inp != cn->x[0]) memcpy(cn->x[0], inp, sizeof(float) * (size_t)cn->Cin * B * T); // x[0] (Cin, B, T)
     for (int i = 0; i < cn->n; i++) {
         const cn_layer *l = &cn->layer[i];
         const mola_op *o = &l->op;
@@ -363,7 +279,8 @@ const float *convnet_forward(convnet *cn, const float *inp, int B, int T)
         switch (o->kind) {
         case MOLA_OP_CONV1D:
             // y (out, B, To) = conv1d(x (in, B, T))
-            conv1d_bt(y, x, l->w, l->b, C, B, Ti, o->out_ch, o->kernel, o->stride, o->pad, o->dilation, cn->scratch);
+            see(cn, CN_SEE_CONV_IN, i, x, C, Ti);
+            conv1d(y, x, l->w, l->b, C, B, Ti, o->out_ch, o->kernel, o->stride, o->pad, o->dilation, cn->scratch);
             cn->T[i + 1] = conv1d_out_len(Ti, o->kernel, o->stride, o->pad, o->dilation);
             break;
         case MOLA_OP_ACT:
@@ -373,9 +290,13 @@ const float *convnet_forward(convnet *cn, const float *inp, int B, int T)
         case MOLA_OP_RESBLOCK:
             /* ResConv1DBlock (spec): y = x + conv2(act(conv1(act(x)))) */
             act_fwd(cn->a1[i], x, nel, o->act);
-            conv1d_bt(cn->h1[i], cn->a1[i], l->w, l->b, C, B, Ti, C, 3, 1, o->pad, o->dilation, cn->scratch);
+            see(cn, CN_SEE_RES_A1, i, cn->a1[i], C, Ti);
+            conv1d(cn->h1[i], cn->a1[i], l->w, l->b, C, B, Ti, C, 3, 1, o->pad, o->dilation, cn->scratch);
+            see(cn, CN_SEE_RES_C1, i, cn->h1[i], C, Ti);
             act_fwd(cn->a2[i], cn->h1[i], nel, o->act);
-            conv1d_bt(y, cn->a2[i], l->w2, l->b2, C, B, Ti, C, 1, 1, 0, 1, cn->scratch);
+            see(cn, CN_SEE_RES_A2, i, cn->a2[i], C, Ti);
+            conv1d(y, cn->a2[i], l->w2, l->b2, C, B, Ti, C, 1, 1, 0, 1, cn->scratch);
+            see(cn, CN_SEE_RES_C2, i, y, C, Ti);
             for (size_t k = 0; k < nel; k++) y[k] += x[k];
             cn->T[i + 1] = Ti;
             break;
@@ -400,7 +321,7 @@ const float *convnet_forward(convnet *cn, const float *inp, int B, int T)
                 cn->san_norm[oc] = nrm;
                 for (size_t k = 0; k < wlen; k++) cn->san_wn[oc * wlen + k] = w[k] / nrm;
             }
-            conv1d_bt(cn->san_u, cn->san_xb, cn->san_wn, NULL, C, B, Ti, Co, K, o->stride, o->pad, o->dilation,
+            conv1d(cn->san_u, cn->san_xb, cn->san_wn, NULL, C, B, Ti, Co, K, o->stride, o->pad, o->dilation,
                       cn->scratch);
             int To = conv1d_out_len(Ti, K, o->stride, o->pad, o->dilation);
             size_t po = (size_t)B * To;
@@ -410,6 +331,7 @@ const float *convnet_forward(convnet *cn, const float *inp, int B, int T)
             break;
         }
         }
+        see(cn, CN_SEE_OUT, i, y, cn->C[i + 1], cn->T[i + 1]);
     }
     return cn->x[cn->n];
 }
@@ -440,7 +362,7 @@ static void san_backward(convnet *cn, const cn_layer *l, int i, float *dx, const
             /* d xb = conv^T(d u; W_hat); d x = d xb; d b_c = sum over (B, T) of d xb_c */
             float *dxb = cn->san_dxb; /* (C, B, Ti) */
             memset(dxb, 0, sizeof(float) * (size_t)C * per);
-            conv1d_bt_backward(dxb, NULL, NULL, gs, cn->san_xb, cn->san_wn, C, B, Ti, Co, K, o->stride, o->pad,
+            conv1d_backward(dxb, NULL, NULL, gs, cn->san_xb, cn->san_wn, C, B, Ti, Co, K, o->stride, o->pad,
                                o->dilation, cn->scratch);
             if (dx)
                 for (size_t k = 0; k < (size_t)C * per; k++) dx[k] += dxb[k];
@@ -458,7 +380,7 @@ static void san_backward(convnet *cn, const cn_layer *l, int i, float *dx, const
             for (size_t k = 0; k < po; k++) gs[oc * po + k] = ddir[oc * po + k] * l->w2[oc];
         float *dwhat = cn->san_dw; /* (Co, C, K) */
         memset(dwhat, 0, sizeof(float) * Co * wlen);
-        conv1d_bt_backward(NULL, dwhat, NULL, gs, cn->san_xb, cn->san_wn, C, B, Ti, Co, K, o->stride, o->pad,
+        conv1d_backward(NULL, dwhat, NULL, gs, cn->san_xb, cn->san_wn, C, B, Ti, Co, K, o->stride, o->pad,
                            o->dilation, cn->scratch);
         /* W_hat = W / n, n = ||W_o||: dW = (dW_hat - W_hat <W_hat, dW_hat>) / n;
          * when the clamp at 1e-12 is active the norm is a constant: dW = dW_hat / 1e-12 */
@@ -477,6 +399,7 @@ static void san_backward(convnet *cn, const cn_layer *l, int i, float *dx, const
 
 void convnet_backward(convnet *cn, float *dinp, const float *dout, const float *ddir, int wg)
 {
+    if (!cn->keep) return; /* a forward-only convnet kept nothing to differentiate */
     int B = cn->B, n = cn->n;
     float *gcur = cn->g[0], *gnext = cn->g[1];
     /* gcur (C[n], B, T[n]) = d loss / d x[n] */
@@ -498,7 +421,7 @@ void convnet_backward(convnet *cn, float *dinp, const float *dout, const float *
         }
         switch (o->kind) {
         case MOLA_OP_CONV1D:
-            conv1d_bt_backward(dst, wg ? l->gw : NULL, wg ? l->gb : NULL, gcur, cn->x[i], l->w, C, B, Ti, o->out_ch,
+            conv1d_backward(dst, wg ? l->gw : NULL, wg ? l->gb : NULL, gcur, cn->x[i], l->w, C, B, Ti, o->out_ch,
                                o->kernel, o->stride, o->pad, o->dilation, cn->scratch);
             break;
         case MOLA_OP_ACT:
@@ -511,13 +434,13 @@ void convnet_backward(convnet *cn, float *dinp, const float *dout, const float *
                 for (size_t k = 0; k < nel; k++) dst[k] += gcur[k]; /* the residual path */
             /* the last layer's buffers: g[2] holds d a2, then d a1; reuse gcur for d h1 once it is consumed */
             memset(t1, 0, sizeof(float) * nel);
-            conv1d_bt_backward(t1, wg ? l->gw2 : NULL, wg ? l->gb2 : NULL, gcur, cn->a2[i], l->w2, C, B, Ti, C, 1, 1,
+            conv1d_backward(t1, wg ? l->gw2 : NULL, wg ? l->gb2 : NULL, gcur, cn->a2[i], l->w2, C, B, Ti, C, 1, 1,
                                0, 1, cn->scratch); /* t1 = d a2 */
             memset(gcur, 0, sizeof(float) * nel);
             act_bwd(gcur, t1, cn->h1[i], nel, o->act); /* gcur = d h1 */
             int need_in = dst != NULL;
             memset(t1, 0, sizeof(float) * nel);
-            conv1d_bt_backward(need_in ? t1 : NULL, wg ? l->gw : NULL, wg ? l->gb : NULL, gcur, cn->a1[i], l->w, C, B,
+            conv1d_backward(need_in ? t1 : NULL, wg ? l->gw : NULL, wg ? l->gb : NULL, gcur, cn->a1[i], l->w, C, B,
                                Ti, C, 3, 1, o->pad, o->dilation, cn->scratch); /* t1 = d a1 */
             if (need_in) act_bwd(dst, t1, cn->x[i], nel, o->act);
             break;

@@ -1,20 +1,24 @@
-/* convnet.h — training forward and hand-written backward of the conv1d layer
- * lists of arch/mola_arch.h (the VAE encoder trunk, its two heads, the
- * decoder, the SAN discriminator), on a batch, in the style of llm.c.
+/* convnet.h — the one walker of the conv1d layer lists of arch/mola_arch.h
+ * in the float engine (the VAE encoder trunk, its two heads, the decoder, the
+ * SAN discriminator): the forward that inference (infer/vae.c), editing,
+ * training and the quantiser's calibration all run, and its hand-written
+ * backward, on a batch, in the style of llm.c.
  *
  * Layout: every activation of a batch is (C, B, T): channel-major, then the
  * B sequences, then time.  Each of the B sequences is padded independently
  * (zero padding at its own ends), so one conv1d of the whole batch is one
- * im2col + one sgemm with N = B * Tout columns (conv1d_bt below), instead of
- * B small products.  A single sequence (B = 1) is exactly kernels.h's (C, T).
+ * im2col + one sgemm with N = B * Tout columns (kernels.h conv1d), instead of
+ * B small products.  A single sequence (B = 1) is exactly PyTorch's (C, T).
  *
- * A convnet owns the activations its backward needs (the input of every
- * layer, the inner tensors of every ResConv1DBlock, the SAN layer's x + b,
- * normalised weight and unscaled output) for a batch of up to Bmax sequences
- * of up to Tmax input frames.  Parameters and gradients are NOT owned: each
- * layer points at its weights and (optionally) at gradient buffers of the
- * same shapes, which the backward ACCUMULATES into (the caller zeroes them
- * once per step, as kernels_backward.h).
+ * A convnet made by convnet_init owns the activations its backward needs (the
+ * input of every layer, the inner tensors of every ResConv1DBlock, the SAN
+ * layer's x + b, normalised weight and unscaled output) for a batch of up to
+ * Bmax sequences of up to Tmax input frames; one made by convnet_init_forward
+ * only what a forward needs (two activation buffers used in turn and one for
+ * a block's inner tensors: inference).  Parameters and gradients are NOT
+ * owned: each layer points at its weights and (optionally) at gradient
+ * buffers of the same shapes, which the backward ACCUMULATES into (the
+ * caller zeroes them once per step, as kernels_backward.h).
  *
  * SANConv1d (spec "SAN discriminator"; appendix A, Eq. 12): with
  * W_hat_o = W_o / max(||W_o||, 1e-12) (the norm over (in, k) of output
@@ -31,30 +35,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "model.h"
 #include "mola_arch.h"
-
-/* ---- batched conv1d over (C, B, T) ------------------------------------- */
-
-/* out (Cout, B, Tout) = conv1d of each of the B sequences of inp (Cin, B, T)
- * with weight (Cout, Cin, K), bias (Cout) or NULL; zero padding `pad` at both
- * ends of every sequence; Tout = conv1d_out_len(T, K, stride, pad, dilation). */
-void conv1d_bt_naive(float *out, const float *inp, const float *weight, const float *bias, int Cin, int B, int T,
-                     int Cout, int K, int stride, int pad, int dilation);
-/* Floats of scratch conv1d_bt and conv1d_bt_backward need: Cin*K*B*Tout. */
-size_t conv1d_bt_buffer_size(int Cin, int B, int T, int K, int stride, int pad, int dilation);
-/* Same as conv1d_bt_naive: im2col (Cin*K, B*Tout) + one sgemm. */
-void conv1d_bt(float *out, const float *inp, const float *weight, const float *bias, int Cin, int B, int T,
-               int Cout, int K, int stride, int pad, int dilation, float *scratch);
-/* Backward of conv1d_bt, accumulating: dinp (Cin, B, T) += conv^T(dout),
- * dweight (Cout, Cin, K) += dout (x) inp, dbias (Cout) += sum over B, Tout;
- * any of them may be NULL.  dout (Cout, B, Tout); inp, weight as in the
- * forward.  scratch: conv1d_bt_buffer_size floats. */
-void conv1d_bt_backward_naive(float *dinp, float *dweight, float *dbias, const float *dout, const float *inp,
-                              const float *weight, int Cin, int B, int T, int Cout, int K, int stride, int pad,
-                              int dilation);
-void conv1d_bt_backward(float *dinp, float *dweight, float *dbias, const float *dout, const float *inp,
-                        const float *weight, int Cin, int B, int T, int Cout, int K, int stride, int pad,
-                        int dilation, float *scratch);
 
 /* ---- a layer list ------------------------------------------------------- */
 
@@ -84,8 +66,26 @@ int cn_op_params(const mola_op *o, cn_param_desc *out);
 float **cn_param_slot(cn_layer *l, int slot);
 float **cn_grad_slot(cn_layer *l, int slot);
 
+/* The tensors a forward shows an observer (the quantiser's calibration),
+ * each (C, B, T) with the layer index and its op. */
+typedef enum {
+    CN_SEE_CONV_IN, /* CONV1D: its input */
+    CN_SEE_RES_A1,  /* RESBLOCK: act(x), conv1's input */
+    CN_SEE_RES_C1,  /* RESBLOCK: conv1's output */
+    CN_SEE_RES_A2,  /* RESBLOCK: act(conv1 output), conv2's input */
+    CN_SEE_RES_C2,  /* RESBLOCK: conv2's output, before the residual add */
+    CN_SEE_OUT      /* every layer: its output */
+} cn_point;
+
+typedef struct {
+    void (*see)(void *ctx, cn_point p, int layer, const mola_op *o, const float *x, int C, int B, int T);
+    void *ctx;
+} cn_observer;
+
 typedef struct {
     int n;                           /* layers */
+    int keep;                        /* 1: every activation kept for the backward (convnet_init) */
+    const cn_observer *obs;          /* shown every tensor of a forward, or NULL (the default) */
     cn_layer layer[MOLA_MAX_OPS];
     int Cin, Bmax, Tmax;             /* capacity: input channels, batch, input frames */
     int B;                           /* batch of the last forward */
@@ -109,11 +109,18 @@ typedef struct {
  * Returns 0, or -1 after mola_error (allocation, or a layer list whose
  * channels do not chain). */
 int convnet_init(convnet *cn, const cn_layer *layers, int n, int Cin, int Bmax, int Tmax);
+/* The same for forwards only (no convnet_backward): three activation
+ * buffers, each the largest activation, and the conv scratch. */
+int convnet_init_forward(convnet *cn, const cn_layer *layers, int n, int Cin, int Bmax, int Tmax);
 void convnet_free(convnet *cn);
+/* layers[0..n) of a model's list (infer/model.h) with its weights, no
+ * gradient buffers. */
+void cn_layers_of(cn_layer *out, const mola_layer *in, int n);
 
-/* Forward of inp (Cin, B, T) (copied in): returns the output (Cout, B, Tout)
- * (inside cn, valid until the next forward); Cout, Tout in cn->C[n], cn->T[n].
- * 1 <= B <= Bmax, 1 <= T <= Tmax (checked by the caller). */
+/* Forward of inp (Cin, B, T) (copied in, unless inp is cn->x[0]): returns the
+ * output (Cout, B, Tout) (inside cn, valid until the next forward); Cout, Tout
+ * in cn->C[n], cn->T[n].  1 <= B <= Bmax, 1 <= T <= Tmax (checked by the
+ * caller). */
 const float *convnet_forward(convnet *cn, const float *inp, int B, int T);
 
 /* Backward of the last forward.  dout (Cout, B, Tout) = d loss / d output

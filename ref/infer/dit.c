@@ -39,7 +39,7 @@ static dit_sizes sizes(const mola_config *c, int B, int L)
     s.zt = Z * L;
     s.zt2 = (size_t)(L + 1) * Z;
     s.seq_out = N * Z;
-    s.conv = conv1d_buffer_size((int)Z, L, 1, 1, 0, 1);
+    s.conv = conv1d_buffer_size((int)Z, 1, L, 1, 1, 0, 1);
     return s;
 }
 
@@ -169,7 +169,7 @@ static void dit_tokens(const dit_run *r, float *x, const float *z, const float *
     for (int b = 0; b < B; b++) {
         const float *zb = z + (size_t)b * Z * L;                                   /* (Z, L) */
         float *zi = r->tp ? r->tp->zin + (size_t)b * L * Z : r->ws->zt2;           /* (L, Z) */
-        conv1d(r->zc, zb, w->pre_conv_w, NULL, Z, L, Z, 1, 1, 0, 1, r->conv); /* zc (Z, L) */
+        conv1d(r->zc, zb, w->pre_conv_w, NULL, Z, 1, L, Z, 1, 1, 0, 1, r->conv); /* zc (Z, L) */
         for (int i = 0; i < Z; i++)
             for (int l = 0; l < L; l++) zi[(size_t)l * Z + i] = r->zc[(size_t)i * L + l] + zb[(size_t)i * L + l];
         float *xb = x + (size_t)b * N1 * D; /* (L+1, D) */
@@ -236,7 +236,7 @@ static void dit_output(const dit_run *r, float *eps, const float *x)
         for (int i = 0; i < Z; i++)
             for (int l = 0; l < L; l++) ob[(size_t)i * L + l] = sb[(size_t)l * Z + i];
         float *eb = eps + (size_t)b * Z * L;
-        conv1d(eb, ob, w->post_conv_w, NULL, Z, L, Z, 1, 1, 0, 1, r->conv);
+        conv1d(eb, ob, w->post_conv_w, NULL, Z, 1, L, Z, 1, 1, 0, 1, r->conv);
         add_inplace(eb, ob, (size_t)Z * L);
     }
 }

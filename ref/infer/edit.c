@@ -36,15 +36,7 @@ int mola_edit_ws_init(mola_edit_ws *ws, const mola_model *m, int L, int N)
     ws->T = T;
     /* the decoder's layers with the model's weights; no weight gradients
      * (only the input gradient is needed) */
-    for (int i = 0; i < m->n_dec; i++) {
-        cn_layer *l = &ws->layers[i];
-        memset(l, 0, sizeof *l);
-        l->op = m->dec[i].op;
-        l->w = (float *)m->dec[i].w;
-        l->b = (float *)m->dec[i].b;
-        l->w2 = (float *)m->dec[i].w2;
-        l->b2 = (float *)m->dec[i].b2;
-    }
+    cn_layers_of(ws->layers, m->dec, m->n_dec);
     if (convnet_init(&ws->dec, ws->layers, m->n_dec, c->latent_dim, 1, L)) return -1;
     ws->motion = mola_calloc((size_t)T * C, sizeof(float));
     ws->feats = mola_calloc((size_t)N * NF, sizeof(float));

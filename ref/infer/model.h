@@ -200,7 +200,7 @@ typedef struct {
     float *zt;       /* (Z, L) one sequence: preprocess / postprocess scratch */
     float *zt2;      /* (L+1, Z) one sequence, transposed */
     float *seq_out;  /* (B*(L+1), Z) project_out */
-    float *conv_scratch; /* conv1d_buffer_size(Z, L, 1, 1, 0, 1) */
+    float *conv_scratch; /* conv1d_buffer_size(Z, 1, L, 1, 1, 0, 1) */
 } mola_dit_ws;
 
 /* The workspace for B sequences of L latent frames: its size in floats, one

@@ -1,7 +1,8 @@
 /* vae.c — the stage-1 conv1d VAE of MoLA v2 (spec mola-v2.md "Stage 1").
  *
- * The encoder and the decoder are the layer lists of arch/mola_arch.h walked
- * op by op; nothing about the architecture is repeated here.  Activations are
+ * The encoder and the decoder are the layer lists of arch/mola_arch.h, run
+ * by the float engine's one layer walker (convnet.h, forward only);
+ * nothing about the architecture is repeated here.  Activations are
  * (channels, time) as in PyTorch's (B, C, T); the motion files are (T, C), so
  * the entry points transpose on the way in and out.
  */
@@ -9,6 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "convnet.h"
 #include "kernels/kernels.h"
 #include "model.h"
 #include "io/util.h"
@@ -25,29 +27,18 @@ static void grow(size_t *a, size_t b)
     if (b > *a) *a = b;
 }
 
-/* Shapes through ops[0..n): (C, T) in, (C, T) out. */
+/* Shapes through ops[0..n) (arch's mola_op_out_shape): (C, T) in, (C, T) out. */
 static void walk_sizes(const mola_op *ops, int n, int *C, int *T, ws_size *s)
 {
     for (int i = 0; i < n; i++) {
         const mola_op *o = &ops[i];
-        switch (o->kind) {
-        case MOLA_OP_CONV1D:
-        case MOLA_OP_SANCONV: {
-            grow(&s->scratch, conv1d_buffer_size(o->in_ch, *T, o->kernel, o->stride, o->pad, o->dilation));
-            *T = conv1d_out_len(*T, o->kernel, o->stride, o->pad, o->dilation);
-            *C = o->out_ch;
-            break;
+        if (o->kind == MOLA_OP_CONV1D || o->kind == MOLA_OP_SANCONV)
+            grow(&s->scratch, conv1d_buffer_size(o->in_ch, 1, *T, o->kernel, o->stride, o->pad, o->dilation));
+        if (o->kind == MOLA_OP_RESBLOCK) {
+            grow(&s->scratch, conv1d_buffer_size(o->in_ch, 1, *T, 3, 1, o->pad, o->dilation));
+            grow(&s->scratch, conv1d_buffer_size(o->in_ch, 1, *T, 1, 1, 0, 1));
         }
-        case MOLA_OP_RESBLOCK:
-            grow(&s->scratch, conv1d_buffer_size(o->in_ch, *T, 3, 1, o->pad, o->dilation));
-            grow(&s->scratch, conv1d_buffer_size(o->in_ch, *T, 1, 1, 0, 1));
-            break;
-        case MOLA_OP_UPSAMPLE:
-            *T *= 2;
-            break;
-        case MOLA_OP_ACT:
-            break;
-        }
+        mola_op_out_shape(o, C, T);
         grow(&s->act, (size_t)*C * (size_t)*T);
     }
 }
@@ -89,85 +80,6 @@ int mola_vae_latent_len(const mola_config *c, int T)
     return Tout;
 }
 
-/* ---- running a layer list ------------------------------------------------ */
-
-static void act_inplace(float *x, size_t n, int act)
-{
-    if (act == MOLA_ACT_LEAKY)
-        leaky_relu(x, x, n, 0.01f);
-    else
-        relu(x, x, n);
-}
-
-typedef struct {
-    float *cur, *t1, *t2; /* three activation buffers of ws_size.act floats */
-    float *scratch;
-} bufs;
-
-static void swap(float **a, float **b)
-{
-    float *t = *a;
-    *a = *b;
-    *b = t;
-}
-
-/* Run layers[0..n) on b->cur (C, T); the result is in b->cur (C, T) again. */
-static void run_layers(const mola_layer *layers, int n, bufs *b, int *C, int *T)
-{
-    for (int i = 0; i < n; i++) {
-        const mola_op *o = &layers[i].op;
-        const mola_layer *l = &layers[i];
-        size_t nel = (size_t)*C * (size_t)*T;
-        switch (o->kind) {
-        case MOLA_OP_CONV1D: {
-            int To = conv1d_out_len(*T, o->kernel, o->stride, o->pad, o->dilation);
-            /* t1 (out_ch, To) = conv1d(cur (in_ch, T)) */
-            conv1d(b->t1, b->cur, l->w, l->b, o->in_ch, *T, o->out_ch, o->kernel, o->stride, o->pad, o->dilation,
-                   b->scratch);
-            swap(&b->cur, &b->t1);
-            *C = o->out_ch;
-            *T = To;
-            break;
-        }
-        case MOLA_OP_ACT:
-            act_inplace(b->cur, nel, o->act);
-            break;
-        case MOLA_OP_RESBLOCK:
-            /* ResConv1DBlock (spec): y = x + conv2(act(conv1(act(x)))),
-             * conv1 k3 dilation d padding d, conv2 k1; no normalisation. */
-            if (o->act == MOLA_ACT_LEAKY) /* t1 (C, T) = act(x) */
-                leaky_relu(b->t1, b->cur, nel, 0.01f);
-            else
-                relu(b->t1, b->cur, nel);
-            conv1d(b->t2, b->t1, l->w, l->b, *C, *T, *C, 3, 1, o->pad, o->dilation, b->scratch); /* t2 (C, T) */
-            act_inplace(b->t2, nel, o->act);
-            conv1d(b->t1, b->t2, l->w2, l->b2, *C, *T, *C, 1, 1, 0, 1, b->scratch); /* t1 (C, T) */
-            for (size_t k = 0; k < nel; k++) b->cur[k] += b->t1[k];
-            break;
-        case MOLA_OP_UPSAMPLE:
-            upsample2(b->t1, b->cur, *C, *T); /* t1 (C, 2T) */
-            swap(&b->cur, &b->t1);
-            *T *= 2;
-            break;
-        case MOLA_OP_SANCONV:
-            /* training only (the discriminator); never in the VAE lists */
-            break;
-        }
-    }
-}
-
-static float *alloc_bufs(bufs *b, const ws_size *s)
-{
-    size_t a = (s->act + 15) / 16 * 16;
-    float *mem = mola_calloc(3 * a + s->scratch + 16, sizeof(float));
-    if (!mem) return NULL;
-    b->cur = mem;
-    b->t1 = mem + a;
-    b->t2 = mem + 2 * a;
-    b->scratch = mem + 3 * a;
-    return mem;
-}
-
 /* ---- entry points ----------------------------------------------------------- */
 
 int mola_vae_encode(const mola_model *m, float *mu, float *logvar, const float *motion, int T)
@@ -178,29 +90,34 @@ int mola_vae_encode(const mola_model *m, float *mu, float *logvar, const float *
         mola_error("motion length %d out of range [%d, %d]", T, f, MOLA_MAX_MOTION_FRAMES);
         return -1;
     }
-    int Lz;
-    ws_size s = vae_sizes(c, T, 0, &Lz);
-    bufs b;
-    float *mem = alloc_bufs(&b, &s);
-    if (!mem) return -1;
-    /* Encoder input (spec "Encoder input"): the selected channels of the
-     * (T, n_feats + 1) motion, transposed: cur (Cin, T). */
     int Cin = mola_enc_in_channels(c), Cm = mola_motion_channels(c);
+    cn_layer layers[MOLA_MAX_OPS];
+    convnet cn;
+    cn_layers_of(layers, m->enc, m->n_enc);
+    if (convnet_init_forward(&cn, layers, m->n_enc, Cin, 1, T)) return -1;
+    /* Encoder input (spec "Encoder input"): the selected channels of the
+     * (T, n_feats + 1) motion, transposed: x[0] (Cin, T). */
     for (int i = 0; i < Cin; i++) {
         int ch = mola_enc_channel(c, i);
-        for (int t = 0; t < T; t++) b.cur[(size_t)i * T + t] = motion[(size_t)t * Cm + ch];
+        for (int t = 0; t < T; t++) cn.x[0][(size_t)i * T + t] = motion[(size_t)t * Cm + ch];
     }
-    int C = Cin, Tc = T;
-    run_layers(m->enc, m->n_enc, &b, &C, &Tc); /* cur (width, T/4) */
-    /* the two heads read the same trunk output: mu, logvar (Z, Lz) */
+    const float *h = convnet_forward(&cn, cn.x[0], 1, T); /* (width, T/4) */
+    const int C = cn.C[cn.n], Tc = cn.T[cn.n];
+    /* the two heads read the same trunk output: mu, logvar (Z, Lz); their
+     * scratch is the trunk's last conv's (the same k3 conv of width inputs) */
     const mola_op *o = &m->enc_mu.op;
-    conv1d(mu, b.cur, m->enc_mu.w, m->enc_mu.b, C, Tc, o->out_ch, o->kernel, o->stride, o->pad, o->dilation, b.scratch);
+    if (conv1d_buffer_size(C, 1, Tc, o->kernel, o->stride, o->pad, o->dilation) > cn.scratch_floats) {
+        mola_error("encoder: the heads need more scratch than the trunk (a layer list this walker does not expect)");
+        convnet_free(&cn);
+        return -1;
+    }
+    conv1d(mu, h, m->enc_mu.w, m->enc_mu.b, C, 1, Tc, o->out_ch, o->kernel, o->stride, o->pad, o->dilation, cn.scratch);
     if (logvar) {
         o = &m->enc_logvar.op;
-        conv1d(logvar, b.cur, m->enc_logvar.w, m->enc_logvar.b, C, Tc, o->out_ch, o->kernel, o->stride, o->pad,
-               o->dilation, b.scratch);
+        conv1d(logvar, h, m->enc_logvar.w, m->enc_logvar.b, C, 1, Tc, o->out_ch, o->kernel, o->stride, o->pad,
+               o->dilation, cn.scratch);
     }
-    free(mem);
+    convnet_free(&cn);
     return 0;
 }
 
@@ -221,22 +138,21 @@ int mola_vae_decode(const mola_model *m, float *motion, const float *latent, int
         mola_error("latent length %d out of range [1, %d]", L, MOLA_MAX_MOTION_FRAMES / f);
         return -1;
     }
-    ws_size s = vae_sizes(c, L * f, 1, NULL);
-    bufs b;
-    float *mem = alloc_bufs(&b, &s);
-    if (!mem) return -1;
-    int C = c->latent_dim, T = L;
-    memcpy(b.cur, latent, sizeof(float) * (size_t)C * L); /* cur (Z, L) */
-    run_layers(m->dec, m->n_dec, &b, &C, &T);            /* cur (n_feats + 1, 4L) */
+    cn_layer layers[MOLA_MAX_OPS];
+    convnet cn;
+    cn_layers_of(layers, m->dec, m->n_dec);
+    if (convnet_init_forward(&cn, layers, m->n_dec, c->latent_dim, 1, L)) return -1;
+    const float *y = convnet_forward(&cn, latent, 1, L); /* (n_feats + 1, 4L) */
+    const int C = cn.C[cn.n], T = cn.T[cn.n];
     /* transpose to the motion layout (T, C) */
     for (int ch = 0; ch < C; ch++)
-        for (int t = 0; t < T; t++) motion[(size_t)t * C + ch] = b.cur[(size_t)ch * T + t];
+        for (int t = 0; t < T; t++) motion[(size_t)t * C + ch] = y[(size_t)ch * T + t];
     if (sigmoid_flag)
         for (int t = 0; t < T; t++) {
             float *x = &motion[(size_t)t * C + C - 1];
             sigmoid(x, x, 1);
         }
-    free(mem);
+    convnet_free(&cn);
     return 0;
 }
 

@@ -22,70 +22,75 @@ int conv1d_out_len(int T, int K, int stride, int pad, int dilation)
     return mola_conv1d_out_len(T, K, stride, pad, dilation); /* the one formula, arch/mola_arch.h */
 }
 
-void conv1d_naive(float *out, const float *inp, const float *weight, const float *bias, int Cin, int T,
+void conv1d_naive(float *out, const float *inp, const float *weight, const float *bias, int Cin, int B, int T,
                   int Cout, int K, int stride, int pad, int dilation)
 {
-    // out (Cout, Tout), inp (Cin, T), weight (Cout, Cin, K), bias (Cout) or NULL
+    // out (Cout, B, Tout), inp (Cin, B, T), weight (Cout, Cin, K), bias (Cout) or NULL
     int Tout = conv1d_out_len(T, K, stride, pad, dilation);
-    for (int o = 0; o < Cout; o++) {
-        for (int t = 0; t < Tout; t++) {
-            float acc = bias ? bias[o] : 0.0f;
-            for (int c = 0; c < Cin; c++) {
-                const float *w = weight + ((size_t)o * Cin + c) * K;
-                const float *x = inp + (size_t)c * T;
-                for (int k = 0; k < K; k++) {
-                    int ti = t * stride - pad + k * dilation; /* zero padding outside [0, T) */
-                    if (ti >= 0 && ti < T) acc += w[k] * x[ti];
+    for (int o = 0; o < Cout; o++)
+        for (int b = 0; b < B; b++)
+            for (int t = 0; t < Tout; t++) {
+                float acc = bias ? bias[o] : 0.0f;
+                for (int c = 0; c < Cin; c++) {
+                    const float *w = weight + ((size_t)o * Cin + c) * K;
+                    const float *x = inp + ((size_t)c * B + b) * T;
+                    for (int k = 0; k < K; k++) {
+                        int ti = t * stride - pad + k * dilation; /* each sequence zero-padded on its own */
+                        if (ti >= 0 && ti < T) acc += w[k] * x[ti];
+                    }
+                }
+                out[((size_t)o * B + b) * Tout + t] = acc;
+            }
+}
+
+size_t conv1d_buffer_size(int Cin, int B, int T, int K, int stride, int pad, int dilation)
+{
+    /* the im2col matrix (Cin*K, B*Tout) */
+    return (size_t)Cin * K * B * conv1d_out_len(T, K, stride, pad, dilation);
+}
+
+int conv1d_is_pointwise(int K, int stride, int pad) { return K == 1 && stride == 1 && pad == 0; }
+
+void conv1d_im2col(float *col, const float *inp, int Cin, int B, int T, int K, int stride, int pad, int dilation)
+{
+    // col (Cin*K, B*Tout): col[c*K + k][b*Tout + t] = inp[c][b][t*stride - pad + k*dilation], 0 outside [0, T)
+    int Tout = conv1d_out_len(T, K, stride, pad, dilation);
+    size_t N = (size_t)B * Tout;
+    for (int c = 0; c < Cin; c++)
+        for (int k = 0; k < K; k++) {
+            float *row = col + ((size_t)c * K + k) * N;
+            int off = k * dilation - pad;
+            for (int b = 0; b < B; b++) {
+                const float *x = inp + ((size_t)c * B + b) * T;
+                float *r = row + (size_t)b * Tout;
+                for (int t = 0; t < Tout; t++) {
+                    int ti = t * stride + off;
+                    r[t] = (ti >= 0 && ti < T) ? x[ti] : 0.0f;
                 }
             }
-            out[(size_t)o * Tout + t] = acc;
         }
-    }
 }
 
-size_t conv1d_buffer_size(int Cin, int T, int K, int stride, int pad, int dilation)
-{
-    /* the im2col matrix (Cin*K, Tout) */
-    int Tout = conv1d_out_len(T, K, stride, pad, dilation);
-    return (size_t)Cin * K * Tout;
-}
-
-/* col (Cin*K, Tout): col[c*K + k][t] = inp[c][t*stride - pad + k*dilation], 0 outside. */
-static void im2col(float *col, const float *inp, int Cin, int T, int K, int stride, int pad, int dilation,
-                   int Tout)
-{
-    for (int c = 0; c < Cin; c++) {
-        const float *x = inp + (size_t)c * T;
-        for (int k = 0; k < K; k++) {
-            float *row = col + ((size_t)c * K + k) * Tout;
-            int off = k * dilation - pad;
-            for (int t = 0; t < Tout; t++) {
-                int ti = t * stride + off;
-                row[t] = (ti >= 0 && ti < T) ? x[ti] : 0.0f;
-            }
-        }
-    }
-}
-
-void conv1d(float *out, const float *inp, const float *weight, const float *bias, int Cin, int T, int Cout,
+void conv1d(float *out, const float *inp, const float *weight, const float *bias, int Cin, int B, int T, int Cout,
             int K, int stride, int pad, int dilation, float *scratch)
 {
-    // out (Cout, Tout) = weight (Cout, Cin*K) @ col (Cin*K, Tout) + bias
+    // out (Cout, B*Tout) = weight (Cout, Cin*K) @ col (Cin*K, B*Tout) + bias
     int Tout = conv1d_out_len(T, K, stride, pad, dilation);
+    int N = B * Tout, CK = Cin * K;
     const float *col = inp;
     /* A pointwise convolution (K = 1, stride 1, no padding) is already a
      * matrix product with the input: skip the copy. */
-    if (!(K == 1 && stride == 1 && pad == 0)) {
-        im2col(scratch, inp, Cin, T, K, stride, pad, dilation, Tout);
+    if (!conv1d_is_pointwise(K, stride, pad)) {
+        conv1d_im2col(scratch, inp, Cin, B, T, K, stride, pad, dilation);
         col = scratch;
     }
-    int CK = Cin * K;
-    if (bias) {
-        for (int o = 0; o < Cout; o++)
-            for (int t = 0; t < Tout; t++) out[(size_t)o * Tout + t] = bias[o];
-    }
-    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, Cout, Tout, CK, 1.0f, weight, CK, col, Tout,
-                bias ? 1.0f : 0.0f, out, Tout);
+    if (bias)
+        for (int o = 0; o < Cout; o++) {
+            float *y = out + (size_t)o * N;
+            for (int j = 0; j < N; j++) y[j] = bias[o];
+        }
+    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, Cout, N, CK, 1.0f, weight, CK, col, N, bias ? 1.0f : 0.0f,
+                out, N);
 }
 
 void upsample2(float *out, const float *inp, int C, int T)

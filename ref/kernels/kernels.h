@@ -19,14 +19,26 @@
 /* ---- conv1d ------------------------------------------------------------ */
 /* Output length of a conv1d: (T + 2*pad - dilation*(K-1) - 1) / stride + 1. */
 int conv1d_out_len(int T, int K, int stride, int pad, int dilation);
-/* out (Cout, Tout) = conv1d(inp (Cin, T); weight (Cout, Cin, K), bias (Cout) or NULL),
- * zero padding `pad` on both sides. */
-void conv1d_naive(float *out, const float *inp, const float *weight, const float *bias, int Cin, int T,
+/* out (Cout, B, Tout) = conv1d of each of the B sequences of inp (Cin, B, T)
+ * with weight (Cout, Cin, K), bias (Cout) or NULL; zero padding `pad` at both
+ * ends of every sequence (each is padded on its own), Tout =
+ * conv1d_out_len(T, K, stride, pad, dilation).  A single sequence (B = 1) is
+ * PyTorch's (C, T) without the batch axis; a batch is channel-major, then the
+ * B sequences, then time, so one im2col + one sgemm covers the whole batch. */
+void conv1d_naive(float *out, const float *inp, const float *weight, const float *bias, int Cin, int B, int T,
                   int Cout, int K, int stride, int pad, int dilation);
-/* Same, as im2col + sgemm; scratch holds conv1d_buffer_size(...) floats. */
-size_t conv1d_buffer_size(int Cin, int T, int K, int stride, int pad, int dilation);
-void conv1d(float *out, const float *inp, const float *weight, const float *bias, int Cin, int T, int Cout,
+/* Floats of scratch conv1d and conv1d_backward (kernels_backward.h) need:
+ * the im2col matrix, Cin*K * B*Tout. */
+size_t conv1d_buffer_size(int Cin, int B, int T, int K, int stride, int pad, int dilation);
+/* Same as conv1d_naive, as im2col + sgemm (a pointwise conv multiplies the
+ * input itself); scratch holds conv1d_buffer_size(...) floats. */
+void conv1d(float *out, const float *inp, const float *weight, const float *bias, int Cin, int B, int T, int Cout,
             int K, int stride, int pad, int dilation, float *scratch);
+/* The im2col matrix of conv1d: col (Cin*K, B*Tout), col[c*K + k][b*Tout + t] =
+ * inp[c][b][t*stride - pad + k*dilation], 0 outside [0, T). */
+void conv1d_im2col(float *col, const float *inp, int Cin, int B, int T, int K, int stride, int pad, int dilation);
+/* 1 when conv1d needs no im2col (K = 1, stride 1, no padding). */
+int conv1d_is_pointwise(int K, int stride, int pad);
 
 /* out (C, 2T) = nearest-neighbour upsampling x2 of inp (C, T) along time. */
 void upsample2(float *out, const float *inp, int C, int T);

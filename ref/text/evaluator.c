@@ -440,8 +440,8 @@ int evaluator_motion_acts_init(evaluator_motion_acts *a, const evaluator_config 
     a->Tc = c->max_motion_len;
     a->S = a->Tc / 4;
     size_t T2 = (size_t)a->Tc / 2, T4 = (size_t)a->S, H = (size_t)c->motion_hidden;
-    size_t sc1 = conv1d_buffer_size(c->dim_pose, a->Tc, 4, 2, 1, 1);
-    size_t sc2 = conv1d_buffer_size(c->movement_hidden, (int)T2, 4, 2, 1, 1);
+    size_t sc1 = conv1d_buffer_size(c->dim_pose, 1, a->Tc, 4, 2, 1, 1);
+    size_t sc2 = conv1d_buffer_size(c->movement_hidden, 1, (int)T2, 4, 2, 1, 1);
     a->inp = mola_malloc((size_t)B * c->dim_pose * a->Tc * sizeof(float));
     a->conv1 = mola_malloc((size_t)B * c->movement_hidden * T2 * sizeof(float));
     a->act1 = mola_malloc((size_t)B * c->movement_hidden * T2 * sizeof(float));
@@ -534,9 +534,9 @@ int evaluator_motion_forward(const evaluator *ev, evaluator_motion_acts *a, floa
         /* channel-major, frames >= lens[b] and the padding to Tc zero */
         for (int ch = 0; ch < P; ch++)
             for (int t = 0; t < Tc; t++) inp[(size_t)ch * Tc + t] = t < lens[b] ? m[(size_t)t * Dm + ch] : 0.0f;
-        conv1d(conv1, inp, w->conv1_w, w->conv1_b, P, Tc, Hm, 4, 2, 1, 1, a->scratch);
+        conv1d(conv1, inp, w->conv1_w, w->conv1_b, P, 1, Tc, Hm, 4, 2, 1, 1, a->scratch);
         leaky_relu(act1, conv1, (size_t)Hm * T2, EVAL_LEAKY_SLOPE);
-        conv1d(conv2, act1, w->conv2_w, w->conv2_b, Hm, T2, L, 4, 2, 1, 1, a->scratch);
+        conv1d(conv2, act1, w->conv2_w, w->conv2_b, Hm, 1, T2, L, 4, 2, 1, 1, a->scratch);
         for (int ch = 0; ch < L; ch++)
             for (int t = 0; t < T4; t++) {
                 float v = conv2[(size_t)ch * T4 + t];

@@ -140,8 +140,8 @@ int dit_train_init(dit_train *dt, const mola_config *c, int Bmax, int L)
     dt->depth = c->dit_depth;
     const size_t B = (size_t)Bmax, D = dt->D, H = dt->H, Z = dt->Z, F = dt->F, N1 = (size_t)L + 1, N = B * N1;
     const size_t depth = (size_t)dt->depth;
-    size_t conv = conv1d_buffer_size((int)Z, L, 1, 1, 0, 1);
-    size_t convb = conv1d_backward_buffer_size((int)Z, L, 1, 1, 0, 1);
+    size_t conv = conv1d_buffer_size((int)Z, 1, L, 1, 1, 0, 1);
+    size_t convb = conv1d_buffer_size((int)Z, 1, L, 1, 1, 0, 1);
     if (convb > conv) conv = convb;
     size_t attb = attention_backward_buffer_size((int)N1, (int)D, dt->heads);
     size_t per_block = 3 * up16(N * D) + up16(N * 3 * D) + up16(B * dt->heads * N1 * N1) + up16(N * 2 * H);
@@ -263,7 +263,7 @@ void dit_train_backward(dit_train *dt, const mola_model *m, const dit_grads *g, 
         const float *db = deps + (size_t)b * Z * L; /* (Z, L) */
         float *dob = dt->dzt;                       /* (Z, L) d o */
         memcpy(dob, db, sizeof(float) * Z * L);
-        conv1d_backward(dob, g->post_conv_w, NULL, db, dt->tape.o + (size_t)b * Z * L, w->post_conv_w, Z, L, Z, 1, 1, 0, 1,
+        conv1d_backward(dob, g->post_conv_w, NULL, db, dt->tape.o + (size_t)b * Z * L, w->post_conv_w, Z, 1, L, Z, 1, 1, 0, 1,
                         dt->conv_scratch);
         float *ds = dt->dseq + ((size_t)b * N1 + 1) * Z; /* (L, Z); the global row stays zero */
         for (int i = 0; i < Z; i++)
@@ -311,7 +311,7 @@ void dit_train_backward(dit_train *dt, const mola_model *m, const dit_grads *g, 
             for (int l = 0; l < L; l++) dt->dzt[(size_t)i * L + l] = dt->dzin[(size_t)l * Z + i];
         float *dzb = dz ? dz + (size_t)b * Z * L : NULL;
         if (dzb) add_inplace(dzb, dt->dzt, (size_t)Z * L);
-        conv1d_backward(dzb, g->pre_conv_w, NULL, dt->dzt, dt->tape.z + (size_t)b * Z * L, w->pre_conv_w, Z, L, Z, 1, 1, 0,
+        conv1d_backward(dzb, g->pre_conv_w, NULL, dt->dzt, dt->tape.z + (size_t)b * Z * L, w->pre_conv_w, Z, 1, L, Z, 1, 1, 0,
                         1, dt->conv_scratch);
     }
 

@@ -129,7 +129,7 @@ int tm_motion_backward(const evaluator *ev, const evaluator_motion_acts *a, eval
     const evaluator_weights *w = &ev->w;
     const int P = c->dim_pose, Hm = c->movement_hidden, L = c->movement_latent, H = c->motion_hidden;
     const int Tc = a->Tc, T2 = Tc / 2, T4 = Tc / 4;
-    size_t sc1 = conv1d_backward_buffer_size(P, Tc, 4, 2, 1, 1), sc2 = conv1d_backward_buffer_size(Hm, T2, 4, 2, 1, 1);
+    size_t sc1 = conv1d_buffer_size(P, 1, Tc, 4, 2, 1, 1), sc2 = conv1d_buffer_size(Hm, 1, T2, 4, 2, 1, 1);
     float *dcat = mola_calloc((size_t)B * 2 * H, sizeof(float));     // (B, 2H)
     float *demb = mola_calloc((size_t)B * T4 * H, sizeof(float));    // (B, T4, H)
     float *dmov = mola_calloc((size_t)B * T4 * L, sizeof(float));    // (B*T4, L)
@@ -155,10 +155,10 @@ int tm_motion_backward(const evaluator *ev, const evaluator_motion_acts *a, eval
             }
         memset(dact1, 0, (size_t)Hm * T2 * sizeof(float));
         memset(dconv1, 0, (size_t)Hm * T2 * sizeof(float));
-        conv1d_backward(dact1, g->conv2_w, g->conv2_b, dconv2, a->act1 + (size_t)b * Hm * T2, w->conv2_w, Hm, T2, L,
+        conv1d_backward(dact1, g->conv2_w, g->conv2_b, dconv2, a->act1 + (size_t)b * Hm * T2, w->conv2_w, Hm, 1, T2, L,
                         4, 2, 1, 1, scratch);
         leaky_relu_backward(dconv1, dact1, a->conv1 + (size_t)b * Hm * T2, (size_t)Hm * T2, EVAL_LEAKY_SLOPE);
-        conv1d_backward(NULL, g->conv1_w, g->conv1_b, dconv1, a->inp + (size_t)b * P * Tc, w->conv1_w, P, Tc, Hm, 4,
+        conv1d_backward(NULL, g->conv1_w, g->conv1_b, dconv1, a->inp + (size_t)b * P * Tc, w->conv1_w, P, 1, Tc, Hm, 4,
                         2, 1, 1, scratch);
     }
     rc = 0;
