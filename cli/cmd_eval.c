@@ -243,37 +243,49 @@ done:
     return rc;
 }
 
-int cmd_eval(int argc, char **argv)
+/* ---- the command ----------------------------------------------------------- */
+
+/* The command line, checked. */
+typedef struct {
+    const char *model_path, *ev_path, *data, *split, *out_json, *out_md, *sweep_s, *sweep_svg, *text_model;
+    long reps, seed, steps, mm_texts, max_samples, sweep_reps;
+    double cfg; /* < 0: the model's */
+    int recon, recon_only, real_length, fixed;
+    double sweep[MAX_SWEEP];
+    int n_sweep;
+} eval_args;
+
+/* 0 to run, 1 after --help, 2 after a one-line error. */
+static int parse_args(eval_args *a, int argc, char **argv)
 {
     for (int i = 1; i < argc; i++)
         if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
             fputs(usage, stdout);
-            return 0;
+            return 1;
         }
-    const char *model_path = NULL, *ev_path = NULL, *data = NULL, *split = "test", *out_json = NULL,
-               *out_md = NULL, *sweep_s = NULL, *sweep_svg = NULL, *text_model = NULL, *gen_length = "flag";
-    long reps = METRICS_REPETITIONS, seed = 0, steps = 50, mm_texts = 0, max_samples = 0, sweep_reps = 1;
-    double cfg = -1;
-    int recon = 0, recon_only = 0;
+    memset(a, 0, sizeof *a);
+    const char *gen_length = "flag";
+    a->split = "test";
+    a->reps = METRICS_REPETITIONS, a->steps = 50, a->sweep_reps = 1, a->cfg = -1;
     const cli_opt opts[] = {
-        { "--model", OPT_STR, &model_path, 0, 0, 0 },
-        { "--evaluator", OPT_STR, &ev_path, 0, 0, 1 },
-        { "--data", OPT_STR, &data, 0, 0, 1 },
-        { "--split", OPT_STR, &split, 0, 0, 0 },
-        { "--reps", OPT_INT, &reps, 1, 1000, 0 },
-        { "--seed", OPT_INT, &seed, 0, 9007199254740991.0, 0 },
-        { "--cfg", OPT_FLOAT, &cfg, 0, 100, 0 },
-        { "--steps", OPT_INT, &steps, 1, 1000, 0 },
-        { "--mm-texts", OPT_INT, &mm_texts, 0, 100000, 0 },
-        { "--out-json", OPT_STR, &out_json, 0, 0, 0 },
-        { "--out-md", OPT_STR, &out_md, 0, 0, 0 },
-        { "--recon", OPT_FLAG, &recon, 0, 0, 0 },
-        { "--recon-only", OPT_FLAG, &recon_only, 0, 0, 0 },
-        { "--sweep", OPT_STR, &sweep_s, 0, 0, 0 },
-        { "--sweep-svg", OPT_STR, &sweep_svg, 0, 0, 0 },
-        { "--sweep-reps", OPT_INT, &sweep_reps, 1, 1000, 0 },
-        { "--max-samples", OPT_INT, &max_samples, 0, 100000000, 0 },
-        { "--text-model", OPT_STR, &text_model, 0, 0, 0 },
+        { "--model", OPT_STR, &a->model_path, 0, 0, 0 },
+        { "--evaluator", OPT_STR, &a->ev_path, 0, 0, 1 },
+        { "--data", OPT_STR, &a->data, 0, 0, 1 },
+        { "--split", OPT_STR, &a->split, 0, 0, 0 },
+        { "--reps", OPT_INT, &a->reps, 1, 1000, 0 },
+        { "--seed", OPT_INT, &a->seed, 0, 9007199254740991.0, 0 },
+        { "--cfg", OPT_FLOAT, &a->cfg, 0, 100, 0 },
+        { "--steps", OPT_INT, &a->steps, 1, 1000, 0 },
+        { "--mm-texts", OPT_INT, &a->mm_texts, 0, 100000, 0 },
+        { "--out-json", OPT_STR, &a->out_json, 0, 0, 0 },
+        { "--out-md", OPT_STR, &a->out_md, 0, 0, 0 },
+        { "--recon", OPT_FLAG, &a->recon, 0, 0, 0 },
+        { "--recon-only", OPT_FLAG, &a->recon_only, 0, 0, 0 },
+        { "--sweep", OPT_STR, &a->sweep_s, 0, 0, 0 },
+        { "--sweep-svg", OPT_STR, &a->sweep_svg, 0, 0, 0 },
+        { "--sweep-reps", OPT_INT, &a->sweep_reps, 1, 1000, 0 },
+        { "--max-samples", OPT_INT, &a->max_samples, 0, 100000000, 0 },
+        { "--text-model", OPT_STR, &a->text_model, 0, 0, 0 },
         { "--gen-length", OPT_STR, &gen_length, 0, 0, 0 },
     };
     if (cli_parse(argc, argv, opts, (int)(sizeof opts / sizeof opts[0])) != 0) return 2;
@@ -281,256 +293,313 @@ int cmd_eval(int argc, char **argv)
         mola_error("--gen-length: \"%s\" is not flag or real", gen_length);
         return 2;
     }
-    const int real_length = !strcmp(gen_length, "real");
-    double sweep[MAX_SWEEP];
-    int n_sweep = 0;
-    if (sweep_s && (n_sweep = parse_list(sweep, MAX_SWEEP, sweep_s)) < 1) {
+    a->real_length = !strcmp(gen_length, "real");
+    if (a->sweep_s && (a->n_sweep = parse_list(a->sweep, MAX_SWEEP, a->sweep_s)) < 1) {
         mola_error("--sweep: \"%s\" is not a comma-separated list of guidance scales in [0, 100] (at most %d)",
-                   sweep_s, MAX_SWEEP);
+                   a->sweep_s, MAX_SWEEP);
         return 2;
     }
-    if (sweep_svg && !sweep_s) {
+    if (a->sweep_svg && !a->sweep_s) {
         mola_error("--sweep-svg needs --sweep");
         return 2;
     }
-    if (!model_path) model_path = cli_default_model();
-    const int fixed = is_q8(model_path);
-    if (!fixed && text_model) {
+    if (!a->model_path) a->model_path = cli_default_model();
+    a->fixed = is_q8(a->model_path);
+    if (!a->fixed && a->text_model) {
         mola_error("--text-model is for a .q8 --model (a float model has its own text encoder)");
         return 2;
     }
-    if (recon_only && (fixed || sweep_s || mm_texts || text_model)) {
+    if (a->recon_only && (a->fixed || a->sweep_s || a->mm_texts || a->text_model)) {
         mola_error("--recon-only measures the stage-1 VAE of a float model alone (no --sweep, --mm-texts, .q8)");
         return 2;
     }
-    if (fixed && recon) {
+    if (a->fixed && a->recon) {
         mola_error("--recon: the stage-1 reconstruction is measured on the float model (give the .safetensors)");
         return 2;
     }
+    return 0;
+}
 
-    int rc = 2, have_model = 0, have_ev = 0, have_ds = 0;
+/* What the protocol runs on: the model(s), the evaluator, the split. */
+typedef struct {
     fxq_model q;
-    uint8_t *qbuf = NULL;
-    mola_model m;
+    uint8_t *qbuf;
+    mola_model m; /* the float model, or with a .q8 the float text encoder's */
     evaluator ev;
     dataset ds;
-    strbuf js = { 0 }, md = { 0 };
-    float *sx = NULL, *sfid = NULL, *srp = NULL;
-    if (fixed) {
-        if (mola_q8_load(model_path, &q, &qbuf)) goto done;
-        if (!(q.parts & MOLA_PART_DENOISER)) {
-            mola_error("%s: the .q8 has no integer denoiser (quantised without one)", model_path);
-            goto done;
+    int have_model, have_ev, have_ds;
+} eval_inputs;
+
+static void free_inputs(eval_inputs *in)
+{
+    if (in->have_ds) ds_free(&in->ds);
+    if (in->have_ev) evaluator_free(&in->ev);
+    if (in->have_model) mola_model_free(&in->m);
+    free(in->qbuf);
+}
+
+/* -1 after mola_error. */
+static int load_inputs(eval_inputs *in, eval_args *a)
+{
+    memset(in, 0, sizeof *in);
+    if (a->fixed) {
+        if (mola_q8_load(a->model_path, &in->q, &in->qbuf)) return -1;
+        if (!(in->q.parts & MOLA_PART_DENOISER)) {
+            mola_error("%s: the .q8 has no integer denoiser (quantised without one)", a->model_path);
+            return -1;
         }
-        if (!text_model) text_model = cli_default_model();
+        if (!a->text_model) a->text_model = cli_default_model();
     }
-    const char *float_path = fixed ? text_model : model_path;
-    if (mola_model_load(&m, float_path, 0)) goto done;
-    have_model = 1;
-    if (!recon_only && !fixed && !(m.parts & MOLA_PART_DENOISER)) {
-        mola_error("%s: the model has no denoiser (a stage-1 file); mola eval needs a full model", model_path);
-        goto done;
+    const char *float_path = a->fixed ? a->text_model : a->model_path;
+    if (mola_model_load(&in->m, float_path, 0)) return -1;
+    in->have_model = 1;
+    if (!a->recon_only && !a->fixed && !(in->m.parts & MOLA_PART_DENOISER)) {
+        mola_error("%s: the model has no denoiser (a stage-1 file); mola eval needs a full model", a->model_path);
+        return -1;
     }
-    if (!recon_only && !m.textenc) {
+    if (!a->recon_only && !in->m.textenc) {
         mola_error("%s: the model has no built-in text encoder (add one with mola train-text)", float_path);
-        goto done;
+        return -1;
     }
-    if (fixed && (m.cfg.dit_dim != q.cfg.dit_dim || m.cfg.n_feats != q.cfg.n_feats)) {
-        mola_error("%s: its text encoder's width %d does not fit the .q8 model's %d", float_path, m.cfg.dit_dim,
-                   q.cfg.dit_dim);
-        goto done;
+    if (a->fixed && (in->m.cfg.dit_dim != in->q.cfg.dit_dim || in->m.cfg.n_feats != in->q.cfg.n_feats)) {
+        mola_error("%s: its text encoder's width %d does not fit the .q8 model's %d", float_path, in->m.cfg.dit_dim,
+                   in->q.cfg.dit_dim);
+        return -1;
     }
-    if (evaluator_load(&ev, ev_path)) goto done;
-    have_ev = 1;
-    if (!ev.w.word_vectors || !ev.vocab_words) {
-        mola_error("%s: the evaluator has no word vectors / vocabulary", ev_path);
-        goto done;
+    if (evaluator_load(&in->ev, a->ev_path)) return -1;
+    in->have_ev = 1;
+    if (!in->ev.w.word_vectors || !in->ev.vocab_words) {
+        mola_error("%s: the evaluator has no word vectors / vocabulary", a->ev_path);
+        return -1;
     }
     ds_options dopt;
     memset(&dopt, 0, sizeof dopt);
-    dopt.root = data;
-    dopt.split = split;
+    dopt.root = a->data;
+    dopt.split = a->split;
     dopt.normalize = 1;
     dopt.quiet = 1;
-    if (ds_load(&ds, &dopt)) goto done;
-    have_ds = 1;
-    if (ds.C != m.cfg.n_feats) {
-        mola_error("%s: %d features, the model %s has %d", data, ds.C, model_path, m.cfg.n_feats);
-        goto done;
+    if (ds_load(&in->ds, &dopt)) return -1;
+    in->have_ds = 1;
+    if (in->ds.C != in->m.cfg.n_feats) {
+        mola_error("%s: %d features, the model %s has %d", a->data, in->ds.C, a->model_path, in->m.cfg.n_feats);
+        return -1;
     }
-    if (cfg < 0) cfg = m.cfg.guidance_x10 / 10.0; /* the config keeps the scale in tenths */
-    eval_options eo = { (int)reps, (uint64_t)seed, (int)mm_texts, (int)max_samples, !mola_quiet };
-    if (recon_only) { /* the stage-1 figures alone: a VAE file (e.g. the no-SAN ablation) needs no denoiser */
-        eval_recon_result r0 = { 0 };
-        if (eval_recon(&r0, &ds, &ev, &m, (int)max_samples)) goto done;
-        eval_result rp = { 0 };
-        /* the protocol needs one complete batch of 32; a smaller split gets the stage-1 figures alone */
-        const int n_avail = max_samples > 0 && max_samples < ds.n_clips ? (int)max_samples : ds.n_clips;
-        const int protocol = n_avail >= METRICS_BATCH;
-        if (protocol && recon_protocol(&rp, &m, &ds, &ev, &eo)) goto done;
-        sb_printf(&js, "{\n  \"model\": ");
-        sb_json_string(&js, model_path);
-        sb_printf(&js, ",\n  \"engine\": \"float\",\n  \"data\": ");
-        sb_json_string(&js, data);
-        sb_printf(&js, ",\n  \"split\": ");
-        sb_json_string(&js, split);
-        sb_printf(&js, ",\n  \"n_samples\": %d,\n  \"n_used\": %d,\n  \"reps\": %d,\n  \"seed\": %ld,\n", rp.n_samples,
-                  rp.n_used, rp.reps, seed);
-        if (protocol) {
-            put_set(&js, "real", &rp.real_mean, &rp.real_conf, 0);
-            put_set(&js, "reconstructed", &rp.gen_mean, &rp.gen_conf, 0);
-        } else {
-            sb_printf(&js, "  \"real\": null,\n  \"reconstructed\": null,\n");
-        }
-        sb_printf(&js, "  \"recon\": {\"mpjpe_mm\": %.9g, \"fid\": %.9g, \"n\": %d, \"seconds\": %.6g}\n}\n",
-                  r0.mpjpe_mm, r0.fid, r0.n, r0.seconds);
-        sb_printf(&md, "Reconstruction (stage 1, %d clips): MPJPE %.2f mm, FID %.4f.\n", r0.n, r0.mpjpe_mm, r0.fid);
-        if (protocol)
-            recon_table(&md, &rp);
-        else
-            sb_printf(&md, "\n(The protocol on the reconstructions needs %d clips, the split has %d.)\n", METRICS_BATCH,
-                      n_avail);
-        if (js.failed || md.failed) {
-            mola_error("out of memory");
-            goto done;
-        }
-        if (write_outputs(&js, &md, out_json, out_md)) goto done;
-        rc = 0;
-        goto done;
-    }
+    if (a->cfg < 0) a->cfg = in->m.cfg.guidance_x10 / 10.0; /* the config keeps the scale in tenths */
+    return 0;
+}
 
-    eval_float_ctx fc = { &m, &ds, (int)steps, (float)cfg, real_length };
-    eval_fixed_ctx xc = { &q, &m, &ds, (int)steps, (float)cfg, real_length };
-    eval_generate_fn gen = fixed ? eval_fixed_generator : eval_float_generator;
-    void *gctx = fixed ? (void *)&xc : (void *)&fc;
-    eval_result res;
-    if (eval_generation(&res, NULL, NULL, &ds, &ev, gen, gctx, &eo)) goto done;
-    double sps = res.generated ? res.gen_seconds / (double)res.generated : 0;
-
-    eval_recon_result rr = { 0 };
-    if (recon && eval_recon(&rr, &ds, &ev, &m, (int)max_samples)) goto done;
-    eval_result rp = { 0 }; /* the protocol on the VAE's reconstructions: the ceiling of any denoiser on it */
-    if (recon && recon_protocol(&rp, &m, &ds, &ev, &eo)) goto done;
-
-    eval_result *sw = NULL;
-    if (n_sweep) {
-        sw = mola_calloc((size_t)n_sweep, sizeof *sw);
-        sx = mola_malloc((size_t)n_sweep * sizeof(float));
-        sfid = mola_malloc((size_t)n_sweep * sizeof(float));
-        srp = mola_malloc((size_t)n_sweep * sizeof(float));
-        if (!sw || !sx || !sfid || !srp) {
-            free(sw);
-            goto done;
-        }
-        eval_options so = eo;
-        so.reps = (int)sweep_reps;
-        so.mm_texts = 0;
-        for (int i = 0; i < n_sweep; i++) {
-            eval_float_ctx sc = fc;
-            eval_fixed_ctx sxc = xc;
-            sc.guidance = sxc.guidance = (float)sweep[i];
-            if (eval_generation(&sw[i], NULL, NULL, &ds, &ev, gen, fixed ? (void *)&sxc : (void *)&sc, &so)) {
-                free(sw);
-                goto done;
-            }
-            sx[i] = (float)sweep[i];
-            sfid[i] = (float)sw[i].gen_mean.fid;
-            srp[i] = (float)sw[i].gen_mean.r_precision[2];
-        }
-    }
-
-    /* ---- JSON */
-    sb_printf(&js, "{\n  \"model\": ");
-    sb_json_string(&js, model_path);
-    sb_printf(&js, ",\n  \"engine\": \"%s\",\n  \"evaluator\": ", fixed ? "fixed" : "float");
-    sb_json_string(&js, ev_path);
-    sb_printf(&js, ",\n  \"data\": ");
-    sb_json_string(&js, data);
-    sb_printf(&js, ",\n  \"split\": ");
-    sb_json_string(&js, split);
-    sb_printf(&js, ",\n  \"n_samples\": %d,\n  \"n_used\": %d,\n", res.n_samples, res.n_used);
-    sb_printf(&js, "  \"reps\": %d,\n  \"seed\": %ld,\n  \"guidance\": %.9g,\n  \"steps\": %ld,\n  \"mm_texts\": %ld,\n",
-              res.reps, seed, cfg, steps, mm_texts);
-    sb_printf(&js, "  \"gen_length\": \"%s\",\n", real_length ? "real" : "flag");
-    sb_printf(&js, "  \"real_fid\": \"real windows vs a second independent draw of windows of the same clips\",\n");
-    sb_printf(&js, "  \"generated_motions\": %ld,\n  \"seconds_per_sample\": %.6g,\n  \"seconds\": %.6g,\n",
-              res.generated, sps, res.seconds);
-    put_set(&js, "real", &res.real_mean, &res.real_conf, 0);
-    put_set(&js, "generated", &res.gen_mean, &res.gen_conf, 0);
-    if (recon) put_set(&js, "reconstructed", &rp.gen_mean, &rp.gen_conf, 0);
-    if (recon)
-        sb_printf(&js, "  \"recon\": {\"mpjpe_mm\": %.9g, \"fid\": %.9g, \"n\": %d, \"seconds\": %.6g},\n", rr.mpjpe_mm,
-                  rr.fid, rr.n, rr.seconds);
-    else
-        sb_printf(&js, "  \"recon\": null,\n");
-    if (n_sweep) {
-        sb_printf(&js, "  \"sweep_reps\": %ld,\n  \"sweep\": [\n", sweep_reps);
-        for (int i = 0; i < n_sweep; i++) {
-            const metrics_set *a = &sw[i].gen_mean, *c = &sw[i].gen_conf;
-            sb_printf(&js,
-                      "    {\"guidance\": %.9g, \"fid\": {\"mean\": %.9g, \"conf\": %.9g}, \"r_precision\": "
-                      "{\"mean\": [%.9g, %.9g, %.9g], \"conf\": [%.9g, %.9g, %.9g]}, \"mm_dist\": {\"mean\": %.9g, "
-                      "\"conf\": %.9g}, \"diversity\": {\"mean\": %.9g, \"conf\": %.9g}}%s\n",
-                      sweep[i], a->fid, c->fid, a->r_precision[0], a->r_precision[1], a->r_precision[2],
-                      c->r_precision[0], c->r_precision[1], c->r_precision[2], a->mm_dist, c->mm_dist, a->diversity,
-                      c->diversity, i + 1 < n_sweep ? "," : "");
-        }
-        sb_printf(&js, "  ]\n}\n");
+/* --recon-only: the stage-1 figures alone (a VAE file, e.g. the no-SAN
+ * ablation, needs no denoiser), and the protocol on the reconstructions when
+ * the split has one complete batch of 32. */
+static int run_recon_only(const eval_args *a, eval_inputs *in, const eval_options *eo, strbuf *js, strbuf *md)
+{
+    eval_recon_result r0 = { 0 };
+    if (eval_recon(&r0, &in->ds, &in->ev, &in->m, (int)a->max_samples)) return -1;
+    eval_result rp = { 0 };
+    const int n_avail = a->max_samples > 0 && a->max_samples < in->ds.n_clips ? (int)a->max_samples : in->ds.n_clips;
+    const int protocol = n_avail >= METRICS_BATCH;
+    if (protocol && recon_protocol(&rp, &in->m, &in->ds, &in->ev, eo)) return -1;
+    sb_printf(js, "{\n  \"model\": ");
+    sb_json_string(js, a->model_path);
+    sb_printf(js, ",\n  \"engine\": \"float\",\n  \"data\": ");
+    sb_json_string(js, a->data);
+    sb_printf(js, ",\n  \"split\": ");
+    sb_json_string(js, a->split);
+    sb_printf(js, ",\n  \"n_samples\": %d,\n  \"n_used\": %d,\n  \"reps\": %d,\n  \"seed\": %ld,\n", rp.n_samples,
+              rp.n_used, rp.reps, a->seed);
+    if (protocol) {
+        put_set(js, "real", &rp.real_mean, &rp.real_conf, 0);
+        put_set(js, "reconstructed", &rp.gen_mean, &rp.gen_conf, 0);
     } else {
-        sb_printf(&js, "  \"sweep\": null\n}\n");
+        sb_printf(js, "  \"real\": null,\n  \"reconstructed\": null,\n");
     }
+    sb_printf(js, "  \"recon\": {\"mpjpe_mm\": %.9g, \"fid\": %.9g, \"n\": %d, \"seconds\": %.6g}\n}\n", r0.mpjpe_mm,
+              r0.fid, r0.n, r0.seconds);
+    sb_printf(md, "Reconstruction (stage 1, %d clips): MPJPE %.2f mm, FID %.4f.\n", r0.n, r0.mpjpe_mm, r0.fid);
+    if (protocol)
+        recon_table(md, &rp);
+    else
+        sb_printf(md, "\n(The protocol on the reconstructions needs %d clips, the split has %d.)\n", METRICS_BATCH,
+                  n_avail);
+    return 0;
+}
 
-    /* ---- Markdown */
-    sb_printf(&md, "Evaluation of `%s` on `%s` (%s split): %d samples (%d in complete batches of 32), %d repetitions, "
-                   "guidance %.3g, %ld DDIM steps, seed %ld, %s; mean ± 1.96σ/√%d.\n\n",
-              model_path, data, split, res.n_samples, res.n_used, res.reps, cfg, steps, seed,
-              real_length ? "generated at the real windows' lengths" : "lengths from the decoded flag", res.reps);
-    sb_printf(&md, "| | R-Precision top 1 | top 2 | top 3 | FID | MMDist | Diversity | MModality |\n");
-    sb_printf(&md, "|---|---|---|---|---|---|---|---|\n");
-    md_row(&md, "Real data", &res.real_mean, &res.real_conf);
-    md_row(&md, "Model", &res.gen_mean, &res.gen_conf);
-    sb_printf(&md, "\nReal-data FID: real windows against a second independent draw of windows. "
-                   "Generation: %.4f s per sample (%ld motions).\n",
-              sps, res.generated);
-    if (recon) {
-        sb_printf(&md, "\nReconstruction (stage 1, %d clips): MPJPE %.2f mm, FID %.4f.\n", rr.n, rr.mpjpe_mm, rr.fid);
-        recon_table(&md, &rp);
+/* The full protocol's results. */
+typedef struct {
+    eval_result res;        /* the generated motions against the real ones */
+    double sps;             /* seconds per generated sample */
+    eval_recon_result rr;   /* --recon: the stage-1 figures */
+    eval_result rp;         /* --recon: the protocol on the VAE's reconstructions, the ceiling of any denoiser */
+    eval_result *sw;        /* --sweep: one result per guidance scale */
+    float *sx, *sfid, *srp; /* the sweep's curves for the plot */
+} eval_report;
+
+static void free_report(eval_report *r)
+{
+    free(r->sw);
+    free(r->sx);
+    free(r->sfid);
+    free(r->srp);
+}
+
+/* --sweep: the protocol at each guidance scale, --sweep-reps repetitions each, no MModality. */
+static int run_sweep(eval_report *r, const eval_args *a, eval_inputs *in, const eval_options *eo,
+                     const eval_float_ctx *fc, const eval_fixed_ctx *xc)
+{
+    const int n = a->n_sweep;
+    r->sw = mola_calloc((size_t)n, sizeof *r->sw);
+    r->sx = mola_malloc((size_t)n * sizeof(float));
+    r->sfid = mola_malloc((size_t)n * sizeof(float));
+    r->srp = mola_malloc((size_t)n * sizeof(float));
+    if (!r->sw || !r->sx || !r->sfid || !r->srp) return -1;
+    eval_options so = *eo;
+    so.reps = (int)a->sweep_reps;
+    so.mm_texts = 0;
+    eval_generate_fn gen = a->fixed ? eval_fixed_generator : eval_float_generator;
+    for (int i = 0; i < n; i++) {
+        eval_float_ctx sc = *fc;
+        eval_fixed_ctx sxc = *xc;
+        sc.guidance = sxc.guidance = (float)a->sweep[i];
+        if (eval_generation(&r->sw[i], NULL, NULL, &in->ds, &in->ev, gen, a->fixed ? (void *)&sxc : (void *)&sc, &so))
+            return -1;
+        r->sx[i] = (float)a->sweep[i];
+        r->sfid[i] = (float)r->sw[i].gen_mean.fid;
+        r->srp[i] = (float)r->sw[i].gen_mean.r_precision[2];
     }
-    if (n_sweep) {
-        sb_printf(&md, "\nGuidance sweep (%ld repetition%s each):\n\n| s | FID | R-Precision top 1 | top 3 |\n"
-                       "|---|---|---|---|\n",
-                  sweep_reps, sweep_reps > 1 ? "s" : "");
-        for (int i = 0; i < n_sweep; i++) {
-            sb_printf(&md, "| %g |", sweep[i]);
-            md_cell(&md, sw[i].gen_mean.fid, sw[i].gen_conf.fid);
-            md_cell(&md, sw[i].gen_mean.r_precision[0], sw[i].gen_conf.r_precision[0]);
-            md_cell(&md, sw[i].gen_mean.r_precision[2], sw[i].gen_conf.r_precision[2]);
-            sb_printf(&md, "\n");
-        }
+    return 0;
+}
+
+/* The generation protocol, --recon's figures and the sweep. */
+static int run_protocol(eval_report *r, const eval_args *a, eval_inputs *in, const eval_options *eo)
+{
+    eval_float_ctx fc = { &in->m, &in->ds, (int)a->steps, (float)a->cfg, a->real_length };
+    eval_fixed_ctx xc = { &in->q, &in->m, &in->ds, (int)a->steps, (float)a->cfg, a->real_length };
+    eval_generate_fn gen = a->fixed ? eval_fixed_generator : eval_float_generator;
+    void *gctx = a->fixed ? (void *)&xc : (void *)&fc;
+    if (eval_generation(&r->res, NULL, NULL, &in->ds, &in->ev, gen, gctx, eo)) return -1;
+    r->sps = r->res.generated ? r->res.gen_seconds / (double)r->res.generated : 0;
+    if (a->recon && eval_recon(&r->rr, &in->ds, &in->ev, &in->m, (int)a->max_samples)) return -1;
+    if (a->recon && recon_protocol(&r->rp, &in->m, &in->ds, &in->ev, eo)) return -1;
+    if (a->n_sweep && run_sweep(r, a, in, eo, &fc, &xc)) return -1;
+    return 0;
+}
+
+static void json_report(strbuf *js, const eval_args *a, const eval_report *r)
+{
+    const eval_result *res = &r->res;
+    sb_printf(js, "{\n  \"model\": ");
+    sb_json_string(js, a->model_path);
+    sb_printf(js, ",\n  \"engine\": \"%s\",\n  \"evaluator\": ", a->fixed ? "fixed" : "float");
+    sb_json_string(js, a->ev_path);
+    sb_printf(js, ",\n  \"data\": ");
+    sb_json_string(js, a->data);
+    sb_printf(js, ",\n  \"split\": ");
+    sb_json_string(js, a->split);
+    sb_printf(js, ",\n  \"n_samples\": %d,\n  \"n_used\": %d,\n", res->n_samples, res->n_used);
+    sb_printf(js, "  \"reps\": %d,\n  \"seed\": %ld,\n  \"guidance\": %.9g,\n  \"steps\": %ld,\n  \"mm_texts\": %ld,\n",
+              res->reps, a->seed, a->cfg, a->steps, a->mm_texts);
+    sb_printf(js, "  \"gen_length\": \"%s\",\n", a->real_length ? "real" : "flag");
+    sb_printf(js, "  \"real_fid\": \"real windows vs a second independent draw of windows of the same clips\",\n");
+    sb_printf(js, "  \"generated_motions\": %ld,\n  \"seconds_per_sample\": %.6g,\n  \"seconds\": %.6g,\n",
+              res->generated, r->sps, res->seconds);
+    put_set(js, "real", &res->real_mean, &res->real_conf, 0);
+    put_set(js, "generated", &res->gen_mean, &res->gen_conf, 0);
+    if (a->recon) put_set(js, "reconstructed", &r->rp.gen_mean, &r->rp.gen_conf, 0);
+    if (a->recon)
+        sb_printf(js, "  \"recon\": {\"mpjpe_mm\": %.9g, \"fid\": %.9g, \"n\": %d, \"seconds\": %.6g},\n",
+                  r->rr.mpjpe_mm, r->rr.fid, r->rr.n, r->rr.seconds);
+    else
+        sb_printf(js, "  \"recon\": null,\n");
+    if (!a->n_sweep) {
+        sb_printf(js, "  \"sweep\": null\n}\n");
+        return;
     }
-    free(sw);
+    sb_printf(js, "  \"sweep_reps\": %ld,\n  \"sweep\": [\n", a->sweep_reps);
+    for (int i = 0; i < a->n_sweep; i++) {
+        const metrics_set *m = &r->sw[i].gen_mean, *c = &r->sw[i].gen_conf;
+        sb_printf(js,
+                  "    {\"guidance\": %.9g, \"fid\": {\"mean\": %.9g, \"conf\": %.9g}, \"r_precision\": "
+                  "{\"mean\": [%.9g, %.9g, %.9g], \"conf\": [%.9g, %.9g, %.9g]}, \"mm_dist\": {\"mean\": %.9g, "
+                  "\"conf\": %.9g}, \"diversity\": {\"mean\": %.9g, \"conf\": %.9g}}%s\n",
+                  a->sweep[i], m->fid, c->fid, m->r_precision[0], m->r_precision[1], m->r_precision[2],
+                  c->r_precision[0], c->r_precision[1], c->r_precision[2], m->mm_dist, c->mm_dist, m->diversity,
+                  c->diversity, i + 1 < a->n_sweep ? "," : "");
+    }
+    sb_printf(js, "  ]\n}\n");
+}
+
+static void md_report(strbuf *md, const eval_args *a, const eval_report *r)
+{
+    const eval_result *res = &r->res;
+    sb_printf(md, "Evaluation of `%s` on `%s` (%s split): %d samples (%d in complete batches of 32), %d repetitions, "
+                  "guidance %.3g, %ld DDIM steps, seed %ld, %s; mean ± 1.96σ/√%d.\n\n",
+              a->model_path, a->data, a->split, res->n_samples, res->n_used, res->reps, a->cfg, a->steps, a->seed,
+              a->real_length ? "generated at the real windows' lengths" : "lengths from the decoded flag", res->reps);
+    sb_printf(md, "| | R-Precision top 1 | top 2 | top 3 | FID | MMDist | Diversity | MModality |\n");
+    sb_printf(md, "|---|---|---|---|---|---|---|---|\n");
+    md_row(md, "Real data", &res->real_mean, &res->real_conf);
+    md_row(md, "Model", &res->gen_mean, &res->gen_conf);
+    sb_printf(md, "\nReal-data FID: real windows against a second independent draw of windows. "
+                  "Generation: %.4f s per sample (%ld motions).\n",
+              r->sps, res->generated);
+    if (a->recon) {
+        sb_printf(md, "\nReconstruction (stage 1, %d clips): MPJPE %.2f mm, FID %.4f.\n", r->rr.n, r->rr.mpjpe_mm,
+                  r->rr.fid);
+        recon_table(md, &r->rp);
+    }
+    if (!a->n_sweep) return;
+    sb_printf(md, "\nGuidance sweep (%ld repetition%s each):\n\n| s | FID | R-Precision top 1 | top 3 |\n"
+                  "|---|---|---|---|\n",
+              a->sweep_reps, a->sweep_reps > 1 ? "s" : "");
+    for (int i = 0; i < a->n_sweep; i++) {
+        sb_printf(md, "| %g |", a->sweep[i]);
+        md_cell(md, r->sw[i].gen_mean.fid, r->sw[i].gen_conf.fid);
+        md_cell(md, r->sw[i].gen_mean.r_precision[0], r->sw[i].gen_conf.r_precision[0]);
+        md_cell(md, r->sw[i].gen_mean.r_precision[2], r->sw[i].gen_conf.r_precision[2]);
+        sb_printf(md, "\n");
+    }
+}
+
+/* --sweep-svg: FID and 10 x R-Precision top 3 against the guidance scale. */
+static int plot_sweep(const char *path, const eval_report *r, int n)
+{
+    plot_series s[2] = { { "FID", r->sx, r->sfid, n, NULL, 1 }, { "R-Precision top 3 x 10", r->sx, r->srp, n, NULL, 1 } };
+    for (int i = 0; i < n; i++) r->srp[i] *= 10.0f;
+    plot_opts po = { "Guidance sweep (appendix E.2)", "guidance scale s", "FID / 10 x R-Precision top 3",
+                     0, 0, 0, 0, 0, 0, 0 };
+    return plot_svg(path, s, 2, &po);
+}
+
+int cmd_eval(int argc, char **argv)
+{
+    eval_args a;
+    int pr = parse_args(&a, argc, argv);
+    if (pr) return pr == 1 ? 0 : 2;
+    int rc = 2;
+    eval_inputs in;
+    eval_report r;
+    memset(&r, 0, sizeof r);
+    strbuf js = { 0 }, md = { 0 };
+    if (load_inputs(&in, &a)) goto done;
+    eval_options eo = { (int)a.reps, (uint64_t)a.seed, (int)a.mm_texts, (int)a.max_samples, !mola_quiet };
+    if (a.recon_only) {
+        if (run_recon_only(&a, &in, &eo, &js, &md)) goto done;
+    } else {
+        if (run_protocol(&r, &a, &in, &eo)) goto done;
+        json_report(&js, &a, &r);
+        md_report(&md, &a, &r);
+    }
     if (js.failed || md.failed) {
         mola_error("out of memory");
         goto done;
     }
-    if (n_sweep && sweep_svg) {
-        plot_series s[2] = { { "FID", sx, sfid, n_sweep, NULL, 1 }, { "R-Precision top 3 x 10", sx, srp, n_sweep, NULL, 1 } };
-        for (int i = 0; i < n_sweep; i++) srp[i] *= 10.0f;
-        plot_opts po = { "Guidance sweep (appendix E.2)", "guidance scale s", "FID / 10 x R-Precision top 3",
-                         0, 0, 0, 0, 0, 0, 0 };
-        if (plot_svg(sweep_svg, s, 2, &po)) goto done;
-    }
-    if (write_outputs(&js, &md, out_json, out_md)) goto done;
+    if (!a.recon_only && a.n_sweep && a.sweep_svg && plot_sweep(a.sweep_svg, &r, a.n_sweep)) goto done;
+    if (write_outputs(&js, &md, a.out_json, a.out_md)) goto done;
     rc = 0;
 done:
     sb_free(&js);
     sb_free(&md);
-    free(sx);
-    free(sfid);
-    free(srp);
-    if (have_ds) ds_free(&ds);
-    if (have_ev) evaluator_free(&ev);
-    if (have_model) mola_model_free(&m);
-    free(qbuf);
+    free_report(&r);
+    free_inputs(&in);
     return rc;
 }

@@ -146,230 +146,230 @@ static int find_bone(const asf_skeleton *s, const char *name)
     return -1;
 }
 
-int asf_parse(asf_skeleton *s, const char *text, size_t n, const char *name)
+/* The parser's state between lines. */
+typedef struct {
+    asf_skeleton *s;
+    reader r;
+    const char *name;
+    enum { SEC_NONE, SEC_UNITS, SEC_ROOT, SEC_BONEDATA, SEC_HIER, SEC_SKIP } sec;
+    int in_bone, in_hier, got_bones, got_hier;
+    double length_unit;
+    int root_axis[3];
+    double root_ori[3];
+    asf_bone *b;        /* the bone of the open begin/end block */
+    double axis_ang[3]; /* its axis angles, order and which fields it had */
+    int axis_ord[3], has_dir, has_len;
+} asf_state;
+
+#define ASF_FAIL(...)                                                                                              \
+    do {                                                                                                               \
+        mola_error(__VA_ARGS__);                                                                                       \
+        return -1;                                                                                                     \
+    } while (0)
+
+/* ":units": length (inches per unit) and angle (deg or rad). */
+static int asf_units(asf_state *st, char **tok, int nt)
 {
-    memset(s, 0, sizeof *s);
-    reader r = { text, text + n, 0, name };
-    char buf[1024], *tok[16];
-    enum { NONE, UNITS, ROOT, BONEDATA, HIER, SKIP } sec = NONE;
-    int in_bone = 0, in_hier = 0, got_bones = 0, got_hier = 0;
-    double length_unit = 0.45;
-    s->degrees = 1;
-    int root_axis[3] = { 0, 1, 2 };
-    double root_ori[3] = { 0, 0, 0 };
+    if (nt < 2) return 0;
+    if (!strcmp(tok[0], "length")) {
+        if (parse_num(tok[1], &st->length_unit, &st->r, "length unit")) return -1;
+        if (!(st->length_unit > 1e-6)) ASF_FAIL("%s: line %d: length unit must be positive", st->name, st->r.line);
+    } else if (!strcmp(tok[0], "angle")) {
+        if (!strcmp(tok[1], "deg")) st->s->degrees = 1;
+        else if (!strcmp(tok[1], "rad")) st->s->degrees = 0;
+        else ASF_FAIL("%s: line %d: angle unit '%.20s' (expected deg or rad)", st->name, st->r.line, tok[1]);
+    }
+    return 0;
+}
+
+/* ":root": the channel order, the axis order, position and orientation. */
+static int asf_root(asf_state *st, char **tok, int nt)
+{
     static const char *const root_names[6] = { "TX", "TY", "TZ", "RX", "RY", "RZ" };
-    for (int k = 0; k < 6; k++) s->root_order[k] = k;
-    asf_bone *b = NULL;
-    double axis_ang[3] = { 0, 0, 0 };
-    int axis_ord[3] = { 0, 1, 2 }, has_dir = 0, has_len = 0;
-    for (int k = 0; k < MOCAP_MAX_BONES; k++) s->bones[k].parent = -2; /* -2: no parent seen yet */
-    int rc;
-    while ((rc = next_line(&r, buf, sizeof buf)) > 0) {
-        if (!buf[0] || buf[0] == '#') continue;
-        int nt = split(buf, tok, 15);
-        if (nt > 15) {
-            mola_error("%s: line %d: too many fields", name, r.line);
+    asf_skeleton *s = st->s;
+    if (!strcmp(tok[0], "order")) {
+        if (nt != 7) ASF_FAIL("%s: line %d: root order needs 6 channels", st->name, st->r.line);
+        int seen = 0;
+        for (int k = 0; k < 6; k++) {
+            int c = -1;
+            for (int q = 0; q < 6; q++)
+                if (!strcasecmp(tok[1 + k], root_names[q])) c = q;
+            if (c < 0 || (seen >> c & 1))
+                ASF_FAIL("%s: line %d: bad root channel '%.20s'", st->name, st->r.line, tok[1 + k]);
+            seen |= 1 << c;
+            s->root_order[k] = c;
+        }
+    } else if (!strcmp(tok[0], "axis")) {
+        if (nt != 2 || axis_order(tok[1], st->root_axis))
+            ASF_FAIL("%s: line %d: root axis must be a permutation of XYZ", st->name, st->r.line);
+    } else if (!strcmp(tok[0], "position") || !strcmp(tok[0], "orientation")) {
+        if (nt != 4) ASF_FAIL("%s: line %d: root %s needs 3 numbers", st->name, st->r.line, tok[0]);
+        double *dst = tok[0][0] == 'p' ? s->root_pos : st->root_ori;
+        for (int k = 0; k < 3; k++)
+            if (parse_num(tok[1 + k], &dst[k], &st->r, tok[0])) return -1;
+    }
+    return 0;
+}
+
+/* "begin" of a bone block. */
+static int asf_bone_begin(asf_state *st)
+{
+    asf_skeleton *s = st->s;
+    if (st->in_bone) ASF_FAIL("%s: line %d: 'begin' inside a bone block", st->name, st->r.line);
+    if (s->n_bones == MOCAP_MAX_BONES)
+        ASF_FAIL("%s: line %d: more than %d bones", st->name, st->r.line, MOCAP_MAX_BONES);
+    st->b = &s->bones[s->n_bones];
+    memset(st->b, 0, sizeof *st->b);
+    st->b->parent = -2;
+    st->in_bone = 1, st->has_dir = st->has_len = 0;
+    memset(st->axis_ang, 0, sizeof st->axis_ang);
+    st->axis_ord[0] = 0, st->axis_ord[1] = 1, st->axis_ord[2] = 2;
+    return 0;
+}
+
+/* "end" of a bone block: a unit direction, the axis rotation C and its inverse. */
+static int asf_bone_end(asf_state *st)
+{
+    asf_bone *b = st->b;
+    if (!b->name[0] || !st->has_dir || !st->has_len)
+        ASF_FAIL("%s: line %d: bone block without name, direction or length", st->name, st->r.line);
+    double d = sqrt(b->dir[0] * b->dir[0] + b->dir[1] * b->dir[1] + b->dir[2] * b->dir[2]);
+    if (d < 1e-9 && b->length > 0)
+        ASF_FAIL("%s: line %d: bone '%s' has a zero direction", st->name, st->r.line, b->name);
+    for (int k = 0; k < 3 && d >= 1e-9; k++) b->dir[k] /= d;
+    for (int k = 0; k < 3; k++) st->axis_ang[k] *= st->s->degrees ? PI / 180 : 1;
+    mat_euler(b->C, st->axis_ord, st->axis_ang);
+    mat_t(b->Cinv, b->C);
+    st->s->n_bones++;
+    st->in_bone = 0;
+    return 0;
+}
+
+/* "dof rx ry rz" (a subset, possibly over several lines; ndof stays <= 3). */
+static int asf_bone_dof(asf_state *st, char **tok, int nt)
+{
+    asf_bone *b = st->b;
+    if (nt < 2 || nt > 4) ASF_FAIL("%s: line %d: dof needs 1 to 3 of rx ry rz", st->name, st->r.line);
+    int seen = 0;
+    for (int k = 0; k < b->ndof; k++) seen |= 1 << b->dof[k];
+    for (int k = 1; k < nt; k++) {
+        int a = !strcmp(tok[k], "rx") ? 0 : !strcmp(tok[k], "ry") ? 1 : !strcmp(tok[k], "rz") ? 2 : -1;
+        if (a < 0 || (seen >> a & 1))
+            ASF_FAIL("%s: line %d: unsupported or repeated dof '%.20s' (rx, ry, rz only)", st->name, st->r.line,
+                     tok[k]);
+        seen |= 1 << a;
+        b->dof[b->ndof++] = a;
+    }
+    return 0;
+}
+
+/* A field of the open bone block: name, direction, length, axis, dof; id,
+ * limits and their continuation lines "(lo hi)" are ignored. */
+static int asf_bone_field(asf_state *st, char **tok, int nt)
+{
+    asf_bone *b = st->b;
+    if (!strcmp(tok[0], "name")) {
+        if (nt != 2 || strlen(tok[1]) >= sizeof b->name || !strcmp(tok[1], "root"))
+            ASF_FAIL("%s: line %d: bad bone name", st->name, st->r.line);
+        if (find_bone(st->s, tok[1]) >= 0)
+            ASF_FAIL("%s: line %d: bone '%s' defined twice", st->name, st->r.line, tok[1]);
+        strcpy(b->name, tok[1]);
+    } else if (!strcmp(tok[0], "direction")) {
+        if (nt != 4) ASF_FAIL("%s: line %d: direction needs 3 numbers", st->name, st->r.line);
+        for (int k = 0; k < 3; k++)
+            if (parse_num(tok[1 + k], &b->dir[k], &st->r, "direction")) return -1;
+        st->has_dir = 1;
+    } else if (!strcmp(tok[0], "length")) {
+        double L;
+        if (nt != 2 || parse_num(tok[1], &L, &st->r, "length")) {
+            if (nt != 2) mola_error("%s: line %d: length needs 1 number", st->name, st->r.line);
             return -1;
         }
-        if (tok[0][0] == ':') {
-            if (in_bone) {
-                mola_error("%s: line %d: '%s' inside a bone's begin/end block", name, r.line, tok[0]);
-                return -1;
-            }
-            if (!strcmp(tok[0], ":units")) sec = UNITS;
-            else if (!strcmp(tok[0], ":root")) sec = ROOT;
-            else if (!strcmp(tok[0], ":bonedata")) sec = BONEDATA, got_bones = 1;
-            else if (!strcmp(tok[0], ":hierarchy")) sec = HIER, got_hier = 1;
-            else sec = SKIP; /* :version, :name, :documentation, ... */
-            continue;
-        }
-        if (sec == UNITS && nt >= 2) {
-            if (!strcmp(tok[0], "length")) {
-                if (parse_num(tok[1], &length_unit, &r, "length unit")) return -1;
-                if (!(length_unit > 1e-6)) {
-                    mola_error("%s: line %d: length unit must be positive", name, r.line);
-                    return -1;
-                }
-            } else if (!strcmp(tok[0], "angle")) {
-                if (!strcmp(tok[1], "deg")) s->degrees = 1;
-                else if (!strcmp(tok[1], "rad")) s->degrees = 0;
-                else {
-                    mola_error("%s: line %d: angle unit '%.20s' (expected deg or rad)", name, r.line, tok[1]);
-                    return -1;
-                }
-            }
-        } else if (sec == ROOT) {
-            if (!strcmp(tok[0], "order")) {
-                if (nt != 7) {
-                    mola_error("%s: line %d: root order needs 6 channels", name, r.line);
-                    return -1;
-                }
-                int seen = 0;
-                for (int k = 0; k < 6; k++) {
-                    int c = -1;
-                    for (int q = 0; q < 6; q++)
-                        if (!strcasecmp(tok[1 + k], root_names[q])) c = q;
-                    if (c < 0 || (seen >> c & 1)) {
-                        mola_error("%s: line %d: bad root channel '%.20s'", name, r.line, tok[1 + k]);
-                        return -1;
-                    }
-                    seen |= 1 << c;
-                    s->root_order[k] = c;
-                }
-            } else if (!strcmp(tok[0], "axis")) {
-                if (nt != 2 || axis_order(tok[1], root_axis)) {
-                    mola_error("%s: line %d: root axis must be a permutation of XYZ", name, r.line);
-                    return -1;
-                }
-            } else if (!strcmp(tok[0], "position") || !strcmp(tok[0], "orientation")) {
-                if (nt != 4) {
-                    mola_error("%s: line %d: root %s needs 3 numbers", name, r.line, tok[0]);
-                    return -1;
-                }
-                double *dst = tok[0][0] == 'p' ? s->root_pos : root_ori;
-                for (int k = 0; k < 3; k++)
-                    if (parse_num(tok[1 + k], &dst[k], &r, tok[0])) return -1;
-            }
-        } else if (sec == BONEDATA) {
-            if (!strcmp(tok[0], "begin")) {
-                if (in_bone) {
-                    mola_error("%s: line %d: 'begin' inside a bone block", name, r.line);
-                    return -1;
-                }
-                if (s->n_bones == MOCAP_MAX_BONES) {
-                    mola_error("%s: line %d: more than %d bones", name, r.line, MOCAP_MAX_BONES);
-                    return -1;
-                }
-                b = &s->bones[s->n_bones];
-                memset(b, 0, sizeof *b);
-                b->parent = -2;
-                in_bone = 1, has_dir = has_len = 0;
-                memset(axis_ang, 0, sizeof axis_ang);
-                axis_ord[0] = 0, axis_ord[1] = 1, axis_ord[2] = 2;
-                continue;
-            }
-            if (!in_bone) {
-                mola_error("%s: line %d: '%.20s' outside a bone's begin/end block", name, r.line, tok[0]);
-                return -1;
-            }
-            if (!strcmp(tok[0], "end")) {
-                if (!b->name[0] || !has_dir || !has_len) {
-                    mola_error("%s: line %d: bone block without name, direction or length", name, r.line);
-                    return -1;
-                }
-                double d = sqrt(b->dir[0] * b->dir[0] + b->dir[1] * b->dir[1] + b->dir[2] * b->dir[2]);
-                if (d < 1e-9 && b->length > 0) {
-                    mola_error("%s: line %d: bone '%s' has a zero direction", name, r.line, b->name);
-                    return -1;
-                }
-                for (int k = 0; k < 3 && d >= 1e-9; k++) b->dir[k] /= d;
-                for (int k = 0; k < 3; k++) axis_ang[k] *= s->degrees ? PI / 180 : 1;
-                mat_euler(b->C, axis_ord, axis_ang);
-                mat_t(b->Cinv, b->C);
-                s->n_bones++;
-                in_bone = 0;
-            } else if (!strcmp(tok[0], "name")) {
-                if (nt != 2 || strlen(tok[1]) >= sizeof b->name || !strcmp(tok[1], "root")) {
-                    mola_error("%s: line %d: bad bone name", name, r.line);
-                    return -1;
-                }
-                if (find_bone(s, tok[1]) >= 0) {
-                    mola_error("%s: line %d: bone '%s' defined twice", name, r.line, tok[1]);
-                    return -1;
-                }
-                strcpy(b->name, tok[1]);
-            } else if (!strcmp(tok[0], "direction")) {
-                if (nt != 4) {
-                    mola_error("%s: line %d: direction needs 3 numbers", name, r.line);
-                    return -1;
-                }
-                for (int k = 0; k < 3; k++)
-                    if (parse_num(tok[1 + k], &b->dir[k], &r, "direction")) return -1;
-                has_dir = 1;
-            } else if (!strcmp(tok[0], "length")) {
-                double L;
-                if (nt != 2 || parse_num(tok[1], &L, &r, "length")) {
-                    if (nt != 2) mola_error("%s: line %d: length needs 1 number", name, r.line);
-                    return -1;
-                }
-                if (L < 0) {
-                    mola_error("%s: line %d: negative bone length", name, r.line);
-                    return -1;
-                }
-                b->length = L; /* scaled once the units are known */
-                has_len = 1;
-            } else if (!strcmp(tok[0], "axis")) {
-                if (nt != 5 || axis_order(tok[4], axis_ord)) {
-                    mola_error("%s: line %d: axis needs 3 angles and an order like XYZ", name, r.line);
-                    return -1;
-                }
-                for (int k = 0; k < 3; k++)
-                    if (parse_num(tok[1 + k], &axis_ang[k], &r, "axis angle")) return -1;
-            } else if (!strcmp(tok[0], "dof")) {
-                if (nt < 2 || nt > 4) {
-                    mola_error("%s: line %d: dof needs 1 to 3 of rx ry rz", name, r.line);
-                    return -1;
-                }
-                /* dofs of earlier dof lines of this bone count too: ndof stays <= 3 */
-                int seen = 0;
-                for (int k = 0; k < b->ndof; k++) seen |= 1 << b->dof[k];
-                for (int k = 1; k < nt; k++) {
-                    int a = !strcmp(tok[k], "rx") ? 0 : !strcmp(tok[k], "ry") ? 1 : !strcmp(tok[k], "rz") ? 2 : -1;
-                    if (a < 0 || (seen >> a & 1)) {
-                        mola_error("%s: line %d: unsupported or repeated dof '%.20s' (rx, ry, rz only)", name, r.line, tok[k]);
-                        return -1;
-                    }
-                    seen |= 1 << a;
-                    b->dof[b->ndof++] = a;
-                }
-            }
-            /* id, limits and their continuation lines "(lo hi)": ignored */
-        } else if (sec == HIER) {
-            if (!strcmp(tok[0], "begin")) {
-                in_hier = 1;
-                continue;
-            }
-            if (!strcmp(tok[0], "end")) {
-                in_hier = 0;
-                continue;
-            }
-            if (!in_hier) continue;
-            int parent = -1;
-            if (strcmp(tok[0], "root") != 0) {
-                parent = find_bone(s, tok[0]);
-                if (parent < 0) {
-                    mola_error("%s: line %d: unknown bone '%.32s' in the hierarchy", name, r.line, tok[0]);
-                    return -1;
-                }
-            }
-            for (int k = 1; k < nt; k++) {
-                int c = find_bone(s, tok[k]);
-                if (c < 0) {
-                    mola_error("%s: line %d: unknown bone '%.32s' in the hierarchy", name, r.line, tok[k]);
-                    return -1;
-                }
-                if (s->bones[c].parent != -2 || c == parent) {
-                    mola_error("%s: line %d: bone '%s' given a second parent", name, r.line, tok[k]);
-                    return -1;
-                }
-                s->bones[c].parent = parent;
-            }
-        }
+        if (L < 0) ASF_FAIL("%s: line %d: negative bone length", st->name, st->r.line);
+        b->length = L; /* scaled once the units are known */
+        st->has_len = 1;
+    } else if (!strcmp(tok[0], "axis")) {
+        if (nt != 5 || axis_order(tok[4], st->axis_ord))
+            ASF_FAIL("%s: line %d: axis needs 3 angles and an order like XYZ", st->name, st->r.line);
+        for (int k = 0; k < 3; k++)
+            if (parse_num(tok[1 + k], &st->axis_ang[k], &st->r, "axis angle")) return -1;
+    } else if (!strcmp(tok[0], "dof")) {
+        return asf_bone_dof(st, tok, nt);
     }
-    if (rc < 0) return -1;
-    if (in_bone) {
-        mola_error("%s: truncated inside a bone block", name);
-        return -1;
+    return 0;
+}
+
+/* ":bonedata": begin / fields / end of each bone. */
+static int asf_bonedata(asf_state *st, char **tok, int nt)
+{
+    if (!strcmp(tok[0], "begin")) return asf_bone_begin(st);
+    if (!st->in_bone)
+        ASF_FAIL("%s: line %d: '%.20s' outside a bone's begin/end block", st->name, st->r.line, tok[0]);
+    if (!strcmp(tok[0], "end")) return asf_bone_end(st);
+    return asf_bone_field(st, tok, nt);
+}
+
+/* ":hierarchy": "PARENT CHILD..." lines between begin and end. */
+static int asf_hierarchy(asf_state *st, char **tok, int nt)
+{
+    asf_skeleton *s = st->s;
+    if (!strcmp(tok[0], "begin") || !strcmp(tok[0], "end")) {
+        st->in_hier = tok[0][0] == 'b';
+        return 0;
     }
-    if (!got_bones || !got_hier || s->n_bones == 0) {
-        mola_error("%s: not an ASF skeleton (no :bonedata or :hierarchy)", name);
-        return -1;
+    if (!st->in_hier) return 0;
+    int parent = -1;
+    if (strcmp(tok[0], "root") != 0) {
+        parent = find_bone(s, tok[0]);
+        if (parent < 0)
+            ASF_FAIL("%s: line %d: unknown bone '%.32s' in the hierarchy", st->name, st->r.line, tok[0]);
     }
-    s->scale = 0.0254 / length_unit;
-    for (int k = 0; k < 3; k++) s->root_pos[k] *= s->scale, root_ori[k] *= s->degrees ? PI / 180 : 1;
-    mat_euler(s->root_C, root_axis, root_ori);
+    for (int k = 1; k < nt; k++) {
+        int c = find_bone(s, tok[k]);
+        if (c < 0) ASF_FAIL("%s: line %d: unknown bone '%.32s' in the hierarchy", st->name, st->r.line, tok[k]);
+        if (s->bones[c].parent != -2 || c == parent)
+            ASF_FAIL("%s: line %d: bone '%s' given a second parent", st->name, st->r.line, tok[k]);
+        s->bones[c].parent = parent;
+    }
+    return 0;
+}
+
+/* One line: a section keyword, or a line of the current section. */
+static int asf_line(asf_state *st, char **tok, int nt)
+{
+    if (tok[0][0] == ':') {
+        if (st->in_bone)
+            ASF_FAIL("%s: line %d: '%s' inside a bone's begin/end block", st->name, st->r.line, tok[0]);
+        if (!strcmp(tok[0], ":units")) st->sec = SEC_UNITS;
+        else if (!strcmp(tok[0], ":root")) st->sec = SEC_ROOT;
+        else if (!strcmp(tok[0], ":bonedata")) st->sec = SEC_BONEDATA, st->got_bones = 1;
+        else if (!strcmp(tok[0], ":hierarchy")) st->sec = SEC_HIER, st->got_hier = 1;
+        else st->sec = SEC_SKIP; /* :version, :name, :documentation, ... */
+        return 0;
+    }
+    switch (st->sec) {
+    case SEC_UNITS: return asf_units(st, tok, nt);
+    case SEC_ROOT: return asf_root(st, tok, nt);
+    case SEC_BONEDATA: return asf_bonedata(st, tok, nt);
+    case SEC_HIER: return asf_hierarchy(st, tok, nt);
+    default: return 0;
+    }
+}
+
+/* After the last line: the units applied (metres, radians), the root's
+ * rotation, the parent-before-child order from the root (which also rejects
+ * cycles and orphans), the bone lengths checked. */
+static int asf_finish(asf_state *st)
+{
+    asf_skeleton *s = st->s;
+    const char *name = st->name;
+    if (st->in_bone) ASF_FAIL("%s: truncated inside a bone block", name);
+    if (!st->got_bones || !st->got_hier || s->n_bones == 0)
+        ASF_FAIL("%s: not an ASF skeleton (no :bonedata or :hierarchy)", name);
+    s->scale = 0.0254 / st->length_unit;
+    for (int k = 0; k < 3; k++) s->root_pos[k] *= s->scale, st->root_ori[k] *= s->degrees ? PI / 180 : 1;
+    mat_euler(s->root_C, st->root_axis, st->root_ori);
     mat_t(s->root_Cinv, s->root_C);
-    /* parent-before-child order from the root (also rejects cycles and orphans) */
     int placed[MOCAP_MAX_BONES] = { 0 };
     s->n_order = 0;
     for (int pass = 0; pass < s->n_bones && s->n_order < s->n_bones; pass++)
@@ -377,22 +377,46 @@ int asf_parse(asf_skeleton *s, const char *text, size_t n, const char *name)
             int p = s->bones[i].parent;
             if (!placed[i] && (p == -1 || (p >= 0 && placed[p]))) placed[i] = 1, s->order[s->n_order++] = i;
         }
-    if (s->n_order != s->n_bones) {
+    if (s->n_order != s->n_bones)
         for (int i = 0; i < s->n_bones; i++)
-            if (!placed[i]) {
-                mola_error("%s: bone '%s' is not connected to the root", name, s->bones[i].name);
-                return -1;
-            }
-    }
+            if (!placed[i]) ASF_FAIL("%s: bone '%s' is not connected to the root", name, s->bones[i].name);
     for (int i = 0; i < s->n_bones; i++) {
         s->bones[i].length *= s->scale;
-        if (s->bones[i].length > 10) {
-            mola_error("%s: bone '%s' is %.1f m long", name, s->bones[i].name, s->bones[i].length);
-            return -1;
-        }
+        if (s->bones[i].length > 10)
+            ASF_FAIL("%s: bone '%s' is %.1f m long", name, s->bones[i].name, s->bones[i].length);
     }
     return 0;
 }
+
+int asf_parse(asf_skeleton *s, const char *text, size_t n, const char *name)
+{
+    memset(s, 0, sizeof *s);
+    asf_state st;
+    memset(&st, 0, sizeof st);
+    st.s = s;
+    st.r = (reader){ text, text + n, 0, name };
+    st.name = name;
+    st.length_unit = 0.45;
+    st.root_axis[1] = 1, st.root_axis[2] = 2;
+    st.axis_ord[1] = 1, st.axis_ord[2] = 2;
+    s->degrees = 1;
+    for (int k = 0; k < 6; k++) s->root_order[k] = k;
+    for (int k = 0; k < MOCAP_MAX_BONES; k++) s->bones[k].parent = -2; /* -2: no parent seen yet */
+    char buf[1024], *tok[16];
+    int rc;
+    while ((rc = next_line(&st.r, buf, sizeof buf)) > 0) {
+        if (!buf[0] || buf[0] == '#') continue;
+        int nt = split(buf, tok, 15);
+        if (nt > 15) {
+            mola_error("%s: line %d: too many fields", name, st.r.line);
+            return -1;
+        }
+        if (asf_line(&st, tok, nt)) return -1;
+    }
+    if (rc < 0) return -1;
+    return asf_finish(&st);
+}
+#undef ASF_FAIL
 
 /* ---- AMC + forward kinematics -------------------------------------- */
 

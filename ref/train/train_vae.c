@@ -241,12 +241,63 @@ static void describe(char *buf, size_t n, const tvae_options *o)
              o->seed);
 }
 
-int train_vae(const tvae_options *o, tvae_result *res)
+/* ---- one training run ---------------------------------------------------------------- */
+
+/* Everything a run holds: the corpus, the model and its two parameter sets
+ * (the VAE's, the discriminator's, and one view of both for the
+ * checkpoint), the five layer walkers, the batch buffers, both optimisers
+ * and the data / noise stream. */
+typedef struct {
+    const tvae_options *o;
+    const mola_config *c;
+    corpus data;
+    mola_model m;
+    int model_ok;
+    param_set pv, pd, pall;
+    cn_layer l_enc[MOLA_MAX_OPS], l_mu, l_lv, l_dec[MOLA_MAX_OPS], l_disc[MOLA_MAX_OPS];
+    convnet ct, cmu, clv, cd, cs; /* trunk, mu head, logvar head, decoder, discriminator */
+    int nets;                     /* walkers set up (freed in tv_free) */
+    int B, W, L, Z, Cm, F, Ce, Wd, J;
+    size_t nm, nz, nh;            /* floats of a motion batch, a latent batch, a trunk-output batch */
+    float *buf;                   /* one allocation for the buffers below */
+    float *gt;                    /* (B, W, Cm) rows */
+    float *gt_cbt;                /* (Cm, B, W) */
+    float *pred;                  /* (B, W, Cm) decoder raw output, rows */
+    float *dpred;                 /* (B, W, Cm) */
+    float *fake;                  /* (Cm, B, W) discriminator view of the output (flag through the sigmoid) */
+    float *draw;                  /* (Cm, B, W) d loss / d raw decoder output */
+    float *noise, *zlat, *dmu, *dlv, *dz, *mu_c; /* (Z, B, L); mu_c a copy of mu (the head's buffer is reused) */
+    float *dfun, *ddir, *dh;      /* (Wd, B, L) */
+    float *enc_in;                /* (Ce, B, W) */
+    float *dfake;                 /* d loss / d fake (Cm, B, W): dpred's buffer, after dpred is folded into draw */
+    const float *lv;              /* (Z, B, L) the logvar head's output of this step */
+    const float *y;               /* the discriminator's output on the generated windows of this step */
+    adamw ov, od;
+    mola_rng rng;
+    char ckpt_path[4200], desc[512];
+    char *cfg_json;
+    FILE *logf;
+    st_writer *dump;              /* testing: the first iteration's dump */
+} tvae;
+
+static void tv_free(tvae *v)
+{
+    st_writer_free(v->dump);
+    if (v->logf) fclose(v->logf);
+    free(v->buf);
+    free(v->cfg_json);
+    convnet *nets[5] = { &v->ct, &v->cmu, &v->clv, &v->cd, &v->cs };
+    for (int i = 0; i < v->nets; i++) convnet_free(nets[i]);
+    free(v->pall.p);
+    param_set_free(&v->pv);
+    param_set_free(&v->pd);
+    if (v->model_ok) mola_model_free(&v->m);
+    corpus_free(&v->data);
+}
+
+static int check_options(const tvae_options *o)
 {
     const mola_config *c = &o->cfg;
-    tvae_result rdummy;
-    if (!res) res = &rdummy;
-    memset(res, 0, sizeof *res);
     const char *bad = mola_config_check(c);
     if (bad) {
         mola_error("config: %s", bad);
@@ -259,137 +310,383 @@ int train_vae(const tvae_options *o, tvae_result *res)
                    o->window, f, o->pad_frames);
         return -1;
     }
-    openblas_set_num_threads(o->threads > 0 ? o->threads : 2);
+    return 0;
+}
 
-    int rc = -1;
-    corpus data;
-    mola_model m;
-    int model_ok = 0;
-    param_set pv = { 0 }, pd = { 0 }, pall = { 0 };
-    convnet ct, cmu, clv, cd, cs;
-    int nets = 0;
-    float *buf = NULL;
-    FILE *logf = NULL;
-    st_writer *dump = NULL; /* testing: the first iteration's dump */
-    char ckpt_path[4200], desc[512], cfg_cmp[64];
-    char *cfg_json = NULL;
-    memset(&ct, 0, sizeof ct);
-    (void)cfg_cmp;
-    snprintf(ckpt_path, sizeof ckpt_path, "%s.ckpt", o->out_path);
-
-    if (corpus_load(&data, o)) return -1;
-    res->clips = data.n;
-    if (mola_model_init(&m, c, MOLA_PART_VAE | MOLA_PART_DISC, o->seed)) goto done;
-    model_ok = 1;
-    memcpy(m.mean, data.mean, sizeof(float) * c->n_feats);
-    memcpy(m.std, data.std, sizeof(float) * c->n_feats);
-
-    cn_layer l_enc[MOLA_MAX_OPS], l_mu, l_lv, l_dec[MOLA_MAX_OPS], l_disc[MOLA_MAX_OPS];
-    if (make_layers(l_enc, m.enc, m.n_enc, &pv) || make_layers(&l_mu, &m.enc_mu, 1, &pv) ||
-        make_layers(&l_lv, &m.enc_logvar, 1, &pv) || make_layers(l_dec, m.dec, m.n_dec, &pv) ||
-        make_layers(l_disc, m.disc, m.n_disc, &pd))
-        goto done;
+/* The model from the config (PyTorch's initialisation from the seed), its
+ * parameters in two sets and one view of both for the checkpoint. */
+static int tv_model(tvae *v)
+{
+    const mola_config *c = v->c;
+    if (mola_model_init(&v->m, c, MOLA_PART_VAE | MOLA_PART_DISC, v->o->seed)) return -1;
+    v->model_ok = 1;
+    memcpy(v->m.mean, v->data.mean, sizeof(float) * c->n_feats);
+    memcpy(v->m.std, v->data.std, sizeof(float) * c->n_feats);
+    mola_model *m = &v->m;
+    if (make_layers(v->l_enc, m->enc, m->n_enc, &v->pv) || make_layers(&v->l_mu, &m->enc_mu, 1, &v->pv) ||
+        make_layers(&v->l_lv, &m->enc_logvar, 1, &v->pv) || make_layers(v->l_dec, m->dec, m->n_dec, &v->pv) ||
+        make_layers(v->l_disc, m->disc, m->n_disc, &v->pd))
+        return -1;
     /* one view of both sets for the checkpoint (same buffers, not owned) */
-    pall.n = pall.cap = pv.n + pd.n;
-    pall.p = malloc(sizeof(param) * pall.n);
-    if (!pall.p) {
+    v->pall.n = v->pall.cap = v->pv.n + v->pd.n;
+    v->pall.p = malloc(sizeof(param) * v->pall.n);
+    if (!v->pall.p) {
         mola_error("out of memory");
-        goto done;
+        return -1;
     }
-    memcpy(pall.p, pv.p, sizeof(param) * pv.n);
-    memcpy(pall.p + pv.n, pd.p, sizeof(param) * pd.n);
+    memcpy(v->pall.p, v->pv.p, sizeof(param) * v->pv.n);
+    memcpy(v->pall.p + v->pv.n, v->pd.p, sizeof(param) * v->pd.n);
+    return 0;
+}
 
-    int B = o->batch, W = o->window, L = W / f, Z = c->latent_dim, Cm = mola_motion_channels(c), F = c->n_feats;
-    int Ce = mola_enc_in_channels(c), Wd = c->width, J = c->n_joints;
-    if (convnet_init(&ct, l_enc, m.n_enc, Ce, B, W)) goto done;
-    nets = 1;
-    if (convnet_init(&cmu, &l_mu, 1, Wd, B, L)) goto done;
-    nets = 2;
-    if (convnet_init(&clv, &l_lv, 1, Wd, B, L)) goto done;
-    nets = 3;
-    if (convnet_init(&cd, l_dec, m.n_dec, Z, B, L)) goto done;
-    nets = 4;
-    if (convnet_init(&cs, l_disc, m.n_disc, Cm, B, W)) goto done;
-    nets = 5;
-    if (ct.T[ct.n] != L || cd.T[cd.n] != W || cs.T[cs.n] != L) {
+/* The five walkers (every activation kept for the backward) and the batch buffers. */
+static int tv_nets(tvae *v)
+{
+    const mola_config *c = v->c;
+    const mola_model *m = &v->m;
+    int f = mola_latent_factor(c);
+    v->B = v->o->batch, v->W = v->o->window, v->L = v->W / f, v->Z = c->latent_dim, v->Cm = mola_motion_channels(c);
+    v->F = c->n_feats, v->Ce = mola_enc_in_channels(c), v->Wd = c->width, v->J = c->n_joints;
+    const int B = v->B, W = v->W, L = v->L;
+    struct { convnet *cn; const cn_layer *l; int n, Cin, T; } nets[5] = {
+        { &v->ct, v->l_enc, m->n_enc, v->Ce, W }, { &v->cmu, &v->l_mu, 1, v->Wd, L },
+        { &v->clv, &v->l_lv, 1, v->Wd, L },     { &v->cd, v->l_dec, m->n_dec, v->Z, L },
+        { &v->cs, v->l_disc, m->n_disc, v->Cm, W },
+    };
+    for (int i = 0; i < 5; i++) {
+        if (convnet_init(nets[i].cn, nets[i].l, nets[i].n, nets[i].Cin, B, nets[i].T)) return -1;
+        v->nets = i + 1;
+    }
+    if (v->ct.T[v->ct.n] != L || v->cd.T[v->cd.n] != W || v->cs.T[v->cs.n] != L) {
         mola_error("window %d does not map to %d latent frames", W, L);
-        goto done;
+        return -1;
     }
+    v->nm = (size_t)B * W * v->Cm, v->nz = (size_t)v->Z * B * L, v->nh = (size_t)v->Wd * B * L;
+    size_t ne = (size_t)v->Ce * B * W;
+    v->buf = mola_calloc(6 * v->nm + 6 * v->nz + 3 * v->nh + ne, sizeof(float));
+    if (!v->buf) return -1;
+    float *p = v->buf;
+    float **mot[6] = { &v->gt, &v->gt_cbt, &v->pred, &v->dpred, &v->fake, &v->draw };
+    float **lat[6] = { &v->noise, &v->zlat, &v->dmu, &v->dlv, &v->dz, &v->mu_c };
+    float **hid[3] = { &v->dfun, &v->ddir, &v->dh };
+    for (int i = 0; i < 6; i++) *mot[i] = p, p += v->nm;
+    for (int i = 0; i < 6; i++) *lat[i] = p, p += v->nz;
+    for (int i = 0; i < 3; i++) *hid[i] = p, p += v->nh;
+    v->enc_in = p;
+    v->dfake = v->dpred;
+    return 0;
+}
 
-    /* buffers (floats) */
-    size_t nm = (size_t)B * W * Cm, nz = (size_t)Z * B * L, nh = (size_t)Wd * B * L, ne = (size_t)Ce * B * W;
-    size_t total = 6 * nm + 6 * nz + 3 * nh + ne;
-    buf = mola_calloc(total, sizeof(float));
-    if (!buf) goto done;
-    float *gt = buf;               // (B, W, Cm) rows
-    float *gt_cbt = gt + nm;       // (Cm, B, W)
-    float *pred = gt_cbt + nm;     // (B, W, Cm) decoder raw output, rows
-    float *dpred = pred + nm;      // (B, W, Cm)
-    float *fake = dpred + nm;      // (Cm, B, W) discriminator view of the output (flag through the sigmoid)
-    float *draw = fake + nm;       // (Cm, B, W) d loss / d raw decoder output
-    float *noise = draw + nm;      // (Z, B, L)
-    float *zlat = noise + nz;      // (Z, B, L)
-    float *dmu = zlat + nz;        // (Z, B, L)
-    float *dlv = dmu + nz;         // (Z, B, L)
-    float *dz = dlv + nz;          // (Z, B, L)
-    float *mu_c = dz + nz;         // (Z, B, L) copy of mu (the head's buffer is reused)
-    float *dfun = mu_c + nz;       // (Wd, B, L)
-    float *ddir = dfun + nh;       // (Wd, B, L)
-    float *dh = ddir + nh;         // (Wd, B, L)
-    float *enc_in = dh + nh;       // (Ce, B, W)
-    float *dfake = dpred;          /* reuse: d loss / d fake (Cm, B, W), after dpred is folded into draw */
+static int tv_setup(tvae *v, const tvae_options *o)
+{
+    memset(v, 0, sizeof *v);
+    v->o = o;
+    v->c = &o->cfg;
+    if (check_options(o)) return -1;
+    openblas_set_num_threads(o->threads > 0 ? o->threads : 2);
+    snprintf(v->ckpt_path, sizeof v->ckpt_path, "%s.ckpt", o->out_path);
+    if (corpus_load(&v->data, o)) return -1;
+    if (tv_model(v) || tv_nets(v)) return -1;
+    adamw_init(&v->ov, o->lr, 0.9, 0.99, 1e-8, 0.0);
+    adamw_init(&v->od, o->lr, 0.9, 0.99, 1e-8, 0.0);
+    mola_rng_seed(&v->rng, o->seed ^ 0x7261696e5f766165ull); /* the data / noise stream ("rain_vae") */
+    describe(v->desc, sizeof v->desc, o);
+    v->cfg_json = mola_config_json(v->c);
+    return v->cfg_json ? 0 : -1;
+}
 
-    adamw ov, od;
-    adamw_init(&ov, o->lr, 0.9, 0.99, 1e-8, 0.0);
-    adamw_init(&od, o->lr, 0.9, 0.99, 1e-8, 0.0);
-    mola_rng rng;
-    mola_rng_seed(&rng, o->seed ^ 0x7261696e5f766165ull); /* the data / noise stream ("rain_vae") */
-    long it0 = 0;
-    describe(desc, sizeof desc, o);
-    cfg_json = mola_config_json(c);
-    if (!cfg_json) goto done;
-
-    if (o->resume) {
-        safetensors st;
-        if (ckpt_load(ckpt_path, &pall, &ov, &st)) goto done;
-        const char *stage = st_meta(&st, "stage"), *cj = st_meta(&st, "config"), *tr = st_meta(&st, "train");
-        const char *its = st_meta(&st, "iteration"), *rs = st_meta(&st, "rng"), *dst = st_meta(&st, "disc_adam_step");
-        const char *dlr = st_meta(&st, "disc_adam_lr");
-        int ok = stage && !strcmp(stage, "vae") && its && rs && dst && dlr;
-        if (!ok) {
-            mola_error("%s: not a stage-1 (train-vae) checkpoint", ckpt_path);
-            st_close(&st);
-            goto done;
-        }
-        if (!cj || strcmp(cj, cfg_json) != 0) {
-            mola_error("%s: the checkpoint was made with another config", ckpt_path);
-            st_close(&st);
-            goto done;
-        }
-        if (!tr || strcmp(tr, desc) != 0) {
-            mola_error("%s: the checkpoint was made with other training options (%s)", ckpt_path, tr ? tr : "none");
-            st_close(&st);
-            goto done;
-        }
-        it0 = strtol(its, NULL, 10);
-        rng.s = strtoull(rs, NULL, 10);
-        od.step = strtol(dst, NULL, 10);
-        od.lr = strtod(dlr, NULL);
+/* --resume: the parameters, both optimisers, the stream and the iteration
+ * from the checkpoint, which must come from the same config and options. */
+static int tv_resume(tvae *v, long *it0)
+{
+    safetensors st;
+    if (ckpt_load(v->ckpt_path, &v->pall, &v->ov, &st)) return -1;
+    const char *stage = st_meta(&st, "stage"), *cj = st_meta(&st, "config"), *tr = st_meta(&st, "train");
+    const char *its = st_meta(&st, "iteration"), *rs = st_meta(&st, "rng"), *dst = st_meta(&st, "disc_adam_step");
+    const char *dlr = st_meta(&st, "disc_adam_lr");
+    int ok = stage && !strcmp(stage, "vae") && its && rs && dst && dlr;
+    if (!ok) {
+        mola_error("%s: not a stage-1 (train-vae) checkpoint", v->ckpt_path);
+    } else if (!cj || strcmp(cj, v->cfg_json) != 0) {
+        mola_error("%s: the checkpoint was made with another config", v->ckpt_path);
+        ok = 0;
+    } else if (!tr || strcmp(tr, v->desc) != 0) {
+        mola_error("%s: the checkpoint was made with other training options (%s)", v->ckpt_path, tr ? tr : "none");
+        ok = 0;
+    }
+    if (!ok) {
         st_close(&st);
-        if (it0 < 0) {
-            mola_error("%s: bad iteration", ckpt_path);
-            goto done;
-        }
+        return -1;
     }
-    if (o->log_path) {
-        if (o->resume ? train_log_truncate(o->log_path, LOG_HEADER, it0) : mola_write_file(o->log_path, LOG_HEADER, sizeof LOG_HEADER - 1))
-            goto done;
-        logf = fopen(o->log_path, "a");
-        if (!logf) {
-            mola_error("%s: %s", o->log_path, strerror(errno));
-            goto done;
-        }
+    *it0 = strtol(its, NULL, 10);
+    v->rng.s = strtoull(rs, NULL, 10);
+    v->od.step = strtol(dst, NULL, 10);
+    v->od.lr = strtod(dlr, NULL);
+    st_close(&st);
+    if (*it0 < 0) {
+        mola_error("%s: bad iteration", v->ckpt_path);
+        return -1;
     }
+    return 0;
+}
+
+/* The loss log: a new file with its header, or (--resume) the old one cut
+ * back to the checkpoint's iteration. */
+static int tv_open_log(tvae *v, long it0)
+{
+    const char *path = v->o->log_path;
+    if (!path) return 0;
+    if (v->o->resume ? train_log_truncate(path, LOG_HEADER, it0) : mola_write_file(path, LOG_HEADER, sizeof LOG_HEADER - 1))
+        return -1;
+    v->logf = fopen(path, "a");
+    if (!v->logf) {
+        mola_error("%s: %s", path, strerror(errno));
+        return -1;
+    }
+    return 0;
+}
+
+/* A batch: gt (B, W, Cm) rows of random windows, gt_cbt (Cm, B, W), the encoder input (Ce, B, W). */
+static void tv_batch(tvae *v)
+{
+    const int B = v->B, W = v->W, Cm = v->Cm;
+    for (int b = 0; b < B; b++)
+        make_window(v->gt + (size_t)b * W * Cm, &v->data.clips[rand_int(&v->rng, v->data.n)], v->F, W, v->o->pad_frames,
+                    &v->rng);
+    for (int ch = 0; ch < Cm; ch++)
+        for (int b = 0; b < B; b++)
+            for (int t = 0; t < W; t++) v->gt_cbt[((size_t)ch * B + b) * W + t] = v->gt[((size_t)b * W + t) * Cm + ch];
+    for (int i = 0; i < v->Ce; i++) /* encoder input (spec "Encoder input") */
+        memcpy(v->enc_in + (size_t)i * B * W, v->gt_cbt + (size_t)mola_enc_channel(v->c, i) * B * W,
+               sizeof(float) * B * W);
+}
+
+/* The first iteration's dump (testing): the starting weights and the batch. */
+static int tv_dump_start(tvae *v)
+{
+    v->dump = st_writer_new();
+    if (!v->dump) return -1;
+    for (int i = 0; i < v->pall.n; i++) {
+        char dn[160];
+        snprintf(dn, sizeof dn, "w.%s", v->pall.p[i].name);
+        if (st_writer_add(v->dump, dn, NPY_F32, v->pall.p[i].ndim, v->pall.p[i].shape, v->pall.p[i].value)) return -1;
+    }
+    int64_t sg[3] = { v->B, v->W, v->Cm };
+    return st_writer_add(v->dump, "gt", NPY_F32, 3, sg, v->gt);
+}
+
+static int dump_grads(st_writer *dump, const param_set *s)
+{
+    for (int i = 0; i < s->n; i++) {
+        char dn[160];
+        snprintf(dn, sizeof dn, "g.%s", s->p[i].name);
+        if (st_writer_add(dump, dn, NPY_F32, s->p[i].ndim, s->p[i].shape, s->p[i].grad)) return -1;
+    }
+    return 0;
+}
+
+/* The generator's forward and reconstruction losses (spec "Stage-1
+ * reconstruction loss"): encoder, the sampled latent, decoder; gradients of
+ * the losses into dpred (then draw, (Cm, B, W)), dmu, dlv. */
+static void tv_generator_forward(tvae *v, losses_t *ls)
+{
+    const int B = v->B, W = v->W, L = v->L, Cm = v->Cm, F = v->F;
+    const size_t nm = v->nm, nz = v->nz;
+    param_set_zero_grad(&v->pv);
+    const float *h = convnet_forward(&v->ct, v->enc_in, B, W);
+    const float *mu = convnet_forward(&v->cmu, h, B, L);
+    v->lv = convnet_forward(&v->clv, h, B, L);
+    memcpy(v->mu_c, mu, sizeof(float) * nz);
+    for (size_t k = 0; k < nz; k++) v->noise[k] = (float)mola_randn_q16(&v->rng) / 65536.0f;
+    for (size_t k = 0; k < nz; k++) v->zlat[k] = mu[k] + sqrtf(expf(v->lv[k])) * v->noise[k]; /* spec "Sampling" */
+    const float *raw = convnet_forward(&v->cd, v->zlat, B, L); // (Cm, B, W)
+    for (int ch = 0; ch < Cm; ch++)
+        for (int b = 0; b < B; b++)
+            for (int t = 0; t < W; t++) v->pred[((size_t)b * W + t) * Cm + ch] = raw[((size_t)ch * B + b) * W + t];
+    int rows = B * W;
+    memset(v->dpred, 0, sizeof(float) * nm);
+    memset(v->dmu, 0, sizeof(float) * nz);
+    memset(v->dlv, 0, sizeof(float) * nz);
+    ls->feat = loss_smooth_l1_masked(v->dpred, v->pred, v->gt, rows, Cm, 0, F, 1.0f);
+    ls->flag = loss_flag_bce(v->dpred, v->pred, v->gt, rows, Cm, 1.0f);
+    ls->recon = ls->feat + ls->flag;
+    ls->vel = loss_smooth_l1_masked(v->dpred, v->pred, v->gt, rows, Cm, 4, 4 + 3 * (v->J - 1), (float)v->o->vel_w);
+    ls->kl = loss_kl(v->dmu, v->dlv, v->mu_c, v->lv, nz, (float)v->o->kl_w);
+    for (int ch = 0; ch < Cm; ch++)
+        for (int b = 0; b < B; b++)
+            for (int t = 0; t < W; t++) v->draw[((size_t)ch * B + b) * W + t] = v->dpred[((size_t)b * W + t) * Cm + ch];
+    memcpy(v->fake, raw, sizeof(float) * nm); /* the discriminator's view, finished in tv_generator_adversarial */
+}
+
+/* The generator's adversarial loss through the discriminator (its weights
+ * untouched), its gradient added into draw. */
+static void tv_generator_adversarial(tvae *v, losses_t *ls)
+{
+    const int B = v->B, W = v->W, Cm = v->Cm;
+    const size_t nm = v->nm, nh = v->nh;
+    float *flag = v->fake + (size_t)(Cm - 1) * B * W;
+    sigmoid(flag, flag, (size_t)B * W);
+    v->y = convnet_forward(&v->cs, v->fake, B, W); /* fun == dir in value */
+    memset(v->dfun, 0, sizeof(float) * nh);
+    memset(v->ddir, 0, sizeof(float) * nh);
+    ls->gen = loss_san(v->dfun, v->ddir, v->y, v->y, nh, SAN_GENERATOR, (float)v->o->gan_w);
+    memset(v->dfake, 0, sizeof(float) * nm);
+    convnet_backward(&v->cs, v->dfake, v->dfun, v->ddir, 0);
+    /* d raw = d fake on the features; through the sigmoid on the flag row */
+    float *dr = v->draw + (size_t)(Cm - 1) * B * W;
+    const float *df = v->dfake + (size_t)(Cm - 1) * B * W;
+    for (size_t k = 0; k < (size_t)(Cm - 1) * B * W; k++) v->draw[k] += v->dfake[k];
+    for (int k = 0; k < B * W; k++) dr[k] += df[k] * flag[k] * (1.0f - flag[k]);
+}
+
+/* The generator's backward (decoder, sampling, heads, trunk) and its AdamW step. */
+static int tv_generator_backward(tvae *v)
+{
+    const size_t nz = v->nz;
+    memset(v->dz, 0, sizeof(float) * nz);
+    convnet_backward(&v->cd, v->dz, v->draw, NULL, 1);
+    for (size_t k = 0; k < nz; k++) {
+        v->dmu[k] += v->dz[k];
+        v->dlv[k] += v->dz[k] * v->noise[k] * 0.5f * sqrtf(expf(v->lv[k]));
+    }
+    memset(v->dh, 0, sizeof(float) * v->nh);
+    convnet_backward(&v->cmu, v->dh, v->dmu, NULL, 1);
+    convnet_backward(&v->clv, v->dh, v->dlv, NULL, 1);
+    convnet_backward(&v->ct, NULL, v->dh, NULL, 1);
+    if (v->dump) {
+        if (dump_grads(v->dump, &v->pv)) return -1;
+        const int B = v->B, Z = v->Z, L = v->L;
+        float *nb = malloc(sizeof(float) * nz); /* noise as (B, Z, L) */
+        if (!nb) return -1;
+        for (int zc = 0; zc < Z; zc++)
+            for (int b = 0; b < B; b++)
+                memcpy(nb + ((size_t)b * Z + zc) * L, v->noise + ((size_t)zc * B + b) * L, sizeof(float) * L);
+        int64_t sn[3] = { B, Z, L };
+        int bad_add = st_writer_add(v->dump, "noise", NPY_F32, 3, sn, nb);
+        free(nb);
+        if (bad_add) return -1;
+    }
+    adamw_step(&v->ov, &v->pv);
+    return 0;
+}
+
+/* The discriminator's step: the detached generated windows first, reusing the
+ * forward of the generator pass (the discriminator has not changed since, and
+ * the backward leaves the saved activations intact), then the real windows;
+ * its AdamW step.  The dump (testing) is written here, complete. */
+static int tv_discriminator_step(tvae *v, losses_t *ls)
+{
+    const size_t nh = v->nh;
+    const float gan = (float)v->o->gan_w;
+    param_set_zero_grad(&v->pd);
+    memset(v->dfun, 0, sizeof(float) * nh);
+    memset(v->ddir, 0, sizeof(float) * nh);
+    ls->dfake = loss_san(v->dfun, v->ddir, v->y, v->y, nh, SAN_FAKE, gan);
+    convnet_backward(&v->cs, NULL, v->dfun, v->ddir, 1);
+    v->y = convnet_forward(&v->cs, v->gt_cbt, v->B, v->W);
+    memset(v->dfun, 0, sizeof(float) * nh);
+    memset(v->ddir, 0, sizeof(float) * nh);
+    ls->dreal = loss_san(v->dfun, v->ddir, v->y, v->y, nh, SAN_REAL, gan);
+    convnet_backward(&v->cs, NULL, v->dfun, v->ddir, 1);
+    if (v->dump) {
+        if (dump_grads(v->dump, &v->pd)) return -1;
+        float lv8[8] = { (float)ls->recon, (float)ls->feat, (float)ls->flag,  (float)ls->vel,
+                         (float)ls->kl,    (float)ls->gen,  (float)ls->dreal, (float)ls->dfake };
+        int64_t s8 = 8;
+        if (st_writer_add(v->dump, "losses", NPY_F32, 1, &s8, lv8) || st_writer_meta(v->dump, "config", v->cfg_json) ||
+            st_writer_meta(v->dump, "train", v->desc) || st_writer_save(v->dump, v->o->dump_path))
+            return -1;
+        st_writer_free(v->dump);
+        v->dump = NULL;
+    }
+    adamw_step(&v->od, &v->pd);
+    return 0;
+}
+
+/* One line of the loss log, and the progress line (at most 4 a second). */
+static void tv_report(tvae *v, long it, long k, const losses_t *ls, double now, double *t_last)
+{
+    if (v->logf) {
+        fprintf(v->logf, "%ld\t%.9g\t%.9g\t%.9g\t%.9g\t%.9g\t%.9g\t%.9g\t%.9g\t%.9g\n", it, v->ov.lr, ls->recon,
+                ls->feat, ls->flag, ls->vel, ls->kl, ls->gen, ls->dreal, ls->dfake);
+        fflush(v->logf);
+    }
+    if (!mola_quiet && (now - *t_last >= 0.25 || it + 1 == v->o->iters)) {
+        double ips = (k + 1) / (now > 1e-9 ? now : 1e-9);
+        char eta[32];
+        train_fmt_eta(eta, sizeof eta, (v->o->iters - it - 1) / ips);
+        fprintf(stderr, "\rtrain-vae %ld/%ld  recon %.4f vel %.4f kl %.3f gen %.4f disc %.4f  lr %.2e  %.2f it/s  ETA %s ",
+                it + 1, v->o->iters, ls->recon, ls->vel, ls->kl, ls->gen, ls->dreal + ls->dfake, v->ov.lr, ips, eta);
+        *t_last = now;
+    }
+}
+
+/* The checkpoint after `done` iterations: both parameter sets, the VAE's
+ * optimiser, and in the metadata the discriminator's step and rate, the
+ * stream, the config and the options. */
+static int tv_checkpoint(tvae *v, long done)
+{
+    char its[32], rs[32], dst[32], dlr[40];
+    snprintf(its, sizeof its, "%ld", done);
+    snprintf(rs, sizeof rs, "%" PRIu64, v->rng.s);
+    snprintf(dst, sizeof dst, "%ld", v->od.step);
+    snprintf(dlr, sizeof dlr, "%.17g", v->od.lr);
+    ckpt_meta meta[] = { { "stage", "vae" }, { "iteration", its }, { "rng", rs }, { "disc_adam_step", dst },
+                         { "disc_adam_lr", dlr }, { "config", v->cfg_json }, { "train", v->desc } };
+    return ckpt_save(v->ckpt_path, &v->pall, &v->ov, meta, (int)(sizeof meta / sizeof meta[0]));
+}
+
+/* One iteration: schedules, batch, generator step, discriminator step.
+ * -1 after mola_error (a dump that cannot be written, a loss that is not finite). */
+static int tv_iteration(tvae *v, long it, long it0, losses_t *ls)
+{
+    const tvae_options *o = v->o;
+    /* learning rates: VAE with the warm-up ramp, discriminator without (released code) */
+    long ms[1] = { o->milestone };
+    int nms = o->milestone > 0 ? 1 : 0;
+    v->ov.lr = lr_multistep(it, o->lr, o->warmup, ms, nms, o->gamma);
+    v->od.lr = lr_multistep(it, o->lr, 0, ms, nms, o->gamma);
+    tv_batch(v);
+    if (o->dump_path && it == it0 && tv_dump_start(v)) goto dump_fail;
+    tv_generator_forward(v, ls);
+    tv_generator_adversarial(v, ls);
+    if (tv_generator_backward(v) || tv_discriminator_step(v, ls)) goto dump_fail;
+    if (!isfinite(ls->recon) || !isfinite(ls->gen) || !isfinite(ls->dreal) || !isfinite(ls->dfake)) {
+        mola_error("iteration %ld: the loss is not finite (recon %g, gen %g); lower --lr", it, ls->recon, ls->gen);
+        return -1;
+    }
+    return 0;
+dump_fail:
+    mola_error("%s: cannot write the step dump", o->dump_path);
+    return -1;
+}
+
+/* The final checkpoint (a later --resume with more --iters continues from
+ * here) and the model file. */
+static int tv_finish(tvae *v, long it)
+{
+    if (tv_checkpoint(v, it)) return -1;
+    char trained[640];
+    snprintf(trained, sizeof trained, "mola train-vae: %ld iterations, %d clips, %s", it, v->data.n, v->desc);
+    const char *extra[] = { "training", trained };
+    return mola_model_save(&v->m, v->o->out_path, MOLA_PART_VAE | MOLA_PART_DISC, extra, 1);
+}
+
+int train_vae(const tvae_options *o, tvae_result *res)
+{
+    tvae_result rdummy;
+    if (!res) res = &rdummy;
+    memset(res, 0, sizeof *res);
+    tvae *v = calloc(1, sizeof *v);
+    if (!v) {
+        mola_error("out of memory");
+        return -1;
+    }
+    int rc = -1;
+    long it0 = 0;
+    if (tv_setup(v, o)) goto done;
+    res->clips = v->data.n;
+    if ((o->resume && tv_resume(v, &it0)) || tv_open_log(v, it0)) goto done;
     ckpt_catch_signals();
     res->first_iter = it0;
 
@@ -399,171 +696,12 @@ int train_vae(const tvae_options *o, tvae_result *res)
     int stopped = 0;
     for (; it < o->iters; it++) {
         losses_t ls;
-        /* ---- learning rates: VAE with the warm-up ramp, discriminator without (released code) */
-        long ms[1] = { o->milestone };
-        int nms = o->milestone > 0 ? 1 : 0;
-        ov.lr = lr_multistep(it, o->lr, o->warmup, ms, nms, o->gamma);
-        od.lr = lr_multistep(it, o->lr, 0, ms, nms, o->gamma);
-
-        /* ---- batch: gt (B, W, Cm) rows and (Cm, B, W) */
-        for (int b = 0; b < B; b++)
-            make_window(gt + (size_t)b * W * Cm, &data.clips[rand_int(&rng, data.n)], F, W, o->pad_frames, &rng);
-        for (int ch = 0; ch < Cm; ch++)
-            for (int b = 0; b < B; b++)
-                for (int t = 0; t < W; t++) gt_cbt[((size_t)ch * B + b) * W + t] = gt[((size_t)b * W + t) * Cm + ch];
-        for (int i = 0; i < Ce; i++) /* encoder input (spec "Encoder input") */
-            memcpy(enc_in + (size_t)i * B * W, gt_cbt + (size_t)mola_enc_channel(c, i) * B * W, sizeof(float) * B * W);
-
-        if (o->dump_path && it == it0) {
-            dump = st_writer_new();
-            if (!dump) goto done;
-            for (int i = 0; i < pall.n; i++) {
-                char dn[160];
-                snprintf(dn, sizeof dn, "w.%s", pall.p[i].name);
-                if (st_writer_add(dump, dn, NPY_F32, pall.p[i].ndim, pall.p[i].shape, pall.p[i].value)) goto dump_fail;
-            }
-            int64_t sg[3] = { B, W, Cm };
-            if (st_writer_add(dump, "gt", NPY_F32, 3, sg, gt)) goto dump_fail;
-        }
-
-        /* ---- generator forward */
-        param_set_zero_grad(&pv);
-        const float *h = convnet_forward(&ct, enc_in, B, W);
-        const float *mu = convnet_forward(&cmu, h, B, L);
-        const float *lv = convnet_forward(&clv, h, B, L);
-        memcpy(mu_c, mu, sizeof(float) * nz);
-        for (size_t k = 0; k < nz; k++) noise[k] = (float)mola_randn_q16(&rng) / 65536.0f;
-        for (size_t k = 0; k < nz; k++) zlat[k] = mu[k] + sqrtf(expf(lv[k])) * noise[k]; /* spec "Sampling" */
-        const float *raw = convnet_forward(&cd, zlat, B, L); // (Cm, B, W)
-        for (int ch = 0; ch < Cm; ch++)
-            for (int b = 0; b < B; b++)
-                for (int t = 0; t < W; t++) pred[((size_t)b * W + t) * Cm + ch] = raw[((size_t)ch * B + b) * W + t];
-
-        /* ---- losses (spec "Stage-1 reconstruction loss"), gradients into dpred, dmu, dlv */
-        int rows = B * W;
-        memset(dpred, 0, sizeof(float) * nm);
-        memset(dmu, 0, sizeof(float) * nz);
-        memset(dlv, 0, sizeof(float) * nz);
-        ls.feat = loss_smooth_l1_masked(dpred, pred, gt, rows, Cm, 0, F, 1.0f);
-        ls.flag = loss_flag_bce(dpred, pred, gt, rows, Cm, 1.0f);
-        ls.recon = ls.feat + ls.flag;
-        ls.vel = loss_smooth_l1_masked(dpred, pred, gt, rows, Cm, 4, 4 + 3 * (J - 1), (float)o->vel_w);
-        ls.kl = loss_kl(dmu, dlv, mu_c, lv, nz, (float)o->kl_w);
-        for (int ch = 0; ch < Cm; ch++)
-            for (int b = 0; b < B; b++)
-                for (int t = 0; t < W; t++) draw[((size_t)ch * B + b) * W + t] = dpred[((size_t)b * W + t) * Cm + ch];
-
-        /* ---- generator adversarial loss through the discriminator (weights untouched) */
-        memcpy(fake, raw, sizeof(float) * nm);
-        sigmoid(fake + (size_t)(Cm - 1) * B * W, fake + (size_t)(Cm - 1) * B * W, (size_t)B * W);
-        const float *y = convnet_forward(&cs, fake, B, W); /* fun == dir in value */
-        memset(dfun, 0, sizeof(float) * nh);
-        memset(ddir, 0, sizeof(float) * nh);
-        ls.gen = loss_san(dfun, ddir, y, y, nh, SAN_GENERATOR, (float)o->gan_w);
-        memset(dfake, 0, sizeof(float) * nm);
-        convnet_backward(&cs, dfake, dfun, ddir, 0);
-        {
-            /* d raw = d fake on the features; through the sigmoid on the flag row */
-            float *dr = draw + (size_t)(Cm - 1) * B * W;
-            const float *df = dfake + (size_t)(Cm - 1) * B * W, *s = fake + (size_t)(Cm - 1) * B * W;
-            for (size_t k = 0; k < (size_t)(Cm - 1) * B * W; k++) draw[k] += dfake[k];
-            for (int k = 0; k < B * W; k++) dr[k] += df[k] * s[k] * (1.0f - s[k]);
-        }
-
-        /* ---- generator backward: decoder, sampling, heads, trunk */
-        memset(dz, 0, sizeof(float) * nz);
-        convnet_backward(&cd, dz, draw, NULL, 1);
-        for (size_t k = 0; k < nz; k++) {
-            dmu[k] += dz[k];
-            dlv[k] += dz[k] * noise[k] * 0.5f * sqrtf(expf(lv[k]));
-        }
-        memset(dh, 0, sizeof(float) * nh);
-        convnet_backward(&cmu, dh, dmu, NULL, 1);
-        convnet_backward(&clv, dh, dlv, NULL, 1);
-        convnet_backward(&ct, NULL, dh, NULL, 1);
-        if (dump) {
-            for (int i = 0; i < pv.n; i++) {
-                char dn[160];
-                snprintf(dn, sizeof dn, "g.%s", pv.p[i].name);
-                if (st_writer_add(dump, dn, NPY_F32, pv.p[i].ndim, pv.p[i].shape, pv.p[i].grad)) goto dump_fail;
-            }
-            float *nb = malloc(sizeof(float) * nz); /* noise as (B, Z, L) */
-            if (!nb) goto dump_fail;
-            for (int zc = 0; zc < Z; zc++)
-                for (int b = 0; b < B; b++)
-                    memcpy(nb + ((size_t)b * Z + zc) * L, noise + ((size_t)zc * B + b) * L, sizeof(float) * L);
-            int64_t sn[3] = { B, Z, L };
-            int bad_add = st_writer_add(dump, "noise", NPY_F32, 3, sn, nb);
-            free(nb);
-            if (bad_add) goto dump_fail;
-        }
-        adamw_step(&ov, &pv);
-
-        /* ---- discriminator step: the detached generated windows first, reusing the
-         * forward of the generator pass above (the discriminator has not changed
-         * since, and the backward leaves the saved activations intact), then the
-         * real windows */
-        param_set_zero_grad(&pd);
-        memset(dfun, 0, sizeof(float) * nh);
-        memset(ddir, 0, sizeof(float) * nh);
-        ls.dfake = loss_san(dfun, ddir, y, y, nh, SAN_FAKE, (float)o->gan_w);
-        convnet_backward(&cs, NULL, dfun, ddir, 1);
-        y = convnet_forward(&cs, gt_cbt, B, W);
-        memset(dfun, 0, sizeof(float) * nh);
-        memset(ddir, 0, sizeof(float) * nh);
-        ls.dreal = loss_san(dfun, ddir, y, y, nh, SAN_REAL, (float)o->gan_w);
-        convnet_backward(&cs, NULL, dfun, ddir, 1);
-        if (dump) {
-            for (int i = 0; i < pd.n; i++) {
-                char dn[160];
-                snprintf(dn, sizeof dn, "g.%s", pd.p[i].name);
-                if (st_writer_add(dump, dn, NPY_F32, pd.p[i].ndim, pd.p[i].shape, pd.p[i].grad)) goto dump_fail;
-            }
-            float lv8[8] = { (float)ls.recon, (float)ls.feat, (float)ls.flag, (float)ls.vel,
-                             (float)ls.kl,    (float)ls.gen,  (float)ls.dreal, (float)ls.dfake };
-            int64_t s8 = 8;
-            if (st_writer_add(dump, "losses", NPY_F32, 1, &s8, lv8) || st_writer_meta(dump, "config", cfg_json) ||
-                st_writer_meta(dump, "train", desc) ||
-                st_writer_save(dump, o->dump_path))
-                goto dump_fail;
-            st_writer_free(dump);
-            dump = NULL;
-        }
-        adamw_step(&od, &pd);
-
-        if (!isfinite(ls.recon) || !isfinite(ls.gen) || !isfinite(ls.dreal) || !isfinite(ls.dfake)) {
-            mola_error("iteration %ld: the loss is not finite (recon %g, gen %g); lower --lr", it, ls.recon, ls.gen);
-            goto done;
-        }
-        /* ---- bookkeeping */
-        long k = it - it0;
-        train_track_add(&track, k, ls.recon);
-        if (logf) {
-            fprintf(logf, "%ld\t%.9g\t%.9g\t%.9g\t%.9g\t%.9g\t%.9g\t%.9g\t%.9g\t%.9g\n", it, ov.lr, ls.recon, ls.feat,
-                    ls.flag, ls.vel, ls.kl, ls.gen, ls.dreal, ls.dfake);
-            fflush(logf);
-        }
-        double now = mola_now() - t_start;
-        if (!mola_quiet && (now - t_last >= 0.25 || it + 1 == o->iters)) {
-            double ips = (k + 1) / (now > 1e-9 ? now : 1e-9);
-            char eta[32];
-            train_fmt_eta(eta, sizeof eta, (o->iters - it - 1) / ips);
-            fprintf(stderr, "\rtrain-vae %ld/%ld  recon %.4f vel %.4f kl %.3f gen %.4f disc %.4f  lr %.2e  %.2f it/s  ETA %s ",
-                    it + 1, o->iters, ls.recon, ls.vel, ls.kl, ls.gen, ls.dreal + ls.dfake, ov.lr, ips, eta);
-            t_last = now;
-        }
+        if (tv_iteration(v, it, it0, &ls)) goto done;
+        train_track_add(&track, it - it0, ls.recon);
+        tv_report(v, it, it - it0, &ls, mola_now() - t_start, &t_last);
         int save_now = o->checkpoint_every > 0 && (it + 1) % o->checkpoint_every == 0;
         stopped = ckpt_stop_requested || (o->stop_after > 0 && it + 1 == o->stop_after);
-        if (save_now || stopped) {
-            char its[32], rs[32], dst[32], dlr[40];
-            snprintf(its, sizeof its, "%ld", it + 1);
-            snprintf(rs, sizeof rs, "%" PRIu64, rng.s);
-            snprintf(dst, sizeof dst, "%ld", od.step);
-            snprintf(dlr, sizeof dlr, "%.17g", od.lr);
-            ckpt_meta meta[] = { { "stage", "vae" }, { "iteration", its }, { "rng", rs }, { "disc_adam_step", dst },
-                                 { "disc_adam_lr", dlr }, { "config", cfg_json }, { "train", desc } };
-            if (ckpt_save(ckpt_path, &pall, &ov, meta, (int)(sizeof meta / sizeof meta[0]))) goto done;
-        }
+        if ((save_now || stopped) && tv_checkpoint(v, it + 1)) goto done;
         if (stopped) {
             it++;
             break;
@@ -579,43 +717,14 @@ int train_vae(const tvae_options *o, tvae_result *res)
         res->interrupted = 1;
         if (!mola_quiet)
             fprintf(stderr, "train-vae: stopped after iteration %ld; checkpoint %s (continue with --resume)\n", it,
-                    ckpt_path);
+                    v->ckpt_path);
         rc = 0;
         goto done;
     }
-    /* final checkpoint (a later --resume with more --iters continues from here) and the model file */
-    {
-        char its[32], rs[32], dst[32], dlr[40];
-        snprintf(its, sizeof its, "%ld", it);
-        snprintf(rs, sizeof rs, "%" PRIu64, rng.s);
-        snprintf(dst, sizeof dst, "%ld", od.step);
-        snprintf(dlr, sizeof dlr, "%.17g", od.lr);
-        ckpt_meta meta[] = { { "stage", "vae" }, { "iteration", its }, { "rng", rs }, { "disc_adam_step", dst },
-                             { "disc_adam_lr", dlr }, { "config", cfg_json }, { "train", desc } };
-        if (ckpt_save(ckpt_path, &pall, &ov, meta, (int)(sizeof meta / sizeof meta[0]))) goto done;
-        char trained[640];
-        snprintf(trained, sizeof trained, "mola train-vae: %ld iterations, %d clips, %s", it, data.n, desc);
-        const char *extra[] = { "training", trained };
-        if (mola_model_save(&m, o->out_path, MOLA_PART_VAE | MOLA_PART_DISC, extra, 1)) goto done;
-    }
+    if (tv_finish(v, it)) goto done;
     rc = 0;
-    goto done;
-dump_fail:
-    mola_error("%s: cannot write the step dump", o->dump_path);
 done:
-    st_writer_free(dump);
-    if (logf) fclose(logf);
-    free(buf);
-    free(cfg_json);
-    if (nets > 0) convnet_free(&ct);
-    if (nets > 1) convnet_free(&cmu);
-    if (nets > 2) convnet_free(&clv);
-    if (nets > 3) convnet_free(&cd);
-    if (nets > 4) convnet_free(&cs);
-    free(pall.p);
-    param_set_free(&pv);
-    param_set_free(&pd);
-    if (model_ok) mola_model_free(&m);
-    corpus_free(&data);
+    tv_free(v);
+    free(v);
     return rc;
 }
