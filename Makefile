@@ -1,8 +1,9 @@
 # MoLA in C: float reference (ref/), integer port (fixed/), shared model
 # description (arch/), CLI (cli/), tests (tests/), golden vectors (vectors/).
 #
-#   make              build build/mola and the libraries (installs missing Debian packages)
-#   make test         build and run every test (cmocka units, vector checks, CLI battery)
+#   make              build build/mola and the libraries (installs nothing: see "make test")
+#   make test         install what is missing, build and run every test (cmocka units, vector
+#                     checks, CLI battery); make test T=NAME runs one (test_kernels, cli_eval, ...)
 #   make test SANITIZE=1   the same with ASan + UBSan, in build-san/
 #   make demo         generate "a person walks forward then turns left" with the bundled model
 #
@@ -23,8 +24,11 @@ endif
 PKGS     := openblas cmocka
 PKG_CFLAGS = $(shell pkg-config --cflags openblas 2>/dev/null)
 PKG_LIBS   = $(shell pkg-config --libs openblas 2>/dev/null || echo -lopenblas)
-WARN     := -Wall -Wextra -Wno-unused-parameter -Wshadow -Wstrict-prototypes
+WARN     := -Wall -Wextra -Wshadow -Wstrict-prototypes
+# cmocka calls every test as void f(void **state): the tests keep the flag for that signature
+WARN_TESTS := $(WARN) -Wno-unused-parameter
 CFLAGS_REF   = -std=c11 $(OPT) $(WARN) $(PKG_CFLAGS) -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE
+CFLAGS_TESTS = -std=c11 $(OPT) $(WARN_TESTS) $(PKG_CFLAGS) -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE
 # fixed/ and arch/: C99, no floating point (-mgeneral-regs-only rejects any at compile time on x86-64 and Arm)
 CFLAGS_FIXED = -std=c99 $(OPT) $(WARN) -pedantic
 FIXED_NOFP   := $(shell $(CC) -mgeneral-regs-only -x c -c /dev/null -o /dev/null 2>/dev/null && echo -mgeneral-regs-only)
@@ -59,10 +63,29 @@ REF_INC     := -Iref -Iarch
 # ---- end rooms ----
 LDLIBS    := $(PKG_LIBS) -lm -lpthread
 
+# ---- build: header dependencies, installation (tests/cli_builddeps.sh checks them) ----
+# Every compile writes the headers it read next to its output (-MMD -MP: BUILD/x.d), and
+# every .d is included, so touching a header remakes exactly the objects that include it.
+DEP_O     = -MMD -MP -MT $@ -MF $(@:.o=.d)
+DEP_BIN   = -MMD -MP -MT $@ -MF $@.d
+ALL_OBJ   = $(ARCH_OBJ) $(FIXED_OBJ) $(REF_OBJ) $(QUANT_OBJ) $(CONFORM_OBJ) $(CLI_OBJ)
+DEPFILES  = $(ALL_OBJ:.o=.d) $(TEST_BIN:=.d) $(BUILD)/bench_c.d
+-include $(DEPFILES)
+# an output made before its .d existed is remade once (the stamp is newer than it)
+DEPGEN    := $(BUILD)/.depgen
+$(DEPGEN):
+	@mkdir -p $(BUILD) && touch $@
+# Plain `make` installs nothing.  The README's commands (make demo, make test) and the targets
+# that run the tools install what is missing first: $(INSTALL) is then an order-only
+# prerequisite of every compile.
+INSTALL_GOALS := test demo vectors bench cortexm conform-cortexm
+INSTALL   = $(if $(filter $(INSTALL_GOALS),$(MAKECMDGOALS)),$(BUILD)/.deps)
+# ---- end build ----
+
 .PHONY: all deps test demo clean vectors
 .DEFAULT_GOAL := all
 
-all: deps $(BUILD)/mola
+all: $(BUILD)/mola
 
 # Install what is missing (Debian; root or sudo).  A stamp keeps it to one check per build dir.
 deps: $(BUILD)/.deps
@@ -70,24 +93,24 @@ $(BUILD)/.deps:
 	@sh tools/deps.sh build
 	@mkdir -p $(BUILD) && touch $@
 
-$(BUILD)/arch/%.o: arch/%.c arch/*.h | $(BUILD)/.deps
+$(BUILD)/arch/%.o: arch/%.c $(DEPGEN) | $(INSTALL)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_FIXED) $(FIXED_NOFP) -c $< -o $@
-$(BUILD)/fixed/%.o: fixed/%.c fixed/*.h $(wildcard fixed/*.inc) arch/*.h | $(BUILD)/.deps
+	$(CC) $(CFLAGS_FIXED) $(FIXED_NOFP) $(DEP_O) -c $< -o $@
+$(BUILD)/fixed/%.o: fixed/%.c $(DEPGEN) | $(INSTALL)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_FIXED) $(FIXED_NOFP) -Iarch -c $< -o $@
-$(BUILD)/ref/%.o: ref/%.c ref/*/*.h arch/*.h | $(BUILD)/.deps
+	$(CC) $(CFLAGS_FIXED) $(FIXED_NOFP) -Iarch $(DEP_O) -c $< -o $@
+$(BUILD)/ref/%.o: ref/%.c $(DEPGEN) | $(INSTALL)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_REF) $(REF_INC) -c $< -o $@
-$(BUILD)/quant/%.o: quant/%.c quant/*.h ref/*/*.h arch/*.h $(wildcard fixed/*.h) | $(BUILD)/.deps
+	$(CC) $(CFLAGS_REF) $(REF_INC) $(DEP_O) -c $< -o $@
+$(BUILD)/quant/%.o: quant/%.c $(DEPGEN) | $(INSTALL)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_REF) $(REF_INC) -c $< -o $@
-$(BUILD)/conform/%.o: conform/%.c conform/*.h quant/*.h ref/*/*.h arch/*.h $(wildcard fixed/*.h) | $(BUILD)/.deps
+	$(CC) $(CFLAGS_REF) $(REF_INC) $(DEP_O) -c $< -o $@
+$(BUILD)/conform/%.o: conform/%.c $(DEPGEN) | $(INSTALL)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_REF) $(REF_INC) -c $< -o $@
-$(BUILD)/cli/%.o: cli/%.c cli/*.h conform/*.h quant/*.h ref/*/*.h arch/*.h $(wildcard fixed/*.h) | $(BUILD)/.deps
+	$(CC) $(CFLAGS_REF) $(REF_INC) $(DEP_O) -c $< -o $@
+$(BUILD)/cli/%.o: cli/%.c $(DEPGEN) | $(INSTALL)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_REF) $(REF_INC) -c $< -o $@
+	$(CC) $(CFLAGS_REF) $(REF_INC) $(DEP_O) -c $< -o $@
 
 $(LIB_REF): $(REF_OBJ)
 	@rm -f $@
@@ -108,9 +131,9 @@ $(LIB_ARCH): $(ARCH_OBJ)
 $(BUILD)/mola: $(CLI_OBJ) $(LIBS)
 	$(CC) $(OPT) $(LDSAN) $(CLI_OBJ) $(LIBS) $(LDLIBS) -o $@
 
-$(BUILD)/tests/%: tests/%.c tests/*.h $(LIBS) | $(BUILD)/.deps
+$(BUILD)/tests/%: tests/%.c $(LIBS) $(DEPGEN) | $(INSTALL)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_REF) $(REF_INC) -Ifixed -Itests $< $(LIBS) $(LDSAN) $(LDLIBS) -lcmocka -o $@
+	$(CC) $(CFLAGS_TESTS) $(REF_INC) -Ifixed -Itests $(DEP_BIN) $< $(LIBS) $(LDSAN) $(LDLIBS) -lcmocka -o $@
 
 # make test also installs the Cortex-M toolchain and qemu (when it can), so the
 # golden suite runs on M0+/M4F/M7 too (tests/cli_conform.sh skips it, saying so, without them).
@@ -118,20 +141,20 @@ $(BUILD)/.deps-test: | $(BUILD)/.deps
 	@sh tools/deps.sh cortexm || echo "make test: no arm toolchain / qemu: conform-cortexm will be skipped"
 	@touch $@
 test: deps $(BUILD)/.deps-test $(BUILD)/mola $(TEST_BIN)
-	@sh tests/run.sh $(BUILD)
+	@sh tests/run.sh $(BUILD) $(T)
 
-demo: all
+demo: deps all
 	@sh tools/demo.sh $(BUILD)
 
-vectors: all
+vectors: deps all
 	@BUILD=$(BUILD) sh tools/make_vectors.sh
 
 # Speed benchmark of issue 2: C reference vs the PyTorch mirror -> doc/performance.md (bench/run.sh).
 .PHONY: bench
-bench: all $(BUILD)/bench_c
+bench: deps all $(BUILD)/bench_c
 	@sh bench/run.sh $(BUILD)
-$(BUILD)/bench_c: bench/bench_c.c $(LIBS)
-	$(CC) $(CFLAGS_REF) $(REF_INC) bench/bench_c.c $(LIBS) $(LDLIBS) -o $@
+$(BUILD)/bench_c: bench/bench_c.c $(LIBS) $(DEPGEN)
+	$(CC) $(CFLAGS_REF) $(REF_INC) $(DEP_BIN) bench/bench_c.c $(LIBS) $(LDLIBS) -o $@
 
 # libFuzzer targets tests/fuzz/fuzz_*.c (clang), each for FUZZ_SECONDS (tools/fuzz.sh).
 FUZZ_SECONDS ?= 60
@@ -142,7 +165,7 @@ fuzz:
 # fixed/ on Cortex-M0+/M4F/M7 under qemu: build, no-float check, kernel vectors, and a whole
 # guided generation of the bundled model checked against the host CLI (cortexm/run.sh).
 .PHONY: cortexm
-cortexm: all
+cortexm: deps all
 	@sh tools/deps.sh cortexm
 	@sh cortexm/run.sh build-cortexm $(BUILD)/mola
 
@@ -151,6 +174,6 @@ clean:
 
 # The golden suite's fixed vectors on Cortex-M0+/M4F/M7 under qemu, report of `mola conform` (cortexm/conform.sh).
 .PHONY: conform-cortexm
-conform-cortexm: all
+conform-cortexm: deps all
 	@sh tools/deps.sh cortexm
 	@sh cortexm/conform.sh $(BUILD)/conform-cortexm $(BUILD)/mola

@@ -26,7 +26,7 @@ for cc in gcc clang; do
     flags=$opt; [ $opt = -O2_ubsan ] && flags="-O2 -fsanitize=undefined -fno-sanitize-recover=undefined"
     ok=1
     for f in fixed/*.c arch/*.c; do   # fixed/ needs arch/ (the layer lists, the shared generator)
-      $cc -std=c99 $flags -Wall -Wextra -Wno-unused-parameter -pedantic -mgeneral-regs-only -Iarch -c "$f" \
+      $cc -std=c99 $flags -Wall -Wextra -pedantic -mgeneral-regs-only -Iarch -c "$f" \
           -o "$d/$(basename "$f" .c).o" 2>"$d/build.log" || ok=0
     done
     [ $ok -eq 1 ] && $cc -std=c11 $flags -Iarch -Iref -Ifixed -Itests tests/test_fixed_kernels.c "$d"/*.o \

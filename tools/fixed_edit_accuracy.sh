@@ -132,7 +132,7 @@ for cc in gcc clang; do
   for opt in "-O0" "-O2" "-O1 -fsanitize=undefined -fno-sanitize-recover=undefined"; do
     d=$W/bx/$cc$(printf '%s' "$opt" | tr -dc 'A-Za-z0-9'); mkdir -p "$d"; okb=1
     for f in fixed/*.c arch/*.c; do
-      $cc -std=c99 $opt -Wall -Wextra -Wno-unused-parameter -pedantic -mgeneral-regs-only -Iarch -c "$f" \
+      $cc -std=c99 $opt -Wall -Wextra -pedantic -mgeneral-regs-only -Iarch -c "$f" \
         -o "$d/$(basename "$f" .c).o" 2>>"$d/log" || okb=0
     done
     for t in test_fixed_edit test_fixed_edit_sample; do

@@ -275,8 +275,7 @@ int ds_parse_caption(ds_caption *cap, const char *line, const char *name)
 
 /* ---- the folder -------------------------------------------------------- */
 
-static void note(const dataset *ds, const ds_options *opt, const char *fmt, const char *a,
-                 const char *b)
+static void note(const ds_options *opt, const char *fmt, const char *a, const char *b)
 {
     if (opt->quiet) return;
     fprintf(stderr, "dataset: ");
@@ -336,7 +335,7 @@ static int load_clip(dataset *ds, const ds_options *opt, const char *name, int *
     FILE *probe = fopen(mpath, "rb");
     if (!probe) {
         ds->skipped[DS_SKIP_NO_MOTION]++;
-        note(ds, opt, "%s: missing motion (clip %s skipped)", mpath, name);
+        note(opt, "%s: missing motion (clip %s skipped)", mpath, name);
         return 0;
     }
     fclose(probe);
@@ -344,7 +343,7 @@ static int load_clip(dataset *ds, const ds_options *opt, const char *name, int *
     int T, rc = read_motion(&motion, &T, mpath, ds->C);
     if (rc) {
         ds->skipped[rc == -2 ? DS_SKIP_WIDTH : DS_SKIP_BAD_MOTION]++;
-        note(ds, opt, "%s (clip %s skipped)", mola_last_error(), name);
+        note(opt, "%s (clip %s skipped)", mola_last_error(), name);
         return 0;
     }
     /* the released loader drops a clip outside [min_len, max_len) before
@@ -360,7 +359,7 @@ static int load_clip(dataset *ds, const ds_options *opt, const char *name, int *
     if (mola_read_file(tpath, MAX_TEXT_BYTES, &text, &text_size)) {
         free(motion);
         ds->skipped[DS_SKIP_NO_TEXT]++;
-        note(ds, opt, "%s (clip %s skipped)", mola_last_error(), name);
+        note(opt, "%s (clip %s skipped)", mola_last_error(), name);
         return 0;
     }
     int n_caps = 0, caps_cap = 8, n_crops = 0, fatal = 0;
@@ -382,7 +381,7 @@ static int load_clip(dataset *ds, const ds_options *opt, const char *name, int *
         ds_caption c;
         if (ds_parse_caption(&c, q, where)) {
             ds->skipped[DS_SKIP_BAD_LINE]++;
-            note(ds, opt, "%s (line skipped)%s", mola_last_error(), "");
+            note(opt, "%s (line skipped)%s", mola_last_error(), "");
             continue;
         }
         if (c.start == 0 && c.end == 0) {
@@ -444,7 +443,7 @@ static int load_clip(dataset *ds, const ds_options *opt, const char *name, int *
     free(motion);
     if (n_crops == 0) {
         ds->skipped[DS_SKIP_NO_CAPTION]++;
-        note(ds, opt, "%s: no usable caption (clip %s skipped)", tpath, name);
+        note(opt, "%s: no usable caption (clip %s skipped)", tpath, name);
     }
     return 0;
 }
@@ -522,7 +521,7 @@ int ds_load(dataset *ds, const ds_options *opt)
         ds->n_names++;
         if (!valid_name(q)) {
             ds->skipped[DS_SKIP_BAD_NAME]++;
-            note(ds, opt, "%s: bad clip name \"%.60s\" (skipped)", spath, q);
+            note(opt, "%s: bad clip name \"%.60s\" (skipped)", spath, q);
             continue;
         }
         if (load_clip(ds, opt, q, &clip_cap)) {

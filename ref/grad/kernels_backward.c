@@ -277,6 +277,7 @@ void rotary_apply_backward(float *dx, const float *cos_t, const float *sin_t, in
 
 size_t attention_backward_buffer_size(int N, int D, int heads)
 {
+    (void)heads; /* the arguments of attention_buffer_size; one head at a time needs no more */
     /* datt (N, N) for one head at a time, dq (N, D), dk (N, D) */
     return (size_t)N * N + (size_t)2 * N * D;
 }

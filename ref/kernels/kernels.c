@@ -379,6 +379,7 @@ void rotary_apply(float *x, const float *cos_t, const float *sin_t, int N, int h
 
 size_t attention_buffer_size(int N, int D, int heads)
 {
+    (void)D; /* the arguments of attention itself; the probabilities do not depend on the width */
     /* the attention probabilities (heads, N, N), left there for the backward pass */
     return (size_t)heads * N * N;
 }
