@@ -149,7 +149,7 @@ demo: deps all
 vectors: deps all
 	@BUILD=$(BUILD) sh tools/make_vectors.sh
 
-# Speed benchmark of issue 2: C reference vs the PyTorch mirror -> doc/performance.md (bench/run.sh).
+# Speed benchmark: C reference vs the PyTorch mirror -> doc/performance.md (bench/run.sh).
 .PHONY: bench
 bench: deps all $(BUILD)/bench_c
 	@sh bench/run.sh $(BUILD)

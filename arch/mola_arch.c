@@ -16,7 +16,7 @@ void mola_config_official(mola_config *c, int dataset)
     c->down_t = 2;
     c->depth = 3;
     c->dilation_growth = 3;
-    c->vae_act = MOLA_ACT_LEAKY; /* the README's training command; see spec "Known inconsistency" */
+    c->vae_act = MOLA_ACT_LEAKY; /* the README's training command; see doc/model.md "Activation" */
     c->dit_dim = 512;
     c->dit_depth = 9;
     c->dit_heads = 4;
@@ -137,7 +137,7 @@ static mola_op resblock(const char *name, int ch, int dil, int a)
 }
 
 /* Resnet1D(width, depth, growth, reverse): dilations growth^(depth-1) .. 1
- * (spec: "Resnet1D ... dilations 9, 3, 1 in that order"). */
+ * (doc/model.md "Resnet1D": dilations 9, 3, 1 in that order). */
 static int resnet(mola_op *ops, int n, const char *prefix, const mola_config *c, int depth, int a, int growth)
 {
     char name[MOLA_NAME_MAX];
@@ -178,7 +178,7 @@ int mola_arch_vae_decoder(const mola_config *c, mola_op *ops)
     char name[MOLA_NAME_MAX];
     int n = 0, w = c->width;
     ops[n++] = conv("vae.decoder.model.0", c->latent_dim, w, 3, 1, 1, 1);
-    ops[n++] = act(MOLA_ACT_RELU, w); /* always ReLU (spec) */
+    ops[n++] = act(MOLA_ACT_RELU, w); /* always ReLU (doc/model.md "Activation") */
     for (int i = 0; i < c->down_t; i++) {
         snprintf(name, sizeof name, "vae.decoder.model.%d.0", 2 + i);
         n = resnet(ops, n, name, c, c->depth, c->vae_act, c->dilation_growth);
@@ -188,7 +188,7 @@ int mola_arch_vae_decoder(const mola_config *c, mola_op *ops)
     }
     snprintf(name, sizeof name, "vae.decoder.model.%d", 2 + c->down_t);
     ops[n++] = conv(name, w, w, 3, 1, 1, 1);
-    ops[n++] = act(MOLA_ACT_RELU, w); /* always ReLU (spec) */
+    ops[n++] = act(MOLA_ACT_RELU, w); /* always ReLU (doc/model.md "Activation") */
     snprintf(name, sizeof name, "vae.decoder.model.%d", 4 + c->down_t);
     ops[n++] = conv(name, w, mola_motion_channels(c), 3, 1, 1, 1);
     return n;

@@ -1,6 +1,6 @@
 /* mola_arch.h — the one model description shared by both engines.
  *
- * MoLA v2 (spec: ../shared/spec/mola-v2.md) is described here once, as plain
+ * MoLA v2 (doc/model.md) is described here once, as plain
  * integers: sizes, the layer sequence of the VAE encoder, decoder and SAN
  * discriminator (with the official state-dict names of every tensor), the
  * diffusion transformer's dimensions, the DDIM timestep list and the integer
@@ -19,12 +19,12 @@
 
 #define MOLA_NAME_MAX 96   /* longest tensor name, with its prefix */
 #define MOLA_MAX_OPS 64    /* longest layer list of one VAE part */
-#define MOLA_T_TRAIN 1000  /* diffusion training steps (spec: noise schedule) */
+#define MOLA_T_TRAIN 1000  /* diffusion training steps (doc/model.md "Noise schedule and sampler") */
 #define MOLA_DISC_DEPTH 3  /* ResConv1DBlocks per discriminator stage, fixed in the official code */
 
 enum { MOLA_DATASET_T2M = 0, MOLA_DATASET_KIT = 1 };
 enum { MOLA_ACT_RELU = 0, MOLA_ACT_LEAKY = 1 }; /* LeakyReLU slope 0.01 */
-/* Encoder input channel sets (spec: "Encoder input"). */
+/* Encoder input channel sets (doc/model.md "Encoder input"). */
 enum { MOLA_ENC_ROOT_POS_ROT = 0, MOLA_ENC_ALL = 1, MOLA_ENC_ROOT_POS = 2 };
 
 /* Every size of a MoLA model.  The official `mola-v2` size and the small
@@ -54,7 +54,7 @@ typedef struct {
                                * 500 (doc/differences.md "The length rule") */
 } mola_config;
 
-/* The official mola-v2 sizes for a dataset (spec: "Released run"). */
+/* The official mola-v2 sizes for a dataset (doc/model.md "Released run"). */
 void mola_config_official(mola_config *c, int dataset);
 /* 0 when every field is in range and consistent; else a static message
  * naming the first bad field. */
@@ -70,7 +70,7 @@ int mola_rotary_dim(const mola_config *c);       /* max(head_dim/2, 32) rotated 
  * mola_enc_channel(c, i) of the (T, n_feats + 1) motion. */
 int mola_enc_channel(const mola_config *c, int i);
 /* Latent frames for a target length of n motion frames: (n + 4) // 4
- * (spec: "Generation length"), or max_frames/4 when n <= 0. */
+ * (doc/model.md "Generation length"), or max_frames/4 when n <= 0. */
 int mola_latent_frames(const mola_config *c, int n);
 
 /* ---- Layer lists of the conv1d VAE and the SAN discriminator ----------- */
@@ -135,7 +135,7 @@ void mola_arch_dit_block_name(char *out, int block, const char *which);
 
 /* ---- Sampler --------------------------------------------------------- */
 
-/* DDIM with trailing spacing (spec: "Noise schedule and sampler"):
+/* DDIM with trailing spacing (doc/model.md "Noise schedule and sampler"):
  * t_i = round(1000 - i * 1000/steps) - 1, i = 0 .. steps-1 (np.round: an
  * exact half goes to the even neighbour), written to ts[0 .. steps-1] (999,
  * 979, ..., 19 for 50 steps).  Returns steps, or 0 when steps is outside

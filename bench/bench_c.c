@@ -1,4 +1,4 @@
-/* bench_c.c — the C half of the speed benchmark (issue 2, "Speed").
+/* bench_c.c — the C half of the speed benchmark (doc/performance.md).
  *
  *   bench_c --make-model PATH [--dataset t2m|kit]
  *       write an official-size (mola-v2) model file with random weights

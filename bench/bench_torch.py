@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""bench_torch.py — the PyTorch half of the speed benchmark (issue 2, "Speed").
+"""bench_torch.py — the PyTorch half of the speed benchmark (doc/performance.md).
 
   bench/bench_torch.py [--threads 1,2] [--repeats 3] [--dataset t2m]
 

@@ -1,5 +1,5 @@
 #!/bin/sh
-# bench/run.sh [BUILD] — the speed benchmark of issue 2 ("Speed"): the C float
+# bench/run.sh [BUILD] — the speed benchmark (doc/performance.md): the C float
 # reference (bench/bench_c.c) and the PyTorch mirror of the official modules
 # (bench/bench_torch.py, its fastest thread setting) on this machine, in one
 # run, at the official mola-v2 size with random weights; writes the table to

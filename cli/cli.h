@@ -43,32 +43,32 @@ typedef struct {
 } cli_command;
 
 #define MOLA_COMMAND(fn) int fn(int argc, char **argv)
-/* issue 2: float reference */
+/* the float reference */
 MOLA_COMMAND(cmd_info);
 MOLA_COMMAND(cmd_encode);
 MOLA_COMMAND(cmd_decode);
 MOLA_COMMAND(cmd_denoise);
 MOLA_COMMAND(cmd_joints);
 MOLA_COMMAND(cmd_generate);
-/* issue 3: data */
+/* data */
 MOLA_COMMAND(cmd_synth);
 MOLA_COMMAND(cmd_import);
 MOLA_COMMAND(cmd_render);
 MOLA_COMMAND(cmd_describe);
-/* issue 4: training */
+/* training */
 MOLA_COMMAND(cmd_train_vae);
 MOLA_COMMAND(cmd_train_diffusion);
 MOLA_COMMAND(cmd_train_text);
-/* issue 5: evaluation */
+/* evaluation */
 MOLA_COMMAND(cmd_metrics);
 MOLA_COMMAND(cmd_train_evaluator);
 MOLA_COMMAND(cmd_eval);
-/* issue 6: editing */
+/* editing */
 MOLA_COMMAND(cmd_edit);
-/* issue 7, 8: fixed point and conformance */
+/* fixed point and conformance */
 MOLA_COMMAND(cmd_quantize);
 MOLA_COMMAND(cmd_conform);
-/* issue 9: documentation */
+/* documentation */
 MOLA_COMMAND(cmd_figures);
 
 #endif

@@ -1,5 +1,5 @@
 /* cmd_decode.c — `mola decode --model M --latent Z.npy --out X.npy [--raw]`
- * (issue 2, item 4): latent (Z, L) -> motion (4L, n_feats + 1), the flag
+ * (README "Command line"): latent (Z, L) -> motion (4L, n_feats + 1), the flag
  * through the sigmoid unless --raw; an optional leading batch axis is kept. */
 #include <math.h>
 #include <stdlib.h>
@@ -10,7 +10,7 @@
 #include "io/util.h"
 #include "cli.h"
 
-/* A .q8 model (issue 7): the integer decoder.  The latent is read as float and
+/* A .q8 model: the integer decoder.  The latent is read as float and
  * rounded to Q16; the s16 motion is dequantised per channel (q * scale[c]) at
  * the boundary, the flag through the sigmoid unless --raw; --raw-out writes
  * the int16 motion (4L, C) as produced by the integer engine. */

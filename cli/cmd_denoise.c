@@ -1,5 +1,5 @@
 /* cmd_denoise.c — `mola denoise --model M --latent ZT.npy --timestep T
- * --text-emb E.npy [--cfg S] --out EPS.npy [--raw-out EPS_Q16.npy]` (issue 2, item 4; issue 7).
+ * --text-emb E.npy [--cfg S] --out EPS.npy [--raw-out EPS_Q16.npy]`.
  *
  * One denoiser call: ZT (Z, L) or (B, Z, L), E (D) or (B, D) (one embedding
  * may serve a whole batch) -> eps of ZT's shape.  Without --cfg the

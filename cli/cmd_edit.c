@@ -1,7 +1,7 @@
 /* cmd_edit.c — `mola edit --model M (--text "..." | --text-emb E.npy)
  * --control C.npy [--edit-scale s] [--repeats r] [--steps 50] [--cfg S]
  * [--seed S] [--init-noise Z.npy] [--step-size quadratic|constant]
- * [--length N] [--dist D] --out DIR` (issue 6, item 4; spec mola-v2.md "Editing").
+ * [--length N] [--dist D] --out DIR` (doc/model.md "Editing").
  *
  * --control is a (N, J, 3) float32 .npy (metres, y up, zeros free: the
  * release's format) or a builder spec of ref/data/controls.h (path:zigzag,
@@ -19,7 +19,7 @@
  * control used, DIR/control_error.json (the release's editing metrics) and
  * DIR/filmstrip.svg with the control targets drawn as crosses.
  *
- * A .q8 --model (by magic, issue 7) runs the integer engine: fixed/edit_sample.c
+ * A .q8 --model (by magic) runs the integer engine: fixed/edit_sample.c
  * (Algorithm 1 in integers) and the integer decoder / recover_from_ric; the
  * text embedding (--text-emb, required: a .q8 carries no text encoder), the
  * control, the edit scale and --init-noise are rounded to Q16 at the
@@ -126,7 +126,7 @@ static int32_t out_q16(const fxq_model *q, int16_t v, int ch)
     return (int32_t)(p < 0 ? -r : r);
 }
 
-/* The integer engine (issue 7): a .q8 model. */
+/* The integer engine: a .q8 model. */
 static int edit_q8(const edit_args *a, mola_edit_opts *eo)
 {
     fxq_model q;

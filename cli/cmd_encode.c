@@ -1,5 +1,5 @@
 /* cmd_encode.c — `mola encode --model M --motion X.npy --out Z.npy [--sample
- * --seed S] [--noise N.npy]` (issue 2, item 4).
+ * --seed S] [--noise N.npy]`.
  *
  * X (T, C) normalised features + flag, C = n_feats + 1 (264), optionally with
  * a leading batch axis -> mu (Z, T/4), or with --sample z = mu + exp(logvar)^0.5 n
@@ -16,7 +16,7 @@
 #include "io/util.h"
 #include "cli.h"
 
-/* A .q8 model (issue 7): the integer encoder.  The float motion is quantised
+/* A .q8 model: the integer encoder.  The float motion is quantised
  * to s16 at the model's input scale at the boundary; mu / z come out in Q16
  * and are written as float (q / 65536); --raw-out writes the int32 Q16
  * tensor.  --sample: z = mu + exp(logvar/2) n in Q16 (vae_sample_q16) with n

@@ -1,4 +1,4 @@
-/* cmd_eval.c — `mola eval`: the paper's evaluation protocol (issue 5 item 3;
+/* cmd_eval.c — `mola eval`: the paper's evaluation protocol (appendix D;
  * ref/eval/eval.h describes the protocol).
  *
  *   mola eval --model M --evaluator E --data DIR [--split test] [--reps 20]

@@ -3,8 +3,8 @@
  * drawn by the project itself.
  *
  *   DIR/noise_schedule.svg   alpha_bar_t, sqrt(alpha_bar_t), sqrt(1 - alpha_bar_t)
- *                            over t, the DDIM trailing timesteps marked (spec
- *                            "Noise schedule and sampler")
+ *                            over t, the DDIM trailing timesteps marked
+ *                            (doc/model.md "Noise schedule and sampler")
  *   DIR/edit_step_size.svg   the editing step size rho_t / s = 4 t (1000 - t) / 1000^2
  *   DIR/denoise_step_NN.svg  with a model that has a denoiser and a text: the
  *                            predicted clean latent z0|t of DDIM step NN, decoded

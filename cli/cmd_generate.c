@@ -1,6 +1,6 @@
 /* cmd_generate.c — `mola generate --model M (--text-emb E.npy | --text "...")
  * [--length N] [--steps 50] [--cfg S] [--seed S] [--init-noise Z.npy] --out DIR`
- * (issue 2, item 4; spec mola-v2.md "Noise schedule and sampler",
+ * (doc/model.md "Noise schedule and sampler",
  * "Generation length").
  *
  * Writes DIR/latent.npy (Z, L), DIR/features.npy (n, n_feats) normalised
@@ -10,7 +10,7 @@
  * DIR/lengths.npy (B) int32 holds each length.  --cfg defaults to the
  * model's guidance (11 for HumanML3D, 7 for KIT); 0 or 1 disables guidance.
  *
- * A .q8 model (by magic; issue 7): the integer engine (fixed/sampler.c
+ * A .q8 model (by magic): the integer engine (fixed/sampler.c
  * fxq_generate: the same initial noise as the float for one seed, guided
  * DDIM in Q16, the integer decoder, the integer recover_from_ric).  The text
  * embedding must come as --text-emb (a .q8 carries no text encoder); it and

@@ -1,5 +1,5 @@
 /* cmd_info.c — `mola info [MODEL]`: config, parameter counts, memory needed
- * (issue 2, item 4).  MODEL defaults to the bundled model (cli_default_model). */
+ * (README "Command line").  MODEL defaults to the bundled model (cli_default_model). */
 #include <stdio.h>
 #include <stdlib.h>
 
@@ -8,7 +8,7 @@
 #include "io/util.h"
 #include "cli.h"
 
-/* A .q8 model (issue 7): config, flash bytes (the split by part, and the
+/* A .q8 model: config, flash bytes (the split by part, and the
  * deployable generation + editing image against the 1 MiB target) and the
  * arenas of fixed/ at max_frames (the *_arena_size functions). */
 static int info_q8(const char *path)

@@ -1,8 +1,8 @@
 /* cmd_joints.c — `mola joints --model M --features X.npy --out J.npy`
- * (issue 2, item 4): normalised features (T, n_feats) or (T, n_feats + 1)
+ * (README "Command line"): normalised features (T, n_feats) or (T, n_feats + 1)
  * (the flag is ignored), optionally batched -> joints (T, J, 3) in metres,
  * de-normalised with the model's mean/std, then recover_from_ric
- * (spec humanml3d.md). */
+ * (doc/model.md "The motion representation"). */
 #include <math.h>
 #include <stdlib.h>
 
@@ -13,7 +13,7 @@
 #include "io/util.h"
 #include "cli.h"
 
-/* A .q8 model (issue 7): features rounded to Q16 at the boundary, integer
+/* A .q8 model: features rounded to Q16 at the boundary, integer
  * de-normalisation and recover_from_ric (fixed/motion.c); joints written as
  * float metres (q / 65536), --raw-out the int32 Q16 joints. */
 static int joints_q8(const char *model, const char *in, const char *out, const char *raw_out)

@@ -1,5 +1,5 @@
 /* cmd_metrics.c — `mola metrics`: the five metrics of appendix D from
- * evaluator feature files (issue 5; ref/eval/metrics.h).
+ * evaluator feature files (ref/eval/metrics.h).
  *
  *   mola metrics --real R.npy --gen G.npy --text T.npy [--mm M.npy] [--seed S] --out METRICS.json
  *

@@ -1,7 +1,7 @@
 /* cmd_quantize.c — `mola quantize --model M.safetensors --calib DIR --out M.q8
  * [--emit-c DIR] [--max-clips N] [--dit-clips N] [--dit-steps S] [--vae-only]
  * [--dit-act-bits 8|16] [--no-encoder] [--no-bias-correction] [--no-gptq]`
- * (issue 7, item 1): calibrate the float model on the motions of a
+ * (doc/fixed-point.md "Calibration"): calibrate the float model on the motions of a
  * HumanML3D-format folder (the denoiser: guided DDIM runs of S steps on the
  * latents and captions of the first N clips) and write the integer model
  * (doc/fixed-point.md "The .q8 file"); --emit-c also writes DIR/mola_q8.{h,c},

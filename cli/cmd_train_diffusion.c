@@ -1,6 +1,6 @@
 /* cmd_train_diffusion.c — `mola train-diffusion`: stage-2 training of the
- * diffusion transformer on the latents of a trained VAE (issue 4, items 4
- * and 6; ref/train/train_diffusion.h).
+ * diffusion transformer on the latents of a trained VAE
+ * (ref/train/train_diffusion.h).
  *
  *   mola train-diffusion --data DIR --vae M --out M2 [--iters N] [--batch B]
  *       [--lr LR] [--seed S] [--checkpoint-every N] [--resume]

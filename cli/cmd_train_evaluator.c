@@ -1,5 +1,5 @@
 /* cmd_train_evaluator.c — `mola train-evaluator`: the T2M-style evaluator
- * trained contrastively in C (issue 5 item 2; ref/train/train_match.h).
+ * trained contrastively in C (ref/train/train_match.h).
  *
  *   mola train-evaluator --data DIR --out EVAL.safetensors [--iters N]
  *       [--seed S] [--resume] [--small] [--batch B] [--lr LR]

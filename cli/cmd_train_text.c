@@ -1,5 +1,5 @@
-/* cmd_train_text.c — `mola train-text`: the built-in text encoder (issue 4
- * item 5; ref/text/textenc.h, ref/train/train_match.h, doc/text.md).
+/* cmd_train_text.c — `mola train-text`: the built-in text encoder
+ * (ref/text/textenc.h, ref/train/train_match.h, doc/text.md).
  *
  *   mola train-text --data DIR --model M --out M2 [--iters N] [--batch B]
  *       [--seed S] [--resume] [--lr LR] [--word-dim W] [--hidden H]

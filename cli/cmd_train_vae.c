@@ -1,5 +1,5 @@
 /* cmd_train_vae.c — `mola train-vae`: stage-1 training of the VAE with the SAN
- * discriminator (issue 4, items 3 and 6; ref/train/train_vae.h).
+ * discriminator (ref/train/train_vae.h).
  *
  *   mola train-vae --data DIR --config C --out M.safetensors [--iters N]
  *       [--batch B] [--window W] [--lr LR] [--seed S] [--checkpoint-every N]

@@ -971,7 +971,7 @@ done:
     free(w), free(pw), free(pm), free(pv);
 }
 
-/* ---- editing (vectors/ref/edit; tools/make_edit_vectors.py, spec "Editing") ---- */
+/* ---- editing (vectors/ref/edit; tools/make_edit_vectors.py, doc/model.md "Editing") ---- */
 
 /* Compare got (n) with the LAST n elements of the expected output of the role
  * (a trajectory file whose final row is what the stage computes); an index in

@@ -1,5 +1,5 @@
 #!/bin/sh
-# cli_conform.sh BUILD — `mola conform` (issue 8): the whole golden suite in both engines,
+# cli_conform.sh BUILD — `mola conform`: the whole golden suite in both engines,
 # then the proofs that the suite catches what it must:
 #   - one changed byte in a vector file (a sample of files of each engine, on a copy of
 #     vectors/ in a temp dir) fails the vectors that use it, by name, and no other;

@@ -14,7 +14,9 @@ bad=0
 tmp=$(mktemp)
 for md in "$@"; do
   [ -f "$md" ] || continue
-  grep -oE '(arch|ref|quant|conform|fixed|cli|tools|tests|bench|vectors|doc|models|cortexm)/[A-Za-z0-9_./-]+\.(c|h|py|sh|md|npy|tsv|json|svg|png|safetensors|txt)(:[A-Za-z_][A-Za-z0-9_]*)?' "$md" |
+  # (a path that continues another one, e.g. the release's MoLA/models/x.py, is not the repository's)
+  grep -oE '(^|[^A-Za-z0-9_./-]|\.\./)(arch|ref|quant|conform|fixed|cli|tools|tests|bench|vectors|doc|models|cortexm)/[A-Za-z0-9_./-]+\.(c|h|py|sh|md|npy|tsv|json|svg|png|safetensors|txt)(:[A-Za-z_][A-Za-z0-9_]*)?' "$md" |
+    sed -E 's/^(\.\.\/|[^a-z])//' |
     sort -u | while read -r ref; do echo "$md $ref"; done
   # Markdown links [text](path) to local files (not http, not #anchors)
   grep -oE '\]\([^)#:]+(#[^)]*)?\)' "$md" | sed -E 's/^\]\(([^)#]+).*$/\1/' | sort -u |

@@ -1,5 +1,5 @@
 #!/bin/sh
-# cli_edit.sh BUILD — `mola edit` (issue 6, item 4) on the small oracle model
+# cli_edit.sh BUILD — `mola edit` (doc/editing.md) on the small oracle model
 # (vectors/ref/small/): good runs with the release's control file and with
 # builder specs, the outputs (shapes, control_error.json keys, control
 # crosses in the filmstrip), guidance lowering the control error against

@@ -1,5 +1,5 @@
 #!/bin/sh
-# cli_eval.sh BUILD — `mola eval` end to end (issue 5 item 3): a 64-clip
+# cli_eval.sh BUILD — `mola eval` end to end: a 64-clip
 # procedural corpus, the small random model given a text encoder by a short
 # `mola train-text`, a tiny evaluator from a short `mola train-evaluator`;
 # the JSON has every key, the Markdown table both rows, the sweep SVG is

@@ -1,5 +1,5 @@
 #!/bin/sh
-# cli_fixed.sh BUILD — the .q8 side of the CLI (issue 7): mola quantize on a
+# cli_fixed.sh BUILD — the .q8 side of the CLI: mola quantize on a
 # synthetic corpus, --emit-c, and the integer engine behind encode / decode /
 # info when --model is a .q8 (detected by magic, not by name); --raw-out;
 # bad inputs (truncated / corrupted .q8, missing calibration folder, --raw-out

@@ -1,6 +1,6 @@
 #!/bin/sh
 # cli_fixed_edit.sh BUILD — `mola edit --model M.q8` runs the integer engine
-# (issue 7 item 3 "edit"): the small oracle model (vectors/ref/small/)
+# (doc/fixed-point.md "Editing in integers"): the small oracle model (vectors/ref/small/)
 # quantised on a synthetic corpus, the release's zigzag control; the output
 # files of the float command (shapes, control_error.json with engine "int8"
 # and its arena), --raw-out with the integer tensors (int32 latent equal to

@@ -1,5 +1,5 @@
 #!/bin/sh
-# cli_fixed_noenc.sh BUILD — `mola quantize --no-encoder` (issue 7, the deployable
+# cli_fixed_noenc.sh BUILD — `mola quantize --no-encoder` (the deployable
 # image): the small oracle model (vectors/ref/small/) quantised twice on the same
 # synthetic corpus, with and without the VAE encoder's records.  Checked:
 #   - the encoder-less file is the full one minus exactly the encoder's bytes, and

@@ -1,5 +1,5 @@
 #!/bin/sh
-# cli_float.sh BUILD — the float-reference commands of issue 2 (info, encode,
+# cli_float.sh BUILD — the float-reference commands (info, encode,
 # decode, denoise, joints, generate): good runs on the small oracle model
 # (vectors/ref/small/) and the bad-input battery of the acceptance: missing
 # and truncated model files, an unknown config, wrong shape or dtype in any

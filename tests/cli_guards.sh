@@ -1,5 +1,5 @@
 #!/bin/sh
-# cli_guards.sh BUILD — numerical guards of issue 10 item 5 (doc/reliability.md,
+# cli_guards.sh BUILD — numerical guards (doc/reliability.md,
 # "Numerical guards"), on the small oracle model (vectors/ref/small/):
 #  - guidance: --cfg 0 disables guidance as the release's sampler does
 #    (scale 0 -> the conditional prediction alone, i.e. the same as --cfg 1;

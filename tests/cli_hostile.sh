@@ -1,6 +1,6 @@
 #!/bin/sh
-# cli_hostile.sh BUILD — the cross-command hostile-input battery of issue 10
-# item 2.  Every command that reads files gets, in place of each of its input
+# cli_hostile.sh BUILD — the cross-command hostile-input battery
+# (doc/reliability.md).  Every command that reads files gets, in place of each of its input
 # files in turn: an empty file, a directory, truncations at every offset class
 # (inside the magic / length field, inside the header, header only with no
 # table or data, the data cut short), absurd sizes in headers (a safetensors

@@ -1,6 +1,6 @@
 #!/bin/sh
 # cli_train_diffusion.sh BUILD — `mola train-diffusion` from the command line
-# (issue 4 items 4 and 6): flags and errors, the progress line, the output
+# (doc/training.md): flags and errors, the progress line, the output
 # loads in `mola info` and `mola generate`, Ctrl-C saves a checkpoint and
 # exits 0, and crash safety: a run killed with SIGKILL at several random
 # moments always leaves a complete, loadable checkpoint, and resuming from it

@@ -1,6 +1,6 @@
 #!/bin/sh
 # cli_train_text.sh BUILD — `mola train-text` and `mola train-evaluator` from
-# the command line (issue 4 item 5, issue 5 item 2): a short run on a small
+# the command line: a short run on a small
 # procedural corpus, the model file gains a text encoder that `mola generate
 # --text` uses (unknown words: a warning naming them), the evaluator file
 # loads, --resume after a stop equals an uninterrupted run, bad arguments.

@@ -1,6 +1,6 @@
 #!/bin/sh
-# cli_train_vae.sh BUILD — `mola train-vae` from the command line (issue 4
-# item 6, issue 10 item 4): flags and errors, Ctrl-C saves a checkpoint and
+# cli_train_vae.sh BUILD — `mola train-vae` from the command line:
+# flags and errors, Ctrl-C saves a checkpoint and
 # exits 0, and crash safety: a run killed with SIGKILL at several random
 # moments always leaves a complete, loadable checkpoint, and resuming from it
 # gives exactly the loss curve and model file of an uninterrupted run.

@@ -1,4 +1,4 @@
-# lib_kill.sh — sourced by the training CLI tests (issue 10 item 4): kill a
+# lib_kill.sh — sourced by the training CLI tests: kill a
 # training run with SIGKILL at random moments, check after every kill that
 # the checkpoint on disk is complete and loadable, finish with --resume, and
 # compare with an uninterrupted run.  The caller defines pass / failt.

@@ -1,5 +1,6 @@
 /* test_arch.c — the shared model description against the official facts
- * (spec mola-v2-keys.txt: parameter counts and tensor names). */
+ * (the state dicts of the release's models/vaesan.py and models/t2m_latent_diffusion.py,
+ * doc/model.md "Checkpoint files": parameter counts and tensor names). */
 #include "testutil.h"
 #include "mola_arch.h"
 

@@ -1,5 +1,5 @@
 /* test_conform_every.c — the two detection properties of the golden suite
- * (issue 8 acceptance), for every case rather than a sample:
+ *, for every case rather than a sample:
  *
  *  - every file of vectors/MANIFEST.tsv (inputs, models, expected outputs of
  *    both engines: each distinct path once), with one byte changed in a copy

@@ -1,4 +1,4 @@
-/* test_fixed_dit.c — the integer denoiser, CFG, DDIM and generation (issue 7).
+/* test_fixed_dit.c — the integer denoiser, CFG, DDIM and generation.
  *
  * Model: vectors/fixed/dit/small.q8, the small model of vectors/ref/small
  * quantised by tools/make_fixed_dit_vectors.sh.  Checks:

@@ -1,5 +1,5 @@
 /* test_fixed_edit.c — the integer control loss and its gradient (fixed/edit.c,
- * issue 7 item 3 "edit") against independent references:
+ * doc/fixed-point.md "Editing in integers") against independent references:
  *   - the PyTorch float64 autograd gradient of vectors/ref/edit/ (made by
  *     tools/make_edit_vectors.py on vectors/ref/small/model.safetensors, not by
  *     this C code), and the float reference ref/infer/edit.c on the same inputs;

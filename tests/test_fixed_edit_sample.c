@@ -230,7 +230,7 @@ static void run_steps(const char *tag, int mode, float s, int r, uint64_t seed, 
  * constant 0.3, 49 % at quadratic 2 and 62 % at quadratic 2 with r = 2 (the
  * "float sensitivity" lines above), so the latent is compared only where
  * the problem is well conditioned (constant 0.3: integer vs float 8 %);
- * elsewhere the editing objective is (the control loss, issue 7's 1.5x). */
+ * elsewhere the editing objective is (the control loss, within the 1.5x target of doc/fixed-point.md). */
 static void steps_quadratic(void **state) { (void)state; run_steps("q", 0, 2.0f, 1, 0, -1); }
 static void steps_constant(void **state) { (void)state; run_steps("c", 1, 0.3f, 1, 0, 0.15); }
 static void steps_time_travel(void **state) { (void)state; run_steps("r2", 0, 2.0f, 2, 5, -1); }

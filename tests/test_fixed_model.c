@@ -1,4 +1,4 @@
-/* test_fixed_model.c — the .q8 container and the integer VAE (issue 7).
+/* test_fixed_model.c — the .q8 container and the integer VAE.
  *
  * The small HumanML3D model of vectors/ref/small is quantised on a small
  * synthetic corpus (synth_corpus); the integer decoder / encoder are then

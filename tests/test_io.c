@@ -1,6 +1,6 @@
 /* test_io.c — .npy, JSON and safetensors against numpy-made golden files
  * (vectors/io/, tools/make_io_vectors.py), round trips, and the hostile-input
- * battery of issue 10 item 2: every malformed input fails with one message
+ * battery (doc/reliability.md): every malformed input fails with one message
  * naming the file and the problem.  Also replays tests/fuzz/regress/. */
 #include "testutil.h"
 

@@ -627,8 +627,8 @@ static void test_fd_fourier(void **state)
     report("fd fourier_features");
 }
 
-/* ---- attention with rotary (double forward written from the spec, section
- * "Stage 2" step 6-7: rotate_half on the first R dims, softmax(q k^T / sqrt(hd)) v) ---- */
+/* ---- attention with rotary (double forward written from doc/model.md
+ * "Forward", steps 6-7: rotate_half on the first R dims, softmax(q k^T / sqrt(hd)) v) ---- */
 typedef struct {
     int N, D, heads, R;
     double *qkv, *g, *inv; /* inv (R/2) */

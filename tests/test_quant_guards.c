@@ -1,5 +1,5 @@
-/* test_quant_guards.c — numerical guards of the quantiser (issue 10 item 5;
- * doc/reliability.md "Numerical guards"), through quant/quantize.h only.
+/* test_quant_guards.c — numerical guards of the quantiser
+ * (doc/reliability.md "Numerical guards"), through quant/quantize.h only.
  *
  * The small HumanML3D model of vectors/ref/small is modified in memory and
  * quantised on a synthetic corpus (synth_corpus); the integer VAE of the

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""check_edit_official.py — acceptance check of `mola edit` at the official mola-v2 size (issue 6).
+"""check_edit_official.py — acceptance check of `mola edit` at the official mola-v2 size.
 
   tools/check_edit_official.py [--mola build/mola] [--work DIR] [--keep]
 

@@ -7,7 +7,7 @@ Builds official-size models (width 512, DiT 512 x 9, 4 heads; HumanML3D by
 default) with random non-zero weights (tools/make_ref_vectors.py's scheme),
 saves them as official-format .pth checkpoints, converts them with
 tools/convert_checkpoint.py, then runs every conformance subcommand of the C
-CLI (issue 2: info, encode [--sample --noise | --seed], decode [--raw],
+CLI (info, encode [--sample --noise | --seed], decode [--raw],
 denoise with and without --cfg, joints, generate --init-noise --steps 10
 --cfg S with a text embedding, with and without --length) and compares each
 output with the PyTorch mirror (tools/mola_torch.py) loaded from the same

@@ -1,5 +1,5 @@
 #!/bin/sh
-# eval_editing.sh — evaluation of motion editing (issue 6, item 5).
+# eval_editing.sh — evaluation of motion editing (doc/editing.md).
 #
 #   tools/eval_editing.sh [-m MODEL] [-b MOLA] [-d DATA] [-k CLIPS] [-s STEPS] [-w WORK]
 #

@@ -1,5 +1,5 @@
 #!/bin/sh
-# fixed_cost.sh [CMBUILD [MOLA [REPS]]] — the cost of the integer engine (issue 7, "Cost"),
+# fixed_cost.sh [CMBUILD [MOLA [REPS]]] — the cost of the integer engine ("Cost"),
 # as the markdown tables of doc/fixed-point.md "Cost".
 #  1. Instructions per multiply-accumulate on the Cortex-M cores: from the reports of the
 #     whole-generation program (CMBUILD/CORE/gen.txt, written by `make cortexm` /

@@ -1,6 +1,6 @@
 #!/bin/sh
 # fixed_edit_accuracy.sh — editing in integers against the float reference
-# (issue 7 item 3 "edit"; the table of doc/fixed-point.md "Editing in integers").
+# (the table of doc/fixed-point.md "Editing in integers").
 #
 #   tools/fixed_edit_accuracy.sh [-m MODEL] [-b BUILD] [-s STEPS] [-n "SEEDS"] [-w WORK]
 #
@@ -19,7 +19,7 @@
 #      mola generate, or the zero embedding without one), the same initial
 #      noise (the shared generator), for no guidance and the release's
 #      edit scale 0.6 (r = 1, 2) and 2; kps_mean_err (metres) of each engine,
-#      their ratio (issue 7: int8 within 1.5x of float) and the CLI's
+#      their ratio (the target: int8 within 1.5x of float) and the CLI's
 #      seconds per motion;
 #   3. the editing arena (bytes) of the bundled sizes (L = 50, N = 196);
 #   4. bit-exactness: fixed/ and arch/ rebuilt with gcc and clang at -O0, -O2

@@ -31,7 +31,7 @@ I32_MIN, I32_MAX = -(1 << 31), (1 << 31) - 1
 I64_MIN, I64_MAX = -(1 << 63), (1 << 63) - 1
 
 
-# ---- integer primitives (spec embedded.md "Integer arithmetic") -----------
+# ---- integer primitives (the TensorFlow Lite / CMSIS-NN int8 conventions, doc/fixed-point.md) -----------
 
 def clamp(v, lo, hi):
     return lo if v < lo else hi if v > hi else v

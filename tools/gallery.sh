@@ -1,6 +1,6 @@
 #!/bin/sh
 # gallery.sh [-b MOLA] [-m MODEL] [-s SEED] [-o DOCDIR] — the caption gallery
-# of the bundled model (issue 4's "five different captions, five different
+# of the bundled model ("five different captions, five different
 # motions"; the README's gallery): for each caption below, `mola generate`
 # with one seed, a filmstrip doc/img/gallery_NN.svg, and `mola describe`'s
 # numbers; one zigzag edit (r = 1 and 2) with its control drawn in.  Writes the table

@@ -9,7 +9,7 @@ float64.
 loss = sum(eps * r) for a random r (B, Z, L), so d loss / d eps = r; autograd
 gives the gradient of every trainable tensor (LayerNorm betas and inv_freq are
 buffers), of the input latents and of the text embeddings.  One of the B text
-rows is zero (a dropped condition, spec "Classifier-free guidance").
+rows is zero (a dropped condition, doc/model.md "Classifier-free guidance").
 
 The Fourier phases are the one place where float64 would not be an oracle of
 a float32 engine: with W ~ N(0, 1) and t up to 999 the phase reaches ~1e4

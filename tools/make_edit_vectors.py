@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""make_edit_vectors.py — PyTorch oracle of motion editing (issue 6; spec mola-v2.md "Editing").
+"""make_edit_vectors.py — PyTorch oracle of motion editing (doc/model.md "Editing").
 
   tools/make_edit_vectors.py [--out vectors/ref/edit]
 
@@ -10,7 +10,7 @@ oracle model vectors/ref/small/model.safetensors:
   x = decoder(z0) (raw) -> x[:N, :263] * std + mean -> recover_from_ric -> J
   L = sum_frames sum_joints ||(J - y) * m||_2,  m = (y != 0) element by element
 
-and the guided sampler follows the spec's steps 1-6 (guided denoiser, z0|t,
+and the guided sampler follows doc/model.md "Editing", steps 1-6 (guided denoiser, z0|t,
 z0 -= rho_t grad, DDIM eta 0, r_t time-travel repeats re-noising with the
 shared generator's numbers, tools/mola_torch.py mola_randn).
 
@@ -62,7 +62,7 @@ def loss_and_grad(vae, z0, control, mean, std, n_joints):
     return loss.detach(), g.detach(), J.detach()
 
 
-# ---- the guided sampler (spec "Editing" steps 1-6) -----------------------------------
+# ---- the guided sampler (doc/model.md "Editing" steps 1-6) -----------------------------------
 
 def step_size(mode, s, t):
     """rho_t in float32 as the release computes it (int64 t, true divisions)."""

@@ -6,7 +6,7 @@
 Builds a small random T2M evaluator from PyTorch modules with the official
 attribute names (the architecture of text-to-motion networks/modules.py:
 MovementConvEncoder, MotionEncoderBiGRUCo, TextEncoderBiGRUCo, written here
-from the spec), saves it as a finest.tar-like checkpoint plus GloVe-format
+from doc/model.md "Evaluator networks"), saves it as a finest.tar-like checkpoint plus GloVe-format
 word vectors in a temporary directory, converts both with
 tools/convert_evaluator.py's own code path, and records inputs and outputs:
 

@@ -1,5 +1,5 @@
 /* make_fixed_pipeline_vectors.c — the pipeline-stage vectors of the integer engine
- * (issue 8 item 2, fixed engine): vectors/fixed/<group>/ with its STAGES.tsv, turned into
+ * (fixed engine): vectors/fixed/<group>/ with its STAGES.tsv, turned into
  * `fixed.<group>.<id>` manifest rows (rule exact) by tools/make_manifest.py and run by
  * `mola conform --engine fixed` (conform/conform.c, the fixed stages).
  *

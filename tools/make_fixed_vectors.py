@@ -291,7 +291,7 @@ for cid, rows, n, s_in, x in [("softmax_q15_basic", 4, 9, 0.01, None), ("softmax
 
 
 def inc_table(R):
-    """inv_freq_k / (2 pi) in Q32 turns, inv_freq_k = 10000^(-2k/R) (spec step 6)."""
+    """inv_freq_k / (2 pi) in Q32 turns, inv_freq_k = 10000^(-2k/R) (doc/model.md "Forward", step 6)."""
     return np.array([int(round(10000 ** (-2 * k / R) / (2 * math.pi) * 2 ** 32)) for k in range(R // 2)], np.int64)
 
 

@@ -4,7 +4,7 @@
 Writes vectors/ref/losses/: a predicted and a target motion batch (rows, 264)
 with a padded tail (flag 0), mu/logvar, SAN maps, and for each loss its value
 and gradient as computed by torch (SmoothL1Loss, BCEWithLogitsLoss, the KL
-term, MSELoss and the three SAN losses of the spec).
+term, MSELoss and the three SAN losses of doc/model.md "SAN discriminator").
 """
 import os
 import sys

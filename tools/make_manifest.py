@@ -227,7 +227,7 @@ with open(os.path.join(ROOT, FK, "MANIFEST.tsv")) as f:
         add("fixed.kernel." + vid, "fixed", kernel, "-", "exact", "0", "0", rounding, None, ins,
             [("out", f"{FK}{vid}.out.npy")])
 
-# ---- fixed-point pipeline stages (issue 7): vectors/fixed/<stage>/MANIFEST.tsv when they land ----
+# ---- fixed-point pipeline stages: vectors/fixed/<stage>/MANIFEST.tsv when they land ----
 for group in sorted(os.listdir(os.path.join(ROOT, "fixed"))):
     man = os.path.join(ROOT, "fixed", group, "STAGES.tsv")
     if group == "kernels" or not os.path.exists(man):

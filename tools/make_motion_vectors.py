@@ -2,7 +2,7 @@
 """make_motion_vectors.py — oracle vectors for ref/infer/motion.c (tests/test_motion.c).
 
 An independent numpy/PyTorch implementation of HumanML3D's motion
-representation, written from the facts of spec humanml3d.md and the
+representation, written from the facts of doc/model.md "The motion representation" and the
 HumanML3D motion_representation notebook (process_file without the skeleton
 retarget, uniform_skeleton, recover_from_ric, the quaternion helpers of
 common/quaternion.py):
@@ -32,7 +32,7 @@ from scipy.ndimage import gaussian_filter1d
 
 OUT = "vectors/ref/motion"
 
-# ---- skeletons (spec humanml3d.md) -----------------------------------------
+# ---- skeletons (doc/model.md "The motion representation") -----------------------------------------
 T2M = dict(
     J=22,
     chains=[[0, 2, 5, 8, 11], [0, 1, 4, 7, 10], [0, 3, 6, 9, 12, 15], [9, 14, 17, 19, 21],
@@ -167,7 +167,7 @@ def process_file(joints, sk, fix_root_sign=True):
 
 
 def recover_from_ric_torch(f, J):
-    """spec humanml3d.md "recover_from_ric", torch (differentiable)."""
+    """doc/model.md "recover_from_ric", torch (differentiable)."""
     rot_vel = f[:, 0]
     ang = torch.cat([torch.zeros(1, dtype=f.dtype), torch.cumsum(rot_vel[:-1], 0)])
     zero = torch.zeros_like(ang)

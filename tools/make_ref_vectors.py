@@ -61,7 +61,7 @@ def small_config(dataset):
 
 
 def stats(cfg, g):
-    """Synthetic normalisation mean/std with the group scales of humanml3d.md."""
+    """Synthetic normalisation mean/std with the group scales of doc/model.md "The motion representation"."""
     j1 = cfg["n_joints"] - 1
     n = cfg["n_feats"]
     std = np.empty(n, np.float64)

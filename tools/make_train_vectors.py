@@ -2,7 +2,7 @@
 """make_train_vectors.py — PyTorch autograd oracle of the stage-1 training
 backward passes (ref/infer/convnet.c): the VAE encoder (trunk + mu/logvar heads),
 the decoder and the SAN discriminator with its function/direction split
-(spec mola-v2.md "SAN discriminator"; appendix A, Eq. 12).
+(doc/model.md "SAN discriminator"; appendix A, Eq. 12).
 
 A small t2m config (width 16, latent 8, growth 2) built from tools/mola_torch.py
 (the official state-dict names), every parameter random and non-zero (SAN

@@ -2,15 +2,15 @@
 """mola_torch.py — PyTorch mirror of the official MoLA v2 inference stack.
 
 These modules reproduce the structure of the released sony/MoLA code with the
-SAME state-dict names (../shared/spec/mola-v2-keys.txt), so an official
+SAME state-dict names (arch/mola_arch.c mola_arch_tensors lists them), so an official
 checkpoint loads into them with load_state_dict(strict=True) and their numbers
 are the oracle of the C float reference (tools/make_ref_vectors.py,
-tools/check_official.py).  Written from the spec (../shared/spec/mola-v2.md)
+tools/check_official.py).  Written from doc/model.md
 and the official sources; no code is copied.  Sizes come from a config dict
 (official_config() or a small one), the same keys as the model file's
 "config" metadata (tools/convert_checkpoint.py).
 
-Findings from the official sources (sony/MoLA, commit acddae2c), where the spec
+Findings from the official sources (sony/MoLA, commit acddae2c), where doc/model.md
 left a doubt:
  1. ResConv1DBlock order (models/resnet.py): y = x + conv2(act(conv1(act(x))));
     norm=None is Identity; conv1 k3 padding=dilation, conv2 k1.  The two
@@ -106,7 +106,7 @@ N_TRAIN_STEPS = 1000
 
 
 def official_config(dataset="t2m", vae_act="leakyrelu"):
-    """The released mola-v2 sizes (spec "Released run") for t2m or kit."""
+    """The released mola-v2 sizes (doc/model.md "Released run") for t2m or kit."""
     kit = dataset == "kit"
     return dict(dataset=dataset, n_joints=21 if kit else 22, n_feats=251 if kit else 263,
                 encoder_input="root_pos_rot", latent_dim=16, width=512, down_t=2, depth=3,

@@ -1,6 +1,6 @@
 #!/bin/sh
-# run_results.sh — the paper's evaluation protocol on the corpus (issue 5
-# item 4): writes doc/results.md (and the guidance-sweep plot
+# run_results.sh — the paper's evaluation protocol on the corpus:
+# writes doc/results.md (and the guidance-sweep plot
 # doc/img/guidance_sweep.svg) from `mola eval` runs.
 #
 #   tools/run_results.sh [-b MOLA] [-m MODEL] [-a ABLATION] [-q Q8] [-e EVALUATOR]
@@ -143,7 +143,7 @@ rev=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
   echo
   if [ $FLOAT_OK = 0 ]; then
     r3=$(top3 "$W/float.json" real); g3=$(top3 "$W/float.json" generated)
-    echo "Acceptance (issue 5): real top-3 R-Precision $r3 (needs > 0.8); generated / real top-3 ="
+    echo "Acceptance: real top-3 R-Precision $r3 (needs > 0.8); generated / real top-3 ="
     awk -v g="$g3" -v r="$r3" 'BEGIN { printf "%.3f (needs >= 0.8).\n", (r > 0 ? g / r : 0) }'
     echo
     [ -n "${SVG:-}" ] && [ -f "$SVG" ] && echo "![guidance sweep]($(echo "$SVG" | sed 's|^doc/||'))" && echo

@@ -1,4 +1,4 @@
-/* controls.h — control signals for editing (issue 6, item 3; spec mola-v2.md
+/* controls.h — control signals for editing (doc/model.md
  * "Editing", tasks of the release).
  *
  * A control is (N, J, 3) float32 in metres, y up, HumanML3D's world (the

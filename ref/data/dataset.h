@@ -1,5 +1,5 @@
 /* dataset.h — HumanML3D / KIT-ML folder reader for trainers and evaluators
- * (issue 3 item 1; spec humanml3d.md "Files of the dataset").
+ * (doc/model.md "Files of the dataset").
  *
  * A folder holds
  *   new_joint_vecs/NAME.npy   float32 (T, 263) (KIT: (T, 251)) raw features

@@ -1,5 +1,5 @@
 /* mocap.h — real motion capture in: CMU ASF/AMC and BVH, retargeted to the
- * 22 SMPL joints of HumanML3D (issue 3, item 4; spec cmu-asf-amc.md).
+ * 22 SMPL joints of HumanML3D (doc/model.md "CMU ASF/AMC").
  *
  * Everything parses from memory buffers and validates as it goes: unknown
  * keywords or bones, wrong value counts, truncated files, non-finite or huge
@@ -43,12 +43,13 @@ typedef struct {
 /* Parse an ASF text (n bytes; need not be NUL-terminated). */
 int asf_parse(asf_skeleton *s, const char *text, size_t n, const char *name);
 
-/* Parse an AMC text against s and run forward kinematics (spec: L_b = C_b
- * M_b C_b^-1, R_b = R_parent L_b, end_b = start_b + R_b dir_b length_b).
+/* Parse an AMC text against s and run forward kinematics (doc/model.md
+ * "Forward kinematics": L_b = C_b M_b C_b^-1, R_b = R_parent L_b, end_b =
+ * start_b + R_b dir_b length_b).
  * *joints (T, 22, 3) metres (malloc'd, the caller frees) with the mapping
  * below; if bone_ends is not NULL it receives (T, n_bones + 1, 3): the root
  * position, then the end of every bone in s->bones order.
- * 22-joint mapping (spec "Joints that correspond"): pelvis = root; hips =
+ * 22-joint mapping (doc/model.md "Joints that correspond to the 22 SMPL joints"): pelvis = root; hips =
  * start of l/rfemur; knees = start of l/rtibia; ankles = start of l/rfoot;
  * feet = start of l/rtoes; spine1, spine2, spine3 = start of upperback,
  * thorax, lowerneck (the ends of lowerback, upperback, thorax: the starts of

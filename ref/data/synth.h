@@ -1,7 +1,7 @@
-/* synth.h — a procedural motion corpus in HumanML3D format (issue 3, item 3).
+/* synth.h — a procedural motion corpus in HumanML3D format (doc/data.md).
  *
- * A parametric 22-joint body (SMPL joint order of spec humanml3d.md
- * "Skeleton"; bone lengths from anthropometric proportions of the stature,
+ * A parametric 22-joint body (SMPL joint order of doc/model.md "Skeleton";
+ * bone lengths from anthropometric proportions of the stature,
  * 1.6-1.9 m) is animated by per-family controllers (walk, run, jump, wave,
  * ...).  Feet follow planned footholds through a two-bone analytic leg IK, so
  * a planted foot does not move; the pelvis height is clamped so every planted

@@ -1,4 +1,4 @@
-/* render.h — pictures of a motion as SVG, pure C (issue 3, item 6).
+/* render.h — pictures of a motion as SVG, pure C (doc/data.md).
  *
  * Filmstrip: every k-th frame drawn as a stick figure in its own cell
  * (centred on that frame's pelvis, seen from 45 degrees between the figure's right and

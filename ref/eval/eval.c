@@ -65,7 +65,7 @@ int eval_motion_features(float *out, const evaluator *ev, const float *motion, c
         memset(buf, 0, (size_t)B * Tm * C * sizeof(float));
         for (int b = 0; b < nb; b++) {
             int len = MIN(MIN(lens[i0 + b], T), Tm);
-            len -= len % u; /* spec: lengths rounded down to a multiple of 4 */
+            len -= len % u; /* doc/model.md "Evaluator networks": lengths rounded down to a multiple of 4 */
             if (len < u) {
                 mola_error("motion %d: length %d, the evaluator needs at least %d frames", i0 + b, lens[i0 + b], u);
                 goto done;

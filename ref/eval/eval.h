@@ -1,5 +1,5 @@
-/* eval.h — the paper's evaluation protocol (appendix D and E.2; issue 5
- * item 3; spec evaluator.md "Metrics"): generation quality of a
+/* eval.h — the paper's evaluation protocol (appendix D and E.2;
+ * doc/model.md "Metrics"): generation quality of a
  * text-to-motion generator on a dataset split with 20 repetitions and
  * 95 % intervals, stage-1 reconstruction quality, and the guidance sweep.
  *
@@ -103,7 +103,7 @@ int eval_real_generator(void *ctx, float *motion, int *lens, const eval_request 
  * model's statistics and normalised with the dataset's.  Length: as the
  * official evaluation (eval_mola.py, evaluation_stage2: `_diffusion_reverse(
  * text, lengths=None)`), the latent is (Z, max_frames/4) and the decoded
- * flag decides where each motion ends (spec "Generation length"), cut to
+ * flag decides where each motion ends (doc/model.md "Generation length"), cut to
  * Tmax; with real_length 1, the request's length instead (a target length
  * N gives a latent of (N + 4) // 4 frames; rows of equal length share one
  * batched call). */

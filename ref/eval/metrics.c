@@ -1,5 +1,5 @@
 /* metrics.c — R-Precision, MMDist, FID, Diversity, MModality (appendix D;
- * spec evaluator.md "Metrics").  See metrics.h for shapes and ranges. */
+ * doc/model.md "Metrics").  See metrics.h for shapes and ranges. */
 #include "metrics.h"
 
 #include <cblas.h>

@@ -2,10 +2,10 @@
  * the 20-repetition protocol, over evaluator features.
  *
  * Inputs are float32 feature matrices in C order, one row per sample:
- *   text   (N, D)  text-encoder features          (spec evaluator.md, D = 512)
+ *   text   (N, D)  text-encoder features          (doc/model.md "The evaluator and the metrics", D = 512)
  *   motion (N, D)  motion-encoder features, row i matched with text row i
  * Every sum is accumulated in double precision; the results are doubles.
- * Definitions follow the released evaluation code (spec: "Metrics"); where
+ * Definitions follow the released evaluation code (doc/model.md "Metrics"); where
  * it differs from the appendix's wording the code wins and the comment says so.
  *
  * Randomness (Diversity, MModality) comes from the project's integer

@@ -1,5 +1,5 @@
 /* convnet.c — batched training forward / backward of the arch layer lists
- * (see convnet.h).  Every formula cites spec mola-v2.md "Stage 1" and
+ * (see convnet.h).  Every formula cites doc/model.md "Stage 1" and
  * "SAN discriminator"; the backward of each op is the transpose of its
  * forward, written out by hand (no autograd).
  */
@@ -288,7 +288,7 @@ const float *convnet_forward(convnet *cn, const float *inp, int B, int T)
             cn->T[i + 1] = Ti;
             break;
         case MOLA_OP_RESBLOCK:
-            /* ResConv1DBlock (spec): y = x + conv2(act(conv1(act(x)))) */
+            /* ResConv1DBlock (doc/model.md "Resnet1D"): y = x + conv2(act(conv1(act(x)))) */
             act_fwd(cn->a1[i], x, nel, o->act);
             see(cn, CN_SEE_RES_A1, i, cn->a1[i], C, Ti);
             conv1d(cn->h1[i], cn->a1[i], l->w, l->b, C, B, Ti, C, 3, 1, o->pad, o->dilation, cn->scratch);

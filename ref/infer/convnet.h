@@ -20,7 +20,7 @@
  * buffers of the same shapes, which the backward ACCUMULATES into (the
  * caller zeroes them once per step, as kernels_backward.h).
  *
- * SANConv1d (spec "SAN discriminator"; appendix A, Eq. 12): with
+ * SANConv1d (doc/model.md "SAN discriminator"; appendix A, Eq. 12): with
  * W_hat_o = W_o / max(||W_o||, 1e-12) (the norm over (in, k) of output
  * channel o), xb = x + b (b has in_ch entries), the forward returns one map
  * y = conv(xb, W_hat) * scale (fun and dir are equal in value); the backward

@@ -1,5 +1,5 @@
-/* dit.c — the stage-2 diffusion transformer of MoLA v2 (spec mola-v2.md
- * "Stage 2", items 1-8, and "Classifier-free guidance").
+/* dit.c — the stage-2 diffusion transformer of MoLA v2 (doc/model.md
+ * "Forward", steps 1-8, and "Classifier-free guidance").
  *
  * A batch of B sequences is processed at once: every linear layer runs on the
  * B*(L+1) tokens of the whole batch as one GEMM (the weights are streamed
@@ -15,7 +15,7 @@
 #include "model.h"
 #include "io/util.h"
 
-#define LN_EPS 1e-5f /* spec item 7: LayerNorm eps 1e-5 */
+#define LN_EPS 1e-5f /* doc/model.md "Forward", step 7: LayerNorm eps 1e-5 */
 
 /* ---- workspace --------------------------------------------------------------- */
 

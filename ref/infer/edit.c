@@ -1,5 +1,5 @@
 /* edit.c — the control loss, its gradient w.r.t. the clean latent, and the
- * guided DDIM sampler with time travel (edit.h; spec mola-v2.md "Editing";
+ * guided DDIM sampler with time travel (edit.h; doc/model.md "Editing";
  * appendix B, Algorithm 1).
  */
 #include <math.h>

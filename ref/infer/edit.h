@@ -1,4 +1,4 @@
-/* edit.h — motion editing by guided generation (issue 6; spec mola-v2.md
+/* edit.h — motion editing by guided generation (doc/model.md
  * "Editing"; appendix B, Algorithm 1 with time travel).
  *
  * A control signal y (N, J, 3) holds target joint positions in metres (y up,
@@ -18,7 +18,7 @@
  * there is defined as 0 (what torch.norm's backward returns), which is also
  * what every free entry gets.
  *
- * The guided sampler (spec "Editing" steps 1-6), per DDIM step t -> t'
+ * The guided sampler (doc/model.md "Editing" steps 1-6), per DDIM step t -> t'
  * (trailing spacing), repeated r_t times:
  *   eps   = eps_u + s_cfg (eps_c - eps_u)                 guided denoiser at z_t
  *   z0    = (z_t - sqrt(1 - ab_t) eps) / sqrt(ab_t)
@@ -91,7 +91,7 @@ typedef struct {
 int mola_edit_sample(const mola_model *m, float *z, const float *text, int L, const float *control, int N,
                      const mola_edit_opts *o, mola_rng *rng, double *loss_trace);
 
-/* Editing metrics of the release (spec "Editing metrics"): over the
+/* Editing metrics of the release (doc/model.md "Tasks and metrics of the release"): over the
  * constrained entries (frame n, joint j with any y[n,j,:] != 0) the error
  * e = ||(J - y) (.) m||_2 in metres;
  *   traj_fail_20cm / 50cm = 1 if any e > 0.2 / 0.5 m, else 0

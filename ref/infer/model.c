@@ -1,7 +1,7 @@
 /* model.c — loading and describing a MoLA model file (see model.h).
  *
  * A model file is a safetensors file (ref/io/io.h) whose tensors carry the
- * official state-dict names (spec mola-v2.md "Checkpoint files": stage 1
+ * official state-dict names (doc/model.md "Checkpoint files": stage 1
  * under vae. and discriminator., stage 2 under denoiser.) and whose
  * __metadata__ holds "format", "config" (JSON, the mola_config fields) and
  * "mean" / "std" (JSON arrays of n_feats numbers).

@@ -46,7 +46,7 @@ typedef struct {
     const float *b2;  /* RESBLOCK: conv2.bias (C) */
 } mola_layer;
 
-/* One transformer block (spec stage 2, item 7). */
+/* One transformer block (doc/model.md "Forward", step 7). */
 typedef struct {
     const float *attn_gamma, *attn_beta; /* (D) pre_norm: LayerNorm gamma, beta (a zero buffer) */
     const float *qkv_w;                  /* (3D, D) to_qkv, no bias */
@@ -56,7 +56,7 @@ typedef struct {
     const float *ff_out_w, *ff_out_b;    /* (D, H), (D) */
 } mola_dit_block;
 
-/* The denoiser's weights (spec stage 2, items 1-8). */
+/* The denoiser's weights (doc/model.md "Forward", steps 1-8). */
 typedef struct {
     const float *fourier_w;            /* (F) timestep_features.weight, stored (F, 1) */
     const float *t_w1, *t_b1;          /* (D, 2F), (D) to_timestep_embed.0 */
@@ -146,18 +146,18 @@ int mola_read_batched(const char *path, tensor *t, int n_inner, const int64_t *i
  * (a single embedding serves every row; else Bt must equal nb). */
 int mola_read_text_emb(const char *path, const mola_config *c, int nb, float **out);
 
-/* ---- stage 1: the VAE (ref/infer/vae.c; spec "Stage 1") ----------------------- */
+/* ---- stage 1: the VAE (ref/infer/vae.c; doc/model.md "Stage 1") ----------------------- */
 
 /* Encoder: motion (T, C) normalised features + flag (C = n_feats + 1) ->
  * mu, logvar (Z, Lz) with Lz = mola_vae_latent_len(cfg, T) (T/4 for T a
- * multiple of 4).  The encoder sees the channels of mola_enc_channel (spec
- * "Encoder input"), transposed to (Cin, T).  Requires latent_factor <= T <=
+ * multiple of 4).  The encoder sees the channels of mola_enc_channel
+ * (doc/model.md "Encoder input"), transposed to (Cin, T).  Requires latent_factor <= T <=
  * MOLA_MAX_MOTION_FRAMES (else an error naming the argument).  logvar may be
  * NULL when only mu is wanted. */
 int mola_vae_latent_len(const mola_config *c, int T);
 int mola_vae_encode(const mola_model *m, float *mu, float *logvar, const float *motion, int T);
 
-/* Sampling (spec "Sampling"): z = mu + exp(logvar/2) * n over n values.
+/* Sampling (doc/model.md "Sampling"): z = mu + exp(logvar/2) * n over n values.
  * n comes from noise[] when given (n values), else from the shared generator,
  * mola_randn_q16(rng) / 65536, in C order. */
 void mola_vae_sample(float *z, const float *mu, const float *logvar, size_t n, mola_rng *rng,
@@ -172,7 +172,7 @@ int mola_vae_decode(const mola_model *m, float *motion, const float *latent, int
  * allocates for T motion frames. */
 size_t mola_vae_ws_floats(const mola_config *c, int T, int decoder);
 
-/* The length rule of forward_decoder_clip (spec "Flag"): on a decoded motion
+/* The length rule of forward_decoder_clip (doc/model.md "Flag and length"): on a decoded motion
  * (T, C) whose flag already went through the sigmoid, the first frame whose
  * flag is not above 0.999, else T - 1; at least min_frames (10); at most T. */
 int mola_flag_length(const mola_config *c, const float *motion, int T);
@@ -180,7 +180,7 @@ int mola_flag_length(const mola_config *c, const float *motion, int T);
  * or the release's 0.999 when it has none (doc/differences.md entry 6). */
 double mola_flag_threshold(const mola_config *c);
 
-/* ---- stage 2: the diffusion transformer (ref/infer/dit.c; spec "Stage 2") ------ */
+/* ---- stage 2: the diffusion transformer (ref/infer/dit.c; doc/model.md "Stage 2") ------ */
 
 /* Workspace for a batch of B sequences of L latent frames. */
 typedef struct {
@@ -286,7 +286,7 @@ typedef struct {
 int mola_dit_run(const mola_model *m, float *eps, const float *z, const int *t, const float *text, int B, int L,
                  mola_dit_ws *ws, const mola_dit_tape *tape, const mola_dit_observer *obs);
 
-/* Classifier-free guidance (spec "Classifier-free guidance"): for each of
+/* Classifier-free guidance (doc/model.md "Classifier-free guidance"): for each of
  * the B sequences, eps = eps_u + s (eps_c - eps_u), where eps_c uses text and
  * eps_u zeros; both passes run as one batch of 2B (one GEMM per linear).
  * s == 1 runs the conditional pass only (as the official code does).
@@ -294,7 +294,7 @@ int mola_dit_run(const mola_model *m, float *eps, const float *z, const int *t, 
 int mola_dit_guided(const mola_model *m, float *eps, const float *z, const int *t, const float *text, float s,
                     int B, int L, mola_dit_ws *ws);
 
-/* ---- noise schedule and sampler (ref/infer/sampler.c; spec "Noise schedule") -- */
+/* ---- noise schedule and sampler (ref/infer/sampler.c; doc/model.md "Noise schedule and sampler") -- */
 
 /* alpha_bar[t], t = 0..999, as diffusers computes it in float32 (torch
  * linspace of sqrt(beta), squared, 1 - beta, cumprod). */
@@ -312,7 +312,7 @@ void mola_ddim_step(float *z, float *z0, const float *eps, float ab_t, float ab_
  * Progress through mola_progress. */
 int mola_sample(const mola_model *m, float *z, const float *text, int B, int L, int steps, float s);
 
-/* Text to motion (spec "Generation length"): B sequences, text (B, D).
+/* Text to motion (doc/model.md "Generation length"): B sequences, text (B, D).
  * length 0: the latent has max_frames/4 frames and the decoded flag decides
  * where each motion ends (mola_flag_length); length N (min_frames..max_frames):
  * the latent has (N + 4) // 4 frames and the motion is cut to N frames.

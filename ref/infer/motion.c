@@ -1,5 +1,5 @@
 /* motion.c — HumanML3D / KIT-ML motion representation (see motion.h and
- * spec humanml3d.md).  Quaternions are (w, x, y, z) as in HumanML3D's
+ * doc/model.md "The motion representation").  Quaternions are (w, x, y, z) as in HumanML3D's
  * common/quaternion.py; all internal arithmetic is double. */
 #include "motion.h"
 
@@ -420,7 +420,7 @@ static void skel_fill(motion_skeleton *s, int J, int nc, const int *lens, const 
 static void skel_init(void)
 {
     if (skel_ready) return;
-    /* spec humanml3d.md "Skeleton (22 joints, SMPL order)" */
+    /* doc/model.md "Skeleton" */
     static const int t2m_lens[5] = {5, 5, 6, 5, 5};
     static const int t2m_chains[5][7] = {
         {0, 2, 5, 8, 11}, {0, 1, 4, 7, 10}, {0, 3, 6, 9, 12, 15}, {9, 14, 17, 19, 21}, {9, 13, 16, 18, 20}};
@@ -432,7 +432,7 @@ static void skel_init(void)
     static const int t2m_leg[2] = {5, 8};
     skel_fill(&skel_t2m, 22, 5, t2m_lens, t2m_chains, t2m_raw, t2m_face, t2m_fl, t2m_fr, t2m_leg,
               0.002);
-    /* spec humanml3d.md "KIT-ML" (raw offsets: the text-to-motion paramUtil) */
+    /* doc/model.md "KIT-ML" (raw offsets: the text-to-motion paramUtil) */
     static const int kit_lens[5] = {6, 6, 5, 4, 4};
     static const int kit_chains[5][7] = {
         {0, 11, 12, 13, 14, 15}, {0, 16, 17, 18, 19, 20}, {0, 1, 2, 3, 4}, {3, 5, 6, 7}, {3, 8, 9, 10}};

@@ -1,4 +1,4 @@
-/* motion.h — the HumanML3D / KIT-ML motion representation (spec humanml3d.md).
+/* motion.h — the HumanML3D / KIT-ML motion representation (doc/model.md "The motion representation").
  *
  * One frame of a motion is a feature row of n_feats numbers:
  *   [0]            root yaw velocity (half-angle convention, rad/frame)
@@ -24,7 +24,7 @@
 #define MOTION_T2M_FEATS 263
 #define MOTION_KIT_FEATS 251
 
-/* Offsets of the feature groups of one row (spec humanml3d.md, "The 263 features"). */
+/* Offsets of the feature groups of one row (doc/model.md "The 263 features"). */
 typedef struct {
     int n_joints; /* J */
     int n_feats;  /* 12 J - 1 */
@@ -40,7 +40,7 @@ int motion_layout_of(motion_layout *l, int n_joints);
 /* 263 for 22 joints, 251 for 21, 12 J - 1 in general; -1 if J is out of range. */
 int motion_n_feats(int n_joints);
 
-/* ---- normalisation (spec humanml3d.md "Files of the dataset") -------- */
+/* ---- normalisation (doc/model.md "Files of the dataset") -------- */
 
 /* out (T, n_feats) = feats_norm[:, :n_feats] * std + mean, where feats_norm is
  * (T, C_in) with C_in >= n_feats (263, or 264 when the model carries the
@@ -55,7 +55,7 @@ void motion_normalize(float *out, const float *feats, const float *mean, const f
 void motion_denormalize_backward(float *dnorm, const float *dfeats, const float *std, int T,
                                  int C_in, int n_feats);
 
-/* ---- features -> joints (spec humanml3d.md "recover_from_ric") ------- */
+/* ---- features -> joints (doc/model.md "recover_from_ric") ------- */
 
 /* joints (T, J, 3) metres from de-normalised feats (T, n_feats).  Only columns
  * 0..3 and the ric group are read; the yaw angle and the root xz are
@@ -86,7 +86,7 @@ void quat_to_matrix(double m[9], const double q[4]);
 /* rot6d: the first two columns of the matrix, (m00, m10, m20, m01, m11, m21). */
 void quat_to_cont6d(double out[6], const double q[4]);
 
-/* ---- skeletons (spec humanml3d.md "Skeleton", "KIT-ML") -------------- */
+/* ---- skeletons (doc/model.md "Skeleton", "KIT-ML") -------------- */
 
 typedef struct {
     int n_joints;

@@ -1,6 +1,6 @@
 /* sampler.c — the noise schedule, DDIM with trailing spacing, classifier-free
- * guidance and text-to-motion generation (spec mola-v2.md "Noise schedule
- * and sampler", "Generation length").
+ * guidance and text-to-motion generation (doc/model.md
+ * "Noise schedule and sampler", "Generation length").
  *
  * Arithmetic follows diffusers' DDIMScheduler in float32 (the official
  * sampler), so that a run agrees with PyTorch to rounding.

@@ -1,4 +1,4 @@
-/* vae.c — the stage-1 conv1d VAE of MoLA v2 (spec mola-v2.md "Stage 1").
+/* vae.c — the stage-1 conv1d VAE of MoLA v2 (doc/model.md "Stage 1").
  *
  * The encoder and the decoder are the layer lists of arch/mola_arch.h, run
  * by the float engine's one layer walker (convnet.h, forward only);
@@ -95,7 +95,7 @@ int mola_vae_encode(const mola_model *m, float *mu, float *logvar, const float *
     convnet cn;
     cn_layers_of(layers, m->enc, m->n_enc);
     if (convnet_init_forward(&cn, layers, m->n_enc, Cin, 1, T)) return -1;
-    /* Encoder input (spec "Encoder input"): the selected channels of the
+    /* Encoder input (doc/model.md "Encoder input"): the selected channels of the
      * (T, n_feats + 1) motion, transposed: x[0] (Cin, T). */
     for (int i = 0; i < Cin; i++) {
         int ch = mola_enc_channel(c, i);

@@ -1,7 +1,7 @@
 /* json.c — a strict RFC 8259 JSON reader for safetensors headers and model
  * configs, plus the small string builder the writers use.
  *
- * Limits (hostile-input rules, issue 10): nesting depth 64, strings 16 MiB,
+ * Limits (hostile-input rules): nesting depth 64, strings 16 MiB,
  * at most 2^21 values, duplicate object keys rejected (checked by sorting, so a header with a
  * million keys costs n log n, not n^2), "\u0000" rejected because strings
  * are handed out NUL-terminated.  Every error names the input and the byte

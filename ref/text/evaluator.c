@@ -1,5 +1,5 @@
 /* evaluator.c — the T2M evaluator's forward pass (see evaluator.h;
- * spec evaluator.md "Evaluator networks"). */
+ * doc/model.md "Evaluator networks"). */
 #include "evaluator.h"
 
 #include <limits.h>

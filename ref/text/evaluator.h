@@ -1,7 +1,7 @@
 /* evaluator.h — the T2M evaluator (Guo et al. 2022, text-to-motion
  * networks/modules.py), forward pass: text and motion features of width
  * `coemb` (512) on which the metrics (metrics.h) are computed.
- * Spec: ../shared/spec/evaluator.md "Evaluator networks".
+ * doc/model.md "Evaluator networks".
  *
  *   movement encoder  motion (T, dim_pose) -> Conv1d(k4 s2 p1) -> LeakyReLU 0.2
  *                     -> Conv1d(k4 s2 p1) -> LeakyReLU 0.2 -> per-frame Linear
@@ -60,7 +60,7 @@ typedef struct {
     int vocab;           /* rows of the word-vector table, 0 when the file has none */
 } evaluator_config;
 
-/* Official sizes (spec): dataset 0 = HumanML3D (dim_pose 259), 1 = KIT (247); vocab 0. */
+/* Official sizes (doc/model.md "Evaluator networks"): dataset 0 = HumanML3D (dim_pose 259), 1 = KIT (247); vocab 0. */
 void evaluator_config_official(evaluator_config *c, int dataset);
 /* NULL when consistent, else a static message naming the first bad field. */
 const char *evaluator_config_check(const evaluator_config *c);

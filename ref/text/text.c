@@ -14,7 +14,7 @@ static const char *const POS_NAMES[POS_N_CLASSES] = {
     "VERB", "NOUN", "DET", "ADP", "NUM", "AUX", "PRON", "ADJ", "ADV",
     "Loc_VIP", "Body_VIP", "Obj_VIP", "Act_VIP", "Desc_VIP", "OTHER"};
 
-/* spec evaluator.md / the text-to-motion word_vectorizer (checked against it) */
+/* doc/model.md "The evaluator and the metrics" / the text-to-motion word_vectorizer (checked against it) */
 static const char *const VIP_LISTS[5] = {
     /* Loc_VIP */
     "left right clockwise counterclockwise anticlockwise forward back backward up down straight curve",

@@ -1,6 +1,5 @@
 /* text.h — caption tokens shared by the text encoder, the evaluator and the
- * dataset reader (issue 3 item 5; spec evaluator.md "Tokens", humanml3d.md
- * "Files of the dataset").
+ * dataset reader (doc/model.md "Tokens", "Files of the dataset").
  *
  * A token is a lower-case word plus a part-of-speech tag.  HumanML3D caption
  * files carry tags made by spaCy ("a/DET man/NOUN kick/VERB ..."), with nouns
@@ -19,7 +18,7 @@
 #define TEXT_MAX_WORD 48 /* bytes of a token's word, NUL included */
 #define TEXT_MAX_TAG 12  /* bytes of a tag name ("VERB", "Desc_VIP"), NUL included */
 
-/* The T2M evaluator's POS classes (spec evaluator.md). */
+/* The T2M evaluator's POS classes (doc/model.md "The evaluator and the metrics"). */
 enum {
     POS_VERB = 0, POS_NOUN, POS_DET, POS_ADP, POS_NUM, POS_AUX, POS_PRON, POS_ADJ, POS_ADV,
     POS_LOC_VIP, POS_BODY_VIP, POS_OBJ_VIP, POS_ACT_VIP, POS_DESC_VIP, POS_OTHER,

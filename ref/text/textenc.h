@@ -1,4 +1,4 @@
-/* textenc.h — the built-in text encoder (issue 4 item 5): caption ->
+/* textenc.h — the built-in text encoder: caption ->
  * text_emb (dit_dim), so `mola generate --text "..."` works without CLIP.
  * Documented in doc/text.md.
  *

@@ -1,5 +1,5 @@
 /* dit_train.c — training forward and backward of the diffusion transformer
- * (see dit_train.h; spec mola-v2.md "Stage 2", items 1-8).
+ * (see dit_train.h; doc/model.md "Forward", steps 1-8).
  *
  * Every linear layer runs on the B*(L+1) tokens of the whole batch as one
  * GEMM, forward and backward (linear_backward: two GEMMs), as ref/infer/dit.c does;
@@ -16,7 +16,7 @@
 #include "model_init.h"
 #include "io/util.h"
 
-#define LN_EPS 1e-5f /* spec item 7 */
+#define LN_EPS 1e-5f /* doc/model.md "Forward", step 7 */
 
 /* ---- parameters and gradients ------------------------------------------------- */
 
@@ -263,8 +263,8 @@ void dit_train_backward(dit_train *dt, const mola_model *m, const dit_grads *g, 
         const float *db = deps + (size_t)b * Z * L; /* (Z, L) */
         float *dob = dt->dzt;                       /* (Z, L) d o */
         memcpy(dob, db, sizeof(float) * Z * L);
-        conv1d_backward(dob, g->post_conv_w, NULL, db, dt->tape.o + (size_t)b * Z * L, w->post_conv_w, Z, 1, L, Z, 1, 1, 0, 1,
-                        dt->conv_scratch);
+        conv1d_backward(dob, g->post_conv_w, NULL, db, dt->tape.o + (size_t)b * Z * L, w->post_conv_w, Z, 1, L, Z, 1,
+                        1, 0, 1, dt->conv_scratch);
         float *ds = dt->dseq + ((size_t)b * N1 + 1) * Z; /* (L, Z); the global row stays zero */
         for (int i = 0; i < Z; i++)
             for (int l = 0; l < L; l++) ds[(size_t)l * Z + i] = dob[(size_t)i * L + l];
@@ -311,8 +311,8 @@ void dit_train_backward(dit_train *dt, const mola_model *m, const dit_grads *g, 
             for (int l = 0; l < L; l++) dt->dzt[(size_t)i * L + l] = dt->dzin[(size_t)l * Z + i];
         float *dzb = dz ? dz + (size_t)b * Z * L : NULL;
         if (dzb) add_inplace(dzb, dt->dzt, (size_t)Z * L);
-        conv1d_backward(dzb, g->pre_conv_w, NULL, dt->dzt, dt->tape.z + (size_t)b * Z * L, w->pre_conv_w, Z, 1, L, Z, 1, 1, 0,
-                        1, dt->conv_scratch);
+        conv1d_backward(dzb, g->pre_conv_w, NULL, dt->dzt, dt->tape.z + (size_t)b * Z * L, w->pre_conv_w, Z, 1, L, Z, 1,
+                        1, 0, 1, dt->conv_scratch);
     }
 
     /* 2-3. text MLP: glob = g_w2 silu(g_w1 text) + temb */

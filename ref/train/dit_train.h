@@ -1,6 +1,6 @@
 /* dit_train.h — training forward (with an activation cache) and hand-written
- * backward of the stage-2 diffusion transformer (spec mola-v2.md "Stage 2",
- * items 1-8), batched over B sequences, in the style of llm.c.
+ * backward of the stage-2 diffusion transformer (doc/model.md "Forward",
+ * steps 1-8), batched over B sequences, in the style of llm.c.
  *
  * The forward is ref/infer/dit.c's mola_dit_run itself, with a tape
  * (mola_dit_tape, infer/model.h) that keeps what the backward needs; so its

@@ -4,8 +4,8 @@
  * default reduction) and ADDS weight * dLoss/dinput to the gradient buffers
  * (which may be NULL when only the value is wanted).  Motion tensors are rows
  * of C = n_feats + 1 channels (features, then the activation flag), rows =
- * B * T frames.  Spec mola-v2.md "Stage-1 reconstruction loss" and "SAN
- * discriminator"; appendix Eq. (12) for the SAN split.
+ * B * T frames.  doc/model.md "Stage-1 loss" and "SAN discriminator";
+ * appendix Eq. (12) for the SAN split.
  */
 #ifndef MOLA_LOSSES_H
 #define MOLA_LOSSES_H

@@ -207,7 +207,7 @@ int mola_model_init(mola_model *m, const mola_config *c, int parts, uint64_t see
         if (ends_with(nm, "preprocess_conv.weight") || ends_with(nm, "postprocess_conv.weight") ||
             ends_with(nm, "self_attn.to_out.weight") || ends_with(nm, "ff.ff.2.weight") ||
             ends_with(nm, "ff.ff.2.bias") || ends_with(nm, "norm.beta")) {
-            continue; /* zero (spec "Zero initialisation"; LayerNorm beta is a zero buffer) */
+            continue; /* zero (doc/model.md "Zero initialisation"; LayerNorm beta is a zero buffer) */
         } else if (ends_with(nm, "norm.gamma")) {
             for (size_t k = 0; k < e; k++) p[k] = 1.0f;
         } else if (ends_with(nm, "timestep_features.weight")) {

@@ -14,7 +14,7 @@
 #include "infer/model.h"
 
 /* A model of config c with the parts in `parts` (a MOLA_PART_* mask; the VAE
- * is always included), initialised as torch does (spec mola-v2.md, the
+ * is always included), initialised as torch does (doc/model.md "Zero initialisation", the
  * official modules):
  *   Conv1d / Linear weight and bias: U(-1/sqrt(fan_in), 1/sqrt(fan_in)),
  *     fan_in = in_ch * kernel (conv) or in_features (linear)
@@ -23,7 +23,7 @@
  *     scale = its norm (so W_hat * scale is the Conv1d weight), bias = 0;
  *   timestep_features.weight: N(0, 1) (mola_randn_q16 / 65536);
  *   LayerNorm gamma 1, beta 0; rotary inv_freq = 1 / 10000^(2k/R);
- *   zero (spec "Zero initialisation"): preprocess_conv, postprocess_conv,
+ *   zero (doc/model.md "Zero initialisation"): preprocess_conv, postprocess_conv,
  *     every self_attn.to_out and ff.ff.2 (weight and bias).
  * Uniform draws are (mola_rng_next >> 40) / 2^24, in the order of
  * mola_arch_tensors and C order within a tensor.  mean = 0 and std = 1

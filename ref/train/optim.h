@@ -1,6 +1,6 @@
 /* optim.h — AdamW and the learning-rate schedules of both training stages.
  *
- * Spec mola-v2.md: stage 1 uses AdamW (betas 0.9, 0.99, weight decay 0),
+ * doc/model.md "Released run": stage 1 uses AdamW (betas 0.9, 0.99, weight decay 0),
  * 10 warm-up iterations with a linear ramp, then MultiStepLR (gamma 0.1 at
  * 10 000); stage 2 uses AdamW with a cosine schedule after a warm-up that
  * starts at 1e-8, with a floor of 1e-6.

@@ -531,7 +531,7 @@ int train_diffusion(const tdiff_options *o, tdiff_result *res)
             break;
         }
         opt.lr = lr_cosine(it, o->lr, o->warmup, o->iters, o->warmup_start, o->lr_floor);
-        /* ---- batch (spec "Noise schedule": t uniform, z_t = sqrt(ab) z0 + sqrt(1 - ab) n) */
+        /* ---- batch (doc/model.md "Noise schedule and sampler": t uniform, z_t = sqrt(ab) z0 + sqrt(1 - ab) n) */
         for (int b = 0; b < B; b++) {
             int i = rand_int(&rng, data.n);
             int row = rand_int(&rng, data.n_emb[i]);

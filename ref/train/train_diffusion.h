@@ -1,5 +1,5 @@
 /* train_diffusion.h — stage-2 training of MoLA v2 in C: the diffusion
- * transformer on the latents of a frozen VAE (spec mola-v2.md "Stage 2",
+ * transformer on the latents of a frozen VAE (doc/model.md "Stage 2",
  * "Noise schedule and sampler", "Classifier-free guidance"; appendix E.2),
  * llm.c style: the cached forward and hand-written backward of
  * ref/train/dit_train.h, loss_mse of ref/train/losses.h, AdamW and the cosine schedule

@@ -1,5 +1,5 @@
-/* train_match.h — contrastive text-motion training (issue 4 item 5, issue 5
- * item 2): a T2M-structured evaluator (evaluator.h: movement conv encoder,
+/* train_match.h — contrastive text-motion training: a
+ * T2M-structured evaluator (evaluator.h: movement conv encoder,
  * BiGRU motion encoder, BiGRU text encoder over learned word vectors + POS
  * one-hot) trained in C with hand-written backward passes and AdamW.  Used
  * twice with separately trained weights: `mola train-evaluator` keeps the
@@ -13,7 +13,7 @@
  * at every step (the margin loss only learns from the shuffled negatives
  * inside its margin, which makes short CPU runs slow to converge), and the
  * logits are negative squared Euclidean distances, so the learned geometry
- * is the one R-Precision and MMDist measure (Euclidean, spec evaluator.md
+ * is the one R-Precision and MMDist measure (Euclidean, doc/model.md
  * "Metrics").  Off-diagonal pairs with the same caption text (the
  * procedural corpus repeats captions) are masked out of both softmaxes:
  * they are not negatives.

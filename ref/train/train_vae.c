@@ -91,7 +91,7 @@ static int corpus_load(corpus *d, const tvae_options *o)
             mola_error("%s/Std.npy: value %d is not positive", o->data_dir, i);
             goto fail;
         }
-        /* the evaluator normalisation (spec humanml3d.md): feat_bias 5 on the root and the feet */
+        /* the evaluator normalisation (doc/model.md "Files of the dataset"): feat_bias 5 on the root and the feet */
         if (i < 4 || i >= F - 4) d->std[i] /= 5.0f;
     }
     char path[4096], name[1024];
@@ -173,7 +173,7 @@ static int rand_int(mola_rng *r, int n) /* uniform in [0, n) */
     return (int)(((mola_rng_next(r) >> 32) * (uint64_t)n) >> 32);
 }
 
-/* One training window (spec "Training crops", the released VQMotionDataset):
+/* One training window (doc/model.md "Training crops", the released VQMotionDataset):
  * out (W, C) rows of features + flag. */
 static void make_window(float *out, const clip *cl, int F, int W, int P, mola_rng *r)
 {
@@ -456,7 +456,7 @@ static void tv_batch(tvae *v)
     for (int ch = 0; ch < Cm; ch++)
         for (int b = 0; b < B; b++)
             for (int t = 0; t < W; t++) v->gt_cbt[((size_t)ch * B + b) * W + t] = v->gt[((size_t)b * W + t) * Cm + ch];
-    for (int i = 0; i < v->Ce; i++) /* encoder input (spec "Encoder input") */
+    for (int i = 0; i < v->Ce; i++) /* encoder input (doc/model.md "Encoder input") */
         memcpy(v->enc_in + (size_t)i * B * W, v->gt_cbt + (size_t)mola_enc_channel(v->c, i) * B * W,
                sizeof(float) * B * W);
 }
@@ -485,8 +485,8 @@ static int dump_grads(st_writer *dump, const param_set *s)
     return 0;
 }
 
-/* The generator's forward and reconstruction losses (spec "Stage-1
- * reconstruction loss"): encoder, the sampled latent, decoder; gradients of
+/* The generator's forward and reconstruction losses (doc/model.md
+ * "Stage-1 loss"): encoder, the sampled latent, decoder; gradients of
  * the losses into dpred (then draw, (Cm, B, W)), dmu, dlv. */
 static void tv_generator_forward(tvae *v, losses_t *ls)
 {
@@ -498,7 +498,7 @@ static void tv_generator_forward(tvae *v, losses_t *ls)
     v->lv = convnet_forward(&v->clv, h, B, L);
     memcpy(v->mu_c, mu, sizeof(float) * nz);
     for (size_t k = 0; k < nz; k++) v->noise[k] = (float)mola_randn_q16(&v->rng) / 65536.0f;
-    for (size_t k = 0; k < nz; k++) v->zlat[k] = mu[k] + sqrtf(expf(v->lv[k])) * v->noise[k]; /* spec "Sampling" */
+    for (size_t k = 0; k < nz; k++) v->zlat[k] = mu[k] + sqrtf(expf(v->lv[k])) * v->noise[k]; /* doc/model.md "Sampling" */
     const float *raw = convnet_forward(&v->cd, v->zlat, B, L); // (Cm, B, W)
     for (int ch = 0; ch < Cm; ch++)
         for (int b = 0; b < B; b++)

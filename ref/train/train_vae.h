@@ -1,6 +1,6 @@
 /* train_vae.h — stage-1 training of MoLA v2 in C: the conv1d VAE with the
- * SAN discriminator (spec mola-v2.md "Stage 1", "SAN discriminator",
- * "Stage-1 reconstruction loss"; appendix A, Eq. 12), llm.c style: the
+ * SAN discriminator (doc/model.md "Stage 1", "SAN discriminator",
+ * "Stage-1 loss"; appendix A, Eq. 12), llm.c style: the
  * batched forward and hand-written backward of ref/infer/convnet.h, the losses of
  * ref/train/losses.h, AdamW and the multi-step schedule of ref/train/optim.h, crash-safe
  * checkpoints of ref/train/checkpoint.h.
@@ -62,7 +62,7 @@ typedef struct {
                                 disc_real disc_fake) as safetensors (tools/make_train_vectors.py --step) */
 } tvae_options;
 
-/* Defaults of the released run (spec "Hyper-parameters of the released run");
+/* Defaults of the released run (doc/model.md "Released run");
  * cfg = the official t2m size. */
 void tvae_defaults(tvae_options *o);
 
