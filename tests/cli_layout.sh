@@ -5,7 +5,9 @@
 #   - ref/ includes only ref/ and arch/ (it never sees fixed/, quant/ or conform/);
 #   - a ref/ room includes only itself (a bare "x.h" of its own folder) and the
 #     rooms below it ("room/x.h"), in the order of ROOMS below;
-#   - arch/ includes only arch/ and the C library.
+#   - arch/ includes only arch/ and the C library;
+#   - each network is written once in ref/: one file runs the DiT blocks, one
+#     walks the VAE layer lists, and conv1d / conv1d_naive are defined once.
 # quant/ and conform/ (the bridges) and cli/ may include anything.
 # Prints ok/FAIL lines for tests/run.sh; the checker is also run on a probe
 # tree with one wrong include of each kind, which it must reject.
@@ -72,6 +74,24 @@ for d in ref/*/; do d=${d%/}; d=${d#ref/}; [ -n "$(rank "$d")" ] || unknown="$un
 if [ -z "$stray$unknown" ]; then echo "ok layout-rooms (every ref/ file is in one of: $(echo "$ROOMS" | sed 's/:[0-9]//g'))"
 else echo "FAIL layout-rooms: files at the top of ref/: ${stray:-none}; folders not in ROOMS:${unknown:- none}"; rc=1; fi
 
+# each network is written once on the float side: the files of ref/ (the kernels that define
+# them aside) that run a DiT block (attention), walk a VAE layer list forward (upsample2),
+# and define a conv1d
+once() { # once ROOT NAME PATTERN -> FAIL line unless exactly one file matches; else the file
+  hits=$(cd "$1" && grep -l -E "$3" $(find ref -name '*.c' ! -path 'ref/kernels/*' | sort) 2>/dev/null)
+  n=$(printf '%s\n' "$hits" | grep -c .)
+  if [ "$n" -eq 1 ]; then echo "$hits"; else echo "FAIL layout-once: $2 in $n files of ref/ (expected 1):" $hits; fi
+}
+one_dit=$(once . "the DiT forward (attention())" '(^|[^_a-z])attention[(]')
+one_vae=$(once . "the VAE walker (upsample2())" '(^|[^_a-z])upsample2[(]')
+conv_defs=$(grep -l -E '^void conv1d(_naive)?[(]' $(find ref -name '*.c'))
+case "$one_dit$one_vae" in
+  *FAIL*) printf '%s\n%s\n' "$one_dit" "$one_vae" | grep FAIL; rc=1 ;;
+  *) if [ "$conv_defs" = "ref/kernels/kernels.c" ]; then
+       echo "ok layout-once (the DiT forward: $one_dit; the VAE layer walker: $one_vae; conv1d and conv1d_naive: $conv_defs)"
+     else echo "FAIL layout-once: conv1d / conv1d_naive defined in:" $conv_defs; rc=1; fi ;;
+esac
+
 # the checker must be able to fail: a probe tree with one wrong include of each kind
 probe=$(mktemp -d)
 mkdir -p "$probe/fixed" "$probe/arch" "$probe/ref/io" "$probe/ref/infer"
@@ -86,4 +106,13 @@ out=$(check "$probe"); n=$?
 rm -rf "$probe"
 if [ "$n" -eq 5 ]; then echo "ok layout-selftest (5 wrong includes of a probe tree caught, its 2 right ones passed)"
 else printf '%s\n' "$out" | sed 's/^/# /'; echo "FAIL layout-selftest: $n of the probe's 5 wrong includes caught"; rc=1; fi
+probe=$(mktemp -d)
+mkdir -p "$probe/ref/infer" "$probe/ref/train"
+printf 'static void f(void) { attention(o, q, c, s, 1, 8, 1, 8, w); }\n' > "$probe/ref/infer/dit.c"
+cp "$probe/ref/infer/dit.c" "$probe/ref/train/dit_train.c"
+case $(once "$probe" probe '(^|[^_a-z])attention[(]') in
+  FAIL*) echo "ok layout-once-selftest (a second DiT forward is caught)" ;;
+  *) echo "FAIL layout-once-selftest: two files running attention() passed"; rc=1 ;;
+esac
+rm -rf "$probe"
 exit $rc
