@@ -1,6 +1,6 @@
 /* mola_arch.h — the one model description shared by both engines.
  *
- * MoLA v2 (spec: ../shared/spec/mola-v2.md) is described here once, as plain
+ * MoLA v2 (doc/model.md) is described here once, as plain
  * integers: sizes, the layer sequence of the VAE encoder, decoder and SAN
  * discriminator (with the official state-dict names of every tensor), the
  * diffusion transformer's dimensions, the DDIM timestep list and the integer
@@ -19,12 +19,12 @@
 
 #define MOLA_NAME_MAX 96   /* longest tensor name, with its prefix */
 #define MOLA_MAX_OPS 64    /* longest layer list of one VAE part */
-#define MOLA_T_TRAIN 1000  /* diffusion training steps (spec: noise schedule) */
+#define MOLA_T_TRAIN 1000  /* diffusion training steps (doc/model.md "Noise schedule and sampler") */
 #define MOLA_DISC_DEPTH 3  /* ResConv1DBlocks per discriminator stage, fixed in the official code */
 
 enum { MOLA_DATASET_T2M = 0, MOLA_DATASET_KIT = 1 };
 enum { MOLA_ACT_RELU = 0, MOLA_ACT_LEAKY = 1 }; /* LeakyReLU slope 0.01 */
-/* Encoder input channel sets (spec: "Encoder input"). */
+/* Encoder input channel sets (doc/model.md "Encoder input"). */
 enum { MOLA_ENC_ROOT_POS_ROT = 0, MOLA_ENC_ALL = 1, MOLA_ENC_ROOT_POS = 2 };
 
 /* Every size of a MoLA model.  The official `mola-v2` size and the small
@@ -54,7 +54,7 @@ typedef struct {
                                * 500 (doc/differences.md "The length rule") */
 } mola_config;
 
-/* The official mola-v2 sizes for a dataset (spec: "Released run"). */
+/* The official mola-v2 sizes for a dataset (doc/model.md "Released run"). */
 void mola_config_official(mola_config *c, int dataset);
 /* 0 when every field is in range and consistent; else a static message
  * naming the first bad field. */
@@ -70,7 +70,7 @@ int mola_rotary_dim(const mola_config *c);       /* max(head_dim/2, 32) rotated 
  * mola_enc_channel(c, i) of the (T, n_feats + 1) motion. */
 int mola_enc_channel(const mola_config *c, int i);
 /* Latent frames for a target length of n motion frames: (n + 4) // 4
- * (spec: "Generation length"), or max_frames/4 when n <= 0. */
+ * (doc/model.md "Generation length"), or max_frames/4 when n <= 0. */
 int mola_latent_frames(const mola_config *c, int n);
 
 /* ---- Layer lists of the conv1d VAE and the SAN discriminator ----------- */
@@ -102,6 +102,15 @@ void mola_arch_vae_heads(const mola_config *c, mola_op *mu, mola_op *logvar);
 int mola_arch_vae_decoder(const mola_config *c, mola_op *ops);
 int mola_arch_discriminator(const mola_config *c, mola_op *ops);
 
+/* ---- Shapes through a layer list (the walker both engines size with) --- */
+
+/* Output length of a conv1d (torch.nn.Conv1d):
+ * (T + 2 pad - dilation (K - 1) - 1) / stride + 1. */
+int mola_conv1d_out_len(int T, int K, int stride, int pad, int dilation);
+/* The shape (C, T) of op o's output for an input (C, T), in place.  Returns 0,
+ * or -1 when C is not o's in_ch or the output would have no frame. */
+int mola_op_out_shape(const mola_op *o, int *C, int *T);
+
 /* ---- Tensor table: every tensor of a model file ------------------------ */
 
 typedef struct {
@@ -126,23 +135,38 @@ void mola_arch_dit_block_name(char *out, int block, const char *which);
 
 /* ---- Sampler --------------------------------------------------------- */
 
-/* DDIM with trailing spacing (spec: "Noise schedule and sampler"):
- * t_i = round(1000 - i * 1000/steps) - 1, i = 0 .. steps-1, written to
- * ts[0 .. steps-1] (999, 979, ..., 19 for 50 steps).  The previous timestep
- * of ts[i] is ts[i] - 1000/steps in diffusers' integer arithmetic
- * (MOLA_T_TRAIN / steps), < 0 meaning alpha_bar_0.  Returns steps, or 0 when
- * steps is outside 1 .. 1000. */
+/* DDIM with trailing spacing (doc/model.md "Noise schedule and sampler"):
+ * t_i = round(1000 - i * 1000/steps) - 1, i = 0 .. steps-1 (np.round: an
+ * exact half goes to the even neighbour), written to ts[0 .. steps-1] (999,
+ * 979, ..., 19 for 50 steps).  Returns steps, or 0 when steps is outside
+ * 1 .. 1000. */
 int mola_ddim_timesteps(int steps, int *ts);
+/* The previous timestep of t: t - 1000/steps in diffusers' integer
+ * arithmetic (MOLA_T_TRAIN / steps); < 0 after the last step. */
 int mola_ddim_prev(int t, int steps);
+/* The alpha_bar index a DDIM step from t lands on: mola_ddim_prev(t, steps),
+ * or 0 when that is < 0 — the last step ends at alpha_bar_0 = alpha_bar[0],
+ * not at 1 (the release's scheduler has set_alpha_to_one = False).  Every
+ * sampler of both engines takes its alpha_bar_prev from here. */
+int mola_ddim_prev_index(int t, int steps);
+
+/* ---- Step sizes of guided editing (Algorithm 1) ------------------------ */
+/* How the step size rho_t of the editing gradient follows the timestep;
+ * both engines' samplers take one of these (ref/infer/edit.h, fixed/model.h). */
+enum {
+    MOLA_STEP_QUADRATIC = 0, /* the release: 4 s t (1000 - t) / 1000^2, largest (= s) at t = 500 */
+    MOLA_STEP_CONSTANT = 1   /* rho_t = s (the release's commented-out alternative) */
+};
 
 /* ---- The shared integer noise generator -------------------------------- */
 /* Both engines draw every Gaussian number (initial latent, time-travel
  * noise, the VAE's sampled z) from this generator, so a float and a fixed run
  * with one seed are comparable sample by sample.
  *   state: SplitMix64 (Steele et al. 2014).
- *   mola_randn_q16: Irwin-Hall sum of 12 uniform 16-bit draws minus 6*2^16,
- *   i.e. an approximately N(0,1) value in Q16 (range [-6, 6), variance
- *   exactly 1 - 1/2^32 ... close enough to 1; see doc/differences.md). */
+ *   mola_randn_q16: Irwin-Hall sum of 12 uniform 16-bit draws minus their
+ *   mean 12 * 65535 / 2 = 393210, i.e. an approximately N(0,1) value in Q16
+ *   (range [-6, 6] to within 2^-16, variance exactly 1 - 1/2^32; see
+ *   doc/differences.md). */
 typedef struct { uint64_t s; } mola_rng;
 void mola_rng_seed(mola_rng *r, uint64_t seed);
 uint64_t mola_rng_next(mola_rng *r);

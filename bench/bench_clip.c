@@ -1,5 +1,5 @@
 /* bench_clip.c — the C side of bench/clip_bench.py: loads a CLIP text file
- * once (ref/clip.h), then answers lines on stdin:
+ * once (ref/text/clip.h), then answers lines on stdin:
  *   "run N CAPTION"  -> N times clip_encode_text(CAPTION) (tokenizer + the
  *                       transformer up to the end-of-text row); prints the
  *                       seconds taken and the first float, one line
@@ -10,8 +10,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "clip.h"
-#include "util.h"
+#include "text/clip.h"
+#include "io/util.h"
 
 int main(int argc, char **argv)
 {

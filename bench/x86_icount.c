@@ -31,7 +31,7 @@
 #include "../fixed/fixed_kernels.h"
 #include "mola_arch.h"
 #include "model.h"
-#include "quantize.h"
+#include "../quant/quantize.h"
 
 typedef struct {
     fxq_model q;

@@ -3,8 +3,8 @@
  * Each subcommand lives in its own file cli/cmd_<name>.c and exports
  * `int cmd_<name>(int argc, char **argv)` (argv[0] is the subcommand's name).
  * A command returns 0 on success, or 2 after recording a one-line error with
- * mola_error() (ref/util.h); main() prints it as "mola <cmd>: <message>".
- * Outputs are written atomically (ref/util.h), so an error leaves none.
+ * mola_error() (ref/io/util.h); main() prints it as "mola <cmd>: <message>".
+ * Outputs are written atomically (ref/io/util.h), so an error leaves none.
  */
 #ifndef MOLA_CLI_H
 #define MOLA_CLI_H
@@ -43,32 +43,32 @@ typedef struct {
 } cli_command;
 
 #define MOLA_COMMAND(fn) int fn(int argc, char **argv)
-/* issue 2: float reference */
+/* the float reference */
 MOLA_COMMAND(cmd_info);
 MOLA_COMMAND(cmd_encode);
 MOLA_COMMAND(cmd_decode);
 MOLA_COMMAND(cmd_denoise);
 MOLA_COMMAND(cmd_joints);
 MOLA_COMMAND(cmd_generate);
-/* issue 3: data */
+/* data */
 MOLA_COMMAND(cmd_synth);
 MOLA_COMMAND(cmd_import);
 MOLA_COMMAND(cmd_render);
 MOLA_COMMAND(cmd_describe);
-/* issue 4: training */
+/* training */
 MOLA_COMMAND(cmd_train_vae);
 MOLA_COMMAND(cmd_train_diffusion);
 MOLA_COMMAND(cmd_train_text);
-/* issue 5: evaluation */
+/* evaluation */
 MOLA_COMMAND(cmd_metrics);
 MOLA_COMMAND(cmd_train_evaluator);
 MOLA_COMMAND(cmd_eval);
-/* issue 6: editing */
+/* editing */
 MOLA_COMMAND(cmd_edit);
-/* issue 7, 8: fixed point and conformance */
+/* fixed point and conformance */
 MOLA_COMMAND(cmd_quantize);
 MOLA_COMMAND(cmd_conform);
-/* issue 9: documentation */
+/* documentation */
 MOLA_COMMAND(cmd_figures);
 /* CLIP ViT-B/32's text encoder (doc/text.md) */
 MOLA_COMMAND(cmd_text_embed);
@@ -78,7 +78,7 @@ MOLA_COMMAND(cmd_text_embed);
  * malloc'd; dim > 0 requires embed_dim == dim (the denoiser's text width);
  * cfg (may be NULL) receives the sizes.  -1 with mola_error on failure. */
 #include <stdint.h>
-#include "../ref/clip.h"
+#include "text/clip.h"
 int cli_clip_embed(const char *clip_path, const char *text, int dim, float **emb, int32_t **ids, clip_config *cfg);
 
 #endif

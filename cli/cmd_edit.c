@@ -1,10 +1,10 @@
 /* cmd_edit.c — `mola edit --model M (--text "..." [--clip C] | --text-emb E.npy)
  * --control C.npy [--edit-scale s] [--repeats r] [--steps 50] [--cfg S]
  * [--seed S] [--init-noise Z.npy] [--step-size quadratic|constant]
- * [--length N] [--dist D] --out DIR` (issue 6, item 4; spec mola-v2.md "Editing").
+ * [--length N] [--dist D] --out DIR` (doc/model.md "Editing").
  *
  * --control is a (N, J, 3) float32 .npy (metres, y up, zeros free: the
- * release's format) or a builder spec of ref/controls.h (path:zigzag,
+ * release's format) or a builder spec of ref/data/controls.h (path:zigzag,
  * path:circle, path:straight, path:FILE.npy, inbetween[:FILE.npy],
  * upper:FILE.npy; --length N frames, default 100 or the file's; --dist D
  * metres travelled, default 2.5).  The motion has N frames, the latent
@@ -19,7 +19,7 @@
  * control used, DIR/control_error.json (the release's editing metrics) and
  * DIR/filmstrip.svg with the control targets drawn as crosses.
  *
- * A .q8 --model (by magic, issue 7) runs the integer engine: fixed/edit_sample.c
+ * A .q8 --model (by magic) runs the integer engine: fixed/edit_sample.c
  * (Algorithm 1 in integers) and the integer decoder / recover_from_ric; the
  * text embedding (--text-emb, required: a .q8 carries no text encoder), the
  * control, the edit scale and --init-noise are rounded to Q16 at the
@@ -36,15 +36,15 @@
 #include <math.h>
 
 #include "../fixed/model.h"
-#include "../ref/controls.h"
-#include "../ref/edit.h"
-#include "../ref/io.h"
-#include "../ref/model.h"
-#include "../ref/motion.h"
-#include "../ref/quantize.h"
-#include "../ref/render.h"
-#include "../ref/synth.h"
-#include "../ref/util.h"
+#include "data/controls.h"
+#include "infer/edit.h"
+#include "io/io.h"
+#include "infer/model.h"
+#include "infer/motion.h"
+#include "../quant/quantize.h"
+#include "draw/render.h"
+#include "data/synth.h"
+#include "io/util.h"
 #include "cli.h"
 
 static int ends_with(const char *s, const char *suf)
@@ -75,7 +75,7 @@ typedef struct {
     const char *model, *text_path, *text, *init_path, *dir, *control_arg, *raw_out;
     long seed, length;
     double cfg, dist;
-    const char *clip; /* --clip: CLIP encodes --text (ref/clip.h) */
+    const char *clip; /* --clip: CLIP encodes --text (ref/text/clip.h) */
 } edit_args;
 
 /* The control of the command line: a builder spec or a file (N frames within
@@ -127,7 +127,7 @@ static int32_t out_q16(const fxq_model *q, int16_t v, int ch)
     return (int32_t)(p < 0 ? -r : r);
 }
 
-/* The integer engine (issue 7): a .q8 model. */
+/* The integer engine: a .q8 model. */
 static int edit_q8(const edit_args *a, mola_edit_opts *eo)
 {
     fxq_model q;
@@ -384,9 +384,9 @@ int cmd_edit(int argc, char **argv)
         if (load_control(c, &ea, &control, &N, &ct)) goto done;
     }
     const int L = mola_latent_frames(c, N), T = L * mola_latent_factor(c);
-    if (clip) { /* CLIP ViT-B/32 (ref/clip.h), the official model's conditioning */
+    if (clip) { /* CLIP ViT-B/32 (ref/text/clip.h), the official model's conditioning */
         if (cli_clip_embed(clip, text, c->dit_dim, &emb, NULL, NULL)) goto done;
-    } else if (text) { /* the built-in text encoder (ref/textenc.h), as generate */
+    } else if (text) { /* the built-in text encoder (ref/text/textenc.h), as generate */
         emb = mola_calloc((size_t)c->dit_dim, sizeof(float));
         if (!emb || mola_text_encode(&m, emb, text)) goto done;
     } else if (mola_read_text_emb(text_path, c, 1, &emb)) {

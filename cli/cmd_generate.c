@@ -1,18 +1,18 @@
 /* cmd_generate.c — `mola generate --model M (--text-emb E.npy | --text "..." [--clip C.safetensors])
  * [--length N] [--steps 50] [--cfg S] [--seed S] [--init-noise Z.npy] --out DIR`
- * (issue 2, item 4; spec mola-v2.md "Noise schedule and sampler",
+ * (doc/model.md "Noise schedule and sampler",
  * "Generation length").
  *
  * Writes DIR/latent.npy (Z, L), DIR/features.npy (n, n_feats) normalised
  * features cut at the flag's length (or at N), DIR/joints.npy (n, J, 3)
  * metres (with --text also DIR/text_emb.npy, the embedding used).  --clip C
- * encodes --text with CLIP ViT-B/32 (ref/clip.h, doc/text.md) instead of the
+ * encodes --text with CLIP ViT-B/32 (ref/text/clip.h, doc/text.md) instead of the
  * model's built-in encoder: the official model's conditioning.  With a batch (E (B, D) or Z (B, Z, L)) every file gets the batch
  * axis; motions shorter than the longest are zero-padded and
  * DIR/lengths.npy (B) int32 holds each length.  --cfg defaults to the
  * model's guidance (11 for HumanML3D, 7 for KIT); 0 or 1 disables guidance.
  *
- * A .q8 model (by magic; issue 7): the integer engine (fixed/sampler.c
+ * A .q8 model (by magic): the integer engine (fixed/sampler.c
  * fxq_generate: the same initial noise as the float for one seed, guided
  * DDIM in Q16, the integer decoder, the integer recover_from_ric).  The text
  * embedding must come as --text-emb (a .q8 carries no text encoder); it and
@@ -25,11 +25,11 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "../ref/io.h"
-#include "../ref/model.h"
-#include "../ref/motion.h"
-#include "../ref/quantize.h"
-#include "../ref/util.h"
+#include "io/io.h"
+#include "infer/model.h"
+#include "infer/motion.h"
+#include "../quant/quantize.h"
+#include "io/util.h"
 #include "cli.h"
 
 static int generate_q8(const char *model, const char *text_path, const char *clip, const char *text, long length,
@@ -272,7 +272,7 @@ int cmd_generate(int argc, char **argv)
     }
     const int batched = Bt > 0 || Bn > 0, nb = Bt > Bn ? (Bt ? Bt : 1) : (Bn ? Bn : 1);
     if (text_path && mola_read_text_emb(text_path, c, nb, &emb)) goto done;
-    if (text) { /* CLIP (--clip) or the built-in text encoder (ref/textenc.h), one embedding for every row */
+    if (text) { /* CLIP (--clip) or the built-in text encoder (ref/text/textenc.h), one embedding for every row */
         emb = mola_malloc((size_t)nb * c->dit_dim * sizeof(float));
         float *ce = NULL;
         if (!emb) goto done;

@@ -1,13 +1,13 @@
 /* cmd_synth.c — `mola synth --out DIR [--count N] [--seed S] [--threads K]
  * [--families v1|v2]`: write a procedural HumanML3D-format corpus
- * (ref/synth.h) and print a summary: clips per family, foot-skate ratio,
+ * (ref/data/synth.h) and print a summary: clips per family, foot-skate ratio,
  * time.  `mola synth --list [--families v1|v2]` prints the families of a set
  * with an example caption each and writes nothing.  The family set v1 is the
  * one the committed bundled model was trained on (doc/data.md). */
 #include <stdio.h>
 
-#include "../ref/synth.h"
-#include "../ref/util.h"
+#include "data/synth.h"
+#include "io/util.h"
 #include "cli.h"
 
 static int list_families(int version)

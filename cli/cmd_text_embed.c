@@ -1,6 +1,6 @@
 /* cmd_text_embed.c — `mola text-embed --clip C.safetensors --text "..."
  * [--tokens-out T.npy] --out E.npy`: CLIP ViT-B/32's encode_text(clip.tokenize(text,
- * truncate=True)) in C (ref/clip.h; doc/text.md, "CLIP text encoder").
+ * truncate=True)) in C (ref/text/clip.h; doc/text.md, "CLIP text encoder").
  *
  * Writes E.npy, the embed_dim (512) float32 text features (the --text-emb of
  * the official model), and with --tokens-out the context_length (77) token
@@ -12,9 +12,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "../ref/clip.h"
-#include "../ref/io.h"
-#include "../ref/util.h"
+#include "text/clip.h"
+#include "io/io.h"
+#include "io/util.h"
 #include "cli.h"
 
 int cli_clip_embed(const char *clip_path, const char *text, int dim, float **emb, int32_t **ids, clip_config *cfg)

@@ -4,7 +4,7 @@
 #include <string.h>
 
 #include "../fixed/fixed_kernels.h"
-#include "../ref/util.h"
+#include "io/util.h"
 #include "cli.h"
 
 static const cli_command commands[] = {

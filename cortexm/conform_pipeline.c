@@ -4,7 +4,7 @@
  * guided editing steps with time travel on the
  * small model) on a device of cortexm/targets.tsv (qemu, cortexm/platform.h), compiled in by
  * tools/fixed_pipeline_to_c.py (SHA-256 checked), with the report lines of the host's
- * `mola conform --engine fixed` (ref/conform.c, the fixed stages):
+ * `mola conform --engine fixed` (conform/conform.c, the fixed stages):
  *   "ok   ID  STAGE  exact (ROLE)" or "FAIL ID  STAGE  exact: first differing element ..."
  * then "N passed, N failed".  Every stage runs in one static pool (no malloc); each .q8 is
  * parsed in place from flash.  Exit status 0 only when every vector matches.  C99. */

@@ -2,7 +2,7 @@
  * rows fixed.pipeline.* of vectors/MANIFEST.tsv) as const arrays for a microcontroller:
  * written by tools/fixed_pipeline_to_c.py (every file's SHA-256 checked against the
  * manifest first), run by cortexm/conform_pipeline.c with the report lines of the host's
- * `mola conform --engine fixed` (ref/conform.c, the fixed stages). */
+ * `mola conform --engine fixed` (conform/conform.c, the fixed stages). */
 #ifndef MOLA_FX_PIPELINE_H
 #define MOLA_FX_PIPELINE_H
 

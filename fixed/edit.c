@@ -1,5 +1,5 @@
 /* edit.c — the control loss of editing and its gradient in integers (the
- * twin of ref/edit.c:mola_edit_loss_grad; spec mola-v2.md "Editing",
+ * twin of ref/infer/edit.c:mola_edit_loss_grad; spec mola-v2.md "Editing",
  * appendix B, Algorithm 1; doc/fixed-point.md "Editing in integers").
  *
  * Forward (bit-exact with fxq_vae_decode + fxq_denormalize +
@@ -16,7 +16,7 @@
  *   loss   = sum_{n,j} || (J - y) (.) m ||_2         Q16 metres, int64
  * Backward:
  *   dL/dJ = r / ||r||      a unit vector, Q30 (0 where r = 0, as torch.norm)
- *   recover_from_ric backward: the reverse sweep of ref/motion.c (running
+ *   recover_from_ric backward: the reverse sweep of ref/infer/motion.c (running
  *   sums of the root and the yaw), int64 Q30 gradients, the yaw's sin/cos
  *   from the forward's Q15 tables
  *   dL/dnorm = dL/dfeat * std                         int64 Q30
@@ -75,7 +75,7 @@ static void record_mask(const int16_t *y, size_t n, uint8_t *mask, size_t at)
 }
 
 /* ---- recover_from_ric, forward per frame and backward (fixed/motion.c's
- * arithmetic for the forward, ref/motion.c's sweep for the backward) --------- */
+ * arithmetic for the forward, ref/infer/motion.c's sweep for the backward) --------- */
 
 /* 2^32 / (2 pi) rounded (fixed/motion.c) */
 #define FX_TURNS_PER_RAD_Q16 683565276LL
@@ -385,7 +385,7 @@ static int64_t ric_loss(edit_ws *w, const int32_t *control)
     return loss;
 }
 
-/* Reverse sweep (ref/motion.c ric_backward): mot (N, NR) <- dL/dnorm Q30. */
+/* Reverse sweep (ref/infer/motion.c ric_backward): mot (N, NR) <- dL/dnorm Q30. */
 static void ric_backward(edit_ws *w, const int32_t *control)
 {
     const fxq_model *m = w->m;

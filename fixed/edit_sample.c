@@ -1,5 +1,5 @@
 /* edit_sample.c — the guided sampler of editing in integers (Algorithm 1 with
- * time travel; the twin of ref/edit.c:mola_edit_sample; spec mola-v2.md
+ * time travel; the twin of ref/infer/edit.c:mola_edit_sample; spec mola-v2.md
  * "Editing"; doc/fixed-point.md "Editing in integers").
  *
  * Per DDIM step t -> t' (trailing spacing), repeated r_t times:
@@ -34,7 +34,7 @@ size_t fxq_edit_arena_size(const fxq_model *m, int L, int N)
     return 3 * n + up16(MOLA_T_TRAIN * sizeof(int)) + (g > d ? g : d);
 }
 
-/* rho_t in Q16 (ref/edit.c mola_edit_step_size): quadratic 4 s t (1000 - t) / 1000^2,
+/* rho_t in Q16 (ref/infer/edit.c mola_edit_step_size): quadratic 4 s t (1000 - t) / 1000^2,
  * rounded half up (s >= 0); constant s. */
 static int32_t step_size_q16(int mode, int32_t s_q16, int t)
 {

@@ -12,7 +12,7 @@
  *   phase a uint32 angle in turns, Q32 (2^32 = one full turn = 2 pi rad)
  *   bf   block floating point (the editing gradients): int32 mantissas g and
  *        one exponent e per tensor, real = g * 2^e
- * Layouts follow ref/kernels.h: conv activations (C, T), tokens (N, D),
+ * Layouts follow ref/kernels/kernels.h: conv activations (C, T), tokens (N, D),
  * conv weights (Cout, Cin, K), linear weights (Dout, Din).
  *
  * Every kernel KERNEL has a plain reference loop KERNEL_ref, written to be read

@@ -3,7 +3,7 @@
  * The file is a 128-byte header and a sequence of records, each a 16-byte
  * record header {tag, element bytes, count, sequence number} and its data
  * padded to 16 bytes.  The parser walks the arch layer lists and takes the
- * records in the order the quantiser (ref/quantize.c) wrote them, checking
+ * records in the order the quantiser (quant/quantize.c) wrote them, checking
  * every tag, element size and count against the config: the file carries
  * no names, the architecture is arch/mola_arch.h.  C99, no allocation.
  */
@@ -173,7 +173,7 @@ static void parse_head(reader *r, fxq_head *h, const mola_op *op, int32_t lo, in
         if (h->scale_m[i] < 0) r->err = "head scale out of range";
 }
 
-/* ---- the denoiser's records (version 2; ref/quantize.c dit_records) ------ */
+/* ---- the denoiser's records (version 2; quant/quantize.c dit_records) ------ */
 
 static void check_ms(reader *r, int32_t m_, int32_t e, const char *what)
 {

@@ -223,7 +223,7 @@ const fxq_act *fxq_fused_act(const fxq_layer *ls, int n, int i);
 /* ---- motion (fixed/motion.c) --------------------------------------------- */
 
 /* joints (T, J, 3) Q16 metres from de-normalised feats (T, n_feats) Q16: the
- * integer recover_from_ric (ref/motion.h), yaw through fx_sin_q15/fx_cos_q15.
+ * integer recover_from_ric (ref/infer/motion.h), yaw through fx_sin_q15/fx_cos_q15.
  * Other shapes zero the output (as the float one). */
 void fxq_recover_from_ric(int32_t *joints, const int32_t *feats, int T, int J, int n_feats);
 /* feats (T, n_feats) Q16 = norm (T, C_in) Q16 * std + mean (the model's Q16 statistics). */
@@ -240,7 +240,7 @@ void fxq_denormalize(int32_t *feats, const int32_t *norm, const fxq_model *m, in
  *                             quantised at the float boundary (NULL: the
  *                             unconditional pass, exactly the float's zero text)
  *   cfg scale s               Q16 (11 -> 720896); s == 1<<16 runs one pass
- * Same seed, same initial noise as ref/sampler.c (mola_randn_q16 of arch/).
+ * Same seed, same initial noise as ref/infer/sampler.c (mola_randn_q16 of arch/).
  */
 
 /* Bytes of arena for one denoiser call / one guided call on L latent frames. */
@@ -272,7 +272,7 @@ int fxq_generate(const fxq_model *m, int16_t *motion, int32_t *latent_q16, const
 
 
 /* ---- integer editing (fixed/edit.c): Algorithm 1 in integers ---------------
- * The twin of ref/edit.h (same loss, same sampler, same r_t semantics, the
+ * The twin of ref/infer/edit.h (same loss, same sampler, same r_t semantics, the
  * time-travel noise from the same shared generator).
  *   control (N, J, 3) int32 Q16 metres, 0 = free (the release's mask rule)
  *   grad    (Z, L)    int32 Q16 of dL/dz0 (the format chosen and documented
@@ -284,7 +284,7 @@ size_t fxq_edit_arena_size(const fxq_model *m, int L, int N);
 int fxq_edit_loss_grad(const fxq_model *m, int32_t *grad_q16, int64_t *loss_q16, const int32_t *z0_q16,
                        const int32_t *control_q16, int L, int N, void *arena, size_t arena_bytes);
 /* Guided sampling in place (latent: the initial noise in, z_0 out).
- * repeats [steps] r_t >= 1 or NULL (all 1); step_mode MOLA_STEP_* of ref/edit.h
+ * repeats [steps] r_t >= 1 or NULL (all 1); step_mode MOLA_STEP_* of ref/infer/edit.h
  * (0 quadratic, 1 constant); rng supplies the time-travel noise. */
 int fxq_edit_sample(const fxq_model *m, int32_t *latent_q16, const int32_t *text_q16, int L,
                     const int32_t *control_q16, int N, int steps, int32_t cfg_q16, int32_t edit_scale_q16,

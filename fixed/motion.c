@@ -1,4 +1,4 @@
-/* motion.c — integer recover_from_ric (the twin of ref/motion.c, spec
+/* motion.c — integer recover_from_ric (the twin of ref/infer/motion.c, spec
  * humanml3d.md "recover_from_ric") and the de-normalisation of features.
  *
  * Formats: features and joints int32 Q16 (metres, radians per frame); the

@@ -1,13 +1,13 @@
 /* sampler.c — the integer noise schedule, guided DDIM and generation (the
- * integer twin of ref/sampler.c; spec mola-v2.md "Noise schedule and
+ * integer twin of ref/infer/sampler.c; spec mola-v2.md "Noise schedule and
  * sampler", "Classifier-free guidance").
  *
  * Latents and eps are int32 Q16 throughout; the schedule comes from the
  * model's tables (sqrt(alpha_bar) Q30, sqrt(1 - alpha_bar) Q30,
- * 1/sqrt(alpha_bar) Q26, computed by the quantiser from ref/sampler.c
+ * 1/sqrt(alpha_bar) Q26, computed by the quantiser from ref/infer/sampler.c
  * mola_alpha_bar); the timesteps are arch's mola_ddim_timesteps (trailing
  * spacing) and the initial noise is the shared generator's mola_randn_q16,
- * the very numbers ref/sampler.c mola_randn_fill turns into floats, so a
+ * the very numbers ref/infer/sampler.c mola_randn_fill turns into floats, so a
  * float and an integer run with one seed start from the same latent.
  * No allocation, no floating point, C99.
  */
@@ -67,7 +67,7 @@ int fxq_generate(const fxq_model *m, int16_t *motion, int32_t *latent_q16, const
 {
     const size_t n = (size_t)m->cfg.latent_dim * (size_t)(L > 0 ? L : 0);
     if (L < 1 || L > 4095 || arena_bytes < fxq_generate_arena_size(m, L)) return -1;
-    /* the initial latent: given, or N(0, I) from the shared generator (ref/sampler.c mola_generate) */
+    /* the initial latent: given, or N(0, I) from the shared generator (ref/infer/sampler.c mola_generate) */
     if (init_q16) {
         memmove(latent_q16, init_q16, n * sizeof(int32_t));
     } else {

@@ -3,7 +3,7 @@
  * The same arch layer lists are walked op by op.  Number formats
  * (doc/fixed-point.md "The VAE in integers"): activations are s16 (channels,
  * time), symmetric, one scale per tensor chosen by the quantiser
- * (ref/quantize.c) from calibration ranges; weights w8 per output channel;
+ * (quant/quantize.c) from calibration ranges; weights w8 per output channel;
  * accumulators int64 and the double-rounding requantisation mbqm64.  Why s16
  * and not s8: a decoder pass has about 35 requantisation points; at s8 each
  * costs ~36 dB of SQNR and together they gave 16.6 dB on the small model,

@@ -33,7 +33,7 @@ variant() {
     $CC -std=c99 -O2 $SAN $NOFP "$@" -Iarch -c "$s" -o "$d/obj/$(basename "$s" .c).o" 2>>"$d/cc.err" || return 1
   done
   ar rcs "$d/libmola_fixed.a" "$d"/obj/*.o
-  $CC -O1 $SAN $build/cli/*.o $build/libmola_ref.a "$d/libmola_fixed.a" $build/libmola_arch.a $LIBS_EXT \
+  $CC -O1 $SAN $build/cli/*.o $build/libmola_conform.a $build/libmola_quant.a $build/libmola_ref.a "$d/libmola_fixed.a" $build/libmola_arch.a $LIBS_EXT \
     -o "$d/mola" 2>>"$d/cc.err"
 }
 
@@ -70,7 +70,7 @@ if variant ref -DMOLA_KERNELS_REF; then
   for t in test_fixed_kernels test_fixed_fuzz test_fixed_dit test_fixed_edit test_fixed_edit_sample test_fixed_model; do
     [ -f "tests/$t.c" ] || continue
     if $CC -std=c11 -O1 $SAN -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -Iarch -Iref -Ifixed -Itests "tests/$t.c" \
-         $build/libmola_ref.a "$tmp/ref/libmola_fixed.a" $build/libmola_arch.a $LIBS_EXT -lcmocka -o "$tmp/$t" \
+         $build/libmola_conform.a $build/libmola_quant.a $build/libmola_ref.a "$tmp/ref/libmola_fixed.a" $build/libmola_arch.a $LIBS_EXT -lcmocka -o "$tmp/$t" \
          2>>"$tmp/ref/cc.err" && "$tmp/$t" >"$tmp/$t.out" 2>&1; then
       ok "kernels-ref-$t ($(grep -c '^\[       OK \]' "$tmp/$t.out") tests pass against the ref kernels)"
     else

@@ -121,7 +121,7 @@ for s in fixed/*.c; do
     2>>"$tmp/ref/cc.err" || ref_ok=0
 done
 ar rcs "$tmp/ref/libmola_fixed.a" "$tmp"/ref/obj/*.o
-$CC -O1 $SAN $build/cli/*.o $build/libmola_ref.a "$tmp/ref/libmola_fixed.a" $build/libmola_arch.a \
+$CC -O1 $SAN $build/cli/*.o $build/libmola_conform.a $build/libmola_quant.a $build/libmola_ref.a "$tmp/ref/libmola_fixed.a" $build/libmola_arch.a \
   $(pkg-config --libs openblas 2>/dev/null || echo -lopenblas) -lm -lpthread -o "$tmp/ref/mola" 2>>"$tmp/ref/cc.err" ||
   ref_ok=0
 gen() { # gen NAME MOLA [LEVEL]: the checksum of latent_q16 + motion_s16

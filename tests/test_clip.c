@@ -1,4 +1,4 @@
-/* test_clip.c — CLIP's text side in C (ref/clip.h; doc/text.md, "CLIP text encoder"):
+/* test_clip.c — CLIP's text side in C (ref/text/clip.h; doc/text.md, "CLIP text encoder"):
  *  - the tokenizer equals tools/clip_torch.py's reimplementation of
  *    clip.tokenize (real merges) on every caption of vectors/ref/clip/;
  *  - the small random text encoder equals the PyTorch mirror (<= 1e-4) and
@@ -13,8 +13,8 @@
 
 #include <dirent.h>
 
-#include "clip.h"
-#include "kernels.h"
+#include "text/clip.h"
+#include "kernels/kernels.h"
 
 #define V "vectors/ref/clip/"
 

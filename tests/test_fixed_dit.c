@@ -1,4 +1,4 @@
-/* test_fixed_dit.c — the integer denoiser, CFG, DDIM and generation (issue 7).
+/* test_fixed_dit.c — the integer denoiser, CFG, DDIM and generation.
  *
  * Model: vectors/fixed/dit/small.q8, the small model of vectors/ref/small
  * quantised by tools/make_fixed_dit_vectors.sh.  Checks:
@@ -18,9 +18,9 @@
 #include <unistd.h>
 
 #include "../fixed/model.h"
-#include "model.h"
-#include "quantize.h"
-#include "synth.h"
+#include "infer/model.h"
+#include "../quant/quantize.h"
+#include "data/synth.h"
 #include "testutil.h"
 
 #define Q8 "vectors/fixed/dit/small.q8"

@@ -1,4 +1,4 @@
-/* test_fixed_model.c — the .q8 container and the integer VAE (issue 7).
+/* test_fixed_model.c — the .q8 container and the integer VAE.
  *
  * The small HumanML3D model of vectors/ref/small is quantised on a small
  * synthetic corpus (synth_corpus); the integer decoder / encoder are then
@@ -10,9 +10,9 @@
 #include <unistd.h>
 
 #include "../fixed/model.h"
-#include "model.h"
-#include "quantize.h"
-#include "synth.h"
+#include "infer/model.h"
+#include "../quant/quantize.h"
+#include "data/synth.h"
 #include "testutil.h"
 
 static char g_dir[256];

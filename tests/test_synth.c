@@ -1,4 +1,4 @@
-/* test_synth.c — the procedural corpus (ref/synth.h): determinism, clip
+/* test_synth.c — the procedural corpus (ref/data/synth.h): determinism, clip
  * lengths, statures, rigid bones, foot skating, captions that match the
  * motion they name (the direction words and the counts included), words the
  * text lexicon knows, finite statistics, features -> recover_from_ric
@@ -8,10 +8,10 @@
 #include <unistd.h>
 
 #include "testutil.h"
-#include "motion.h"
-#include "motion_stats.h"
-#include "synth.h"
-#include "text.h"
+#include "infer/motion.h"
+#include "eval/motion_stats.h"
+#include "data/synth.h"
+#include "text/text.h"
 
 #define NSEED 6 /* clips per family in the sweeps */
 #define V2 SYNTH_V2
@@ -563,7 +563,7 @@ static void align(float *out, const synth_clip *c)
  * frame-0 facing used for the +z alignment, and recover_from_ric assumes
  * they agree, so the recovered motion is turned by that small angle as a
  * whole (HumanML3D's own new_joints carry the same turn).  Clips turning
- * past 180 degrees (circles, turning around) are compared in full: ref/motion.c
+ * past 180 degrees (circles, turning around) are compared in full: ref/infer/motion.c
  * makes the root rotations sign-continuous, where HumanML3D's yaw velocity
  * would take the wrong sign for one frame. */
 static int in_place(int f)

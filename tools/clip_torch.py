@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""clip_torch.py — the oracle of the C CLIP text side (ref/clip.c, ref/clip_tokenizer.c).
+"""clip_torch.py — the oracle of the C CLIP text side (ref/text/clip.c, ref/text/clip_tokenizer.c).
 
 Written from the facts in doc/text.md, "CLIP text encoder" (OpenAI's
 clip/model.py, clip/simple_tokenizer.py, clip/clip.py), not copied:

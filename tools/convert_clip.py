@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""convert_clip.py — CLIP ViT-B/32 (text side) -> one safetensors file for ref/clip.c.
+"""convert_clip.py — CLIP ViT-B/32 (text side) -> one safetensors file for ref/text/clip.c.
 
   /usr/bin/python3 tools/convert_clip.py --clip ViT-B-32.pt -o clip.safetensors
         [--bpe models/clip/bpe_simple_vocab_16e6.txt.gz] [--heads H]
@@ -178,7 +178,7 @@ def convert_tokenizer(out, bpe):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description="CLIP (ViT-B/32) text side -> safetensors for ref/clip.c")
+    ap = argparse.ArgumentParser(description="CLIP (ViT-B/32) text side -> safetensors for ref/text/clip.c")
     ap.add_argument("--clip", help="ViT-B-32.pt (TorchScript) or a torch state dict")
     ap.add_argument("--bpe", default=DEFAULT_BPE, help="bpe_simple_vocab_16e6.txt.gz (default: the copy in models/clip)")
     ap.add_argument("--heads", type=int, default=0, help="attention heads (default width / 64)")

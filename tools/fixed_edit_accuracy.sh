@@ -1,6 +1,6 @@
 #!/bin/sh
 # fixed_edit_accuracy.sh — editing in integers against the float reference
-# (issue 7 item 3 "edit"; the table of doc/fixed-point.md "Editing in integers").
+# (the table of doc/fixed-point.md "Editing in integers").
 #
 #   tools/fixed_edit_accuracy.sh [-m MODEL] [-b BUILD] [-s STEPS] [-n "SEEDS"] [-w WORK]
 #
@@ -8,7 +8,7 @@
 # synthetic calibration corpus (mola synth --count 64 --seed 3), so the script
 # re-runs unchanged on a retrained model.  Then:
 #   1. gradient agreement: BUILD/tests/test_fixed_edit_sample in report mode
-#      (MOLA_EDIT_MODEL): the integer dL/dz0 against ref/edit.c's for
+#      (MOLA_EDIT_MODEL): the integer dL/dz0 against ref/infer/edit.c's for
 #      z0 ~ N(0, I) (shared generator, seeds 1..4), with the 37-frame control
 #      of vectors/ref/edit and the release's zigzag; cosine, relative L2,
 #      the loss and the time of one call of each;
@@ -19,7 +19,7 @@
 #      mola generate, or the zero embedding without one), the same initial
 #      noise (the shared generator), for no guidance and the release's
 #      edit scale 0.6 (r = 1, 2) and 2; kps_mean_err (metres) of each engine,
-#      their ratio (issue 7: int8 within 1.5x of float) and the CLI's
+#      their ratio (the target: int8 within 1.5x of float) and the CLI's
 #      seconds per motion;
 #   3. the editing arena (bytes) of the bundled sizes (L = 50, N = 196);
 #   4. bit-exactness: fixed/ and arch/ rebuilt with gcc and clang at -O0, -O2
@@ -99,7 +99,7 @@ done
 echo "model: $MODEL ($(printf '%s\n' "$info" | sed -n 's/^  vae: //p' | head -1)); .q8 quantised on mola synth --count 64 --seed 3"
 echo "text: $textnote; steps $STEPS; cfg: the model's; seeds: $SEEDS"
 echo
-echo "Gradient dL/dz0, integer vs ref/edit.c, z0 ~ N(0, I) (seeds 1-4 of the shared generator):"
+echo "Gradient dL/dz0, integer vs ref/infer/edit.c, z0 ~ N(0, I) (seeds 1-4 of the shared generator):"
 echo
 echo "| control | N | cosine (min / mean) | rel. L2 error (mean / max) | loss int8 / float (m, mean) | ms per call int8 / float |"
 echo "|---|---|---|---|---|---|"
@@ -134,12 +134,12 @@ for cc in gcc clang; do
   for opt in "-O0" "-O2" "-O1 -fsanitize=undefined -fno-sanitize-recover=undefined"; do
     d=$W/bx/$cc$(printf '%s' "$opt" | tr -dc 'A-Za-z0-9'); mkdir -p "$d"; okb=1
     for f in fixed/*.c arch/*.c; do
-      $cc -std=c99 $opt -Wall -Wextra -Wno-unused-parameter -pedantic -mgeneral-regs-only -Iarch -c "$f" \
+      $cc -std=c99 $opt -Wall -Wextra -pedantic -mgeneral-regs-only -Iarch -c "$f" \
         -o "$d/$(basename "$f" .c).o" 2>>"$d/log" || okb=0
     done
     for t in test_fixed_edit test_fixed_edit_sample; do
       [ $okb -eq 1 ] && $cc -std=c11 $opt -D_DEFAULT_SOURCE -Iarch -Iref -Ifixed -Itests tests/$t.c "$d"/*.o \
-        "$BUILD/libmola_ref.a" -lopenblas -lcmocka -lm -lpthread -o "$d/$t" 2>>"$d/log" || okb=0
+        "$BUILD/libmola_quant.a" "$BUILD/libmola_ref.a" -lopenblas -lcmocka -lm -lpthread -o "$d/$t" 2>>"$d/log" || okb=0
     done
     if [ $okb -eq 1 ]; then
       out=$("$d/test_fixed_edit" 2>&1); rc=$?

@@ -1,10 +1,10 @@
 #!/usr/bin/python3
-"""make_loss_vectors.py — oracle values and gradients of ref/losses.c from torch autograd.
+"""make_loss_vectors.py — oracle values and gradients of ref/train/losses.c from torch autograd.
 
 Writes vectors/ref/losses/: a predicted and a target motion batch (rows, 264)
 with a padded tail (flag 0), mu/logvar, SAN maps, and for each loss its value
 and gradient as computed by torch (SmoothL1Loss, BCEWithLogitsLoss, the KL
-term, MSELoss and the three SAN losses of the spec).
+term, MSELoss and the three SAN losses of doc/model.md "SAN discriminator").
 """
 import os
 import sys

@@ -241,7 +241,7 @@ if exists(f"{CL}tokens.npy"):
               [("clip", f"{CL}small.safetensors"), ("tokens", f"{CL}small_tokens.npy")],
               [("emb", f"{CL}small_emb.npy")], "stage")
 
-# ---- fixed-point pipeline stages (issue 7): vectors/fixed/<stage>/MANIFEST.tsv when they land ----
+# ---- fixed-point pipeline stages: vectors/fixed/<stage>/MANIFEST.tsv when they land ----
 for group in sorted(os.listdir(os.path.join(ROOT, "fixed"))):
     man = os.path.join(ROOT, "fixed", group, "STAGES.tsv")
     if group == "kernels" or not os.path.exists(man):

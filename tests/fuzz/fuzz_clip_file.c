@@ -1,4 +1,4 @@
-/* fuzz_clip_file.c — libFuzzer target for clip_parse (ref/clip.c): the CLIP
+/* fuzz_clip_file.c — libFuzzer target for clip_parse (ref/text/clip.c): the CLIP
  * text file of tools/convert_clip.py (safetensors header, metadata format and
  * clip_config, every tensor name and shape, the merges tensor), then one
  * caption through the model when the file is accepted.
@@ -8,14 +8,14 @@
  *    weights may overflow to Inf and NaN: arithmetic, not a defect of the reader).
  * Seeds: tests/fuzz/corpus/clip_file/ (small files made by tools/convert_clip.py).
  * fuzz-max-len: 400000
- * fuzz-sources: ref/util.c ref/npy.c ref/json.c ref/safetensors.c ref/clip.c ref/clip_tokenizer.c ref/clip_unicode.c ref/clip_entities.c ref/kernels.c -lopenblas */
+ * fuzz-sources: ref/io/util.c ref/io/npy.c ref/io/json.c ref/io/safetensors.c ref/text/clip.c ref/text/clip_tokenizer.c ref/text/clip_unicode.c ref/text/clip_entities.c ref/kernels/kernels.c -lopenblas */
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "clip.h"
-#include "io.h"
-#include "util.h"
+#include "text/clip.h"
+#include "io/io.h"
+#include "io/util.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {

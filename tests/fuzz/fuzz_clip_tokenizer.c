@@ -1,4 +1,4 @@
-/* fuzz_clip_tokenizer.c — libFuzzer target for ref/clip_tokenizer.c: the
+/* fuzz_clip_tokenizer.c — libFuzzer target for ref/text/clip_tokenizer.c: the
  * cleaning (html.unescape, whitespace, str.lower), the split pattern, BPE and
  * the framing of clip.tokenize, and the merges parser.
  * The first byte picks the mode: even, the rest is a caption tokenized with
@@ -9,14 +9,14 @@
  *  - a rejection records a message naming the input;
  *  - an accepted caption gives [sot, ids..., eot, 0...]: every id below sot,
  *    eot right after the kept ids, zeros after it.
- * fuzz-sources: ref/util.c ref/npy.c ref/json.c ref/safetensors.c ref/clip_tokenizer.c ref/clip_unicode.c ref/clip_entities.c */
+ * fuzz-sources: ref/io/util.c ref/io/npy.c ref/io/json.c ref/io/safetensors.c ref/text/clip_tokenizer.c ref/text/clip_unicode.c ref/text/clip_entities.c */
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "clip.h"
-#include "io.h"
-#include "util.h"
+#include "text/clip.h"
+#include "io/io.h"
+#include "io/util.h"
 
 static clip_tokenizer real;
 static int have_real;
