@@ -31,7 +31,7 @@
 #include "platform.h"
 
 /* One static pool for everything the generation writes: the arena, the motion
- * and the latent (issue 7: the generation RAM of the bundled model <= 256 KiB). */
+ * and the latent (the integer port's target, README "Status": the generation RAM of the bundled model <= 256 KiB). */
 #ifndef GEN_POOL_BYTES
 #define GEN_POOL_BYTES (256u * 1024u)
 #endif

@@ -7,7 +7,7 @@
  * limit below the end of .bss (doc/porting.md "The platform layer").  No heap.
  *
  * On cores with an FPU or MVE the coprocessors are enabled (CPACR), so code built
- * without -mgeneral-regs-only (the vector kernels, fixed/NAME_mve.c) may use them; on
+ * without -mgeneral-regs-only (the vector kernels, fixed/*_mve.c) may use them; on
  * Armv8-M the main stack limit (MSPLIM) is the end of .bss, so an overflowing stack
  * faults instead of overwriting data; on Armv6-M builds unaligned accesses trap
  * (CCR.UNALIGN_TRP; a no-op on a real M0/M0+, where they always do) so the v6-M build

@@ -1,7 +1,7 @@
-/* dit.c — the integer stage-2 denoiser (the integer twin of ref/dit.c; spec
- * mola-v2.md "Stage 2" items 1-8 and "Classifier-free guidance").
+/* dit.c — the integer stage-2 denoiser (the integer twin of ref/infer/dit.c;
+ * doc/model.md "Forward", "Classifier-free guidance").
  *
- * Read it beside ref/dit.c: the same steps in the same order, one sequence
+ * Read it beside ref/infer/dit.c: the same steps in the same order, one sequence
  * (B = 1) at a time, the conditional and the unconditional pass one after the
  * other in the same arena (RAM over speed).  Number formats
  * (doc/fixed-point.md "The integer denoiser"):

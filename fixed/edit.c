@@ -1,5 +1,5 @@
 /* edit.c — the control loss of editing and its gradient in integers (the
- * twin of ref/infer/edit.c:mola_edit_loss_grad; spec mola-v2.md "Editing",
+ * twin of ref/infer/edit.c:mola_edit_loss_grad; doc/model.md "Editing",
  * appendix B, Algorithm 1; doc/fixed-point.md "Editing in integers").
  *
  * Forward (bit-exact with fxq_vae_decode + fxq_denormalize +
@@ -36,6 +36,7 @@
 #include "edit.h"
 #include "fixed_kernels.h"
 #include "model.h"
+#include "motion_frame.h"
 #include "requant.h"
 
 #define EDIT_MAX_J 32                    /* joints a control may have (T2M 22, KIT 21) */
@@ -74,22 +75,9 @@ static void record_mask(const int16_t *y, size_t n, uint8_t *mask, size_t at)
     }
 }
 
-/* ---- recover_from_ric, forward per frame and backward (fixed/motion.c's
- * arithmetic for the forward, ref/infer/motion.c's sweep for the backward) --------- */
-
-/* 2^32 / (2 pi) rounded (fixed/motion.c) */
-#define FX_TURNS_PER_RAD_Q16 683565276LL
-
-static uint32_t phase_of(int32_t a_q16)
-{
-    return (uint32_t)(uint64_t)rdbpot64((int64_t)a_q16 * FX_TURNS_PER_RAD_Q16, 16);
-}
-
-static void yaw_inv_rot_q16(int32_t *ox, int32_t *oz, int64_t cs2, int64_t ss2, int32_t vx, int32_t vz)
-{
-    *ox = sat_s32((int64_t)vx - rdbpot64(cs2 * vz + ss2 * vx, 30));
-    *oz = sat_s32((int64_t)vz + rdbpot64(cs2 * vx - ss2 * vz, 30));
-}
+/* ---- recover_from_ric, forward per frame and backward (the forward's
+ * per-frame steps are fixed/motion.c's, from fixed/motion_frame.h; the
+ * backward is ref/infer/motion.c's sweep) --------- */
 
 typedef struct {
     const fxq_model *m;
@@ -308,25 +296,6 @@ static void feats_row(int32_t *f, const edit_ws *w, int t)
     }
 }
 
-/* joints row (J, 3) Q16 of a frame from its feats, yaw and root (fixed/motion.c). */
-static void joints_row(int32_t *row, const int32_t *f, int32_t a, int32_t rx, int32_t rz, int J)
-{
-    const uint32_t ph = phase_of(a);
-    const int64_t c = fx_cos_q15(ph), s = fx_sin_q15(ph);
-    const int64_t cs2 = 2 * c * s, ss2 = 2 * s * s;
-    row[0] = rx;
-    row[1] = f[3];
-    row[2] = rz;
-    for (int j = 1; j < J; j++) {
-        const int32_t *p = f + 4 + 3 * (j - 1);
-        int32_t x, z;
-        yaw_inv_rot_q16(&x, &z, cs2, ss2, p[0], p[2]);
-        row[3 * j + 0] = sat_add_s32(x, rx);
-        row[3 * j + 1] = p[1];
-        row[3 * j + 2] = sat_add_s32(z, rz);
-    }
-}
-
 /* The masked residual of one (frame, joint) entry: its norm (Q16, rounded)
  * and, when d is not NULL, the unit vector r / ||r|| in Q30 (0 at r = 0). */
 static int64_t entry_norm(int64_t *d, const int32_t *p, const int32_t *y)
@@ -365,19 +334,11 @@ static int64_t ric_loss(edit_ws *w, const int32_t *control)
     const int J = w->J;
     for (int t = 0; t < w->N; t++) {
         feats_row(f, w, t);
-        if (t > 0) {
-            a = sat_add_s32(a, fp[0]);
-            const uint32_t ph = phase_of(a);
-            const int64_t c = fx_cos_q15(ph), s = fx_sin_q15(ph);
-            int32_t dx, dz;
-            yaw_inv_rot_q16(&dx, &dz, 2 * c * s, 2 * s * s, fp[1], fp[2]);
-            rx = sat_add_s32(rx, dx);
-            rz = sat_add_s32(rz, dz);
-        }
+        if (t > 0) fx_ric_root_step(&a, &rx, &rz, fp);
         w->ang[t] = a;
         w->rx[t] = rx;
         w->rz[t] = rz;
-        joints_row(row, f, a, rx, rz, J);
+        fx_ric_joints_row(row, f, a, rx, rz, J);
         for (int j = 0; j < J; j++)
             loss = sat_add_s64(loss, entry_norm(NULL, row + 3 * j, control + ((size_t)t * (size_t)J + (size_t)j) * 3));
         memcpy(fp, f, sizeof f);
@@ -396,9 +357,9 @@ static void ric_backward(edit_ws *w, const int32_t *control)
     for (int t = N - 1; t >= 0; t--) {
         feats_row(f, w, t);
         const int32_t a = w->ang[t];
-        joints_row(row, f, a, w->rx[t], w->rz[t], J);
+        fx_ric_joints_row(row, f, a, w->rx[t], w->rz[t], J);
         for (int j = 0; j < J; j++) entry_norm(g + 3 * j, row + 3 * j, control + ((size_t)t * (size_t)J + (size_t)j) * 3);
-        const uint32_t ph = phase_of(a);
+        const uint32_t ph = fx_phase_of(a);
         const int64_t c = fx_cos_q15(ph), s = fx_sin_q15(ph);
         const int32_t cs2 = (int32_t)(2 * c * s), ss2 = (int32_t)(2 * s * s); /* Q30, |.| <= 2^31 - 2^17 */
         const int32_t one_m = (int32_t)(((int64_t)1 << 30) - ss2);        /* 1 - 2s^2 = cos 2a */

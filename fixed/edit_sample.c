@@ -1,5 +1,5 @@
 /* edit_sample.c — the guided sampler of editing in integers (Algorithm 1 with
- * time travel; the twin of ref/infer/edit.c:mola_edit_sample; spec mola-v2.md
+ * time travel; the twin of ref/infer/edit.c:mola_edit_sample; doc/model.md
  * "Editing"; doc/fixed-point.md "Editing in integers").
  *
  * Per DDIM step t -> t' (trailing spacing), repeated r_t times:
@@ -35,10 +35,10 @@ size_t fxq_edit_arena_size(const fxq_model *m, int L, int N)
 }
 
 /* rho_t in Q16 (ref/infer/edit.c mola_edit_step_size): quadratic 4 s t (1000 - t) / 1000^2,
- * rounded half up (s >= 0); constant s. */
+ * rounded half up (s >= 0), or the constant s (MOLA_STEP_* of arch/mola_arch.h). */
 static int32_t step_size_q16(int mode, int32_t s_q16, int t)
 {
-    if (mode == 1) return s_q16;
+    if (mode == MOLA_STEP_CONSTANT) return s_q16;
     const int64_t num = (int64_t)s_q16 * 4 * t * (MOLA_T_TRAIN - t); /* < 2^31 * 10^6 < 2^51 */
     return sat_s32((num + 500000) / 1000000);
 }
@@ -48,7 +48,8 @@ int fxq_edit_sample(const fxq_model *m, int32_t *latent_q16, const int32_t *text
                     int step_mode, const int *repeats, mola_rng *rng, void *arena, size_t arena_bytes)
 {
     if (!m || !latent_q16 || !control_q16 || !rng || !arena || ((uintptr_t)arena % 16) != 0) return -1;
-    if (steps < 1 || steps > MOLA_T_TRAIN || edit_scale_q16 < 0 || (step_mode != 0 && step_mode != 1)) return -1;
+    if (steps < 1 || steps > MOLA_T_TRAIN || edit_scale_q16 < 0) return -1;
+    if (step_mode != MOLA_STEP_QUADRATIC && step_mode != MOLA_STEP_CONSTANT) return -1;
     const size_t need = fxq_edit_arena_size(m, L, N);
     if (!need || arena_bytes < need) return -1;
     if (repeats)

@@ -1,9 +1,15 @@
-/* model.h — the integer MoLA model: the .q8 container (parsed in place from a
- * byte buffer, no malloc) and the integer VAE (fixed/vae.c).
+/* model.h — the integer MoLA model, every stage of the integer pipeline:
+ *   the .q8 container, parsed in place from a byte buffer, no malloc (fixed/model.c);
+ *   the integer VAE, encode and decode (fixed/vae.c);
+ *   normalisation and recover_from_ric in integers (fixed/motion.c);
+ *   the integer denoiser, classifier-free guidance, DDIM and the whole
+ *   generation (fixed/dit.c, fixed/sampler.c);
+ *   editing: the control loss, its gradient and the guided sampler with time
+ *   travel (fixed/edit.c, fixed/edit_sample.c).
  *
  * C99, no floating point.  The layer lists are the ones of arch/mola_arch.h
  * (mola_arch_vae_encoder / _heads / _decoder): the parser walks them and takes
- * the records of the file in that order, so ref/vae.c and fixed/vae.c read
+ * the records of the file in that order, so ref/infer/vae.c and fixed/vae.c read
  * side by side.  Format: doc/fixed-point.md "The .q8 file".
  *
  * Number formats (doc/fixed-point.md "Number formats"):
@@ -231,7 +237,7 @@ void fxq_denormalize(int32_t *feats, const int32_t *norm, const fxq_model *m, in
 
 
 /* ---- the integer denoiser, CFG and DDIM (fixed/dit.c, fixed/sampler.c) -----
- * Contract shared by the integer generation and editing paths (issue 7).
+ * Contract shared by the integer generation and editing paths.
  * The denoiser's records follow the VAE's in a .q8 of version 2 whose parts
  * mask has MOLA_PART_DENOISER (the layout: doc/fixed-point.md "The .q8 file");
  * its fields live in fxq_model (fxq_dit, filled by fxq_model_parse).
@@ -265,7 +271,7 @@ int fxq_sample(const fxq_model *m, int32_t *latent_q16, const int32_t *text_q16,
 /* Whole generation: noise from mola_rng seeded with seed (or init_q16 when not
  * NULL), fxq_sample, fxq_vae_decode -> motion (4L, n_feats+1) s16 as
  * fxq_vae_decode's; latent_q16 (Z, L) receives z_0.  The generation arena
- * (issue 7: <= 256 KiB for the bundled model) is fxq_generate_arena_size. */
+ * (at most 256 KiB for the bundled model: doc/porting.md) is fxq_generate_arena_size. */
 size_t fxq_generate_arena_size(const fxq_model *m, int L);
 int fxq_generate(const fxq_model *m, int16_t *motion, int32_t *latent_q16, const int32_t *text_q16, int L, int steps,
                  int32_t cfg_q16, uint64_t seed, const int32_t *init_q16, void *arena, size_t arena_bytes);
@@ -284,7 +290,7 @@ size_t fxq_edit_arena_size(const fxq_model *m, int L, int N);
 int fxq_edit_loss_grad(const fxq_model *m, int32_t *grad_q16, int64_t *loss_q16, const int32_t *z0_q16,
                        const int32_t *control_q16, int L, int N, void *arena, size_t arena_bytes);
 /* Guided sampling in place (latent: the initial noise in, z_0 out).
- * repeats [steps] r_t >= 1 or NULL (all 1); step_mode MOLA_STEP_* of ref/infer/edit.h
+ * repeats [steps] r_t >= 1 or NULL (all 1); step_mode MOLA_STEP_* of arch/mola_arch.h
  * (0 quadratic, 1 constant); rng supplies the time-travel noise. */
 int fxq_edit_sample(const fxq_model *m, int32_t *latent_q16, const int32_t *text_q16, int L,
                     const int32_t *control_q16, int N, int steps, int32_t cfg_q16, int32_t edit_scale_q16,

@@ -1,6 +1,6 @@
 /* sampler.c — the integer noise schedule, guided DDIM and generation (the
- * integer twin of ref/infer/sampler.c; spec mola-v2.md "Noise schedule and
- * sampler", "Classifier-free guidance").
+ * integer twin of ref/infer/sampler.c;
+ * doc/model.md "Noise schedule and sampler", "Classifier-free guidance").
  *
  * Latents and eps are int32 Q16 throughout; the schedule comes from the
  * model's tables (sqrt(alpha_bar) Q30, sqrt(1 - alpha_bar) Q30,

@@ -1,4 +1,4 @@
-/* vae.c — the integer stage-1 VAE (the integer twin of ref/vae.c).
+/* vae.c — the integer stage-1 VAE (the integer twin of ref/infer/vae.c).
  *
  * The same arch layer lists are walked op by op.  Number formats
  * (doc/fixed-point.md "The VAE in integers"): activations are s16 (channels,
@@ -158,7 +158,7 @@ static void add(int16_t *out, const int16_t *a, const int16_t *b, size_t n, cons
 }
 
 /* Run layers[0..n) on b->cur (C, T) s16; the result is in b->cur again
- * (ref/vae.c run_layers, op for op; an ACT that follows a conv runs fused on its output:
+ * (ref/infer/convnet.c convnet_forward at batch 1, op for op; an ACT that follows a conv runs fused on its output:
  * the same integers, one pass less). */
 static void run_layers(const fxq_layer *ls, int n, bufs *b, int *C, int *T)
 {

@@ -17,7 +17,7 @@ cd "$(dirname "$0")/.." || exit 1
 # TODO(coordinator): empty this list once fixed/ and cortexm/ cite doc/model.md
 # instead of the spec sheet and no issue number (their remaining hits are
 # printed as "# todo" lines below).
-TODO_DIRS="fixed cortexm"
+TODO_DIRS=""
 # files whose bad citations are deliberate (the probes of the doclinks checker and of this one)
 PROBES="tests/cli_doclinks.sh tests/cli_citations.sh"
 

@@ -8,8 +8,7 @@
 # of a MAX-line and a MAX+1-line function, and must flag exactly the second.
 cd "$(dirname "$0")/.." || exit 1
 MAX=250
-DIRS="ref arch cli quant conform"
-# TODO(coordinator): add fixed (fixed/fx_vector_run is 360 lines) once it is a table.
+DIRS="ref arch cli quant conform fixed"
 
 # lengths FILE... -> "LINES FILE:LINE NAME" for every function
 lengths() {

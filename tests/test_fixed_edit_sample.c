@@ -217,7 +217,7 @@ static void run_steps(const char *tag, int mode, float s, int r, uint64_t seed, 
         assert_true(e_f <= tol);
     }
     /* the editing objective: the integer run is guided (below the unguided
-     * loss) and within the issue's 1.5x of the float run's loss */
+     * loss) and within the target's 1.5x of the float run's loss */
     assert_true(loss_i < loss_0);
     assert_true(loss_i <= 1.5 * loss_f);
     free(a), free(zf), free(tf), free(cf), free(arena);

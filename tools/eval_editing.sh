@@ -16,7 +16,7 @@
 # (synth.h's count) and seconds per motion (the CLI's own timer).
 # A second table: the release's zigzag control (100 frames) over 4 seeds.
 # FID / R-precision are not computed yet (the evaluator-based protocol,
-# `mola eval`, is another issue).
+# `mola eval`, is done elsewhere).
 # Prints markdown tables on stdout (doc/editing.md quotes them).
 # SYNTH_FAMILIES: the family set of the `mola synth` corpora made here (default v1, the
 # committed model's corpus; doc/data.md).

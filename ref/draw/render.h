@@ -8,8 +8,8 @@
  * ticks every k frames; screen up = +z, screen right = -x, so a left turn
  * turns counter-clockwise).  Animated: one stage in world coordinates whose
  * chains are SMIL-animated polylines (20 frames/s, looping).  Control
- * targets (the non-zero joints of a (N, J, 3) control array, as the editing
- * issue uses) are drawn as crosses.
+ * targets (the non-zero joints of a (N, J, 3) control array, as `mola edit`
+ * reads them) are drawn as crosses.
  */
 #ifndef MOLA_RENDER_H
 #define MOLA_RENDER_H
