@@ -10,7 +10,7 @@
  *   fuzz KERNEL: N cases ok        or   FAIL fuzz KERNEL case K (sizes): element I is X, want Y
  * then "fuzz: N cases, M failed", then, under qemu -icount shift=0, the cost of each kernel at
  * the bundled model's shapes, the build's variant against the _ref (tools/kernel_cost.sh
- * tabulates these lines for doc/fixed-point.md):
+ * tabulates these lines for doc/fixed-point-measured.md "Cost"):
  *   bench KERNEL (shape): fast F, ref R instructions/UNIT
  * Exit status 0 when none failed (main returns it to plat_exit: cortexm/startup.c).  FUZZ_CASES
  * cases a kernel (default 150; cortexm/targets.sh builds it with its own).  C99. */

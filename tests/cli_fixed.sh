@@ -102,7 +102,7 @@ lat = np.load(f"{t}/gq50/latent.npy")
 s = sqnr(np.load(f"{v}/ddim_latents.npy")[-1], lat)
 print("ok generate_q8_vs_torch" if s >= 30 else f"FAIL generate_q8_vs_torch {s:.1f} dB")
 # end to end: joints of the integer generation against PyTorch's (random small model: its
-# decoder alone costs a few cm, see doc/fixed-point.md; measured 4.3 cm)
+# decoder alone costs a few cm, see doc/fixed-point-measured.md; measured 4.3 cm)
 j, jr = np.load(f"{t}/gq50/joints.npy"), np.load(f"{v}/ddim_joints.npy")
 je = 100 * np.linalg.norm(j - jr, axis=-1).mean() if j.shape == jr.shape else 1e9
 print("ok generate_q8_joints_vs_torch" if je < 8 else f"FAIL generate_q8_joints_vs_torch {j.shape} {je:.2f} cm")

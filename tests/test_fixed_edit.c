@@ -121,7 +121,7 @@ static void grad_vs_float(void **state)
      * so 1 % on the loss; the gradient also carries every mask flip of a
      * pre-activation within quantisation noise of 0 (1 % of them on this
      * width-24 model) and the joints' 1 cm error through r / |r|: measured
-     * cos 0.979, rel 0.20 (doc/fixed-point.md "Editing in integers"), held
+     * cos 0.979, rel 0.20 (doc/fixed-point-measured.md "Editing in integers: measured"), held
      * to cos >= 0.97, rel <= 0.25; the decomposition below pins the integer
      * backward itself much tighter. */
     assert_true(fabs(li - loss_ref[0]) / loss_ref[0] < 0.01);

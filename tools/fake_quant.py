@@ -6,7 +6,7 @@ per-output-channel fake-quantised values, round(w / s) * s with
 s = max|w_row| / (2^(BITS-1) - 1) and halves away from zero: exactly the
 integers quant/quantize.c puts in a .q8 (BITS 8), times their scale.  The float
 engine run on OUT then shows what the int8 weights alone cost (the error
-budget of tools/fixed_error_budget.sh, doc/fixed-point.md).
+budget of tools/fixed_error_budget.sh, doc/fixed-point-measured.md).
 
 PART: "dit"  every denoiser matrix the .q8 holds as w8: the timestep and text
              MLPs, to_qkv, to_out, the FF in/out, and project_in / project_out

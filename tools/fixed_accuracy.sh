@@ -1,6 +1,6 @@
 #!/bin/sh
 # tools/fixed_accuracy.sh [BUILD] — accuracy of the integer engine against the
-# float reference, as the markdown table of doc/fixed-point.md
+# float reference, as the markdown table of doc/fixed-point-measured.md
 # "Measured accuracy of the pipeline".
 #
 # For each model: quantise it on a synthetic HumanML3D-format corpus

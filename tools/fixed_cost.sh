@@ -1,6 +1,6 @@
 #!/bin/sh
 # fixed_cost.sh [CMBUILD [MOLA [REPS]]] — the cost of the integer engine ("Cost"),
-# as the markdown tables of doc/fixed-point.md "Cost".
+# as the markdown tables of doc/fixed-point-measured.md "Cost of the pipeline".
 #  1. Instructions per multiply-accumulate on the Cortex-M cores: from the reports of the
 #     whole-generation program (CMBUILD/CORE/gen.txt, written by `make cortexm` /
 #     cortexm/run.sh; qemu -icount shift=0, instructions counted with SysTick (cortexm/targets.tsv),

@@ -1,6 +1,6 @@
 #!/bin/sh
 # fixed_edit_accuracy.sh — editing in integers against the float reference
-# (the table of doc/fixed-point.md "Editing in integers").
+# (the table of doc/fixed-point-measured.md "Editing in integers: measured").
 #
 #   tools/fixed_edit_accuracy.sh [-m MODEL] [-b BUILD] [-s STEPS] [-n "SEEDS"] [-w WORK]
 #

@@ -1,6 +1,6 @@
 #!/bin/sh
 # tools/fixed_error_budget.sh BUILD [MODEL] [CORPUS] — where the joint error of the
-# integer generation comes from (the table of doc/fixed-point.md "Error
+# integer generation comes from (the table of doc/fixed-point-measured.md "Error
 # budget of the generation").
 #
 # The same 50 captions, seeds, lengths and .q8 as `tools/fixed_accuracy.sh --dit`

@@ -1,6 +1,6 @@
 #!/bin/sh
 # fixed_flash.sh [MOLA [MODEL [CMBUILD]]] — the flash footprint of the integer model (the
-# target: weights <= 1 MiB of flash), as the markdown table of doc/fixed-point.md
+# target: weights <= 1 MiB of flash), as the markdown table of doc/fixed-point-measured.md
 # "Footprint".  MOLA defaults to build/mola, MODEL to models/mola-small.safetensors,
 # CMBUILD to build-cortexm.
 #  1. MODEL quantised as tools/make_bundled_q8.sh does (the `mola synth --count 200 --seed 1`

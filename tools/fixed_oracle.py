@@ -15,7 +15,7 @@ roots use math.isqrt, divisions are Python floor divisions.
 
     /usr/bin/python3 tools/fixed_oracle.py --emit-c-tables fixed/   # writes fixed/tables_*.inc
     /usr/bin/python3 tools/fixed_oracle.py --selftest
-    /usr/bin/python3 tools/fixed_oracle.py --accuracy   # the accuracy table of doc/fixed-point.md
+    /usr/bin/python3 tools/fixed_oracle.py --accuracy   # the accuracy table of doc/fixed-point-measured.md
 """
 import math
 import sys

@@ -1,5 +1,5 @@
 #!/bin/sh
-# kernel_cost.sh [TBUILD [TBUILD_REF]] — the cost tables of doc/fixed-point.md "Cost", per core,
+# kernel_cost.sh [TBUILD [TBUILD_REF]] — the cost tables of doc/fixed-point-measured.md "Cost", per core,
 # the fast kernels against the _ref ones, from the reports `make targets` leaves
 # (cortexm/targets.sh; TBUILD default build/targets; qemu -icount shift=0: instruction counts,
 # not cycles of real silicon).  Reproduce the tables with
