@@ -7,7 +7,8 @@
 #     rooms below it ("room/x.h"), in the order of ROOMS below;
 #   - arch/ includes only arch/ and the C library;
 #   - each network is written once in ref/: one file runs the DiT blocks, one
-#     walks the VAE layer lists, and conv1d / conv1d_naive are defined once.
+#     walks the VAE layer lists, and conv1d / conv1d_naive are defined once;
+#   - doc/img/layout.svg is what tools/draw_layout.sh draws from these lines.
 # quant/ and conform/ (the bridges) and cli/ may include anything.
 # Prints ok/FAIL lines for tests/run.sh; the checker is also run on a probe
 # tree with one wrong include of each kind, which it must reject.
@@ -115,4 +116,16 @@ case $(once "$probe" probe '(^|[^_a-z])attention[(]') in
   *) echo "FAIL layout-once-selftest: two files running attention() passed"; rc=1 ;;
 esac
 rm -rf "$probe"
+
+# the picture of README "Layout" is what tools/draw_layout.sh draws from the #include lines
+pic=$(mktemp)
+if ! sh tools/draw_layout.sh > "$pic"; then echo "FAIL layout-picture: tools/draw_layout.sh failed"; rc=1
+elif cmp -s "$pic" doc/img/layout.svg; then
+  echo "ok layout-picture (doc/img/layout.svg: $(grep -c '<path class=' "$pic") arrows, as tools/draw_layout.sh draws them from the #include lines)"
+else echo "FAIL layout-picture: doc/img/layout.svg is not what tools/draw_layout.sh draws (run sh tools/draw_layout.sh doc/img/layout.svg)"; rc=1; fi
+# ... and a picture with one arrow less is caught
+if sed '/<path class="r"/{x;s/^/./;/^.$/{x;d;};x;}' doc/img/layout.svg | cmp -s - "$pic"; then
+  echo "FAIL layout-picture-selftest: a picture with one arrow less passed"; rc=1
+else echo "ok layout-picture-selftest (a picture with one arrow less is caught)"; fi
+rm -f "$pic"
 exit $rc
