@@ -2,7 +2,7 @@
 # cli_citations.sh BUILD — the repository explains itself: what a comment or
 # a page cites is in the repository, the paper or the release.
 #   - no tracked file cites the material beside the project (the spec
-#     sheets and the paper's text in ../shared) or the spec sheet mola-v2.md:
+#     sheets and the paper's text in the folder beside it) or the v2 spec sheet:
 #     the facts the code relies on are in doc/model.md (its data, the CMU
 #     clips and the release's controls, may be read: tests skip without it);
 #   - no C file (.c, .h, .inc) cites an issue number of the project (another
@@ -34,7 +34,7 @@ scan() {
     cd "$root" || exit 1
     heads=$(sed -n 's/^#\{1,6\} \(.*\)$/\1/p' doc/model.md 2>/dev/null)
     grep -H -n -E "$SHARED" "$@" /dev/null |
-      sed 's|^\([^:]*\):\([0-9]*\):.*|FAIL citations: \1:\2 cites the material beside the project (shared/spec, the paper text, mola-v2.md): cite doc/model.md|'
+      sed 's|^\([^:]*\):\([0-9]*\):.*|FAIL citations: \1:\2 cites the material beside the project (its spec sheets or the paper text): cite doc/model.md|'
     for f in "$@"; do case $f in *.c|*.h|*.inc) echo "$f" ;; esac; done | xargs -r grep -H -n -E "$ISSUE" /dev/null |
       grep -v -E "$OTHER_PROJECT" | sed 's|^\([^:]*\):\([0-9]*\):.*|FAIL citations: \1:\2 cites an issue number|'
     # doc/model.md "A", "B": every quoted name after the citation on its line
