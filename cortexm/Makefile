@@ -48,11 +48,17 @@ KDEF       := $(if $(filter ref,$(MOLA_KERNELS)),-DMOLA_KERNELS_REF,)
 # FX_DEFS: extra -D of fixed/, for the tamper check only (tests/cli_targets_tamper.sh:
 # FX_DEFS=-DFX_TAMPER_DSP / -DFX_TAMPER_MVE).  Not in flags.txt: that script rebuilds only the
 # tampered kernel file in a copy of the target's build; use a BUILD of its own.
-CFLAGS_LIB := -std=c99 $(OPT) -Wall -Wextra -Wno-unused-parameter -Wshadow -pedantic -ffunction-sections \
+CFLAGS_LIB := -std=c99 $(OPT) -Wall -Wextra -Wshadow -pedantic -ffunction-sections \
               -fdata-sections $(CPU) $(LIBC) $(KDEF)
 CFLAGS_APP := -std=c99 $(OPT) -Wall -Wextra -ffunction-sections -fdata-sections $(CPU) $(LIBC)
 # No crt0 of the C library: cortexm/startup.c (startup_rv.S) is the whole runtime, no heap.
 LDFLAGS    := $(CPU) $(LIBC) -nostartfiles -Wl,--gc-sections
+
+# Every compile writes the headers it read next to its object (-MMD -MP: OUT/.../x.d), and every
+# .d is included, so touching any header remakes exactly the objects that read it (beside the
+# coarse fixed/*.h arch/*.h prerequisites of the rules below).
+DEP = -MMD -MP -MT $@ -MF $(@:.o=.d)
+-include $(shell find $(OUT) -name '*.d' 2>/dev/null)
 
 # Any change of the row rebuilds the target's objects.
 FLAGS := $(CC) | $(CFLAGS_LIB) | $(NOFP) | $(VECFLAGS) | $(CFLAGS_APP) | $(STARTUP) | $(COUNTER) | $(CHANNEL) | $(BOARD)
@@ -73,13 +79,13 @@ all: $(OUT)/test.elf
 
 $(FIXED_STD_OBJ): $(OUT)/fixed/%.o: fixed/%.c fixed/*.h $(wildcard fixed/*.inc) arch/*.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_LIB) $(FX_DEFS) $(NOFP) -Iarch -c $< -o $@
+	$(CC) $(CFLAGS_LIB) $(FX_DEFS) $(NOFP) -Iarch $(DEP) -c $< -o $@
 $(FIXED_VEC_OBJ): $(OUT)/fixed/%.o: fixed/%.c fixed/*.h $(wildcard fixed/*.inc) arch/*.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_LIB) $(FX_DEFS) $(VECFLAGS) -Iarch -c $< -o $@
+	$(CC) $(CFLAGS_LIB) $(FX_DEFS) $(VECFLAGS) -Iarch $(DEP) -c $< -o $@
 $(OUT)/arch/%.o: arch/%.c arch/*.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_LIB) $(NOFP) -c $< -o $@
+	$(CC) $(CFLAGS_LIB) $(NOFP) $(DEP) -c $< -o $@
 $(OUT)/libmola_fixed.a: $(FIXED_STD_OBJ) $(FIXED_VEC_OBJ)
 	@rm -f $@
 	$(AR) rcs $@ $^
@@ -94,19 +100,19 @@ chan_defs = $(if $(word 2,$(subst :, ,$(1))),-DPLAT_UART_BASE=$(word 2,$(subst :
             $(if $(word 3,$(subst :, ,$(1))),-DPLAT_UART_CLOCK=$(word 3,$(subst :, ,$(1)))u)
 $(OUT)/plat/startup.o: $(STARTUP) cortexm/platform.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_APP) -Icortexm -c $< -o $@
+	$(CC) $(CFLAGS_APP) -Icortexm $(DEP) -c $< -o $@
 $(OUT)/plat/plat_print.o: cortexm/plat_print.c cortexm/platform.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_APP) $(NOFP) -Icortexm -c $< -o $@
+	$(CC) $(CFLAGS_APP) $(NOFP) -Icortexm $(DEP) -c $< -o $@
 $(OUT)/plat/counter.o: cortexm/counter_$(COUNTER).c cortexm/platform.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_APP) $(NOFP) -Icortexm -c $< -o $@
+	$(CC) $(CFLAGS_APP) $(NOFP) -Icortexm $(DEP) -c $< -o $@
 $(OUT)/plat/channel.o: $(call chan_src,$(CHANNEL)) cortexm/platform.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_APP) $(NOFP) $(call chan_defs,$(CHANNEL)) -Icortexm -c $< -o $@
+	$(CC) $(CFLAGS_APP) $(NOFP) $(call chan_defs,$(CHANNEL)) -Icortexm $(DEP) -c $< -o $@
 $(OUT)/plat/board.o: $(if $(BOARD),$(call chan_src,$(BOARD)),no-board-channel-in-$(TABLE)) cortexm/platform.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_APP) $(NOFP) $(call chan_defs,$(BOARD)) -Icortexm -c $< -o $@
+	$(CC) $(CFLAGS_APP) $(NOFP) $(call chan_defs,$(BOARD)) -Icortexm $(DEP) -c $< -o $@
 PLAT  := $(OUT)/plat/startup.o $(OUT)/plat/plat_print.o $(OUT)/plat/counter.o
 SEMI  := $(PLAT) $(OUT)/plat/channel.o
 BARE  := $(PLAT) $(OUT)/plat/board.o
@@ -127,23 +133,23 @@ $(BUILD)/fx_pipeline_data.c: vectors/MANIFEST.tsv tools/fixed_pipeline_to_c.py t
 
 $(OUT)/app/%.o: cortexm/%.c cortexm/platform.h fixed/*.h arch/*.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_APP) -Ifixed -Iarch -Icortexm -c $< -o $@
+	$(CC) $(CFLAGS_APP) -Ifixed -Iarch -Icortexm $(DEP) -c $< -o $@
 $(OUT)/app/fx_vectors_data.o: $(BUILD)/fx_vectors_data.c fixed/fx_vectors.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_APP) -Ifixed -c $< -o $@
+	$(CC) $(CFLAGS_APP) -Ifixed $(DEP) -c $< -o $@
 $(OUT)/app/fx_pipeline_data.o: $(BUILD)/fx_pipeline_data.c cortexm/fx_pipeline.h fixed/fx_vectors.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_APP) -Ifixed -Icortexm -c $< -o $@
+	$(CC) $(CFLAGS_APP) -Ifixed -Icortexm $(DEP) -c $< -o $@
 # The pipeline and generation programs are built with nofp like the library: gcc would
 # otherwise move int64 values through the FPU's d registers.
 $(OUT)/app/conform_pipeline.o: cortexm/conform_pipeline.c cortexm/fx_pipeline.h cortexm/platform.h fixed/*.h \
                                arch/*.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_APP) $(NOFP) -Ifixed -Iarch -Icortexm -c $< -o $@
+	$(CC) $(CFLAGS_APP) $(NOFP) -Ifixed -Iarch -Icortexm $(DEP) -c $< -o $@
 $(OUT)/gen/gen_main.o: cortexm/gen_main.c cortexm/gen_input.h cortexm/platform.h $(GEN)/mola_q8.h fixed/*.h \
                        arch/*.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_APP) $(NOFP) -Ifixed -Iarch -Icortexm -I$(GEN) -c $< -o $@
+	$(CC) $(CFLAGS_APP) $(NOFP) -Ifixed -Iarch -Icortexm -I$(GEN) $(DEP) -c $< -o $@
 # the fuzz program, nofp like gen_main.o (int64 through the FPU otherwise); FUZZ_CASES is kept
 # in its own flags file so that changing it rebuilds fuzz_main.o only
 FUZZ_CASES ?= 150
@@ -151,13 +157,13 @@ $(shell echo '$(FUZZ_CASES)' | cmp -s - $(OUT)/fuzz_flags.txt || echo '$(FUZZ_CA
 $(OUT)/fuzz/fuzz_main.o: cortexm/fuzz_main.c cortexm/platform.h fixed/*.h arch/*.h $(OUT)/flags.txt \
                          $(OUT)/fuzz_flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_APP) $(NOFP) -DFUZZ_CASES=$(FUZZ_CASES) -Ifixed -Iarch -Icortexm -c $< -o $@
+	$(CC) $(CFLAGS_APP) $(NOFP) -DFUZZ_CASES=$(FUZZ_CASES) -Ifixed -Iarch -Icortexm $(DEP) -c $< -o $@
 $(OUT)/gen/mola_q8.o: $(GEN)/mola_q8.c $(GEN)/mola_q8.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_APP) -I$(GEN) -c $< -o $@
+	$(CC) $(CFLAGS_APP) -I$(GEN) $(DEP) -c $< -o $@
 $(OUT)/gen/gen_input.o: $(GEN)/gen_input.c cortexm/gen_input.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_APP) -Icortexm -c $< -o $@
+	$(CC) $(CFLAGS_APP) -Icortexm $(DEP) -c $< -o $@
 
 # ---- the programs ----
 # link OBJECTS MEMORY-MAP: the objects, the library, the C library of the row's specs.
