@@ -66,10 +66,10 @@ int fxq_edit_sample(const fxq_model *m, int32_t *latent_q16, const int32_t *text
     if (mola_ddim_timesteps(steps, ts) != steps) return -1;
     if (cfg_q16 == 0) cfg_q16 = 65536; /* as fxq_sample / mola_sample: scale 0 disables guidance */
     for (int i = 0; i < steps; i++) {
-        const int t = ts[i], prev = mola_ddim_prev(t, steps), r = repeats ? repeats[i] : 1;
+        const int t = ts[i], prev = mola_ddim_prev_index(t, steps), r = repeats ? repeats[i] : 1;
         int32_t s_ab, c_eps, c_inv, a_prev, b_prev;
         fxq_schedule(m, t, &s_ab, &c_eps, &c_inv);
-        fxq_schedule(m, prev, &a_prev, &b_prev, NULL); /* prev < 0: alpha_bar_0 */
+        fxq_schedule(m, prev, &a_prev, &b_prev, NULL); /* the last step: alpha_bar_0 */
         /* time travel t' -> t: k = sqrt(ab_t / ab_t') (Q30), sqrt(1 - k^2) (Q30) */
         int32_t keep = 1 << 30, fresh = 0;
         if (a_prev > 0) {

@@ -18,7 +18,7 @@
 
 void fxq_schedule(const fxq_model *m, int t, int32_t *sqrt_ab_q30, int32_t *sqrt_1mab_q30, int32_t *inv_sqrt_ab_q26)
 {
-    if (t < 0) t = 0; /* alpha_bar_0 for the step past the end (set_alpha_to_one = False) */
+    if (t < 0) t = 0; /* a range guard: the samplers pass mola_ddim_prev_index, the alpha_bar_0 rule of arch/ */
     if (t >= MOLA_T_TRAIN) t = MOLA_T_TRAIN - 1;
     if (sqrt_ab_q30) *sqrt_ab_q30 = m->dit.sqrt_ab_q30[t];
     if (sqrt_1mab_q30) *sqrt_1mab_q30 = m->dit.sqrt_1mab_q30[t];
@@ -45,11 +45,11 @@ int fxq_sample(const fxq_model *m, int32_t *latent_q16, const int32_t *text_q16,
     if (mola_ddim_timesteps(steps, ts) != steps) return -1;
     if (cfg_q16_ == 0) cfg_q16_ = 65536; /* the official sampler: scale 0 disables guidance */
     for (int i = 0; i < steps; i++) {
-        const int t = ts[i], prev = mola_ddim_prev(t, steps);
+        const int t = ts[i], prev = mola_ddim_prev_index(t, steps);
         if (fxq_dit_guided(m, eps, latent_q16, t, text_q16, cfg_q16_, L, arena, dit)) return -1;
         int32_t c_eps, c_inv, a_prev, b_prev;
         fxq_schedule(m, t, NULL, &c_eps, &c_inv);
-        fxq_schedule(m, prev, &a_prev, &b_prev, NULL); /* prev < 0: alpha_bar_0 */
+        fxq_schedule(m, prev, &a_prev, &b_prev, NULL); /* the last step: alpha_bar_0 */
         /* DDIM, eta 0: x0 = (z - sqrt(1-ab) eps) / sqrt(ab); z' = sqrt(ab') x0 + sqrt(1-ab') eps */
         ddim_step_q16(NULL, latent_q16, latent_q16, eps, n, c_eps, c_inv, a_prev, b_prev);
     }
