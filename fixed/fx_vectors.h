@@ -3,7 +3,7 @@
  * The same code runs on the host (tests/test_fixed_kernels.c reads the .npy
  * files of vectors/fixed/kernels/) and on Cortex-M (cortexm/test_main.c, the
  * vectors compiled in as const arrays by tools/fixed_vectors_to_c.py), so
- * both print the same report.  Vector format (doc/fixed-point.md, "Vectors"):
+ * both print the same report.  Vector format (doc/fixed-point.md "Test vectors"):
  *   params  int32: [MOLA_FIXED_VECTOR_VERSION, MOLA_FIXED_ROUNDING_ID, kernel parameters...]
  *   in[0..] the kernel's input arrays (int8/int16/int32/int64), in the order of
  *           fx_vectors.c's table; an optional array (bias, beta) may be empty

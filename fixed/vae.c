@@ -1,7 +1,7 @@
 /* vae.c — the integer stage-1 VAE (the integer twin of ref/infer/vae.c).
  *
  * The same arch layer lists are walked op by op.  Number formats
- * (doc/fixed-point.md "The VAE in integers"): activations are s16 (channels,
+ * (doc/fixed-point.md "The integer VAE"): activations are s16 (channels,
  * time), symmetric, one scale per tensor chosen by the quantiser
  * (quant/quantize.c) from calibration ranges; weights w8 per output channel;
  * accumulators int64 and the double-rounding requantisation mbqm64.  Why s16
