@@ -58,6 +58,7 @@ MOLA_COMMAND(cmd_describe);
 /* issue 4: training */
 MOLA_COMMAND(cmd_train_vae);
 MOLA_COMMAND(cmd_train_diffusion);
+MOLA_COMMAND(cmd_embed_captions);
 MOLA_COMMAND(cmd_train_text);
 /* issue 5: evaluation */
 MOLA_COMMAND(cmd_metrics);

@@ -23,6 +23,7 @@ static const cli_command commands[] = {
     { "train-diffusion", cmd_train_diffusion, "stage 2: latent diffusion transformer" },
     { "train-text", cmd_train_text, "the built-in text encoder (contrastive)" },
     { "train-evaluator", cmd_train_evaluator, "the T2M-style evaluator (contrastive)" },
+    { "embed-captions", cmd_embed_captions, "a corpus's captions -> built-in text-encoder embeddings (--text-emb-dir)" },
     { "metrics", cmd_metrics, "R-Precision, FID, MMDist, Diversity, MModality of feature files" },
     { "eval", cmd_eval, "the paper's evaluation protocol on a dataset's test split" },
     { "quantize", cmd_quantize, "float model -> int8 .q8 model (and C arrays)" },
