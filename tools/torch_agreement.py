@@ -1,0 +1,138 @@
+#!/usr/bin/python3
+"""torch_agreement.py — tools/train_torch.py against the C trainers, same init, same batches.
+
+    tools/torch_agreement.py [--mola build/mola] [--work DIR] [--steps-only] [--iters N]
+
+Makes a procedural corpus (`mola synth --count 40 --seed 1`) and, for each
+stage, the C trainer's initial weights (a run with --iters 0); then
+
+ 1. one step: `mola train-vae` / `mola train-diffusion --iters 1` and
+    train_torch.py --iters 1 from those weights (--model / --init) with the same
+    seed, so the same batch (train_torch.py draws the C stream): every weight of
+    the two results must agree within 1e-2 * lr (AdamW's first step moves a
+    weight by about lr, so a recipe difference shows as ~lr), the logged losses
+    within 1e-5 relative;
+ 2. the curves: N iterations (default 200) of both, the mean loss (stage 1: recon,
+    stage 2: the MSE) over windows of 20 iterations must agree within 5 %
+    (float rounding makes the runs drift apart slowly; a recipe difference is
+    visible within the first window).
+
+Small config (models/configs/small.json), batch 8, lr 1e-3, warm-up 0, one
+thread.  Prints one line per check and a summary; exit 0 when all pass, 1 when
+one fails.  tests/cli_train_torch.sh runs the step part (--steps-only).
+"""
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+import train_torch as tt  # noqa: E402
+
+LR = 1e-3
+
+
+def sh(cmd):
+    r = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    if r.returncode:
+        sys.exit("torch_agreement: %s failed: %s" % (" ".join(cmd[:3]), r.stderr.decode()[-400:]))
+
+
+def read_tsv(path, col):
+    rows = [ln.split("\t") for ln in open(path).read().splitlines()[1:]]
+    return np.array([float(r[col]) for r in rows])
+
+
+def weights_diff(a_path, b_path):
+    a, _ = tt.read_safetensors(a_path)
+    b, _ = tt.read_safetensors(b_path)
+    if list(a) != list(b):
+        return float("inf"), "tensor names or order differ"
+    worst, name = 0.0, ""
+    for k in a:
+        d = float(np.abs(a[k] - b[k]).max()) if a[k].size else 0.0
+        if d > worst:
+            worst, name = d, k
+    return worst, name
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--mola", default=os.path.join(ROOT, "build", "mola"))
+    p.add_argument("--work")
+    p.add_argument("--steps-only", action="store_true")
+    p.add_argument("--iters", type=int, default=200)
+    a = p.parse_args()
+    work = a.work or tempfile.mkdtemp(prefix="mola_torch_agree.")
+    os.makedirs(work, exist_ok=True)
+    j = lambda *x: os.path.join(work, *x)  # noqa: E731
+    mola, py = a.mola, [sys.executable, os.path.join(HERE, "train_torch.py"), "--quiet", "--threads", "1"]
+    small = os.path.join(ROOT, "models", "configs", "small.json")
+    corpus = j("corpus")
+    if not os.path.isdir(corpus):
+        sh([mola, "--quiet", "synth", "--count", "40", "--seed", "1", "--out", corpus])
+    common = ["--data", corpus, "--batch", "8", "--lr", str(LR), "--warmup", "0", "--seed", "3"]
+    vae_c = [mola, "--quiet", "train-vae", "--config", small, "--threads", "1"] + common
+    fails = 0
+
+    def check(name, ok, text):
+        nonlocal fails
+        print("%s %s: %s" % ("ok" if ok else "FAIL", name, text))
+        fails += not ok
+
+    # stage 1 (the text encoder for stage 2 is trained by mola train-text on the C VAE)
+    sh(vae_c + ["--iters", "0", "--out", j("v0.safetensors")])
+    sh(vae_c + ["--iters", "1", "--out", j("v1c.safetensors"), "--log", j("v1c.tsv")])
+    sh(py + ["--stage", "vae"] + common + ["--model", j("v0.safetensors"), "--iters", "1",
+                                           "--out", j("v1t.safetensors"), "--log", j("v1t.tsv")])
+    d, k = weights_diff(j("v1c.safetensors"), j("v1t.safetensors"))
+    lc, lt = np.loadtxt(j("v1c.tsv"), skiprows=1), np.loadtxt(j("v1t.tsv"), skiprows=1)
+    rel = float(np.max(np.abs(lc[2:] - lt[2:]) / np.maximum(np.abs(lc[2:]), 1e-3)))
+    check("step_vae", d <= 1e-2 * LR and rel <= 1e-5,
+          "worst weight difference %.3g = %.2g lr (%s); losses within %.2g relative" % (d, d / LR, k, rel))
+
+    sh([mola, "--quiet", "train-text", "--data", corpus, "--model", j("v1c.safetensors"), "--out",
+        j("vt.safetensors"), "--iters", "20", "--batch", "8", "--threads", "1"])
+    dif_c = [mola, "--quiet", "train-diffusion", "--vae", j("vt.safetensors"), "--threads", "1"] + common
+    sh(dif_c + ["--iters", "0", "--out", j("d0.safetensors")])
+    sh(dif_c + ["--iters", "1", "--out", j("d1c.safetensors"), "--log", j("d1c.tsv")])
+    sh(py + ["--stage", "diffusion", "--mola", mola] + common +
+       ["--model", j("vt.safetensors"), "--init", j("d0.safetensors"), "--iters", "1",
+        "--out", j("d1t.safetensors"), "--log", j("d1t.tsv")])
+    d, k = weights_diff(j("d1c.safetensors"), j("d1t.safetensors"))
+    lc, lt = read_tsv(j("d1c.tsv"), 2), read_tsv(j("d1t.tsv"), 2)
+    rel = float(np.max(np.abs(lc - lt) / np.abs(lc)))
+    check("step_diffusion", d <= 1e-2 * LR and rel <= 1e-5,
+          "worst weight difference %.3g = %.2g lr (%s); loss within %.2g relative" % (d, d / LR, k, rel))
+    if a.steps_only:
+        return 1 if fails else 0
+
+    n = a.iters
+    sh(vae_c + ["--iters", str(n), "--out", j("vNc.safetensors"), "--log", j("vNc.tsv")])
+    sh(py + ["--stage", "vae"] + common + ["--model", j("v0.safetensors"), "--iters", str(n),
+                                           "--out", j("vNt.safetensors"), "--log", j("vNt.tsv")])
+    sh(dif_c + ["--iters", str(n), "--out", j("dNc.safetensors"), "--log", j("dNc.tsv")])
+    sh(py + ["--stage", "diffusion", "--mola", mola] + common +
+       ["--model", j("vt.safetensors"), "--init", j("d0.safetensors"), "--iters", str(n),
+        "--out", j("dNt.safetensors"), "--log", j("dNt.tsv")])
+    for stage, col, c_log, t_log in (("vae", 2, "vNc.tsv", "vNt.tsv"), ("diffusion", 2, "dNc.tsv", "dNt.tsv")):
+        c, t = read_tsv(j(c_log), col), read_tsv(j(t_log), col)
+        w = 20
+        mc = c[:len(c) // w * w].reshape(-1, w).mean(1)
+        mt = t[:len(t) // w * w].reshape(-1, w).mean(1)
+        r = np.abs(mc - mt) / np.abs(mc)
+        check("curve_%s" % stage, len(c) == len(t) == n and float(r.max()) <= 0.05,
+              "%d iterations: means of 20 C %s / torch %s; worst window %.2g relative, first iteration %.2g"
+              % (n, " ".join("%.4f" % x for x in mc[[0, -1]]), " ".join("%.4f" % x for x in mt[[0, -1]]),
+                 float(r.max()), abs(c[0] - t[0]) / abs(c[0])))
+    print("torch_agreement: %d failure(s); files in %s" % (fails, work))
+    return 1 if fails else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
