@@ -487,6 +487,14 @@ class Run:
         self.ckpt = a.out + ".torch-ckpt"
         self.logf = None
 
+    def banner(self, clips, it0):
+        """Said once the inputs are read (a bad input is then the only line)."""
+        if self.rank == 0 and not self.a.quiet:
+            sys.stderr.write("%s: stage %s, world size %d, backend %s, global batch %d (%d per rank), %d clips, "
+                             "iterations %d..%d\n" % (PROG, self.a.stage, self.ws,
+                                                      self.a.backend if self.ws > 1 else "none", self.a.batch,
+                                                      self.a.batch // self.ws, clips, it0, self.a.iters))
+
     def open_log(self, header, it0):
         if self.rank != 0 or not self.a.log:
             return
@@ -590,6 +598,7 @@ def train_vae_stage(a, run):
         opt_v.load_state_dict(st["opt_v"])
         opt_d.load_state_dict(st["opt_d"])
         it0, rng.s = st["iteration"], st["rng"]
+    run.banner(len(clips), it0)
     header = "iter\tlr\trecon\tfeat\tflag\tvel\tkl\tgen\tdisc_real\tdisc_fake\n"
     run.open_log(header, it0)
     lo, hi = run.rank * B // run.ws, (run.rank + 1) * B // run.ws
@@ -807,6 +816,7 @@ def train_diffusion_stage(a, run):
         dit.load_state_dict(st["model"])
         opt.load_state_dict(st["opt"])
         it0, rng.s = st["iteration"], st["rng"]
+    run.banner(len(mus), it0)
     run.open_log("iter\tlr\tloss\n", it0)
     lo, hi = run.rank * B // run.ws, (run.rank + 1) * B // run.ws
     t0, first, last = time.time(), [], 0.0
@@ -984,9 +994,6 @@ def main(argv):
         ws, rank, dev = dist_setup(a.backend)
     except Exception as e:  # noqa: BLE001
         die("cannot start the process group (%s)" % str(e).splitlines()[0])
-    if rank == 0 and not a.quiet:
-        sys.stderr.write("%s: stage %s, world size %d, backend %s, global batch %d (%d per rank)\n"
-                         % (PROG, a.stage, ws, a.backend if ws > 1 else "none", a.batch, a.batch // max(ws, 1)))
     run = Run(a, ws, rank, dev)
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
     try:

@@ -1,0 +1,85 @@
+#!/bin/sh
+# cli_train_torch.sh BUILD — tools/train_torch.py (doc/training.md "Training with
+# PyTorch"): 2-process gloo runs of stage 1 and stage 2 on a procedural corpus
+# whose files `mola info` and `mola generate --text` take; one step of each
+# stage equals the C trainer's from the same initial weights and batch
+# (tools/torch_agreement.py --steps-only); a rank killed with SIGKILL is
+# restarted from the last checkpoint and the run ends with the loss log and
+# model file of an uninterrupted run, byte for byte; bad inputs are one line,
+# exit 2, no output.  Skipped, saying so, where /usr/bin/python3 has no torch.
+build=${1:-build}
+MOLA=${MOLA:-$build/mola}
+PY=${PY:-/usr/bin/python3}
+T=$(mktemp -d /tmp/mola_cli_ttorch.XXXXXX)
+trap 'rm -rf "$T"' EXIT
+. tests/lib_cli.sh
+
+if ! "$PY" -c "import torch, numpy" 2>/dev/null; then
+  echo "ok train_torch # skipped: $PY has no torch (sh tools/deps.sh python)"
+  exit 0
+fi
+TT="nice -n 10 $PY tools/train_torch.py --threads 1"
+SMALL=models/configs/small.json
+"$MOLA" --quiet synth --count 40 --seed 1 --out "$T/corpus" >/dev/null 2>&1 || { failt train_torch_corpus; exit 1; }
+C="--data $T/corpus --batch 8 --lr 1e-3 --seed 3"
+
+# ---- bad inputs: one line, exit 2, no output (also through the 2-rank launcher)
+expect_fail tt_bad_stage "--stage nope" "$T/x.safetensors" -- $TT --stage nope $C --out "$T/x.safetensors" --iters 2
+expect_fail tt_no_data "$T/none: not a folder" "$T/x.safetensors" -- $TT --stage vae --data "$T/none" --config $SMALL --out "$T/x.safetensors" --iters 2
+printf '{"dataset": "t2m",' >"$T/bad.json"
+expect_fail tt_bad_config "$T/bad.json: not JSON" "$T/x.safetensors" -- $TT --stage vae $C --config "$T/bad.json" --out "$T/x.safetensors" --iters 2
+expect_fail tt_no_ckpt "x.safetensors.torch-ckpt: no checkpoint" "$T/x.safetensors" -- $TT --stage vae $C --config $SMALL --out "$T/x.safetensors" --iters 2 --resume
+expect_fail tt_batch_ranks "--batch 7 does not divide among 2 ranks" "$T/x.safetensors" -- $TT --stage vae --data "$T/corpus" --batch 7 --config $SMALL --out "$T/x.safetensors" --iters 2 --nproc 2
+cp -r "$T/corpus" "$T/badstd"
+"$PY" -c "import numpy as np; s=np.load('$T/badstd/Std.npy'); s[7]=0; np.save('$T/badstd/Std.npy', s)"
+expect_fail tt_bad_std "Std.npy: value 7 is not positive" "$T/x.safetensors" -- $TT --stage vae --data "$T/badstd" --config $SMALL --out "$T/x.safetensors" --iters 2
+
+# ---- one step of each stage against the C trainers (same init, same batch)
+if nice -n 10 "$PY" tools/torch_agreement.py --mola "$MOLA" --work "$T/agree" --steps-only >"$T/agree.txt" 2>&1; then
+  sed 's/^ok /ok torch_agreement_/' "$T/agree.txt" | grep '^ok '
+else
+  failt torch_agreement "$(tr '\n' ' ' <"$T/agree.txt" | head -c 400)"
+fi
+
+# ---- stage 1 on 2 ranks (gloo), uninterrupted: world size 2, a file mola reads
+V="--stage vae $C --config $SMALL --warmup 2 --iters 8 --ckpt-every 1"
+if $TT $V --nproc 2 --out "$T/ref.safetensors" --log "$T/ref.tsv" 2>"$T/ref.err" \
+   && grep -q "world size 2, backend gloo" "$T/ref.err" && [ "$(wc -l <"$T/ref.tsv")" -eq 9 ] \
+   && "$MOLA" info "$T/ref.safetensors" >"$T/info" && grep -q "discriminator" "$T/info"; then
+  pass tt_vae_2ranks; else failt tt_vae_2ranks "$(tail -c 300 "$T/ref.err")"; fi
+
+expect_fail tt_diffusion_no_encoder "no built-in text encoder" "$T/x.safetensors" -- $TT --stage diffusion $C --model "$T/ref.safetensors" --out "$T/x.safetensors" --iters 2 --mola "$MOLA"
+
+# ---- SIGKILL of rank 1 mid-run: the launcher restarts both ranks with --resume
+$TT $V --nproc 2 --max-restarts 1 --quiet --out "$T/k.safetensors" --log "$T/k.tsv" 2>"$T/k.err" &
+lp=$!
+i=0
+while [ "$(cat "$T/k.tsv" 2>/dev/null | wc -l)" -lt 4 ] && [ $i -lt 3000 ] && kill -0 $lp 2>/dev/null; do sleep 0.02; i=$((i + 1)); done
+r1=""
+for c in $(pgrep -P $lp); do
+  if tr '\0' '\n' </proc/$c/environ 2>/dev/null | grep -qx "RANK=1"; then r1=$c; fi
+done
+[ -n "$r1" ] && kill -9 "$r1"
+wait $lp
+rc=$?
+if [ -n "$r1" ] && [ $rc -eq 0 ] && grep -q "restart 1 from the last checkpoint" "$T/k.err" \
+   && cmp -s "$T/ref.tsv" "$T/k.tsv" && cmp -s "$T/ref.safetensors" "$T/k.safetensors"; then
+  pass tt_kill_resume; else failt tt_kill_resume "rank1 '$r1' rc $rc: $(tail -c 300 "$T/k.err")"; fi
+
+# ---- stage 2 on 2 ranks with the built-in text encoder (mola train-text on the torch VAE)
+"$MOLA" --quiet train-text --data "$T/corpus" --model "$T/ref.safetensors" --out "$T/te.safetensors" --iters 10 --batch 8 --threads 1
+if $TT --stage diffusion $C --model "$T/te.safetensors" --iters 6 --nproc 2 --mola "$MOLA" \
+     --out "$T/m2.safetensors" --log "$T/m2.tsv" 2>"$T/m2.err" \
+   && grep -q "world size 2" "$T/m2.err" && [ "$(wc -l <"$T/m2.tsv")" -eq 7 ] && [ ! -e "$T/m2.safetensors.emb" ] \
+   && "$MOLA" info "$T/m2.safetensors" | grep -q "text encoder: built in" \
+   && "$MOLA" --quiet generate --model "$T/m2.safetensors" --text "a man jumps forward" --out "$T/gen" \
+   && [ -s "$T/gen/joints.npy" ]; then
+  pass tt_diffusion_2ranks_generate; else failt tt_diffusion_2ranks_generate "$(tail -c 300 "$T/m2.err")"; fi
+
+# ---- mola embed-captions: the C encoder's rows; bad inputs leave no folder
+"$MOLA" --quiet embed-captions --model "$T/te.safetensors" --data "$T/corpus" --out "$T/E"
+n=$(ls "$T/E" 2>/dev/null | wc -l)
+if [ "$n" -eq "$(grep -c . "$T/corpus/train.txt")" ]; then pass embed_captions; else failt embed_captions "$n files"; fi
+expect_fail embed_captions_no_encoder "no built-in text encoder" "$T/E2" -- "$MOLA" embed-captions --model "$T/ref.safetensors" --data "$T/corpus" --out "$T/E2"
+expect_fail embed_captions_exists "exists" "$T/E3" -- "$MOLA" embed-captions --model "$T/te.safetensors" --data "$T/corpus" --out "$T/E"
+exit 0
