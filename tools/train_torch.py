@@ -1,10 +1,12 @@
 #!/usr/bin/python3
 """train_torch.py — the C trainers' recipes in PyTorch, with DistributedDataParallel.
 
-    tools/train_torch.py --stage vae|diffusion --data DIR [--config C.json]
+    tools/train_torch.py --stage vae|text|diffusion|evaluator --data DIR [--config C.json]
         [--model M.safetensors] --out M2.safetensors --iters N [--backend nccl|gloo]
-        [--batch B] [--lr LR] [--seed S] [--warmup N] [--ckpt-every N] [--resume]
-        [--log F.tsv] [--init M0.safetensors] [--text-emb-dir D] [--nproc N]
+        [--batch B] [--lr LR] [--seed S] [--warmup N] [--ckpt-every N]
+        [--resume | --auto-resume] [--log F.tsv] [--init M0.safetensors]
+        [--text-emb-dir D] [--mola build/mola] [--nproc N [--max-restarts K]] ...
+    (every flag: doc/training.md, "Training with PyTorch on GPUs")
 
 Runs under torchrun (`python3 -m torch.distributed.run --nproc_per_node N
 tools/train_torch.py ...`), or as N local ranks started by itself with
@@ -48,7 +50,8 @@ checkpoint of another stage, config, options or data, truncates the loss log
 to the iterations before it and continues; the generator state makes the
 batches those of an uninterrupted run.  A killed rank takes the job with it
 (its peers' collectives fail); start the job again with --resume (--nproc
-does so itself with --max-restarts N).
+does so itself with --max-restarts N; under torchrun's --max-restarts give
+--auto-resume, which resumes when the checkpoint exists).
 
 Bad input: one line "train_torch.py: ..." on stderr, exit 2, no output file.
 """
@@ -416,7 +419,7 @@ class DiTFwd(torch.nn.Module):
 
 # ---- distributed setup --------------------------------------------------------------------
 
-def dist_setup(backend):
+def dist_setup(backend, tf32=False):
     import torch.distributed as dist
     ws = int(os.environ.get("WORLD_SIZE", "1"))
     rank = int(os.environ.get("RANK", "0"))
@@ -426,6 +429,9 @@ def dist_setup(backend):
         os.environ.setdefault("MASTER_PORT", "29500")
         dist.init_process_group(backend, rank=rank, world_size=ws, timeout=datetime.timedelta(seconds=120))
     dev = torch.device("cpu")
+    # float32 as the C trainers: no TF32 on Ampere and later unless --tf32 (cuDNN's convolutions use it by default)
+    torch.backends.cuda.matmul.allow_tf32 = tf32
+    torch.backends.cudnn.allow_tf32 = tf32
     if backend == "nccl":
         torch.cuda.set_device(local)
         dev = torch.device("cuda", local)
@@ -902,6 +908,8 @@ def parse(argv):
     p.add_argument("--nproc", type=int, default=0)
     p.add_argument("--max-restarts", type=int, default=0)
     p.add_argument("--quiet", action="store_true")
+    p.add_argument("--tf32", action="store_true")
+    p.add_argument("--auto-resume", action="store_true")
 
     def error(msg):
         die(msg)
@@ -929,6 +937,8 @@ def parse(argv):
     for f in (a.model, a.config, a.init):
         if f and os.path.abspath(f) == os.path.abspath(a.out):
             die("%s: the output would overwrite an input" % a.out)
+    if a.auto_resume and os.path.exists(a.out + ".torch-ckpt"):
+        a.resume = True  # torchrun --max-restarts re-runs the same command line
     return a
 
 
@@ -991,7 +1001,7 @@ def main(argv):
         sys.exit(launch(argv, a))
     torch.set_num_threads(a.threads)
     try:
-        ws, rank, dev = dist_setup(a.backend)
+        ws, rank, dev = dist_setup(a.backend, a.tf32)
     except Exception as e:  # noqa: BLE001
         die("cannot start the process group (%s)" % str(e).splitlines()[0])
     run = Run(a, ws, rank, dev)
