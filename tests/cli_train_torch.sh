@@ -41,10 +41,17 @@ else
   failt torch_agreement "$(tr '\n' ' ' <"$T/agree.txt" | head -c 400)"
 fi
 
-# ---- stage 1 on 2 ranks (gloo), uninterrupted: world size 2, a file mola reads
+# ---- stage 1 on 2 ranks (gloo) started by hand with torchrun's variables, uninterrupted:
+# world size 2, a file mola reads
 V="--stage vae $C --config $SMALL --warmup 2 --iters 8 --ckpt-every 1"
-if $TT $V --nproc 2 --out "$T/ref.safetensors" --log "$T/ref.tsv" 2>"$T/ref.err" \
-   && grep -q "world size 2, backend gloo" "$T/ref.err" && [ "$(wc -l <"$T/ref.tsv")" -eq 9 ] \
+port=$("$PY" -c "import socket; s = socket.socket(); s.bind(('127.0.0.1', 0)); print(s.getsockname()[1])")
+for r in 0 1; do
+  MASTER_ADDR=127.0.0.1 MASTER_PORT=$port WORLD_SIZE=2 RANK=$r LOCAL_RANK=$r \
+    $TT $V --backend gloo --out "$T/ref.safetensors" --log "$T/ref.tsv" 2>"$T/ref$r.err" &
+done
+wait
+cp "$T/ref0.err" "$T/ref.err"
+if [ ! -s "$T/ref1.err" ] && grep -q "world size 2, backend gloo" "$T/ref.err" && [ "$(wc -l <"$T/ref.tsv")" -eq 9 ] \
    && "$MOLA" info "$T/ref.safetensors" >"$T/info" && grep -q "discriminator" "$T/info"; then
   pass tt_vae_2ranks; else failt tt_vae_2ranks "$(tail -c 300 "$T/ref.err")"; fi
 
@@ -75,6 +82,10 @@ if $TT --stage diffusion $C --model "$T/te.safetensors" --iters 6 --nproc 2 --mo
    && "$MOLA" --quiet generate --model "$T/m2.safetensors" --text "a man jumps forward" --out "$T/gen" \
    && [ -s "$T/gen/joints.npy" ]; then
   pass tt_diffusion_2ranks_generate; else failt tt_diffusion_2ranks_generate "$(tail -c 300 "$T/m2.err")"; fi
+# the integer engine takes it too (a .q8 has no text encoder: the float run's text_emb.npy)
+if "$MOLA" --quiet quantize --model "$T/m2.safetensors" --calib "$T/corpus" --out "$T/m2.q8" --max-clips 8 --dit-clips 2 \
+   && "$MOLA" --quiet generate --model "$T/m2.q8" --text-emb "$T/gen/text_emb.npy" --out "$T/genq" && [ -s "$T/genq/joints.npy" ]; then
+  pass tt_quantize_generate; else failt tt_quantize_generate; fi
 
 # ---- mola embed-captions: the C encoder's rows; bad inputs leave no folder
 "$MOLA" --quiet embed-captions --model "$T/te.safetensors" --data "$T/corpus" --out "$T/E"

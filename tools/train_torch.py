@@ -798,6 +798,10 @@ def train_diffusion_stage(a, run):
     mus, lvs, embs, dhash = load_diffusion_corpus(a, run, vae, cfg, mean, std, emb_dir)
     torch.manual_seed(a.seed)
     dit = mt.DiffusionTransformer(cfg)
+    with torch.no_grad():  # the zero-initialised layers of ref/model_init.c (spec "Zero initialisation")
+        for name, t in dit.named_parameters():
+            if name.endswith(("self_attn.to_out.weight", "ff.ff.2.weight", "ff.ff.2.bias")):
+                t.zero_()
     if a.init:
         isrc, imeta = read_safetensors(a.init)
         dsd = dit.state_dict()
