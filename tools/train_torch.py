@@ -80,6 +80,9 @@ PROG = "train_torch.py"
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
+STOP = [False]  # set by SIGINT: checkpoint after the iteration, exit 0 (as the C trainers)
+
+
 class InputError(Exception):
     """A bad input: the one-line error of the project's rule, exit 2."""
 
@@ -501,6 +504,11 @@ class Run:
                                                       self.a.backend if self.ws > 1 else "none", self.a.batch,
                                                       self.a.batch // self.ws, clips, it0, self.a.iters))
 
+    def stopped(self, it):
+        if self.rank == 0 and not self.a.quiet:
+            sys.stderr.write("\n%s: stopped after iteration %d; checkpoint %s (continue with --resume)\n"
+                             % (PROG, it, self.ckpt))
+
     def open_log(self, header, it0):
         if self.rank != 0 or not self.a.log:
             return
@@ -646,7 +654,8 @@ def train_vae_stage(a, run):
         (gw * (dfake + dreal)).backward()
         opt_d.step()
         ls = mean_over_ranks([float(feat + flag), float(feat), float(flag), float(vel), float(kl), float(gen),
-                              float(dreal), float(dfake)], run.dev)
+                              float(dreal), float(dfake), float(STOP[0])], run.dev)
+        stop = ls.pop() > 0  # Ctrl-C on any rank: every rank stops after this iteration
         if not all(math.isfinite(x) for x in ls):
             raise InputError("iteration %d: the loss is not finite (recon %g); lower --lr" % (it, ls[0]))
         if len(first) < 10:
@@ -655,13 +664,15 @@ def train_vae_stage(a, run):
         run.progress(it, "recon %.4f vel %.4f kl %.3f gen %.4f disc %.4f lr %.2e" % (
             ls[0], ls[3], ls[4], ls[5], ls[6] + ls[7], lr_v), t0, it0)
         last = ls[0]
-        if (a.ckpt_every > 0 and (it + 1) % a.ckpt_every == 0) or it + 1 == a.iters:
+        stop = stop or (a.stop_after and it + 1 == a.stop_after)
+        if (a.ckpt_every > 0 and (it + 1) % a.ckpt_every == 0) or it + 1 == a.iters or stop:
             if run.rank == 0:
                 save_ckpt(run.ckpt, dict(stage="vae", config=cfg_s, train=desc, iteration=it + 1, rng=rng.s,
                                          model=net.state_dict(), opt_v=opt_v.state_dict(),
                                          opt_d=opt_d.state_dict()))
             barrier()
-        if a.stop_after and it + 1 == a.stop_after:
+        if stop and it + 1 < a.iters:
+            run.stopped(it + 1)
             return None
     if run.rank == 0:
         sd = net.state_dict()
@@ -841,7 +852,8 @@ def train_diffusion_stage(a, run):
         loss = ((pred - torch.from_numpy(n2[lo:hi]).to(run.dev)) ** 2).mean()
         loss.backward()
         opt.step()
-        (lv,) = mean_over_ranks([float(loss)], run.dev)
+        lv, stop = mean_over_ranks([float(loss), float(STOP[0])], run.dev)
+        stop = stop > 0
         if not math.isfinite(lv):
             raise InputError("iteration %d: the loss is not finite; lower --lr" % it)
         if len(first) < 10:
@@ -849,12 +861,14 @@ def train_diffusion_stage(a, run):
         last = lv
         run.log(["%d" % it, "%.9g" % lr, "%.9g" % lv])
         run.progress(it, "loss %.4f lr %.2e" % (lv, lr), t0, it0)
-        if (a.ckpt_every > 0 and (it + 1) % a.ckpt_every == 0) or it + 1 == a.iters:
+        stop = stop or (a.stop_after and it + 1 == a.stop_after)
+        if (a.ckpt_every > 0 and (it + 1) % a.ckpt_every == 0) or it + 1 == a.iters or stop:
             if run.rank == 0:
                 save_ckpt(run.ckpt, dict(stage="diffusion", config=cfg_s, train=desc, data=dhash, iteration=it + 1,
                                          rng=rng.s, model=dit.state_dict(), opt=opt.state_dict()))
             barrier()
-        if a.stop_after and it + 1 == a.stop_after:
+        if stop and it + 1 < a.iters:
+            run.stopped(it + 1)
             return None
     if run.rank == 0:
         tensors = [("vae." + k, v.detach().cpu().numpy()) for k, v in vae.state_dict().items()]
@@ -964,6 +978,7 @@ def launch(argv, a):
         del args[i:i + 2]
     args = [a2 for a2 in args if not a2.startswith("--nproc=")]
     restarts = 0
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the ranks: they checkpoint and exit 0
     while True:
         env0 = dict(os.environ, MASTER_ADDR="127.0.0.1", MASTER_PORT=str(free_port()), WORLD_SIZE=str(a.nproc))
         procs = []
@@ -1010,6 +1025,7 @@ def main(argv):
         die("cannot start the process group (%s)" % str(e).splitlines()[0])
     run = Run(a, ws, rank, dev)
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
+    signal.signal(signal.SIGINT, lambda *_: STOP.__setitem__(0, True))
     try:
         (train_vae_stage if a.stage == "vae" else train_diffusion_stage)(a, run)
     except InputError as e:
