@@ -53,6 +53,7 @@ MOLA_COMMAND(cmd_generate);
 /* data */
 MOLA_COMMAND(cmd_synth);
 MOLA_COMMAND(cmd_import);
+MOLA_COMMAND(cmd_features_joints);
 MOLA_COMMAND(cmd_render);
 MOLA_COMMAND(cmd_describe);
 /* training */

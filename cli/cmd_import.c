@@ -8,6 +8,7 @@
 #include <stdlib.h>
 
 #include "io/io.h"
+#include "data/features.h"
 #include "data/mocap.h"
 #include "infer/motion.h"
 #include "io/util.h"
@@ -17,13 +18,15 @@ int cmd_import(int argc, char **argv)
 {
     const char *asf = NULL, *amc = NULL, *bvh = NULL, *out = NULL, *jout = NULL;
     double fps_amc = 120, scale = 0;
+    int fix = 0;
     cli_opt opts[] = {
         { "--asf", OPT_STR, &asf, 0, 0, 0 },      { "--amc", OPT_STR, &amc, 0, 0, 0 },
         { "--bvh", OPT_STR, &bvh, 0, 0, 0 },      { "--out", OPT_STR, &out, 0, 0, 1 },
         { "--joints", OPT_STR, &jout, 0, 0, 0 },  { "--fps", OPT_FLOAT, &fps_amc, 1, 10000, 0 },
-        { "--scale", OPT_FLOAT, &scale, 1e-6, 1e6, 0 },
+        { "--scale", OPT_FLOAT, &scale, 1e-6, 1e6, 0 },   { "--fix-yaw-wrap", OPT_FLAG, &fix, 0, 0, 0 },
     };
-    if (cli_parse(argc, argv, opts, 7)) return 2;
+    if (cli_parse(argc, argv, opts, 8)) return 2;
+    motion_features_opts fixopt = { 1, 0, NULL };
     if (bvh ? (asf || amc) : !(asf && amc)) {
         mola_error("give either --asf and --amc, or --bvh");
         return 2;
@@ -43,7 +46,7 @@ int cmd_import(int argc, char **argv)
         mola_error("out of memory");
         goto done;
     }
-    if (features_from_joints(feats, proc, j20, T20, MOCAP_J)) goto done;
+    if (motion_features(feats, proc, j20, T20, MOCAP_J, fix ? &fixopt : NULL)) goto done;
     int64_t fs[2] = { T20 - 1, MOTION_T2M_FEATS }, js[3] = { T20, MOCAP_J, 3 };
     if (jout && npy_write_f32(jout, proc, 3, js)) goto done;
     if (npy_write_f32(out, feats, 2, fs)) goto done;

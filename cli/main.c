@@ -17,6 +17,7 @@ static const cli_command commands[] = {
     { "edit", cmd_edit, "guided generation towards a control signal (Algorithm 1)" },
     { "synth", cmd_synth, "write a procedural HumanML3D-format corpus" },
     { "import", cmd_import, "CMU ASF/AMC or BVH mocap -> HumanML3D features" },
+    { "features", cmd_features_joints, "raw joints (T, 22|21, 3) -> HumanML3D features as process_file makes them" },
     { "render", cmd_render, "joints -> SVG filmstrip or animation" },
     { "describe", cmd_describe, "joints -> what the motion does, in numbers (travel, turn, jump, hands)" },
     { "train-vae", cmd_train_vae, "stage 1: VAE with the SAN discriminator" },

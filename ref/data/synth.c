@@ -25,6 +25,7 @@
 #include <unistd.h>
 
 #include "io/io.h"
+#include "data/features.h"
 #include "mola_arch.h"
 #include "infer/motion.h"
 #include "text/text.h"
@@ -1849,7 +1850,10 @@ static int corpus_clip(corpus_job *J, long i, synth_clip *c, float *feats, float
     snprintf(name, sizeof name, "%06ld", i);
     synth_make_clip(c, J->version, J->seed, i);
     int T = c->T;
-    if (features_from_joints(feats, NULL, &c->joints[0][0][0], T, SYNTH_J)) return -1;
+    /* the corpus convention (double precision, sign-continuous yaw): its
+     * bytes are pinned by models/training/stage1/corpus.sha256 (doc/data.md) */
+    static const motion_features_opts corpus = { 1, 1, NULL };
+    if (motion_features(feats, NULL, &c->joints[0][0][0], T, SYNTH_J, &corpus)) return -1;
     /* new_joints as HumanML3D makes them: recover_from_ric of the features */
     recover_from_ric(proc, feats, T - 1, SYNTH_J, MOTION_T2M_FEATS);
     int64_t fs[2] = { T - 1, MOTION_T2M_FEATS }, js[3] = { T - 1, SYNTH_J, 3 };
