@@ -281,6 +281,7 @@ bad:
 #include "train/losses.h"
 #include "infer/model.h"
 #include "infer/motion.h"
+#include "data/features.h"
 #include "train/optim.h"
 #include "../quant/quantize.h"
 
@@ -889,6 +890,31 @@ static void st_ric(cctx *c)
         recover_from_ric(o, f, T, J, F);
         emit_f(c, "joints", o, (int64_t)T * J * 3);
     }
+done:
+    free(o);
+}
+
+/* ---- joints -> features (vectors/ref/features; tools/make_features_vectors.sh) ----
+ * HumanML3D's process_file as ref/data/features.h makes it: params fix=1 for
+ * --fix-yaw-wrap; an optional "target" input pose (J, 3) retargets first. */
+static void st_features(cctx *c)
+{
+    const tensor *tj, *tt = NULL;
+    const float *j = in_f(c, "joints", 3, &tj), *pose = opt_f(c, "target");
+    float *o = NULL, tgt[3 * MOTION_MAX_JOINTS];
+    if (c->fail) return;
+    const int T = DIM(tj, 0), J = DIM(tj, 1), F = motion_n_feats(J);
+    REQUIRE(T >= 2 && DIM(tj, 2) == 3 && motion_skeleton_for(J), "joints shape");
+    if (pose) {
+        tt = in_t(c, "target");
+        REQUIRE(tt->ndim == 2 && DIM(tt, 0) == J && DIM(tt, 1) == 3, "target shape");
+        motion_target_offsets(tgt, pose, J);
+    }
+    o = fbuf(c, (size_t)(T - 1) * F);
+    if (c->fail) goto done;
+    motion_features_opts opt = { stage_param(c, "fix", 0) != 0, 0, pose ? tgt : NULL };
+    REQUIRE(motion_features(o, NULL, j, T, J, &opt) == 0, "motion_features failed");
+    emit_f(c, "feats", o, (int64_t)(T - 1) * F);
 done:
     free(o);
 }
@@ -1579,6 +1605,7 @@ static const stage_entry STAGES[] = {
     {"float", "joints", st_joints},
     {"float", "recover_from_ric", st_ric},
     {"float", "recover_from_ric_backward", st_ric},
+    {"float", "features", st_features},
     {"float", "loss_recon", st_loss},
     {"float", "loss_vel", st_loss},
     {"float", "loss_bce", st_loss},

@@ -193,6 +193,21 @@ for tag in ["t2m", "kit"]:
               [("feats", f"{M}{tag}_ric_feats.npy"), ("djoints", f"{M}{tag}_ric_gjoints.npy")],
               [("dfeats", f"{M}{tag}_ric_gfeats.npy")], "stage")
 
+# ---- joints -> HumanML3D features (process_file): vectors/ref/features/ -------
+# tools/make_features_vectors.sh; oracle tools/humanml3d_process.py.  Tolerance
+# 1e-5 absolute on every element (doc/data.md "mola features"), not scaled.
+FE = "ref/features/"
+for tag, joints in [("cmu_walk", None), ("cmu_turn", None), ("synth_a", None), ("synth_b", None),
+                    ("kit", "ref/motion/kit_joints.npy")]:
+    jp = joints or f"{FE}{tag}_joints.npy"
+    for fix in [0, 1]:
+        out = f"{FE}{tag}_feats_fix.npy" if fix and exists(f"{FE}{tag}_feats_fix.npy") else f"{FE}{tag}_feats.npy"
+        float_vec(f"float.features.{tag}" + ("_fix" if fix else ""), "features", "-", [("joints", jp)],
+                  [("feats", out)], "stage", params=f"fix={fix}", tol=("1e-05", "0"))
+float_vec("float.features.retarget", "features", "-",
+          [("joints", f"{FE}cmu_walk_joints.npy"), ("target", f"{FE}retarget_target.npy")],
+          [("feats", f"{FE}retarget_feats.npy")], "stage", params="fix=0", tol=("1e-05", "0"))
+
 # ---- losses and the optimiser: vectors/ref/losses, vectors/ref/optim ----------
 L = "ref/losses/"
 for k, (name, out) in enumerate([("recon", "d_recon"), ("vel", "d_vel"), ("bce", "d_bce")]):
