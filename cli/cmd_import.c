@@ -1,7 +1,8 @@
 /* cmd_import.c — `mola import (--asf S.asf --amc M.amc [--fps 120] | --bvh F.bvh
- * [--scale S]) --out X.npy [--joints J.npy]`: real motion capture -> the 22
- * joints (ref/data/mocap.h) -> 20 frames/s -> HumanML3D raw features (T-1, 263)
- * like new_joint_vecs (ref/infer/motion.h features_from_joints).  --joints also
+ * [--scale S]) --out X.npy [--joints J.npy] [--fix-yaw-wrap]`: real motion
+ * capture -> the 22 joints (ref/data/mocap.h) -> 20 frames/s -> HumanML3D raw
+ * features (T-1, 263) like new_joint_vecs, as process_file makes them
+ * (ref/data/features.h motion_features; doc/data.md "mola features").  --joints also
  * writes the (T, 22, 3) positions after HumanML3D's floor / origin / +z
  * facing step, the frame the features describe. */
 #include <stdio.h>

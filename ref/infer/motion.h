@@ -115,7 +115,10 @@ const motion_skeleton *motion_skeleton_for(int n_joints);
  * motion.c) with the facing direction smoothed by a Gaussian
  * of sigma 20 frames, root yaw velocity arcsin(y of q_{t+1} q_t^-1),
  * facing-frame root velocity, ric positions, rot6d, local velocities, foot
- * contacts.  One deliberate difference: the root rotations are made
+ * contacts, all in double precision.  This is the procedural corpus's
+ * convention (mola synth; ref/data/features.h motion_features with
+ * corpus_f64); the dataset's own output, float32 steps and sign included, is
+ * motion_features' default (doc/data.md "mola features").  One deliberate difference: the root rotations are made
  * sign-continuous before the yaw velocity is taken, which fixes
  * HumanML3D's wrong-signed yaw step when a clip turns past 180 degrees (and
  * changes nothing for clips that do not).
