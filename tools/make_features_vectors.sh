@@ -8,13 +8,15 @@
 set -eu
 CMU=${MOLA_CMU:-../shared/data/cmu-mocap}
 OUT=vectors/ref/features
-M=build/mola
+B=${BUILD:-build}
+M=$B/mola
+make -s BUILD="$B" "$B/mola" "$B/tests/test_features" >/dev/null
 mkdir -p "$OUT"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 "$M" --quiet import --asf "$CMU/02/02.asf" --amc "$CMU/02/02_01.amc" --out "$tmp/x.npy" --joints "$OUT/cmu_walk_joints.npy"
 "$M" --quiet import --asf "$CMU/03/03.asf" --amc "$CMU/03/03_04.amc" --out "$tmp/x.npy" --joints "$tmp/turn.npy"
-MOLA_WRITE_VECTORS=1 build/tests/test_features >/dev/null 2>&1 || true  # writes synth_{a,b}_joints.npy
+MOLA_WRITE_VECTORS=1 "$B/tests/test_features" >/dev/null 2>&1 || true  # writes synth_{a,b}_joints.npy
 /usr/bin/python3 - "$tmp/turn.npy" <<'PY'
 import sys
 import numpy as np

@@ -27,6 +27,14 @@ echo "tools/make_fixed_dit_vectors.sh: $(( $(date +%s) - t0 )) s"
 t0=$(date +%s)
 sh tools/make_fixed_pipeline_vectors.sh "${BUILD:-build}" >/dev/null
 echo "tools/make_fixed_pipeline_vectors.sh: $(( $(date +%s) - t0 )) s"
+# HumanML3D's process_file features (vectors/ref/features): needs the CMU clips at
+# $MOLA_CMU (default ../shared/data/cmu-mocap); without them the committed files stay
+if [ -d "${MOLA_CMU:-../shared/data/cmu-mocap}" ]; then
+  BUILD="${BUILD:-build}" sh tools/make_features_vectors.sh >/dev/null
+  echo "tools/make_features_vectors.sh: done"
+else
+  echo "tools/make_features_vectors.sh: no CMU clips, vectors/ref/features kept as committed"
+fi
 $PY tools/make_manifest.py vectors
 echo "make vectors: $(( $(date +%s) - start )) s"
 if command -v git >/dev/null 2>&1 && git rev-parse --git-dir >/dev/null 2>&1; then

@@ -85,6 +85,9 @@ long_vae() {
 if has 1L && [ ! -f "$W/corpus-v2/all.txt" ]; then
   stamp "synth: 10000 clips, family set v2"
   rm -rf "$W/corpus-v2"
+  # mola synth keeps the corpus's feature convention (double precision, the yaw sign
+  # fixed; doc/data.md "mola features"), not `mola features`' default, so these are
+  # the bytes that corpus.sha256 pins
   "$M" synth --out "$W/corpus-v2" --count 10000 --seed 1 --families v2
 fi
 if has 2L; then long_vae stage1; fi
