@@ -1,13 +1,15 @@
 /* cmd_import.c — `mola import (--asf S.asf --amc M.amc [--fps 120] | --bvh F.bvh
- * [--scale S]) --out X.npy [--joints J.npy]`: real motion capture -> the 22
- * joints (ref/data/mocap.h) -> 20 frames/s -> HumanML3D raw features (T-1, 263)
- * like new_joint_vecs (ref/infer/motion.h features_from_joints).  --joints also
+ * [--scale S]) --out X.npy [--joints J.npy] [--fix-yaw-wrap]`: real motion
+ * capture -> the 22 joints (ref/data/mocap.h) -> 20 frames/s -> HumanML3D raw
+ * features (T-1, 263) like new_joint_vecs, as process_file makes them
+ * (ref/data/features.h motion_features; doc/data.md "mola features").  --joints also
  * writes the (T, 22, 3) positions after HumanML3D's floor / origin / +z
  * facing step, the frame the features describe. */
 #include <stdio.h>
 #include <stdlib.h>
 
 #include "io/io.h"
+#include "data/features.h"
 #include "data/mocap.h"
 #include "infer/motion.h"
 #include "io/util.h"
@@ -17,13 +19,15 @@ int cmd_import(int argc, char **argv)
 {
     const char *asf = NULL, *amc = NULL, *bvh = NULL, *out = NULL, *jout = NULL;
     double fps_amc = 120, scale = 0;
+    int fix = 0;
     cli_opt opts[] = {
         { "--asf", OPT_STR, &asf, 0, 0, 0 },      { "--amc", OPT_STR, &amc, 0, 0, 0 },
         { "--bvh", OPT_STR, &bvh, 0, 0, 0 },      { "--out", OPT_STR, &out, 0, 0, 1 },
         { "--joints", OPT_STR, &jout, 0, 0, 0 },  { "--fps", OPT_FLOAT, &fps_amc, 1, 10000, 0 },
-        { "--scale", OPT_FLOAT, &scale, 1e-6, 1e6, 0 },
+        { "--scale", OPT_FLOAT, &scale, 1e-6, 1e6, 0 },   { "--fix-yaw-wrap", OPT_FLAG, &fix, 0, 0, 0 },
     };
-    if (cli_parse(argc, argv, opts, 7)) return 2;
+    if (cli_parse(argc, argv, opts, 8)) return 2;
+    motion_features_opts fixopt = { 1, 0, NULL };
     if (bvh ? (asf || amc) : !(asf && amc)) {
         mola_error("give either --asf and --amc, or --bvh");
         return 2;
@@ -43,7 +47,7 @@ int cmd_import(int argc, char **argv)
         mola_error("out of memory");
         goto done;
     }
-    if (features_from_joints(feats, proc, j20, T20, MOCAP_J)) goto done;
+    if (motion_features(feats, proc, j20, T20, MOCAP_J, fix ? &fixopt : NULL)) goto done;
     int64_t fs[2] = { T20 - 1, MOTION_T2M_FEATS }, js[3] = { T20, MOCAP_J, 3 };
     if (jout && npy_write_f32(jout, proc, 3, js)) goto done;
     if (npy_write_f32(out, feats, 2, fs)) goto done;
