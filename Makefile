@@ -116,7 +116,7 @@ demo: all
 vectors: all
 	@BUILD=$(BUILD) sh tools/make_vectors.sh
 
-# Speed benchmark of issue 2: C reference vs the PyTorch mirror -> doc/performance.md (bench/run.sh).
+# Speed benchmark: C reference vs the PyTorch mirror in alternating rounds -> doc/performance.md (bench/run.sh; a quiet machine only).
 .PHONY: bench
 bench: all $(BUILD)/bench_c
 	@sh bench/run.sh $(BUILD)

@@ -1,4 +1,4 @@
-/* bench_c.c — the C half of the speed benchmark (issue 2, "Speed").
+/* bench_c.c — the C half of the speed benchmark (doc/performance.md).
  *
  *   bench_c --make-model PATH [--dataset t2m|kit]
  *       write an official-size (mola-v2) model file with random weights
@@ -18,6 +18,11 @@
  *       attention products) against OpenBLAS's own 512x512x512 sgemm rate;
  *       the peak RSS against weights + activations (mola_model_*_bytes).
  *       Prints one JSON object on stdout.
+ *   bench_c --model PATH --only CASE --threads N [--repeats 1]
+ *       one case (denoise_guided, generate_50 or decode_200) on N OpenBLAS
+ *       threads: one guided denoiser call and one decode as warm-up, then `repeats` timed
+ *       runs; prints {"case", "threads", "seconds": [...]}.  bench/pairs.py
+ *       alternates these runs with bench_torch.py's --only runs, pair by pair.
  */
 #include <math.h>
 #include <stdio.h>
@@ -207,17 +212,47 @@ static int run_generate(ctx *c)
 
 static int run_decode(ctx *c) { return mola_vae_decode(c->m, c->motion, c->z, c->L, 1); }
 
+/* --only: one case on `threads` OpenBLAS threads, `repeats` timed runs after
+ * one guided denoiser call and one decode (the warm-up: pages, caches, the
+ * thread pool; a generation is 100 of the first and one of the second). */
+static int run_only(ctx *c, const char *name, int threads, int repeats)
+{
+    static const char *names[3] = { "denoise_guided", "generate_50", "decode_200" };
+    int k = 0;
+    while (k < 3 && strcmp(name, names[k])) k++;
+    if (k == 3 || threads < 1) {
+        fprintf(stderr, "bench_c: --only takes denoise_guided, generate_50 or decode_200, with --threads N >= 1\n");
+        return 2;
+    }
+    openblas_set_num_threads(threads);
+    mola_dit_ws ws;
+    if (mola_dit_ws_alloc(&ws, &c->m->cfg, 2, c->L) || run_denoise(c, &ws) || run_decode(c)) return 2;
+    printf("{\"engine\": \"c-ref\", \"case\": \"%s\", \"threads\": %d, \"seconds\": [", names[k], threads);
+    for (int i = 0; i < repeats; i++) {
+        double t0 = mola_now();
+        int rc = k == 0 ? run_denoise(c, &ws) : k == 1 ? run_generate(c) : run_decode(c);
+        if (rc) return 2;
+        printf("%s%.6f", i ? ", " : "", mola_now() - t0);
+    }
+    printf("]}\n");
+    mola_dit_ws_free(&ws);
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
-    const char *make = NULL, *model = NULL;
-    int dataset = MOLA_DATASET_T2M, repeats = 3;
+    const char *make = NULL, *model = NULL, *only = NULL;
+    int dataset = MOLA_DATASET_T2M, repeats = 3, threads = 0;
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--make-model") && i + 1 < argc) make = argv[++i];
         else if (!strcmp(argv[i], "--model") && i + 1 < argc) model = argv[++i];
         else if (!strcmp(argv[i], "--dataset") && i + 1 < argc) dataset = !strcmp(argv[++i], "kit");
         else if (!strcmp(argv[i], "--repeats") && i + 1 < argc) repeats = atoi(argv[++i]);
+        else if (!strcmp(argv[i], "--only") && i + 1 < argc) only = argv[++i];
+        else if (!strcmp(argv[i], "--threads") && i + 1 < argc) threads = atoi(argv[++i]);
         else {
-            fprintf(stderr, "usage: bench_c --make-model PATH [--dataset t2m|kit] | --model PATH [--repeats N]\n");
+            fprintf(stderr, "usage: bench_c --make-model PATH [--dataset t2m|kit] | --model PATH [--repeats N]"
+                            " [--only CASE --threads N]\n");
             return 2;
         }
     }
@@ -246,6 +281,8 @@ int main(int argc, char **argv)
     mola_rng_seed(&r, 7);
     mola_randn_fill(c.z, n, &r);
     for (int i = 0; i < cf->dit_dim; i++) c.text[i] = 0.5f * (float)mola_randn_q16(&r) / 65536.0f;
+
+    if (only) return run_only(&c, only, threads, repeats);
 
     /* every case at each OpenBLAS thread count 1 .. nproc; the fastest is
      * reported under "best" (as bench_torch.py does for torch threads) */

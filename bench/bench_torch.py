@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""bench_torch.py — the PyTorch half of the speed benchmark (issue 2, "Speed").
+"""bench_torch.py — the PyTorch half of the speed benchmark (doc/performance.md).
 
   bench/bench_torch.py [--threads 1,2] [--repeats 3] [--dataset t2m]
 
@@ -16,6 +16,11 @@ For each torch.set_num_threads value tried, denoise and decode run once as
 warm-up and then `repeats` times, generate (already warm) max(1, repeats - 2)
 times; the minimum wall time is kept.  The fastest thread
 setting per case is reported under "best".  Prints one JSON object on stdout.
+
+  bench/bench_torch.py --only CASE --threads N [--repeats 1]
+one case on N torch threads: one guided denoiser call and a decode as warm-up, then
+`repeats` timed runs; prints {"case", "threads", "seconds": [...]}, the
+mirror of bench_c --only (bench/pairs.py alternates the two).
 """
 import argparse
 import json
@@ -48,6 +53,7 @@ def main():
     ap.add_argument("--threads", default="1,2", help="comma-separated torch.set_num_threads values")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--dataset", default="t2m", choices=["t2m", "kit"])
+    ap.add_argument("--only", choices=["denoise_guided", "generate_50", "decode_200"])
     a = ap.parse_args()
     load_start = os.getloadavg()[0]
     torch.manual_seed(0)
@@ -77,6 +83,21 @@ def main():
     @torch.no_grad()
     def decode():
         vae.decode(z)
+
+    if a.only:
+        nt = int(a.threads.split(",")[0])
+        torch.set_num_threads(nt)
+        denoise()  # warm-up, as bench_c --only: a generation is 100 denoiser calls and a decode
+        decode()
+        fn = {"denoise_guided": denoise, "generate_50": generate, "decode_200": decode}[a.only]
+        secs = []
+        for _ in range(a.repeats):
+            t0 = time.perf_counter()
+            fn()
+            secs.append(time.perf_counter() - t0)
+        print(json.dumps({"engine": "pytorch-mirror", "torch": torch.__version__, "case": a.only,
+                          "threads": nt, "seconds": secs}))
+        return 0
 
     # generate_50 runs after denoise_guided at the same thread count (already warm): no warm-up
     cases = {"denoise_guided": (denoise, a.repeats, True), "generate_50": (generate, max(1, a.repeats - 2), False),
