@@ -1,7 +1,8 @@
 """benchlib.py — what the training benchmarks (bench/train_bench.py,
 bench/train_bench_dit.py) share: the model configs, best-of-threads timing of
-a PyTorch step and of a `mola` training command, the labels of the OpenBLAS
-kernel rows, the machine line and the marked section of doc/performance.md.
+a PyTorch step and of a `mola` training command, the load guard, the
+alternating rounds, the labels of the OpenBLAS kernel rows, the machine line
+and the marked section of doc/performance.md.
 
 The commands never choose OpenBLAS kernels themselves; the benchmarks run
 them once with the environment as it is and once with
@@ -11,7 +12,9 @@ kernels are known to be correct), as labelled rows.
 import json
 import os
 import re
+import statistics
 import subprocess
+import sys
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -89,3 +92,50 @@ def write_section(lines, begin, end):
     with open(tmp, "w") as fh:
         fh.write(text)
     os.replace(tmp, path)
+
+
+def quiet_or_exit(who, force):
+    """The load guard of every benchmark: the 1-minute load average must be
+    < 1.5 at the start; otherwise exit 3, or with force go on and return
+    valid=False (the table is then marked INVALID).  Returns (load, valid)."""
+    load = os.getloadavg()
+    if load[0] >= 1.5 and not force:
+        print(f"{who}: load average {load[0]:.2f} >= 1.5: the machine is not quiet; not measuring "
+              "(--force runs and marks the table INVALID)", file=sys.stderr)
+        sys.exit(3)
+    return load, load[0] < 1.5
+
+
+def alternate(c_run, t_run, threads, rounds):
+    """Alternating rounds: per round, per thread count, one C and one PyTorch
+    measurement (c_run(th), t_run(th) -> (samples/s, samples per CPU s)), the
+    order swapped each round.  Returns a summary dict: per engine the median
+    over rounds of its best thread count's samples/s (and the thread count
+    that won most often), its per-CPU-second rate, and the median of the
+    per-round ratios C / PyTorch (each round's best thread count each)."""
+    runs = {"c": [], "t": []}
+    for r in range(rounds):
+        per = {"c": {}, "t": {}}
+        for th in threads:
+            order = (("c", c_run), ("t", t_run)) if r % 2 == 0 else (("t", t_run), ("c", c_run))
+            for eng, fn in order:
+                per[eng][th] = fn(th)
+        for eng in runs:
+            th = max(per[eng], key=lambda k: per[eng][k][0])
+            runs[eng].append((per[eng][th][0], per[eng][th][1], th))
+    med = statistics.median
+    out = {"rounds": rounds, "ratio": med([c[0] / t[0] for c, t in zip(runs["c"], runs["t"])]),
+           "ratio_cpu": med([c[1] / t[1] for c, t in zip(runs["c"], runs["t"])])}
+    for eng in runs:
+        ths = [x[2] for x in runs[eng]]
+        out[eng] = (med([x[0] for x in runs[eng]]), med([x[1] for x in runs[eng]]), max(set(ths), key=ths.count))
+    return out
+
+
+def validity_lines(valid, rounds):
+    lines = [f"- Method: {rounds} alternating rounds (per round and thread count one C run and one PyTorch run, "
+             "the order swapped each round); each figure is the median over the rounds of the best thread count, "
+             "and the ratios are the medians of the per-round ratios"]
+    if not valid:
+        lines.insert(0, "- **INVALID**: the load average at the start was >= 1.5 (--force); not a measurement")
+    return lines

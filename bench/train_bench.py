@@ -29,7 +29,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 import mola_torch as M  # noqa: E402
 sys.path.insert(0, os.path.join(ROOT, "bench"))
-from benchlib import CORETYPES, best_c, best_torch, core_label, load_cfg, machine_line, write_section  # noqa: E402
+from benchlib import (CORETYPES, alternate, best_c, best_torch, core_label, load_cfg, machine_line,  # noqa: E402
+                      quiet_or_exit, validity_lines, write_section)  # noqa: E402
 
 BEGIN = "<!-- train-bench:begin (bench/train_bench.py) -->"
 END = "<!-- train-bench:end -->"
@@ -96,8 +97,10 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--build", default="build")
     ap.add_argument("--quick", action="store_true", help="fewer iterations (a smoke run)")
+    ap.add_argument("--rounds", type=int, default=3, help="alternating rounds (median quoted)")
+    ap.add_argument("--force", action="store_true", help="run on a busy machine; the table is marked INVALID")
     a = ap.parse_args()
-    load0 = os.getloadavg()
+    load0, valid = quiet_or_exit("train_bench", a.force)
     work = tempfile.mkdtemp(prefix="mola_train_bench.")
     corpus = os.path.join(work, "corpus")
     subprocess.run([os.path.join(a.build, "mola"), "--quiet", "synth", "--out", corpus, "--count", "64", "--seed", "1"],
@@ -108,25 +111,26 @@ def main():
     rows = []
     for name, B, W, ci, ti in cases:
         cfg = load_cfg(name)
-        t, tc, th = bench_torch(cfg, B, W, ti, (1, 2))
         params = sum(p.numel() for p in M.HumanVAESAN(cfg).parameters())
         for core in CORETYPES:
-            c, cc, cth = bench_c(a.build, corpus, name, B, W, ci, work, (2, 1), core)
+            res = alternate(lambda th: bench_c(a.build, corpus, name, B, W, ci, work, (th,), core)[:2],
+                            lambda th: bench_torch(cfg, B, W, ti, (th,))[:2], (1, 2), a.rounds)
+            (c, cc, cth), (t, tc, th) = res["c"], res["t"]
             label = core_label(core)
-            rows.append((name, label, cfg["width"], params, B, W, c, cc, cth, t, tc, th))
+            rows.append((name, label, cfg["width"], params, B, W, c, cc, cth, t, tc, th, res["ratio"], res["ratio_cpu"]))
             print(f"train_bench: {name} ({label}): C {c:.1f} samples/s ({cth} threads), PyTorch {t:.1f} samples/s "
                   f"({th} threads)", file=sys.stderr)
     load1 = os.getloadavg()
     lines = ["## Training", "",
              "Written by `bench/train_bench.py` (stage-1 training throughput); do not edit by hand.", "",
-             machine_line(load0, load1),
+             machine_line(load0, load1)] + validity_lines(valid, a.rounds) + [
              f"- C: `{a.build}/mola train-vae` (ref/train_vae.c, batched conv1d as one sgemm per layer), best of "
-             "--threads 2 and 1; once with OpenBLAS's kernels as this environment selects them "
+             "--threads 2 and 1 per round; once with OpenBLAS's kernels as this environment selects them "
              f"(OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', 'unset')}) and once with its AVX-512 "
              "kernels (OPENBLAS_CORETYPE=SkylakeX, as a user may set it on a CPU where it is known to be correct; "
              "the command never switches kernels itself; see doc/training.md)",
              f"- PyTorch {torch.__version__}: tools/mola_torch.py modules, autograd, torch.optim.AdamW; "
-             "best of torch.set_num_threads 1 and 2",
+             "best of torch.set_num_threads 1 and 2 per round",
              "- One sample = one 64-frame window through VAE forward + backward, the discriminator on the generated "
              "and the real window (PyTorch runs its forward three times, as the released loop; C reuses the "
              "generator-loss forward for the discriminator's generated pass) and both AdamW steps",
@@ -135,9 +139,9 @@ def main():
              "| model | C build | VAE width | params (VAE + disc.) | batch | C samples/s (threads) "
              "| PyTorch samples/s (threads) | C / PyTorch | C per CPU s | PyTorch per CPU s | C / PyTorch (CPU) |",
              "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    for name, label, w, params, B, W, c, cc, cth, t, tc, th in rows:
+    for name, label, w, params, B, W, c, cc, cth, t, tc, th, r, rc in rows:
         lines.append(f"| {name} | {label} | {w} | {params / 1e6:.2f} M | {B} | {c:.1f} ({cth}) | {t:.1f} ({th}) "
-                     f"| {c / t:.2f}x | {cc:.1f} | {tc:.1f} | {cc / tc:.2f}x |")
+                     f"| {r:.2f}x | {cc:.1f} | {tc:.1f} | {rc:.2f}x |")
     write_section(lines, BEGIN, END)
     subprocess.run(["rm", "-rf", work])
 

@@ -31,7 +31,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 import mola_torch as M  # noqa: E402
 sys.path.insert(0, os.path.join(ROOT, "bench"))
-from benchlib import CORETYPES, best_c, best_torch, core_label, load_cfg, machine_line, write_section  # noqa: E402
+from benchlib import (CORETYPES, alternate, best_c, best_torch, core_label, load_cfg, machine_line,  # noqa: E402
+                      quiet_or_exit, validity_lines, write_section)  # noqa: E402
 
 BEGIN = "<!-- train-bench-dit:begin (bench/train_bench_dit.py) -->"
 END = "<!-- train-bench-dit:end -->"
@@ -87,8 +88,10 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--build", default="build")
     ap.add_argument("--quick", action="store_true", help="fewer iterations (a smoke run)")
+    ap.add_argument("--rounds", type=int, default=3, help="alternating rounds (median quoted)")
+    ap.add_argument("--force", action="store_true", help="run on a busy machine; the table is marked INVALID")
     a = ap.parse_args()
-    load0 = os.getloadavg()
+    load0, valid = quiet_or_exit("train_bench_dit", a.force)
     work = tempfile.mkdtemp(prefix="mola_train_bench_dit.")
     corpus = os.path.join(work, "corpus")
     subprocess.run([os.path.join(a.build, "mola"), "--quiet", "synth", "--out", corpus, "--count", "64", "--seed", "1"],
@@ -99,26 +102,28 @@ def main():
     rows = []
     for name, B, ci, ti in cases:
         cfg = load_cfg(name)
-        t, tc, th = bench_torch(cfg, B, ti, (1, 2))
         params = sum(p.numel() for p in M.DiffusionTransformer(cfg).parameters())
         vae, emb = prepare(a.build, work, corpus, name)
         for core in CORETYPES:
-            c, cc, cth = bench_c(a.build, corpus, vae, emb, name, B, ci, work, (2, 1), core)
+            res = alternate(lambda th: bench_c(a.build, corpus, vae, emb, name, B, ci, work, (th,), core)[:2],
+                            lambda th: bench_torch(cfg, B, ti, (th,))[:2], (1, 2), a.rounds)
+            (c, cc, cth), (t, tc, th) = res["c"], res["t"]
             label = core_label(core)
-            rows.append((name, label, cfg["dit_dim"], cfg["dit_depth"], params, B, c, cc, cth, t, tc, th))
+            rows.append((name, label, cfg["dit_dim"], cfg["dit_depth"], params, B, c, cc, cth, t, tc, th,
+                         res["ratio"], res["ratio_cpu"]))
             print(f"train_bench_dit: {name} ({label}): C {c:.1f} samples/s ({cth} threads), PyTorch {t:.1f} "
                   f"samples/s ({th} threads)", file=sys.stderr)
     load1 = os.getloadavg()
     lines = ["## Training (stage 2)", "",
              "Written by `bench/train_bench_dit.py` (stage-2 training throughput); do not edit by hand.", "",
-             machine_line(load0, load1),
+             machine_line(load0, load1)] + validity_lines(valid, a.rounds) + [
              f"- C: `{a.build}/mola train-diffusion` (ref/dit_train.c: every linear layer one sgemm over the B*51 "
-             "tokens, forward and backward), best of --threads 2 and 1; once with OpenBLAS's kernels as this "
+             "tokens, forward and backward), best of --threads 2 and 1 per round; once with OpenBLAS's kernels as this "
              f"environment selects them (OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', 'unset')}) and once "
              "with OPENBLAS_CORETYPE=SkylakeX (the command never changes kernels itself; a user may set "
              "SkylakeX on a CPU where it is known to compute correctly, see doc/training.md)",
              f"- PyTorch {torch.__version__}: tools/mola_torch.py DiffusionTransformer, autograd, torch.optim.AdamW; "
-             "best of torch.set_num_threads 1 and 2",
+             "best of torch.set_num_threads 1 and 2 per round",
              "- One sample = one 50-frame latent through the denoiser forward + backward and the AdamW step "
              "(the corpus encoding by the frozen VAE is not timed)",
              "- samples/s is wall-clock throughput; samples per CPU second divides by the process's CPU time "
@@ -126,9 +131,9 @@ def main():
              "| model | C build | DiT width x depth | DiT params | batch | C samples/s (threads) "
              "| PyTorch samples/s (threads) | C / PyTorch | C per CPU s | PyTorch per CPU s | C / PyTorch (CPU) |",
              "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    for name, label, w, dep, params, B, c, cc, cth, t, tc, th in rows:
+    for name, label, w, dep, params, B, c, cc, cth, t, tc, th, r, rc in rows:
         lines.append(f"| {name} | {label} | {w} x {dep} | {params / 1e6:.3f} M | {B} | {c:.1f} ({cth}) | {t:.1f} ({th}) "
-                     f"| {c / t:.2f}x | {cc:.1f} | {tc:.1f} | {cc / tc:.2f}x |")
+                     f"| {r:.2f}x | {cc:.1f} | {tc:.1f} | {rc:.2f}x |")
     write_section(lines, BEGIN, END)
     subprocess.run(["rm", "-rf", work])
 
