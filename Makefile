@@ -165,7 +165,7 @@ demo: deps all
 vectors: deps all
 	@BUILD=$(BUILD) sh tools/make_vectors.sh
 
-# Speed benchmark: C reference vs the PyTorch mirror -> doc/performance.md (bench/run.sh).
+# Speed benchmark: C reference vs the PyTorch mirror in alternating rounds -> doc/performance.md (bench/run.sh; a quiet machine only).
 .PHONY: bench
 bench: deps all $(BUILD)/bench_c
 	@sh bench/run.sh $(BUILD)
