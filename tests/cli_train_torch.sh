@@ -73,6 +73,20 @@ if [ -n "$r1" ] && [ $rc -eq 0 ] && grep -q "restart 1 from the last checkpoint"
    && cmp -s "$T/ref.tsv" "$T/k.tsv" && cmp -s "$T/ref.safetensors" "$T/k.safetensors"; then
   pass tt_kill_resume; else failt tt_kill_resume "rank1 '$r1' rc $rc: $(tail -c 300 "$T/k.err")"; fi
 
+# ---- Ctrl-C (SIGINT) of one process: checkpoint, exit 0; --resume ends as the uninterrupted run
+$TT $V --quiet --out "$T/r1.safetensors" --log "$T/r1.tsv"
+$TT $V --quiet --out "$T/i.safetensors" --log "$T/i.tsv" &
+ip=$!
+i=0
+while [ "$(cat "$T/i.tsv" 2>/dev/null | wc -l)" -lt 3 ] && [ $i -lt 3000 ] && kill -0 $ip 2>/dev/null; do sleep 0.02; i=$((i + 1)); done
+kill -INT $ip
+wait $ip
+rc=$?
+n=$(wc -l <"$T/i.tsv")
+if [ $rc -eq 0 ] && [ "$n" -lt 9 ] && $TT $V --quiet --out "$T/i.safetensors" --log "$T/i.tsv" --resume \
+   && cmp -s "$T/r1.tsv" "$T/i.tsv" && cmp -s "$T/r1.safetensors" "$T/i.safetensors" && [ "$(wc -l <"$T/i.tsv")" -eq 9 ]; then
+  pass tt_sigint_resume; else failt tt_sigint_resume "rc $rc, $n log lines"; fi
+
 # ---- stage 2 on 2 ranks with the built-in text encoder (mola train-text on the torch VAE)
 "$MOLA" --quiet train-text --data "$T/corpus" --model "$T/ref.safetensors" --out "$T/te.safetensors" --iters 10 --batch 8 --threads 1
 if $TT --stage diffusion $C --model "$T/te.safetensors" --iters 6 --nproc 2 --mola "$MOLA" \
