@@ -109,6 +109,34 @@ static void corpus_convention(void **s)
     tensor_free(&tj);
 }
 
+/* Frame 0 in the dataset's convention: the root rotation of frame 0 is the
+ * identity (HumanML3D's inverse_kinematics_np), so frame 0's ric is the +z-faced
+ * positions relative to the root, and recover_from_ric gives the clip back
+ * without a global turn (double precision's smoothed frame-0 facing would
+ * turn it by up to 0.02 rad on these clips). */
+static void frame0_is_the_world_frame(void **s)
+{
+    (void)s;
+    tensor tj;
+    float *j = tu_load("ref/features/cmu_walk_joints.npy", &tj);
+    int T = (int)tj.shape[0];
+    float *f = malloc(sizeof(float) * T * 263), *pr = malloc(sizeof(float) * T * 66), *rec = malloc(sizeof(float) * T * 66);
+    assert_int_equal(motion_features(f, pr, j, T, 22, NULL), 0);
+    double e0 = 0, er = 0;
+    for (int i = 1; i < 22; i++)
+        for (int k = 0; k < 3; k++) {
+            double want = pr[3 * i + k] - (k == 1 ? 0 : pr[k]);
+            e0 = fmax(e0, fabs(f[4 + 3 * (i - 1) + k] - want));
+        }
+    recover_from_ric(rec, f, T - 1, 22, 263);
+    for (int i = 0; i < (T - 1) * 66; i++) er = fmax(er, fabs(rec[i] - pr[i]));
+    print_message("frame 0 ric vs positions %.3g m; recover_from_ric vs positions %.3g m\n", e0, er);
+    assert_true(e0 < 1e-6);
+    assert_true(er < 1e-4);
+    free(f), free(pr), free(rec);
+    tensor_free(&tj);
+}
+
 static void bad_input(void **s)
 {
     (void)s;
@@ -166,6 +194,7 @@ int main(void)
         cmocka_unit_test(retarget),
         cmocka_unit_test(wrap_only_in_yaw),
         cmocka_unit_test(corpus_convention),
+        cmocka_unit_test(frame0_is_the_world_frame),
         cmocka_unit_test(bad_input),
     };
     return cmocka_run_group_tests_name("features", tests, NULL, NULL);

@@ -133,6 +133,9 @@ def inverse_kinematics(joints, sk, smooth):
         forward = gaussian_nearest(forward.astype(np.float64), 20)
     forward = unit64(forward)
     root = qbetween(forward, np.array([[0, 0, 1]]).repeat(len(forward), 0))
+    # common/skeleton.py as the dataset was made (legacy/common/skeleton.py):
+    # root_quat[0] = (1, 0, 0, 0) before the chains
+    root[0] = np.array([1.0, 0.0, 0.0, 0.0])
     quat = np.zeros(joints.shape[:-1] + (4,))
     quat[:, 0] = root
     for chain in sk["chains"]:

@@ -148,7 +148,13 @@ static void smooth_nearest(double *x, double *tmp, int T)
 
 /* inverse_kinematics_np: quat (T, J, 4) float32 local rotations (root
  * first) of P (T, J, 3), whose values are float32 when f32.  Each chain
- * restarts from the root rotation.  Returns -1 on out of memory. */
+ * restarts from the root rotation.  The root rotation of frame 0 is the
+ * identity: inverse_kinematics_np sets root_quat[0] = (1, 0, 0, 0) before the
+ * chains (HumanML3D's common/skeleton.py as the dataset was made, see
+ * legacy/common/skeleton.py there), so frame 0's ric, local velocities, the
+ * rotations of the joints whose chain starts at the root's rotation (1, 2,
+ * 3, 13, 14) and the first yaw step are taken in the world frame left by the
+ * +z facing step.  Returns -1 on out of memory. */
 static int ik_f32(float *quat, const double *P, int T, const motion_skeleton *sk, int smooth, int f32)
 {
     int J = sk->n_joints;
@@ -164,6 +170,7 @@ static int ik_f32(float *quat, const double *P, int T, const motion_skeleton *sk
         float *q = quat + (size_t)t * J * 4;
         unit64(fwd + 3 * t);
         root_quat(q, fwd + 3 * t);
+        if (t == 0) q[0] = 1.0f, q[1] = q[2] = q[3] = 0.0f;
         for (int c = 0; c < sk->n_chains; c++) {
             float R[4];
             memcpy(R, q, sizeof R);

@@ -118,7 +118,8 @@ const motion_skeleton *motion_skeleton_for(int n_joints);
  * contacts, all in double precision.  This is the procedural corpus's
  * convention (mola synth; ref/data/features.h motion_features with
  * corpus_f64); the dataset's own output, float32 steps and sign included, is
- * motion_features' default (doc/data.md "mola features").  One deliberate difference: the root rotations are made
+ * motion_features' default (doc/data.md "mola features"), which also takes
+ * frame 0's root rotation as the identity as the dataset does.  One deliberate difference: the root rotations are made
  * sign-continuous before the yaw velocity is taken, which fixes
  * HumanML3D's wrong-signed yaw step when a clip turns past 180 degrees (and
  * changes nothing for clips that do not).
