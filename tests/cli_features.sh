@@ -1,8 +1,8 @@
 #!/bin/sh
 # cli_features.sh BUILD — `mola features --joints`: HumanML3D's process_file
 # features (doc/data.md "mola features").  The committed clips give the
-# oracle's bytes; with real CMU clips at $MOLA_CMU (default
-# ../shared/data/cmu-mocap, skipped when absent) and numpy, every clip is
+# oracle's bytes; with real CMU clips at $MOLA_CMU (or at
+# the script's default; skipped when absent) and numpy, every clip is
 # imported and checked against tools/humanml3d_process.py within 1e-5 on every
 # frame and column, by default and with --fix-yaw-wrap.  Refusals: exit 2,
 # one line, no output file.  Prints "ok NAME" / "FAIL NAME" lines.

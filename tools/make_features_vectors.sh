@@ -3,7 +3,7 @@
 # joints of two CMU clips (mola import --joints), of two procedural-corpus clips
 # (family set v2, seed 1, clips 0 and 6), and the features HumanML3D's process_file
 # makes of them, from the numpy oracle tools/humanml3d_process.py.
-#   MOLA_CMU=DIR (default ../shared/data/cmu-mocap) sh tools/make_features_vectors.sh
+#   MOLA_CMU=DIR sh tools/make_features_vectors.sh   (DIR: the CMU subjects 02 and 03, ASF/AMC)
 # Run from the repository root after make; then /usr/bin/python3 tools/make_manifest.py.
 set -eu
 CMU=${MOLA_CMU:-../shared/data/cmu-mocap}

@@ -28,7 +28,7 @@ t0=$(date +%s)
 sh tools/make_fixed_pipeline_vectors.sh "${BUILD:-build}" >/dev/null
 echo "tools/make_fixed_pipeline_vectors.sh: $(( $(date +%s) - t0 )) s"
 # HumanML3D's process_file features (vectors/ref/features): needs the CMU clips at
-# $MOLA_CMU (default ../shared/data/cmu-mocap); without them the committed files stay
+# $MOLA_CMU (ASF/AMC of subjects 02 and 03); without them the committed files stay
 if [ -d "${MOLA_CMU:-../shared/data/cmu-mocap}" ]; then
   BUILD="${BUILD:-build}" sh tools/make_features_vectors.sh >/dev/null
   echo "tools/make_features_vectors.sh: done"
