@@ -18,8 +18,9 @@ J.npy is (T, 22, 3) (or (T, 21, 3) with --kit) joint positions; X.npy gets
 the (T-1, 263) (or 251) features.  --target gives the target skeleton: the
 bones of frame 0 of REF.npy (HumanML3D: frame 0 of its joints/000021.npy,
 KIT 03950).  --fix-yaw-wrap makes the root rotations sign-continuous before
-the yaw velocity (doc/differences.md).  With --vectors DIR it writes the
-committed vectors instead (see make_vectors below).
+the yaw velocity (doc/differences.md).  The input is read as float64 (as
+the dataset's retarget output is).  tools/make_features_vectors.sh makes the
+committed vectors with it.
 """
 import sys
 
