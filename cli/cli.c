@@ -1,6 +1,7 @@
 /* cli.c — option parsing shared by every subcommand (see cli.h). */
 #include "cli.h"
 
+#include <ctype.h>
 #include <errno.h>
 #include <limits.h>
 #include <math.h>
@@ -10,6 +11,60 @@
 #include <unistd.h>
 
 #include "io/util.h"
+
+const cli_command *cli_current;
+static const char *cli_notes;
+
+void cli_set_notes(const char *notes) { cli_notes = notes; }
+
+static const char *kind_value(const cli_opt *o)
+{
+    switch (o->kind) {
+    case OPT_INT: return " N";
+    case OPT_FLOAT: return " X";
+    case OPT_STR: return " V";
+    default: return "";
+    }
+}
+
+/* One option's line: name, value kind, range and the default (the variable's value before parsing). */
+static void print_opt(FILE *f, const cli_opt *o)
+{
+    char head[64], tail[256] = "";
+    snprintf(head, sizeof head, "%s%s", o->name, o->kind == OPT_POS ? "" : kind_value(o));
+    size_t n = 0;
+    if (o->kind == OPT_INT)
+        n += (size_t)snprintf(tail, sizeof tail, "integer in [%.0f, %.0f], default %ld", o->lo, o->hi, *(long *)o->dst);
+    else if (o->kind == OPT_FLOAT)
+        n += (size_t)snprintf(tail, sizeof tail, "number in [%g, %g], default %g", o->lo, o->hi, *(double *)o->dst);
+    else if (o->kind == OPT_FLAG)
+        n += (size_t)snprintf(tail, sizeof tail, "flag, default off");
+    else if (*(const char **)o->dst)
+        n += (size_t)snprintf(tail, sizeof tail, "default %s", *(const char **)o->dst);
+    else
+        n += (size_t)snprintf(tail, sizeof tail, o->kind == OPT_POS ? "positional" : "no default");
+    if (o->required && n < sizeof tail) n += (size_t)snprintf(tail + n, sizeof tail - n, ", required");
+    fprintf(f, "  %-18s %s%s%s\n", head, tail, o->help ? ": " : "", o->help ? o->help : "");
+}
+
+void cli_print_help(FILE *f, const cli_opt *opts, int nopts)
+{
+    const char *name = cli_current ? cli_current->name : "COMMAND";
+    fprintf(f, "usage: mola %s", name);
+    for (int k = 0; k < nopts; k++) {
+        const cli_opt *o = &opts[k];
+        const int pos = o->kind == OPT_POS;
+        fprintf(f, " %s%s%s%s", o->required ? "" : "[", o->name, pos ? "" : kind_value(o), o->required ? "" : "]");
+    }
+    fprintf(f, "\n");
+    if (cli_current && cli_current->summary) fprintf(f, "  %s\n", cli_current->summary);
+    fprintf(f, "\noptions:\n");
+    for (int k = 0; k < nopts; k++) print_opt(f, &opts[k]);
+    fprintf(f, "  %-18s flag: no progress on stderr (warnings and errors still print)\n", "--quiet");
+    fprintf(f, "  %-18s this text\n", "--help, -h");
+    if (cli_notes) fprintf(f, "\n%s", cli_notes);
+    if (cli_current && cli_current->example) fprintf(f, "\nexample:\n  %s\n", cli_current->example);
+}
 
 static int parse_value(const cli_opt *o, const char *v)
 {
@@ -45,6 +100,11 @@ int cli_parse(int argc, char **argv, const cli_opt *opts, int nopts)
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int found = -1;
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+            cli_print_help(stdout, opts, nopts);
+            fflush(stdout);
+            exit(0);
+        }
         if (a[0] == '-' && a[1] == '-') {
             for (int k = 0; k < nopts; k++)
                 if (opts[k].kind != OPT_POS && !strcmp(opts[k].name, a)) found = k;
@@ -87,6 +147,15 @@ int cli_parse(int argc, char **argv, const cli_opt *opts, int nopts)
         }
     }
     return 0;
+}
+
+int cli_check_caption(const char *text)
+{
+    if (!text) return 0;
+    for (const char *p = text; *p; p++)
+        if (!isspace((unsigned char)*p)) return 0;
+    mola_error("--text: the caption is blank; give the words of the motion, e.g. --text \"a person walks forward\"");
+    return -1;
 }
 
 const char *cli_default_model(void)

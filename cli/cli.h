@@ -10,6 +10,7 @@
 #define MOLA_CLI_H
 
 #include <stddef.h>
+#include <stdio.h>
 
 typedef enum {
     OPT_STR,   /* const char *: the value */
@@ -25,13 +26,28 @@ typedef struct {
     void *dst;
     double lo, hi;    /* OPT_INT / OPT_FLOAT range */
     int required;
+    const char *help; /* optional: what the option means (printed by --help) */
 } cli_opt;
 
 /* Parse argv[1..argc-1] against opts.  Unknown flags, missing values, values
  * out of range, repeated flags, missing required options and extra
  * positionals are errors (recorded with mola_error, return -1).
- * `--quiet` is handled by main and never reaches a command. */
+ * `--quiet` is handled by main and never reaches a command.
+ * `--help` or `-h` where a flag may stand prints the help of the running
+ * command (cli_print_help) to stdout and exits 0: the help is printed from the
+ * table that parses, the defaults from the variables before parsing. */
 int cli_parse(int argc, char **argv, const cli_opt *opts, int nopts);
+
+/* The help text of the running command: usage line, summary, every option
+ * with its value kind, range and default, the notes (cli_set_notes) and the
+ * command's example (cli_command.example). */
+void cli_print_help(FILE *f, const cli_opt *opts, int nopts);
+
+/* Extra lines the running command's --help prints after its options (static text). */
+void cli_set_notes(const char *notes);
+
+/* -1 with mola_error when a --text caption (NULL: not given) is empty or only white space. */
+int cli_check_caption(const char *text);
 
 /* The bundled model's path: $MOLA_MODEL, else <dir of the executable>/../models/mola-small.safetensors. */
 const char *cli_default_model(void);
@@ -40,7 +56,11 @@ typedef struct {
     const char *name;
     int (*run)(int argc, char **argv);
     const char *summary;
+    const char *example; /* one command line, printed by --help */
 } cli_command;
+
+/* The command main() is running (its name, summary and example for --help). */
+extern const cli_command *cli_current;
 
 #define MOLA_COMMAND(fn) int fn(int argc, char **argv)
 /* the float reference */

@@ -18,10 +18,10 @@ int cmd_conform(int argc, char **argv)
     const char *engine = NULL, *filter = NULL, *dir = NULL;
     int verbose = 0;
     const cli_opt opts[] = {
-        {"--engine", OPT_STR, &engine, 0, 0, 0},
-        {"--filter", OPT_STR, &filter, 0, 0, 0},
-        {"--verbose", OPT_FLAG, &verbose, 0, 0, 0},
-        {"VECTORS_DIR", OPT_POS, &dir, 0, 0, 1},
+        {"--engine", OPT_STR, &engine, 0, 0, 0, NULL},
+        {"--filter", OPT_STR, &filter, 0, 0, 0, NULL},
+        {"--verbose", OPT_FLAG, &verbose, 0, 0, 0, NULL},
+        {"VECTORS_DIR", OPT_POS, &dir, 0, 0, 1, NULL},
     };
     if (cli_parse(argc, argv, opts, (int)(sizeof opts / sizeof *opts))) return 2;
     if (engine && strcmp(engine, "float") && strcmp(engine, "fixed")) {

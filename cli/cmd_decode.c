@@ -81,11 +81,11 @@ int cmd_decode(int argc, char **argv)
     const char *raw_out = NULL;
     int raw = 0;
     cli_opt opts[] = {
-        { "--raw-out", OPT_STR, &raw_out, 0, 0, 0 },
-        { "--model", OPT_STR, &model, 0, 0, 0 },
-        { "--latent", OPT_STR, &in, 0, 0, 1 },
-        { "--out", OPT_STR, &out, 0, 0, 1 },
-        { "--raw", OPT_FLAG, &raw, 0, 0, 0 },
+        { "--raw-out", OPT_STR, &raw_out, 0, 0, 0, NULL },
+        { "--model", OPT_STR, &model, 0, 0, 0, NULL },
+        { "--latent", OPT_STR, &in, 0, 0, 1, NULL },
+        { "--out", OPT_STR, &out, 0, 0, 1, NULL },
+        { "--raw", OPT_FLAG, &raw, 0, 0, 0, NULL },
     };
     if (cli_parse(argc, argv, opts, 5)) return 2;
     if (!model) model = cli_default_model();

@@ -102,13 +102,13 @@ int cmd_denoise(int argc, char **argv)
     double cfg = 1.0;
     int have_cfg = 0;
     cli_opt opts[] = {
-        { "--model", OPT_STR, &model, 0, 0, 0 },
-        { "--latent", OPT_STR, &in, 0, 0, 1 },
-        { "--timestep", OPT_INT, &timestep, 0, MOLA_T_TRAIN - 1, 1 },
-        { "--text-emb", OPT_STR, &text_path, 0, 0, 1 },
-        { "--cfg", OPT_FLOAT, &cfg, -1000, 1000, 0 },
-        { "--out", OPT_STR, &out, 0, 0, 1 },
-        { "--raw-out", OPT_STR, &raw_out, 0, 0, 0 },
+        { "--model", OPT_STR, &model, 0, 0, 0, NULL },
+        { "--latent", OPT_STR, &in, 0, 0, 1, NULL },
+        { "--timestep", OPT_INT, &timestep, 0, MOLA_T_TRAIN - 1, 1, NULL },
+        { "--text-emb", OPT_STR, &text_path, 0, 0, 1, NULL },
+        { "--cfg", OPT_FLOAT, &cfg, -1000, 1000, 0, NULL },
+        { "--out", OPT_STR, &out, 0, 0, 1, NULL },
+        { "--raw-out", OPT_STR, &raw_out, 0, 0, 0, NULL },
     };
     if (cli_parse(argc, argv, opts, 7)) return 2;
     for (int i = 1; i < argc; i++) have_cfg |= !strcmp(argv[i], "--cfg");

@@ -14,9 +14,9 @@ int cmd_describe(int argc, char **argv)
     const char *jpath = NULL, *json_path = NULL;
     double fps = 20;
     cli_opt opts[] = {
-        { "--joints", OPT_STR, &jpath, 0, 0, 1 },
-        { "--fps", OPT_FLOAT, &fps, 1, 1000, 0 },
-        { "--json", OPT_STR, &json_path, 0, 0, 0 },
+        { "--joints", OPT_STR, &jpath, 0, 0, 1, NULL },
+        { "--fps", OPT_FLOAT, &fps, 1, 1000, 0, NULL },
+        { "--json", OPT_STR, &json_path, 0, 0, 0, NULL },
     };
     if (cli_parse(argc, argv, opts, 3)) return 2;
     tensor j = { 0 };

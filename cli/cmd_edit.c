@@ -88,7 +88,11 @@ static int load_control(const mola_config *c, const edit_args *a, float **contro
     int is_spec = !ends_with(arg, ".npy") || !strncmp(arg, "path:", 5) || !strncmp(arg, "inbetween", 9) ||
                   !strncmp(arg, "upper:", 6);
     if (is_spec) {
-        *N = (int)a->length;
+        if (a->length == 0) {
+            mola_error("--length: 0 frames, out of the model's range [%d, %d]", c->min_frames, c->max_frames);
+            return -1;
+        }
+        *N = a->length < 0 ? 0 : (int)a->length; /* 0: the builder's default */
         if (ctrl_build(control, N, J, arg, a->dist)) return -1;
         if (*N < c->min_frames || *N > c->max_frames) {
             mola_error("--control: %d frames, out of the model's range [%d, %d]", *N, c->min_frames, c->max_frames);
@@ -100,7 +104,7 @@ static int load_control(const mola_config *c, const edit_args *a, float **contro
         }
         return 0;
     }
-    if (a->length) {
+    if (a->length >= 0) {
         mola_error("--length: only for builder controls; a control file sets the length");
         return -1;
     }
@@ -297,27 +301,28 @@ int cmd_edit(int argc, char **argv)
 {
     const char *model = NULL, *text_path = NULL, *text = NULL, *init_path = NULL, *dir = NULL;
     const char *control_arg = NULL, *repeats_arg = NULL, *step_arg = NULL, *raw_out = NULL, *clip = NULL;
-    long steps = 50, seed = 0, length = 0;
+    long steps = 50, seed = 0, length = -1; /* -1: not given */
     double cfg = -1, edit_scale = 0.6, dist = 2.5;
     cli_opt opts[] = {
-        { "--model", OPT_STR, &model, 0, 0, 0 },
-        { "--text-emb", OPT_STR, &text_path, 0, 0, 0 },
-        { "--text", OPT_STR, &text, 0, 0, 0 },
-        { "--control", OPT_STR, &control_arg, 0, 0, 1 },
-        { "--edit-scale", OPT_FLOAT, &edit_scale, 0, 1e6, 0 },
-        { "--repeats", OPT_STR, &repeats_arg, 0, 0, 0 },
-        { "--steps", OPT_INT, &steps, 1, MOLA_T_TRAIN, 0 },
-        { "--cfg", OPT_FLOAT, &cfg, 0, 1000, 0 },
-        { "--seed", OPT_INT, &seed, 0, 9007199254740991.0, 0 },
-        { "--init-noise", OPT_STR, &init_path, 0, 0, 0 },
-        { "--step-size", OPT_STR, &step_arg, 0, 0, 0 },
-        { "--length", OPT_INT, &length, 1, MOLA_MAX_MOTION_FRAMES, 0 },
-        { "--dist", OPT_FLOAT, &dist, 0.01, 1000, 0 },
-        { "--out", OPT_STR, &dir, 0, 0, 1 },
-        { "--raw-out", OPT_STR, &raw_out, 0, 0, 0 },
-        { "--clip", OPT_STR, &clip, 0, 0, 0 },
+        { "--model", OPT_STR, &model, 0, 0, 0, NULL },
+        { "--text-emb", OPT_STR, &text_path, 0, 0, 0, NULL },
+        { "--text", OPT_STR, &text, 0, 0, 0, NULL },
+        { "--control", OPT_STR, &control_arg, 0, 0, 1, NULL },
+        { "--edit-scale", OPT_FLOAT, &edit_scale, 0, 1e6, 0, NULL },
+        { "--repeats", OPT_STR, &repeats_arg, 0, 0, 0, NULL },
+        { "--steps", OPT_INT, &steps, 1, MOLA_T_TRAIN, 0, NULL },
+        { "--cfg", OPT_FLOAT, &cfg, 0, 1000, 0, NULL },
+        { "--seed", OPT_INT, &seed, 0, 9007199254740991.0, 0, NULL },
+        { "--init-noise", OPT_STR, &init_path, 0, 0, 0, NULL },
+        { "--step-size", OPT_STR, &step_arg, 0, 0, 0, NULL },
+        { "--length", OPT_INT, &length, 0, MOLA_MAX_MOTION_FRAMES, 0,
+          "frames of a builder control, within the model's [min_frames, max_frames] (mola info; [10, 200] bundled); -1: 100" },
+        { "--dist", OPT_FLOAT, &dist, 0.01, 1000, 0, NULL },
+        { "--out", OPT_STR, &dir, 0, 0, 1, NULL },
+        { "--raw-out", OPT_STR, &raw_out, 0, 0, 0, NULL },
+        { "--clip", OPT_STR, &clip, 0, 0, 0, NULL },
     };
-    if (cli_parse(argc, argv, opts, (int)(sizeof opts / sizeof opts[0]))) return 2;
+    if (cli_parse(argc, argv, opts, (int)(sizeof opts / sizeof opts[0])) || cli_check_caption(text)) return 2;
     if (!!text_path == !!text) {
         mola_error("give exactly one of --text-emb E.npy and --text \"...\"");
         return 2;

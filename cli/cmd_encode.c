@@ -122,13 +122,13 @@ int cmd_encode(int argc, char **argv)
     int sample = 0;
     long seed = 0;
     cli_opt opts[] = {
-        { "--raw-out", OPT_STR, &raw_out, 0, 0, 0 },
-        { "--model", OPT_STR, &model, 0, 0, 0 },
-        { "--motion", OPT_STR, &in, 0, 0, 1 },
-        { "--out", OPT_STR, &out, 0, 0, 1 },
-        { "--sample", OPT_FLAG, &sample, 0, 0, 0 },
-        { "--seed", OPT_INT, &seed, 0, 9007199254740991.0, 0 },
-        { "--noise", OPT_STR, &noise_path, 0, 0, 0 },
+        { "--raw-out", OPT_STR, &raw_out, 0, 0, 0, NULL },
+        { "--model", OPT_STR, &model, 0, 0, 0, NULL },
+        { "--motion", OPT_STR, &in, 0, 0, 1, NULL },
+        { "--out", OPT_STR, &out, 0, 0, 1, NULL },
+        { "--sample", OPT_FLAG, &sample, 0, 0, 0, NULL },
+        { "--seed", OPT_INT, &seed, 0, 9007199254740991.0, 0, NULL },
+        { "--noise", OPT_STR, &noise_path, 0, 0, 0, NULL },
     };
     if (cli_parse(argc, argv, opts, 7)) return 2;
     if (noise_path && !sample) {

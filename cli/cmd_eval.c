@@ -35,14 +35,6 @@
 #define MAX_SWEEP 32
 
 static const char usage[] =
-    "usage: mola eval --model M --evaluator E --data DIR [--split test] [--reps 20] [--seed S]\n"
-    "                 [--cfg S] [--steps 50] [--mm-texts K] [--out-json F] [--out-md F] [--recon]\n"
-    "                 [--sweep 1,3,5,7,9,11,13] [--sweep-svg F.svg] [--sweep-reps N] [--max-samples N]\n"
-    "                 [--text-model F.safetensors]   (with a .q8 --model: the float text encoder)\n"
-    "                 [--recon-only]                 (stage-1 reconstruction of a VAE file alone)\n"
-    "                 [--gen-length flag|real]       (flag: no target length, the decoded flag ends each\n"
-    "                                                 motion, as the official evaluation; real: the real\n"
-    "                                                 window's length)\n"
     "  generation quality (R-Precision top 1/2/3, FID, MMDist, Diversity, MModality over K texts x 30)\n"
     "  on the split, mean +- 1.96 sigma / sqrt(reps); the real data's own row; time per sample;\n"
     "  --recon: stage-1 MPJPE (mm) and FID of reconstructions; --sweep: FID and R-Precision\n"
@@ -213,9 +205,9 @@ static int eval_fixed_generator(void *ctx_, float *motion, int *lens, const eval
             if (done_[b] || lb != len) continue;
             done_[b] = 1;
             for (int i = 0; i < Z * L; i++) noise[i] = mola_randn_q16(&rng);
-            mola_quiet = 1;
+            mola_quiet = mola_mute_warnings = 1; /* one warning per caption of the split would flood stderr */
             int er = mola_text_encode(ctx->text, emb, req[b].caption->text);
-            mola_quiet = qt;
+            mola_quiet = qt, mola_mute_warnings = 0;
             if (er) goto done;
             for (int i = 0; i < D; i++) tq[i] = mola_q16_of(emb[i]);
             if (fxq_generate(q, mq, lat, tq, L, ctx->steps, s16, 0, noise, arena, asz)) {
@@ -266,35 +258,31 @@ typedef struct {
 /* 0 to run, 1 after --help, 2 after a one-line error. */
 static int parse_args(eval_args *a, int argc, char **argv)
 {
-    for (int i = 1; i < argc; i++)
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            fputs(usage, stdout);
-            return 1;
-        }
+    cli_set_notes(usage);
     memset(a, 0, sizeof *a);
     const char *gen_length = "flag";
     a->split = "test";
     a->reps = METRICS_REPETITIONS, a->steps = 50, a->sweep_reps = 1, a->cfg = -1;
     const cli_opt opts[] = {
-        { "--model", OPT_STR, &a->model_path, 0, 0, 0 },
-        { "--evaluator", OPT_STR, &a->ev_path, 0, 0, 1 },
-        { "--data", OPT_STR, &a->data, 0, 0, 1 },
-        { "--split", OPT_STR, &a->split, 0, 0, 0 },
-        { "--reps", OPT_INT, &a->reps, 1, 1000, 0 },
-        { "--seed", OPT_INT, &a->seed, 0, 9007199254740991.0, 0 },
-        { "--cfg", OPT_FLOAT, &a->cfg, 0, 100, 0 },
-        { "--steps", OPT_INT, &a->steps, 1, 1000, 0 },
-        { "--mm-texts", OPT_INT, &a->mm_texts, 0, 100000, 0 },
-        { "--out-json", OPT_STR, &a->out_json, 0, 0, 0 },
-        { "--out-md", OPT_STR, &a->out_md, 0, 0, 0 },
-        { "--recon", OPT_FLAG, &a->recon, 0, 0, 0 },
-        { "--recon-only", OPT_FLAG, &a->recon_only, 0, 0, 0 },
-        { "--sweep", OPT_STR, &a->sweep_s, 0, 0, 0 },
-        { "--sweep-svg", OPT_STR, &a->sweep_svg, 0, 0, 0 },
-        { "--sweep-reps", OPT_INT, &a->sweep_reps, 1, 1000, 0 },
-        { "--max-samples", OPT_INT, &a->max_samples, 0, 100000000, 0 },
-        { "--text-model", OPT_STR, &a->text_model, 0, 0, 0 },
-        { "--gen-length", OPT_STR, &gen_length, 0, 0, 0 },
+        { "--model", OPT_STR, &a->model_path, 0, 0, 0, NULL },
+        { "--evaluator", OPT_STR, &a->ev_path, 0, 0, 1, NULL },
+        { "--data", OPT_STR, &a->data, 0, 0, 1, NULL },
+        { "--split", OPT_STR, &a->split, 0, 0, 0, NULL },
+        { "--reps", OPT_INT, &a->reps, 1, 1000, 0, NULL },
+        { "--seed", OPT_INT, &a->seed, 0, 9007199254740991.0, 0, NULL },
+        { "--cfg", OPT_FLOAT, &a->cfg, 0, 100, 0, NULL },
+        { "--steps", OPT_INT, &a->steps, 1, 1000, 0, NULL },
+        { "--mm-texts", OPT_INT, &a->mm_texts, 0, 100000, 0, NULL },
+        { "--out-json", OPT_STR, &a->out_json, 0, 0, 0, NULL },
+        { "--out-md", OPT_STR, &a->out_md, 0, 0, 0, NULL },
+        { "--recon", OPT_FLAG, &a->recon, 0, 0, 0, NULL },
+        { "--recon-only", OPT_FLAG, &a->recon_only, 0, 0, 0, NULL },
+        { "--sweep", OPT_STR, &a->sweep_s, 0, 0, 0, NULL },
+        { "--sweep-svg", OPT_STR, &a->sweep_svg, 0, 0, 0, NULL },
+        { "--sweep-reps", OPT_INT, &a->sweep_reps, 1, 1000, 0, NULL },
+        { "--max-samples", OPT_INT, &a->max_samples, 0, 100000000, 0, NULL },
+        { "--text-model", OPT_STR, &a->text_model, 0, 0, 0, NULL },
+        { "--gen-length", OPT_STR, &gen_length, 0, 0, 0, NULL },
     };
     if (cli_parse(argc, argv, opts, (int)(sizeof opts / sizeof opts[0])) != 0) return 2;
     if (strcmp(gen_length, "flag") && strcmp(gen_length, "real")) {

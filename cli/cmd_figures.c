@@ -205,17 +205,17 @@ int cmd_figures(int argc, char **argv)
     long seed = 0, steps = 50;
     double cfg = -1;
     cli_opt opts[] = {
-        { "--out", OPT_STR, &out, 0, 0, 1 },
-        { "--model", OPT_STR, &model, 0, 0, 0 },
-        { "--text", OPT_STR, &text, 0, 0, 0 },
-        { "--text-emb", OPT_STR, &text_emb, 0, 0, 0 },
-        { "--seed", OPT_INT, &seed, 0, 2147483647, 0 },
-        { "--steps", OPT_INT, &steps, 1, 1000, 0 },
-        { "--cfg", OPT_FLOAT, &cfg, 0, 1000, 0 },
-        { "--loss", OPT_STR, &loss, 0, 0, 0 },
-        { "--loss-column", OPT_STR, &loss_col, 0, 0, 0 },
+        { "--out", OPT_STR, &out, 0, 0, 1, NULL },
+        { "--model", OPT_STR, &model, 0, 0, 0, NULL },
+        { "--text", OPT_STR, &text, 0, 0, 0, NULL },
+        { "--text-emb", OPT_STR, &text_emb, 0, 0, 0, NULL },
+        { "--seed", OPT_INT, &seed, 0, 2147483647, 0, NULL },
+        { "--steps", OPT_INT, &steps, 1, 1000, 0, NULL },
+        { "--cfg", OPT_FLOAT, &cfg, 0, 1000, 0, NULL },
+        { "--loss", OPT_STR, &loss, 0, 0, 0, NULL },
+        { "--loss-column", OPT_STR, &loss_col, 0, 0, 0, NULL },
     };
-    if (cli_parse(argc, argv, opts, 9)) return 2;
+    if (cli_parse(argc, argv, opts, 9) || cli_check_caption(text)) return 2;
     if (text && text_emb) {
         mola_error("give --text or --text-emb, not both");
         return 2;

@@ -52,10 +52,11 @@ static int generate_q8(const char *model, const char *text_path, const char *cli
         mola_error("%s: the .q8 has no integer denoiser (quantised without one)", model);
         goto done;
     }
-    if (length && (length < c->min_frames || length > c->max_frames)) {
-        mola_error("--length: %ld out of range [%d, %d]", length, c->min_frames, c->max_frames);
+    if (length >= 0 && (length < c->min_frames || length > c->max_frames)) {
+        mola_error("--length: %ld out of the model's range [%d, %d]", length, c->min_frames, c->max_frames);
         goto done;
     }
+    if (length < 0) length = 0; /* 0 below: the decoded flag's length */
     const int L = mola_latent_frames(c, (int)length), Z = c->latent_dim, T = L * mola_latent_factor(c);
     const int C = mola_motion_channels(c), NF = c->n_feats, J = c->n_joints, D = c->dit_dim;
     int64_t di[1] = { D }, df[1], zi[2] = { Z, L }, zf[2];
@@ -195,23 +196,25 @@ done:
 int cmd_generate(int argc, char **argv)
 {
     const char *model = NULL, *text_path = NULL, *text = NULL, *init_path = NULL, *dir = NULL, *clip = NULL;
-    long length = 0, steps = 50, seed = 0;
+    long length = -1, steps = 50, seed = 0; /* length -1: not given, the decoded flag ends the motion */
     double cfg = -1;
     int raw_out = 0;
     cli_opt opts[] = {
-        { "--model", OPT_STR, &model, 0, 0, 0 },
-        { "--text-emb", OPT_STR, &text_path, 0, 0, 0 },
-        { "--text", OPT_STR, &text, 0, 0, 0 },
-        { "--length", OPT_INT, &length, 1, MOLA_MAX_MOTION_FRAMES, 0 },
-        { "--steps", OPT_INT, &steps, 1, MOLA_T_TRAIN, 0 },
-        { "--cfg", OPT_FLOAT, &cfg, 0, 1000, 0 },
-        { "--seed", OPT_INT, &seed, 0, 9007199254740991.0, 0 },
-        { "--init-noise", OPT_STR, &init_path, 0, 0, 0 },
-        { "--out", OPT_STR, &dir, 0, 0, 1 },
-        { "--raw-out", OPT_FLAG, &raw_out, 0, 0, 0 },
-        { "--clip", OPT_STR, &clip, 0, 0, 0 },
+        { "--model", OPT_STR, &model, 0, 0, 0, "a .safetensors or .q8 model; default the bundled one" },
+        { "--text-emb", OPT_STR, &text_path, 0, 0, 0, NULL },
+        { "--text", OPT_STR, &text, 0, 0, 0, NULL },
+        { "--length", OPT_INT, &length, 0, MOLA_MAX_MOTION_FRAMES, 0,
+          "frames, within the model's [min_frames, max_frames] (mola info; [10, 200] bundled); -1: where the decoded "
+          "flag ends" },
+        { "--steps", OPT_INT, &steps, 1, MOLA_T_TRAIN, 0, NULL },
+        { "--cfg", OPT_FLOAT, &cfg, 0, 1000, 0, "guidance scale; -1: the model's (11 HumanML3D, 7 KIT)" },
+        { "--seed", OPT_INT, &seed, 0, 9007199254740991.0, 0, NULL },
+        { "--init-noise", OPT_STR, &init_path, 0, 0, 0, NULL },
+        { "--out", OPT_STR, &dir, 0, 0, 1, NULL },
+        { "--raw-out", OPT_FLAG, &raw_out, 0, 0, 0, NULL },
+        { "--clip", OPT_STR, &clip, 0, 0, 0, NULL },
     };
-    if (cli_parse(argc, argv, opts, 11)) return 2;
+    if (cli_parse(argc, argv, opts, 11) || cli_check_caption(text)) return 2;
     if (!!text_path == !!text) {
         mola_error("give exactly one of --text-emb E.npy and --text \"...\"");
         return 2;
@@ -251,10 +254,11 @@ int cmd_generate(int argc, char **argv)
         mola_error("%s: the model has no denoiser (no denoiser.* tensors)", model);
         goto done;
     }
-    if (length && (length < c->min_frames || length > c->max_frames)) {
-        mola_error("--length: %ld out of range [%d, %d]", length, c->min_frames, c->max_frames);
+    if (length >= 0 && (length < c->min_frames || length > c->max_frames)) {
+        mola_error("--length: %ld out of the model's range [%d, %d]", length, c->min_frames, c->max_frames);
         goto done;
     }
+    if (length < 0) length = 0; /* 0 below: the decoded flag's length */
     const int L = mola_latent_frames(c, (int)length), Z = c->latent_dim, T = L * mola_latent_factor(c);
     const int C = mola_motion_channels(c), NF = c->n_feats, J = c->n_joints;
     int64_t di[1] = { c->dit_dim }, df[1], zi[2] = { Z, L }, zf[2];

@@ -18,10 +18,10 @@ int cmd_import(int argc, char **argv)
     const char *asf = NULL, *amc = NULL, *bvh = NULL, *out = NULL, *jout = NULL;
     double fps_amc = 120, scale = 0;
     cli_opt opts[] = {
-        { "--asf", OPT_STR, &asf, 0, 0, 0 },      { "--amc", OPT_STR, &amc, 0, 0, 0 },
-        { "--bvh", OPT_STR, &bvh, 0, 0, 0 },      { "--out", OPT_STR, &out, 0, 0, 1 },
-        { "--joints", OPT_STR, &jout, 0, 0, 0 },  { "--fps", OPT_FLOAT, &fps_amc, 1, 10000, 0 },
-        { "--scale", OPT_FLOAT, &scale, 1e-6, 1e6, 0 },
+        { "--asf", OPT_STR, &asf, 0, 0, 0, NULL },      { "--amc", OPT_STR, &amc, 0, 0, 0, NULL },
+        { "--bvh", OPT_STR, &bvh, 0, 0, 0, NULL },      { "--out", OPT_STR, &out, 0, 0, 1, NULL },
+        { "--joints", OPT_STR, &jout, 0, 0, 0, NULL },  { "--fps", OPT_FLOAT, &fps_amc, 1, 10000, 0, NULL },
+        { "--scale", OPT_FLOAT, &scale, 1e-6, 1e6, 0, NULL },
     };
     if (cli_parse(argc, argv, opts, 7)) return 2;
     if (bvh ? (asf || amc) : !(asf && amc)) {

@@ -85,8 +85,8 @@ int cmd_info(int argc, char **argv)
 {
     const char *path = NULL, *model = NULL;
     cli_opt opts[] = {
-        { "MODEL", OPT_POS, &path, 0, 0, 0 },
-        { "--model", OPT_STR, &model, 0, 0, 0 },
+        { "MODEL", OPT_POS, &path, 0, 0, 0, NULL },
+        { "--model", OPT_STR, &model, 0, 0, 0, NULL },
     };
     if (cli_parse(argc, argv, opts, 2)) return 2;
     if (path && model) {

@@ -69,10 +69,10 @@ int cmd_joints(int argc, char **argv)
 {
     const char *model = NULL, *in = NULL, *out = NULL, *raw_out = NULL;
     cli_opt opts[] = {
-        { "--raw-out", OPT_STR, &raw_out, 0, 0, 0 },
-        { "--model", OPT_STR, &model, 0, 0, 0 },
-        { "--features", OPT_STR, &in, 0, 0, 1 },
-        { "--out", OPT_STR, &out, 0, 0, 1 },
+        { "--raw-out", OPT_STR, &raw_out, 0, 0, 0, NULL },
+        { "--model", OPT_STR, &model, 0, 0, 0, NULL },
+        { "--features", OPT_STR, &in, 0, 0, 1, NULL },
+        { "--out", OPT_STR, &out, 0, 0, 1, NULL },
     };
     if (cli_parse(argc, argv, opts, 4)) return 2;
     if (!model) model = cli_default_model();

@@ -23,7 +23,6 @@
 #include "cli.h"
 
 static const char usage[] =
-    "usage: mola metrics --real R.npy --gen G.npy --text T.npy [--mm M.npy] [--seed S] --out METRICS.json\n"
     "  R, G, T  (N, D) float32 evaluator features of real motions, generated motions and texts,\n"
     "           rows in matching order, N >= 32 (R-Precision batches of 32 in file order)\n"
     "  M        (K, 30, D) float32 features of 30 motions generated per text (MModality)\n"
@@ -39,20 +38,16 @@ static void put_rp(strbuf *b, const char *indent, const double top[3], double mm
 
 int cmd_metrics(int argc, char **argv)
 {
-    for (int i = 1; i < argc; i++)
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            fputs(usage, stdout);
-            return 0;
-        }
+    cli_set_notes(usage);
     const char *real_path = NULL, *gen_path = NULL, *text_path = NULL, *mm_path = NULL, *out_path = NULL;
     long seed = 0;
     const cli_opt opts[] = {
-        { "--real", OPT_STR, &real_path, 0, 0, 1 },
-        { "--gen", OPT_STR, &gen_path, 0, 0, 1 },
-        { "--text", OPT_STR, &text_path, 0, 0, 1 },
-        { "--mm", OPT_STR, &mm_path, 0, 0, 0 },
-        { "--seed", OPT_INT, &seed, 0, 9223372036854775807.0, 0 }, /* any long >= 0 */
-        { "--out", OPT_STR, &out_path, 0, 0, 1 },
+        { "--real", OPT_STR, &real_path, 0, 0, 1, NULL },
+        { "--gen", OPT_STR, &gen_path, 0, 0, 1, NULL },
+        { "--text", OPT_STR, &text_path, 0, 0, 1, NULL },
+        { "--mm", OPT_STR, &mm_path, 0, 0, 0, NULL },
+        { "--seed", OPT_INT, &seed, 0, 9223372036854775807.0, 0, NULL }, /* any long >= 0 */
+        { "--out", OPT_STR, &out_path, 0, 0, 1, NULL },
     };
     if (cli_parse(argc, argv, opts, (int)(sizeof opts / sizeof opts[0])) != 0) return 2;
 

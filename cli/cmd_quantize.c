@@ -22,18 +22,18 @@ int cmd_quantize(int argc, char **argv)
     long max_clips = 200, dit_clips = 16, dit_steps = 50, act_bits = 16;
     int vae_only = 0, no_encoder = 0, no_bc = 0, no_gptq = 0;
     cli_opt opts[] = {
-        { "--model", OPT_STR, &model, 0, 0, 0 },
-        { "--calib", OPT_STR, &calib, 0, 0, 1 },
-        { "--out", OPT_STR, &out, 0, 0, 1 },
-        { "--emit-c", OPT_STR, &emit, 0, 0, 0 },
-        { "--max-clips", OPT_INT, &max_clips, 1, 100000, 0 },
-        { "--dit-clips", OPT_INT, &dit_clips, 1, 100000, 0 },
-        { "--dit-steps", OPT_INT, &dit_steps, 1, MOLA_T_TRAIN, 0 },
-        { "--vae-only", OPT_FLAG, &vae_only, 0, 0, 0 },
-        { "--dit-act-bits", OPT_INT, &act_bits, 8, 16, 0 },
-        { "--no-encoder", OPT_FLAG, &no_encoder, 0, 0, 0 },
-        { "--no-bias-correction", OPT_FLAG, &no_bc, 0, 0, 0 },
-        { "--no-gptq", OPT_FLAG, &no_gptq, 0, 0, 0 },
+        { "--model", OPT_STR, &model, 0, 0, 0, NULL },
+        { "--calib", OPT_STR, &calib, 0, 0, 1, NULL },
+        { "--out", OPT_STR, &out, 0, 0, 1, NULL },
+        { "--emit-c", OPT_STR, &emit, 0, 0, 0, NULL },
+        { "--max-clips", OPT_INT, &max_clips, 1, 100000, 0, NULL },
+        { "--dit-clips", OPT_INT, &dit_clips, 1, 100000, 0, NULL },
+        { "--dit-steps", OPT_INT, &dit_steps, 1, MOLA_T_TRAIN, 0, NULL },
+        { "--vae-only", OPT_FLAG, &vae_only, 0, 0, 0, NULL },
+        { "--dit-act-bits", OPT_INT, &act_bits, 8, 16, 0, NULL },
+        { "--no-encoder", OPT_FLAG, &no_encoder, 0, 0, 0, NULL },
+        { "--no-bias-correction", OPT_FLAG, &no_bc, 0, 0, 0, NULL },
+        { "--no-gptq", OPT_FLAG, &no_gptq, 0, 0, 0, NULL },
     };
     if (cli_parse(argc, argv, opts, (int)(sizeof opts / sizeof opts[0]))) return 2;
     if (act_bits != 8 && act_bits != 16) {

@@ -32,9 +32,9 @@ int cmd_render(int argc, char **argv)
     int animate = 0;
     long every = 0;
     cli_opt opts[] = {
-        { "--joints", OPT_STR, &jpath, 0, 0, 1 },  { "--out", OPT_STR, &out, 0, 0, 1 },
-        { "--animate", OPT_FLAG, &animate, 0, 0, 0 }, { "--every", OPT_INT, &every, 1, 10000, 0 },
-        { "--title", OPT_STR, &title, 0, 0, 0 },   { "--control", OPT_STR, &cpath, 0, 0, 0 },
+        { "--joints", OPT_STR, &jpath, 0, 0, 1, NULL },  { "--out", OPT_STR, &out, 0, 0, 1, NULL },
+        { "--animate", OPT_FLAG, &animate, 0, 0, 0, NULL }, { "--every", OPT_INT, &every, 1, 10000, 0, NULL },
+        { "--title", OPT_STR, &title, 0, 0, 0, NULL },   { "--control", OPT_STR, &cpath, 0, 0, 0, NULL },
     };
     if (cli_parse(argc, argv, opts, 6)) return 2;
     tensor j = { 0 }, c = { 0 };

@@ -28,12 +28,12 @@ int cmd_synth(int argc, char **argv)
     long count = 1000, seed = 0, threads = 2;
     int list = 0;
     cli_opt opts[] = {
-        { "--out", OPT_STR, &out, 0, 0, 0 },
-        { "--count", OPT_INT, &count, 1, 1000000, 0 },
-        { "--seed", OPT_INT, &seed, 0, 2147483647.0, 0 },
-        { "--threads", OPT_INT, &threads, 1, 64, 0 },
-        { "--families", OPT_STR, &families, 0, 0, 0 },
-        { "--list", OPT_FLAG, &list, 0, 0, 0 },
+        { "--out", OPT_STR, &out, 0, 0, 0, NULL },
+        { "--count", OPT_INT, &count, 1, 1000000, 0, NULL },
+        { "--seed", OPT_INT, &seed, 0, 2147483647.0, 0, NULL },
+        { "--threads", OPT_INT, &threads, 1, 64, 0, NULL },
+        { "--families", OPT_STR, &families, 0, 0, 0, NULL },
+        { "--list", OPT_FLAG, &list, 0, 0, 0, NULL },
     };
     if (cli_parse(argc, argv, opts, 6)) return 2;
     int version = synth_version_parse(families);

@@ -48,12 +48,12 @@ int cmd_text_embed(int argc, char **argv)
 {
     const char *clip = NULL, *text = NULL, *out = NULL, *tokens_out = NULL;
     cli_opt opts[] = {
-        { "--clip", OPT_STR, &clip, 0, 0, 1 },
-        { "--text", OPT_STR, &text, 0, 0, 1 },
-        { "--tokens-out", OPT_STR, &tokens_out, 0, 0, 0 },
-        { "--out", OPT_STR, &out, 0, 0, 1 },
+        { "--clip", OPT_STR, &clip, 0, 0, 1, NULL },
+        { "--text", OPT_STR, &text, 0, 0, 1, NULL },
+        { "--tokens-out", OPT_STR, &tokens_out, 0, 0, 0, NULL },
+        { "--out", OPT_STR, &out, 0, 0, 1, NULL },
     };
-    if (cli_parse(argc, argv, opts, 4)) return 2;
+    if (cli_parse(argc, argv, opts, 4) || cli_check_caption(text)) return 2;
     if (tokens_out && !strcmp(tokens_out, out)) {
         mola_error("--tokens-out: %s is also the --out file", tokens_out);
         return 2;

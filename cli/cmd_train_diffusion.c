@@ -34,26 +34,26 @@ int cmd_train_diffusion(int argc, char **argv)
     double lr = o.lr, drop = o.cond_drop, wd = o.weight_decay;
     int resume = 0;
     cli_opt opts[] = {
-        { "--data", OPT_STR, &data, 0, 0, 1 },
-        { "--vae", OPT_STR, &vae, 0, 0, 1 },
-        { "--out", OPT_STR, &out, 0, 0, 1 },
-        { "--iters", OPT_INT, &iters, 0, 1e9, 0 },
-        { "--batch", OPT_INT, &batch, 1, 4096, 0 },
-        { "--lr", OPT_FLOAT, &lr, 0, 1, 0 },
-        { "--seed", OPT_INT, &seed, 0, 9.2e18, 0 },
-        { "--checkpoint-every", OPT_INT, &every, 0, 1e9, 0 },
-        { "--resume", OPT_FLAG, &resume, 0, 0, 0 },
-        { "--text-emb-dir", OPT_STR, &emb, 0, 0, 0 },
-        { "--config", OPT_STR, &config, 0, 0, 0 },
-        { "--init", OPT_STR, &init, 0, 0, 0 },
-        { "--log", OPT_STR, &logp, 0, 0, 0 },
-        { "--split", OPT_STR, &split, 0, 0, 0 },
-        { "--max-clips", OPT_INT, &max_clips, 0, 1e9, 0 },
-        { "--threads", OPT_INT, &threads, 1, 64, 0 },
-        { "--cond-drop", OPT_FLOAT, &drop, 0, 1, 0 },
-        { "--warmup", OPT_INT, &warmup, 0, 1e9, 0 },
-        { "--weight-decay", OPT_FLOAT, &wd, 0, 1, 0 },
-        { "--stop-after", OPT_INT, &stop_after, 0, 1e9, 0 }, /* testing: stop as on Ctrl-C after iteration N */
+        { "--data", OPT_STR, &data, 0, 0, 1, NULL },
+        { "--vae", OPT_STR, &vae, 0, 0, 1, NULL },
+        { "--out", OPT_STR, &out, 0, 0, 1, NULL },
+        { "--iters", OPT_INT, &iters, 0, 1e9, 0, NULL },
+        { "--batch", OPT_INT, &batch, 1, 4096, 0, NULL },
+        { "--lr", OPT_FLOAT, &lr, 0, 1, 0, NULL },
+        { "--seed", OPT_INT, &seed, 0, 9.2e18, 0, NULL },
+        { "--checkpoint-every", OPT_INT, &every, 0, 1e9, 0, NULL },
+        { "--resume", OPT_FLAG, &resume, 0, 0, 0, NULL },
+        { "--text-emb-dir", OPT_STR, &emb, 0, 0, 0, NULL },
+        { "--config", OPT_STR, &config, 0, 0, 0, NULL },
+        { "--init", OPT_STR, &init, 0, 0, 0, NULL },
+        { "--log", OPT_STR, &logp, 0, 0, 0, NULL },
+        { "--split", OPT_STR, &split, 0, 0, 0, NULL },
+        { "--max-clips", OPT_INT, &max_clips, 0, 1e9, 0, NULL },
+        { "--threads", OPT_INT, &threads, 1, 64, 0, NULL },
+        { "--cond-drop", OPT_FLOAT, &drop, 0, 1, 0, NULL },
+        { "--warmup", OPT_INT, &warmup, 0, 1e9, 0, NULL },
+        { "--weight-decay", OPT_FLOAT, &wd, 0, 1, 0, NULL },
+        { "--stop-after", OPT_INT, &stop_after, 0, 1e9, 0, NULL }, /* testing: stop as on Ctrl-C after iteration N */
     };
     if (cli_parse(argc, argv, opts, (int)(sizeof opts / sizeof opts[0]))) return 2;
     o.data_dir = data;

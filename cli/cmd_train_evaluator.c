@@ -29,22 +29,22 @@ int cmd_train_evaluator(int argc, char **argv)
     double lr = o.lr;
     int resume = 0, small = 0, no_eval = 0;
     cli_opt opts[] = {
-        { "--data", OPT_STR, &data, 0, 0, 1 },
-        { "--out", OPT_STR, &out, 0, 0, 1 },
-        { "--iters", OPT_INT, &iters, 0, 1e9, 0 },
-        { "--batch", OPT_INT, &batch, 2, EVAL_MAX_BATCH, 0 },
-        { "--lr", OPT_FLOAT, &lr, 0, 1, 0 },
-        { "--seed", OPT_INT, &seed, 0, 9.2e18, 0 },
-        { "--resume", OPT_FLAG, &resume, 0, 0, 0 },
-        { "--small", OPT_FLAG, &small, 0, 0, 0 },
-        { "--checkpoint-every", OPT_INT, &every, 0, 1e9, 0 },
-        { "--split", OPT_STR, &split, 0, 0, 0 },
-        { "--eval-split", OPT_STR, &eval_split, 0, 0, 0 },
-        { "--no-eval", OPT_FLAG, &no_eval, 0, 0, 0 },
-        { "--max-clips", OPT_INT, &max_clips, 0, 1e9, 0 },
-        { "--threads", OPT_INT, &threads, 1, 64, 0 },
-        { "--log", OPT_STR, &logp, 0, 0, 0 },
-        { "--stop-after", OPT_INT, &stop_after, 0, 1e9, 0 }, /* testing: stop as on Ctrl-C after iteration N */
+        { "--data", OPT_STR, &data, 0, 0, 1, NULL },
+        { "--out", OPT_STR, &out, 0, 0, 1, NULL },
+        { "--iters", OPT_INT, &iters, 0, 1e9, 0, NULL },
+        { "--batch", OPT_INT, &batch, 2, EVAL_MAX_BATCH, 0, NULL },
+        { "--lr", OPT_FLOAT, &lr, 0, 1, 0, NULL },
+        { "--seed", OPT_INT, &seed, 0, 9.2e18, 0, NULL },
+        { "--resume", OPT_FLAG, &resume, 0, 0, 0, NULL },
+        { "--small", OPT_FLAG, &small, 0, 0, 0, NULL },
+        { "--checkpoint-every", OPT_INT, &every, 0, 1e9, 0, NULL },
+        { "--split", OPT_STR, &split, 0, 0, 0, NULL },
+        { "--eval-split", OPT_STR, &eval_split, 0, 0, 0, NULL },
+        { "--no-eval", OPT_FLAG, &no_eval, 0, 0, 0, NULL },
+        { "--max-clips", OPT_INT, &max_clips, 0, 1e9, 0, NULL },
+        { "--threads", OPT_INT, &threads, 1, 64, 0, NULL },
+        { "--log", OPT_STR, &logp, 0, 0, 0, NULL },
+        { "--stop-after", OPT_INT, &stop_after, 0, 1e9, 0, NULL }, /* testing: stop as on Ctrl-C after iteration N */
     };
     if (cli_parse(argc, argv, opts, (int)(sizeof opts / sizeof opts[0]))) return 2;
     evaluator_config_official(&o.cfg, 0);

@@ -280,7 +280,7 @@ int eval_float_generator(void *ctx_, float *motion, int *lens, const eval_reques
         mola_error("%s: the model has %d features, the dataset %d", m->path, F, ds->C);
         return -1;
     }
-    int rc = -1, q = mola_quiet;
+    int rc = -1, q = mola_quiet, qw = mola_mute_warnings;
     int *done_ = mola_calloc((size_t)B, sizeof(int)), *idx = mola_malloc((size_t)B * sizeof(int));
     float *text = mola_malloc((size_t)B * Dt * sizeof(float)); // (B, Dt)
     float *lat = NULL, *mot = NULL, *raw = mola_malloc((size_t)(c->max_frames + 8) * F * sizeof(float));
@@ -297,10 +297,10 @@ int eval_float_generator(void *ctx_, float *motion, int *lens, const eval_reques
                 done_[b] = 1;
             }
         }
-        mola_quiet = 1; /* per-caption unknown-word warnings and sampler progress would flood stderr */
+        mola_quiet = mola_mute_warnings = 1; /* per-caption unknown-word warnings and sampler progress would flood stderr */
         for (int k = 0; k < nb; k++)
             if (mola_text_encode(m, text + (size_t)k * Dt, req[idx[k]].caption->text)) {
-                mola_quiet = q;
+                mola_quiet = q, mola_mute_warnings = qw;
                 goto done;
             }
         const int L = mola_latent_frames(c, len), T = L * mola_latent_factor(c);
@@ -309,12 +309,12 @@ int eval_float_generator(void *ctx_, float *motion, int *lens, const eval_reques
         lat = mola_malloc((size_t)nb * c->latent_dim * L * sizeof(float));
         mot = mola_malloc((size_t)nb * T * Cm * sizeof(float));
         if (!lat || !mot) {
-            mola_quiet = q;
+            mola_quiet = q, mola_mute_warnings = qw;
             goto done;
         }
         int er = mola_generate(m, lat, mot, gl, text, nb, len, ctx->steps, ctx->guidance, NULL,
                                seed ^ ((uint64_t)len * 0xbf58476d1ce4e5b9ull));
-        mola_quiet = q;
+        mola_quiet = q, mola_mute_warnings = qw;
         if (er) goto done;
         for (int k = 0; k < nb; k++) {
             int n = MIN(gl[k], Tmax);

@@ -12,6 +12,7 @@
 
 static _Thread_local char err_buf[1024];
 int mola_quiet = 0;
+int mola_mute_warnings = 0;
 
 void mola_error(const char *fmt, ...)
 {

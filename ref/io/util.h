@@ -61,6 +61,10 @@ double mola_now(void);
 /* Progress on stderr: prints at most ~4 times a second, only when the job
  * has run longer than one second, and never when mola_quiet is set. */
 extern int mola_quiet;
+/* Per-input warnings (unknown caption words, cut captions): printed even
+ * under mola_quiet (warnings are not progress); a loop over a whole corpus
+ * sets mola_mute_warnings, where the same warning would repeat per caption. */
+extern int mola_mute_warnings;
 void mola_progress(const char *what, long done, long total);
 void mola_progress_end(void);
 

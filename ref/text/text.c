@@ -305,7 +305,8 @@ static const char *choose_tag(char *lemma, const char *w, int prev_mask)
     return tag;
 }
 
-int text_tokenize(text_token *out, int max_tokens, const char *caption)
+/* Every word of the caption counted, the first max_tokens written (out may be NULL when max_tokens is 0). */
+static int tokenize_all(text_token *out, int max_tokens, const char *caption)
 {
     int count = 0, prev_mask = 0;
     const char *p = caption;
@@ -342,8 +343,16 @@ int text_tokenize(text_token *out, int max_tokens, const char *caption)
             prev_mask = m ? m : L_NOUN;
         count++;
     }
+    return count;
+}
+
+int text_tokenize(text_token *out, int max_tokens, const char *caption)
+{
+    int count = tokenize_all(out, max_tokens, caption);
     return count < max_tokens ? count : max_tokens;
 }
+
+int text_word_count(const char *caption) { return tokenize_all(NULL, 0, caption); }
 
 int text_parse_tokens(text_token *out, int max_tokens, const char *field, const char *name)
 {

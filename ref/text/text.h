@@ -65,6 +65,9 @@ int text_word_known(const char *word);
  * than TEXT_MAX_WORD-1 are truncated. */
 int text_tokenize(text_token *out, int max_tokens, const char *caption);
 
+/* The number of words text_tokenize finds in the caption, none dropped. */
+int text_word_count(const char *caption);
+
 /* Parse the token field of a caption line, "word/TAG word/TAG ...", into
  * out (at most max_tokens; later tokens are checked but dropped; returns
  * the number written).  A token without '/' or with an empty word or tag, or a word

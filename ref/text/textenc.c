@@ -217,15 +217,17 @@ int textenc_encode(const mola_textenc *te, float *text_emb, const char *caption)
     const evaluator *ev = &te->ev;
     int L = ev->cfg.max_tokens;
     text_token tok[64];
-    int n = text_tokenize(tok, 64, caption);
+    int n = text_tokenize(tok, 64, caption), words = text_word_count(caption);
+    if (words == 0 && !mola_mute_warnings)
+        fprintf(stderr, "mola: warning: the caption has no words; the text encoder reads an empty sentence\n");
     int ids[4096], pos[4096], n_unk;
     char unknown[512];
     int len = textenc_sequence(ids, pos, ev, tok, n, &n_unk, unknown, sizeof unknown);
-    if (n_unk && !mola_quiet)
+    if (n_unk && !mola_mute_warnings) /* a warning, not progress: printed under --quiet too */
         fprintf(stderr, "mola: warning: %d word%s not in the text encoder's vocabulary (read as unk): %s\n", n_unk,
                 n_unk > 1 ? "s" : "", unknown);
-    if (n > L - 2 && !mola_quiet)
-        fprintf(stderr, "mola: warning: the caption has %d words; the text encoder reads the first %d\n", n, L - 2);
+    if (words > L - 2 && !mola_mute_warnings)
+        fprintf(stderr, "mola: warning: the caption has %d words; the text encoder reads the first %d\n", words, L - 2);
     evaluator_text_acts a;
     if (evaluator_text_acts_init(&a, &ev->cfg, 1)) return -1;
     int rc = evaluator_text_forward_ids(ev, &a, text_emb, ids, pos, &len, 1, L);

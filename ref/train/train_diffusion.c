@@ -157,10 +157,10 @@ static int embed_captions(corpus *d, const char *data_dir, const char *name, con
         }
         /* the corpus' own words are the vocabulary: the per-caption unknown-word
          * warnings of mola_text_encode would only repeat, so they are muted here */
-        int q = mola_quiet;
-        mola_quiet = 1;
+        int q = mola_mute_warnings;
+        mola_mute_warnings = 1;
         int er = mola_text_encode(te, row, cap.text);
-        mola_quiet = q;
+        mola_mute_warnings = q;
         ds_caption_free(&cap);
         if (er || add_rows(d, row, 1, D)) {
             rc = -1;
