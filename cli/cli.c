@@ -8,6 +8,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "io/util.h"
@@ -147,6 +148,40 @@ int cli_parse(int argc, char **argv, const cli_opt *opts, int nopts)
         }
     }
     return 0;
+}
+
+/* The folders cli_mkdir_out made, in the order made (main removes them when the command fails). */
+#define CLI_MAX_MADE 32
+static char *made_dirs[CLI_MAX_MADE];
+static int n_made;
+
+int cli_mkdir_out(const char *dir)
+{
+    char buf[4096];
+    struct stat st;
+    if (strlen(dir) >= sizeof buf) {
+        mola_error("%s: path too long", dir);
+        return -1;
+    }
+    snprintf(buf, sizeof buf, "%s", dir);
+    for (char *p = buf + 1;; p++) {
+        if (*p != '/' && *p != 0) continue;
+        const char c = *p;
+        *p = 0;
+        if (stat(buf, &st) != 0 && n_made < CLI_MAX_MADE && mkdir(buf, 0777) == 0) made_dirs[n_made++] = strdup(buf);
+        *p = c;
+        if (c == 0) break;
+    }
+    return mola_mkdir_p(dir); /* the checks and messages of the shared helper */
+}
+
+void cli_remove_made_dirs(void)
+{
+    while (n_made > 0) { /* deepest first; rmdir removes a folder only when it is empty */
+        char *d = made_dirs[--n_made];
+        if (d) rmdir(d);
+        free(d);
+    }
 }
 
 int cli_check_caption(const char *text)

@@ -46,6 +46,12 @@ void cli_print_help(FILE *f, const cli_opt *opts, int nopts);
 /* Extra lines the running command's --help prints after its options (static text). */
 void cli_set_notes(const char *notes);
 
+/* mola_mkdir_p(dir), remembering the folders it creates: when the command
+ * fails, main removes them again (cli_remove_made_dirs; only empty ones), so a
+ * failed command leaves no output folder behind (no partial output). */
+int cli_mkdir_out(const char *dir);
+void cli_remove_made_dirs(void);
+
 /* -1 with mola_error when a --text caption (NULL: not given) is empty or only white space. */
 int cli_check_caption(const char *text);
 

@@ -244,14 +244,14 @@ static int edit_q8(const edit_args *a, mola_edit_opts *eo)
         skate = pairs ? (double)sk / (double)pairs : 0.0;
     }
     double seconds = mola_now() - t0;
-    if (mola_mkdir_p(a->dir)) goto done;
+    if (cli_mkdir_out(a->dir)) goto done;
     const char *names[6] = { "latent.npy", "features.npy", "joints.npy", "control.npy", "control_error.json",
                              "filmstrip.svg" };
     const char *rnames[3] = { "latent_q16.npy", "motion_s16.npy", "joints_q16.npy" };
     for (int i = 0; i < 6; i++)
         if (mola_path_join(paths[i], sizeof paths[i], a->dir, names[i])) goto done;
     if (a->raw_out) {
-        if (mola_mkdir_p(a->raw_out)) goto done;
+        if (cli_mkdir_out(a->raw_out)) goto done;
         for (int i = 0; i < 3; i++)
             if (mola_path_join(raw[i], sizeof raw[i], a->raw_out, rnames[i])) goto done;
     }
@@ -443,7 +443,7 @@ int cmd_edit(int argc, char **argv)
         skate = pairs ? (double)sk / (double)pairs : 0.0;
     }
     double seconds = mola_now() - t0;
-    if (mola_mkdir_p(dir)) goto done;
+    if (cli_mkdir_out(dir)) goto done;
     const char *names[6] = { "latent.npy", "features.npy", "joints.npy", "control.npy", "control_error.json",
                              "filmstrip.svg" };
     for (int i = 0; i < 6; i++)

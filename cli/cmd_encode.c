@@ -1,8 +1,9 @@
 /* cmd_encode.c — `mola encode --model M --motion X.npy --out Z.npy [--sample
  * --seed S] [--noise N.npy]`.
  *
- * X (T, C) normalised features + flag, C = n_feats + 1 (264), optionally with
- * a leading batch axis -> mu (Z, T/4), or with --sample z = mu + exp(logvar)^0.5 n
+ * X (T, C) normalised features + flag, C = n_feats + 1 (264), or (T, n_feats)
+ * without the flag (generate's features.npy; the flag is then 1 throughout),
+ * optionally with a leading batch axis -> mu (Z, T/4), or with --sample z = mu + exp(logvar)^0.5 n
  * where n is drawn from the shared generator seeded with S (sequence b takes
  * the draws after those of b - 1) or read from --noise (same shape as mu). */
 #include <math.h>
@@ -15,6 +16,34 @@
 #include "../quant/quantize.h"
 #include "io/util.h"
 #include "cli.h"
+
+/* The motion of --motion: (T, C + 1) normalised features and flag, or
+ * (T, C) features alone (what `mola generate` writes to features.npy), to
+ * which the flag column is added as 1 on every frame: the whole file is
+ * motion (doc/model.md "Motion features").  Either with a batch axis.  On
+ * return x holds (B?, T, C + 1) floats and found[0] = T. */
+static int read_motion(const char *in, tensor *x, const mola_config *c, int *B, int64_t found[2])
+{
+    const int Cm = mola_motion_channels(c), NF = c->n_feats;
+    int64_t inner[2] = { -1, Cm }, alt[2] = { 0, NF };
+    char what[64];
+    snprintf(what, sizeof what, "(T, %d) or (T, %d)", Cm, NF);
+    if (mola_read_batched(in, x, 2, inner, Cm == NF + 1 ? alt : NULL, what, B, found)) return -1;
+    if (found[1] == Cm) return 0;
+    const size_t rows = (size_t)(*B ? *B : 1) * (size_t)found[0];
+    float *wide = mola_malloc(rows * Cm * sizeof(float)), *src = x->data;
+    if (!wide) return -1;
+    for (size_t r = 0; r < rows; r++) {
+        memcpy(wide + r * Cm, src + r * NF, sizeof(float) * NF);
+        wide[r * Cm + NF] = 1.0f;
+    }
+    free(x->data);
+    x->data = wide;
+    x->shape[x->ndim - 1] = Cm;
+    x->size = (int64_t)(rows * Cm);
+    found[1] = Cm;
+    return 0;
+}
 
 /* A .q8 model: the integer encoder.  The float motion is quantised
  * to s16 at the model's input scale at the boundary; mu / z come out in Q16
@@ -40,10 +69,9 @@ static int encode_q8(const char *model, const char *in, const char *out, const c
     void *arena = NULL;
     const mola_config *c = &q.cfg;
     const int Cm = mola_motion_channels(c);
-    int64_t inner[2] = { -1, Cm }, found[2];
+    int64_t found[2];
     char what[64];
-    snprintf(what, sizeof what, "(T, %d)", Cm);
-    if (mola_read_batched(in, &x, 2, inner, NULL, what, &B, found)) goto done;
+    if (read_motion(in, &x, c, &B, found)) goto done;
     int T = (int)found[0], nb = B ? B : 1, f = mola_latent_factor(c), Z = c->latent_dim;
     if (T < f || T > MOLA_MAX_MOTION_FRAMES) {
         mola_error("%s: %d frames, expected %d..%d", in, T, f, MOLA_MAX_MOTION_FRAMES);
@@ -147,10 +175,9 @@ int cmd_encode(int argc, char **argv)
     tensor x = { 0 }, nz = { 0 };
     float *mu = NULL, *lv = NULL;
     const mola_config *c = &m.cfg;
-    int64_t inner[2] = { -1, mola_motion_channels(c) }, found[2];
+    int64_t found[2];
     char what[64];
-    snprintf(what, sizeof what, "(T, %d)", mola_motion_channels(c));
-    if (mola_read_batched(in, &x, 2, inner, NULL, what, &B, found)) goto done;
+    if (read_motion(in, &x, c, &B, found)) goto done;
     int T = (int)found[0], nb = B ? B : 1, f = mola_latent_factor(c);
     if (T < f || T > MOLA_MAX_MOTION_FRAMES) {
         mola_error("%s: %d frames, expected %d..%d", in, T, f, MOLA_MAX_MOTION_FRAMES);

@@ -220,7 +220,7 @@ int cmd_figures(int argc, char **argv)
         mola_error("give --text or --text-emb, not both");
         return 2;
     }
-    if (mola_mkdir_p(out) || schedule_figures(out)) return 2;
+    if (cli_mkdir_out(out) || schedule_figures(out)) return 2;
     if (loss) { /* a comma-separated list of logs */
         char buf[8192];
         snprintf(buf, sizeof buf, "%s", loss);

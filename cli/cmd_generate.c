@@ -134,7 +134,7 @@ static int generate_q8(const char *model, const char *text_path, const char *cli
         fxq_recover_from_ric(jb, fq, len, J, NF);
         for (size_t i = 0; i < (size_t)len * J * 3; i++) joints[(size_t)b * maxlen * J * 3 + i] = (float)(jb[i] / 65536.0);
     }
-    if (mola_mkdir_p(dir)) goto done;
+    if (cli_mkdir_out(dir)) goto done;
     const char *names[7] = { "latent.npy", "features.npy", "joints.npy", "lengths.npy",
                              "latent_q16.npy", "motion_s16.npy", "joints_q16.npy" };
     for (int i = 0; i < 7; i++)
@@ -316,7 +316,7 @@ int cmd_generate(int argc, char **argv)
         motion_denormalize(tmp, fb, m.mean, m.std, n, NF, NF);
         recover_from_ric(joints + (size_t)b * maxlen * J * 3, tmp, n, J, NF);
     }
-    if (mola_mkdir_p(dir)) goto done;
+    if (cli_mkdir_out(dir)) goto done;
     const char *names[5] = { "latent.npy", "features.npy", "joints.npy", "lengths.npy", "text_emb.npy" };
     for (int i = 0; i < 5; i++)
         if (mola_path_join(paths[i], sizeof paths[i], dir, names[i])) goto done;

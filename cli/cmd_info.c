@@ -3,7 +3,13 @@
 #include <stdio.h>
 #include <stdlib.h>
 
+#include <string.h>
+
+#include "data/synth.h"
 #include "infer/model.h"
+#include "text/evaluator.h"
+#include "text/text.h"
+#include "text/textenc.h"
 #include "../quant/quantize.h"
 #include "io/util.h"
 #include "../fixed/fixed_kernels.h"
@@ -81,22 +87,71 @@ static int info_q8(const char *path)
     return 0;
 }
 
+/* --vocab: the built-in text encoder's words (metadata "vocab", ref/text/textenc.h)
+ * and, for every motion family of the procedural corpus (ref/data/synth.h, doc/data.md),
+ * its example caption with the words the vocabulary lacks: what the model can be asked. */
+static int info_vocab(const mola_model *m)
+{
+    if (!m->has_text_encoder || !m->textenc) {
+        printf("vocabulary: none (%s has no built-in text encoder: give --text-emb or --clip)\n", m->path);
+        return 0;
+    }
+    const evaluator *ev = &m->textenc->ev;
+    const int n = ev->cfg.vocab;
+    printf("vocabulary: %d words (unk, sos, eos included); other words are read as unk\n", n);
+    for (int i = 0, col = 0; i < n; i++) {
+        const int w = (int)strlen(ev->vocab_words[i]) + 1;
+        if (col + w > 78) col = 0, printf("\n");
+        printf("%s%s", col ? " " : "  ", ev->vocab_words[i]);
+        col += w + (col ? 0 : 1);
+    }
+    printf("\n");
+    const int nf = synth_n_families(SYNTH_DEFAULT_VERSION);
+    printf("families of the procedural corpus (mola synth --list; v1 = the first %d, the bundled model's training "
+           "set, with v1 captions), each with an example caption and the words this vocabulary lacks:\n",
+           SYN_N_FAMILIES_V1);
+    for (int f = 0; f < nf; f++) {
+        char cap[SYNTH_CAPTION_LEN], unk[256] = "";
+        text_token tok[64];
+        synth_example_caption(cap, sizeof cap, f < SYN_N_FAMILIES_V1 ? SYNTH_V1 : SYNTH_V2, f);
+        const int nt = text_tokenize(tok, 64, cap);
+        size_t u = 0;
+        for (int k = 0; k < nt; k++)
+            if (evaluator_word_index(ev, tok[k].word) < 0 && u + strlen(tok[k].word) + 3 < sizeof unk)
+                u += (size_t)snprintf(unk + u, sizeof unk - u, "%s%s", u ? ", " : "", tok[k].word);
+        printf("  %2d %-16s %-8s \"%s\"%s%s\n", f, synth_family_name(f), u ? "partly" : "covered", cap,
+               u ? "  unknown words: " : "", unk);
+    }
+    return 0;
+}
+
 int cmd_info(int argc, char **argv)
 {
     const char *path = NULL, *model = NULL;
+    int vocab = 0;
     cli_opt opts[] = {
-        { "MODEL", OPT_POS, &path, 0, 0, 0, NULL },
-        { "--model", OPT_STR, &model, 0, 0, 0, NULL },
+        { "MODEL", OPT_POS, &path, 0, 0, 0, "the model file (default the bundled one)" },
+        { "--model", OPT_STR, &model, 0, 0, 0, "the same as MODEL" },
+        { "--vocab", OPT_FLAG, &vocab, 0, 0, 0, "print the text encoder's vocabulary and the motion families it covers" },
     };
-    if (cli_parse(argc, argv, opts, 2)) return 2;
+    if (cli_parse(argc, argv, opts, 3)) return 2;
     if (path && model) {
         mola_error("give the model once (MODEL or --model)");
         return 2;
     }
     if (!path) path = model ? model : cli_default_model();
+    if (vocab && mola_is_q8(path)) {
+        mola_error("--vocab: %s is a .q8 model, which carries no text encoder (ask the float model)", path);
+        return 2;
+    }
     if (mola_is_q8(path)) return info_q8(path);
     mola_model m;
     if (mola_model_load(&m, path, 0)) return 2;
+    if (vocab) {
+        int rc = info_vocab(&m);
+        mola_model_free(&m);
+        return rc;
+    }
     mola_model_info(stdout, &m);
     mola_model_free(&m);
     return 0;

@@ -16,6 +16,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "eval/metrics.h"
 #include "train/train_match.h"
 #include "io/util.h"
 #include "cli.h"
@@ -75,6 +76,16 @@ int cmd_train_evaluator(int argc, char **argv)
     o.threads = (int)threads;
     o.max_clips = max_clips;
     o.stop_after = stop_after;
+    if (!no_eval) { /* the R-Precision after training needs one batch: check before training */
+        int n = 0;
+        if (tm_split_clips(data, eval_split, &n)) return 2;
+        if (n < METRICS_BATCH) {
+            mola_error("--data %s: the %s split has %d clips; the R-Precision after training needs at least %d "
+                       "(a larger corpus, another --eval-split, or --no-eval)",
+                       data, eval_split, n, METRICS_BATCH);
+            return 2;
+        }
+    }
     evaluator ev;
     tm_result r;
     if (train_match(&o, &ev, &r)) return 2;

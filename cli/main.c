@@ -90,6 +90,7 @@ int main(int argc, char **argv)
         cli_current = &commands[i];
         int rc = commands[i].run(argc - 1, argv + 1);
         if (rc != 0) {
+            cli_remove_made_dirs();
             fprintf(stderr, "mola %s: %s\n", commands[i].name, mola_last_error());
             return 2;
         }

@@ -377,6 +377,15 @@ static int load_split(dataset *ds, const char *dir, const char *split, long max_
     return ds_load(ds, &dopt);
 }
 
+int tm_split_clips(const char *data_dir, const char *split, int *n_clips)
+{
+    dataset ds;
+    if (load_split(&ds, data_dir, split, 0)) return -1;
+    *n_clips = ds.n_clips;
+    ds_free(&ds);
+    return 0;
+}
+
 static const char LOG_HEADER[] = "iter\tlr\tloss\n";
 
 static int save_ckpt(const char *path, param_set *ps, adamw *opt, long it, const ds_rng *rng, const char *stage,

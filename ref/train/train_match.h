@@ -91,6 +91,10 @@ typedef struct {
  * uninterrupted run (same options required).  0 / -1. */
 int train_match(const tm_options *o, evaluator *ev, tm_result *res);
 
+/* *n_clips = the clips of a split as tm_r_precision reads them (0 / -1), so
+ * that a command can refuse a split too small before it trains. */
+int tm_split_clips(const char *data_dir, const char *split, int *n_clips);
+
 /* R-Precision top 1/2/3 and MMDist of ev on a split: one (caption, window)
  * per clip drawn with seed (the training sampler), in a shuffled order,
  * batches of 32 (metrics_r_precision).  Words not in ev's vocab are unk. */
