@@ -1657,6 +1657,9 @@ static int run_one(const char *dir, const conform_vector *v, const conform_optio
     cctx c;
     memset(&c, 0, sizeof c);
     c.v = v, c.dir = dir;
+    /* stage "sha256": files the suite ships beside its vectors (test data,
+     * sub-manifests, format notes), checked by their SHA-256 alone (doc/vectors.md) */
+    const int hash_only = strcmp(v->stage, CONFORM_STAGE_SHA256) == 0;
     /* every file's SHA-256 first (inputs, model and outputs) */
     for (int i = 0; i < v->n_in + v->n_out && !c.fail; i++) {
         const int isin = i < v->n_in;
@@ -1665,6 +1668,10 @@ static int run_one(const char *dir, const conform_vector *v, const conform_optio
         uint8_t *buf;
         size_t n;
         if (read_checked(&c, f, &buf, &n)) break;
+        if (hash_only) {
+            free(buf);
+            continue;
+        }
         if (is_npy(f->path)) {
             if (npy_parse(buf, n, f->path, t)) ctx_fail(&c, "%s", mola_last_error());
         } else if (isin && strcmp(f->role, "model") == 0 && is_q8(f->path)) {
@@ -1689,7 +1696,9 @@ static int run_one(const char *dir, const conform_vector *v, const conform_optio
         }
         free(buf);
     }
-    if (!c.fail) {
+    if (!c.fail && hash_only) {
+        snprintf(c.worst_role, sizeof c.worst_role, "%d files, SHA-256", v->n_in + v->n_out);
+    } else if (!c.fail) {
         const stage_entry *se = NULL;
         for (size_t k = 0; k < sizeof STAGES / sizeof *STAGES; k++)
             if (strcmp(STAGES[k].engine, v->engine) == 0 && strcmp(STAGES[k].stage, v->stage) == 0) se = &STAGES[k];

@@ -21,6 +21,8 @@
 
 #define CONFORM_FORMAT_VERSION 1
 #define CONFORM_MAX_FILES 12
+/* The stage of rows that list shipped files checked by SHA-256 only (rule exact, nothing run). */
+#define CONFORM_STAGE_SHA256 "sha256"
 
 typedef struct {
     char role[32];   /* "inp", "weight", "model", "out", ... */

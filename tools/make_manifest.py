@@ -262,14 +262,6 @@ rows.sort(key=lambda r: (r[1] != "float", r[0]))
 ids = [r[0] for r in rows]
 assert len(ids) == len(set(ids)), "duplicate vector id"
 
-HEAD = ("# mola-vectors\t%d\tdoc/vectors.md\n" % FORMAT_VERSION +
-        "# id\tengine\tstage\tmodel\trule\tatol\trtol\trounding\tversion\tparams\tinputs\toutputs\n")
-with open(os.path.join(ROOT, "MANIFEST.tsv.tmp"), "w", newline="\n") as f:
-    f.write(HEAD)
-    for r in rows:
-        f.write("\t".join(r) + "\n")
-os.replace(os.path.join(ROOT, "MANIFEST.tsv.tmp"), os.path.join(ROOT, "MANIFEST.tsv"))
-
 # one line per group beside its directory: what every file of the group is
 groups = {}
 for r in rows:
@@ -286,5 +278,42 @@ for g, info in sorted(groups.items()):
         lines.append(f"engine {engine}\trounding {rounding}\trule {rule}")
     with open(os.path.join(ROOT, g + ".format.txt"), "w", newline="\n") as f:
         f.write("\n".join(lines) + "\n")
+# ---- every other file the suite ships: rows of stage "sha256" -------------
+# (sub-manifests, format notes, test data the runner does not compare): the
+# runner checks their SHA-256 and nothing else, so one changed byte in any
+# file under vectors/ fails `mola conform` by name (doc/vectors.md "Shipped files").
+listed = set()
+for r in rows:
+    for col in (r[10], r[11]):
+        if col != "-":
+            listed.update(item.split(":")[1] for item in col.split(","))
+loose = {}
+for d, dirs, names in os.walk(ROOT):
+    dirs.sort()
+    for name in sorted(names):
+        rel = os.path.relpath(os.path.join(d, name), ROOT)
+        if rel != "MANIFEST.tsv" and not rel.endswith(".tmp") and rel not in listed:
+            loose.setdefault(os.path.dirname(rel), []).append(rel)
+for g, paths in sorted(loose.items()):
+    engine = "fixed" if g.split("/")[0] == "fixed" else "float"
+    for k0 in range(0, len(paths), 12):  # CONFORM_MAX_FILES per row
+        chunk = paths[k0:k0 + 12]
+        gid = (g or "top").replace("/", ".")
+        add(f"{engine}.files.{gid}.{k0 // 12:02d}", engine, "sha256", "-", "exact", "0", "0",
+            FLOAT_ROUNDING if engine == "float" else "double-rounding-v1", None,
+            [], [("file", p) for p in chunk])
+
+rows.sort(key=lambda r: (r[1] != "float", r[0]))
+ids = [r[0] for r in rows]
+assert len(ids) == len(set(ids)), "duplicate vector id"
+
+HEAD = ("# mola-vectors\t%d\tdoc/vectors.md\n" % FORMAT_VERSION +
+        "# id\tengine\tstage\tmodel\trule\tatol\trtol\trounding\tversion\tparams\tinputs\toutputs\n")
+with open(os.path.join(ROOT, "MANIFEST.tsv.tmp"), "w", newline="\n") as f:
+    f.write(HEAD)
+    for r in rows:
+        f.write("\t".join(r) + "\n")
+os.replace(os.path.join(ROOT, "MANIFEST.tsv.tmp"), os.path.join(ROOT, "MANIFEST.tsv"))
+
 print(f"{ROOT}/MANIFEST.tsv: {sum(r[1] == 'float' for r in rows)} float, "
       f"{sum(r[1] == 'fixed' for r in rows)} fixed vectors")
