@@ -2,12 +2,21 @@
  * what a motion does, in numbers (ref/eval/motion_stats.h): one summary line and
  * the table of travel, direction, turn, rise, crouch, hands and feet.
  * A check that a generated motion matches its caption without looking. */
+#include <math.h>
 #include <stdio.h>
 
 #include "io/io.h"
 #include "eval/motion_stats.h"
 #include "io/util.h"
 #include "cli.h"
+
+/* "0.12 m above" / "0.71 m below": a height over a reference, said with its direction
+ * (the JSON keeps the signed number: wrist_max_m < 0 is below the head). */
+static const char *above_below(char *out, size_t n, double h)
+{
+    snprintf(out, n, "%.2f m %s", fabs(h), h < 0 ? "below" : "above");
+    return out;
+}
 
 int cmd_describe(int argc, char **argv)
 {
@@ -51,13 +60,15 @@ int cmd_describe(int argc, char **argv)
     printf("%s\n", line);
     printf("frames %d (%.1f s), travel %.2f m (forward %.2f, left %.2f), path %.2f m, speed %.2f m/s, turn %.0f deg\n",
            s.frames, s.seconds, s.travel_m, s.forward_m, s.sideways_m, s.path_m, s.speed_mps, s.turn_deg);
-    printf("pelvis rise %.2f m, drop %.2f m; head drop %.2f m; wrist max %.2f m above the head, above it %.1f s; "
+    char w[40], wl[40], wr[40];
+    printf("pelvis rise %.2f m, drop %.2f m; head drop %.2f m; wrist max %s the head, above it %.1f s; "
            "foot max %.2f m\n",
-           s.rise_m, s.drop_m, s.head_drop_m, s.wrist_max_m, s.hands_above_head_s, s.foot_max_m);
-    printf("left / right: foot max %.2f / %.2f m, wrist max %.2f / %.2f m above the head, reach %.2f / %.2f m in front; "
+           s.rise_m, s.drop_m, s.head_drop_m, above_below(w, sizeof w, s.wrist_max_m), s.hands_above_head_s,
+           s.foot_max_m);
+    printf("left / right: foot max %.2f / %.2f m, wrist max %s / %s the head, reach %.2f / %.2f m in front; "
            "pelvis at the end %.2f m below the start\n",
-           s.foot_side_max_m[0], s.foot_side_max_m[1], s.wrist_side_max_m[0], s.wrist_side_max_m[1], s.reach_side_m[0],
-           s.reach_side_m[1], s.end_drop_m);
+           s.foot_side_max_m[0], s.foot_side_max_m[1], above_below(wl, sizeof wl, s.wrist_side_max_m[0]),
+           above_below(wr, sizeof wr, s.wrist_side_max_m[1]), s.reach_side_m[0], s.reach_side_m[1], s.end_drop_m);
     rc = 0;
 done:
     tensor_free(&j);

@@ -53,6 +53,19 @@ static int ends_with(const char *s, const char *suf)
     return a >= b && !strcmp(s + a - b, suf);
 }
 
+/* The filmstrip's title: what the motion was asked to do (the caption, or the
+ * embedding file), then the control error and the edit scale. */
+static void edit_title(char *out, size_t n, const char *text, const char *text_path, const char *engine,
+                       double kps_mean_err, double edit_scale)
+{
+    if (text)
+        snprintf(out, n, "\"%.240s\" (mola edit%s: edit-scale %g, kps_mean_err %.3f m)", text, engine, edit_scale,
+                 kps_mean_err);
+    else
+        snprintf(out, n, "%.240s (mola edit%s: edit-scale %g, kps_mean_err %.3f m)", text_path, engine, edit_scale,
+                 kps_mean_err);
+}
+
 static int write_json(const char *path, const mola_control_error *e, const mola_edit_opts *o, int N, double loss,
                       double skate, double seconds, size_t arena_bytes)
 {
@@ -267,9 +280,8 @@ static int edit_q8(const edit_args *a, mola_edit_opts *eo)
     if (write_json(paths[4], &ce, eo, N, loss_q16 / 65536.0, skate, seconds, arena_bytes)) goto done;
     written = 5;
     render_opts ro = { 0 };
-    char title[160];
-    snprintf(title, sizeof title, "mola edit (int8): kps_mean_err %.3f m, edit-scale %g", ce.kps_mean_err,
-             (double)eo->edit_scale);
+    char title[400];
+    edit_title(title, sizeof title, a->text, a->text_path, " (int8)", ce.kps_mean_err, eo->edit_scale);
     ro.title = title;
     ro.control = control;
     ro.n_control = N;
@@ -460,9 +472,8 @@ int cmd_edit(int argc, char **argv)
     if (write_json(paths[4], &ce, &eo, N, loss, skate, seconds, 0)) goto done;
     written = 5;
     render_opts ro = { 0 };
-    char title[160];
-    snprintf(title, sizeof title, "mola edit: kps_mean_err %.3f m, edit-scale %g", ce.kps_mean_err,
-             (double)eo.edit_scale);
+    char title[400];
+    edit_title(title, sizeof title, text, text_path, "", ce.kps_mean_err, eo.edit_scale);
     ro.title = title;
     ro.control = control;
     ro.n_control = N;

@@ -83,10 +83,32 @@ static int control_on(const render_opts *o, int J, int t, int j)
     return c[0] != 0 || c[1] != 0 || c[2] != 0;
 }
 
+/* A target with only a height (x = z = 0: the release's zeros are "free"):
+ * it has no place on the ground, so it is drawn above the joint it constrains
+ * (doc/data.md "Pictures"), and not at all in the top view. */
+static int height_only(const float *c) { return c[0] == 0 && c[2] == 0 && c[1] != 0; }
+
+/* The screen position along the ground of target c of joint j in pose. */
+static double target_h(const float *c, const float *pose, int j) { return scr_h(height_only(c) ? pose + 3 * j : c); }
+
 static void cross(strbuf *b, double x, double y, double r)
 {
     sb_printf(b, "<path d=\"M%.1f %.1fL%.1f %.1fM%.1f %.1fL%.1f %.1f\" stroke=\"#9b00c8\" stroke-width=\"2\"/>\n",
               x - r, y - r, x + r, y + r, x - r, y + r, x + r, y - r);
+}
+
+/* The head circle: HEAD_UP metres above the last joint of the spine chain, radius HEAD_R. */
+#define HEAD_UP 0.06
+#define HEAD_R 0.09
+static int head_joint(const motion_skeleton *sk)
+{
+    int sp = -1;
+    for (int c = 0; c < sk->n_chains; c++) {
+        int side;
+        chain_colour(sk, c, &side);
+        if (side == 0) sp = c;
+    }
+    return sp >= 0 ? sk->chain[sp][sk->chain_len[sp] - 1] : -1;
 }
 
 /* One stick figure: chains sorted far to near, joints as dots, head circle. */
@@ -118,28 +140,28 @@ static void figure(strbuf *b, const motion_skeleton *sk, const float *pose, int 
         sb_printf(b, "\"/>\n");
     }
     /* head: a circle above the last spine joint */
-    int sp = -1;
-    for (int c = 0; c < sk->n_chains; c++) {
-        int side;
-        chain_colour(sk, c, &side);
-        if (side == 0) sp = c;
-    }
-    if (sp >= 0) {
-        const float *p = pose + 3 * sk->chain[sp][sk->chain_len[sp] - 1];
-        sb_printf(b, "<circle cx=\"%.1f\" cy=\"%.1f\" r=\"%.1f\" fill=\"#ffffff\" stroke=\"#444444\" stroke-width=\"2\"/>\n",
-                  ox + s * (scr_h(p) - h0), oy - s * (p[1] + 0.06), s * 0.09);
+    const int hj = head_joint(sk);
+    if (hj >= 0) {
+        const float *p = pose + 3 * hj;
+        sb_printf(b, "<circle class=\"head\" cx=\"%.1f\" cy=\"%.1f\" r=\"%.1f\" fill=\"#ffffff\" stroke=\"#444444\" "
+                     "stroke-width=\"2\"/>\n",
+                  ox + s * (scr_h(p) - h0), oy - s * (p[1] + HEAD_UP), s * HEAD_R);
     }
     (void)J;
 }
 
+/* The legend: five entries LEGEND_STEP px apart, LEGEND_W px in all (the last label included). */
+#define LEGEND_STEP 82
+#define LEGEND_W (4 * LEGEND_STEP + 80)
 static void legend(strbuf *b, double x, double y)
 {
     static const char *names[5] = { "left leg", "right leg", "spine", "left arm", "right arm" };
     static const char *cols[5] = { "#1f5fb4", "#d62728", "#444444", "#17becf", "#ff8c1a" };
     for (int i = 0; i < 5; i++) {
-        sb_printf(b, "<line x1=\"%.0f\" y1=\"%.0f\" x2=\"%.0f\" y2=\"%.0f\" stroke=\"%s\" stroke-width=\"3\"/>", x + i * 82,
-                  y, x + i * 82 + 16, y, cols[i]);
-        sb_printf(b, "<text x=\"%.0f\" y=\"%.0f\" font-size=\"11\">%s</text>\n", x + i * 82 + 20, y + 4, names[i]);
+        sb_printf(b, "<line x1=\"%.0f\" y1=\"%.0f\" x2=\"%.0f\" y2=\"%.0f\" stroke=\"%s\" stroke-width=\"3\"/>",
+                  x + i * LEGEND_STEP, y, x + i * LEGEND_STEP + 16, y, cols[i]);
+        sb_printf(b, "<text class=\"legend\" x=\"%.0f\" y=\"%.0f\" font-size=\"11\">%s</text>\n", x + i * LEGEND_STEP + 20,
+                  y + 4, names[i]);
     }
 }
 
@@ -155,6 +177,14 @@ static void trajectory(strbuf *b, const float *joints, int T, int J, int every, 
         if (p[2] < minz) minz = p[2];
         if (p[2] > maxz) maxz = p[2];
     }
+    /* the ground targets too, so that a path control (path:circle) fits the panel */
+    for (int t = 0; o->control && t < T && t < o->n_control; t++)
+        for (int j = 0; j < J; j++) {
+            const float *c = o->control + ((size_t)t * J + j) * 3;
+            if (!control_on(o, J, t, j) || height_only(c)) continue;
+            minx = fmin(minx, -c[0]), maxx = fmax(maxx, -c[0]);
+            minz = fmin(minz, c[2]), maxz = fmax(maxz, c[2]);
+        }
     double span = fmax(fmax(maxx - minx, maxz - minz), 1.0) * 1.15;
     double cx = (minx + maxx) / 2, cz = (minz + maxz) / 2, s = w / span;
 #define TX(px) (x + w / 2 + s * (-(px) - cx))
@@ -197,7 +227,7 @@ static void trajectory(strbuf *b, const float *joints, int T, int J, int every, 
     if (o->control)
         for (int t = 0; t < T && t < o->n_control; t++)
             for (int j = 0; j < J; j++)
-                if (control_on(o, J, t, j)) {
+                if (control_on(o, J, t, j) && !height_only(o->control + ((size_t)t * J + j) * 3)) {
                     const float *c = o->control + ((size_t)t * J + j) * 3;
                     cross(b, TX(c[0]), TY(c[2]), 3);
                 }
@@ -236,7 +266,7 @@ static int filmstrip(strbuf *b, const float *joints, int T, int J, const render_
         for (int j = 0; j < J; j++)
             if (control_on(o, J, t, j)) {
                 const float *c = o->control + ((size_t)t * J + j) * 3;
-                cross(b, ox + s * (scr_h(c) - h0), base - s * c[1], 5);
+                cross(b, ox + s * (target_h(c, pose, j) - h0), base - s * c[1], 5);
             }
         sb_printf(b, "<text x=\"%.1f\" y=\"%.1f\" font-size=\"11\" text-anchor=\"middle\">%.2f s</text>\n</g>\n", ox,
                   base + 16, t / fps);
@@ -256,8 +286,9 @@ static int animation(strbuf *b, const float *joints, int T, int J, const render_
         if (h > maxh) maxh = h;
         if (joints[3 * i + 1] > maxy) maxy = joints[3 * i + 1];
     }
-    double s = 100, W = fmax((maxh - minh) * s + 160, 300), top = o->title ? 40 : 10;
-    double base = top + fmax(maxy + 0.3, 2.0) * s, Hh = base + 50;
+    /* at least LEGEND_W wide; the footer has its own line under the legend */
+    double s = 100, W = fmax((maxh - minh) * s + 160, LEGEND_W + 20), top = o->title ? 40 : 10;
+    double base = top + fmax(maxy + 0.3, 2.0) * s, Hh = base + 70;
     double fps = o->fps > 0 ? o->fps : 20, dur = T / fps;
     double ox = 80 - minh * s;
     sb_printf(b, "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"%.0f\" height=\"%.0f\" viewBox=\"0 0 %.0f %.0f\">\n", W, Hh,
@@ -276,7 +307,7 @@ static int animation(strbuf *b, const float *joints, int T, int J, const render_
             for (int j = 0; j < J; j++)
                 if (control_on(o, J, t, j)) {
                     const float *c = o->control + ((size_t)t * J + j) * 3;
-                    cross(b, ox + s * scr_h(c), base - s * c[1], 3);
+                    cross(b, ox + s * target_h(c, joints + (size_t)t * J * 3, j), base - s * c[1], 3);
                 }
     /* one polyline per chain; its points are animated frame by frame (SMIL,
      * linear in between, looping) — drawn in the first frame's depth order */
@@ -299,8 +330,25 @@ static int animation(strbuf *b, const float *joints, int T, int J, const render_
         }
         sb_printf(b, "\"/>\n</polyline>\n");
     }
+    const int hj = head_joint(sk);
+    if (hj >= 0) { /* the head circle, its centre animated with the chains */
+        const float *p = joints + 3 * hj;
+        sb_printf(b, "<circle class=\"head\" cx=\"%.1f\" cy=\"%.1f\" r=\"%.1f\" fill=\"#ffffff\" stroke=\"#444444\" "
+                     "stroke-width=\"2\">\n", ox + s * scr_h(p), base - s * (p[1] + HEAD_UP), s * HEAD_R);
+        for (int axis = 0; axis < 2; axis++) {
+            sb_printf(b, "<animate attributeName=\"%s\" dur=\"%.3fs\" repeatCount=\"indefinite\" values=\"",
+                      axis ? "cy" : "cx", dur);
+            for (int t = 0; t < T; t++) {
+                const float *q = joints + ((size_t)t * J + hj) * 3;
+                sb_printf(b, "%.1f%s", axis ? base - s * (q[1] + HEAD_UP) : ox + s * scr_h(q), t + 1 < T ? ";" : "");
+            }
+            sb_printf(b, "\"/>\n");
+        }
+        sb_printf(b, "</circle>\n");
+    }
     legend(b, 10, base + 30);
-    sb_printf(b, "<text x=\"%.0f\" y=\"%.0f\" font-size=\"11\">%d frames, %.2f s, loops</text>\n", W - 150, base + 30, T, dur);
+    sb_printf(b, "<text class=\"footer\" x=\"10\" y=\"%.0f\" font-size=\"11\">%d frames, %.2f s, loops</text>\n",
+              base + 52, T, dur);
     sb_printf(b, "</svg>\n");
     return 0;
 }
