@@ -48,8 +48,9 @@ def box(t):
 for f in sys.argv[1:]:
     r = ET.parse(f).getroot()
     texts = list(r.iter(ns + "text"))
-    foot = [box(t) for t in texts if t.get("class") == "footer"]
-    leg = [box(t) for t in texts if t.get("class") == "legend"]
+    # by their words, not their markup: the footer ends in "loops", the legend names the chains
+    foot = [box(t) for t in texts if t.text.endswith(", loops")]
+    leg = [box(t) for t in texts if t.text in ("left leg", "right leg", "spine", "left arm", "right arm")]
     assert len(foot) == 1 and len(leg) == 5, (len(foot), len(leg))
     W = float(r.get("width"))
     for b in leg + foot:
@@ -104,19 +105,27 @@ title = [t for t in r if t.tag == ns + "text"][0].text
 assert sys.argv[2] in title, title
 EOF
   then ok edit_title_is_caption; else bad edit_title_is_caption; fi
-  if $PY - "$T/ed/filmstrip.svg" <<'EOF'
+  # the circle's targets under a figure that stands still: the panel must fit the targets, not only the pelvis
+  $PY - "$J" "$T/ed/control.npy" "$T/still2.npy" <<'EOF'
+import sys, numpy as np
+j, c = np.load(sys.argv[1]), np.load(sys.argv[2])
+np.save(sys.argv[3], np.repeat(j[:1], len(c), axis=0).astype(np.float32))
+EOF
+  "$MOLA" render --joints "$T/still2.npy" --control "$T/ed/control.npy" --out "$T/circle.svg" 2>"$T/e" || bad render_circle "$(cat "$T/e")"
+  if $PY - "$T/ed/filmstrip.svg" "$T/circle.svg" <<'EOF'
 import sys, re, xml.etree.ElementTree as ET
 ns = "{http://www.w3.org/2000/svg}"
-r = ET.parse(sys.argv[1]).getroot()
-panel = [e for e in r if e.tag == ns + "rect" and e.get("fill") == "#f7f7f2"][0]
-x0, y0 = float(panel.get("x")), float(panel.get("y"))
-x1, y1 = x0 + float(panel.get("width")), y0 + float(panel.get("height"))
-crosses = [e for e in r if e.tag == ns + "path" and e.get("stroke") == "#9b00c8"]  # top-level: the top view's
-assert len(crosses) > 10, len(crosses)
-for c in crosses:
-    v = [float(a) for a in re.findall(r"[-0-9.]+", c.get("d"))]
-    for x, y in zip(v[0::2], v[1::2]):
-        assert x0 <= x <= x1 and y0 <= y <= y1, "cross at %g, %g outside the panel %s" % (x, y, (x0, y0, x1, y1))
+for f in sys.argv[1:]:
+    r = ET.parse(f).getroot()
+    panel = [e for e in r if e.tag == ns + "rect" and e.get("fill") == "#f7f7f2"][0]
+    x0, y0 = float(panel.get("x")), float(panel.get("y"))
+    x1, y1 = x0 + float(panel.get("width")), y0 + float(panel.get("height"))
+    crosses = [e for e in r if e.tag == ns + "path" and e.get("stroke") == "#9b00c8"]  # top-level: the top view's
+    assert len(crosses) > 10, len(crosses)
+    for c in crosses:
+        v = [float(a) for a in re.findall(r"[-0-9.]+", c.get("d"))]
+        for x, y in zip(v[0::2], v[1::2]):
+            assert x0 <= x <= x1 and y0 <= y <= y1, "%s: cross at %g, %g outside the panel" % (f, x, y)
 EOF
   then ok path_circle_fits_top_view; else bad path_circle_fits_top_view; fi
 else
