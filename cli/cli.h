@@ -89,6 +89,7 @@ MOLA_COMMAND(cmd_train_text);
 MOLA_COMMAND(cmd_metrics);
 MOLA_COMMAND(cmd_train_evaluator);
 MOLA_COMMAND(cmd_eval);
+MOLA_COMMAND(cmd_features); /* --evaluator: evaluator features; --joints: cmd_features_joints when built in */
 /* editing */
 MOLA_COMMAND(cmd_edit);
 /* fixed point and conformance */

@@ -29,6 +29,8 @@ static const cli_command commands[] = {
     { "train-text", cmd_train_text, "the built-in text encoder (contrastive)", "mola train-text --data corpus/ --model model.safetensors --out model-text.safetensors" },
     { "train-evaluator", cmd_train_evaluator, "the T2M-style evaluator (contrastive)", "mola train-evaluator --data corpus/ --out ev.safetensors --small" },
     { "metrics", cmd_metrics, "R-Precision, FID, MMDist, Diversity, MModality of feature files", "mola metrics --real R.npy --gen G.npy --text T.npy --out metrics.json" },
+    { "features", cmd_features, "motions -> evaluator features for metrics (--evaluator E --motion X.npy)",
+      "mola features --evaluator models/evaluator.safetensors --motion out/features.npy --out gen_feats.npy" },
     { "eval", cmd_eval, "the paper's evaluation protocol on a dataset's test split", "mola eval --evaluator ev.safetensors --data corpus/ --reps 1" },
     { "quantize", cmd_quantize, "float model -> int8 .q8 model (and C arrays)", "mola quantize --model M.safetensors --calib corpus/ --out M.q8" },
     { "conform", cmd_conform, "run the golden test-vector suite", "mola conform vectors/" },

@@ -142,3 +142,50 @@ mean, std = np.array(json.loads(meta["mean"]), np.float32), np.array(json.loads(
 err = np.abs(x - (raw - mean) / std).max()
 assert err < 1e-4, err
 EOF
+
+# ---- mola features --evaluator: anyone's motions -> what metrics reads ----
+# against the PyTorch oracle of vectors/ref/evaluator (a small evaluator, dim_pose 12): its
+# motions padded to 263 columns, raw (--raw) with a zero mean and unit std (--data), so the
+# evaluator reads the oracle's inputs unchanged; the rows whose length is a multiple of the
+# evaluator's unit (4) are the oracle's case exactly (other lengths are rounded down, as
+# the official evaluation loader does)
+EV=vectors/ref/evaluator
+mkdir -p "$T/unit"
+/usr/bin/python3 - $EV "$T" <<'EOF'
+import sys, numpy as np
+d, t = sys.argv[1], sys.argv[2]
+m = np.load(d + "/motion.npy"); x = np.zeros(m.shape[:2] + (263,), np.float32); x[..., :m.shape[2]] = m
+np.save(t + "/evm.npy", x); np.save(t + "/unit/Mean.npy", np.zeros(263, np.float32)); np.save(t + "/unit/Std.npy", np.ones(263, np.float32))
+EOF
+if "$MOLA" features --evaluator $EV/evaluator.safetensors --motion "$T/evm.npy" --raw --data "$T/unit" \
+     --lengths $EV/motion_lens.npy --out "$T/evf.npy" 2>"$T/fe" &&
+   /usr/bin/python3 - $EV "$T/evf.npy" <<'EOF'
+import sys, numpy as np
+want, got, lens = np.load(sys.argv[1] + "/motion_emb.npy"), np.load(sys.argv[2]), np.load(sys.argv[1] + "/motion_lens.npy")
+assert got.shape == want.shape, got.shape
+rows = [i for i in range(len(lens)) if lens[i] % 4 == 0]
+err = np.abs(got[rows] - want[rows]).max() / np.abs(want).max()
+assert len(rows) >= 3 and err < 1e-5, (rows, err)
+print("ok features-evaluator-oracle (rows %s of vectors/ref/evaluator within %.1e of PyTorch)" % (rows, err))
+EOF
+then :; else bad features-evaluator-oracle "$(cat "$T/fe")"; fi
+# generate's features (model-normalised) and the same motion raw (--raw, denormalised here) give the same features
+E=models/evaluator.safetensors
+/usr/bin/python3 - "$T/g/features.npy" models/mola-small.safetensors "$T/graw.npy" <<'EOF'
+import sys, json, struct, numpy as np
+x = np.load(sys.argv[1])
+f = open(sys.argv[2], "rb"); n = struct.unpack("<Q", f.read(8))[0]; meta = json.loads(f.read(n))["__metadata__"]
+mean, std = np.array(json.loads(meta["mean"]), np.float32), np.array(json.loads(meta["std"]), np.float32)
+np.save(sys.argv[3], (x * std + mean).astype(np.float32))
+EOF
+if "$MOLA" features --evaluator $E --motion "$T/g/features.npy" --out "$T/gf.npy" 2>"$T/fe" &&
+   "$MOLA" features --evaluator $E --motion "$T/graw.npy" --raw --out "$T/gfr.npy" 2>>"$T/fe" &&
+   /usr/bin/python3 -c "
+import sys, numpy as np
+a, b = np.load('$T/gf.npy'), np.load('$T/gfr.npy')
+assert a.shape == (1, 128) and np.abs(a - b).max() < 1e-4 * np.abs(a).max(), np.abs(a - b).max()"; then
+  ok "features-normalised-equals-raw (generate's features.npy)"
+else bad features-normalised-equals-raw "$(cat "$T/fe")"; fi
+expect_fail "features refuses a bad --lengths" "length 999 of motion 0" "$T/bad.npy" -- sh -c \
+  "/usr/bin/python3 -c \"import numpy as np; np.save('$T/l99.npy', np.array([999], np.int32))\" &&
+   exec \"$MOLA\" features --evaluator $E --motion '$T/g/features.npy' --lengths '$T/l99.npy' --out '$T/bad.npy'"
