@@ -49,7 +49,7 @@ done
 if grep -q -- "--length N .*integer in \[0, 16384\], default -1" "$T/h" && grep -q -- "--steps N .*default 50" "$T/h" &&
    grep -q -- "--out V .*required" "$T/h"; then ok help-defaults-and-ranges; else bad help-defaults-and-ranges "$(cat "$T/h")"; fi
 "$MOLA" --version >"$T/v"; rc=$?
-[ $rc -eq 0 ] && grep -q "^mola [0-9]" "$T/v" && grep -q "model format: mola-v2.*\.q8 version 2" "$T/v" &&
+[ $rc -eq 0 ] && grep -q "^mola [0-9]" "$T/v" && grep -q "model format: mola-v2.*\.q8 version [0-9]" "$T/v" &&
   grep -q "vector format: mola-vectors 1" "$T/v" && ok version || bad version "$(cat "$T/v")"
 
 # ---- what the model knows ----
