@@ -20,7 +20,7 @@
 /* The motion of --motion: (T, C + 1) normalised features and flag, or
  * (T, C) features alone (what `mola generate` writes to features.npy), to
  * which the flag column is added as 1 on every frame: the whole file is
- * motion (doc/model.md "Motion features").  Either with a batch axis.  On
+ * motion (doc/model.md "Flag and length").  Either with a batch axis.  On
  * return x holds (B?, T, C + 1) floats and found[0] = T. */
 static int read_motion(const char *in, tensor *x, const mola_config *c, int *B, int64_t found[2])
 {
