@@ -116,12 +116,12 @@ static void test_filmstrip_and_animation(void **state)
     for (char *q = svg; (q = strstr(q, "#9b00c8")); q++) crosses++;
     assert_int_equal(crosses, 2 + 2); /* in the filmstrip (frames 0, 20) and the top view */
     free(svg);
-    /* animated: one animate per chain with T frames, looping */
+    /* animated: one animate per chain with T frames, looping, and the head's two */
     o.animate = 1;
     assert_int_equal(render_svg(path, &c->joints[0][0][0], c->T, 22, &o), 0);
     svg = slurp(path);
     assert_true(xml_check(svg, "polyline", &anim) == 5);
-    assert_int_equal(anim, 5);
+    assert_int_equal(anim, 5 + 2); /* one per chain, and the head circle's cx and cy */
     assert_non_null(strstr(svg, "repeatCount=\"indefinite\""));
     char *v = strstr(svg, "values=\"");
     assert_non_null(v);
