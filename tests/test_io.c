@@ -1,5 +1,5 @@
 /* test_io.c — .npy, JSON and safetensors against numpy-made golden files
- * (vectors/io/, tools/make_io_vectors.py), round trips, and the hostile-input
+ * (tests/data/io/, tools/make_io_vectors.py), round trips, and the hostile-input
  * battery (doc/reliability.md): every malformed input fails with one message
  * naming the file and the problem.  Also replays tests/fuzz/regress/. */
 #include "testutil.h"
@@ -83,13 +83,13 @@ static void check_seq(const tensor *t, int n)
 static void npy_golden_read(void **state)
 {
     tensor t;
-    assert_int_equal(npy_read_f32("vectors/io/f32_1d.npy", &t, 1, 1), 0);
+    assert_int_equal(npy_read_f32("tests/data/io/f32_1d.npy", &t, 1, 1), 0);
     assert_int_equal(t.ndim, 1);
     assert_int_equal(t.shape[0], 3);
     check_seq(&t, 3);
     tensor_free(&t);
 
-    const char *v[] = {"vectors/io/f32_2d.npy", "vectors/io/f32_v2.npy", "vectors/io/f32_v3.npy"};
+    const char *v[] = {"tests/data/io/f32_2d.npy", "tests/data/io/f32_v2.npy", "tests/data/io/f32_v3.npy"};
     for (int k = 0; k < 3; k++) {
         assert_int_equal(npy_read(v[k], &t), 0);
         assert_int_equal(t.ndim, 2);
@@ -98,58 +98,58 @@ static void npy_golden_read(void **state)
         check_seq(&t, 6);
         tensor_free(&t);
     }
-    assert_int_equal(npy_read("vectors/io/f32_3d.npy", &t), 0);
+    assert_int_equal(npy_read("tests/data/io/f32_3d.npy", &t), 0);
     assert_int_equal(t.ndim, 3);
     assert_int_equal(t.shape[2], 4);
     check_seq(&t, 24);
     tensor_free(&t);
-    assert_int_equal(npy_read("vectors/io/f32_col.npy", &t), 0);
+    assert_int_equal(npy_read("tests/data/io/f32_col.npy", &t), 0);
     assert_int_equal(t.shape[0], 1000);
     assert_int_equal(t.shape[1], 1);
     check_seq(&t, 1000);
     tensor_free(&t);
 
-    assert_int_equal(npy_read_f32("vectors/io/f32_scalar.npy", &t, 0, 0), 0);
+    assert_int_equal(npy_read_f32("tests/data/io/f32_scalar.npy", &t, 0, 0), 0);
     assert_int_equal(t.ndim, 0);
     assert_int_equal(t.size, 1);
     assert_true(((float *)t.data)[0] == -2.5f);
     tensor_free(&t);
 
-    assert_int_equal(npy_read("vectors/io/f32_empty.npy", &t), 0);
+    assert_int_equal(npy_read("tests/data/io/f32_empty.npy", &t), 0);
     assert_int_equal(t.ndim, 2);
     assert_int_equal(t.shape[0], 0);
     assert_int_equal(t.shape[1], 4);
     assert_int_equal(t.size, 0);
     tensor_free(&t);
 
-    assert_int_equal(npy_read("vectors/io/f64_1d.npy", &t), 0);
+    assert_int_equal(npy_read("tests/data/io/f64_1d.npy", &t), 0);
     assert_int_equal(t.dtype, NPY_F64);
     for (int i = 0; i < 5; i++) assert_true(((double *)t.data)[i] == i / 3.0);
     tensor_free(&t);
 
-    assert_int_equal(npy_read("vectors/io/i8_2d.npy", &t), 0);
+    assert_int_equal(npy_read("tests/data/io/i8_2d.npy", &t), 0);
     assert_int_equal(t.dtype, NPY_I8);
     assert_int_equal(t.shape[0], 3);
     assert_int_equal(t.shape[1], 2);
     for (int i = 0; i < 6; i++) assert_int_equal(((int8_t *)t.data)[i], (int8_t)(i * 50 - 128));
     tensor_free(&t);
 
-    assert_int_equal(npy_read("vectors/io/u8_1d.npy", &t), 0);
+    assert_int_equal(npy_read("tests/data/io/u8_1d.npy", &t), 0);
     assert_int_equal(t.dtype, NPY_U8);
     for (int i = 0; i < 7; i++) assert_int_equal(((uint8_t *)t.data)[i], i * 40);
     tensor_free(&t);
 
-    assert_int_equal(npy_read("vectors/io/i16_1d.npy", &t), 0);
+    assert_int_equal(npy_read("tests/data/io/i16_1d.npy", &t), 0);
     assert_int_equal(t.dtype, NPY_I16);
     for (int i = 0; i < 4; i++) assert_int_equal(((int16_t *)t.data)[i], i * 20000 - 30000);
     tensor_free(&t);
 
-    assert_int_equal(npy_read("vectors/io/i32_1d.npy", &t), 0);
+    assert_int_equal(npy_read("tests/data/io/i32_1d.npy", &t), 0);
     assert_int_equal(t.dtype, NPY_I32);
     for (int i = 0; i < 4; i++) assert_int_equal(((int32_t *)t.data)[i], (int32_t)(i * 1000000007LL - 2000000000LL));
     tensor_free(&t);
 
-    assert_int_equal(npy_read("vectors/io/i64_1d.npy", &t), 0);
+    assert_int_equal(npy_read("tests/data/io/i64_1d.npy", &t), 0);
     assert_int_equal(t.dtype, NPY_I64);
     const int64_t *q = t.data;
     assert_true(q[0] == -(INT64_C(1) << 62) && q[1] == -1 && q[2] == 0 && q[3] == (INT64_C(1) << 62) + 12345);
@@ -163,7 +163,7 @@ static void npy_golden_write(void **state)
                            "i8_2d",  "u8_1d",  "i16_1d", "i32_1d",  "i64_1d"};
     for (size_t k = 0; k < sizeof files / sizeof files[0]; k++) {
         char path[256], out[512];
-        snprintf(path, sizeof path, "vectors/io/%s.npy", files[k]);
+        snprintf(path, sizeof path, "tests/data/io/%s.npy", files[k]);
         tensor t;
         assert_int_equal(npy_read(path, &t), 0);
         size_t gn, n;
@@ -226,23 +226,23 @@ static void npy_roundtrip(void **state)
 static void npy_golden_rejections(void **state)
 {
     tensor t;
-    assert_fails(npy_read("vectors/io/bad_fortran.npy", &t), "bad_fortran.npy", "fortran_order True");
-    assert_fails(npy_read("vectors/io/bad_bigendian.npy", &t), "bad_bigendian.npy",
+    assert_fails(npy_read("tests/data/io/bad_fortran.npy", &t), "bad_fortran.npy", "fortran_order True");
+    assert_fails(npy_read("tests/data/io/bad_bigendian.npy", &t), "bad_bigendian.npy",
                  "big-endian data not supported");
-    assert_fails(npy_read("vectors/io/bad_f16.npy", &t), "bad_f16.npy", "unsupported dtype");
-    assert_fails(npy_read("vectors/io/bad_object.npy", &t), "bad_object.npy", "structured");
-    assert_fails(npy_read_f32("vectors/io/bad_nan.npy", &t, 1, 1), "bad_nan.npy", "NaN or Inf at element 1");
-    assert_fails(npy_read_f32("vectors/io/bad_inf.npy", &t, 1, 1), "bad_inf.npy", "NaN or Inf at element 2");
+    assert_fails(npy_read("tests/data/io/bad_f16.npy", &t), "bad_f16.npy", "unsupported dtype");
+    assert_fails(npy_read("tests/data/io/bad_object.npy", &t), "bad_object.npy", "structured");
+    assert_fails(npy_read_f32("tests/data/io/bad_nan.npy", &t, 1, 1), "bad_nan.npy", "NaN or Inf at element 1");
+    assert_fails(npy_read_f32("tests/data/io/bad_inf.npy", &t, 1, 1), "bad_inf.npy", "NaN or Inf at element 2");
     /* npy_read does not judge values */
-    assert_int_equal(npy_read("vectors/io/bad_nan.npy", &t), 0);
+    assert_int_equal(npy_read("tests/data/io/bad_nan.npy", &t), 0);
     assert_true(isnan(((float *)t.data)[1]));
     tensor_free(&t);
-    assert_fails(npy_read_f32("vectors/io/i8_2d.npy", &t, 0, 8), "i8_2d.npy", "expected float32");
-    assert_fails(npy_read_f32("vectors/io/f32_2d.npy", &t, 3, 3), "f32_2d.npy", "rank 2, expected 3");
-    assert_fails(npy_read_f32("vectors/io/f32_2d.npy", &t, 0, 1), "f32_2d.npy", "rank 2, expected 0..1");
+    assert_fails(npy_read_f32("tests/data/io/i8_2d.npy", &t, 0, 8), "i8_2d.npy", "expected float32");
+    assert_fails(npy_read_f32("tests/data/io/f32_2d.npy", &t, 3, 3), "f32_2d.npy", "rank 2, expected 3");
+    assert_fails(npy_read_f32("tests/data/io/f32_2d.npy", &t, 0, 1), "f32_2d.npy", "rank 2, expected 0..1");
     assert_null(t.data);
-    assert_fails(npy_read("vectors/io", &t), "vectors/io", "is a directory");
-    assert_fails(npy_read("vectors/io/no_such.npy", &t), "no_such.npy", "No such file");
+    assert_fails(npy_read("tests/data/io", &t), "tests/data/io", "is a directory");
+    assert_fails(npy_read("tests/data/io/no_such.npy", &t), "no_such.npy", "No such file");
     char empty[512];
     tmp_path(empty, sizeof empty, "empty.npy");
     assert_int_equal(mola_write_file(empty, "", 0), 0);
@@ -369,7 +369,7 @@ static void npy_hostile_headers(void **state)
 /* Every prefix of a valid file fails (magic, version, header length, header, data). */
 static void npy_truncated_everywhere(void **state)
 {
-    const char *files[] = {"vectors/io/f32_2d.npy", "vectors/io/f32_v2.npy", "vectors/io/f32_scalar.npy"};
+    const char *files[] = {"tests/data/io/f32_2d.npy", "tests/data/io/f32_v2.npy", "tests/data/io/f32_scalar.npy"};
     for (int k = 0; k < 3; k++) {
         size_t n;
         uint8_t *full = slurp(files[k], &n);
@@ -388,7 +388,7 @@ static void npy_truncated_everywhere(void **state)
     }
     /* the classes have their own messages */
     size_t n;
-    uint8_t *full = slurp("vectors/io/f32_2d.npy", &n);
+    uint8_t *full = slurp("tests/data/io/f32_2d.npy", &n);
     tensor t;
     assert_fails(npy_parse(full, 0, "cut.npy", &t), "cut.npy", "empty file");
     assert_fails(npy_parse(full, 5, "cut.npy", &t), "cut.npy", "bad magic");
@@ -664,12 +664,12 @@ static void check_small(const safetensors *st)
 static void st_golden(void **state)
 {
     safetensors st;
-    assert_int_equal(st_open(&st, "vectors/io/small.safetensors"), 0);
+    assert_int_equal(st_open(&st, "tests/data/io/small.safetensors"), 0);
     check_small(&st);
     st_close(&st);
     /* the same image parsed from memory */
     size_t n;
-    uint8_t *b = slurp("vectors/io/small.safetensors", &n);
+    uint8_t *b = slurp("tests/data/io/small.safetensors", &n);
     assert_int_equal(st_parse(&st, b, n, "mem.safetensors"), 0);
     check_small(&st);
     st_close(&st);
@@ -715,7 +715,7 @@ static void st_writer_roundtrip(void **state)
     st_writer_free(wr);
     tmp_path(out, sizeof out, "rt.safetensors");
     size_t gn, n;
-    uint8_t *golden = slurp("vectors/io/small.safetensors", &gn), *mine = slurp(out, &n);
+    uint8_t *golden = slurp("tests/data/io/small.safetensors", &gn), *mine = slurp(out, &n);
     if (n != gn || memcmp(golden, mine, n)) fail_msg("st_writer output differs from the golden layout");
     free(golden);
     free(mine);
@@ -877,15 +877,15 @@ static void st_hostile(void **state)
     assert_int_equal(mola_write_file(empty, "", 0), 0);
     assert_fails(st_open(&st, empty), "empty.safetensors", "empty file");
     assert_null(st.file);
-    assert_fails(st_open(&st, "vectors/io"), "vectors/io", "is a directory");
-    assert_fails(st_open(&st, "vectors/io/none.safetensors"), "none.safetensors", "No such file");
-    assert_fails(st_open(&st, "vectors/io/f32_1d.npy"), "f32_1d.npy", "beyond file size");
+    assert_fails(st_open(&st, "tests/data/io"), "tests/data/io", "is a directory");
+    assert_fails(st_open(&st, "tests/data/io/none.safetensors"), "none.safetensors", "No such file");
+    assert_fails(st_open(&st, "tests/data/io/f32_1d.npy"), "f32_1d.npy", "beyond file size");
 }
 
 static void st_truncated_everywhere(void **state)
 {
     size_t n;
-    uint8_t *full = slurp("vectors/io/small.safetensors", &n);
+    uint8_t *full = slurp("tests/data/io/small.safetensors", &n);
     for (size_t cut = 0; cut < n; cut++) {
         uint8_t *b = malloc(cut + 1);
         memcpy(b, full, cut);

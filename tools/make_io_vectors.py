@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """make_io_vectors.py — golden .npy / .safetensors files for tests/test_io.c.
 
-Writes tiny files under vectors/io/ with numpy (the oracle for .npy) and a
+Writes tiny files under tests/data/io/ with numpy (the oracle for .npy) and a
 hand-written safetensors layout (struct + json, as the safetensors package
 does it: u64 LE header length, compact JSON, header padded with spaces to a
 multiple of 8, data packed in header order).  Values are simple formulas
@@ -16,7 +16,7 @@ import struct
 
 import numpy as np
 
-OUT = "vectors/io"
+OUT = "tests/data/io"
 
 
 def save(name, arr, version=None):
