@@ -221,7 +221,7 @@ if implemented render && works "render base" -- "$MOLA" render --joints $V/ddim_
 fi
 
 # ---- metrics
-S=vectors/ref/metrics/small
+S=tests/data/metrics/small
 if implemented metrics && [ -f $S/real.npy ] &&
    works "metrics base" -- "$MOLA" metrics --real $S/real.npy --gen $S/gen.npy --text $S/text.npy --out "$O/m.json"; then
   RV=$(npy_variants $S/real.npy real)

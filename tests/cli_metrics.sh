@@ -1,11 +1,11 @@
 #!/bin/sh
 # cli_metrics.sh BUILD — `mola metrics` against the numpy/scipy figures of
-# tools/metrics_oracle.py (vectors/ref/metrics/*/expected.txt), and its
+# tools/metrics_oracle.py (tests/data/metrics/*/expected.txt), and its
 # refusals of malformed input (exit 2, one line on stderr, no output file).
 # Prints "ok NAME" / "FAIL NAME" lines.
 build=${1:-build}
 MOLA=${MOLA:-$build/mola}
-V=vectors/ref/metrics
+V=tests/data/metrics
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT INT TERM
 

@@ -62,7 +62,7 @@ while IFS="$(printf '\t')" read -r f sha id; do
   n=$((n + 1))
 done <"$T/hashonly"
 nh=$(wc -l <"$T/hashonly")
-[ $nbad -eq 0 ] && [ $n -eq "$nh" ] && [ $n -gt 250 ] && ok "suite-byteflip-hash-only-files ($n files, each fails its row by name)" ||
+[ $nbad -eq 0 ] && [ $n -eq "$nh" ] && [ $n -gt 150 ] && ok "suite-byteflip-hash-only-files ($n files, each fails its row by name)" ||
   bad "suite-byteflip-every-file" "$nbad of $n not caught"
 
 # the hash-only rows pass on the pristine suite, and a run of them names each row

@@ -1,16 +1,16 @@
 /* test_metrics.c — ref/eval/metrics.c against numpy/scipy values written by
- * tools/metrics_oracle.py (vectors/ref/metrics/), plus invariants that hold
+ * tools/metrics_oracle.py (tests/data/metrics/), plus invariants that hold
  * whatever the data: exact ties, identities of FID, error paths. */
 #include "testutil.h"
 
 #include "eval/metrics.h"
 
-#define DIR "vectors/ref/metrics/"
+#define DIR "tests/data/metrics/"
 
 static const char *cases[] = { "small", "partial", "large", "illcond", "extreme", "collinear", "rankdef", "same" };
 #define NCASES (int)(sizeof cases / sizeof cases[0])
 
-/* Load vectors/ref/metrics/<c>/<f> with the given dtype, or fail. */
+/* Load tests/data/metrics/<c>/<f> with the given dtype, or fail. */
 static void *load(const char *c, const char *f, npy_dtype dt, tensor *t)
 {
     char path[512];

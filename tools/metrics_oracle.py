@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """metrics_oracle.py — independent numpy/scipy values of the five metrics.
 
-    /usr/bin/python3 tools/metrics_oracle.py [OUT_DIR]      (default vectors/ref/metrics)
+    /usr/bin/python3 tools/metrics_oracle.py [OUT_DIR]      (default tests/data/metrics)
     /usr/bin/python3 tools/metrics_oracle.py --json R.npy G.npy T.npy [M.npy] SEED
         (print the metrics of given files as `mola metrics` would, for checking by hand)
     /usr/bin/python3 tools/metrics_oracle.py --check-cli build/mola [N D]
@@ -325,4 +325,4 @@ if __name__ == "__main__":
         sys.stdout.write(expected_lines(all_metrics(np.load(a[0]), np.load(a[1]), np.load(a[2]), mm, int(a[-1]))))
     else:
         main(sys.argv[1] if len(sys.argv) > 1 else
-             os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "vectors", "ref", "metrics"))
+             os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "data", "metrics"))
