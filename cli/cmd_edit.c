@@ -53,6 +53,19 @@ static int ends_with(const char *s, const char *suf)
     return a >= b && !strcmp(s + a - b, suf);
 }
 
+/* The filmstrip's title: what the motion was asked to do (the caption, or the
+ * embedding file), then the control error and the edit scale. */
+static void edit_title(char *out, size_t n, const char *text, const char *text_path, const char *engine,
+                       double kps_mean_err, double edit_scale)
+{
+    if (text)
+        snprintf(out, n, "\"%.240s\" (mola edit%s: edit-scale %g, kps_mean_err %.3f m)", text, engine, edit_scale,
+                 kps_mean_err);
+    else
+        snprintf(out, n, "%.240s (mola edit%s: edit-scale %g, kps_mean_err %.3f m)", text_path, engine, edit_scale,
+                 kps_mean_err);
+}
+
 static int write_json(const char *path, const mola_control_error *e, const mola_edit_opts *o, int N, double loss,
                       double skate, double seconds, size_t arena_bytes)
 {
@@ -88,7 +101,11 @@ static int load_control(const mola_config *c, const edit_args *a, float **contro
     int is_spec = !ends_with(arg, ".npy") || !strncmp(arg, "path:", 5) || !strncmp(arg, "inbetween", 9) ||
                   !strncmp(arg, "upper:", 6);
     if (is_spec) {
-        *N = (int)a->length;
+        if (a->length == 0) {
+            mola_error("--length: 0 frames, out of the model's range [%d, %d]", c->min_frames, c->max_frames);
+            return -1;
+        }
+        *N = a->length < 0 ? 0 : (int)a->length; /* 0: the builder's default */
         if (ctrl_build(control, N, J, arg, a->dist)) return -1;
         if (*N < c->min_frames || *N > c->max_frames) {
             mola_error("--control: %d frames, out of the model's range [%d, %d]", *N, c->min_frames, c->max_frames);
@@ -100,7 +117,7 @@ static int load_control(const mola_config *c, const edit_args *a, float **contro
         }
         return 0;
     }
-    if (a->length) {
+    if (a->length >= 0) {
         mola_error("--length: only for builder controls; a control file sets the length");
         return -1;
     }
@@ -240,14 +257,14 @@ static int edit_q8(const edit_args *a, mola_edit_opts *eo)
         skate = pairs ? (double)sk / (double)pairs : 0.0;
     }
     double seconds = mola_now() - t0;
-    if (mola_mkdir_p(a->dir)) goto done;
+    if (cli_mkdir_out(a->dir)) goto done;
     const char *names[6] = { "latent.npy", "features.npy", "joints.npy", "control.npy", "control_error.json",
                              "filmstrip.svg" };
     const char *rnames[3] = { "latent_q16.npy", "motion_s16.npy", "joints_q16.npy" };
     for (int i = 0; i < 6; i++)
         if (mola_path_join(paths[i], sizeof paths[i], a->dir, names[i])) goto done;
     if (a->raw_out) {
-        if (mola_mkdir_p(a->raw_out)) goto done;
+        if (cli_mkdir_out(a->raw_out)) goto done;
         for (int i = 0; i < 3; i++)
             if (mola_path_join(raw[i], sizeof raw[i], a->raw_out, rnames[i])) goto done;
     }
@@ -263,9 +280,8 @@ static int edit_q8(const edit_args *a, mola_edit_opts *eo)
     if (write_json(paths[4], &ce, eo, N, loss_q16 / 65536.0, skate, seconds, arena_bytes)) goto done;
     written = 5;
     render_opts ro = { 0 };
-    char title[160];
-    snprintf(title, sizeof title, "mola edit (int8): kps_mean_err %.3f m, edit-scale %g", ce.kps_mean_err,
-             (double)eo->edit_scale);
+    char title[400];
+    edit_title(title, sizeof title, a->text, a->text_path, " (int8)", ce.kps_mean_err, eo->edit_scale);
     ro.title = title;
     ro.control = control;
     ro.n_control = N;
@@ -297,27 +313,28 @@ int cmd_edit(int argc, char **argv)
 {
     const char *model = NULL, *text_path = NULL, *text = NULL, *init_path = NULL, *dir = NULL;
     const char *control_arg = NULL, *repeats_arg = NULL, *step_arg = NULL, *raw_out = NULL, *clip = NULL;
-    long steps = 50, seed = 0, length = 0;
+    long steps = 50, seed = 0, length = -1; /* -1: not given */
     double cfg = -1, edit_scale = 0.6, dist = 2.5;
     cli_opt opts[] = {
-        { "--model", OPT_STR, &model, 0, 0, 0 },
-        { "--text-emb", OPT_STR, &text_path, 0, 0, 0 },
-        { "--text", OPT_STR, &text, 0, 0, 0 },
-        { "--control", OPT_STR, &control_arg, 0, 0, 1 },
-        { "--edit-scale", OPT_FLOAT, &edit_scale, 0, 1e6, 0 },
-        { "--repeats", OPT_STR, &repeats_arg, 0, 0, 0 },
-        { "--steps", OPT_INT, &steps, 1, MOLA_T_TRAIN, 0 },
-        { "--cfg", OPT_FLOAT, &cfg, 0, 1000, 0 },
-        { "--seed", OPT_INT, &seed, 0, 9007199254740991.0, 0 },
-        { "--init-noise", OPT_STR, &init_path, 0, 0, 0 },
-        { "--step-size", OPT_STR, &step_arg, 0, 0, 0 },
-        { "--length", OPT_INT, &length, 1, MOLA_MAX_MOTION_FRAMES, 0 },
-        { "--dist", OPT_FLOAT, &dist, 0.01, 1000, 0 },
-        { "--out", OPT_STR, &dir, 0, 0, 1 },
-        { "--raw-out", OPT_STR, &raw_out, 0, 0, 0 },
-        { "--clip", OPT_STR, &clip, 0, 0, 0 },
+        { "--model", OPT_STR, &model, 0, 0, 0, NULL },
+        { "--text-emb", OPT_STR, &text_path, 0, 0, 0, NULL },
+        { "--text", OPT_STR, &text, 0, 0, 0, NULL },
+        { "--control", OPT_STR, &control_arg, 0, 0, 1, NULL },
+        { "--edit-scale", OPT_FLOAT, &edit_scale, 0, 1e6, 0, NULL },
+        { "--repeats", OPT_STR, &repeats_arg, 0, 0, 0, NULL },
+        { "--steps", OPT_INT, &steps, 1, MOLA_T_TRAIN, 0, NULL },
+        { "--cfg", OPT_FLOAT, &cfg, 0, 1000, 0, NULL },
+        { "--seed", OPT_INT, &seed, 0, 9007199254740991.0, 0, NULL },
+        { "--init-noise", OPT_STR, &init_path, 0, 0, 0, NULL },
+        { "--step-size", OPT_STR, &step_arg, 0, 0, 0, NULL },
+        { "--length", OPT_INT, &length, 0, MOLA_MAX_MOTION_FRAMES, 0,
+          "frames of a builder control, within the model's [min_frames, max_frames] (mola info; [10, 200] bundled); -1: 100" },
+        { "--dist", OPT_FLOAT, &dist, 0.01, 1000, 0, NULL },
+        { "--out", OPT_STR, &dir, 0, 0, 1, NULL },
+        { "--raw-out", OPT_STR, &raw_out, 0, 0, 0, NULL },
+        { "--clip", OPT_STR, &clip, 0, 0, 0, NULL },
     };
-    if (cli_parse(argc, argv, opts, (int)(sizeof opts / sizeof opts[0]))) return 2;
+    if (cli_parse(argc, argv, opts, (int)(sizeof opts / sizeof opts[0])) || cli_check_caption(text)) return 2;
     if (!!text_path == !!text) {
         mola_error("give exactly one of --text-emb E.npy and --text \"...\"");
         return 2;
@@ -438,7 +455,7 @@ int cmd_edit(int argc, char **argv)
         skate = pairs ? (double)sk / (double)pairs : 0.0;
     }
     double seconds = mola_now() - t0;
-    if (mola_mkdir_p(dir)) goto done;
+    if (cli_mkdir_out(dir)) goto done;
     const char *names[6] = { "latent.npy", "features.npy", "joints.npy", "control.npy", "control_error.json",
                              "filmstrip.svg" };
     for (int i = 0; i < 6; i++)
@@ -455,9 +472,8 @@ int cmd_edit(int argc, char **argv)
     if (write_json(paths[4], &ce, &eo, N, loss, skate, seconds, 0)) goto done;
     written = 5;
     render_opts ro = { 0 };
-    char title[160];
-    snprintf(title, sizeof title, "mola edit: kps_mean_err %.3f m, edit-scale %g", ce.kps_mean_err,
-             (double)eo.edit_scale);
+    char title[400];
+    edit_title(title, sizeof title, text, text_path, "", ce.kps_mean_err, eo.edit_scale);
     ro.title = title;
     ro.control = control;
     ro.n_control = N;

@@ -1,6 +1,6 @@
 /* cmd_embed_captions.c — `mola embed-captions --model M --data DIR --out D
  * [--split NAME] [--max-clips N]`: every caption line of the split's clips
- * through M's built-in text encoder (ref/textenc.h), written as D/NAME.npy,
+ * through M's built-in text encoder (ref/text/textenc.h), written as D/NAME.npy,
  * float32 (n_captions, dit_dim): the --text-emb-dir format of
  * `mola train-diffusion`.
  *
@@ -18,10 +18,10 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "../ref/dataset.h"
-#include "../ref/io.h"
-#include "../ref/model.h"
-#include "../ref/util.h"
+#include "data/dataset.h"
+#include "io/io.h"
+#include "infer/model.h"
+#include "io/util.h"
 #include "cli.h"
 
 /* Embed the captions of one clip into tmp/NAME.npy; 1 = no caption (skipped), 0, -1. */
@@ -81,9 +81,11 @@ int cmd_embed_captions(int argc, char **argv)
     const char *model = NULL, *data = NULL, *out = NULL, *split = "train";
     long max_clips = 0;
     cli_opt opts[] = {
-        { "--model", OPT_STR, &model, 0, 0, 1 },     { "--data", OPT_STR, &data, 0, 0, 1 },
-        { "--out", OPT_STR, &out, 0, 0, 1 },         { "--split", OPT_STR, &split, 0, 0, 0 },
-        { "--max-clips", OPT_INT, &max_clips, 0, 1e9, 0 },
+        { "--model", OPT_STR, &model, 0, 0, 1, "the float model whose built-in text encoder embeds" },
+        { "--data", OPT_STR, &data, 0, 0, 1, "the corpus folder (DIR/NAME.txt lists the split's clips)" },
+        { "--out", OPT_STR, &out, 0, 0, 1, "the output folder D: D/NAME.npy (n_captions, dit_dim)" },
+        { "--split", OPT_STR, &split, 0, 0, 0, "the split's name (default train)" },
+        { "--max-clips", OPT_INT, &max_clips, 0, 1e9, 0, "embed only the first N clips (0: all)" },
     };
     if (cli_parse(argc, argv, opts, (int)(sizeof opts / sizeof opts[0]))) return 2;
     struct stat sb;

@@ -37,10 +37,12 @@ int cmd_features_joints(int argc, char **argv)
     const char *jin = NULL, *out = NULL, *dataset = "t2m", *target = NULL;
     int no_retarget = 0, fix = 0;
     cli_opt opts[] = {
-        { "--joints", OPT_STR, &jin, 0, 0, 1 },       { "--out", OPT_STR, &out, 0, 0, 1 },
-        { "--dataset", OPT_STR, &dataset, 0, 0, 0 },  { "--target", OPT_STR, &target, 0, 0, 0 },
-        { "--no-retarget", OPT_FLAG, &no_retarget, 0, 0, 0 },
-        { "--fix-yaw-wrap", OPT_FLAG, &fix, 0, 0, 0 },
+        { "--joints", OPT_STR, &jin, 0, 0, 1, "raw joints (T, 22, 3) for t2m or (T, 21, 3) for kit, metres" },
+        { "--out", OPT_STR, &out, 0, 0, 1, "the features (T - 1, 263 or 251)" },
+        { "--dataset", OPT_STR, &dataset, 0, 0, 0, "t2m (default) or kit" },
+        { "--target", OPT_STR, &target, 0, 0, 0, "joints whose frame 0 gives the target skeleton of the retarget" },
+        { "--no-retarget", OPT_FLAG, &no_retarget, 0, 0, 0, "the joints are already on the target skeleton" },
+        { "--fix-yaw-wrap", OPT_FLAG, &fix, 0, 0, 0, "repair the dataset's yaw sign past 180 degrees (doc/differences.md)" },
     };
     if (cli_parse(argc, argv, opts, 6)) return 2;
     int J = !strcmp(dataset, "t2m") ? MOTION_T2M_JOINTS : !strcmp(dataset, "kit") ? MOTION_KIT_JOINTS : 0;

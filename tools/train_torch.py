@@ -16,13 +16,13 @@ with PyTorch", has the commands for one GPU, one node and several nodes.
 
 The recipes are those of doc/training.md, op for op: the modules are the
 mirror of tools/mola_torch.py (the official state-dict names), the losses those
-of ref/losses.c, the schedules those of ref/optim.c, AdamW the single-tensor
-torch path that ref/optim.c:adamw_step reproduces.  The data sampling is the C
+of ref/train/losses.c, the schedules those of ref/train/optim.c, AdamW the single-tensor
+torch path that ref/train/optim.c:adamw_step reproduces.  The data sampling is the C
 trainers' own: every rank runs the run's SplitMix64 stream (arch/mola_arch.c,
 vectorised here: SplitMix64 is a counter, the k-th output depends only on
 seed + k * golden), draws the whole global batch and keeps its slice
 [rank * B/N, (rank + 1) * B/N): the sampler split by rank.  Every loss of
-ref/losses.c is a mean over a fixed count, so the mean of the ranks' gradients
+ref/train/losses.c is a mean over a fixed count, so the mean of the ranks' gradients
 (what DDP computes) is the gradient of the global batch, and a run on N ranks
 draws the same batches as `mola train-vae` / `mola train-diffusion` with the
 same seed.  With --model M0 (stage vae) or --init M0 (stage diffusion) the
@@ -30,7 +30,7 @@ weights start from a file, e.g. the C trainer's initial weights (a run with
 --iters 0): then one step equals the C trainer's step within float rounding
 (tools/torch_agreement.py, tests/cli_train_torch.sh).  Without it the weights
 are PyTorch's default initialisation from torch.manual_seed(seed), the same
-distributions as ref/model_init.c but other numbers.
+distributions as ref/train/model_init.c but other numbers.
 
 Stage "vae" (mola train-vae): the VAE with the SAN discriminator; --config
 (or the config of --model) gives the sizes; OUT has vae.* and
@@ -122,12 +122,12 @@ class CRng:
 
 
 def rand_int(u, n):
-    """ref/train_vae.c rand_int: ((u >> 32) * n) >> 32, uniform in [0, n); u, n arrays."""
+    """ref/train/train_vae.c rand_int: ((u >> 32) * n) >> 32, uniform in [0, n); u, n arrays."""
     return (((u >> np.uint64(32)) * np.asarray(n, dtype=np.uint64)) >> np.uint64(32)).astype(np.int64)
 
 
 def rand_uniform(u):
-    """ref/train_diffusion.c rand_uniform: (u >> 11) * 2^-53 in [0, 1), as double."""
+    """ref/train/train_diffusion.c rand_uniform: (u >> 11) * 2^-53 in [0, 1), as double."""
     return (u >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
 
 
@@ -140,7 +140,7 @@ def randn_q16(u):
     return ((s - 393210).astype(np.float32) / np.float32(65536.0)).astype(np.float32)
 
 
-# ---- schedules (ref/optim.c) ------------------------------------------------------------
+# ---- schedules (ref/train/optim.c) ------------------------------------------------------------
 
 def lr_multistep(it, lr, warmup, milestones, gamma):
     if it < warmup:
@@ -175,7 +175,7 @@ def fmt_g(x):
 
 
 def config_json(cfg):
-    """ref/model.c:mola_config_json, byte for byte (the model file's "config")."""
+    """ref/infer/model.c:mola_config_json, byte for byte (the model file's "config")."""
     s = '{"dataset": "%s", "encoder_input": "%s", "vae_act": "%s"' % (cfg["dataset"], cfg["encoder_input"],
                                                                      cfg["vae_act"])
     for k in INT_FIELDS:
@@ -241,7 +241,7 @@ def read_safetensors(path):
 
 
 def write_safetensors(path, tensors, meta):
-    """The layout of ref/safetensors.c's writer (header padded with spaces to a multiple
+    """The layout of ref/io/safetensors.c's writer (header padded with spaces to a multiple
     of 8, data in the given order), written to a temporary file and renamed."""
     header, off = {}, 0
     for name, a in tensors:
@@ -287,7 +287,7 @@ def read_npy(path, ndim):
 
 
 def read_split(data_dir, split, max_clips):
-    """Clip names of DIR/split.txt as the C loaders read them (ref/train_vae.c corpus_load)."""
+    """Clip names of DIR/split.txt as the C loaders read them (ref/train/train_vae.c corpus_load)."""
     path = os.path.join(data_dir, split + ".txt")
     try:
         with open(path, "rb") as fh:
@@ -308,7 +308,7 @@ def read_split(data_dir, split, max_clips):
 
 
 def read_stats(data_dir, F):
-    """Mean, std (F,) with std[0:4] and the last 4 divided by 5 (ref/train_vae.c)."""
+    """Mean, std (F,) with std[0:4] and the last 4 divided by 5 (ref/train/train_vae.c)."""
     out = []
     for name in ("Mean.npy", "Std.npy"):
         p = os.path.join(data_dir, name)
@@ -347,7 +347,7 @@ def load_vae_corpus(data_dir, split, F, window, max_clips):
 # ---- stage 1 ---------------------------------------------------------------------------
 
 def vae_batch(rng, clips, B, W, P, F, Z, L):
-    """One global batch of ref/train_vae.c: gt (B, W, F+1) and noise (B, Z, L), drawing
+    """One global batch of ref/train/train_vae.c: gt (B, W, F+1) and noise (B, Z, L), drawing
     in the C order: (clip, start) per window, then the noise in (Z, B, L) order."""
     u = rng.draws(2 * B).reshape(B, 2)
     ci = rand_int(u[:, 0], len(clips))
@@ -365,7 +365,7 @@ def vae_batch(rng, clips, B, W, P, F, Z, L):
 
 
 def smooth_l1_masked(pred, gt, c0, c1):
-    """ref/losses.c loss_smooth_l1_masked: mean over rows x (c1 - c0) of SmoothL1(mask p - mask g)."""
+    """ref/train/losses.c loss_smooth_l1_masked: mean over rows x (c1 - c0) of SmoothL1(mask p - mask g)."""
     mask = gt[..., -1:]
     d = mask * pred[..., c0:c1] - mask * gt[..., c0:c1]
     ad = d.abs()
@@ -373,7 +373,7 @@ def smooth_l1_masked(pred, gt, c0, c1):
 
 
 def san_fun_dir(layer, h):
-    """SANConv1d in training (ref/convnet.h): fun = conv(x + b, sg(W_hat)) * scale reaches
+    """SANConv1d in training (ref/infer/convnet.h): fun = conv(x + b, sg(W_hat)) * scale reaches
     the input, b and scale; dir = conv(sg(x + b), W_hat) * sg(scale) reaches W."""
     import torch.nn.functional as F
     xb = h + layer.bias.view(-1, 1)
@@ -581,7 +581,7 @@ def train_vae_stage(a, run):
     J, L = cfg["n_joints"], W // fac
     torch.manual_seed(a.seed)
     net = mt.HumanVAESAN(cfg)
-    with torch.no_grad():  # SANConv1d as ref/model_init.c: a Conv1d weight, normalised, its norm the scale
+    with torch.no_grad():  # SANConv1d as ref/train/model_init.c: a Conv1d weight, normalised, its norm the scale
         w = net.discriminator.last_layer.weight
         torch.nn.init.kaiming_uniform_(w, a=math.sqrt(5))  # nn.Conv1d's default: U(+-1/sqrt(fan_in))
         nrm = w.norm(p=2.0, dim=[1, 2]).clamp_min(1e-12)
@@ -705,7 +705,7 @@ def embed_captions_c(a, model_path, names, out_dir):
 
 
 def load_diffusion_corpus(a, run, vae, cfg, mean, std, emb_dir):
-    """ref/train_diffusion.c corpus_load: every clip normalised, cut / padded to 200 frames
+    """ref/train/train_diffusion.c corpus_load: every clip normalised, cut / padded to 200 frames
     with its flag, encoded once by the frozen VAE to mu, logvar (Z, 50); its caption rows."""
     path, names = read_split(a.data, a.split, a.max_clips)
     F, P, D = cfg["n_feats"], cfg["max_frames"], cfg["dit_dim"]
@@ -744,7 +744,7 @@ def load_diffusion_corpus(a, run, vae, cfg, mean, std, emb_dir):
 
 
 def diffusion_batch(rng, mus, lvs, embs, B, cond_drop, ac):
-    """One global batch of ref/train_diffusion.c: per sample, in the C order, the clip, the
+    """One global batch of ref/train/train_diffusion.c: per sample, in the C order, the clip, the
     caption row, the dropout draw, t, the VAE sample's zl noises and the target's zl noises."""
     n, Z, L = mus.shape
     zl = Z * L
@@ -809,7 +809,7 @@ def train_diffusion_stage(a, run):
     mus, lvs, embs, dhash = load_diffusion_corpus(a, run, vae, cfg, mean, std, emb_dir)
     torch.manual_seed(a.seed)
     dit = mt.DiffusionTransformer(cfg)
-    with torch.no_grad():  # the zero-initialised layers of ref/model_init.c (spec "Zero initialisation")
+    with torch.no_grad():  # the zero-initialised layers of ref/train/model_init.c (spec "Zero initialisation")
         for name, t in dit.named_parameters():
             if name.endswith(("self_attn.to_out.weight", "ff.ff.2.weight", "ff.ff.2.bias")):
                 t.zero_()
