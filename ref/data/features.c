@@ -10,7 +10,7 @@
  * offset) amplifies the rounding of its inputs a thousandfold.  So this file
  * rounds where the dataset rounds: float variables for the float32 steps,
  * double for the float64 ones.  Quaternions are (w, x, y, z). */
-#include "data/features.h"
+#include "features.h"
 
 #include <math.h>
 #include <stdlib.h>

@@ -25,7 +25,7 @@
 #include <unistd.h>
 
 #include "io/io.h"
-#include "data/features.h"
+#include "features.h"
 #include "mola_arch.h"
 #include "infer/motion.h"
 #include "text/text.h"
