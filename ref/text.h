@@ -16,6 +16,8 @@
 #include <stddef.h>
 #include <stdio.h>
 
+#include "mola_text.h" /* the shared tokenizer (arch/) */
+
 #define TEXT_MAX_WORD 48 /* bytes of a token's word, NUL included */
 #define TEXT_MAX_TAG 12  /* bytes of a tag name ("VERB", "Desc_VIP"), NUL included */
 
@@ -55,12 +57,13 @@ void text_lemma(char *out, const char *word);
  * than by the fallback rule; 0 otherwise. */
 int text_word_known(const char *word);
 
-/* Tokenise a caption without tags: remove '-', lower-case, split on
+/* Tokenise a caption without tags with the shared tokenizer (arch/mola_text.h,
+ * mola_text_tokenize; the integer engine calls the same code): remove '-', lower-case, split on
  * anything that is not a letter (an apostrophe drops the rest of its word:
  * "person's" -> "person", "don't" -> "do"), tag each word from the built-in
  * lexicon (a word that can be a noun or a verb is a NOUN after a
  * determiner, adjective, number or possessive, else a VERB; unknown words:
- * ADV when ending in -ly, else NOUN) and lemmatise nouns and verbs.  Writes
+ * ADV when ending in -ly, VERB in -ing / -ed, else NOUN) and lemmatise nouns and verbs.  Writes
  * at most max_tokens tokens (later words are dropped) and returns the number
  * written, so the result can be passed on as an array length.  Words longer
  * than TEXT_MAX_WORD-1 are truncated. */

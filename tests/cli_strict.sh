@@ -10,7 +10,7 @@
 # size_t conversion must warn under the same flags: the flags are in effect.
 # Prints "ok NAME" / "FAIL NAME" lines.
 build=${1:-build}
-CLEAN="arch/mola_arch.c fixed/model.c fixed/sampler.c fixed/motion.c fixed/edit_sample.c fixed/vae.c fixed/dit.c fixed/edit.c
+CLEAN="arch/mola_arch.c arch/mola_text.c fixed/model.c fixed/sampler.c fixed/motion.c fixed/edit_sample.c fixed/vae.c fixed/dit.c fixed/edit.c
   fixed/fx_vectors.c fixed/kernels_attn.c fixed/kernels_bf.c fixed/kernels_elem.c fixed/kernels_math.c fixed/kernels_s16.c
   fixed/kernels_sched.c fixed/kernels_dsp.c fixed/kernels_mve.c fixed/kernels_x86.c"
 CLEAN=$(echo $CLEAN) # one space between names, for the case match below

@@ -6,7 +6,7 @@
  *  - a rejection records a one-line message naming the input;
  *  - an accepted caption has 0 <= start <= end (finite), a caption string and
  *    tokens that are all within bounds.
- * fuzz-sources: ref/util.c ref/dataset.c ref/text.c ref/npy.c ref/motion.c ref/kernels.c arch/mola_arch.c -lopenblas */
+ * fuzz-sources: ref/util.c ref/dataset.c ref/text.c arch/mola_text.c ref/npy.c ref/motion.c ref/kernels.c arch/mola_arch.c -lopenblas */
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>

@@ -9,7 +9,7 @@
  *    and returns no data;
  *  - an accepted control has the asked shape, is finite and ctrl_count > 0
  *    (ctrl_read), or N in [1, frames asked] (ctrl_build).
- * fuzz-sources: ref/util.c ref/npy.c ref/controls.c ref/synth.c ref/motion.c ref/kernels.c ref/text.c arch/mola_arch.c -lopenblas */
+ * fuzz-sources: ref/util.c ref/npy.c ref/controls.c ref/synth.c ref/motion.c ref/kernels.c ref/text.c arch/mola_text.c arch/mola_arch.c -lopenblas */
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>

@@ -6,7 +6,7 @@
  *    empty vocabulary;
  *  - an accepted vocabulary holds the three specials at ids 0..2, finds every
  *    word at its own id, and survives vocab_save + vocab_load unchanged.
- * fuzz-sources: ref/util.c ref/text.c */
+ * fuzz-sources: ref/util.c ref/text.c arch/mola_text.c */
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
