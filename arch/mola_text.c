@@ -13,10 +13,13 @@
 
 /* ---- bytes ------------------------------------------------------------- */
 
+/* Length of s, capped at MOLA_TEXT_MAX_WORD: every word here is shorter, so a longer string
+ * matches none of them.  (Bounded, so the compiler does not make it a call of strlen, which
+ * the library does not need: doc/porting.md "What the library needs".) */
 static size_t text_len(const char *s)
 {
     size_t n = 0;
-    while (s[n]) n++;
+    while (n < MOLA_TEXT_MAX_WORD && s[n]) n++;
     return n;
 }
 
@@ -340,13 +343,16 @@ int mola_text_tokenize(mola_text_token *out, int max_tokens, const char *caption
 
 int mola_text_vocab_find(const char *vocab, size_t size, const char *word)
 {
-    size_t n = text_len(word), i = 0;
+    size_t i = 0;
     int id = 0;
     while (i < size) {
+        /* compare the vocab word at i with word byte by byte, up to the vocab word's NUL */
         size_t k = 0;
+        while (i + k < size && vocab[i + k] && vocab[i + k] == word[k]) k++;
+        const int same = i + k < size && !vocab[i + k] && !word[k];
         while (i + k < size && vocab[i + k]) k++;
         if (i + k == size) return -1; /* the last word has no NUL inside size */
-        if (k == n && !memcmp(vocab + i, word, n)) return id;
+        if (same && k > 0) return id;
         i += k + 1;
         id++;
     }

@@ -11,6 +11,9 @@
 #   gen.elf                           a whole generation of the bundled model, memory map gmem
 #                                     (its inputs in GEN, default $(BUILD)/gen: cortexm/gen_data.sh)
 #   gen_board.elf                     the same on the bare-board channel (column board)
+#   edit.elf                          editing the bundled model with two compiled-in controls,
+#                                     memory map gmem (its inputs GEN/edit_input.c:
+#                                     cortexm/edit_data.sh)
 #   fuzz.elf                          the build's s16 kernels against their _ref twins on drawn
 #                                     shapes, and their cost (cortexm/fuzz_main.c; FUZZ_CASES cases
 #                                     a kernel, default 150), memory map gmem
@@ -158,6 +161,15 @@ $(OUT)/gen/mola_q8.o: $(GEN)/mola_q8.c $(GEN)/mola_q8.h $(OUT)/flags.txt
 $(OUT)/gen/gen_input.o: $(GEN)/gen_input.c cortexm/gen_input.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_APP) -Icortexm -c $< -o $@
+# the editing program (cortexm/edit_main.c), nofp like gen_main.o; its inputs
+# GEN/edit_input.c come from cortexm/edit_data.sh
+$(OUT)/edit/edit_main.o: cortexm/edit_main.c cortexm/edit_input.h cortexm/platform.h $(GEN)/mola_q8.h fixed/*.h \
+                         arch/*.h $(OUT)/flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) $(NOFP) -Ifixed -Iarch -Icortexm -I$(GEN) -c $< -o $@
+$(OUT)/edit/edit_input.o: $(GEN)/edit_input.c cortexm/edit_input.h $(OUT)/flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) -Icortexm -c $< -o $@
 
 # ---- the programs ----
 # link OBJECTS MEMORY-MAP: the objects, the library, the C library of the row's specs.
@@ -175,6 +187,10 @@ $(OUT)/gen.elf: $(GEN_OBJ) $(SEMI) $(LIBS) $(OUT)/mem_g.ld
 	$(call link,$(GEN_OBJ) $(SEMI) -Wl$(,)--defsym=__stack_min=0x12000,$(OUT)/mem_g.ld)
 $(OUT)/gen_board.elf: $(GEN_OBJ) $(BARE) $(LIBS) $(OUT)/mem_g.ld
 	$(call link,$(GEN_OBJ) $(BARE) -Wl$(,)--defsym=__stack_min=0x12000,$(OUT)/mem_g.ld)
+# the editing pool is 384 KiB (cortexm/edit_main.c), plus the same 72 KiB of stack
+EDIT_OBJ := $(OUT)/edit/edit_main.o $(OUT)/gen/mola_q8.o $(OUT)/edit/edit_input.o
+$(OUT)/edit.elf: $(EDIT_OBJ) $(SEMI) $(LIBS) $(OUT)/mem_g.ld
+	$(call link,$(EDIT_OBJ) $(SEMI) -Wl$(,)--defsym=__stack_min=0x12000,$(OUT)/mem_g.ld)
 $(OUT)/fuzz.elf: $(OUT)/fuzz/fuzz_main.o $(SEMI) $(LIBS) $(OUT)/mem_g.ld
 	$(call link,$(OUT)/fuzz/fuzz_main.o $(SEMI),$(OUT)/mem_g.ld)
 , := ,

@@ -189,3 +189,32 @@ tgt_documented() {
     on && NF >= 4 { n = $2; gsub(/[ `]/, "", n); if (n == t) { s = $3 " " $4; gsub(/[`,]/, " ", s); print s } }' \
     "${PORTING_DOC:-doc/porting.md}" | tr ' ' '\n' | grep . | sort -u
 }
+
+# tgt_edit NAME BUILD CHANNEL HOSTFILE -> runs BUILD/NAME/edit.elf (cortexm/edit_main.c, the
+# compiled-in controls) on gboard, prints its RAM / stack / instruction lines as "  NAME edit ...",
+# and then for each run of HOSTFILE (cortexm/edit_data.sh: "host RUN checksum ... all H") the line
+# "ok RUN-edit-NAME: checksum H = host's" or "FAIL RUN-edit-NAME: why" (through ok / bad).  A run
+# passes when the device printed the host's checksum for it, "edit ok" at the end and qemu ended
+# with status 0.  Returns 0 when every run passed.
+tgt_edit() {
+  _n=$1 _b=$2 _ch=$3 _hf=$4
+  _out=$_b/$_n/edit.txt
+  _t0=$(date +%s)
+  tgt_qemu "$_n" gboard "$_ch" "$_b/$_n/edit.elf" "$_out" 1200
+  _rc=$?
+  _secs=$(($(date +%s) - _t0))
+  sed "s/^/  $_n /" "$_out" 2>/dev/null | grep -E '^  [^ ]+ edit [^ ]+ (RAM|stack|instructions)'
+  _fails=0 _shown=0
+  while read -r _h _run _rest; do
+    _host=${_rest##* }
+    _dev=$(sed -n "s/^edit $_run checksum .* all \([0-9a-f]*\)\$/\1/p" "$_out" 2>/dev/null)
+    if [ -n "$_dev" ] && [ "$_dev" = "$_host" ] && grep -q '^edit ok$' "$_out" && [ $_rc -eq 0 ]; then
+      ok "$_run-edit-$_n: checksum $_dev = host's"
+    else
+      bad "$_run-edit-$_n: checksum '${_dev}', host's '$_host' (qemu status $_rc, $_secs s)"
+      _fails=$((_fails + 1))
+      [ $_shown -eq 0 ] && tgt_show_failure "$_out" && _shown=1
+    fi
+  done <"$_hf"
+  [ $_fails -eq 0 ]
+}

@@ -11,12 +11,18 @@
 #      shift=0, and compare them with the host CLI MOLA (default build/mola): the report lines
 #      with `mola conform --engine fixed`, the checksum with `mola generate --raw-out`
 #      (cortexm/gen_data.sh);
-#   4. fuzz the build's s16 kernels against their _ref twins (fuzz.elf, cortexm/fuzz_main.c,
+#   4. edit the bundled model on every target (edit.elf, cortexm/edit_main.c; gboard, gmem): the
+#      release's zigzag path and one in-betweening control compiled in, EDIT_STEPS DDIM steps
+#      (default 10), compared with `mola edit --model M.q8 --raw-out` on the host
+#      (cortexm/edit_data.sh), one line per control "ok RUN-edit-NAME: checksum H = host's";
+#   5. fuzz the build's s16 kernels against their _ref twins (fuzz.elf, cortexm/fuzz_main.c,
 #      FUZZ_CASES cases a kernel, default 150; gboard, gmem) and keep its report with the
 #      kernels' cost lines in BUILD/NAME/fuzz.txt (tools/kernel_cost.sh BUILD tabulates them).
 # Prints the generation's RAM, stack and instruction lines ("  NAME gen instructions: ..."),
 # then one line per target: "ok target-NAME: ... checksum H = host's" or "FAIL target-NAME: why",
-# and one "ok target-NAME-fuzz: N cases, 0 failed, B bench lines (T s)" or "FAIL target-NAME-fuzz: why"
+# and one "ok target-NAME-fuzz: N cases, 0 failed, B bench lines (T s)" or "FAIL target-NAME-fuzz: why",
+# then the editing's RAM, stack and instruction lines ("  NAME edit RUN RAM: ...") and one line
+# per control "ok RUN-edit-NAME: checksum H = host's" or "FAIL RUN-edit-NAME: why"
 # (a failing run's report end and stderr as "# " lines), "# target-NAME skipped: ..." for a
 # target without tools, and "N passed, N failed".  Exit status 0 when nothing failed.
 build=${1:-build-targets}
@@ -50,6 +56,9 @@ if sh cortexm/gen_data.sh "$GEN" "$mola" >"$build/gen.log" 2>&1; then
 else
   sed 's/^/# /' "$build/gen.log" | tail -20; bad "targets: cortexm/gen_data.sh failed"; host=""
 fi
+# the editing's inputs and the host's checksums, next to the generation's
+if [ -n "$host" ] && sh cortexm/edit_data.sh "$GEN" "$mola" >"$build/edit.log" 2>&1; then edit_host=$GEN/edit_host.txt
+else sed 's/^/# /' "$build/edit.log" 2>/dev/null | tail -20; bad "targets: cortexm/edit_data.sh failed"; edit_host=""; fi
 nk=$(grep -c . "$build/host_kernels.txt" 2>/dev/null)
 np=$(grep -c . "$build/host_pipeline.txt" 2>/dev/null)
 
@@ -79,6 +88,9 @@ for n in $have; do
     bad "target-$n:${why#;}"
   fi
   if tgt_fuzz "$n" "$build"; then ok "target-$n-fuzz: $FUZZ"; else bad "target-$n-fuzz: $FUZZ"; fi
+  if [ -z "$edit_host" ]; then :
+  elif ! tgt_build "$n" "$build" edit; then bad "edit-$n: the build failed ($build/$n.build.log)"
+  else tgt_edit "$n" "$build" "$(tgt "$n" channel)" "$edit_host"; fi
 done
 [ "$nk" -gt 0 ] && [ "$np" -gt 0 ] || bad "targets: the host gave no conform lines"
 echo "$pass passed, $fail failed"

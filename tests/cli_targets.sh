@@ -19,6 +19,8 @@
 #     status 1 instead of hanging or exiting 0;
 #   - the generation program built for the host passes with the generated inputs and fails
 #     (exit 1, "DIFFERENT") with another seed or with one byte of the model's flash changed.
+#   - the editing program built for the host passes with the generated inputs and fails with
+#     another seed (both controls) or with one control coordinate moved by 1 m (that one).
 # Prints "ok NAME" / "FAIL NAME" lines and, last, the script's wall time.
 build=${1:-build}
 MOLA=${MOLA:-$build/mola}
@@ -140,5 +142,31 @@ if [ -f "$g/gen_input.c" ]; then
   fi
 else
   echo "# targets-gen-host skipped: no $g/gen_input.c (no target ran)"
+fi
+# ---- the same for the editing program (host build of edit_main.c) ----
+if [ -f "$g/edit_input.c" ]; then
+  CC=${CC:-cc}
+  hostedit() { # hostedit NAME INPUT.c -> runs it, status in $rc, output in $tmp/NAME.out (x86 scratch: 1 MiB pool)
+    $CC -std=c99 -O1 -DEDIT_POOL_BYTES=1048576u -Iarch -Ifixed -Icortexm -I"$g" cortexm/edit_main.c cortexm/plat_host.c \
+      cortexm/plat_print.c "$2" "$g/mola_q8.c" fixed/*.c arch/*.c -o "$tmp/$1" 2>"$tmp/$1.cc" || { cat "$tmp/$1.cc"; rc=99; return; }
+    "$tmp/$1" >"$tmp/$1.out" 2>&1; rc=$?
+  }
+  hostedit edit "$g/edit_input.c"
+  if [ $rc -eq 0 ] && [ "$(grep -c ': same$' "$tmp/edit.out")" -eq 2 ]; then
+    ok "targets-edit-host ($(grep '^edit [a-z]* checksum latent' "$tmp/edit.out" | sed 's/ checksum latent.* all / /' | tr '\n' ' '))"
+  else cat "$tmp/edit.out"; bad "targets-edit-host (status $rc)"; fi
+  sed 's/^const uint32_t edit_seed = .*/const uint32_t edit_seed = 8u;/' "$g/edit_input.c" >"$tmp/eseed8.c"
+  hostedit eseed8 "$tmp/eseed8.c"
+  if [ $rc -eq 1 ] && [ "$(grep -c 'DIFFERENT' "$tmp/eseed8.out")" -eq 2 ]; then ok "targets-edit-other-seed-fails"
+  else cat "$tmp/eseed8.out"; bad "targets-edit-other-seed-fails (status $rc)"; fi
+  # one control coordinate moved by 1 m: the zigzag's checksum must change, the other's not
+  awk '/^const int32_t edit_control_q16_0/ {on = 1; print; next} on && /^ *-?[0-9]/ && !done { n = split($0, a, ","); for (i = 1; i <= n; i++) if (a[i] + 0 != 0) { a[i] = a[i] + 65536; break } s = a[1]; for (k = 2; k <= n; k++) s = s "," a[k]; print s; if (i <= n) done = 1; next } { print }' \
+    "$g/edit_input.c" >"$tmp/ectl.c"
+  hostedit ectl "$tmp/ectl.c"
+  if [ $rc -eq 1 ] && grep -q '^edit zigzag host checksum .*: DIFFERENT$' "$tmp/ectl.out" &&
+     grep -q '^edit inbetween host checksum .*: same$' "$tmp/ectl.out"; then ok "targets-edit-control-fails"
+  else cat "$tmp/ectl.out"; bad "targets-edit-control-fails (status $rc)"; fi
+else
+  echo "# targets-edit-host skipped: no $g/edit_input.c (no target ran)"
 fi
 echo "# cli_targets.sh: $(($(date +%s) - t_start)) s wall time"
