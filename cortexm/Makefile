@@ -11,6 +11,8 @@
 #   gen.elf                           a whole generation of the bundled model, memory map gmem
 #                                     (its inputs in GEN, default $(BUILD)/gen: cortexm/gen_data.sh)
 #   gen_board.elf                     the same on the bare-board channel (column board)
+#   text.elf                          caption in, motion out (cortexm/text_main.c; stops at its
+#                                     TEXT_ENCODER_STUB until fixed/ has the integer text encoder)
 #   edit.elf                          editing the bundled model with two compiled-in controls,
 #                                     memory map gmem (its inputs GEN/edit_input.c:
 #                                     cortexm/edit_data.sh)
@@ -187,6 +189,21 @@ $(OUT)/gen.elf: $(GEN_OBJ) $(SEMI) $(LIBS) $(OUT)/mem_g.ld
 	$(call link,$(GEN_OBJ) $(SEMI) -Wl$(,)--defsym=__stack_min=0x12000,$(OUT)/mem_g.ld)
 $(OUT)/gen_board.elf: $(GEN_OBJ) $(BARE) $(LIBS) $(OUT)/mem_g.ld
 	$(call link,$(GEN_OBJ) $(BARE) -Wl$(,)--defsym=__stack_min=0x12000,$(OUT)/mem_g.ld)
+# the caption-driven generation (cortexm/text_main.c); TEXT_DEFS=-DTEXT_ENCODER_STUB_FLOAT_EMBEDDING
+# builds it before the integer text encoder exists (its own flags file, as FUZZ_CASES)
+TEXT_DEFS ?=
+$(shell echo '$(TEXT_DEFS)' | cmp -s - $(OUT)/text_flags.txt || echo '$(TEXT_DEFS)' > $(OUT)/text_flags.txt)
+$(OUT)/text/text_main.o: cortexm/text_main.c cortexm/gen_input.h cortexm/platform.h $(GEN)/mola_q8.h fixed/*.h \
+                         arch/*.h $(OUT)/flags.txt $(OUT)/text_flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) $(NOFP) $(TEXT_DEFS) -Ifixed -Iarch -Icortexm -I$(GEN) -c $< -o $@
+$(OUT)/text/text_input.o: $(GEN)/text_input.c $(OUT)/flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) -c $< -o $@
+TEXT_OBJ := $(OUT)/text/text_main.o $(OUT)/gen/mola_q8.o $(OUT)/gen/gen_input.o \
+            $(if $(findstring STUB,$(TEXT_DEFS)),,$(OUT)/text/text_input.o)
+$(OUT)/text.elf: $(TEXT_OBJ) $(SEMI) $(LIBS) $(OUT)/mem_g.ld
+	$(call link,$(TEXT_OBJ) $(SEMI) -Wl$(,)--defsym=__stack_min=0x12000,$(OUT)/mem_g.ld)
 # the editing pool is 384 KiB (cortexm/edit_main.c), plus the same 72 KiB of stack
 EDIT_OBJ := $(OUT)/edit/edit_main.o $(OUT)/gen/mola_q8.o $(OUT)/edit/edit_input.o
 $(OUT)/edit.elf: $(EDIT_OBJ) $(SEMI) $(LIBS) $(OUT)/mem_g.ld

@@ -51,6 +51,14 @@ void plat_write(const char *s, size_t n)
     }
 }
 
+/* no receive path on this channel yet (cortexm/platform.h) */
+long plat_input(char *buf, size_t cap)
+{
+    (void)buf;
+    (void)cap;
+    return -1;
+}
+
 void plat_exit(int status)
 {
     (void)status;

@@ -7,6 +7,16 @@
 #include "platform.h"
 
 void plat_write(const char *s, size_t n) { fwrite(s, 1, n, stdout); }
+long plat_input(char *buf, size_t cap)
+{
+    const char *path = getenv("MOLA_INPUT");
+    FILE *f = path && cap ? fopen(path, "rb") : NULL;
+    if (!f) return -1;
+    const size_t n = fread(buf, 1, cap - 1, f);
+    fclose(f);
+    buf[n] = 0;
+    return (long)n;
+}
 void plat_exit(int status)
 {
     fflush(stdout);

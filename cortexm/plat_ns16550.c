@@ -29,6 +29,14 @@ void plat_write(const char *s, size_t n)
     for (size_t i = 0; i < n; i++) put(s[i]);
 }
 
+/* no receive path on this channel yet (cortexm/platform.h) */
+long plat_input(char *buf, size_t cap)
+{
+    (void)buf;
+    (void)cap;
+    return -1;
+}
+
 void plat_exit(int status)
 {
     while (!(UART_LSR & 0x40u)) { /* transmitter empty */

@@ -12,7 +12,9 @@
 #include "platform.h"
 
 #define SYS_OPEN 0x01
+#define SYS_CLOSE 0x02
 #define SYS_WRITE 0x05
+#define SYS_READ 0x06
 #define SYS_EXIT 0x18
 
 static uintptr_t semihost(uintptr_t op, const void *arg)
@@ -47,6 +49,26 @@ void plat_write(const char *s, size_t n)
     }
     const uintptr_t write_args[3] = {(uintptr_t)tt, (uintptr_t)s, (uintptr_t)n};
     semihost(SYS_WRITE, write_args);
+}
+
+#ifndef PLAT_INPUT_FILE
+#define PLAT_INPUT_FILE "mola_input.txt"
+#endif
+/* the input: a host file opened in mode 0 ("r"); SYS_READ answers the bytes NOT read */
+long plat_input(char *buf, size_t cap)
+{
+    static const char name[] = PLAT_INPUT_FILE;
+    if (cap == 0) return -1;
+    const uintptr_t open_args[3] = {(uintptr_t)name, 0u, sizeof name - 1u};
+    const intptr_t fd = (intptr_t)semihost(SYS_OPEN, open_args);
+    if (fd < 0) return -1;
+    const uintptr_t read_args[3] = {(uintptr_t)fd, (uintptr_t)buf, cap - 1u};
+    const uintptr_t left = semihost(SYS_READ, read_args);
+    const uintptr_t close_args[1] = {(uintptr_t)fd};
+    semihost(SYS_CLOSE, close_args);
+    const size_t n = left <= cap - 1u ? cap - 1u - left : 0u;
+    buf[n] = 0;
+    return (long)n;
 }
 
 void plat_exit(int status)

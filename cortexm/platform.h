@@ -1,6 +1,6 @@
 /* platform.h — the few functions the device programs of cortexm/ (test_main.c,
- * conform_main.c, conform_pipeline.c, gen_main.c) need from a board: put a line,
- * read a counter, exit.  The library (fixed/, arch/) calls none of them
+ * conform_main.c, conform_pipeline.c, gen_main.c, edit_main.c, text_main.c) need from a
+ * board: put a line, read the input, read a counter, exit.  The library (fixed/, arch/) calls none of them
  * (doc/porting.md "The platform layer").
  *
  * Implementations, chosen per target by cortexm/targets.tsv:
@@ -23,6 +23,14 @@ int plat_printf(const char *fmt, ...) __attribute__((format(printf, 1, 2))); /* 
 void plat_exit(int status) __attribute__((noreturn));               /* 0 = success */
 /* a fault handler's last words: "FAIL fault: exception N" (N = IPSR / mcause), then exit 1 */
 void plat_fault(unsigned long cause) __attribute__((noreturn));
+
+/* ---- input channel ----
+ * plat_input(buf, cap) reads the channel's input text into buf (at most cap - 1 bytes,
+ * NUL-terminated) and returns its length, or -1 when the channel has none.  Semihosting:
+ * the host file PLAT_INPUT_FILE (default "mola_input.txt", in the working directory of
+ * qemu or the debugger; absent: -1); the host build: the file named by the environment
+ * variable MOLA_INPUT; the UART channels: -1 (no receive path yet). */
+long plat_input(char *buf, size_t cap);
 
 /* ---- instruction counter ----
  * plat_counter_start() starts (and, for a timer, calibrates) the counter and returns 0,

@@ -22,7 +22,9 @@
 # then one line per target: "ok target-NAME: ... checksum H = host's" or "FAIL target-NAME: why",
 # and one "ok target-NAME-fuzz: N cases, 0 failed, B bench lines (T s)" or "FAIL target-NAME-fuzz: why",
 # then the editing's RAM, stack and instruction lines ("  NAME edit RUN RAM: ...") and one line
-# per control "ok RUN-edit-NAME: checksum H = host's" or "FAIL RUN-edit-NAME: why"
+# per control "ok RUN-edit-NAME: checksum H = host's" or "FAIL RUN-edit-NAME: why", and the
+# caption-driven program's "ok caption-text-NAME: checksum H = host's" (or, until fixed/ has the
+# integer text encoder, "# caption-text-NAME skipped: ... TEXT_ENCODER_STUB ...")
 # (a failing run's report end and stderr as "# " lines), "# target-NAME skipped: ..." for a
 # target without tools, and "N passed, N failed".  Exit status 0 when nothing failed.
 build=${1:-build-targets}
@@ -59,6 +61,11 @@ fi
 # the editing's inputs and the host's checksums, next to the generation's
 if [ -n "$host" ] && sh cortexm/edit_data.sh "$GEN" "$mola" >"$build/edit.log" 2>&1; then edit_host=$GEN/edit_host.txt
 else sed 's/^/# /' "$build/edit.log" 2>/dev/null | tail -20; bad "targets: cortexm/edit_data.sh failed"; edit_host=""; fi
+# the caption-driven program's host checksum (needs `mola generate --model M.q8 --text`)
+text_host=""
+if [ -n "$host" ] && sh cortexm/text_data.sh "$GEN" "$mola" >"$build/text.log" 2>&1; then
+  text_host=$(sed -n 's/.* all \([0-9a-f]*\)$/\1/p' "$GEN/text_host.txt")
+fi
 nk=$(grep -c . "$build/host_kernels.txt" 2>/dev/null)
 np=$(grep -c . "$build/host_pipeline.txt" 2>/dev/null)
 
@@ -91,6 +98,23 @@ for n in $have; do
   if [ -z "$edit_host" ]; then :
   elif ! tgt_build "$n" "$build" edit; then bad "edit-$n: the build failed ($build/$n.build.log)"
   else tgt_edit "$n" "$build" "$(tgt "$n" channel)" "$edit_host"; fi
+  # caption in, motion out: cortexm/text_main.c stops at TEXT_ENCODER_STUB until fixed/ has the
+  # integer text encoder; then "ok caption-text-NAME: checksum H = host's"
+  if ! make -s -j2 -f cortexm/Makefile TARGET="$n" BUILD="$build" GEN="$GEN" "$build/$n/text.elf" \
+       >"$build/$n.text.log" 2>&1; then
+    if grep -q TEXT_ENCODER_STUB "$build/$n.text.log"; then
+      echo "# caption-text-$n skipped: cortexm/text_main.c stops at TEXT_ENCODER_STUB (fixed/ has no integer text encoder yet)"
+    else sed 's/^/# /' "$build/$n.text.log" | tail -20; bad "caption-text-$n: the build failed ($build/$n.text.log)"; fi
+  elif [ -z "$text_host" ]; then
+    sed 's/^/# /' "$build/text.log" | tail -5; bad "caption-text-$n: no host checksum (cortexm/text_data.sh failed)"
+  elif tgt_qemu "$n" gboard "$(tgt "$n" channel)" "$build/$n/text.elf" "$build/$n/text.txt" 1200 &&
+       dev=$(sed -n 's/^text checksum .* all \([0-9a-f]*\)$/\1/p' "$build/$n/text.txt") &&
+       [ "$dev" = "$text_host" ] && grep -q '^text ok$' "$build/$n/text.txt"; then
+    sed "s/^/  $n /" "$build/$n/text.txt" | grep -E '^  [^ ]+ text (RAM|stack|instructions)'
+    ok "caption-text-$n: checksum $dev = host's"
+  else
+    tgt_show_failure "$build/$n/text.txt"; bad "caption-text-$n: checksum '$dev', host's '$text_host'"
+  fi
 done
 [ "$nk" -gt 0 ] && [ "$np" -gt 0 ] || bad "targets: the host gave no conform lines"
 echo "$pass passed, $fail failed"

@@ -20,7 +20,10 @@
 #   - the generation program built for the host passes with the generated inputs and fails
 #     (exit 1, "DIFFERENT") with another seed or with one byte of the model's flash changed.
 #   - the editing program built for the host passes with the generated inputs and fails with
-#     another seed (both controls) or with one control coordinate moved by 1 m (that one).
+#     another seed (both controls) or with one control coordinate moved by 1 m (that one);
+#   - the caption-driven program stops at its TEXT_ENCODER_STUB without fixed/'s text encoder, and
+#     its host build with the float embedding stub reads the caption of the input channel,
+#     tokenises it and gives the generation's checksum for the compiled-in caption.
 # Prints "ok NAME" / "FAIL NAME" lines and, last, the script's wall time.
 build=${1:-build}
 MOLA=${MOLA:-$build/mola}
@@ -168,5 +171,25 @@ if [ -f "$g/edit_input.c" ]; then
   else cat "$tmp/ectl.out"; bad "targets-edit-control-fails (status $rc)"; fi
 else
   echo "# targets-edit-host skipped: no $g/edit_input.c (no target ran)"
+fi
+# ---- the caption-driven program's structure (host build with TEXT_ENCODER_STUB_FLOAT_EMBEDDING) ----
+if [ -f "$g/gen_input.c" ]; then
+  CC=${CC:-cc}
+  if ! $CC -std=c99 -O1 -Iarch -Ifixed -Icortexm -I"$g" cortexm/text_main.c -fsyntax-only 2>&1 | grep -q TEXT_ENCODER_STUB &&
+     ! grep -q FXQ_HAVE_TEXT_ENCODER fixed/*.h; then
+    bad "targets-text-stub-stops (cortexm/text_main.c built without the integer text encoder)"
+  elif grep -q FXQ_HAVE_TEXT_ENCODER fixed/*.h; then echo "# targets-text-stub-stops skipped: fixed/ has the text encoder"
+  else ok "targets-text-stub-stops (the build names TEXT_ENCODER_STUB)"; fi
+  $CC -std=c99 -O1 -DTEXT_POOL_BYTES=524288u -DTEXT_ENCODER_STUB_FLOAT_EMBEDDING -Iarch -Ifixed -Icortexm -I"$g" \
+    cortexm/text_main.c cortexm/plat_host.c cortexm/plat_print.c "$g/gen_input.c" "$g/mola_q8.c" fixed/*.c arch/*.c \
+    -o "$tmp/text" 2>"$tmp/text.cc" || cat "$tmp/text.cc"
+  "$tmp/text" >"$tmp/text.out" 2>&1; rc=$?
+  printf 'A person JUMPS twice, then sits down.\n' >"$tmp/caption.txt"
+  MOLA_INPUT="$tmp/caption.txt" "$tmp/text" >"$tmp/text2.out" 2>&1; rc2=$?
+  if [ $rc -eq 0 ] && grep -q ': same$' "$tmp/text.out" && [ $rc2 -eq 0 ] &&
+     grep -q '^text caption (input channel): "A person JUMPS twice, then sits down."$' "$tmp/text2.out" &&
+     grep -q '^text tokens: 7 of 7 words: a/DET person/NOUN jump/VERB twice/ADV then/ADV sit/VERB down/ADV$' "$tmp/text2.out"; then
+    ok "targets-text-host-stub (compiled-in caption: $(sed -n 's/^text checksum .* all //p' "$tmp/text.out") = the generation's; the input channel's caption read and tokenised)"
+  else cat "$tmp/text.out" "$tmp/text2.out"; bad "targets-text-host-stub (status $rc, $rc2)"; fi
 fi
 echo "# cli_targets.sh: $(($(date +%s) - t_start)) s wall time"
