@@ -11,6 +11,11 @@
 #   gen.elf                           a whole generation of the bundled model, memory map gmem
 #                                     (its inputs in GEN, default $(BUILD)/gen: cortexm/gen_data.sh)
 #   gen_board.elf                     the same on the bare-board channel (column board)
+#   text.elf                          caption in, motion out (cortexm/text_main.c; stops at its
+#                                     TEXT_ENCODER_STUB until fixed/ has the integer text encoder)
+#   edit.elf                          editing the bundled model with two compiled-in controls,
+#                                     memory map gmem (its inputs GEN/edit_input.c:
+#                                     cortexm/edit_data.sh)
 #   fuzz.elf                          the build's s16 kernels against their _ref twins on drawn
 #                                     shapes, and their cost (cortexm/fuzz_main.c; FUZZ_CASES cases
 #                                     a kernel, default 150), memory map gmem
@@ -164,6 +169,15 @@ $(OUT)/gen/mola_q8.o: $(GEN)/mola_q8.c $(GEN)/mola_q8.h $(OUT)/flags.txt
 $(OUT)/gen/gen_input.o: $(GEN)/gen_input.c cortexm/gen_input.h $(OUT)/flags.txt
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_APP) -Icortexm $(DEP) -c $< -o $@
+# the editing program (cortexm/edit_main.c), nofp like gen_main.o; its inputs
+# GEN/edit_input.c come from cortexm/edit_data.sh
+$(OUT)/edit/edit_main.o: cortexm/edit_main.c cortexm/edit_input.h cortexm/platform.h $(GEN)/mola_q8.h fixed/*.h \
+                         arch/*.h $(OUT)/flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) $(NOFP) -Ifixed -Iarch -Icortexm -I$(GEN) $(DEP) -c $< -o $@
+$(OUT)/edit/edit_input.o: $(GEN)/edit_input.c cortexm/edit_input.h $(OUT)/flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) -Icortexm $(DEP) -c $< -o $@
 
 # ---- the programs ----
 # link OBJECTS MEMORY-MAP: the objects, the library, the C library of the row's specs.
@@ -181,6 +195,25 @@ $(OUT)/gen.elf: $(GEN_OBJ) $(SEMI) $(LIBS) $(OUT)/mem_g.ld
 	$(call link,$(GEN_OBJ) $(SEMI) -Wl$(,)--defsym=__stack_min=0x12000,$(OUT)/mem_g.ld)
 $(OUT)/gen_board.elf: $(GEN_OBJ) $(BARE) $(LIBS) $(OUT)/mem_g.ld
 	$(call link,$(GEN_OBJ) $(BARE) -Wl$(,)--defsym=__stack_min=0x12000,$(OUT)/mem_g.ld)
+# the caption-driven generation (cortexm/text_main.c); TEXT_DEFS=-DTEXT_ENCODER_STUB_FLOAT_EMBEDDING
+# builds it before the integer text encoder exists (its own flags file, as FUZZ_CASES)
+TEXT_DEFS ?=
+$(shell echo '$(TEXT_DEFS)' | cmp -s - $(OUT)/text_flags.txt || echo '$(TEXT_DEFS)' > $(OUT)/text_flags.txt)
+$(OUT)/text/text_main.o: cortexm/text_main.c cortexm/gen_input.h cortexm/platform.h $(GEN)/mola_q8.h fixed/*.h \
+                         arch/*.h $(OUT)/flags.txt $(OUT)/text_flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) $(NOFP) $(TEXT_DEFS) -Ifixed -Iarch -Icortexm -I$(GEN) -c $< -o $@
+$(OUT)/text/text_input.o: $(GEN)/text_input.c $(OUT)/flags.txt
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_APP) -c $< -o $@
+TEXT_OBJ := $(OUT)/text/text_main.o $(OUT)/gen/mola_q8.o $(OUT)/gen/gen_input.o \
+            $(if $(findstring STUB,$(TEXT_DEFS)),,$(OUT)/text/text_input.o)
+$(OUT)/text.elf: $(TEXT_OBJ) $(SEMI) $(LIBS) $(OUT)/mem_g.ld
+	$(call link,$(TEXT_OBJ) $(SEMI) -Wl$(,)--defsym=__stack_min=0x12000,$(OUT)/mem_g.ld)
+# the editing pool is 384 KiB (cortexm/edit_main.c), plus the same 72 KiB of stack
+EDIT_OBJ := $(OUT)/edit/edit_main.o $(OUT)/gen/mola_q8.o $(OUT)/edit/edit_input.o
+$(OUT)/edit.elf: $(EDIT_OBJ) $(SEMI) $(LIBS) $(OUT)/mem_g.ld
+	$(call link,$(EDIT_OBJ) $(SEMI) -Wl$(,)--defsym=__stack_min=0x12000,$(OUT)/mem_g.ld)
 $(OUT)/fuzz.elf: $(OUT)/fuzz/fuzz_main.o $(SEMI) $(LIBS) $(OUT)/mem_g.ld
 	$(call link,$(OUT)/fuzz/fuzz_main.o $(SEMI),$(OUT)/mem_g.ld)
 , := ,

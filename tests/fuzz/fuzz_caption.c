@@ -6,7 +6,7 @@
  *  - a rejection records a one-line message naming the input;
  *  - an accepted caption has 0 <= start <= end (finite), a caption string and
  *    tokens that are all within bounds.
- * fuzz-sources: ref/io/util.c ref/data/dataset.c ref/text/text.c ref/io/npy.c ref/infer/motion.c ref/kernels/kernels.c arch/mola_arch.c -lopenblas */
+ * fuzz-sources: ref/io/util.c ref/data/dataset.c ref/text/text.c ref/io/npy.c ref/infer/motion.c ref/kernels/kernels.c arch/mola_text.c arch/mola_arch.c -lopenblas */
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>

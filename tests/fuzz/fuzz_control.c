@@ -9,7 +9,7 @@
  *    and returns no data;
  *  - an accepted control has the asked shape, is finite and ctrl_count > 0
  *    (ctrl_read), or N in [1, frames asked] (ctrl_build).
- * fuzz-sources: ref/io/util.c ref/io/npy.c ref/data/controls.c ref/data/synth.c ref/infer/motion.c ref/kernels/kernels.c ref/text/text.c arch/mola_arch.c -lopenblas */
+ * fuzz-sources: ref/io/util.c ref/io/npy.c ref/data/controls.c ref/data/synth.c ref/data/features.c ref/infer/motion.c ref/kernels/kernels.c ref/text/text.c arch/mola_text.c arch/mola_arch.c -lopenblas */
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
