@@ -362,7 +362,7 @@ int mola_text_vocab_find(const char *vocab, size_t size, const char *word)
 int mola_text_caption_ids(int32_t *ids, int32_t *pos, int L, const char *caption, size_t len, const char *vocab,
                           size_t vocab_size, int *n_unk, long *n_words)
 {
-    enum { UNK = 0, SOS = 1, EOS = 2 }; /* the vocab's first three words (ref/textenc.c checks them) */
+    enum { UNK = 0, SOS = 1, EOS = 2 }; /* the vocab's first three words (ref/text/textenc.c checks them) */
     mola_text_token tok[MOLA_TEXT_SCAN_TOKENS];
     if (L < 3 || L > MOLA_TEXT_SCAN_TOKENS + 2) return -1;
     /* the tags of a word depend on the words before it only: reading L-2 gives the same tokens */

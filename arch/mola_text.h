@@ -4,7 +4,7 @@
  * A caption becomes lower-case words, each with a part-of-speech tag from a
  * small built-in lexicon and the T2M WordVectorizer's POS class (the VIP
  * lists first, then the tag), nouns and verbs lemmatised as spaCy does for
- * HumanML3D's caption files.  The float reference (ref/text.c text_tokenize)
+ * HumanML3D's caption files.  The float reference (ref/text/text.c text_tokenize)
  * and the integer port (the device's caption-driven program) call this one
  * code, so both engines read the same tokens.
  *
@@ -76,7 +76,7 @@ int mola_text_tokenize(mola_text_token *out, int max_tokens, const char *caption
  * size).  Linear scan: about size byte comparisons per lookup. */
 int mola_text_vocab_find(const char *vocab, size_t size, const char *word);
 
-/* The text encoder's input, as ref/textenc.c textenc_sequence() makes it: ids[0] = 1 (sos),
+/* The text encoder's input, as ref/text/textenc.c textenc_sequence() makes it: ids[0] = 1 (sos),
  * the ids of the first L-2 tokens, 2 (eos), padded with 0 (unk) to L; pos[i] = the class of
  * each word token, MOLA_POS_OTHER for sos, eos, padding and a word missing from vocab (read
  * as unk, the WordVectorizer rule).  Returns the sequence length (tokens before the padding,

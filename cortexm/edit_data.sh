@@ -3,7 +3,7 @@
 # to the generation's (cortexm/gen_data.sh must have made GEN: GEN/mola-small.q8, the deployable
 # image, and GEN/text_emb.npy, the float model's embedding of its caption):
 #   GEN/edit/NAME/        mola edit --model GEN/mola-small.q8 --control SPEC --raw-out GEN/edit/NAME/raw
-#                         for the release's zigzag path (zigzag = path:zigzag, ref/controls.h) and
+#                         for the release's zigzag path (zigzag = path:zigzag, ref/data/controls.h) and
 #                         one in-betweening control (inbetween: the rest pose at the origin and the
 #                         same 2 m ahead, 4 frames each end), 100 frames each (L = 26)
 #   GEN/edit_input.c      tools/edit_input_to_c.py: the Q16 embedding and controls, the sizes and

@@ -57,7 +57,7 @@ static int encode_caption(const fxq_model *m, const char *cap, size_t len, void 
     for (int i = 0; i < n; i++) plat_printf(" %s/%s", tok[i].word, mola_text_tag_name(tok[i].tag));
     plat_printf("\n");
 #if defined(FXQ_HAVE_TEXT_ENCODER)
-    /* the encoder's input as ref/textenc.c makes it, then the integer encoder */
+    /* the encoder's input as ref/text/textenc.c makes it, then the integer encoder */
     int32_t ids[MOLA_TEXT_MAX_TOKENS], pos[MOLA_TEXT_MAX_TOKENS];
     int n_unk = 0;
     const int seq = mola_text_caption_ids(ids, pos, MOLA_TEXT_MAX_TOKENS, cap, len, m->text.vocab, m->text.vocab_size,

@@ -5,7 +5,7 @@
  * `--count 10000 --seed 1 --families v2`, tools/train_bundled.sh) and of the
  * default corpus (`mola synth`: 1000 clips, seed 0, v2), on a list of awkward
  * captions and on random bytes; and the encoder's id sequence
- * (mola_text_caption_ids) against ref/textenc.c textenc_sequence with the
+ * (mola_text_caption_ids) against ref/text/textenc.c textenc_sequence with the
  * bundled model's vocabulary. */
 #include "testutil.h"
 #include "text.h"

@@ -1,5 +1,5 @@
 /* text_tokenize_v0.h — the float reference's tokenizer, lexicon and lemmatiser as they were
- * before the shared C99 one (arch/mola_text.c) replaced them (ref/text.c of main 35c6b15,
+ * before the shared C99 one (arch/mola_text.c) replaced them (ref/text/text.c of main 35c6b15,
  * functions renamed v0_* and made static).  Kept only as the oracle of tests/test_text.c and
  * tests/fuzz/fuzz_tokenizer.c: the shared tokenizer must give these tokens on every caption.
  * Include it in one translation unit (it has static state: the lexicon hash). */

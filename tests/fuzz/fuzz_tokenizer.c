@@ -2,11 +2,11 @@
  * arbitrary bytes (NUL included: the tokenizer stops at the first NUL or the end).
  * Properties checked beyond "no crash, no out-of-bounds read, no UB" (ASan/UBSan):
  *  - the same tokens as the float reference's previous tokenizer (tests/text_tokenize_v0.h)
- *    and as ref/text.c text_tokenize, for a max_tokens taken from the first byte;
+ *    and as ref/text/text.c text_tokenize, for a max_tokens taken from the first byte;
  *  - every token word is 1..47 lower-case ASCII letters, tag < MOLA_TAG_N, pos < 15, and the
  *    POS class is mola_text_pos_class(word, tag); the word count is >= the tokens written;
  *  - the encoder sequence (mola_text_caption_ids, L = 22) is sos, ids, eos, unk padding.
- * fuzz-sources: ref/util.c ref/text.c arch/mola_text.c */
+ * fuzz-sources: ref/io/util.c ref/text/text.c arch/mola_text.c */
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
