@@ -8,11 +8,11 @@
  * (mola_text_caption_ids) against ref/text/textenc.c textenc_sequence with the
  * bundled model's vocabulary. */
 #include "testutil.h"
-#include "text.h"
+#include "text/text.h"
 #include "text_tokenize_v0.h"
-#include "textenc.h"
-#include "model.h"
-#include "synth.h"
+#include "text/textenc.h"
+#include "infer/model.h"
+#include "data/synth.h"
 
 /* Fails the test unless v0, the ref wrapper and the arch tokenizer agree on caption. */
 static void same_tokens(const char *caption, int max_tokens)

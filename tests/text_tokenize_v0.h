@@ -9,7 +9,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "text.h"
+#include "text/text.h"
 
 /* ---- POS classes and the VIP lists of the T2M WordVectorizer ----------- */
 

@@ -24,7 +24,7 @@ def fnv(h, data):
 
 
 def q16(x):
-    """mola_q16_of (ref/quantize.c) of float32 values, in float64 as the C code."""
+    """mola_q16_of (quant/quantize.c) of float32 values, in float64 as the C code."""
     v = np.floor(np.asarray(x, dtype=np.float32).astype(np.float64) * 65536.0 + 0.5)
     return np.clip(v, -2147483648.0, 2147483647.0).astype(np.int64)
 
