@@ -353,3 +353,24 @@ int32_t mola_randn_q16(mola_rng *r)
     }
     return sum - 393210; /* 12 * 65535 / 2: mean exactly zero */
 }
+
+/* ---- CRC-32 ------------------------------------------------------------ */
+
+/* T[i] = CRC of the 4-bit value i under the reflected polynomial 0xEDB88320:
+ * two table steps per byte (a 256-word table would be ~2x faster and 1 KiB). */
+static const uint32_t crc_nibble[16] = {
+    0x00000000u, 0x1DB71064u, 0x3B6E20C8u, 0x26D930ACu, 0x76DC4190u, 0x6B6B51F4u, 0x4DB26158u, 0x5005713Cu,
+    0xEDB88320u, 0xF00F9344u, 0xD6D6A3E8u, 0xCB61B38Cu, 0x9B64C2B0u, 0x86D3D2D4u, 0xA00AE278u, 0xBDBDF21Cu,
+};
+
+uint32_t mola_crc32(uint32_t crc, const void *p, size_t n)
+{
+    const uint8_t *b = (const uint8_t *)p;
+    crc = ~crc;
+    for (size_t i = 0; i < n; i++) {
+        crc ^= b[i];
+        crc = (crc >> 4) ^ crc_nibble[crc & 15u];
+        crc = (crc >> 4) ^ crc_nibble[crc & 15u];
+    }
+    return ~crc;
+}

@@ -148,4 +148,13 @@ void mola_rng_seed(mola_rng *r, uint64_t seed);
 uint64_t mola_rng_next(mola_rng *r);
 int32_t mola_randn_q16(mola_rng *r);
 
+/* ---- CRC-32 (the integrity checks of the .q8 parts and the model file) ----
+ * The CRC-32 of zlib, PNG and IEEE 802.3 (reflected polynomial 0xEDB88320,
+ * initial value and final xor 0xFFFFFFFF), so Python's zlib.crc32 gives the
+ * same value.  Running: crc = mola_crc32(crc, p, n) continues a CRC over more
+ * bytes; start with 0.  Nibble table (16 words of flash): about 14
+ * instructions a byte on a 32-bit core; integers only (doc/fixed-point.md
+ * "The .q8 file", "Integrity"). */
+uint32_t mola_crc32(uint32_t crc, const void *p, size_t n);
+
 #endif

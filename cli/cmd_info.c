@@ -36,8 +36,18 @@ static int info_q8(const char *path)
     }
     /* the flash split (record headers and padding included): the file is
      * header + statistics + encoder + decoder + denoiser */
-    printf("flash split: header %d + statistics %zu + encoder %zu + decoder %zu + denoiser %zu bytes\n",
-           MOLA_Q8_HEADER_BYTES, q.stats_bytes, q.enc_bytes, q.dec_bytes, q.dit_bytes);
+    printf("flash split: header %zu + statistics %zu + encoder %zu + decoder %zu + denoiser %zu bytes\n",
+           q.records_at, q.stats_bytes, q.enc_bytes, q.dec_bytes, q.dit_bytes);
+    if (q.version == MOLA_Q8_VERSION) { /* fixed/model.c checked every CRC before reading a record */
+        printf("integrity: CRC-32 of the header and of every part checked:");
+        const size_t pb[MOLA_Q8_N_PARTS] = { q.stats_bytes, q.enc_bytes, q.dec_bytes, q.dit_bytes, 0 };
+        for (int i = 0; i < MOLA_Q8_N_PARTS; i++)
+            if (pb[i]) printf(" %s %08lx", fxq_part_name(i), (unsigned long)q.part_crc[i]);
+        printf("\n");
+    } else {
+        printf("integrity: none (version %d carries no CRCs: `mola quantize` writes version %d)\n", q.version,
+               MOLA_Q8_VERSION);
+    }
     if (has_dit) { /* what generation and editing on the device link: everything but the encoder */
         const size_t target = (size_t)1 << 20, img = q.file_bytes - q.enc_bytes;
         printf("flash deployable (generation + editing: header, statistics, decoder, denoiser and tables; the "

@@ -41,7 +41,7 @@ int cmd_quantize(int argc, char **argv)
         return 2;
     }
     if (vae_only && no_encoder) { /* before loading the model: a usage error */
-        mola_error("--no-encoder and --vae-only: a version-1 (--vae-only) file always holds the encoder");
+        mola_error("--no-encoder and --vae-only: a --vae-only file (the VAE alone) always holds the encoder");
         return 2;
     }
     if (!model) model = cli_default_model();

@@ -122,7 +122,14 @@ int main(void)
 {
     char b1[24], b2[24], b3[24];
     fxq_model m;
+    /* The boot check: fxq_model_parse verifies the CRC-32 of the header and of every
+     * part of a version-3 image before it reads a record (doc/fixed-point.md
+     * "Integrity"); -DFXQ_SKIP_CRC on the library skips the CRCs (the count below
+     * then is the parse alone). */
+    const int timed = plat_counter_start() == 0;
+    const uint64_t tb = plat_now();
     const char *err = fxq_model_parse(&m, mola_q8_model, mola_q8_model_size);
+    const uint64_t n_boot = plat_instructions(tb);
     if (err) {
         plat_printf("gen FAIL: the flash image does not parse: %s\n", err);
         return 1;
@@ -154,7 +161,6 @@ int main(void)
     int16_t *motion = (int16_t *)(void *)(p + arena_bytes);                 // (4L, C) s16
     int32_t *latent = (int32_t *)(void *)(p + arena_bytes + motion_bytes);  // (Z, L) Q16
     /* (the v6-M build traps unaligned accesses as an M0+ would: cortexm/startup.c) */
-    const int timed = plat_counter_start() == 0;
 #if ON_DEVICE
     stack_paint();
 #endif
@@ -204,6 +210,8 @@ int main(void)
         }
         const uint64_t md = dit_macs(c, L), mv = dec_macs(c, L);
         plat_printf("gen instructions: generation %s (%d guided steps + decode)\n", u64s(b1, n_gen), gen_steps);
+        plat_printf("gen instructions: boot check %s (fxq_model_parse of %lu bytes, CRC-32 %s)\n", u64s(b1, n_boot),
+                    (unsigned long)mola_q8_model_size, m.crc_checked ? "checked" : "skipped");
         plat_printf("gen instructions: denoiser call %s, %s MACs, %lu.%02lu instructions/MAC\n", u64s(b1, n_dit),
                     u64s(b2, md), (unsigned long)(n_dit * 100u / md / 100u), (unsigned long)(n_dit * 100u / md % 100u));
         plat_printf("gen instructions: decoder %s, %s MACs, %lu.%02lu instructions/MAC\n", u64s(b1, n_dec),

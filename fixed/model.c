@@ -288,22 +288,94 @@ static void parse_dit(reader *r, fxq_dit *d, const mola_config *c)
     parse_linear(r, &d->proj_out, D, Z, 0);
 }
 
+/* ---- integrity (version 3; doc/fixed-point.md "Integrity") --------------- */
+
+static const char *const part_names[MOLA_Q8_N_PARTS + 1] = { "statistics", "encoder", "decoder", "denoiser", "text",
+                                                             "header" };
+const char *fxq_part_name(int i) { return i >= 0 && i <= MOLA_Q8_N_PARTS ? part_names[i] : "?"; }
+
+static void wr32(uint8_t *p, uint32_t v)
+{
+    for (int j = 0; j < 4; j++) p[j] = (uint8_t)(v >> (8 * j));
+}
+
+int fxq_model_seal(uint8_t *img, size_t n, const uint32_t *part_bytes)
+{
+    const size_t first = MOLA_Q8_HEADER_BYTES + MOLA_Q8_PART_TABLE_BYTES;
+    if (n < first) return -1;
+    size_t at = first;
+    for (int i = 0; i < MOLA_Q8_N_PARTS; i++) {
+        if (part_bytes[i] > n - at) return -1;
+        wr32(img + MOLA_Q8_HEADER_BYTES + 8 * i, part_bytes[i]);
+        wr32(img + MOLA_Q8_HEADER_BYTES + 8 * i + 4, mola_crc32(0, img + at, part_bytes[i]));
+        at += part_bytes[i];
+    }
+    if (at != n) return -1;
+    wr32(img + MOLA_Q8_HEADER_CRC_AT, mola_crc32(0, img, MOLA_Q8_HEADER_CRC_AT));
+    return 0;
+}
+
+/* The part table of a version-3 image: the header's CRC first (it covers the
+ * config, the sizes and the CRCs of the parts), then every part's CRC over its
+ * bytes, before any record is read: a flipped bit anywhere is refused by the
+ * name of the part that holds it.  -DFXQ_SKIP_CRC (a device's boot-time option)
+ * keeps the size checks and skips the two CRC passes. */
+static const char *check_table(fxq_model *m, const uint8_t *buf, size_t n, uint32_t *part_bytes)
+{
+    const size_t first = MOLA_Q8_HEADER_BYTES + MOLA_Q8_PART_TABLE_BYTES;
+    if (n < first) return "truncated: no part table";
+#ifndef FXQ_SKIP_CRC
+    if (mola_crc32(0, buf, MOLA_Q8_HEADER_CRC_AT) != rd32(buf + MOLA_Q8_HEADER_CRC_AT))
+        return "part header: CRC mismatch";
+#endif
+    for (size_t i = MOLA_Q8_HEADER_BYTES + 8 * MOLA_Q8_N_PARTS; i < MOLA_Q8_HEADER_CRC_AT; i++)
+        if (buf[i] != 0) return "part table: reserved bytes not zero";
+    size_t at = first;
+    for (int i = 0; i < MOLA_Q8_N_PARTS; i++) {
+        part_bytes[i] = rd32(buf + MOLA_Q8_HEADER_BYTES + 8 * i);
+        m->part_crc[i] = rd32(buf + MOLA_Q8_HEADER_BYTES + 8 * i + 4);
+        if (part_bytes[i] > n - at) return "part table: the parts do not fit in the file";
+        at += part_bytes[i];
+    }
+    if (at != n) return "file size does not match the part table (truncated or padded)";
+#ifndef FXQ_SKIP_CRC
+    static const char *const bad[MOLA_Q8_N_PARTS] = { "part statistics: CRC mismatch", "part encoder: CRC mismatch",
+                                                      "part decoder: CRC mismatch", "part denoiser: CRC mismatch",
+                                                      "part text: CRC mismatch" };
+    at = first;
+    for (int i = 0; i < MOLA_Q8_N_PARTS; i++) {
+        if (mola_crc32(0, buf + at, part_bytes[i]) != m->part_crc[i]) return bad[i];
+        at += part_bytes[i];
+    }
+    m->crc_checked = 1;
+#endif
+    return NULL;
+}
+
 const char *fxq_model_parse(fxq_model *m, const uint8_t *buf, size_t n)
 {
     memset(m, 0, sizeof *m);
     if (!buf || ((uintptr_t)buf % MOLA_Q8_ALIGN) != 0) return "buffer not 16-byte aligned";
     if (n < MOLA_Q8_HEADER_BYTES || memcmp(buf, MOLA_Q8_MAGIC, 8) != 0) return "not a .q8 model (bad magic)";
     const uint32_t version = rd32(buf + 8);
-    if (version != MOLA_Q8_VERSION && version != MOLA_Q8_VERSION_VAE_ONLY) return "unsupported .q8 version";
+    if (version != MOLA_Q8_VERSION && version != MOLA_Q8_VERSION_NO_CRC && version != MOLA_Q8_VERSION_VAE_ONLY)
+        return "unsupported .q8 version";
+    uint32_t part_bytes[MOLA_Q8_N_PARTS] = { 0 };
+    m->records_at = MOLA_Q8_HEADER_BYTES;
+    if (version == MOLA_Q8_VERSION) {
+        const char *bad = check_table(m, buf, n, part_bytes);
+        if (bad) return bad;
+        m->records_at = MOLA_Q8_HEADER_BYTES + MOLA_Q8_PART_TABLE_BYTES;
+    }
     if (rd32(buf + 12) != MOLA_FIXED_ROUNDING_ID) return "made for another rounding mode";
     if (rd32(buf + 16) != n) return "file size does not match the header (truncated or padded)";
     m->version = (int)version;
     m->parts = s32_from_u32(rd32(buf + 20)); /* any 32 bits: checked against the masks below */
     if (version == MOLA_Q8_VERSION_VAE_ONLY && m->parts != MOLA_PART_VAE)
         return "unknown parts mask (version 1 holds the VAE only)";
-    if (version == MOLA_Q8_VERSION && m->parts != MOLA_PART_VAE && m->parts != (MOLA_PART_VAE | MOLA_PART_DENOISER) &&
+    if (version != MOLA_Q8_VERSION_VAE_ONLY && m->parts != MOLA_PART_VAE && m->parts != (MOLA_PART_VAE | MOLA_PART_DENOISER) &&
         m->parts != MOLA_Q8_PART_VAE_DECODER && m->parts != (MOLA_Q8_PART_VAE_DECODER | MOLA_PART_DENOISER))
-        return "unknown parts mask (version 2: VAE or VAE decoder, with or without the denoiser)";
+        return "unknown parts mask (VAE or VAE decoder, with or without the denoiser)";
     int32_t cf[18];
     for (int i = 0; i < 18; i++) cf[i] = s32_from_u32(rd32(buf + 32 + 4 * i)); /* little-endian int32 */
     mola_config *c = &m->cfg;
@@ -329,11 +401,11 @@ const char *fxq_model_parse(fxq_model *m, const uint8_t *buf, size_t n)
     const char *bad = mola_config_check(c);
     if (bad) return bad;
 
-    reader r = { buf, n, MOLA_Q8_HEADER_BYTES, 0, NULL };
+    reader r = { buf, n, m->records_at, 0, NULL };
     m->mean_q16 = take(&r, 'N', 4, (uint32_t)c->n_feats);
     m->std_q16 = take(&r, 'N', 4, (uint32_t)c->n_feats);
     size_t at = r.pos; /* the flash split: record bytes of each part */
-    m->stats_bytes = at - MOLA_Q8_HEADER_BYTES;
+    m->stats_bytes = at - m->records_at;
 
     mola_op ops[MOLA_MAX_OPS], mu, lv;
     const int32_t *p;
@@ -375,7 +447,12 @@ const char *fxq_model_parse(fxq_model *m, const uint8_t *buf, size_t n)
     if (r.err) return r.err;
     if (r.pos != n) return "trailing bytes after the last record";
     if (rd32(buf + 24) != r.seq) return "record count does not match the header";
+    if (version == MOLA_Q8_VERSION) { /* the walk must end each part where the table says */
+        const size_t walked[MOLA_Q8_N_PARTS] = { m->stats_bytes, m->enc_bytes, m->dec_bytes, m->dit_bytes, 0 };
+        for (int i = 0; i < MOLA_Q8_N_PARTS; i++)
+            if (walked[i] != part_bytes[i]) return "a part's records do not match its size in the part table";
+    }
     m->file_bytes = n;
-    m->weight_bytes = n - MOLA_Q8_HEADER_BYTES;
+    m->weight_bytes = n - m->records_at;
     return NULL;
 }

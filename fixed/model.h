@@ -30,9 +30,17 @@
 #endif
 
 #define MOLA_Q8_MAGIC "MOLAQ8\r\n" /* 8 bytes at offset 0 */
-#define MOLA_Q8_VERSION 2           /* 2: VAE + denoiser; version 1 (VAE only) still loads */
-#define MOLA_Q8_VERSION_VAE_ONLY 1
+#define MOLA_Q8_VERSION 3           /* 3: the parts with their CRC-32s; versions 2 and 1 still load */
+#define MOLA_Q8_VERSION_NO_CRC 2    /* VAE + denoiser, no part table, no CRC (read, never written) */
+#define MOLA_Q8_VERSION_VAE_ONLY 1  /* the VAE alone, the layout before the denoiser (read, never written) */
 #define MOLA_Q8_HEADER_BYTES 128
+/* Version 3: the part table follows the header (doc/fixed-point.md "The .q8 file",
+ * "Integrity"): at 128 + 8 i, for each part i of MOLA_Q8_N_PARTS in file order,
+ * {u32 bytes, u32 CRC-32 of those bytes}; zeros to 252; at 252 the CRC-32 of bytes
+ * 0..251 (the header and the table).  The records start at 256. */
+#define MOLA_Q8_PART_TABLE_BYTES 128
+#define MOLA_Q8_N_PARTS 5           /* statistics, encoder, decoder, denoiser, text (in file order) */
+#define MOLA_Q8_HEADER_CRC_AT 252
 #define MOLA_Q8_ALIGN 16           /* every record and the buffer itself */
 #define MOLA_Q8_PARAMS 32          /* int32 scalars of one layer record */
 /* Parts mask bit of a .q8 (version 2) without the VAE encoder's records
@@ -160,7 +168,14 @@ typedef struct {
     mola_config cfg;
     int parts;                    /* MOLA_PART_VAE (| MOLA_PART_DENOISER, version 2), or
                                      MOLA_Q8_PART_VAE_DECODER (| MOLA_PART_DENOISER): no encoder */
-    int version;                  /* of the file: 1 or 2 */
+    int version;                  /* of the file: 1, 2 or 3 */
+    size_t records_at;            /* first record: 128 (versions 1, 2), 256 (3: header + part table) */
+    /* Version 3: the CRC-32 of each part as the part table gives it (statistics,
+     * encoder, decoder, denoiser, text); crc_checked 1 when the parser computed
+     * and compared them (0: a version 1 / 2 file, or fixed/ built with
+     * -DFXQ_SKIP_CRC, the device's boot-time option). */
+    uint32_t part_crc[MOLA_Q8_N_PARTS];
+    int crc_checked;
     fxq_dit dit;                  /* valid when parts & MOLA_PART_DENOISER */
     int n_enc, n_dec;             /* n_enc 0: no encoder in the file (MOLA_Q8_PART_VAE_DECODER) */
     fxq_scale enc_in_scale;       /* encoder input s16 (Cin, T): real = q * S (the float boundary quantises) */
@@ -184,6 +199,16 @@ typedef struct {
  * problem (bad magic, version, rounding id, config, truncated or misordered
  * record, out-of-range zero point / shift / clamp).  No allocation. */
 const char *fxq_model_parse(fxq_model *m, const uint8_t *buf, size_t n);
+/* The names of the parts in the error messages ("part decoder: CRC mismatch"):
+ * i in [0, MOLA_Q8_N_PARTS) in file order, MOLA_Q8_N_PARTS = "header". */
+const char *fxq_part_name(int i);
+/* Make img (n bytes: the 128-byte header with version 3, the zero part table,
+ * the records) a sealed version-3 image: write part_bytes[MOLA_Q8_N_PARTS]
+ * (each part's record bytes, 0 for an absent part; they must add up to
+ * n - 256) and every part's CRC-32 into the table, then the header's CRC.
+ * The quantiser calls it last; a test that patches a record calls it again to
+ * reach the checks behind the CRCs.  Returns 0, -1 when the sizes do not add up. */
+int fxq_model_seal(uint8_t *img, size_t n, const uint32_t *part_bytes);
 
 /* ---- the integer VAE (fixed/vae.c) -------------------------------------- */
 

@@ -116,6 +116,10 @@ typedef struct {
 
 /* Parse a safetensors image in memory (the buffer must outlive st). */
 int st_parse(safetensors *st, const uint8_t *buf, size_t n, const char *name);
+/* The metadata entry that carries the CRC-32 of the data section (every file
+ * st_writer_save writes has it; st_parse checks it when present and refuses a
+ * mismatch: "PATH: tensor data: CRC mismatch ..."). */
+#define ST_CRC_KEY "mola_crc32"
 /* Read and parse a file. */
 int st_open(safetensors *st, const char *path);
 void st_close(safetensors *st);

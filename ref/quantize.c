@@ -1076,7 +1076,7 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
     float *text = mola_calloc((size_t)c->dit_dim, sizeof(float));
     if (!mem || !motion || !mu || !st_enc || !st_dec || !amax_mu || !dst || !text || !hm) goto done;
     if (opt->no_encoder && opt->vae_only) {
-        mola_error("quantize: --no-encoder and --vae-only: a version-1 file always holds the encoder");
+        mola_error("quantize: --no-encoder and --vae-only: a --vae-only file always holds the encoder");
         goto done;
     }
     if (with_dit && c->dit_depth > MOLA_Q8_MAX_DIT_DEPTH) {
@@ -1211,8 +1211,10 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
     if (r_lat.hi < 4) r_lat.hi = 4;
 
     /* header */
-    uint8_t hdr[MOLA_Q8_HEADER_BYTES] = { 0 };
+    uint8_t hdr[MOLA_Q8_HEADER_BYTES + MOLA_Q8_PART_TABLE_BYTES] = { 0 }; /* version 3: header + part table */
     put(&w, hdr, sizeof hdr);
+    uint32_t part_bytes[MOLA_Q8_N_PARTS] = { 0 }; /* fxq_model_seal: statistics, encoder, decoder, denoiser, text */
+    size_t part_at = w.n;
     /* stats */
     int32_t *tmp = mola_calloc((size_t)c->n_feats, sizeof(int32_t));
     if (!tmp) goto done;
@@ -1221,6 +1223,8 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
     for (int i = 0; i < c->n_feats; i++) tmp[i] = sat32d(m->std[i] * 65536.0);
     record(&w, 'N', 4, (uint32_t)c->n_feats, tmp);
     free(tmp);
+    part_bytes[0] = (uint32_t)(w.n - part_at);
+    part_at = w.n;
     /* encoder: input s16 at S_in (the float boundary quantises).  With
      * no_encoder its records go to a writer that is thrown away: nothing the
      * decoder and the denoiser records are made of depends on them. */
@@ -1246,6 +1250,8 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
     head_record(we, &m->enc_logvar, trunk, Sh, INT32_MIN, INT32_MAX, NULL, NULL);
     free(enc_discard.buf);
     if (enc_discard.oom) w.oom = 1;
+    part_bytes[1] = (uint32_t)(w.n - part_at);
+    part_at = w.n;
     /* decoder: latent Q16 -> s16 at S_lat */
     aq lat = aq_of(r_lat);
     const mola_layer *last = &m->dec[m->n_dec - 1];
@@ -1260,6 +1266,8 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
     aq dcur = layers_record(&w, m->dec, m->n_dec - 1, st_dec, lat, bc);
     head_record(&w, last, dcur, Sh, -32768, 32767, bc ? &hm[1] : NULL, &hlast);
     free(Sh);
+    part_bytes[2] = (uint32_t)(w.n - part_at);
+    part_at = w.n;
     if (with_dit) {
         if (n_dit == 0) {
             mola_error("%s: no clip long enough to calibrate the denoiser", opt->calib_dir);
@@ -1267,13 +1275,14 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
         }
         dit_records(&w, m, dst, opt->dit_act_bits, bc);
     }
+    part_bytes[3] = (uint32_t)(w.n - part_at);
     if (w.oom) {
         mola_error("out of memory while writing the .q8 image");
         goto done;
     }
     /* fill the header */
     memcpy(w.buf, MOLA_Q8_MAGIC, 8);
-    uint32_t hv[5] = { opt->vae_only ? MOLA_Q8_VERSION_VAE_ONLY : MOLA_Q8_VERSION, 1 /* MOLA_FIXED_ROUNDING_ID */,
+    uint32_t hv[5] = { MOLA_Q8_VERSION, 1 /* MOLA_FIXED_ROUNDING_ID */,
                        (uint32_t)w.n,
                        (opt->no_encoder ? MOLA_Q8_PART_VAE_DECODER : MOLA_PART_VAE) | (with_dit ? MOLA_PART_DENOISER : 0),
                        w.seq };
@@ -1285,6 +1294,11 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
                              c->max_frames, c->min_frames, c->guidance_x10 };
     for (int i = 0; i < 18; i++)
         for (int j = 0; j < 4; j++) w.buf[32 + 4 * i + j] = (uint8_t)((uint32_t)cf[i] >> (8 * j));
+    /* the part table and the CRC-32s (doc/fixed-point.md "Integrity"), last: they cover every byte above */
+    if (fxq_model_seal(w.buf, w.n, part_bytes)) {
+        mola_error("quantize: the parts do not add up to the image (internal error)");
+        goto done;
+    }
     /* a 16-byte aligned copy for the caller */
     *img = aligned_alloc(16, (w.n + 15) / 16 * 16);
     if (!*img) {

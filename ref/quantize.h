@@ -35,7 +35,7 @@ typedef struct {
     int verbose;
     int dit_clips;         /* clips the denoiser is calibrated on (0 -> 16; each costs 4 passes per step) */
     int dit_steps;         /* DDIM steps of the calibration runs (0 -> 50) */
-    int vae_only;          /* 1: a version-1 file, the VAE only (as before the denoiser) */
+    int vae_only;          /* 1: the VAE only (parts mask 1; written as version 3 since the CRCs) */
     int dit_act_bits;      /* 0 / 16: s16 activations in the denoiser; 8: int8 resolution (max/127) in
                               every non-residual tensor, to measure what s8 would cost (doc/fixed-point.md) */
     int no_encoder;        /* 1: leave out the VAE encoder's records (parts MOLA_Q8_PART_VAE_DECODER, version 2):

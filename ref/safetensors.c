@@ -12,6 +12,7 @@
  * section starts 8-byte aligned. */
 #include "io.h"
 #include "util.h"
+#include "mola_arch.h"
 
 #include <inttypes.h>
 #include <math.h>
@@ -172,6 +173,33 @@ static int parse_entry(safetensors *st, const char *name, const char *key, const
     return 0;
 }
 
+/* The integrity entry (doc/fixed-point.md "Integrity"): metadata
+ * ST_CRC_KEY = the CRC-32 (arch/mola_arch.h mola_crc32, zlib's) of the whole data
+ * section as 8 lowercase hex digits, written by st_writer_save and
+ * tools/convert_checkpoint.py; checked when present (older files have none). */
+static int st_check_crc(const safetensors *st, const uint8_t *data, size_t n)
+{
+    const char *v = st_meta(st, ST_CRC_KEY);
+    if (!v) return 0;
+    uint32_t want = 0;
+    int ok = strlen(v) == 8;
+    for (int i = 0; ok && i < 8; i++) {
+        const char ch = v[i];
+        const int d = ch >= '0' && ch <= '9' ? ch - '0' : ch >= 'a' && ch <= 'f' ? ch - 'a' + 10 : -1;
+        if (d < 0) ok = 0;
+        want = want << 4 | (uint32_t)(d < 0 ? 0 : d);
+    }
+    if (!ok) {
+        mola_error("%s: metadata \"%s\" is not 8 lowercase hex digits", st->path, ST_CRC_KEY);
+        return -1;
+    }
+    if (mola_crc32(0, data, n) != want) {
+        mola_error("%s: tensor data: CRC mismatch (metadata \"%s\" %s; the file is corrupted)", st->path, ST_CRC_KEY, v);
+        return -1;
+    }
+    return 0;
+}
+
 int st_parse(safetensors *st, const uint8_t *buf, size_t n, const char *name)
 {
     memset(st, 0, sizeof *st);
@@ -279,6 +307,10 @@ int st_parse(safetensors *st, const uint8_t *buf, size_t n, const char *name)
     }
     free(spans);
     json_free(&h);
+    if (st_check_crc(st, data, (size_t)data_size)) {
+        st_free_tables(st);
+        return -1;
+    }
     return 0;
 
 fail:
@@ -517,20 +549,22 @@ int st_writer_save(st_writer *w, const char *path)
 {
     strbuf h = {0};
     sb_printf(&h, "{");
-    if (w->nm) {
-        sb_printf(&h, "\"__metadata__\":{");
-        for (int i = 0; i < w->nm; i++) {
-            if (i) sb_printf(&h, ",");
-            sb_json_string(&h, w->mk[i]);
-            sb_printf(&h, ":");
-            sb_json_string(&h, w->mv[i]);
-        }
-        sb_printf(&h, "}");
+    /* the integrity entry last in the metadata (st_check_crc), whatever the caller copied */
+    uint32_t crc = 0;
+    for (int i = 0; i < w->n; i++) crc = mola_crc32(crc, w->e[i].data, w->e[i].nbytes);
+    sb_printf(&h, "\"__metadata__\":{");
+    for (int i = 0; i < w->nm; i++) {
+        if (!strcmp(w->mk[i], ST_CRC_KEY)) continue;
+        sb_json_string(&h, w->mk[i]);
+        sb_printf(&h, ":");
+        sb_json_string(&h, w->mv[i]);
+        sb_printf(&h, ",");
     }
+    sb_printf(&h, "\"%s\":\"%08lx\"}", ST_CRC_KEY, (unsigned long)crc);
     uint64_t off = 0;
     for (int i = 0; i < w->n; i++) {
         const st_entry *e = &w->e[i];
-        if (i || w->nm) sb_printf(&h, ",");
+        sb_printf(&h, ",");
         sb_json_string(&h, e->name);
         sb_printf(&h, ":{\"dtype\":\"%s\",\"shape\":[", st_dtype_name(e->dtype));
         for (int d = 0; d < e->ndim; d++) sb_printf(&h, d ? ",%" PRId64 : "%" PRId64, e->shape[d]);

@@ -119,7 +119,7 @@ if [ -f "$g/gen_input.c" ]; then
   CC=${CC:-cc}
   hostgen() { # hostgen NAME INPUT.c MODEL.c -> runs it, status in $rc, output in $tmp/NAME.out
     # a pool of 512 KiB: the host x86 SIMD kernels take more scratch than the device budget of 256 KiB
-    $CC -std=c99 -O1 -DGEN_POOL_BYTES=524288u -Iarch -Ifixed -Icortexm -I"$g" cortexm/gen_main.c cortexm/plat_host.c cortexm/plat_print.c \
+    $CC -std=c99 -O1 -DGEN_POOL_BYTES=524288u ${4:-} -Iarch -Ifixed -Icortexm -I"$g" cortexm/gen_main.c cortexm/plat_host.c cortexm/plat_print.c \
       "$2" "$3" fixed/*.c arch/*.c -o "$tmp/$1" 2>"$tmp/$1.cc" || { cat "$tmp/$1.cc"; rc=99; return; }
     "$tmp/$1" >"$tmp/$1.out" 2>&1; rc=$?
   }
@@ -134,9 +134,15 @@ if [ -f "$g/gen_input.c" ]; then
   awk 'NR == 30000 && /^[0-9]/ { split($0, a, ","); a[1] = (a[1] + 1) % 256; s = a[1]; for (i = 2; i <= length(a); i++) s = s "," a[i]; print s; next } { print }' \
     "$g/mola_q8.c" >"$tmp/q8.c"
   if cmp -s "$g/mola_q8.c" "$tmp/q8.c"; then bad "targets-gen-model-byte-fails (the patch did not apply)"; else
+    # the boot check (fixed/model.c, .q8 version 3): the image's CRC refuses it before generating
     hostgen q8 "$g/gen_input.c" "$tmp/q8.c"
-    if [ $rc -eq 1 ] && grep -q 'DIFFERENT' "$tmp/q8.out"; then ok "targets-gen-model-byte-fails"
-    else cat "$tmp/q8.out"; bad "targets-gen-model-byte-fails (status $rc)"; fi
+    if [ $rc -eq 1 ] && grep -q 'does not parse: part denoiser: CRC mismatch' "$tmp/q8.out"; then
+      ok "targets-gen-model-byte-refused-at-boot ($(grep FAIL "$tmp/q8.out" | head -1))"
+    else cat "$tmp/q8.out"; bad "targets-gen-model-byte-refused-at-boot (status $rc)"; fi
+    # built with the check skipped (-DFXQ_SKIP_CRC): the image loads and the checksum differs
+    hostgen q8skip "$g/gen_input.c" "$tmp/q8.c" -DFXQ_SKIP_CRC
+    if [ $rc -eq 1 ] && grep -q 'DIFFERENT' "$tmp/q8skip.out"; then ok "targets-gen-model-byte-fails (FXQ_SKIP_CRC)"
+    else cat "$tmp/q8skip.out"; bad "targets-gen-model-byte-fails (FXQ_SKIP_CRC, status $rc)"; fi
   fi
 else
   echo "# targets-gen-host skipped: no $g/gen_input.c (no target ran)"

@@ -292,12 +292,18 @@ static void test_corrupt_v2(void **state)
     memcpy(b, g_buf, g_n);
     put32(b + ((const uint8_t *)g_q.dit.blocks[0].ln1.gamma - g_buf) - 16 - 144 + 16 + 4 * 4, 0x80000000u);
     assert_non_null(fxq_model_parse(&q, b, g_n));
-    /* versions: 3 is unknown; 1 with the denoiser's parts bit is refused */
+    /* versions: 4 is unknown; 1 with the denoiser's parts bit is refused; this version-2
+     * file called version 3 has no part table (its first record is no table): refused */
     memcpy(b, g_buf, g_n);
-    put32(b + 8, 3);
+    put32(b + 8, 4);
     const char *err = fxq_model_parse(&q, b, g_n);
     assert_non_null(err);
     assert_non_null(strstr(err, "version"));
+    memcpy(b, g_buf, g_n);
+    put32(b + 8, MOLA_Q8_VERSION);
+    err = fxq_model_parse(&q, b, g_n);
+    assert_non_null(err);
+    assert_non_null(strstr(err, "CRC mismatch"));
     memcpy(b, g_buf, g_n);
     put32(b + 8, 1);
     assert_non_null(fxq_model_parse(&q, b, g_n));

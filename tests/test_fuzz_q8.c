@@ -98,6 +98,29 @@ static void put32(uint8_t *p, uint32_t v)
     for (int i = 0; i < 4; i++) p[i] = (uint8_t)(v >> (8 * i));
 }
 
+static uint32_t get32(const uint8_t *p)
+{
+    return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
+}
+
+/* A version-3 image patched on purpose gets its part table and CRCs written again
+ * (fxq_model_seal with the table's sizes), so the checks behind the CRCs are
+ * reached; version 1 / 2 images have no CRC.  Returns 0 when the sizes of the
+ * table no longer add up to n (then the image stays as it is). */
+static int reseal(uint8_t *b, size_t n)
+{
+    if (n < MOLA_Q8_HEADER_BYTES + MOLA_Q8_PART_TABLE_BYTES || get32(b + 8) != MOLA_Q8_VERSION) return 1;
+    uint32_t pb[MOLA_Q8_N_PARTS];
+    for (int i = 0; i < MOLA_Q8_N_PARTS; i++) pb[i] = get32(b + MOLA_Q8_HEADER_BYTES + 8 * i);
+    return fxq_model_seal(b, n, pb) == 0;
+}
+
+/* The first record of a seed: after the header (versions 1, 2) or the part table (3). */
+static size_t first_record(const uint8_t *b)
+{
+    return get32(b + 8) == MOLA_Q8_VERSION ? MOLA_Q8_HEADER_BYTES + MOLA_Q8_PART_TABLE_BYTES : MOLA_Q8_HEADER_BYTES;
+}
+
 /* parse a modified copy; the message must contain want */
 static void rejected_with(const uint8_t *b, size_t n, const char *want)
 {
@@ -140,13 +163,15 @@ static void truncations_refused(void **state)
     free(b);
 }
 
-/* Header fields: each corruption gets its own message. */
-static void header_corruptions_refused(void **state)
+/* Header fields: each corruption gets its own message, in a version-2 seed and,
+ * resealed (the CRCs written again after the patch), in a version-3 one. */
+static void header_corruptions_one(const char *name)
 {
-    (void)state;
     size_t n;
-    uint8_t *b = seed("tiny-relu.q8", &n);
+    uint8_t *b = seed(name, &n);
     uint8_t *c = malloc(n + 16);
+    const size_t r0 = first_record(b);
+    const int v3 = get32(b + 8) == MOLA_Q8_VERSION;
     struct {
         size_t off;
         uint32_t v;
@@ -163,38 +188,115 @@ static void header_corruptions_refused(void **state)
     for (size_t k = 0; k < sizeof cases / sizeof cases[0]; k++) {
         memcpy(c, b, n);
         put32(c + cases[k].off, cases[k].v);
+        if (v3 && k >= 2) { /* not resealed: the header's CRC refuses it first */
+            rejected_with(c, n, "part header: CRC mismatch");
+            assert_true(reseal(c, n));
+        }
         rejected_with(c, n, cases[k].want);
     }
     /* record count in the header */
     memcpy(c, b, n);
     put32(c + 24, c[24] + 1u);
+    assert_true(reseal(c, n));
     rejected_with(c, n, "record count");
     /* trailing bytes after the last record (size field patched to match) */
     memcpy(c, b, n);
     memset(c + n, 0, 16);
     put32(c + 16, (uint32_t)(n + 16));
+    if (v3) { /* unsealed: the header's CRC; sealed with the 16 bytes in the last part (text): the walk */
+        rejected_with(c, n + 16, "part header: CRC mismatch");
+        assert_true(!reseal(c, n + 16)); /* the table's sizes do not cover them */
+        put32(c + MOLA_Q8_HEADER_BYTES + 8 * (MOLA_Q8_N_PARTS - 1), 16);
+        assert_true(reseal(c, n + 16));
+    }
     rejected_with(c, n + 16, "trailing");
     /* the first record's tag, element size, sequence number */
     memcpy(c, b, n);
-    put32(c + MOLA_Q8_HEADER_BYTES, 'X');
+    put32(c + r0, 'X');
+    assert_true(reseal(c, n));
     rejected_with(c, n, "out of order");
     memcpy(c, b, n);
-    put32(c + MOLA_Q8_HEADER_BYTES + 4, 8);
+    put32(c + r0 + 4, 8);
+    assert_true(reseal(c, n));
     rejected_with(c, n, "wrong size");
     memcpy(c, b, n);
-    put32(c + MOLA_Q8_HEADER_BYTES + 12, 5);
+    put32(c + r0 + 12, 5);
+    assert_true(reseal(c, n));
     rejected_with(c, n, "sequence");
+    if (v3) { /* the part table itself: a size moved between two parts, a reserved byte */
+        memcpy(c, b, n);
+        put32(c + MOLA_Q8_HEADER_BYTES, get32(c + MOLA_Q8_HEADER_BYTES) + 16);
+        put32(c + MOLA_Q8_HEADER_BYTES + 8, get32(c + MOLA_Q8_HEADER_BYTES + 8) - 16);
+        assert_true(reseal(c, n));
+        rejected_with(c, n, "part table");
+        memcpy(c, b, n);
+        c[MOLA_Q8_HEADER_BYTES + 8 * MOLA_Q8_N_PARTS] = 1;
+        rejected_with(c, n, "part header: CRC mismatch");
+        assert_true(reseal(c, n));
+        rejected_with(c, n, "reserved");
+    }
     free(c);
     free(b);
 }
 
-/* Any weight byte is a valid weight: flipping one keeps the image valid and
- * (for a weight on a live path) changes the decoded motion or the encoder. */
+static void header_corruptions_refused(void **state)
+{
+    (void)state;
+    header_corruptions_one("tiny-relu-v2.q8");
+    header_corruptions_one("tiny-relu.q8");
+}
+
+/* Version 3 (doc/fixed-point.md "Integrity"): every byte of a small image flipped,
+ * one at a time (one bit, at position i mod 8, and all eight bits), is refused: by
+ * the CRC of the part that holds it ("part NAME: CRC mismatch"), or, for the magic
+ * and the version, by their own checks. */
+static void flips_refused_one(const char *name)
+{
+    size_t n;
+    uint8_t *b = seed(name, &n);
+    uint8_t *c = q8_alloc16(n);
+    memcpy(c, b, n);
+    fxq_model m;
+    assert_null(fxq_model_parse(&m, c, n));
+    assert_int_equal(m.version, MOLA_Q8_VERSION);
+    assert_int_equal(m.crc_checked, 1);
+    int by_crc = 0, by_other = 0;
+    for (size_t i = 0; i < n; i++)
+        for (int k = 0; k < 2; k++) {
+            const uint8_t x = k ? 0xFF : (uint8_t)(1u << (i % 8));
+            c[i] ^= x;
+            const char *err = fxq_model_parse(&m, c, n);
+            if (!err) fail_msg("%s: byte %zu ^ 0x%02x accepted", name, i, x);
+            if (strstr(err, "CRC mismatch"))
+                by_crc++;
+            else if (i < 12) /* magic, version */
+                by_other++;
+            else
+                fail_msg("%s: byte %zu ^ 0x%02x refused by '%s', not by a CRC", name, i, x, err);
+            if (i % 97 == 0) q8_check_resealed(c, n); /* the fuzz entry's path: resealed, the checks hold */
+            c[i] ^= x;
+        }
+    print_message("%s: %zu bytes, %d flips refused by a CRC, %d by the magic / version check\n", name, n, by_crc,
+                  by_other);
+    free(c);
+    free(b);
+}
+
+static void every_byte_flip_refused(void **state)
+{
+    (void)state;
+    flips_refused_one("tiny-relu.q8");      /* the VAE */
+    flips_refused_one("tiny-dit-noenc.q8"); /* the deployable layout: decoder + denoiser */
+}
+
+/* Without CRCs (a version-2 seed) any weight byte is a valid weight: flipping one
+ * keeps the image valid and (for a weight on a live path) changes the decoded
+ * motion or the encoder — what version 3's CRCs refuse (every_byte_flip_refused). */
 static void weight_bytes_free(void **state)
 {
     (void)state;
     size_t n;
-    uint8_t *b = seed("tiny-relu.q8", &n);
+    uint8_t *b = seed("tiny-relu-v2.q8", &n);
     int accepted = 0;
     for (size_t off = MOLA_Q8_HEADER_BYTES; off + 16 < n; off += 97) {
         uint8_t *c = malloc(n);
@@ -214,11 +316,12 @@ static void weight_bytes_free(void **state)
  * byte, only their sequence numbers shifted), the same generation, the
  * encoder refused; every truncation and every parts mask that does not
  * match the records refused. */
-static void encoder_less_seed(void **state)
+static void encoder_less_one(const char *full, const char *noenc)
 {
-    (void)state;
     size_t nf, ne;
-    uint8_t *bf = seed("tiny-dit.q8", &nf), *be = seed("tiny-dit-noenc.q8", &ne);
+    uint8_t *bf = seed(full, &nf), *be = seed(noenc, &ne);
+    const size_t R0 = first_record(bf);
+    assert_int_equal(R0, first_record(be));
     uint8_t *af = q8_alloc16(nf), *ae = q8_alloc16(ne);
     memcpy(af, bf, nf);
     memcpy(ae, be, ne);
@@ -241,8 +344,8 @@ static void encoder_less_seed(void **state)
     const uint32_t n_enc_rec = (uint32_t)bf[24] - (uint32_t)be[24];
     assert_true(n_enc_rec > 0);
     assert_memory_equal(bf + 32, be + 32, MOLA_Q8_HEADER_BYTES - 32); /* the config */
-    assert_memory_equal(bf + MOLA_Q8_HEADER_BYTES, be + MOLA_Q8_HEADER_BYTES, mf.stats_bytes);
-    size_t pf = MOLA_Q8_HEADER_BYTES + mf.stats_bytes + mf.enc_bytes, pe = MOLA_Q8_HEADER_BYTES + me.stats_bytes;
+    assert_memory_equal(bf + R0, be + R0, mf.stats_bytes);
+    size_t pf = R0 + mf.stats_bytes + mf.enc_bytes, pe = R0 + me.stats_bytes;
     int recs = 0;
     while (pf < nf) {
         assert_true(pe < ne);
@@ -289,7 +392,7 @@ static void encoder_less_seed(void **state)
     int cases = 0;
     for (size_t cut = 0; cut < ne; cut += 16) {
         assert_int_equal(q8_check(be, cut), 0);
-        if (cut >= MOLA_Q8_HEADER_BYTES) {
+        if (cut >= R0) {
             uint8_t *t = malloc(cut);
             memcpy(t, be, cut);
             put32(t + 16, (uint32_t)cut);
@@ -302,18 +405,22 @@ static void encoder_less_seed(void **state)
     uint8_t *x = malloc(nf);
     memcpy(x, be, ne);
     put32(x + 20, MOLA_PART_VAE | MOLA_PART_DENOISER); /* claims the encoder it does not hold */
+    assert_true(reseal(x, ne));
     rejected_with(x, ne, "");
     memcpy(x, be, ne);
     put32(x + 20, MOLA_Q8_PART_VAE_DECODER); /* the denoiser's records left over */
+    assert_true(reseal(x, ne));
     rejected_with(x, ne, "trailing");
     memcpy(x, be, ne);
     put32(x + 20, MOLA_Q8_PART_VAE_DECODER | MOLA_PART_VAE | MOLA_PART_DENOISER);
+    assert_true(reseal(x, ne));
     rejected_with(x, ne, "parts mask");
     memcpy(x, be, ne);
     put32(x + 8, MOLA_Q8_VERSION_VAE_ONLY); /* version 1 holds the whole VAE only */
     rejected_with(x, ne, "parts mask");
     memcpy(x, bf, nf);
     put32(x + 20, MOLA_Q8_PART_VAE_DECODER | MOLA_PART_DENOISER); /* the encoder's records where the decoder's go */
+    assert_true(reseal(x, nf));
     rejected_with(x, nf, "");
     free(x);
     print_message("%d records equal, %d encoder records left out, %d truncations refused\n", recs, (int)n_enc_rec,
@@ -324,6 +431,13 @@ static void encoder_less_seed(void **state)
     free(be);
 }
 
+static void encoder_less_seed(void **state)
+{
+    (void)state;
+    encoder_less_one("tiny-dit-v2.q8", "tiny-dit-noenc-v2.q8");
+    encoder_less_one("tiny-dit.q8", "tiny-dit-noenc.q8");
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -332,6 +446,7 @@ int main(void)
         cmocka_unit_test(truncations_refused),
         cmocka_unit_test(header_corruptions_refused),
         cmocka_unit_test(weight_bytes_free),
+        cmocka_unit_test(every_byte_flip_refused),
         cmocka_unit_test(encoder_less_seed),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

@@ -740,7 +740,8 @@ static void st_writer_roundtrip(void **state)
     st_writer_free(wr);
     assert_int_equal(st_open(&st, out), 0);
     assert_int_equal(st.n, 7);
-    assert_int_equal(st.n_meta, 0);
+    assert_int_equal(st.n_meta, 1); /* no metadata but the integrity entry */
+    assert_non_null(st_meta(&st, ST_CRC_KEY));
     for (int k = 0; k < 7; k++) {
         snprintf(name, sizeof name, "t\"%d\\\n.x", k);
         const st_tensor *t = st_find(&st, name);
@@ -755,7 +756,34 @@ static void st_writer_roundtrip(void **state)
     uint64_t hl = 0;
     for (int i = 7; i >= 0; i--) hl = hl << 8 | st.file[i];
     assert_int_equal(hl % 8, 0);
+    /* the integrity entry (ST_CRC_KEY): every byte of the data section flipped, one at a
+     * time, is refused by name; the same file without the entry loads (older files) */
+    size_t fn;
+    uint8_t *f = slurp(out, &fn);
+    const size_t d0 = 8 + (size_t)hl;
     st_close(&st);
+    for (size_t i = d0; i < fn; i++) {
+        f[i] ^= (uint8_t)(1u << (i % 8));
+        safetensors bad;
+        assert_int_equal(st_parse(&bad, f, fn, "flip.safetensors"), -1);
+        if (!strstr(mola_last_error(), "flip.safetensors: tensor data: CRC mismatch"))
+            fail_msg("byte %zu: '%s'", i, mola_last_error());
+        f[i] ^= (uint8_t)(1u << (i % 8));
+    }
+    const char *pat = "\"" ST_CRC_KEY "\":\"";
+    size_t key = 0;
+    for (size_t i = 8; !key && i + strlen(pat) <= d0; i++)
+        if (!memcmp(f + i, pat, strlen(pat))) key = i;
+    assert_true(key > 0);
+    for (int k = 0; k < 8; k++) f[key + strlen(pat) + (size_t)k] = (uint8_t)"0000000g"[k]; /* not hex: refused */
+    safetensors bad;
+    assert_int_equal(st_parse(&bad, f, fn, "hex.safetensors"), -1);
+    assert_non_null(strstr(mola_last_error(), "not 8 lowercase hex digits"));
+    f[key + 1] = 'x'; /* another key name: no integrity entry, the file loads */
+    assert_int_equal(st_parse(&bad, f, fn, "old.safetensors"), 0);
+    assert_null(st_meta(&bad, ST_CRC_KEY));
+    st_close(&bad);
+    free(f);
     assert_int_equal(count_tmp_files(), 0);
 }
 

@@ -58,6 +58,7 @@ import argparse
 import json
 import os
 import struct
+import zlib
 import sys
 
 import numpy as np
@@ -187,7 +188,12 @@ def write_safetensors(path, tensors, metadata):
         nb = a.size * 4
         header[name] = {"dtype": "F32", "shape": list(a.shape), "data_offsets": [off, off + nb]}
         off += nb
-    header["__metadata__"] = metadata
+    # the integrity entry ref/safetensors.c checks (doc/fixed-point.md "Integrity"):
+    # zlib's CRC-32 of the whole data section, 8 lowercase hex digits
+    crc = 0
+    for _, a in tensors:
+        crc = zlib.crc32(np.ascontiguousarray(a, dtype="<f4").tobytes(), crc)
+    header["__metadata__"] = dict(metadata, mola_crc32="%08x" % crc)
     hb = json.dumps(header, separators=(",", ":")).encode("utf-8")
     hb += b" " * ((8 - len(hb) % 8) % 8)
     tmp = f"{path}.tmp.{os.getpid()}"

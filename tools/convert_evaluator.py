@@ -23,6 +23,7 @@ import json
 import os
 import pickle
 import struct
+import zlib
 import sys
 
 import numpy as np
@@ -65,6 +66,11 @@ def load_glove(d, prefix="our_vab"):
 def write_safetensors(path, tensors, metadata):
     """Minimal safetensors writer (no third-party package): header padded to 8 bytes, atomic rename."""
     header = {"__metadata__": {str(k): str(v) for k, v in metadata.items()}}
+    # the integrity entry ref/safetensors.c checks: zlib's CRC-32 of the data section
+    crc = 0
+    for _, a in tensors:
+        crc = zlib.crc32(a.astype("<f4").tobytes(), crc)
+    header["__metadata__"]["mola_crc32"] = "%08x" % crc
     off = 0
     for name, a in tensors:
         header[name] = {"dtype": "F32", "shape": list(a.shape), "data_offsets": [off, off + a.nbytes]}

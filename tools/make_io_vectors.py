@@ -13,6 +13,7 @@ import io
 import json
 import os
 import struct
+import zlib
 
 import numpy as np
 
@@ -75,6 +76,9 @@ def main():
         header[name] = {"dtype": names[dt], "shape": list(arr.shape),
                         "data_offsets": [len(data), len(data) + len(raw)]}
         data += raw
+    # the integrity entry st_writer_save writes last in the metadata (ref/safetensors.c
+    # st_check_crc): zlib's CRC-32 of the data section
+    header["__metadata__"]["mola_crc32"] = "%08x" % zlib.crc32(data)
     h = json.dumps(header, separators=(",", ":")).encode()
     h += b" " * (-len(h) % 8)
     with open(os.path.join(OUT, "small.safetensors"), "wb") as f:

@@ -10,7 +10,8 @@
 #   tiny-dit-noenc.q8  the same quantised with --no-encoder (parts: VAE decoder + denoiser)
 # into tests/fuzz/corpus/q8/ (each < 200 KB; the conformance model quantised with
 # its denoiser is 384 KB, too big for a seed).  Deterministic: fixed seeds.
-# tests/fuzz/corpus/q8/tiny-relu-v1.q8 is not made here: the same model written
+# tests/fuzz/corpus/q8/*-v2.q8 and tiny-relu-v1.q8 are not made here: the models written by
+# the version-2 quantiser (before the CRCs of .q8 version 3) and tiny-relu-v1.q8 the same model written
 # by the version-1 quantiser (before .q8 version 2), kept so the fuzzer also
 # starts from a version-1 image (which the parser still loads).
 set -eu

@@ -8,7 +8,7 @@
  *    weights may overflow to Inf and NaN: arithmetic, not a defect of the reader).
  * Seeds: tests/fuzz/corpus/clip_file/ (small files made by tools/convert_clip.py).
  * fuzz-max-len: 400000
- * fuzz-sources: ref/util.c ref/npy.c ref/json.c ref/safetensors.c ref/clip.c ref/clip_tokenizer.c ref/clip_unicode.c ref/clip_entities.c ref/kernels.c -lopenblas */
+ * fuzz-sources: ref/util.c ref/npy.c ref/json.c ref/safetensors.c ref/clip.c ref/clip_tokenizer.c ref/clip_unicode.c ref/clip_entities.c ref/kernels.c arch/mola_arch.c -lopenblas */
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>

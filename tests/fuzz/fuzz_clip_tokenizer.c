@@ -9,7 +9,7 @@
  *  - a rejection records a message naming the input;
  *  - an accepted caption gives [sot, ids..., eot, 0...]: every id below sot,
  *    eot right after the kept ids, zeros after it.
- * fuzz-sources: ref/util.c ref/npy.c ref/json.c ref/safetensors.c ref/clip_tokenizer.c ref/clip_unicode.c ref/clip_entities.c */
+ * fuzz-sources: ref/util.c ref/npy.c ref/json.c ref/safetensors.c ref/clip_tokenizer.c ref/clip_unicode.c ref/clip_entities.c arch/mola_arch.c */
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>

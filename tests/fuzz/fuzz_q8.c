@@ -24,6 +24,12 @@
  *  - with a denoiser (version 2, MOLA_PART_DENOISER): one unconditional
  *    denoiser call at t = 999 and one guided call (cfg 11) at t = 0 on L = 1
  *    and 2 latent frames, with the same arena rules and determinism.
+ *  - a version-3 image is accepted only with every CRC of its part table
+ *    right (crc_checked 1): a mutated version-3 input mostly stops at a CRC,
+ *    so the records behind them are fuzzed through the version-1 / -2 seeds
+ *    (the same record parser, no CRC) and through resealed inputs: a
+ *    version-3 input whose part sizes still tile it is resealed
+ *    (fxq_model_seal) once and parsed again.
  * Output values are not checked (a fuzzed weight gives any s16): the
  * integer kernels saturate by design, what matters is no overflow UB.
  *
@@ -173,11 +179,30 @@ static int q8_check(const uint8_t *data, size_t size)
     return 1;
 }
 
+/* A version-3 input refused (most mutations break a CRC) is resealed once when its
+ * part table's sizes still tile it, so the mutated records are parsed too. */
+static void q8_check_resealed(const uint8_t *data, size_t size)
+{
+    if (q8_check(data, size) || size < MOLA_Q8_HEADER_BYTES + MOLA_Q8_PART_TABLE_BYTES) return;
+    const uint32_t v = (uint32_t)data[8] | (uint32_t)data[9] << 8 | (uint32_t)data[10] << 16 | (uint32_t)data[11] << 24;
+    if (v != MOLA_Q8_VERSION) return;
+    uint32_t pb[MOLA_Q8_N_PARTS];
+    for (int i = 0; i < MOLA_Q8_N_PARTS; i++) {
+        const uint8_t *p = data + MOLA_Q8_HEADER_BYTES + 8 * i;
+        pb[i] = (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
+    }
+    uint8_t *c = malloc(size);
+    if (!c) abort();
+    memcpy(c, data, size);
+    if (fxq_model_seal(c, size, pb) == 0) q8_check(c, size);
+    free(c);
+}
+
 #ifndef FUZZ_Q8_NO_ENTRY
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
-    q8_check(data, size);
+    q8_check_resealed(data, size);
     return 0;
 }
 #endif

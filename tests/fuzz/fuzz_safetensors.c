@@ -5,7 +5,7 @@
  *  - every accepted tensor lies inside the buffer (each byte is read, so
  *    ASan catches an out-of-range data pointer), nbytes = size * itemsize,
  *    and st_find / st_get_f32 agree with the table.
- * fuzz-sources: ref/util.c ref/npy.c ref/json.c ref/safetensors.c */
+ * fuzz-sources: ref/util.c ref/npy.c ref/json.c ref/safetensors.c arch/mola_arch.c */
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
