@@ -122,6 +122,9 @@ bench: all $(BUILD)/bench_c
 	@sh bench/run.sh $(BUILD)
 $(BUILD)/bench_c: bench/bench_c.c $(LIBS)
 	$(CC) $(CFLAGS_REF) -Iarch -Iref bench/bench_c.c $(LIBS) $(LDLIBS) -o $@
+# The integer text encoder against the float one (bench/text_q8.sh).
+$(BUILD)/bench_text_q8: bench/text_q8.c $(LIBS)
+	$(CC) $(CFLAGS_REF) -Iarch -Iref bench/text_q8.c $(LIBS) $(LDLIBS) -o $@
 # CLIP's text embedding, C against PyTorch's encode_text (bench/clip_bench.py; a quiet machine only).
 .PHONY: bench-clip
 bench-clip: all $(BUILD)/bench_clip

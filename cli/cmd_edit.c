@@ -142,12 +142,6 @@ static int edit_q8(const edit_args *a, mola_edit_opts *eo)
     char paths[6][4200], raw[3][4200];
     const mola_config *c = &q.cfg;
     double t0 = mola_now();
-    if (a->text && !a->clip) {
-        mola_error("--text: %s is a .q8 model, which has no text encoder; give --text-emb E.npy (a %d-float text "
-                   "embedding)",
-                   a->model, c->dit_dim);
-        goto done;
-    }
     if (!(q.parts & MOLA_PART_DENOISER)) {
         mola_error("%s: the .q8 model has no denoiser (quantise a model with one)", a->model);
         goto done;
@@ -157,7 +151,8 @@ static int edit_q8(const edit_args *a, mola_edit_opts *eo)
     if (load_control(c, a, &control, &N, &ct)) goto done;
     const int L = mola_latent_frames(c, N), T = L * mola_latent_factor(c);
     if (a->clip ? cli_clip_embed(a->clip, a->text, c->dit_dim, &emb, NULL, NULL)
-                : mola_read_text_emb(a->text_path, c, 1, &emb))
+        : a->text ? mola_q8_text_embed_f(&q, a->model, a->text, &emb) /* the integer text encoder */
+                  : mola_read_text_emb(a->text_path, c, 1, &emb))
         goto done;
     const size_t nz = (size_t)Z * L, nc = (size_t)N * J * 3;
     size_t asz = fxq_edit_arena_size(&q, L, N), dsz = fxq_decode_arena_size(&q, L);

@@ -161,8 +161,8 @@ static int is_q8(const char *path)
 
 /* ---- the integer engine as generator ------------------------------------- */
 
-/* The .q8 model as generator: the float text encoder of `text` embeds each
- * caption, the embedding is quantised to Q16, fxq_generate samples and
+/* The .q8 model as generator: the float text encoder of `text` (or, text NULL,
+ * the .q8's integer text encoder) embeds each caption, the embedding is quantised to Q16, fxq_generate samples and
  * decodes; the rows of one length share one initial-noise stream exactly as
  * eval_float_generator's batched mola_generate draws it (seed ^ len * K, row
  * after row), so the two engines see the same noise sample by sample. */
@@ -214,10 +214,12 @@ static int eval_fixed_generator(void *ctx_, float *motion, int *lens, const eval
             done_[b] = 1;
             for (int i = 0; i < Z * L; i++) noise[i] = mola_randn_q16(&rng);
             mola_quiet = 1;
-            int er = mola_text_encode(ctx->text, emb, req[b].caption->text);
+            int er = ctx->text ? mola_text_encode(ctx->text, emb, req[b].caption->text)
+                               : mola_q8_text_embed(q, "the .q8 model", req[b].caption->text, tq);
             mola_quiet = qt;
             if (er) goto done;
-            for (int i = 0; i < D; i++) tq[i] = mola_q16_of(emb[i]);
+            if (ctx->text)
+                for (int i = 0; i < D; i++) tq[i] = mola_q16_of(emb[i]);
             if (fxq_generate(q, mq, lat, tq, L, ctx->steps, s16, 0, noise, arena, asz)) {
                 mola_error("the integer engine rejected latent length %d", L);
                 goto done;
@@ -319,6 +321,7 @@ int cmd_eval(int argc, char **argv)
     int rc = 2, have_model = 0, have_ev = 0, have_ds = 0;
     fxq_model q;
     uint8_t *qbuf = NULL;
+    int text_model_given = 0;
     mola_model m;
     evaluator ev;
     dataset ds;
@@ -330,6 +333,7 @@ int cmd_eval(int argc, char **argv)
             mola_error("%s: the .q8 has no integer denoiser (quantised without one)", model_path);
             goto done;
         }
+        text_model_given = text_model != NULL;
         if (!text_model) text_model = cli_default_model();
     }
     const char *float_path = fixed ? text_model : model_path;
@@ -411,7 +415,10 @@ int cmd_eval(int argc, char **argv)
     }
 
     eval_float_ctx fc = { &m, &ds, (int)steps, (float)cfg, real_length };
-    eval_fixed_ctx xc = { &q, &m, &ds, (int)steps, (float)cfg, real_length };
+    /* a .q8 with its own text encoder embeds the captions in integers (cli/q8_text.c)
+     * unless --text-model names a float one */
+    eval_fixed_ctx xc = { &q, fixed && (q.parts & MOLA_Q8_PART_TEXT) && !text_model_given ? NULL : &m, &ds,
+                          (int)steps, (float)cfg, real_length };
     eval_generate_fn gen = fixed ? eval_fixed_generator : eval_float_generator;
     void *gctx = fixed ? (void *)&xc : (void *)&fc;
     eval_result res;

@@ -64,7 +64,8 @@ static int generate_q8(const char *model, const char *text_path, const char *cli
     tensor e = { 0 };
     snprintf(what, sizeof what, "(%d)", D);
     if (clip && cli_clip_embed(clip, text, D, &clip_emb, NULL, NULL)) goto done;
-    if (!clip && mola_read_batched(text_path, &e, 1, di, NULL, what, &Bt, df)) goto done;
+    if (!clip && text && mola_q8_text_embed_f(&q, model, text, &clip_emb)) goto done; /* the integer text encoder */
+    if (!clip && !text && mola_read_batched(text_path, &e, 1, di, NULL, what, &Bt, df)) goto done;
     tensor_free(&e);
     if (init_path) {
         snprintf(what, sizeof what, "(%d, %d) for this --length", Z, L);
@@ -75,7 +76,7 @@ static int generate_q8(const char *model, const char *text_path, const char *cli
         }
     }
     const int batched = Bt > 0 || Bn > 0, nb = Bt > Bn ? (Bt ? Bt : 1) : (Bn ? Bn : 1);
-    if (clip) {
+    if (clip || text) {
         emb = mola_calloc((size_t)nb * D, sizeof(float));
         for (int b = 0; emb && b < nb; b++) memcpy(emb + (size_t)b * D, clip_emb, sizeof(float) * D);
         if (!emb) goto done;
@@ -222,11 +223,6 @@ int cmd_generate(int argc, char **argv)
     }
     if (!model) model = cli_default_model();
     if (mola_is_q8(model)) {
-        if (text && !clip) {
-            mola_error("--text: a .q8 model carries no text encoder; give --text-emb E.npy (mola generate --text "
-                       "with the float model writes DIR/text_emb.npy)");
-            return 2;
-        }
         return generate_q8(model, text_path, clip, text, length, steps, cfg, seed, init_path, dir, raw_out);
     }
     if (raw_out) {

@@ -27,7 +27,8 @@ static int info_q8(const char *path)
     printf("vae: latent %d, width %d, down_t %d, depth %d, growth %d\n", c->latent_dim, c->width, c->down_t,
            c->depth, c->dilation_growth);
     const int has_enc = fxq_has_encoder(&q), has_dit = (q.parts & MOLA_PART_DENOISER) != 0;
-    printf("parts: %s%s\n", has_enc ? "vae" : "vae-decoder", has_dit ? " denoiser" : " (no integer denoiser in this file)");
+    printf("parts: %s%s%s\n", has_enc ? "vae" : "vae-decoder", has_dit ? " denoiser" : " (no integer denoiser in this file)",
+           (q.parts & MOLA_Q8_PART_TEXT) ? " text" : "");
     if (!has_enc) printf("encoder: none (no VAE encoder: quantised with --no-encoder)\n");
     printf("flash: %zu bytes (%.1f KiB) in the file\n", q.file_bytes, q.file_bytes / 1024.0);
     if (has_dit) {
@@ -36,11 +37,24 @@ static int info_q8(const char *path)
     }
     /* the flash split (record headers and padding included): the file is
      * header + statistics + encoder + decoder + denoiser */
-    printf("flash split: header %zu + statistics %zu + encoder %zu + decoder %zu + denoiser %zu bytes\n",
-           q.records_at, q.stats_bytes, q.enc_bytes, q.dec_bytes, q.dit_bytes);
+    if (q.parts & MOLA_Q8_PART_TEXT)
+        printf("flash split: header %zu + statistics %zu + encoder %zu + decoder %zu + denoiser %zu + text %zu bytes\n",
+               q.records_at, q.stats_bytes, q.enc_bytes, q.dec_bytes, q.dit_bytes, q.text_bytes);
+    else
+        printf("flash split: header %zu + statistics %zu + encoder %zu + decoder %zu + denoiser %zu bytes\n",
+               q.records_at, q.stats_bytes, q.enc_bytes, q.dec_bytes, q.dit_bytes);
+    if (q.parts & MOLA_Q8_PART_TEXT) { /* fixed/textenc.c: caption tokens -> text_emb in integers */
+        const fxq_text *t = &q.text;
+        printf("text encoder: integer, vocabulary %d words, word dim %d, %d POS classes, BiGRU hidden %d, "
+               "%d tokens, output %d; %zu bytes of flash, arena %zu bytes\n",
+               t->vocab, t->word_dim, t->pos_dim, t->hidden, t->max_tokens, c->dit_dim, q.text_bytes,
+               fxq_text_arena_size(&q));
+    } else {
+        printf("text encoder: none in this file (give --text-emb; `mola quantize` adds it from a model with one)\n");
+    }
     if (q.version == MOLA_Q8_VERSION) { /* fixed/model.c checked every CRC before reading a record */
         printf("integrity: CRC-32 of the header and of every part checked:");
-        const size_t pb[MOLA_Q8_N_PARTS] = { q.stats_bytes, q.enc_bytes, q.dec_bytes, q.dit_bytes, 0 };
+        const size_t pb[MOLA_Q8_N_PARTS] = { q.stats_bytes, q.enc_bytes, q.dec_bytes, q.dit_bytes, q.text_bytes };
         for (int i = 0; i < MOLA_Q8_N_PARTS; i++)
             if (pb[i]) printf(" %s %08lx", fxq_part_name(i), (unsigned long)q.part_crc[i]);
         printf("\n");
@@ -50,9 +64,9 @@ static int info_q8(const char *path)
     }
     if (has_dit) { /* what generation and editing on the device link: everything but the encoder */
         const size_t target = (size_t)1 << 20, img = q.file_bytes - q.enc_bytes;
-        printf("flash deployable (generation + editing: header, statistics, decoder, denoiser and tables; the "
+        printf("flash deployable (generation + editing: header, statistics, decoder, denoiser%s and tables; the "
                "--no-encoder image): %zu bytes (%.1f KiB), target 1 MiB (%zu): %s (%s %zu bytes)\n",
-               img, img / 1024.0, target, img <= target ? "met" : "NOT met", img <= target ? "margin" : "over by",
+               (q.parts & MOLA_Q8_PART_TEXT) ? ", text encoder" : "", img, img / 1024.0, target, img <= target ? "met" : "NOT met", img <= target ? "margin" : "over by",
                img <= target ? target - img : img - target);
     } else {
         printf("flash deployable: n/a (no integer denoiser in this file)\n");

@@ -1,6 +1,6 @@
 /* cmd_quantize.c — `mola quantize --model M.safetensors --calib DIR --out M.q8
  * [--emit-c DIR] [--max-clips N] [--dit-clips N] [--dit-steps S] [--vae-only]
- * [--dit-act-bits 8|16] [--no-encoder] [--no-bias-correction] [--no-gptq]`
+ * [--dit-act-bits 8|16] [--no-encoder] [--no-bias-correction] [--no-gptq] [--no-text]`
  * (issue 7, item 1): calibrate the float model on the motions of a
  * HumanML3D-format folder (the denoiser: guided DDIM runs of S steps on the
  * latents and captions of the first N clips) and write the integer model
@@ -8,7 +8,9 @@
  * the same bytes as a const array for flash.  --no-encoder leaves the VAE
  * encoder's records out (the deployable generation + editing image, parts
  * MOLA_Q8_PART_VAE_DECODER): the same calibration, the other records byte for
- * byte the same. */
+ * byte the same.  The built-in text encoder of the float model, when it has one,
+ * becomes the part MOLA_Q8_PART_TEXT (doc/fixed-point.md "The integer text
+ * encoder"); --no-text leaves it out. */
 #include <stdlib.h>
 
 #include "../ref/model.h"
@@ -20,7 +22,7 @@ int cmd_quantize(int argc, char **argv)
 {
     const char *model = NULL, *calib = NULL, *out = NULL, *emit = NULL;
     long max_clips = 200, dit_clips = 16, dit_steps = 50, act_bits = 16;
-    int vae_only = 0, no_encoder = 0, no_bc = 0, no_gptq = 0;
+    int vae_only = 0, no_encoder = 0, no_bc = 0, no_gptq = 0, no_text = 0;
     cli_opt opts[] = {
         { "--model", OPT_STR, &model, 0, 0, 0 },
         { "--calib", OPT_STR, &calib, 0, 0, 1 },
@@ -34,6 +36,7 @@ int cmd_quantize(int argc, char **argv)
         { "--no-encoder", OPT_FLAG, &no_encoder, 0, 0, 0 },
         { "--no-bias-correction", OPT_FLAG, &no_bc, 0, 0, 0 },
         { "--no-gptq", OPT_FLAG, &no_gptq, 0, 0, 0 },
+        { "--no-text", OPT_FLAG, &no_text, 0, 0, 0 },
     };
     if (cli_parse(argc, argv, opts, (int)(sizeof opts / sizeof opts[0]))) return 2;
     if (act_bits != 8 && act_bits != 16) {
@@ -51,7 +54,7 @@ int cmd_quantize(int argc, char **argv)
     size_t n = 0;
     int rc = 2;
     mola_quantize_opts qo = { calib, max_clips, 0, (int)dit_clips, (int)dit_steps, vae_only, (int)act_bits,
-                              no_encoder, no_bc, no_gptq };
+                              no_encoder, no_bc, no_gptq, no_text };
     if (mola_quantize(&m, &qo, &img, &n)) goto done;
     /* the image must parse before it is written */
     fxq_model q;

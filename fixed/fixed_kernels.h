@@ -351,6 +351,33 @@ void ddim_step_q16(int32_t *z0, int32_t *z_prev, const int32_t *z_t, const int32
 void vae_sample_q16(int32_t *z, const int32_t *mu, const int32_t *logvar, const int32_t *noise, size_t n);
 
 /* ======================================================================
+ * kernels_gru.c — the GRU step of the integer text encoder (fixed/textenc.c;
+ * ref/gru.c gru_bi_forward, torch.nn.GRU's gates; doc/fixed-point.md "The integer
+ * text encoder")
+ * ====================================================================== */
+/* Number formats: pre-activations s16 Q11 (FX_GRU_PRE_FRAC: real = q 2^-11, range
+ * +-16, where sigmoid and tanh are flat to 1e-7), gates Q15, the state h s16 Q15.
+ *   gi (3H) s16 Q11 = W_ih x + b_ih of this token, rows r, z, n (torch's order);
+ *   gh (3H) s16 Q11 = linear_s16(h, whh) (b_hh in its bias);
+ *   r = sigmoid_q15(gi_r + gh_r), z = sigmoid_q15(gi_z + gh_z)    (fx_sigmoid_q15, sig_m/e)
+ *   n = tanh_q15(gi_n + RDBPOT(r gh_n, 15))                       tanh(x) = 2 sigmoid(2x) - 1 (tanh_m/e)
+ *   h' = sat16(n + RDBPOT(z (h - n), 15))                          (1 - z) n + z h
+ * Ranges: 1 <= H <= 4096; h_out may not alias h.  scratch: gru_step_s16_buffer_size(H). */
+#define FX_GRU_PRE_FRAC 11
+typedef struct {
+    fx_linear_params whh;   /* (3H, H) w8, bias b_hh (3H) b64, output Q11 */
+    int32_t sig_m, sig_e;   /* fx_sigmoid_q15 exponent of a Q11 value: 2^-11 log2(e) 2^16 */
+    int32_t tanh_m, tanh_e; /* twice that: sigmoid(2x) */
+} fx_gru_params;
+/* tanh in Q15 of an int32 pre-activation: 2 sigmoid(2x) - 1, clamped to [-32767, 32767]. */
+int32_t fx_tanh_q15(int32_t x, int32_t tanh_m, int32_t tanh_e);
+size_t gru_step_s16_buffer_size(int H);
+void gru_step_s16(int16_t *h_out, const int16_t *h, const int16_t *gi, const fx_gru_params *p, int H,
+                  void *scratch);
+void gru_step_s16_ref(int16_t *h_out, const int16_t *h, const int16_t *gi, const fx_gru_params *p, int H,
+                      void *scratch);
+
+/* ======================================================================
  * kernels_x86.c — the x86-64 host's SIMD level (doc/fixed-point.md "Host SIMD")
  * ====================================================================== */
 /* The level the x86 kernels run at: 0 = portable C, 1 = AVX2, 2 = AVX-512 VNNI, the

@@ -144,6 +144,29 @@ static int run_linear_s16_s32(run *x)
     return FX_OK;
 }
 
+/* params [H, sig_m, sig_e, tanh_m, tanh_e]; in h (H) s16 Q15, gi (3H) s16 Q11, w (3H, H), bias (3H)
+ * i64 or empty, mult, shift (3H); out h' (H) (fixed/kernels_gru.c). */
+static int run_gru_step_s16(run *x)
+{
+    NEED(x->np == 5 && Q[0] >= 1 && Q[0] <= 4096 && Q[1] >= 0 && shift_ok(Q[2]) && Q[3] >= 0 && shift_ok(Q[4]),
+         "gru_step_s16: parameters");
+    const int H = Q[0];
+    INPUT(0, FX_I16, H);
+    INPUT(1, FX_I16, 3 * H);
+    INPUT(2, FX_I8, (int64_t)3 * H * H);
+    OPTIONAL(3, FX_I64, 3 * H);
+    INPUT(4, FX_I32, 3 * H);
+    INPUT(5, FX_I32, 3 * H);
+    NEED(mults_ok(IN(4, int32_t), 3 * H) && shifts_ok(IN(5, int32_t), 3 * H), "gru_step_s16: multipliers");
+    const fx_gru_params p = {{IN(2, int8_t), OPT(3, int64_t), IN(4, int32_t), IN(5, int32_t), -32768, 32767},
+                             Q[1], Q[2], Q[3], Q[4]};
+    OUTPUT(int16_t, H);
+    void *scr;
+    SCRATCH(scr, gru_step_s16_buffer_size(H));
+    (REF ? gru_step_s16_ref : gru_step_s16)(OUT(int16_t), IN(0, int16_t), IN(1, int16_t), &p, H, scr);
+    return FX_OK;
+}
+
 /* params [Cin, T, Cout, K, stride, pad, dilation, act_min, act_max, act, leaky_m, leaky_e, layout]
  * (layout 0: dense (Cout, Tout), 1: transposed (Tout, Cout), i.e. out_cs 1, out_ts Cout);
  * in x (Cin, T) s16, w (Cout, Cin, K), bias (Cout) i64 or empty, mult, shift (Cout). */
@@ -664,6 +687,7 @@ static const struct {
     {"requantize_s16", run_requantize_s16},
     {"layernorm_s16", run_layernorm_s16},
     {"silu_s16", run_silu_s16},
+    {"gru_step_s16", run_gru_step_s16},
     {"swiglu_s16", run_swiglu_s16},
     {"softmax_q15", run_softmax_q15},
     {"rotary_s16", run_rotary_s16},

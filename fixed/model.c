@@ -352,6 +352,63 @@ static const char *check_table(fxq_model *m, const uint8_t *buf, size_t n, uint3
     return NULL;
 }
 
+/* The text part (version 3, MOLA_Q8_PART_TEXT; ref/quantize.c text_records):
+ * P, V words, E word table, E pos table, E h0, per direction gi W B M S and
+ * gh W B M S, lin1 W B M S, LN G B, lin2 W B M S. */
+static void parse_text(reader *r, fxq_text *t, const mola_config *c)
+{
+    const int32_t *p = take(r, 'P', 4, MOLA_Q8_PARAMS);
+    if (!p) return;
+    if (p[0] != FXQ_TEXT_KIND) {
+        r->err = "text record of another kind";
+        return;
+    }
+    t->vocab = p[1];
+    t->word_dim = p[2];
+    t->pos_dim = p[3];
+    t->hidden = p[4];
+    t->max_tokens = p[5];
+    if (t->vocab < 3 || t->vocab > 65536 || t->word_dim < 1 || t->word_dim > 1024 || t->pos_dim < 1 ||
+        t->pos_dim > 64 || t->hidden < 1 || t->hidden > MOLA_Q8_MAX_TEXT_HIDDEN || t->max_tokens < 2 ||
+        t->max_tokens > MOLA_Q8_MAX_TEXT_TOKENS || p[15] < t->vocab || p[15] > (1 << 24)) {
+        r->err = "text encoder sizes out of range";
+        return;
+    }
+    t->sig_m = p[6];
+    t->sig_e = p[7];
+    t->tanh_m = p[8];
+    t->tanh_e = p[9];
+    t->leaky_m = p[13];
+    t->leaky_e = p[14];
+    check_ms(r, t->sig_m, t->sig_e, "text encoder gate parameters out of range");
+    check_ms(r, t->tanh_m, t->tanh_e, "text encoder gate parameters out of range");
+    check_ms(r, t->leaky_m, t->leaky_e, "text encoder activation parameters out of range");
+    const int W = t->word_dim, H = t->hidden, D = c->dit_dim;
+    t->words_bytes = (size_t)p[15];
+    t->words = take(r, 'V', 1, (uint32_t)p[15]);
+    if (r->err) return;
+    int nw = 0, empty = 0; /* exactly vocab non-empty NUL-terminated words */
+    for (size_t i = 0; i < t->words_bytes; i++)
+        if (t->words[i] == 0) {
+            if (i == 0 || t->words[i - 1] == 0) empty = 1;
+            nw++;
+        }
+    if (empty || nw != t->vocab || t->words[t->words_bytes - 1] != 0) {
+        r->err = "text encoder vocabulary malformed";
+        return;
+    }
+    t->word_tab = take(r, 'E', 2, (uint32_t)t->vocab * (uint32_t)W);
+    t->pos_tab = take(r, 'E', 2, (uint32_t)t->pos_dim * (uint32_t)W);
+    t->h0 = take(r, 'E', 2, (uint32_t)(2 * H));
+    for (int d = 0; d < 2; d++) {
+        parse_linear(r, &t->gi[d], W, 3 * H, 1);
+        parse_linear(r, &t->gh[d], H, 3 * H, 1);
+    }
+    parse_linear(r, &t->lin1, 2 * H, H, 1);
+    parse_ln(r, &t->ln, p + 10, H);
+    parse_linear(r, &t->lin2, H, D, 1);
+}
+
 const char *fxq_model_parse(fxq_model *m, const uint8_t *buf, size_t n)
 {
     memset(m, 0, sizeof *m);
@@ -371,6 +428,10 @@ const char *fxq_model_parse(fxq_model *m, const uint8_t *buf, size_t n)
     if (rd32(buf + 16) != n) return "file size does not match the header (truncated or padded)";
     m->version = (int)version;
     m->parts = s32_from_u32(rd32(buf + 20)); /* any 32 bits: checked against the masks below */
+    const int has_text = (m->parts & MOLA_Q8_PART_TEXT) != 0;
+    if (has_text && (version != MOLA_Q8_VERSION || !(m->parts & MOLA_PART_DENOISER)))
+        return "unknown parts mask (the text encoder needs version 3 and the denoiser)";
+    m->parts &= ~MOLA_Q8_PART_TEXT; /* the checks below are the version-2 masks */
     if (version == MOLA_Q8_VERSION_VAE_ONLY && m->parts != MOLA_PART_VAE)
         return "unknown parts mask (version 1 holds the VAE only)";
     if (version != MOLA_Q8_VERSION_VAE_ONLY && m->parts != MOLA_PART_VAE && m->parts != (MOLA_PART_VAE | MOLA_PART_DENOISER) &&
@@ -444,11 +505,16 @@ const char *fxq_model_parse(fxq_model *m, const uint8_t *buf, size_t n)
         parse_dit(&r, &m->dit, c);
     }
     m->dit_bytes = r.pos - at;
+    at = r.pos;
+    if (has_text) m->parts |= MOLA_Q8_PART_TEXT;
+    if (!r.err && has_text) parse_text(&r, &m->text, c);
+    m->text_bytes = r.pos - at;
     if (r.err) return r.err;
     if (r.pos != n) return "trailing bytes after the last record";
     if (rd32(buf + 24) != r.seq) return "record count does not match the header";
     if (version == MOLA_Q8_VERSION) { /* the walk must end each part where the table says */
-        const size_t walked[MOLA_Q8_N_PARTS] = { m->stats_bytes, m->enc_bytes, m->dec_bytes, m->dit_bytes, 0 };
+        const size_t walked[MOLA_Q8_N_PARTS] = { m->stats_bytes, m->enc_bytes, m->dec_bytes, m->dit_bytes,
+                                                 m->text_bytes };
         for (int i = 0; i < MOLA_Q8_N_PARTS; i++)
             if (walked[i] != part_bytes[i]) return "a part's records do not match its size in the part table";
     }

@@ -49,6 +49,10 @@
  * the denoiser only, so this is the deployable image (doc/fixed-point.md
  * "The .q8 file").  arch/mola_arch.h's MOLA_PART_* are 1, 2, 4. */
 #define MOLA_Q8_PART_VAE_DECODER 8
+/* Parts mask bit of the built-in text encoder (version 3, with the denoiser): its
+ * records follow the denoiser's, part 4 of the part table (doc/fixed-point.md
+ * "The integer text encoder"). */
+#define MOLA_Q8_PART_TEXT 16
 
 /* A real positive scale as a Q31 mantissa and an exponent:
  * S = m * 2^(e - 31), m in [2^30, 2^31) (or 0 for a zero scale).  Only the
@@ -164,6 +168,30 @@ typedef struct {
     fxq_linear proj_out;        /* (Z, D): (I + postprocess_conv) project_out, folded; output int32 Q16 */
 } fxq_dit;
 
+/* ---- the integer text encoder (fixed/textenc.c; ref/textenc.h, the T2M
+ * evaluator's text side): tokens (word ids, POS classes) -> text_emb (dit_dim) Q16.
+ *   x_t (W) s16 at S_x = word_tab[id] + pos_tab[pos]       word vectors + pos_emb (bias folded)
+ *   gi (3H) s16 Q11  = gi[d](x_t)                          input_emb folded into W_ih
+ *   h (H) s16 Q15, from h0[d], gru_step_s16 over the tokens (d = 1: backwards)
+ *   [h_fwd | h_bwd] -> lin1 (H) s16 -> LayerNorm -> LeakyReLU 0.2 -> lin2 (D) Q16 */
+#define MOLA_Q8_MAX_TEXT_HIDDEN 256 /* H a .q8 may hold (the built-in encoder has 96) */
+#define MOLA_Q8_MAX_TEXT_TOKENS 64  /* max_tokens (sos + words + eos; the built-in 22) */
+#define FXQ_TEXT_KIND 18            /* P[0] of the text part's parameter record */
+typedef struct {
+    int vocab, word_dim, pos_dim, hidden, max_tokens;
+    const char *words;          /* vocab NUL-terminated words, row order ("unk", "sos", "eos" first) */
+    size_t words_bytes;
+    const int16_t *word_tab;    /* (vocab, W) at S_x */
+    const int16_t *pos_tab;     /* (pos_dim, W) at S_x: pos_emb.weight column + pos_emb.bias */
+    const int16_t *h0;          /* (2, H) Q15: the learned initial states */
+    fxq_linear gi[2], gh[2];    /* per direction: (3H, W) + b -> Q11; (3H, H) + b_hh -> Q11 */
+    int32_t sig_m, sig_e, tanh_m, tanh_e;
+    fxq_linear lin1;            /* (H, 2H) + b, input Q15 -> s16 */
+    fxq_ln ln;                  /* LayerNorm (H) */
+    int32_t leaky_m, leaky_e;   /* LeakyReLU 0.2 */
+    fxq_linear lin2;            /* (D, H) + b -> Q16 text_emb */
+} fxq_text;
+
 typedef struct {
     mola_config cfg;
     int parts;                    /* MOLA_PART_VAE (| MOLA_PART_DENOISER, version 2), or
@@ -177,6 +205,8 @@ typedef struct {
     uint32_t part_crc[MOLA_Q8_N_PARTS];
     int crc_checked;
     fxq_dit dit;                  /* valid when parts & MOLA_PART_DENOISER */
+    fxq_text text;                /* valid when parts & MOLA_Q8_PART_TEXT */
+    size_t text_bytes;            /* the text part's record bytes (0 without it) */
     int n_enc, n_dec;             /* n_enc 0: no encoder in the file (MOLA_Q8_PART_VAE_DECODER) */
     fxq_scale enc_in_scale;       /* encoder input s16 (Cin, T): real = q * S (the float boundary quantises) */
     fxq_layer enc[MOLA_MAX_OPS];  /* trunk (mola_arch_vae_encoder) */
@@ -209,6 +239,17 @@ const char *fxq_part_name(int i);
  * The quantiser calls it last; a test that patches a record calls it again to
  * reach the checks behind the CRCs.  Returns 0, -1 when the sizes do not add up. */
 int fxq_model_seal(uint8_t *img, size_t n, const uint32_t *part_bytes);
+
+/* ---- the integer text encoder (fixed/textenc.c) ----------------------------
+ * text_emb (dit_dim) Q16 of one token sequence: ids, pos (n) the word indices and
+ * POS classes of sos, the words, eos (ref/textenc.c textenc_sequence makes them;
+ * n in [1, max_tokens], no padding), as the float encoder's evaluator_text_forward_ids.
+ * Returns 0, -1 on bad sizes / ids / no text part / arena too small. */
+size_t fxq_text_arena_size(const fxq_model *m);
+int fxq_text_encode(const fxq_model *m, int32_t *text_q16, const int32_t *ids, const int32_t *pos, int n,
+                    void *arena, size_t arena_bytes);
+/* The word index of word in the text part's vocabulary, or -1. */
+int fxq_text_word_index(const fxq_model *m, const char *word);
 
 /* ---- the integer VAE (fixed/vae.c) -------------------------------------- */
 

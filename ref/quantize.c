@@ -18,6 +18,7 @@
 #include "dataset.h"
 #include "kernels.h"
 #include "quantize.h"
+#include "textenc.h"
 #include "util.h"
 
 void mola_quantize_multiplier(double M, int32_t *q, int32_t *e)
@@ -1036,6 +1037,136 @@ static void dit_records(writer *w, const mola_model *m, const dit_stats *st, int
 
 /* ---- the calibration run and the image --------------------------------------- */
 
+/* ---- the built-in text encoder (part MOLA_Q8_PART_TEXT; fixed/textenc.c runs it;
+ * doc/fixed-point.md "The integer text encoder").  No calibration: every scale comes
+ * from a bound of the weights (the GRU state is in [-1, 1] by construction, tanh and
+ * convex combinations of h0 (|h0| < 1, checked)), so any caption stays in range. */
+
+/* 1: the text part can be written for this model (a text encoder of the sizes the
+ * parser accepts, output = dit_dim, |h0| < 1). */
+static int text_quantizable(const mola_model *m)
+{
+    if (!m->textenc) return 0;
+    const evaluator *ev = &m->textenc->ev;
+    const evaluator_config *ec = &ev->cfg;
+    if (!ev->w.word_vectors || !ev->vocab_words || ec->coemb != m->cfg.dit_dim) return 0;
+    if (ec->text_hidden > MOLA_Q8_MAX_TEXT_HIDDEN || ec->max_tokens > MOLA_Q8_MAX_TEXT_TOKENS) return 0;
+    for (int i = 0; i < 2 * ec->text_hidden; i++)
+        if (!(fabs(ev->w.txt_h0[i]) < 1.0)) return 0;
+    return 1;
+}
+
+static void table_rec(writer *w, const double *v, size_t n, double S)
+{
+    int16_t *q = malloc(sizeof(int16_t) * n + 8);
+    if (!q) {
+        w->oom = 1;
+        return;
+    }
+    for (size_t i = 0; i < n; i++) {
+        int32_t x = round_away(v[i] / S);
+        q[i] = (int16_t)(x < -32767 ? -32767 : x > 32767 ? 32767 : x);
+    }
+    record(w, 'E', 2, (uint32_t)n, q);
+    free(q);
+}
+
+static void text_records(writer *w, const mola_model *m)
+{
+    const evaluator *ev = &m->textenc->ev;
+    const evaluator_config *ec = &ev->cfg;
+    const evaluator_weights *tw = &ev->w;
+    const int V = ec->vocab, W = ec->word_dim, Pd = ec->pos_dim, H = ec->text_hidden, D = m->cfg.dit_dim;
+    const int H3 = 3 * H;
+    const double S_h = 1.0 / 32768, S_pre = 1.0 / (1 << FX_GRU_PRE_FRAC);
+    size_t nwb = 0;
+    for (int i = 0; i < V; i++) nwb += strlen(ev->vocab_words[i]) + 1;
+    size_t nd = (size_t)V * W + (size_t)Pd * W + 2 * (size_t)H + (size_t)H3 * W + (size_t)H3 + (size_t)D;
+    double *buf = calloc(nd + 1, sizeof(double)), *So = calloc((size_t)(H3 > D ? H3 : D) + 1, sizeof(double));
+    float *bf = calloc((size_t)H3 + 1, sizeof(float));
+    char *words = malloc(nwb + 1);
+    if (!buf || !So || !bf || !words) {
+        w->oom = 1;
+        goto done;
+    }
+    /* x = word vector + pos_emb(onehot) at one scale: |x| <= max|wv| + max|pos column + bias| */
+    double aw = 0, ap = 0;
+    for (size_t i = 0; i < (size_t)V * W; i++) aw = fmax(aw, fabs(tw->word_vectors[i]));
+    double *wt = buf, *pt = buf + (size_t)V * W, *h0 = pt + (size_t)Pd * W, *Wf = h0 + 2 * H;
+    for (int p = 0; p < Pd; p++)
+        for (int k = 0; k < W; k++) {
+            pt[(size_t)p * W + k] = (double)tw->pos_w[(size_t)k * Pd + p] + tw->pos_b[k];
+            ap = fmax(ap, fabs(pt[(size_t)p * W + k]));
+        }
+    const double S_x = aw + ap > 0 ? (aw + ap) / 32767.0 : 1.0;
+    for (size_t i = 0; i < (size_t)V * W; i++) wt[i] = tw->word_vectors[i];
+    for (int i = 0; i < 2 * H; i++) h0[i] = tw->txt_h0[i];
+    /* lin1's output bound (|h| <= 1): max_o sum_i |W1[o,i]| + |b1[o]|; LayerNorm's: sqrt(H) max|g| + max|b| */
+    double b1 = 0, gmax = 0, bmax = 0;
+    for (int o = 0; o < H; o++) {
+        double sum = fabs(tw->txt_head.lin1_b[o]);
+        for (int i = 0; i < 2 * H; i++) sum += fabs(tw->txt_head.lin1_w[(size_t)o * 2 * H + i]);
+        b1 = fmax(b1, sum);
+        gmax = fmax(gmax, fabs(tw->txt_head.ln_w[o]));
+        bmax = fmax(bmax, fabs(tw->txt_head.ln_b[o]));
+    }
+    const double S_1 = b1 > 0 ? b1 / 32767.0 : 1.0;
+    const double lnb = sqrt((double)H) * gmax + bmax, S_ln = lnb > 0 ? lnb / 32767.0 : 1.0;
+    int32_t p[MOLA_Q8_PARAMS] = { 0 };
+    p[0] = FXQ_TEXT_KIND;
+    p[1] = V;
+    p[2] = W;
+    p[3] = Pd;
+    p[4] = H;
+    p[5] = ec->max_tokens;
+    const double L2E = 1.4426950408889634;
+    mola_quantize_multiplier(S_pre * L2E * 65536.0, &p[6], &p[7]);
+    mola_quantize_multiplier(2 * S_pre * L2E * 65536.0, &p[8], &p[9]);
+    mola_quantize_multiplier(EVAL_LEAKY_SLOPE, &p[13], &p[14]);
+    p[15] = (int32_t)nwb;
+    writer arr = { 0 };
+    arr.seq = w->seq + 1;
+    for (int i = 0, at = 0; i < V; i++) {
+        size_t len = strlen(ev->vocab_words[i]) + 1;
+        memcpy(words + at, ev->vocab_words[i], len);
+        at += (int)len;
+    }
+    record(&arr, 'V', 1, (uint32_t)nwb, words);
+    table_rec(&arr, wt, (size_t)V * W, S_x);
+    table_rec(&arr, pt, (size_t)Pd * W, S_x);
+    table_rec(&arr, h0, 2 * (size_t)H, S_h);
+    for (int d = 0; d < 2; d++) {
+        const evaluator_gru *g = &tw->txt_gru[d];
+        /* input_emb folded into W_ih: W' = W_ih W_in (3H, W), b' = W_ih b_in + b_ih */
+        for (int o = 0; o < H3; o++) {
+            double bsum = g->b_ih[o];
+            for (int j = 0; j < H; j++) bsum += (double)g->w_ih[(size_t)o * H + j] * tw->txt_in_b[j];
+            bf[o] = (float)bsum;
+            for (int k = 0; k < W; k++) {
+                double acc = 0;
+                for (int j = 0; j < H; j++) acc += (double)g->w_ih[(size_t)o * H + j] * tw->txt_in_w[(size_t)j * W + k];
+                Wf[(size_t)o * W + k] = acc;
+            }
+        }
+        fill(So, H3, S_pre);
+        linear_rec(&arr, Wf, bf, W, H3, S_x, So, NULL, NULL);
+        linear_rec_f(&arr, g->w_hh, g->b_hh, H, H3, S_h, S_pre, NULL, NULL);
+    }
+    linear_rec_f(&arr, tw->txt_head.lin1_w, tw->txt_head.lin1_b, 2 * H, H, S_h, S_1, NULL, NULL);
+    ln_rec(&arr, p + 10, tw->txt_head.ln_w, tw->txt_head.ln_b, H, S_1, S_ln);
+    linear_rec_f(&arr, tw->txt_head.lin2_w, tw->txt_head.lin2_b, H, D, S_ln, 1.0 / 65536, NULL, NULL);
+    record(w, 'P', 4, MOLA_Q8_PARAMS, p);
+    put(w, arr.buf, arr.n);
+    w->seq = arr.seq;
+    if (arr.oom) w->oom = 1;
+    free(arr.buf);
+done:
+    free(buf);
+    free(So);
+    free(bf);
+    free(words);
+}
+
 int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **img, size_t *nimg)
 {
     const mola_config *c = &m->cfg;
@@ -1276,6 +1407,10 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
         dit_records(&w, m, dst, opt->dit_act_bits, bc);
     }
     part_bytes[3] = (uint32_t)(w.n - part_at);
+    part_at = w.n;
+    const int with_text = with_dit && !opt->no_text && text_quantizable(m);
+    if (with_text) text_records(&w, m);
+    part_bytes[4] = (uint32_t)(w.n - part_at);
     if (w.oom) {
         mola_error("out of memory while writing the .q8 image");
         goto done;
@@ -1284,7 +1419,8 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *opt, uint8_t **
     memcpy(w.buf, MOLA_Q8_MAGIC, 8);
     uint32_t hv[5] = { MOLA_Q8_VERSION, 1 /* MOLA_FIXED_ROUNDING_ID */,
                        (uint32_t)w.n,
-                       (opt->no_encoder ? MOLA_Q8_PART_VAE_DECODER : MOLA_PART_VAE) | (with_dit ? MOLA_PART_DENOISER : 0),
+                       (opt->no_encoder ? MOLA_Q8_PART_VAE_DECODER : MOLA_PART_VAE) | (with_dit ? MOLA_PART_DENOISER : 0) |
+                           (with_text ? MOLA_Q8_PART_TEXT : 0),
                        w.seq };
     for (int i = 0; i < 5; i++)
         for (int j = 0; j < 4; j++) w.buf[8 + 4 * i + j] = (uint8_t)(hv[i] >> (8 * j));

@@ -45,6 +45,8 @@ typedef struct {
                               (doc/fixed-point.md "Bias correction") */
     int no_gptq;            /* 1: the denoiser's weights rounded to nearest; 0 (default): GPTQ rounding
                               with the calibration's E[x x^T] (doc/fixed-point.md "Bias correction") */
+    int no_text;            /* 1: leave out the built-in text encoder (part MOLA_Q8_PART_TEXT); 0: written
+                              when the float model has one and the denoiser is quantised */
 } mola_quantize_opts;
 
 /* Calibrate m on the folder and serialise the .q8 image into *img (*n bytes,
@@ -56,6 +58,13 @@ int mola_quantize(const mola_model *m, const mola_quantize_opts *o, uint8_t **im
 /* Write DIR/mola_q8.h and DIR/mola_q8.c: the image as one
  * `const uint8_t mola_q8_model[]` 16-byte aligned array (flash) and its size. */
 int mola_q8_emit_c(const uint8_t *img, size_t n, const char *dir);
+
+/* --text on a .q8 (ref/q8_text.c): the caption's text_emb (dit_dim) Q16 from the
+ * model's integer text encoder (ref/text.c's tokenizer, ref/textenc.c's sequence
+ * rule with the .q8's vocabulary, fixed/textenc.c); the _f form as floats (q / 2^16,
+ * exact; a new buffer).  Errors name the model ("carries no text encoder ..."). */
+int mola_q8_text_embed(const fxq_model *q, const char *model, const char *caption, int32_t *text_q16);
+int mola_q8_text_embed_f(const fxq_model *q, const char *model, const char *caption, float **emb);
 
 /* Is this file a .q8 (by magic, not by name)?  1 yes, 0 no (or unreadable). */
 int mola_is_q8(const char *path);

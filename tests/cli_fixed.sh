@@ -110,7 +110,8 @@ a, b, c = (np.load(f"{t}/{d}/latent.npy") for d in ("gs1", "gs2", "gs3"))
 print("ok generate_q8_seed" if np.array_equal(a, b) and not np.array_equal(a, c) else "FAIL generate_q8_seed")
 PYEOF
 "$MOLA" --quiet quantize --model $M --calib "$T/calib" --out "$T/vae.q8" --vae-only --max-clips 4 2>"$T/err" || bad quantize_vae_only "$(cat "$T/err")"
-"$MOLA" info "$T/vae.q8" | grep -q "version 1" && ok q8_version1 || bad q8_version1
+# --vae-only: the VAE alone (parts mask 1), written as version 3 since the CRCs (doc/fixed-point.md "The .q8 file")
+"$MOLA" info "$T/vae.q8" >"$T/vae.info" && grep -q "version 3" "$T/vae.info" && grep -q "^parts: vae (no integer denoiser" "$T/vae.info" && ok q8_vae_only_v3 || bad q8_vae_only_v3
 expect_fail denoise_q8_no_denoiser "no integer denoiser" "$T/o.npy" -- "$MOLA" denoise --model "$T/vae.q8" --latent $V/den_zt.npy --timestep 5 --text-emb $V/den_text.npy --out "$T/o.npy"
 expect_fail generate_q8_text "--text-emb" "$T/go" -- "$MOLA" generate --model $Q --text "a person walks" --out "$T/go"
 n=$(wc -c <$Q)

@@ -105,6 +105,6 @@ tamper() {
     bad "kernels-tamper-$1-under-ref: $(tail -n 1 "$tmp/$1-ref.out")"
   fi
 }
-tamper linear FX_TAMPER_LINEAR "linear_s16 linear_s16_s32"
+tamper linear FX_TAMPER_LINEAR "gru_step_s16 linear_s16 linear_s16_s32"  # the GRU step runs the fast linear
 tamper conv FX_TAMPER_CONV "conv1d_s16 conv1d_s16_s32"
 exit 0

@@ -340,7 +340,7 @@ static void test_degenerate(void **state)
     assert_int_equal(mola_model_load(&m, "vectors/ref/small/model.safetensors", 0), 0);
     float *g1 = (float *)m.dit.g_w1;
     memset(g1, 0, sizeof(float) * 128 * 128);
-    mola_quantize_opts o = { dir, 6, 0, 2, 4, 0, 0, 0, 0, 0 };
+    mola_quantize_opts o = { dir, 6, 0, 2, 4, 0, 0, 0, 0, 0, 0 };
     uint8_t *img = NULL;
     size_t n = 0;
     assert_int_equal(mola_quantize(&m, &o, &img, &n), 0);

@@ -38,7 +38,7 @@ static int setup(void **state)
     synth_summary sum;
     if (synth_corpus(g_dir, 24, 7, SYNTH_V1, 1, &sum)) return -1;
     if (mola_model_load(&g_m, "vectors/ref/small/model.safetensors", 0)) return -1;
-    mola_quantize_opts o = { g_dir, 0, 0, 0, 0, 0, 0, 0, 0, 0 };
+    mola_quantize_opts o = { g_dir, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0 };
     return mola_quantize(&g_m, &o, &g_img, &g_n);
 }
 
@@ -145,7 +145,7 @@ static void test_deterministic(void **state)
     (void)state;
     uint8_t *img2;
     size_t n2;
-    mola_quantize_opts o = { g_dir, 0, 0, 0, 0, 0, 0, 0, 0, 0 };
+    mola_quantize_opts o = { g_dir, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0 };
     assert_int_equal(mola_quantize(&g_m, &o, &img2, &n2), 0);
     assert_int_equal((int)n2, (int)g_n);
     assert_memory_equal(img2, g_img, g_n);
@@ -183,7 +183,7 @@ static double dec_sqnr_vs_oracle(const fxq_model *q)
 static void test_rounding_vs_oracle(void **state)
 {
     (void)state;
-    mola_quantize_opts o = { g_dir, 0, 0, 0, 0, 0, 0, 0, 1, 1 };
+    mola_quantize_opts o = { g_dir, 0, 0, 0, 0, 0, 0, 0, 1, 1, 0 };
     uint8_t *img0;
     size_t n0;
     assert_int_equal(mola_quantize(&g_m, &o, &img0, &n0), 0);
@@ -312,7 +312,7 @@ static void test_degenerate(void **state)
     b[0] = 0;
     uint8_t *img;
     size_t n;
-    mola_quantize_opts o = { g_dir, 3, 0, 0, 0, 0, 0, 0, 0, 0 };
+    mola_quantize_opts o = { g_dir, 3, 0, 0, 0, 0, 0, 0, 0, 0, 0 };
     assert_int_equal(mola_quantize(&m, &o, &img, &n), 0);
     fxq_model q;
     assert_null(fxq_model_parse(&q, img, n));

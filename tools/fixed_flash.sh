@@ -31,10 +31,12 @@ Q8_FLAGS=--no-encoder sh tools/make_bundled_q8.sh "$tmp/gen.q8" "" "$mola" "$mod
 "$mola" info "$tmp/gen.q8" >"$tmp/info_gen"
 target=1048576
 # the split: "flash split: header H + statistics S + encoder E + decoder D + denoiser N bytes"
-split=$(sed -n 's/^flash split: header \([0-9]*\) + statistics \([0-9]*\) + encoder \([0-9]*\) + decoder \([0-9]*\) + denoiser \([0-9]*\) bytes$/\1 \2 \3 \4 \5/p' "$tmp/info_full")
+# (version 3: "+ text T" when the file holds the integer text encoder)
+split=$(sed -n 's/^flash split: header \([0-9]*\) + statistics \([0-9]*\) + encoder \([0-9]*\) + decoder \([0-9]*\) + denoiser \([0-9]*\)\( + text \([0-9]*\)\)\{0,1\} bytes$/\1 \2 \3 \4 \5 x\7/p' "$tmp/info_full")
 [ -n "$split" ] || { echo "mola info printed no flash split" >&2; exit 2; }
 set -- $split
-hdr=$1 stats=$2 enc=$3 dec=$4 dit=$5
+hdr=$1 stats=$2 enc=$3 dec=$4 dit=$5 txt=${6#x}
+txt=${txt:-0}
 full=$(wc -c <"$tmp/full.q8")
 gen=$(wc -c <"$tmp/gen.q8")
 dep=$(sed -n 's/^flash deployable .*image): \([0-9]*\) bytes.*/\1/p' "$tmp/info_full")
@@ -50,7 +52,8 @@ echo "| — header + normalisation statistics | $((hdr + stats)) | $(kib $((hdr 
 echo "| — VAE encoder (only \`mola encode\` uses it) | $enc | $(kib "$enc") | |"
 echo "| — VAE decoder | $dec | $(kib "$dec") | |"
 echo "| — denoiser (weights, biases, multipliers, shifts, LayerNorm, schedule and Fourier tables) | $dit | $(kib "$dit") | |"
-echo "| **deployable image** (\`mola quantize --no-encoder\`: header, statistics, decoder, denoiser) | $gen | $(kib "$gen") | $(vs "$gen") |"
+echo "| — text encoder (integer: word and POS tables, BiGRU, output layers; part text) | $txt | $(kib "$txt") | |"
+echo "| **deployable image** (\`mola quantize --no-encoder\`: header and part table, statistics, decoder, denoiser, text encoder) | $gen | $(kib "$gen") | $(vs "$gen") |"
 cms=""
 for core in m0plus m4f m7; do
   elf=$cm/$core/gen.elf
@@ -73,7 +76,8 @@ import struct, sys
 path, target, cm = sys.argv[1], int(sys.argv[2]), sys.argv[3]
 b = open(path, "rb").read()
 pad = lambda n: (n + 15) // 16 * 16
-pos, old, new, bmax, smin, smax = 128, {"B": 0, "S": 0}, {"B": 0, "S": 0}, 0, 99, -99
+first = 256 if struct.unpack_from("<I", b, 8)[0] == 3 else 128  # version 3: header + part table
+pos, old, new, bmax, smin, smax = first, {"B": 0, "S": 0}, {"B": 0, "S": 0}, 0, 99, -99
 while pos < len(b):
     tag, es, cnt, seq = struct.unpack_from("<4I", b, pos)
     t, size = chr(tag), 16 + pad(es * cnt)

@@ -284,6 +284,26 @@ def sigmoid_q15(x, t_m, t_e):
     return ((1 << 31) + den // 2) // den
 
 
+def tanh_q15(x, t_m, t_e):
+    """fx_tanh_q15: 2 sigmoid_q15(x; the doubled exponent) - 32768, clamped to +-32767."""
+    return clamp(2 * sigmoid_q15(x, t_m, t_e) - 32768, -32767, 32767)
+
+
+def gru_step_s16(h, gi, w, bias, mult, shift, sig_m, sig_e, tanh_m, tanh_e):
+    """One GRU step (fixed/kernels_gru.c): h (H) Q15, gi (3H) Q11 rows r, z, n; gh = linear_s16(h) Q11;
+    r, z = sigmoid; n = tanh(gi_n + RDBPOT(r gh_n, 15)); h' = sat16(n + RDBPOT(z (h - n), 15))."""
+    H = len(h)
+    gh = linear_s16(np.asarray(h, np.int16).reshape(1, H), w, bias, mult, shift, -32768, 32767)[0].tolist()
+    g = [int(v) for v in gi]
+    out = np.empty(H, np.int16)
+    for i in range(H):
+        r = sigmoid_q15(g[i] + gh[i], sig_m, sig_e)
+        z = sigmoid_q15(g[H + i] + gh[H + i], sig_m, sig_e)
+        n = tanh_q15(g[2 * H + i] + rdbpot(r * gh[2 * H + i], 15), tanh_m, tanh_e)
+        out[i] = sat(n + rdbpot(z * (int(h[i]) - n), 15), 16)
+    return out
+
+
 def silu_s16(x, t_m, t_e, y_m, y_e):
     return np.array([sat(mbqm(v * sigmoid_q15(v, t_m, t_e), y_m, y_e), 16) for v in x.tolist()], dtype=np.int16)
 

@@ -308,6 +308,30 @@ for cid, N, H, s_g, s_a, s_y in [("swiglu_s16_basic", 3, 10, 6 / 32767, 4 / 3276
     tm, te, ym, ye = silu_params(s_g, s_y, gate_scale=s_a)
     case(cid, "swiglu_s16", [N, H, tm, te, ym, ye], [xs.ravel()], fo.swiglu_s16(xs, tm, te, ym, ye).ravel())
 
+# ---- the GRU step of the integer text encoder (fixed/kernels_gru.c) -------------------
+
+
+def gru_case(cid, H, sat_state=False, sat_gi=False):
+    """params [H, sig_m, sig_e, tanh_m, tanh_e]; in h (H) Q15, gi (3H) Q11, w (3H, H), bias (3H), mult, shift."""
+    reseed(cid)
+    h = np.where(i16(H) > 0, 32767, -32768).astype(np.int16) if sat_state else i16(H)
+    gi = np.where(i16(3 * H) > 0, 32767, -32768).astype(np.int16) if sat_gi else i16(3 * H, -16000, 16000)
+    w = i8((3 * H, H), -128, 127)
+    acc = h.astype(np.int64).reshape(1, H) @ w.astype(np.int64).T
+    spread = int(np.abs(acc).max()) + 1
+    bb = rng.integers(-spread, spread, 3 * H, dtype=np.int64, endpoint=True)
+    m, sh = auto_scale(acc, bb, 3 * H, 12000.0)
+    sm, se = qm(math.log2(math.e) * 32)  # 2^-11 log2(e) 2^16: sigmoid of a Q11 value
+    tm, te = qm(math.log2(math.e) * 64)
+    out = fo.gru_step_s16(h, gi, w, bb, m, sh, sm, se, tm, te)
+    case(cid, "gru_step_s16", [H, sm, se, tm, te], [h, gi, w.ravel(), bb, m, sh], out)
+
+
+gru_case("gru_step_s16_basic", 16)
+gru_case("gru_step_s16_H1", 1)
+gru_case("gru_step_s16_saturate", 12, sat_state=True, sat_gi=True)
+gru_case("gru_step_s16_H32", 32)
+
 # ---- softmax, rotary, attention -----------------------------------------------------
 
 

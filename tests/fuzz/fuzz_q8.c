@@ -21,6 +21,8 @@
  *    --no-encoder) has no encoder layers and its encoder refuses to run (-1);
  *    its flash split (stats + encoder + decoder + denoiser bytes) adds up to
  *    weight_bytes in every accepted image;
+ *  - with the text part (version 3, MOLA_Q8_PART_TEXT): fxq_text_encode on one
+ *    token sequence with the same arena rules and determinism, ids out of range refused;
  *  - with a denoiser (version 2, MOLA_PART_DENOISER): one unconditional
  *    denoiser call at t = 999 and one guided call (cfg 11) at t = 0 on L = 1
  *    and 2 latent frames, with the same arena rules and determinism.
@@ -145,6 +147,35 @@ static void q8_dit_check(const fxq_model *m, int L)
     free(arena);
 }
 
+/* The text encoder (fixed/textenc.c) on a few token sequences: the exact arena
+ * accepted, one 16 bytes smaller refused, the same integers twice, ids out of range
+ * refused. */
+static void q8_text_check(const fxq_model *m)
+{
+    const fxq_text *t = &m->text;
+    const size_t need = fxq_text_arena_size(m);
+    if (need > Q8_FUZZ_MAX_ARENA) return;
+    const int D = m->cfg.dit_dim, n = t->max_tokens < 5 ? t->max_tokens : 5;
+    int32_t ids[5], pos[5];
+    int32_t *e1 = q8_alloc16(sizeof(int32_t) * (size_t)D), *e2 = q8_alloc16(sizeof(int32_t) * (size_t)D);
+    void *arena = q8_alloc16(need);
+    if (!e1 || !e2 || !arena) abort();
+    for (int i = 0; i < n; i++) {
+        ids[i] = (int32_t)((i * 7 + 1) % t->vocab);
+        pos[i] = (int32_t)(i % t->pos_dim);
+    }
+    if (need >= 16 && fxq_text_encode(m, e1, ids, pos, n, arena, need - 16) != -1) abort();
+    if (fxq_text_encode(m, e1, ids, pos, n, arena, need) != 0) abort();
+    memset(arena, 0x3C, need);
+    if (fxq_text_encode(m, e2, ids, pos, n, arena, need) != 0) abort();
+    if (memcmp(e1, e2, sizeof(int32_t) * (size_t)D)) abort();
+    ids[0] = t->vocab;
+    if (fxq_text_encode(m, e1, ids, pos, n, arena, need) != -1) abort();
+    free(e1);
+    free(e2);
+    free(arena);
+}
+
 /* 1: accepted and the VAE ran; 0: rejected with a message.  Aborts on a
  * broken property. */
 static int q8_check(const uint8_t *data, size_t size)
@@ -163,7 +194,8 @@ static int q8_check(const uint8_t *data, size_t size)
     if (m.file_bytes != size || m.weight_bytes > size) abort();
     if (m.n_enc < 0 || m.n_enc > MOLA_MAX_OPS || m.n_dec < 0 || m.n_dec > MOLA_MAX_OPS) abort();
     if (fxq_has_encoder(&m) != (m.n_enc >= 1) || (!fxq_has_encoder(&m) && (m.n_enc != 0 || m.enc_bytes != 0))) abort();
-    if (m.stats_bytes + m.enc_bytes + m.dec_bytes + m.dit_bytes != m.weight_bytes) abort();
+    if (m.stats_bytes + m.enc_bytes + m.dec_bytes + m.dit_bytes + m.text_bytes != m.weight_bytes) abort();
+    if (!(m.parts & MOLA_Q8_PART_TEXT) && m.text_bytes != 0) abort();
     if (!(m.parts & MOLA_PART_DENOISER) && m.dit_bytes != 0) abort();
     if (fxq_model_parse(&m2, buf, size) || memcmp(&m, &m2, sizeof m)) abort();
     const int f = mola_latent_factor(&m.cfg);
@@ -175,6 +207,7 @@ static int q8_check(const uint8_t *data, size_t size)
         q8_dit_check(&m, 1);
         q8_dit_check(&m, 2);
     }
+    if (m.parts & MOLA_Q8_PART_TEXT) q8_text_check(&m);
     free(buf);
     return 1;
 }
