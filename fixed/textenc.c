@@ -38,16 +38,19 @@ size_t fxq_text_arena_size(const fxq_model *m)
            al16(scratch_size(t, m->cfg.dit_dim));
 }
 
+/* A bounded byte loop, not strlen / strcmp: the library's symbol list (doc/porting.md)
+ * stays as it is; the parser checked that every word ends inside the record. */
 int fxq_text_word_index(const fxq_model *m, const char *word)
 {
     if (!(m->parts & MOLA_Q8_PART_TEXT) || !word) return -1;
     const fxq_text *t = &m->text;
     size_t at = 0;
-    for (int i = 0; i < t->vocab; i++) {
-        const char *w = t->words + at;
-        const size_t len = strlen(w); /* the parser checked every word ends inside the record */
-        if (!strcmp(w, word)) return i;
-        at += len + 1;
+    for (int i = 0; i < t->vocab && at < t->words_bytes; i++) {
+        size_t k = 0;
+        while (at + k < t->words_bytes && t->words[at + k] != 0 && t->words[at + k] == word[k]) k++;
+        if (at + k < t->words_bytes && t->words[at + k] == 0 && word[k] == 0) return i;
+        while (at < t->words_bytes && t->words[at] != 0) at++;
+        at++;
     }
     return -1;
 }
@@ -81,13 +84,13 @@ int fxq_text_encode(const fxq_model *m, int32_t *text_q16, const int32_t *ids, c
     /* word vector + POS projection (pos_emb's bias folded into pos_tab): one scale */
     for (int i = 0; i < n; i++) {
         const int16_t *wv = t->word_tab + (size_t)ids[i] * (size_t)W, *pv = t->pos_tab + (size_t)pos[i] * (size_t)W;
-        for (int k = 0; k < W; k++) x[(size_t)i * W + k] = sat_s16((int32_t)wv[k] + pv[k]);
+        for (int k = 0; k < W; k++) x[(size_t)i * (size_t)W + (size_t)k] = sat_s16((int32_t)wv[k] + pv[k]);
     }
     for (int d = 0; d < 2; d++) {
         const fx_linear_params pi = lin(&t->gi[d], -32768, 32767);
         linear_s16(gi, x, &pi, n, W, 3 * H, scratch);
         const fx_gru_params g = { lin(&t->gh[d], -32768, 32767), t->sig_m, t->sig_e, t->tanh_m, t->tanh_e };
-        memcpy(h, t->h0 + (size_t)d * H, (size_t)H * sizeof(int16_t));
+        memcpy(h, t->h0 + (size_t)d * (size_t)H, (size_t)H * sizeof(int16_t));
         for (int s = 0; s < n; s++) { /* ref/gru.c: the backward direction reads the tokens from the end */
             const int at = d == 0 ? s : n - 1 - s;
             gru_step_s16(hn, h, gi + (size_t)at * 3u * (size_t)H, &g, H, scratch);
@@ -95,7 +98,7 @@ int fxq_text_encode(const fxq_model *m, int32_t *text_q16, const int32_t *ids, c
             h = hn;
             hn = tmp;
         }
-        memcpy(cat + (size_t)d * H, h, (size_t)H * sizeof(int16_t));
+        memcpy(cat + (size_t)d * (size_t)H, h, (size_t)H * sizeof(int16_t));
     }
     const fx_linear_params p1 = lin(&t->lin1, -32768, 32767);
     linear_s16(l1, cat, &p1, 1, 2 * H, H, scratch);

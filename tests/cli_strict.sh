@@ -12,7 +12,7 @@
 build=${1:-build}
 CLEAN="arch/mola_arch.c fixed/model.c fixed/sampler.c fixed/motion.c fixed/edit_sample.c fixed/vae.c fixed/dit.c fixed/edit.c
   fixed/fx_vectors.c fixed/kernels_attn.c fixed/kernels_bf.c fixed/kernels_elem.c fixed/kernels_math.c fixed/kernels_s16.c
-  fixed/kernels_sched.c fixed/kernels_dsp.c fixed/kernels_mve.c fixed/kernels_x86.c"
+  fixed/kernels_sched.c fixed/kernels_dsp.c fixed/kernels_mve.c fixed/kernels_x86.c fixed/textenc.c fixed/kernels_gru.c"
 CLEAN=$(echo $CLEAN) # one space between names, for the case match below
 STRICT="-std=c99 -pedantic -Wall -Wextra -Wconversion -Wsign-conversion -O2 -fsyntax-only -Iarch -Ifixed"
 tmp=$(mktemp -d /tmp/mola_cli_strict.XXXXXX)

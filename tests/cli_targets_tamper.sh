@@ -44,12 +44,13 @@ check() {
   out=$tb/t/$n/conform.txt
   names=$(sed -n 's/^FAIL *[^ ]* *\([^ ]*\) .*/\1/p' "$out" | sort -u | tr '\n' ' ' | sed 's/ $//')
   nf=$(grep -c '^FAIL ' "$out"); nfast=$(grep '^FAIL ' "$out" | grep -c '(fast kernel)')
-  others=$(printf '%s\n' $names | grep -vxE 'linear_s16|conv1d_s16' | tr '\n' ' ')
+  # (gru_step_s16 runs the fast linear_s16: its vectors fail with it)
+  others=$(printf '%s\n' $names | grep -vxE 'linear_s16|conv1d_s16|gru_step_s16' | tr '\n' ' ')
   if [ $rc -ne 0 ] && printf '%s\n' $names | grep -qx linear_s16 && [ -z "$others" ] && [ "$nf" -eq "$nfast" ]; then
     ok "tamper-targets-$n (-D$flag: $nf vectors fail as '(fast kernel)', kernels: $names; $SUITE)"
   else
     tgt_show_failure "$out"
-    bad "tamper-targets-$n (-D$flag: status $rc, failing kernels '$names' ($nf, $nfast fast), want linear_s16 among them and no other than linear_s16 conv1d_s16)"
+    bad "tamper-targets-$n (-D$flag: status $rc, failing kernels '$names' ($nf, $nfast fast), want linear_s16 among them and no other than linear_s16 conv1d_s16 gru_step_s16)"
   fi
   # the plain build: the report of tests/cli_targets.sh, else this build without the flag
   plain=$build/targets/$n/conform.txt
