@@ -171,6 +171,9 @@ bench: deps all $(BUILD)/bench_c
 	@sh bench/run.sh $(BUILD)
 $(BUILD)/bench_c: bench/bench_c.c $(LIBS) $(DEPGEN)
 	$(CC) $(CFLAGS_REF) $(REF_INC) $(DEP_BIN) bench/bench_c.c $(LIBS) $(LDLIBS) -o $@
+# The integer text encoder against the float one (bench/text_q8.sh).
+$(BUILD)/bench_text_q8: bench/text_q8.c $(LIBS) $(DEPGEN)
+	$(CC) $(CFLAGS_REF) $(REF_INC) $(DEP_BIN) bench/text_q8.c $(LIBS) $(LDLIBS) -o $@
 # CLIP's text embedding, C against PyTorch's encode_text (bench/clip_bench.py; a quiet machine only).
 .PHONY: bench-clip
 bench-clip: deps all $(BUILD)/bench_clip

@@ -153,8 +153,8 @@ static int is_q8(const char *path)
 
 /* ---- the integer engine as generator ------------------------------------- */
 
-/* The .q8 model as generator: the float text encoder of `text` embeds each
- * caption, the embedding is quantised to Q16, fxq_generate samples and
+/* The .q8 model as generator: the float text encoder of `text` (or, text NULL,
+ * the .q8's integer text encoder) embeds each caption, the embedding is quantised to Q16, fxq_generate samples and
  * decodes; the rows of one length share one initial-noise stream exactly as
  * eval_float_generator's batched mola_generate draws it (seed ^ len * K, row
  * after row), so the two engines see the same noise sample by sample. */
@@ -206,10 +206,12 @@ static int eval_fixed_generator(void *ctx_, float *motion, int *lens, const eval
             done_[b] = 1;
             for (int i = 0; i < Z * L; i++) noise[i] = mola_randn_q16(&rng);
             mola_quiet = mola_mute_warnings = 1; /* one warning per caption of the split would flood stderr */
-            int er = mola_text_encode(ctx->text, emb, req[b].caption->text);
+            int er = ctx->text ? mola_text_encode(ctx->text, emb, req[b].caption->text)
+                               : mola_q8_text_embed(q, "the .q8 model", req[b].caption->text, tq);
             mola_quiet = qt, mola_mute_warnings = 0;
             if (er) goto done;
-            for (int i = 0; i < D; i++) tq[i] = mola_q16_of(emb[i]);
+            if (ctx->text)
+                for (int i = 0; i < D; i++) tq[i] = mola_q16_of(emb[i]);
             if (fxq_generate(q, mq, lat, tq, L, ctx->steps, s16, 0, noise, arena, asz)) {
                 mola_error("the integer engine rejected latent length %d", L);
                 goto done;
@@ -321,6 +323,7 @@ typedef struct {
     fxq_model q;
     uint8_t *qbuf;
     mola_model m; /* the float model, or with a .q8 the float text encoder's */
+    int text_model_given; /* with a .q8: --text-model named the float text encoder */
     evaluator ev;
     dataset ds;
     int have_model, have_ev, have_ds;
@@ -344,6 +347,7 @@ static int load_inputs(eval_inputs *in, eval_args *a)
             mola_error("%s: the .q8 has no integer denoiser (quantised without one)", a->model_path);
             return -1;
         }
+        in->text_model_given = a->text_model != NULL;
         if (!a->text_model) a->text_model = cli_default_model();
     }
     const char *float_path = a->fixed ? a->text_model : a->model_path;
@@ -472,7 +476,10 @@ static int run_sweep(eval_report *r, const eval_args *a, eval_inputs *in, const 
 static int run_protocol(eval_report *r, const eval_args *a, eval_inputs *in, const eval_options *eo)
 {
     eval_float_ctx fc = { &in->m, &in->ds, (int)a->steps, (float)a->cfg, a->real_length };
-    eval_fixed_ctx xc = { &in->q, &in->m, &in->ds, (int)a->steps, (float)a->cfg, a->real_length };
+    /* a .q8 with its own text encoder embeds the captions in integers (quant/q8_text.c)
+     * unless --text-model names a float one */
+    eval_fixed_ctx xc = { &in->q, (in->q.parts & MOLA_Q8_PART_TEXT) && !in->text_model_given ? NULL : &in->m, &in->ds,
+                          (int)a->steps, (float)a->cfg, a->real_length };
     eval_generate_fn gen = a->fixed ? eval_fixed_generator : eval_float_generator;
     void *gctx = a->fixed ? (void *)&xc : (void *)&fc;
     if (eval_generation(&r->res, NULL, NULL, &in->ds, &in->ev, gen, gctx, eo)) return -1;

@@ -8,7 +8,7 @@
  *    weights may overflow to Inf and NaN: arithmetic, not a defect of the reader).
  * Seeds: tests/fuzz/corpus/clip_file/ (small files made by tools/convert_clip.py).
  * fuzz-max-len: 400000
- * fuzz-sources: ref/io/util.c ref/io/npy.c ref/io/json.c ref/io/safetensors.c ref/text/clip.c ref/text/clip_tokenizer.c ref/text/clip_unicode.c ref/text/clip_entities.c ref/kernels/kernels.c -lopenblas */
+ * fuzz-sources: ref/io/util.c ref/io/npy.c ref/io/json.c ref/io/safetensors.c ref/text/clip.c ref/text/clip_tokenizer.c ref/text/clip_unicode.c ref/text/clip_entities.c ref/kernels/kernels.c arch/mola_arch.c -lopenblas */
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
