@@ -15,13 +15,13 @@ trap 'rm -rf "$work"' EXIT INT TERM
 repeats=${BENCH_REPEATS:-3}
 rounds=${BENCH_ROUNDS:-5}
 load_start=$(cut -d' ' -f1-3 /proc/loadavg)
-force=
+force=--checked
 if awk -v l="${load_start%% *}" 'BEGIN { exit !(l >= 1.5) }'; then
   if [ "${BENCH_FORCE:-0}" != 1 ]; then
     echo "bench/run.sh: load average ${load_start%% *} >= 1.5: the machine is not quiet; not measuring (BENCH_FORCE=1 runs and marks the tables INVALID)" >&2
     exit 3
   fi
-  force=--force
+  force="--force"
 fi
 echo "bench: writing an official-size random model" >&2
 "$build/bench_c" --make-model "$work/official.safetensors"
@@ -38,7 +38,7 @@ echo "bench: C-only measures (GFLOP/s against sgemm, memory)" >&2
 load_end=$(cut -d' ' -f1-3 /proc/loadavg)
 cpu=$(lscpu | sed -n 's/^Model name: *//p' | head -1)
 cores=$(getconf _NPROCESSORS_ONLN)
-/usr/bin/python3 - "$work" "$cpu" "$cores" "$load_start" "$load_end" "${force:+INVALID}" >"$work/performance.md" <<'PY'
+/usr/bin/python3 - "$work" "$cpu" "$cores" "$load_start" "$load_end" "$([ "$force" = --force ] && echo INVALID)" >"$work/performance.md" <<'PY'
 import json, sys, datetime
 work, cpu, cores, load0, load1, invalid = sys.argv[1:7]
 c = json.load(open(f"{work}/c.json"))

@@ -56,11 +56,11 @@ static int encode_caption(const fxq_model *m, const char *cap, size_t len, void 
     plat_printf("text tokens: %d of %ld words:", n, words);
     for (int i = 0; i < n; i++) plat_printf(" %s/%s", tok[i].word, mola_text_tag_name(tok[i].tag));
     plat_printf("\n");
-#if defined(FXQ_HAVE_TEXT_ENCODER)
+#if defined(FXQ_HAVE_TEXT_ENCODER) && !defined(TEXT_ENCODER_STUB_FLOAT_EMBEDDING)
     /* the encoder's input as ref/text/textenc.c makes it, then the integer encoder */
     int32_t ids[MOLA_TEXT_MAX_TOKENS], pos[MOLA_TEXT_MAX_TOKENS];
     int n_unk = 0;
-    const int seq = mola_text_caption_ids(ids, pos, MOLA_TEXT_MAX_TOKENS, cap, len, m->text.vocab, m->text.vocab_size,
+    const int seq = mola_text_caption_ids(ids, pos, MOLA_TEXT_MAX_TOKENS, cap, len, m->text.words, m->text.words_bytes,
                                           &n_unk, NULL);
     if (n_unk) plat_printf("text: %d words not in the vocabulary (read as unk)\n", n_unk);
     return seq < 0 ? -1 : fxq_text_encode(m, text_q16, ids, pos, seq, arena, arena_bytes);
@@ -132,7 +132,7 @@ int main(void)
     plat_printf("text checksum latent %08lx motion %08lx all %08lx\n", (unsigned long)hl, (unsigned long)hm,
                 (unsigned long)ha);
     int rc = 0;
-#if defined(FXQ_HAVE_TEXT_ENCODER)
+#if defined(FXQ_HAVE_TEXT_ENCODER) && !defined(TEXT_ENCODER_STUB_FLOAT_EMBEDDING)
     extern const uint32_t text_host_checksum; /* text_input.c: cortexm/text_data.sh */
     const uint32_t host = text_host_checksum;
 #else

@@ -251,6 +251,7 @@ int fxq_model_seal(uint8_t *img, size_t n, const uint32_t *part_bytes);
  * POS classes of sos, the words, eos (ref/text/textenc.c textenc_sequence makes them;
  * n in [1, max_tokens], no padding), as the float encoder's evaluator_text_forward_ids.
  * Returns 0, -1 on bad sizes / ids / no text part / arena too small. */
+#define FXQ_HAVE_TEXT_ENCODER 1 /* programs built before the text part existed test for it */
 size_t fxq_text_arena_size(const fxq_model *m);
 int fxq_text_encode(const fxq_model *m, int32_t *text_q16, const int32_t *ids, const int32_t *pos, int n,
                     void *arena, size_t arena_bytes);

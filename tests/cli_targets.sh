@@ -197,5 +197,17 @@ if [ -f "$g/gen_input.c" ]; then
      grep -q '^text tokens: 7 of 7 words: a/DET person/NOUN jump/VERB twice/ADV then/ADV sit/VERB down/ADV$' "$tmp/text2.out"; then
     ok "targets-text-host-stub (compiled-in caption: $(sed -n 's/^text checksum .* all //p' "$tmp/text.out") = the generation's; the input channel's caption read and tokenised)"
   else cat "$tmp/text.out" "$tmp/text2.out"; bad "targets-text-host-stub (status $rc, $rc2)"; fi
+  # the whole program on the host: the integer text encoder of the image against mola generate --text
+  if [ -f "$g/text_input.c" ]; then
+    $CC -std=c99 -O1 -DTEXT_POOL_BYTES=524288u -Iarch -Ifixed -Icortexm -I"$g" cortexm/text_main.c cortexm/plat_host.c \
+      cortexm/plat_print.c "$g/gen_input.c" "$g/text_input.c" "$g/mola_q8.c" fixed/*.c arch/*.c -o "$tmp/textq" \
+      2>"$tmp/textq.cc" || cat "$tmp/textq.cc"
+    "$tmp/textq" >"$tmp/textq.out" 2>&1; rc=$?
+    if [ $rc -eq 0 ] && grep -q '^text host checksum .*: same$' "$tmp/textq.out"; then
+      ok "targets-text-host (the integer text encoder: $(sed -n 's/^text checksum .* all //p' "$tmp/textq.out") = mola generate --text on the .q8)"
+    else cat "$tmp/textq.out"; bad "targets-text-host (status $rc)"; fi
+  else
+    echo "# targets-text-host skipped: no $g/text_input.c (cortexm/text_data.sh did not run)"
+  fi
 fi
 echo "# cli_targets.sh: $(($(date +%s) - t_start)) s wall time"
