@@ -71,7 +71,7 @@ expect_fail no_text "--text" "$T/x.npy" -- "$MOLA" text-embed --clip $C --out "$
 expect_fail tokens_out_error "$T/no/dir/t.npy" "$T/x.npy" -- "$MOLA" text-embed --clip $C --text "a" --tokens-out "$T/no/dir/t.npy" --out "$T/x.npy"
 expect_fail clip_without_text "--clip: give the caption with --text" "$T/gx" -- "$MOLA" generate --model $M --clip $C --text-emb "$T/e.npy" --out "$T/gx"
 expect_fail clip_width "CLIP embeddings have 128 floats, the model takes 64" "$T/gx" -- "$MOLA" generate --model vectors/ref/small/kit_model.safetensors --clip $C --text "a person walks" --out "$T/gx"
-expect_fail edit_clip_blank "--text: blank caption" "$T/ex" -- "$MOLA" edit --model $M --clip $C --text "   " --control path:zigzag --length 40 --out "$T/ex"
+expect_fail edit_clip_blank "--text: the caption is blank" "$T/ex" -- "$MOLA" edit --model $M --clip $C --text "   " --control path:zigzag --length 40 --out "$T/ex"
 
 # the real-size check and the converter (Python with torch and regex)
 if [ "${MOLA_SKIP_CLIP_TORCH:-0}" = 1 ]; then
