@@ -42,7 +42,8 @@ if variant ref -DMOLA_KERNELS_REF; then
   "$tmp/ref/mola" conform --engine fixed $V >"$tmp/ref.out" 2>&1; rc=$?
   last=$(tail -n 1 "$tmp/ref.out")
   nk=$(grep -c '^ok   fixed\.kernel\.' "$tmp/ref.out"); np=$(grep -c '^ok   fixed\.pipeline\.' "$tmp/ref.out")
-  if [ $rc -eq 0 ] && [ "$last" = "$((nk + np)) passed, 0 failed" ] && [ "$nk" -gt 100 ] && [ "$np" -gt 5 ]; then
+  nall=$(grep -c '^ok ' "$tmp/ref.out") # the kernels, the pipeline and the files' hash rows
+  if [ $rc -eq 0 ] && [ "$last" = "$nall passed, 0 failed" ] && [ "$nk" -gt 100 ] && [ "$np" -gt 5 ]; then
     ok "kernels-ref-conform (MOLA_KERNELS_REF: $nk kernel + $np pipeline vectors pass)"
   else
     grep -v '^ok' "$tmp/ref.out" | head -10 | sed 's/^/# /'; bad "kernels-ref-conform (status $rc): $last"
