@@ -75,7 +75,8 @@ tgt_show_failure() {
 tgt_host_lines() {
   "$1" conform --engine fixed --filter "$2" vectors >"$3.raw" 2>"$3.err"
   _rc=$?
-  grep -v 'passed, ' "$3.raw" | sort >"$3"
+  # the files' hash rows (fixed.files.*: the host checks the bytes) are no device vectors
+  grep -v 'passed, ' "$3.raw" | grep -v '^[a-z]*   fixed\.files\.' | sort >"$3"
   [ $_rc -eq 0 ] && [ -s "$3" ]
 }
 
