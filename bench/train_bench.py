@@ -124,6 +124,7 @@ def main():
     lines = ["## Training", "",
              "Written by `bench/train_bench.py` (stage-1 training throughput); do not edit by hand.", "",
              machine_line(load0, load1)] + validity_lines(valid, a.rounds) + [
+             "- Iterations per timed run: " + "; ".join(f"{c[0]}: C {c[3]}, PyTorch {c[4]}" for c in cases) + (" (--quick)" if a.quick else ""),
              f"- C: `{a.build}/mola train-vae` (ref/train/train_vae.c, batched conv1d as one sgemm per layer), best of "
              "--threads 2 and 1 per round; once with OpenBLAS's kernels as this environment selects them "
              f"(OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', 'unset')}) and once with its AVX-512 "

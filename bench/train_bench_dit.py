@@ -117,6 +117,7 @@ def main():
     lines = ["## Training (stage 2)", "",
              "Written by `bench/train_bench_dit.py` (stage-2 training throughput); do not edit by hand.", "",
              machine_line(load0, load1)] + validity_lines(valid, a.rounds) + [
+             "- Iterations per timed run: " + "; ".join(f"{c[0]}: C {c[2]}, PyTorch {c[3]}" for c in cases) + (" (--quick)" if a.quick else ""),
              f"- C: `{a.build}/mola train-diffusion` (ref/train/dit_train.c: every linear layer one sgemm over the B*51 "
              "tokens, forward and backward), best of --threads 2 and 1 per round; once with OpenBLAS's kernels as this "
              f"environment selects them (OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', 'unset')}) and once "
