@@ -78,6 +78,8 @@ except ImportError:
 
 PROG = "train_torch.py"
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+import convert_checkpoint  # noqa: E402  (its safetensors writer)
 
 
 STOP = [False]  # set by SIGINT: checkpoint after the iteration, exit 0 (as the C trainers)
@@ -240,32 +242,9 @@ def read_safetensors(path):
     return out, meta
 
 
-def write_safetensors(path, tensors, meta):
-    """The layout of ref/io/safetensors.c's writer (header padded with spaces to a multiple
-    of 8, data in the given order), written to a temporary file and renamed."""
-    header, off = {}, 0
-    for name, a in tensors:
-        nb = a.size * 4
-        header[name] = {"dtype": "F32", "shape": list(a.shape), "data_offsets": [off, off + nb]}
-        off += nb
-    h = {"__metadata__": meta}
-    h.update(header)
-    hb = json.dumps(h, separators=(",", ":")).encode("utf-8")
-    hb += b" " * ((8 - len(hb) % 8) % 8)
-    tmp = "%s.tmp.%d" % (path, os.getpid())
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(struct.pack("<Q", len(hb)))
-            fh.write(hb)
-            for _, a in tensors:
-                fh.write(np.ascontiguousarray(a, dtype="<f4").tobytes())
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except OSError:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+# The model file: tools/convert_checkpoint.py's writer (the layout ref/io/safetensors.c reads,
+# the mola_crc32 integrity entry, temporary file + rename).
+write_safetensors = convert_checkpoint.write_safetensors
 
 
 def stats_json(v):
